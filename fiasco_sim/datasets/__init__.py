@@ -1,0 +1,1 @@
+"""Datasets: Grocery Store, CIFAR-100, image folders and procedural grocery classes."""

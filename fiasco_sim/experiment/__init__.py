@@ -1,0 +1,1 @@
+"""Experiments: offline FSCIL benchmark, episode protocols, runs, sweeps, videos, reports."""

@@ -1,0 +1,1 @@
+"""Learning on plain numpy arrays: cluster space, FIASco, baselines, ACS strategies. No MuJoCo."""

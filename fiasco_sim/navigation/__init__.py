@@ -1,0 +1,1 @@
+"""Navigation on plain numpy arrays (plus OMPL): potential field, grids, A*, planners. No MuJoCo."""

@@ -1,0 +1,1 @@
+"""Perception: backbones (ImageNet CNN features), feature banks, detectors, camera crops."""

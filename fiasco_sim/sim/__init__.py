@@ -1,0 +1,1 @@
+"""Simulation: the MuJoCo robot API (physics, sensors, rendering)."""
