@@ -1,0 +1,148 @@
+"""Choose the OpenGL backend before MuJoCo is imported, and report which one is active.
+
+``import fiasco_sim.gl`` must come before the first ``import mujoco`` / ``dm_control``
+(MuJoCo reads ``MUJOCO_GL`` once, at import). The rules:
+
+- a user's ``MUJOCO_GL`` is respected as given;
+- otherwise ``egl`` is used if an EGL context can actually be created (probed with plain
+  ``ctypes`` calls into ``libEGL``, so a failing probe never crashes the process and never
+  locks PyOpenGL to a platform), else ``osmesa``;
+- ``PYOPENGL_PLATFORM`` follows ``MUJOCO_GL`` (unless the user set it), so PyOpenGL calls
+  (``glGetString``) talk to the same context MuJoCo renders into;
+- ``LP_NUM_THREADS`` (llvmpipe's rasteriser threads) is set from
+  :func:`fiasco_sim.settings.default_threads` when unset.
+
+:func:`gl_info` reports the backend and the GL vendor/renderer/version strings.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+import sys
+from typing import Any
+
+from fiasco_sim.settings import default_threads
+
+_BACKENDS = ("egl", "osmesa", "glfw")
+
+
+def _egl_device_display(egl: ctypes.CDLL) -> int | None:
+    """The EGL display of the first device (what MuJoCo's EGL backend uses headless)."""
+    egl.eglGetProcAddress.restype = ctypes.c_void_p
+    egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+    query_ptr = egl.eglGetProcAddress(b"eglQueryDevicesEXT")
+    platform_ptr = egl.eglGetProcAddress(b"eglGetPlatformDisplayEXT")
+    if not query_ptr or not platform_ptr:
+        return None
+    query_devices = ctypes.CFUNCTYPE(ctypes.c_uint, ctypes.c_int, ctypes.POINTER(ctypes.c_void_p),
+                                     ctypes.POINTER(ctypes.c_int))(query_ptr)
+    get_platform_display = ctypes.CFUNCTYPE(ctypes.c_void_p, ctypes.c_uint, ctypes.c_void_p,
+                                            ctypes.c_void_p)(platform_ptr)
+    devices = (ctypes.c_void_p * 8)()
+    n_devices = ctypes.c_int()
+    if not query_devices(8, devices, ctypes.byref(n_devices)) or n_devices.value < 1:
+        return None
+    EGL_PLATFORM_DEVICE_EXT = 0x313F
+    return get_platform_display(EGL_PLATFORM_DEVICE_EXT, devices[0], None) or None
+
+
+def _egl_context_works() -> bool:
+    """True when libEGL can initialise a display and create an OpenGL context on it."""
+    name = ctypes.util.find_library("EGL") or "libEGL.so.1"
+    try:
+        egl = ctypes.CDLL(name)
+    except OSError:
+        return False
+    try:
+        egl.eglGetDisplay.restype = ctypes.c_void_p
+        egl.eglGetDisplay.argtypes = [ctypes.c_void_p]
+        egl.eglInitialize.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        egl.eglChooseConfig.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+                                        ctypes.c_int, ctypes.POINTER(ctypes.c_int)]
+        egl.eglBindAPI.argtypes = [ctypes.c_uint]
+        egl.eglCreateContext.restype = ctypes.c_void_p
+        egl.eglCreateContext.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        egl.eglDestroyContext.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+        egl.eglTerminate.argtypes = [ctypes.c_void_p]
+        display = _egl_device_display(egl) or egl.eglGetDisplay(None)
+        if not display:
+            return False
+        major, minor = ctypes.c_int(), ctypes.c_int()
+        if not egl.eglInitialize(display, ctypes.byref(major), ctypes.byref(minor)):
+            return False
+        try:
+            EGL_SURFACE_TYPE, EGL_PBUFFER_BIT = 0x3033, 0x0001
+            EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT, EGL_NONE = 0x3040, 0x0008, 0x3038
+            attribs = (ctypes.c_int * 5)(EGL_SURFACE_TYPE, EGL_PBUFFER_BIT,
+                                         EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT, EGL_NONE)
+            config = ctypes.c_void_p()
+            n_configs = ctypes.c_int()
+            if not egl.eglChooseConfig(display, attribs, ctypes.byref(config), 1, ctypes.byref(n_configs)):
+                return False
+            if n_configs.value < 1:
+                return False
+            EGL_OPENGL_API = 0x30A2
+            if not egl.eglBindAPI(EGL_OPENGL_API):
+                return False
+            context = egl.eglCreateContext(display, config, None, None)
+            if not context:
+                return False
+            egl.eglDestroyContext(display, context)
+            return True
+        finally:
+            egl.eglTerminate(display)
+    except (AttributeError, OSError, ctypes.ArgumentError):
+        return False
+
+
+def choose_backend() -> str:
+    """Set ``MUJOCO_GL`` / ``PYOPENGL_PLATFORM`` / ``LP_NUM_THREADS`` and return the backend."""
+    os.environ.setdefault("LP_NUM_THREADS", str(default_threads()))
+    backend = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if not backend:
+        if "mujoco" in sys.modules:
+            # Too late to choose: MuJoCo already picked its default. Report what it used.
+            backend = "glfw"
+        else:
+            backend = "egl" if _egl_context_works() else "osmesa"
+            os.environ["MUJOCO_GL"] = backend
+    if backend in ("egl", "osmesa"):
+        os.environ.setdefault("PYOPENGL_PLATFORM", backend)
+    return backend
+
+
+BACKEND = choose_backend()
+
+
+def gl_info() -> dict[str, Any]:
+    """The active backend and the GL vendor / renderer / version of an offscreen context.
+
+    Creates a tiny ``mujoco.GLContext``, reads the strings with PyOpenGL, and frees it. Any
+    failure is reported in the ``error`` entry rather than raised, so ``fiasco-sim info``
+    always prints.
+    """
+    info: dict[str, Any] = {
+        "backend": os.environ.get("MUJOCO_GL", BACKEND),
+        "pyopengl_platform": os.environ.get("PYOPENGL_PLATFORM"),
+        "lp_num_threads": os.environ.get("LP_NUM_THREADS"),
+        "vendor": None,
+        "renderer": None,
+        "version": None,
+    }
+    try:
+        import mujoco
+        from OpenGL import GL
+
+        context = mujoco.GLContext(16, 16)
+        try:
+            context.make_current()
+            for key, enum in (("vendor", GL.GL_VENDOR), ("renderer", GL.GL_RENDERER), ("version", GL.GL_VERSION)):
+                raw = GL.glGetString(enum)
+                info[key] = raw.decode() if isinstance(raw, bytes) else raw
+        finally:
+            context.free()
+    except Exception as exc:  # report, never crash `info`
+        info["error"] = f"{type(exc).__name__}: {exc}"
+    return info
