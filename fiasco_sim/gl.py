@@ -21,6 +21,7 @@ import ctypes
 import ctypes.util
 import os
 import sys
+import warnings
 from typing import Any
 
 from fiasco_sim.settings import default_threads
@@ -103,7 +104,9 @@ def choose_backend() -> str:
     backend = os.environ.get("MUJOCO_GL", "").strip().lower()
     if not backend:
         if "mujoco" in sys.modules:
-            # Too late to choose: MuJoCo already picked its default. Report what it used.
+            # Too late to choose: MuJoCo already picked its default (GLFW, needs a display).
+            warnings.warn("mujoco was imported before fiasco_sim.gl: MUJOCO_GL could not be chosen "
+                          "(import fiasco_sim.gl first, or set MUJOCO_GL=egl)", RuntimeWarning, stacklevel=2)
             backend = "glfw"
         else:
             backend = "egl" if _egl_context_works() else "osmesa"

@@ -8,6 +8,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("LP_NUM_THREADS", "1")
 os.environ.setdefault("FIASCO_THREADS", "1")
 
+import fiasco_sim.gl  # noqa: E402,F401  (chooses MUJOCO_GL before any test imports mujoco)
 from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402

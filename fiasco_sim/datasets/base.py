@@ -159,3 +159,29 @@ def read_rgb(path: Path) -> np.ndarray:
 def file_digest(path: Path, n: int = 16) -> str:
     """Short sha256 of a file's bytes (for cache keys of list files)."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:n]
+
+
+class ConcatImages(LabelledImages):
+    """Several datasets with the same class names, one after another (e.g. pooled official splits)."""
+
+    def __init__(self, parts: Sequence[LabelledImages]) -> None:
+        parts = list(parts)
+        if not parts:
+            raise FiascoError("nothing to concatenate")
+        first = parts[0]
+        for p in parts[1:]:
+            if p.class_names != first.class_names or p.coarse_names != first.coarse_names:
+                raise FiascoError(f"cannot concatenate {p.cache_key} and {first.cache_key}: class names differ")
+        super().__init__(
+            np.concatenate([p.labels for p in parts]),
+            np.concatenate([p.coarse_labels for p in parts]),
+            first.class_names,
+            first.coarse_names,
+            "+".join(p.cache_key for p in parts),
+        )
+        self.parts = parts
+        self._starts = np.cumsum([0] + [len(p) for p in parts])
+
+    def _load(self, i: int) -> np.ndarray:
+        k = int(np.searchsorted(self._starts, i, side="right") - 1)
+        return self.parts[k]._load(i - int(self._starts[k]))

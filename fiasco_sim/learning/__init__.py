@@ -1,1 +1,37 @@
 """Learning on plain numpy arrays: cluster space, FIASco, baselines, ACS strategies. No MuJoCo."""
+
+from fiasco_sim.learning.acs import (
+    STRATEGIES,
+    RedistrictStrategy,
+    StatisticStrategy,
+    Strategy,
+    UniformStrategy,
+    make_strategy,
+)
+from fiasco_sim.learning.baselines import BatchSVMClassifier, NearestClassMeanClassifier
+from fiasco_sim.learning.calibration import ThresholdCalibration, calibrate_threshold
+from fiasco_sim.learning.clusters import ClassStatistics, ClusterSpace
+from fiasco_sim.learning.fiasco import FIAScoClassifier, allocate_pseudo_exemplars, draw_pseudo_exemplars
+from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
+from fiasco_sim.learning.synthetic import SyntheticFeatures
+
+__all__ = [
+    "STRATEGIES",
+    "SOLVERS",
+    "BatchSVMClassifier",
+    "ClassStatistics",
+    "ClusterSpace",
+    "FIAScoClassifier",
+    "LinearSVM",
+    "NearestClassMeanClassifier",
+    "RedistrictStrategy",
+    "StatisticStrategy",
+    "Strategy",
+    "SyntheticFeatures",
+    "ThresholdCalibration",
+    "UniformStrategy",
+    "allocate_pseudo_exemplars",
+    "calibrate_threshold",
+    "draw_pseudo_exemplars",
+    "make_strategy",
+]

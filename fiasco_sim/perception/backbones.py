@@ -36,6 +36,18 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 #: *validation* split (see docs/perception.md for the table).
 DEFAULT_BACKBONE = "mobilenet_v2"
 
+#: FIASco's distance threshold D per backbone, in feature units, calibrated by
+#: ``scripts/calibrate_thresholds.py`` on held-out parts of the Grocery Store *train* split
+#: (docs/perception.md). ``resnet34`` keeps the paper's value (its weights are not available
+#: here to calibrate); backbones missing from the table are calibrated on the fly.
+DEFAULT_DISTANCE_THRESHOLD: dict[str, float] = {
+    "resnet34": 15.0,
+}
+
+#: The same for the procedural grocery classes (40 classes x 15 train images, seed 0), whose
+#: features are spread differently from real photos.
+PROCEDURAL_DISTANCE_THRESHOLD: dict[str, float] = {}
+
 
 class ImageSource(Protocol):
     """A dataset that loads image ``i`` on demand (e.g. :class:`LabelledImages`)."""
@@ -105,6 +117,14 @@ SPECS: dict[str, BackboneSpec] = {
 }
 
 BACKBONE_NAMES: tuple[str, ...] = tuple(SPECS)
+
+
+def distance_threshold_for(name: str, dataset: str = "grocery") -> float | None:
+    """The calibrated default D of backbone ``name`` for ``dataset`` (``grocery`` or
+    ``procedural``); None when it has not been calibrated (the caller calibrates)."""
+    backbone_spec(name)
+    table = PROCEDURAL_DISTANCE_THRESHOLD if dataset == "procedural" else DEFAULT_DISTANCE_THRESHOLD
+    return table.get(name)
 
 
 def backbone_spec(name: str) -> BackboneSpec:

@@ -1,0 +1,81 @@
+"""``fiasco-sim sweep [TASK]``: a grid of runs in parallel, resumable, with summary and plot."""
+
+from __future__ import annotations
+
+import argparse
+import typing
+from pathlib import Path
+from typing import Any
+
+from fiasco_sim.commands.run import add_run_options
+from fiasco_sim.errors import FiascoError
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "sweep", help="run a grid of episodes (learner x ACS x navigation x seed) in parallel",
+        description="Run every combination in parallel processes, one record per run under "
+                    "OUT/runs/, resuming finished runs; then OUT/summary.csv and OUT/accuracy.png.",
+    )
+    add_run_options(p)
+    p.add_argument("--learner", default=None, metavar="L[,L]", help="fiasco, svm or both (default: the task's)")
+    p.add_argument("--acs", default=None, metavar="all|S[,S]", help="ACS strategies (default: the task's)")
+    p.add_argument("--nav", default=None, metavar="all|M[,M]", help="navigation modes (default: the task's)")
+    p.add_argument("--source", default=None, metavar="dataset|camera", help="instance source(s)")
+    p.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
+    p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count)")
+    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: sweeps/<task>)")
+    p.add_argument("--backend", choices=("process", "ray"), default="process")
+    p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run)
+
+
+def _strategies() -> list[str]:
+    from fiasco_sim.learning import STRATEGIES
+
+    return list(STRATEGIES)
+
+
+def _modes() -> list[str]:
+    from fiasco_sim.navigation.config import NavigationMode
+
+    return list(typing.get_args(NavigationMode))
+
+
+def _run(args: argparse.Namespace) -> int:
+    import os
+
+    from fiasco_sim.experiment.runner import check_spec, resolve
+    from fiasco_sim.experiment.sweep import parse_list, plan_runs, run_sweep
+
+    if args.seeds < 1:
+        raise FiascoError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.first_seed < 0:
+        raise FiascoError(f"--first-seed must be >= 0, got {args.first_seed}")
+    if args.workers is not None and args.workers < 1:
+        raise FiascoError(f"--workers must be >= 1, got {args.workers}")
+    if args.address is not None and args.backend != "ray":
+        raise FiascoError("--address is only used with --backend ray")
+    base = resolve(args.task, args.overrides)
+    labels = base.labels()
+    learners = parse_list(args.learner, ["fiasco", "svm"], "learner") if args.learner else [labels["learner"]]
+    acs = parse_list(args.acs, _strategies(), "ACS strategy") if args.acs else [labels["acs"]]
+    navs = parse_list(args.nav, _modes(), "navigation mode") if args.nav else [labels["nav"]]
+    sources = parse_list(args.source, ["dataset", "camera"], "source") if args.source else [labels["source"]]
+    task = args.task if args.task is not None else base.task_name
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    runs = plan_runs(task, learners=learners, acs=acs, navs=navs, seeds=seeds, sources=sources,
+                     overrides=args.overrides)
+    out = Path(args.out) if args.out is not None else Path("sweeps") / base.task_name
+    workers = args.workers if args.workers is not None else max(1, os.cpu_count() or 1)
+    result = run_sweep(runs, out, workers=workers, backend=args.backend, address=args.address,
+                       progress=not args.quiet, check=check_spec)
+    print(f"{len(result.completed)} runs done, {len(result.skipped)} already finished, "
+          f"{len(result.failed)} failed; output in {out}")
+    for run_id, message in sorted(result.failed.items()):
+        print(f"  failed {run_id}: {message}")
+    if result.summary_csv is not None:
+        print(f"summary: {result.summary_csv}\nplot: {result.accuracy_png}")
+    return 1 if result.failed else 0

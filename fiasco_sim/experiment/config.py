@@ -1,0 +1,161 @@
+"""Config sections of an episode: the protocol (``[protocol]``) and the learner (``[learner]``).
+
+Both are frozen dataclasses validated by :func:`fiasco_sim.config.from_mapping`; ``validate``
+checks value ranges and names the dotted key of a bad value (``protocol.d_close: must be > 0``).
+Defaults follow DESIGN.md §3.6 and the paper (§4): 30 intervals of 120 s of simulated time,
+5–9 examples per container, d_close 1 m; 60 requests of 10 examples, evaluation every 3.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from fiasco_sim.errors import ConfigError
+
+PROTOCOLS = ("interval", "request")
+SOURCES = ("dataset", "camera")
+LEARNERS = ("fiasco", "svm")
+
+
+def _key(prefix: str, name: str) -> str:
+    return f"{prefix}.{name}" if prefix else name
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """How an episode runs: which protocol, how long, where examples come from.
+
+    ``interval``: explore for ``interval_s`` seconds of simulated time, ``n_intervals`` times;
+    examples are collected at containers within ``navigation.d_close`` (each holds a random
+    ``container_examples`` = (lo, hi) count, inclusive, restocked every interval); containers
+    within ``navigation.d_far`` are observed by the navigator (one setting for both stages). ``request``: ``n_requests`` requests of
+    ``request_examples`` examples each, evaluated at the start and every ``eval_every``
+    requests. The initial training set covers ``initial_classes`` classes with a random
+    (lo, hi) ``initial_examples`` count each (small and uneven, as in the paper).
+    ``test_per_class`` caps the test examples per class (``None``: the whole test split).
+    ``detector`` finds items in camera frames in ``camera`` mode (``dataset`` mode uses the
+    oracle on the segmentation render: it needs item identities, not pixels).
+    ``procedural_*``: images per class generated for the train/test pools of procedural tasks.
+    """
+
+    protocol: Literal["interval", "request"] = "interval"
+    interval_s: float = 120.0
+    n_intervals: int = 30
+    container_examples: tuple[int, int] = (5, 9)
+    initial_classes: int = 5
+    initial_examples: tuple[int, int] = (1, 5)
+    n_requests: int = 60
+    request_examples: int = 10
+    eval_every: int = 3
+    request_timeout_s: float = 90.0
+    source: Literal["dataset", "camera"] = "dataset"
+    detector: Literal["oracle", "grid", "onnx"] = "grid"
+    test_split: Literal["test", "val"] = "test"
+    test_per_class: int | None = None
+    procedural_train_per_class: int = 30
+    procedural_test_per_class: int = 10
+    procedural_image_size: int = 128
+
+    def validate(self, prefix: str = "protocol") -> None:
+        """Check value ranges; the error names the dotted key."""
+        positive = {
+            "interval_s": self.interval_s, "request_timeout_s": self.request_timeout_s,
+        }
+        for name, value in positive.items():
+            if not value > 0:
+                raise ConfigError(f"{_key(prefix, name)}: must be > 0, got {value!r}")
+        at_least_one = {
+            "n_intervals": self.n_intervals, "n_requests": self.n_requests,
+            "request_examples": self.request_examples, "eval_every": self.eval_every,
+            "procedural_train_per_class": self.procedural_train_per_class,
+            "procedural_test_per_class": self.procedural_test_per_class,
+        }
+        for name, value in at_least_one.items():
+            if value < 1:
+                raise ConfigError(f"{_key(prefix, name)}: must be >= 1, got {value!r}")
+        if not 16 <= self.procedural_image_size <= 512:
+            raise ConfigError(
+                f"{_key(prefix, 'procedural_image_size')}: must be in 16..512, got {self.procedural_image_size}"
+            )
+        if self.initial_classes < 0:
+            raise ConfigError(f"{_key(prefix, 'initial_classes')}: must be >= 0, got {self.initial_classes}")
+        for name in ("container_examples", "initial_examples"):
+            lo, hi = getattr(self, name)
+            minimum = 1 if name == "initial_examples" else 0
+            if lo < minimum or hi < lo:
+                raise ConfigError(
+                    f"{_key(prefix, name)}: expected [lo, hi] with {minimum} <= lo <= hi, got [{lo}, {hi}]"
+                )
+        if self.test_per_class is not None and self.test_per_class < 1:
+            raise ConfigError(f"{_key(prefix, 'test_per_class')}: must be >= 1, got {self.test_per_class}")
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Which learner learns and which ACS strategy ranks its classes.
+
+    ``D`` is FIASco's cluster distance threshold (``None``: the calibrated default of the
+    backbone), ``n_pseudo`` its pseudo-exemplars per class (N_P, 40 for Grocery in the paper).
+    ``backbone`` names the feature extractor (``None``: the package default).
+    """
+
+    learner: Literal["fiasco", "svm"] = "fiasco"
+    acs: str = "low_class_weight"
+    D: float | None = None
+    n_pseudo: int = 40
+    backbone: str | None = None
+    allow_random_backbone: bool = False
+
+    def validate(self, prefix: str = "learner") -> None:
+        """Check value ranges and names; the error names the dotted key."""
+        if self.D is not None and not self.D > 0:
+            raise ConfigError(f"{_key(prefix, 'D')}: must be > 0, got {self.D!r}")
+        if self.n_pseudo < 1:
+            raise ConfigError(f"{_key(prefix, 'n_pseudo')}: must be >= 1, got {self.n_pseudo}")
+        names = known_strategies()
+        if names is not None and self.acs not in names:
+            raise ConfigError(
+                f"{_key(prefix, 'acs')}: unknown ACS strategy {self.acs!r}; choose one of: {', '.join(names)}"
+            )
+        if not compatible(self.learner, self.acs):
+            need = "the batch learner (learner = \"svm\")" if self.acs == "redistrict" else \
+                "FIASco's cluster statistics (learner = \"fiasco\")"
+            raise ConfigError(f"{_key(prefix, 'acs')}: {self.acs!r} needs {need}")
+        if self.backbone is not None:
+            from fiasco_sim.perception.backbones import BACKBONE_NAMES
+
+            if self.backbone not in BACKBONE_NAMES:
+                raise ConfigError(
+                    f"{_key(prefix, 'backbone')}: unknown backbone {self.backbone!r}; "
+                    f"choose one of: {', '.join(BACKBONE_NAMES)}"
+                )
+
+
+#: Strategies that read cluster statistics (FIASco only) and those that need stored data (SVM only).
+CLUSTER_STRATEGIES = ("low_cluster_weight", "low_cluster_variance", "high_cluster_variance")
+BATCH_STRATEGIES = ("redistrict",)
+
+
+def compatible(learner: str, acs: str) -> bool:
+    """Whether ACS strategy ``acs`` can rank the classes of learner ``learner``."""
+    if acs in CLUSTER_STRATEGIES:
+        return learner == "fiasco"
+    if acs in BATCH_STRATEGIES:
+        return learner == "svm"
+    return True
+
+
+def known_strategies() -> tuple[str, ...] | None:
+    """Names of the ACS strategies of :mod:`fiasco_sim.learning` (``None`` if it has none yet)."""
+    try:
+        from fiasco_sim.learning import acs  # type: ignore[attr-defined]
+    except ImportError:
+        try:
+            from fiasco_sim import learning as acs  # type: ignore[no-redef]
+        except ImportError:
+            return None
+    names = getattr(acs, "STRATEGIES", None)
+    if names is None:
+        return None
+    return tuple(names)

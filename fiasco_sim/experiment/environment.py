@@ -1,0 +1,115 @@
+"""The episode's view of the simulated world: ``RobotSim`` plus the scene's containers.
+
+A *container* here is one patch of same-class items: a store container, or a class patch on
+a lab table (items grouped by their scene container and class). Its position is the mean
+position of its items. The protocols collect examples per container; the navigator sees
+container positions in its odometry frame (what the robot believes, drift included).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from fiasco_sim.errors import FiascoError
+
+
+@dataclass
+class Frame:
+    """One head-camera look: RGB (``None`` unless asked for) and the item-id map."""
+
+    rgb: np.ndarray | None
+    item_map: np.ndarray
+
+
+class SimEnvironment:
+    """Wraps a :class:`~fiasco_sim.sim.RobotSim` for the protocols (drive, sense, containers)."""
+
+    def __init__(self, sim: Any) -> None:
+        self.sim = sim
+        if not sim.items:
+            raise FiascoError("the scene has no items: an episode needs containers to visit")
+        positions3 = sim.item_positions()
+        positions = positions3[:, :2]
+        groups: dict[tuple[str, int], list[int]] = {}
+        for k, item in enumerate(sim.items):
+            key = (str(item.container if item.container is not None else f"item{item.id}"), int(item.class_id))
+            groups.setdefault(key, []).append(k)
+        keys = sorted(groups)
+        self.container_names = [f"{name}:{cls}" for name, cls in keys]
+        self.container_item_ids = [[int(sim.items[k].id) for k in groups[key]] for key in keys]
+        self._positions = np.array([positions[groups[key]].mean(axis=0) for key in keys], dtype=np.float64)
+        self._classes = np.array([cls for _, cls in keys], dtype=np.int64)
+        self._points = np.array([positions3[groups[key]].mean(axis=0) for key in keys], dtype=np.float64)
+        self._container_of_item = {iid: c for c, ids in enumerate(self.container_item_ids) for iid in ids}
+        self.control_dt = float(sim.config.control_period)
+        self._timestep = float(sim.model.opt.timestep)
+
+    # ---------------------------------------------------------------- containers
+    def container_positions(self) -> np.ndarray:
+        """World (x, y) of every container, shape (n, 2)."""
+        return self._positions.copy()
+
+    def container_classes(self) -> np.ndarray:
+        """Fine class id of every container."""
+        return self._classes.copy()
+
+    def container_point(self, container: int) -> np.ndarray:
+        """World (x, y, z) of a container's items (where the robot points)."""
+        return self._points[int(container)].copy()
+
+    def container_of_item(self, item_id: int) -> int | None:
+        """The container an item belongs to (``None`` for an unknown id)."""
+        return self._container_of_item.get(int(item_id))
+
+    def look(self, need_rgb: bool = False) -> Frame:
+        """Render the head camera: the item-id map always, the RGB frame when ``need_rgb``."""
+        seg = self.sim.render_head(kind="segmentation")
+        rgb = self.sim.render_head(kind="rgb") if need_rgb else None
+        return Frame(rgb, self.sim.item_mask(seg))
+
+    def observed_positions(self, index: np.ndarray) -> np.ndarray:
+        """Positions of containers ``index`` as the robot believes them (odometry frame)."""
+        from fiasco_sim.navigation.navigator import items_in_odometry_frame
+
+        if len(index) == 0:
+            return np.zeros((0, 2))
+        return items_in_odometry_frame(self.true_pose(), self.odometry_pose(), self._positions[index])
+
+    # ---------------------------------------------------------------- robot
+    @property
+    def time(self) -> float:
+        return float(self.sim.time)
+
+    def reset(self) -> None:
+        self.sim.reset()
+
+    def true_pose(self) -> np.ndarray:
+        return self.sim.true_pose()
+
+    def odometry_pose(self) -> np.ndarray:
+        return self.sim.odometry_pose()
+
+    def range_scan(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.sim.range_scan()
+
+    def collision_count(self) -> int:
+        return int(self.sim.collision_count())
+
+    def act(self, command: tuple[float, float, float], duration: float) -> float:
+        """Hold ``command`` (robot frame) for ``duration`` seconds; returns the true distance moved."""
+        before = self.sim.true_pose()
+        self.sim.set_base_velocity(*command)
+        n = max(1, int(round(duration / self._timestep)))
+        self.sim.step(n)
+        after = self.sim.true_pose()
+        return float(math.hypot(after[0] - before[0], after[1] - before[1]))
+
+    def stop(self) -> None:
+        self.sim.set_base_velocity(0.0, 0.0, 0.0)
+
+    def close(self) -> None:
+        self.sim.close()

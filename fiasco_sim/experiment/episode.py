@@ -1,0 +1,142 @@
+"""What both protocols share: the learner loop, evaluation, ranking, navigation and video hooks.
+
+An :class:`Episode` owns the seeded streams, the instance source, the learner and its ACS
+strategy, the navigator and (optionally) a video recorder; the protocols
+(:mod:`~fiasco_sim.experiment.interval`, :mod:`~fiasco_sim.experiment.request`) drive it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
+from fiasco_sim.experiment.instances import accuracy, initial_set
+from fiasco_sim.experiment.record import EpisodeLog
+from fiasco_sim.seeding import derive_rng
+
+
+@dataclass
+class Episode:
+    """One episode's moving parts. ``env`` is a :class:`~fiasco_sim.experiment.environment.SimEnvironment`."""
+
+    seed: int
+    protocol: ProtocolConfig
+    learner_config: LearnerConfig
+    navigation: Any  # NavigationConfig
+    env: Any
+    instances: Any
+    learner: Any
+    ranker: Any
+    class_names: dict[int, str]
+    video: Any = None
+    detector: Any = None
+    on_progress: Callable[[int, int, EpisodeLog], None] | None = None
+    navigator: Any = None
+    ordering: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    last_accuracy: float = 0.0
+    _stuck_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        from fiasco_sim.navigation.navigator import Navigator
+
+        if self.navigator is None:
+            self.navigator = Navigator(self.navigation, self.rng("navigation"))
+        if self.detector is None:
+            from fiasco_sim.perception.detection import make_detector
+
+            self.detector = make_detector("oracle")
+
+    # --------------------------------------------------------------- streams
+    def rng(self, *names: str) -> np.random.Generator:
+        """The episode's named random stream (independent of every other stream)."""
+        return derive_rng(self.seed, "episode", *names)
+
+    @property
+    def control_dt(self) -> float:
+        return float(self.env.control_dt)
+
+    @property
+    def scene_classes(self) -> np.ndarray:
+        return self.instances.classes
+
+    def class_name(self, class_id: int) -> str:
+        return self.class_names.get(int(class_id), str(class_id))
+
+    # --------------------------------------------------------------- learning
+    def initial_training(self, log: EpisodeLog) -> None:
+        """Train on the small, uneven initial set (nothing if ``initial_classes`` is 0)."""
+        plan = initial_set(self.instances, self.rng("initial"), self.protocol.initial_classes,
+                           self.protocol.initial_examples)
+        X = [self.instances.draw(c, n) for c, n in plan]
+        y = [np.full(n, c, dtype=np.int64) for c, n in plan]
+        for c, n in plan:
+            log.count_examples(self.class_name(c), n)
+        self.update(log, 0.0, X, y)
+
+    def update(self, log: EpisodeLog, x: float, batch_X: Sequence[np.ndarray], batch_y: Sequence[np.ndarray]) -> None:
+        """One learner update with the examples of a block (skipped when the block is empty)."""
+        if not batch_X:
+            return
+        X = np.concatenate(batch_X)
+        y = np.concatenate(batch_y)
+        if X.shape[0] == 0:
+            return
+        start = time.perf_counter()
+        self.learner.partial_fit(X, y)
+        elapsed = time.perf_counter() - start
+        n_total = (log.updates[-1]["n_total"] if log.updates else 0) + int(X.shape[0])
+        log.add_update(x, int(X.shape[0]), n_total, elapsed, n_classes=int(np.unique(y).size),
+                       n_classes_known=int(len(self.learner.classes_)))
+
+    def evaluate(self) -> float:
+        """Accuracy on the fixed test set of all scene classes (unseen classes count as wrong)."""
+        self.last_accuracy = accuracy(self.learner, self.instances.test_X, self.instances.test_y)
+        return self.last_accuracy
+
+    def rank(self) -> np.ndarray:
+        """The ACS ordering of every scene class, most wanted first."""
+        self.ordering = np.asarray(self.ranker.rank(self.learner, self.scene_classes))
+        return self.ordering
+
+    # --------------------------------------------------------------- navigation
+    def navigator_reset(self, pose: np.ndarray, ordering: np.ndarray) -> None:
+        self.navigator.reset(pose, self.env.time)
+        self.set_ordering(ordering)
+
+    def set_ordering(self, ordering: np.ndarray) -> None:
+        self.navigator.set_ordering([int(c) for c in ordering])
+
+    def navigate(self, now: float, pose: np.ndarray, scan: tuple[np.ndarray, np.ndarray],
+                 positions: np.ndarray, classes: np.ndarray, ids: np.ndarray | None = None,
+                 target: tuple[int | None, np.ndarray] | None = None) -> tuple[tuple[float, float, float], Any]:
+        """One navigator step: the velocity command (robot frame) and its diagnostics."""
+        from fiasco_sim.navigation.navigator import Observation
+
+        obs = Observation(now, pose, scan[0], scan[1], positions, classes, ids)
+        cmd = self.navigator.step(obs, target)
+        if cmd.state == "escape" or cmd.escape_phase not in ("idle", "field"):
+            self._stuck_time += self.control_dt
+        return (cmd.vx, cmd.vy, cmd.wz), cmd
+
+    def navigation_counters(self) -> tuple[int, float]:
+        """(escapes, seconds spent escaping local minima)."""
+        return int(self.navigator.counters.get("escapes", 0)), float(self._stuck_time)
+
+    # --------------------------------------------------------------- hooks
+    def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
+        if self.video is not None:
+            self.video.note_collection(container, class_id, n, predicted)
+
+    def frame(self, log: EpisodeLog, ordering: np.ndarray, diag: Any = None, force: bool = False,
+              detections: Any = None) -> None:
+        if self.video is not None:
+            self.video.maybe_frame(self, log, ordering, diag, force=force, detections=detections)
+
+    def progress(self, done: int, total: int, log: EpisodeLog) -> None:
+        if self.on_progress is not None:
+            self.on_progress(done, total, log)

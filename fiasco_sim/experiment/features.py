@@ -1,0 +1,62 @@
+"""Feature vectors of the ``dataset`` instance source, cached by the feature bank.
+
+Procedural tasks: the world's own class generator renders ``procedural_train_per_class``
+train-split and ``procedural_test_per_class`` test-split photos of each scene class (the
+same appearance as the items' textures). Grocery tasks: the official train split and the
+test (or validation) split of the scene's classes. Features are extracted once per
+(dataset, backbone) and cached on disk, so sweeps never recompute them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
+from fiasco_sim.experiment.instances import FeatureInstances
+from fiasco_sim.experiment.learners import backbone_name
+
+
+def load_backbone_for(cfg: LearnerConfig) -> Any:
+    """The episode's backbone (random weights only when ``learner.allow_random_backbone``)."""
+    from fiasco_sim.perception.backbones import load_backbone
+
+    return load_backbone(backbone_name(cfg), allow_random=cfg.allow_random_backbone)
+
+
+def dataset_family(catalog: Any) -> str:
+    """``procedural`` or ``grocery``: the family the backbone's calibrated D belongs to."""
+    return "procedural" if catalog.source == "procedural" else "grocery"
+
+
+def scene_datasets(catalog: Any, protocol: ProtocolConfig) -> tuple[Any, Any]:
+    """(train, test) labelled-image datasets covering the scene's classes."""
+    ids = [c.fine_id for c in catalog.classes]
+    if catalog.source == "procedural":
+        from fiasco_sim.datasets.procedural import ProceduralGrocery
+
+        gen = getattr(catalog, "_procedural", None)
+        if not isinstance(gen, ProceduralGrocery):  # the catalog's own generator keeps ids aligned
+            families = ("fruit", "vegetable") if catalog.config.class_subset == "produce" else None
+            gen = ProceduralGrocery(max(ids) + 1, catalog.config.procedural_seed, families)
+        size = protocol.procedural_image_size
+        train = gen.dataset("train", protocol.procedural_train_per_class, size, fine_ids=ids)
+        test = gen.dataset("test", protocol.procedural_test_per_class, size, fine_ids=ids)
+        return train, test
+    from fiasco_sim.datasets import load_dataset
+
+    root = catalog.config.grocery_root
+    return load_dataset("grocery", "train", root=root), load_dataset("grocery", protocol.test_split, root=root)
+
+
+def dataset_instances(catalog: Any, protocol: ProtocolConfig, backbone: Any, rng: np.random.Generator,
+                      progress: bool = False) -> FeatureInstances:
+    """The ``dataset`` instance source of a scene: cached train/test features of its classes."""
+    from fiasco_sim.perception.feature_bank import feature_bank
+
+    train, test = scene_datasets(catalog, protocol)
+    X_train, y_train = feature_bank(train, backbone, progress=progress)
+    X_test, y_test = feature_bank(test, backbone, progress=progress)
+    ids = [c.fine_id for c in catalog.classes]
+    return FeatureInstances(X_train, y_train, X_test, y_test, ids, rng, protocol.test_per_class)

@@ -1,0 +1,306 @@
+"""The offline FSCIL benchmark: the paper's "pure FSCIL" setting, no simulation.
+
+Per seed the classes are shuffled and cut into sessions of ``ways`` classes (the last session
+takes the remainder); session ``t`` shows each of its classes through ``shots`` training
+examples drawn at random from the train split, starting with the first session (no large
+base session). After every increment each learner is scored on the test split restricted to
+the classes seen so far; its *average incremental accuracy* is the mean over increments.
+Every random choice draws from ``derive_rng(seed, "fscil", ...)``, so the same seed gives the
+same class order, the same shots and the same learners' draws.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fiasco_sim.errors import FiascoError
+from fiasco_sim.seeding import derive_rng
+from fiasco_sim.storage import atomic_open, atomic_path, write_json
+
+DATASETS = ("procedural", "grocery")
+LEARNERS = ("fiasco", "batch_svm", "ncm")
+LEARNER_LABELS = {"fiasco": "FIASco", "batch_svm": "batch SVM", "ncm": "nearest class mean"}
+
+
+@dataclass(frozen=True)
+class FSCILSettings:
+    """What one benchmark run does. ``validate()`` checks it without touching the disk."""
+
+    dataset: str = "procedural"
+    backbone: str | None = None  # None: backbones.DEFAULT_BACKBONE
+    ways: int = 10
+    shots: int = 5
+    seeds: int = 10
+    first_seed: int = 0
+    n_classes: int = 40  # procedural only
+    n_per_class: int = 15  # procedural only: training pool per class (shots are drawn from it)
+    n_test_per_class: int = 10  # procedural only
+    image_size: int = 128  # procedural only
+    dataset_seed: int = 0  # procedural only: which generated world of classes
+    grocery_root: str | None = None
+    distance_threshold: float | None = None  # None: the calibrated default of the backbone
+    n_pseudo: int = 40
+    threads: int | None = None
+    learners: tuple[str, ...] = LEARNERS
+
+    def validate(self) -> None:
+        """Raise a one-line FiascoError naming the first bad value."""
+        from fiasco_sim.perception.backbones import backbone_spec
+
+        if self.dataset not in DATASETS:
+            raise FiascoError(f"unknown dataset {self.dataset!r}; choose one of: {', '.join(DATASETS)}")
+        if self.backbone is not None:
+            backbone_spec(self.backbone)
+        for name in ("ways", "shots", "seeds", "n_classes", "n_per_class", "n_test_per_class", "n_pseudo"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise FiascoError(f"{name.replace('_', '-')} must be an integer >= 1, got {value!r}")
+        if self.first_seed < 0:
+            raise FiascoError(f"first seed must be >= 0, got {self.first_seed}")
+        if self.distance_threshold is not None and not (
+            math.isfinite(self.distance_threshold) and self.distance_threshold > 0
+        ):
+            raise FiascoError(f"distance threshold D must be a finite number > 0, got {self.distance_threshold}")
+        bad = [n for n in self.learners if n not in LEARNERS]
+        if bad or not self.learners:
+            raise FiascoError(f"unknown learners {bad or list(self.learners)}; choose from: {', '.join(LEARNERS)}")
+        if self.dataset == "procedural" and self.ways > self.n_classes:
+            raise FiascoError(f"ways ({self.ways}) exceeds the number of classes ({self.n_classes})")
+        if self.dataset == "grocery":
+            from fiasco_sim.settings import grocery_root
+
+            grocery_root(self.grocery_root)  # raises a MissingResourceError naming the path
+
+    @property
+    def backbone_name(self) -> str:
+        from fiasco_sim.perception.backbones import DEFAULT_BACKBONE
+
+        return self.backbone or DEFAULT_BACKBONE
+
+
+@dataclass
+class FeatureSplits:
+    """Train and test features of one dataset under one backbone."""
+
+    X_train: np.ndarray
+    y_train: np.ndarray
+    X_test: np.ndarray
+    y_test: np.ndarray
+    class_names: tuple[str, ...]
+    description: str
+
+
+def _datasets(settings: FSCILSettings) -> tuple[Any, Any, str]:
+    if settings.dataset == "procedural":
+        from fiasco_sim.datasets.procedural import ProceduralGrocery
+
+        gen = ProceduralGrocery(settings.n_classes, settings.dataset_seed)
+        n_train = max(settings.n_per_class, settings.shots)
+        train = gen.dataset("train", n_train, settings.image_size)
+        test = gen.dataset("test", settings.n_test_per_class, settings.image_size)
+        return train, test, (f"procedural grocery, {settings.n_classes} classes (seed {settings.dataset_seed}), "
+                             f"{n_train} train / {settings.n_test_per_class} test images per class")
+    from fiasco_sim.datasets import load_dataset
+
+    train = load_dataset("grocery", "train", root=settings.grocery_root)
+    test = load_dataset("grocery", "test", root=settings.grocery_root)
+    return train, test, f"Grocery Store, official train ({len(train)}) / test ({len(test)}) splits"
+
+
+def load_features(settings: FSCILSettings, backbone: Any = None, *, progress: bool = True) -> FeatureSplits:
+    """Feature banks of the train and test splits (cached on disk by the feature bank)."""
+    from fiasco_sim.perception.backbones import load_backbone
+    from fiasco_sim.perception.feature_bank import feature_bank
+
+    if backbone is None:
+        backbone = load_backbone(settings.backbone_name, threads=settings.threads)
+    train, test, description = _datasets(settings)
+    X_train, y_train = feature_bank(train, backbone, progress=progress)
+    X_test, y_test = feature_bank(test, backbone, progress=progress)
+    return FeatureSplits(X_train, y_train, X_test, y_test, tuple(train.class_names), description)
+
+
+def choose_distance_threshold(settings: FSCILSettings, features: FeatureSplits | None = None) -> tuple[float, str]:
+    """D for FIASco and where it came from: given, the backbone's table, or calibrated here.
+
+    Without a table entry (a backbone not calibrated in ``docs/perception.md``) D is calibrated
+    on the *train* features by :func:`fiasco_sim.learning.calibration.calibrate_threshold`.
+    """
+    if settings.distance_threshold is not None:
+        return float(settings.distance_threshold), "given"
+    from fiasco_sim.perception.backbones import distance_threshold_for
+
+    table = distance_threshold_for(settings.backbone_name, settings.dataset)
+    if table is not None:
+        return table, "calibrated default"
+    if features is None:
+        raise FiascoError(f"no default D for backbone {settings.backbone_name}; pass --distance-threshold")
+    from fiasco_sim.learning.calibration import calibrate_threshold
+
+    cal = calibrate_threshold(features.X_train, features.y_train, n_pseudo=settings.n_pseudo, random_state=0)
+    return cal.threshold, "calibrated on the train split"
+
+
+LearnerFactory = Callable[[int], Any]
+
+
+def make_learners(settings: FSCILSettings, D: float) -> dict[str, LearnerFactory]:
+    """``name -> (random_state -> fresh estimator)`` for the learners of ``settings``; FIASco uses ``D``."""
+    from fiasco_sim.learning.baselines import BatchSVMClassifier, NearestClassMeanClassifier
+    from fiasco_sim.learning.fiasco import FIAScoClassifier
+
+    factories: dict[str, LearnerFactory] = {
+        "fiasco": lambda rs: FIAScoClassifier(distance_threshold=D, n_pseudo=settings.n_pseudo, random_state=rs),
+        "batch_svm": lambda rs: BatchSVMClassifier(),
+        "ncm": lambda rs: NearestClassMeanClassifier(),
+    }
+    return {name: factories[name] for name in settings.learners}
+
+
+def sessions(classes: np.ndarray, ways: int, seed: int) -> list[np.ndarray]:
+    """The classes of ``seed`` in shuffled order, cut into sessions of ``ways`` (last: remainder)."""
+    order = derive_rng(seed, "fscil", "class-order").permutation(np.asarray(classes))
+    return [order[i:i + ways] for i in range(0, order.size, ways)]
+
+
+def draw_shots(y: np.ndarray, session_classes: np.ndarray, shots: int, rng: np.random.Generator) -> np.ndarray:
+    """Indices of ``shots`` training examples of each class of the session (no repeats)."""
+    picks = []
+    for c in session_classes:
+        pool = np.flatnonzero(y == c)
+        if pool.size < shots:
+            raise FiascoError(f"class {c} has only {pool.size} training examples, fewer than shots={shots}")
+        picks.append(rng.choice(pool, size=shots, replace=False))
+    return np.concatenate(picks)
+
+
+def run_fscil(features: FeatureSplits, learners: Mapping[str, LearnerFactory], *, ways: int, shots: int,
+              seeds: Sequence[int], progress: bool = True) -> list[dict[str, Any]]:
+    """Rows ``(learner, seed, increment, n_classes_seen, accuracy)`` of every increment."""
+    from tqdm.auto import tqdm
+
+    classes = np.unique(features.y_train)
+    missing = np.setdiff1d(classes, np.unique(features.y_test))
+    if missing.size:
+        raise FiascoError(f"classes {missing[:5].tolist()} have training but no test examples")
+    n_sessions = math.ceil(classes.size / ways)
+    rows: list[dict[str, Any]] = []
+    bar = tqdm(total=len(seeds) * n_sessions * len(learners), desc="fscil", unit="update", disable=not progress)
+    with bar:
+        for seed in seeds:
+            plan = sessions(classes, ways, seed)
+            shot_rng = derive_rng(seed, "fscil", "shots")
+            batches = [draw_shots(features.y_train, s, shots, shot_rng) for s in plan]
+            for name, factory in learners.items():
+                learner = factory(int(derive_rng(seed, "fscil", "learner", name).integers(2**31)))
+                seen = np.empty(0, dtype=classes.dtype)
+                for t, (session_classes, idx) in enumerate(zip(plan, batches, strict=True)):
+                    learner.partial_fit(features.X_train[idx], features.y_train[idx])
+                    seen = np.concatenate([seen, session_classes])
+                    test = np.isin(features.y_test, seen)
+                    pred = learner.predict(features.X_test[test])
+                    rows.append({
+                        "learner": name, "seed": int(seed), "increment": t + 1,
+                        "n_classes_seen": int(seen.size),
+                        "accuracy": float(np.mean(pred == features.y_test[test])),
+                    })
+                    bar.update(1)
+    return rows
+
+
+def summarise(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per learner: mean and sample std (ddof=1; 0 for one seed) of average incremental accuracy."""
+    out = []
+    for name in dict.fromkeys(r["learner"] for r in rows):
+        per_seed: dict[int, list[float]] = {}
+        for r in rows:
+            if r["learner"] == name:
+                per_seed.setdefault(r["seed"], []).append(r["accuracy"])
+        avg = np.array([np.mean(v) for v in per_seed.values()])
+        std = float(np.std(avg, ddof=1)) if avg.size > 1 else 0.0
+        out.append({"learner": name, "mean": float(avg.mean()), "std": std, "n_seeds": int(avg.size)})
+    return out
+
+
+def _write_csv(path: Path, rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> None:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(columns))
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: (f"{r[k]:.6f}" if isinstance(r[k], float) else r[k]) for k in columns})
+
+
+def plot_curves(path: Path, rows: Sequence[Mapping[str, Any]], title: str) -> None:
+    """Accuracy after each increment, mean over seeds with a ±1σ band, one line per learner."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
+    for name in dict.fromkeys(r["learner"] for r in rows):
+        mine = [r for r in rows if r["learner"] == name]
+        seen = sorted({r["n_classes_seen"] for r in mine})
+        acc = np.array([[r["accuracy"] for r in mine if r["n_classes_seen"] == s] for s in seen], dtype=float)
+        mean = 100 * acc.mean(1)
+        std = 100 * acc.std(1, ddof=1) if acc.shape[1] > 1 else np.zeros_like(mean)
+        ax.plot(seen, mean, marker="o", ms=3, label=LEARNER_LABELS.get(name, name))
+        ax.fill_between(seen, mean - std, mean + std, alpha=0.2)
+    ax.set_xlabel("classes seen")
+    ax.set_ylabel("test accuracy on seen classes (%)")
+    ax.set_ylim(0, 100)
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+
+def write_outputs(out_dir: Path, rows: Sequence[Mapping[str, Any]], summary: Sequence[Mapping[str, Any]],
+                  title: str) -> dict[str, Path]:
+    """``fscil.csv``, ``summary.csv`` and ``fscil.png`` under ``out_dir``, each written atomically."""
+    paths = {"curves": out_dir / "fscil.csv", "summary": out_dir / "summary.csv", "plot": out_dir / "fscil.png"}
+    _write_csv(paths["curves"], rows, ("learner", "seed", "increment", "n_classes_seen", "accuracy"))
+    _write_csv(paths["summary"], summary, ("learner", "mean", "std", "n_seeds", "distance_threshold"))
+    plot_curves(paths["plot"], rows, title)
+    return paths
+
+
+def run_benchmark(settings: FSCILSettings, out_dir: Path | None = None, *, progress: bool = True
+                  ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Path]]:
+    """Validate, extract (or read cached) features, run all seeds, write outputs when ``out_dir``."""
+    settings.validate()
+    from fiasco_sim.perception.backbones import load_backbone
+
+    backbone = load_backbone(settings.backbone_name, threads=settings.threads)  # weights checked here
+    features = load_features(settings, backbone, progress=progress)
+    D, D_source = choose_distance_threshold(settings, features)
+    learners = make_learners(settings, D)
+    seeds = list(range(settings.first_seed, settings.first_seed + settings.seeds))
+    rows = run_fscil(features, learners, ways=settings.ways, shots=settings.shots, seeds=seeds, progress=progress)
+    summary = summarise(rows)
+    for r in summary:
+        r["distance_threshold"] = D if r["learner"] == "fiasco" else ""
+    paths: dict[str, Path] = {}
+    if out_dir is not None:
+        title = (f"{settings.ways}-way {settings.shots}-shot FSCIL, {features.description}\n"
+                 f"{settings.backbone_name}, D={D:.4g} ({D_source}), {len(seeds)} seeds")
+        paths = write_outputs(Path(out_dir), rows, summary, title)
+        paths["run"] = Path(out_dir) / "run.json"
+        write_json(paths["run"], {
+            "settings": dataclasses.asdict(settings), "backbone": backbone.name,
+            "weights_sha256": backbone.weights_hash, "distance_threshold": D,
+            "distance_threshold_source": D_source, "features": features.description, "seeds": seeds,
+            "summary": summary,
+        })
+    return rows, summary, paths

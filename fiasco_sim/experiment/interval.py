@@ -1,0 +1,71 @@
+"""The interval protocol (the paper's simulation): explore, collect, update, evaluate, re-rank.
+
+Each interval the robot explores for ``protocol.interval_s`` seconds of simulated time with
+the navigator (forces from the current ACS ordering). Containers within ``d_far`` of the
+robot's odometry pose are what it observes; a non-empty container within ``d_close`` of the
+robot's *true* position is collected (its whole stock of 5–9 examples, then it is empty
+until the next interval's restock). After the interval the learner is updated with the
+examples collected, evaluated on the fixed test set of all scene classes, and the classes
+are re-ranked for the navigator.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fiasco_sim.experiment.episode import Episode
+from fiasco_sim.experiment.record import EpisodeLog
+
+
+def run_interval(ep: Episode) -> EpisodeLog:
+    """Run the interval protocol on ``ep``; returns the filled log."""
+    proto = ep.protocol
+    log = EpisodeLog(x_unit="s")
+    env = ep.env
+    rng = ep.rng("containers")
+    positions = env.container_positions()
+    classes = env.container_classes()
+    d_far, d_close = ep.navigation.d_far, ep.navigation.d_close
+    lo, hi = proto.container_examples
+
+    env.reset()
+    ep.initial_training(log)
+    log.add_point(0.0, ep.evaluate())
+    ordering = ep.rank()
+    ep.navigator_reset(env.odometry_pose(), ordering)
+    ep.frame(log, ordering, force=True)
+
+    for k in range(proto.n_intervals):
+        stock = rng.integers(lo, hi + 1, size=len(positions))
+        t_end = (k + 1) * proto.interval_s
+        batch_X: list[np.ndarray] = []
+        batch_y: list[np.ndarray] = []
+        while env.time < t_end - 1e-9:
+            pose = env.odometry_pose()
+            distance = np.hypot(*(positions - env.true_pose()[:2]).T)  # what the sensors measure
+            visible = np.flatnonzero((distance <= d_far) & (stock > 0))
+            scan = env.range_scan()
+            command, diag = ep.navigate(env.time, pose, scan, env.observed_positions(visible),
+                                        classes[visible], visible)
+            moved = env.act(command, min(ep.control_dt, t_end - env.time))
+            log.distance_driven_m += moved
+            true_xy = env.true_pose()[:2]
+            reached = np.flatnonzero((np.hypot(*(positions - true_xy).T) <= d_close) & (stock > 0))
+            for c in reached:
+                n = int(stock[c])
+                stock[c] = 0
+                cls = int(classes[c])
+                batch_X.append(ep.instances.examples(env, int(c), cls, n))
+                batch_y.append(np.full(n, cls, dtype=np.int64))
+                log.count_examples(ep.class_name(cls), n)
+                ep.note_collection(int(c), cls, n)
+            ep.frame(log, ordering, diag=diag)
+        ep.update(log, env.time, batch_X, batch_y)
+        log.add_point(env.time, ep.evaluate())
+        ordering = ep.rank()
+        ep.set_ordering(ordering)
+        ep.progress(k + 1, proto.n_intervals, log)
+    log.sim_time_s = env.time
+    log.collisions = env.collision_count()
+    log.escapes, log.time_stuck_s = ep.navigation_counters()
+    return log

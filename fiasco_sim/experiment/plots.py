@@ -1,0 +1,105 @@
+"""Paper-style figures from run records: accuracy vs time with ±σ bands, and update cost.
+
+Matplotlib with the non-interactive Agg backend; every figure is written atomically.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fiasco_sim.experiment.aggregate import config_label, group_records, varying_positions
+from fiasco_sim.experiment.record import curve_arrays
+from fiasco_sim.storage import atomic_path
+
+_STYLE = {
+    "font.family": "serif",
+    "font.size": 9,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "legend.frameon": False,
+    "savefig.dpi": 200,
+}
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _x_axis(records: Sequence[Mapping[str, Any]], x: np.ndarray) -> tuple[np.ndarray, str]:
+    unit = records[0]["curve"]["x_unit"]
+    if unit == "s":
+        return x / 60.0, "simulated time (min)"
+    return x, "requests"
+
+
+def accuracy_figure(records: Sequence[Mapping[str, Any]], path: str | Path, title: str | None = None) -> Path:
+    """Accuracy vs simulated time (or requests): mean over seeds ±1 σ, one line per configuration."""
+    plt = _pyplot()
+    groups = group_records(records)
+    varying = varying_positions(list(groups))
+    with plt.rc_context(_STYLE):
+        fig, ax = plt.subplots(figsize=(5.0, 3.4))
+        for key, group in groups.items():
+            x, acc = curve_arrays(group)
+            xs, xlabel = _x_axis(group, x)
+            mean = 100 * acc.mean(axis=0)
+            std = 100 * acc.std(axis=0, ddof=1) if len(group) > 1 else np.zeros_like(mean)
+            (line,) = ax.plot(xs, mean, lw=1.4, label=f"{config_label(key, varying)} (n={len(group)})")
+            ax.fill_between(xs, mean - std, mean + std, color=line.get_color(), alpha=0.18, lw=0)
+            ax.set_xlabel(xlabel)
+        ax.set_ylabel("test accuracy (%)")
+        ax.set_ylim(bottom=0)
+        if title:
+            ax.set_title(title)
+        ax.legend(fontsize=7, loc="lower right")
+        fig.tight_layout()
+        return _save(fig, path)
+
+
+def cost_figure(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
+    """Train time per update vs simulated time (or requests): FIASco vs batch SVM, mean ±1 σ."""
+    plt = _pyplot()
+    by_learner: dict[str, list[Mapping[str, Any]]] = {}
+    for r in records:
+        if r["updates"] and r["timings"]["train_times_s"]:
+            by_learner.setdefault(str(r["labels"]["learner"]), []).append(r)
+    with plt.rc_context(_STYLE):
+        fig, ax = plt.subplots(figsize=(5.0, 3.2))
+        xlabel = "update"
+        for learner, group in sorted(by_learner.items()):
+            n = min(len(r["timings"]["train_times_s"]) for r in group)
+            times = np.asarray([r["timings"]["train_times_s"][:n] for r in group], dtype=float)
+            x = np.asarray([u["x"] for u in group[0]["updates"][:n]], dtype=float)
+            xs, xlabel = _x_axis(group, x)
+            mean = times.mean(axis=0)
+            std = times.std(axis=0, ddof=1) if len(group) > 1 else np.zeros_like(mean)
+            name = {"fiasco": "FIASco", "svm": "batch SVM"}.get(learner, learner)
+            (line,) = ax.plot(xs, mean, lw=1.4, label=f"{name} (n={len(group)})")
+            ax.fill_between(xs, np.maximum(mean - std, 0), mean + std, color=line.get_color(), alpha=0.18, lw=0)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("train time per update (s)")
+        ax.set_ylim(bottom=0)
+        ax.legend(fontsize=8, loc="upper left")
+        fig.tight_layout()
+        return _save(fig, path)
+
+
+def _save(fig: Any, path: str | Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png")
+    plt.close(fig)
+    return path

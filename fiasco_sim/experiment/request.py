@@ -1,0 +1,196 @@
+"""The request protocol (the paper's real-robot run): relocate, search, detect, choose, fetch.
+
+One request:
+
+1. **relocate** — turn once in place recording range scans, build the occupancy grid, pick a
+   random known-free end location 1.5–4 m away (seeded) and drive there with the navigator;
+2. **search** — sweep the head camera (pan angles ``SEARCH_PANS``), render, detect items
+   (the oracle detector on the segmentation render in ``dataset`` mode; the configured
+   detector on the RGB frame in ``camera`` mode);
+3. **classify** each detected container with the current learner;
+4. **choose** the most wanted predicted class weighted by distance: maximise
+   ``wanted(pred) / max(distance, d_close)`` with ``wanted = 1 - rank / n_classes`` (1 for the
+   top of the ACS ordering) — containers already fetched in the last request are skipped;
+5. **drive** there (only the chosen container is given to the navigator, as the target),
+   **point** at it, receive its **true label and** ``request_examples`` examples.
+
+The learner is updated after every request and evaluated at the start and every
+``eval_every`` requests (and after the last). A search that finds nothing relocates again
+(up to ``MAX_SEARCHES`` times) before the request is given up (counted in ``extra``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fiasco_sim.experiment.episode import Episode
+from fiasco_sim.experiment.record import EpisodeLog
+
+SEARCH_PANS = (-1.2, -0.6, 0.0, 0.6, 1.2)
+SEARCH_TILT = 0.35
+MAX_SEARCHES = 3
+
+
+def run_request(ep: Episode) -> EpisodeLog:
+    """Run the request protocol on ``ep``; returns the filled log."""
+    proto = ep.protocol
+    env = ep.env
+    log = EpisodeLog(x_unit="requests")
+    rng = ep.rng("relocate")
+    positions = env.container_positions()
+    classes = env.container_classes()
+    env.reset()
+    ep.initial_training(log)
+    log.add_point(0, ep.evaluate())
+    ordering = ep.rank()
+    ep.navigator_reset(env.odometry_pose(), ordering)
+    ep.frame(log, ordering, force=True)
+    last_fetched: int | None = None
+    given_up = 0
+    arrivals_missed = 0
+    for r in range(1, proto.n_requests + 1):
+        choice = None
+        for _ in range(MAX_SEARCHES):
+            _relocate(ep, log, rng, ordering)
+            choice = _search_and_choose(ep, log, ordering, positions, last_fetched)
+            if choice is not None:
+                break
+        if choice is None:
+            given_up += 1
+        else:
+            container, predicted = choice
+            arrived = _drive_to(ep, log, ordering, container, positions[container])
+            if not arrived:
+                arrivals_missed += 1
+            else:
+                item_xyz = env.container_point(container)
+                env.sim.point_at(item_xyz, instant=True)
+                cls = int(classes[container])
+                X = ep.instances.examples(env, container, cls, proto.request_examples)
+                log.count_examples(ep.class_name(cls), X.shape[0])
+                ep.note_collection(container, cls, X.shape[0], predicted=predicted)
+                ep.update(log, r, [X], [np.full(X.shape[0], cls, dtype=np.int64)])
+                last_fetched = container
+                ordering = ep.rank()
+                ep.set_ordering(ordering)
+        if r % proto.eval_every == 0 or r == proto.n_requests:
+            log.add_point(r, ep.evaluate())
+        ep.progress(r, proto.n_requests, log)
+    log.sim_time_s = env.time
+    log.collisions = env.collision_count()
+    log.escapes, log.time_stuck_s = ep.navigation_counters()
+    log.extra.update({"requests_given_up": given_up, "targets_not_reached": arrivals_missed})
+    return log
+
+
+def _scan_turn(ep: Episode, log: EpisodeLog) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Turn once in place, recording (odometry pose, distances, angles) every control step."""
+    env = ep.env
+    speed = ep.navigation.scan_turn_speed
+    scans = []
+    turned, last = 0.0, None
+    limit = env.time + 2.5 * 2 * math.pi / speed
+    while turned < 2 * math.pi and env.time < limit:
+        pose = env.odometry_pose()
+        d, a = env.range_scan()
+        scans.append((pose.copy(), d, a))
+        if last is not None:
+            turned += abs(math.remainder(pose[2] - last, 2 * math.pi))
+        last = float(pose[2])
+        log.distance_driven_m += env.act((0.0, 0.0, speed), ep.control_dt)
+        ep.frame(log, ep.ordering)
+    env.stop()
+    return scans
+
+
+def _relocate(ep: Episode, log: EpisodeLog, rng: np.random.Generator, ordering: np.ndarray) -> None:
+    """Scan, choose a free end location 1.5–4 m away, drive there."""
+    from fiasco_sim.navigation.occupancy import OccupancyGrid
+
+    nav = ep.navigation
+    env = ep.env
+    scans = _scan_turn(ep, log)
+    pose = env.odometry_pose()
+    grid = OccupancyGrid.from_scans(scans, nav.cell_size, nav.robot_radius, nav.scan_max_range,
+                                    center=pose[:2], half_extent=nav.scan_max_range + 1.0,
+                                    unknown_is_free=False)
+    cx, cy = grid.cell_centers()
+    free = (grid.state == 1) & ~grid.blocked
+    dist = np.hypot(cx - pose[0], cy - pose[1])
+    cand = np.flatnonzero(free & (dist >= 1.5) & (dist <= 4.0))
+    if cand.size == 0:
+        cand = np.flatnonzero(free & (dist >= 0.5))
+    if cand.size == 0:
+        return
+    k = int(rng.choice(cand))
+    goal = np.array([cx.ravel()[k], cy.ravel()[k]])
+    _drive_to(ep, log, ordering, None, goal, odometry_goal=True)
+
+
+def _search_and_choose(ep: Episode, log: EpisodeLog, ordering: np.ndarray, positions: np.ndarray,
+                       last_fetched: int | None) -> tuple[int, int] | None:
+    """Sweep the head, detect and classify; the (container, predicted class) to fetch, if any."""
+    env = ep.env
+    seen: dict[int, tuple[int, float]] = {}  # container -> (predicted class, distance)
+    for pan in SEARCH_PANS:
+        env.sim.set_head(pan, SEARCH_TILT, instant=True)
+        frame = env.look(need_rgb=ep.instances.needs_rgb)
+        for det in ep.detector.detect(frame.rgb, frame.item_map):
+            container = env.container_of_item(det.item_id) if det.item_id is not None else None
+            if container is None or container in seen or container == last_fetched:
+                continue
+            cls = int(env.container_classes()[container])
+            X = ep.instances.detection_features(env, container, cls, frame.rgb, det.box)
+            predicted = int(ep.learner.predict(X)[0]) if hasattr(ep.learner, "classes_") else -1
+            distance = float(np.hypot(*(positions[container] - env.true_pose()[:2])))
+            seen[container] = (predicted, distance)
+        ep.frame(log, ordering, detections=seen, force=True)
+    env.sim.set_head(0.0, 0.0, instant=True)
+    if not seen:
+        return None
+    rank = {int(c): i for i, c in enumerate(ordering)}
+    n = max(len(ordering), 1)
+    best, best_score = None, -math.inf
+    for container in sorted(seen):
+        predicted, distance = seen[container]
+        wanted = 1.0 - rank.get(predicted, 0) / n  # an untrained learner (-1) wants everything
+        score = wanted / max(distance, ep.navigation.d_close)
+        if score > best_score:
+            best, best_score = container, score
+    assert best is not None
+    return best, seen[best][0]
+
+
+def _drive_to(ep: Episode, log: EpisodeLog, ordering: np.ndarray, container: int | None,
+              goal: np.ndarray, odometry_goal: bool = False) -> bool:
+    """Drive to container ``container`` (or the free point ``goal``) until within reach or timeout.
+
+    The navigator sees only the target, labelled with the most wanted class (so every mode,
+    the reactive field included, is pulled towards it). Returns whether it arrived.
+    """
+    env = ep.env
+    nav = ep.navigation
+    reach = nav.d_close if container is not None else max(nav.arrival_tolerance, 0.3)
+    deadline = env.time + ep.protocol.request_timeout_s
+    pull = np.array([int(ordering[0]) if len(ordering) else 0], dtype=np.int64)
+    target_id = -1 if container is None else int(container)
+    ep.navigator.reset(env.odometry_pose(), env.time)
+    while env.time < deadline:
+        true_xy = env.true_pose()[:2]
+        if odometry_goal:
+            believed = goal[None, :]
+            reached = float(np.hypot(*(env.odometry_pose()[:2] - goal))) <= reach
+        else:
+            believed = env.observed_positions(np.array([container]))
+            reached = float(np.hypot(*(true_xy - goal))) <= reach
+        if reached:
+            env.stop()
+            return True
+        command, diag = ep.navigate(env.time, env.odometry_pose(), env.range_scan(), believed, pull,
+                                    np.array([target_id]), target=(target_id, believed[0]))
+        log.distance_driven_m += env.act(command, ep.control_dt)
+        ep.frame(log, ordering, diag=diag)
+    env.stop()
+    return False

@@ -1,0 +1,273 @@
+"""Sweeps: a grid of runs (task × source × learner × ACS × navigation × seed) in parallel.
+
+Each run's record is written atomically to ``OUT/runs/<run id>/record.json`` by the driver as
+soon as the run finishes, so a sweep killed at any moment leaves only complete records; a
+restarted sweep skips runs whose valid record already exists (and removes temporary files a
+kill left behind). After the grid, ``OUT/summary.csv`` (mean, std and 95 % CI of average
+incremental and final accuracy per configuration) and ``OUT/accuracy.png`` are written.
+
+Backends: ``process`` (``concurrent.futures.ProcessPoolExecutor`` with the ``spawn`` start
+method, one thread per worker) and ``ray`` (an optional extra; ``--address`` of a cluster).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import importlib
+import importlib.util
+import multiprocessing
+import os
+import re
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from fiasco_sim.errors import FiascoError
+from fiasco_sim.experiment.aggregate import summary_rows, write_summary_csv
+from fiasco_sim.experiment.record import RECORD_NAME, read_record, write_record
+from fiasco_sim.storage import write_json
+
+DEFAULT_RUNNER = "fiasco_sim.experiment.runner:execute"
+BACKENDS = ("process", "ray")
+_SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep: task, labels, seed and extra ``--set`` overrides."""
+
+    task: str
+    learner: str
+    acs: str
+    nav: str
+    seed: int
+    source: str = "dataset"
+    overrides: tuple[str, ...] = ()
+
+    @property
+    def run_id(self) -> str:
+        """A file-name-safe id unique within a sweep."""
+        stem = Path(self.task).stem if self.task.endswith(".toml") else self.task
+        parts = [stem, self.source, self.learner, self.acs, self.nav, f"s{self.seed}"]
+        return _SAFE.sub("_", "-".join(parts))
+
+    def labels(self) -> dict[str, Any]:
+        return {"learner": self.learner, "acs": self.acs, "nav": self.nav, "source": self.source}
+
+
+@dataclass
+class SweepResult:
+    """What a sweep did: run ids completed now, skipped (already done), failed (with messages)."""
+
+    out: Path
+    completed: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    failed: dict[str, str] = field(default_factory=dict)
+    summary_csv: Path | None = None
+    accuracy_png: Path | None = None
+
+
+def plan_runs(task: str, *, learners: Sequence[str], acs: Sequence[str], navs: Sequence[str],
+              seeds: Sequence[int], sources: Sequence[str] = ("dataset",),
+              overrides: Sequence[str] = ()) -> list[RunSpec]:
+    """The grid, in a fixed order; learner/strategy pairs that cannot work are left out
+    (cluster-statistic strategies need FIASco, ``redistrict`` the batch SVM)."""
+    from fiasco_sim.experiment.config import compatible
+
+    if not seeds:
+        raise FiascoError("a sweep needs at least one seed")
+    runs = []
+    for source in sources:
+        for learner in learners:
+            for strategy in acs:
+                if not compatible(learner, strategy):
+                    continue
+                for nav in navs:
+                    for seed in seeds:
+                        runs.append(RunSpec(task, learner, strategy, nav, int(seed), source, tuple(overrides)))
+    if not runs:
+        raise FiascoError("the sweep grid is empty: no learner/strategy pair is compatible "
+                          "(cluster strategies need fiasco, redistrict needs svm)")
+    return runs
+
+
+def record_dir(out: Path, spec: RunSpec) -> Path:
+    return Path(out) / "runs" / spec.run_id
+
+
+def _matches(record: Mapping[str, Any], spec: RunSpec) -> bool:
+    labels = record.get("labels", {})
+    return record.get("seed") == spec.seed and all(labels.get(k) == v for k, v in spec.labels().items())
+
+
+def finished_record(out: Path, spec: RunSpec) -> dict[str, Any] | None:
+    """The valid record of ``spec`` already in ``out`` (``None``: the run must (re)run)."""
+    record = read_record(record_dir(out, spec) / RECORD_NAME)
+    return record if record is not None and _matches(record, spec) else None
+
+
+def remove_partial_files(out: Path) -> list[Path]:
+    """Delete temporary files that a killed sweep left (``.record.json.*.tmp.json`` …)."""
+    removed = []
+    runs = Path(out) / "runs"
+    if runs.is_dir():
+        for tmp in runs.glob("*/.*.tmp*"):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    for tmp in Path(out).glob(".*.tmp*"):
+        tmp.unlink(missing_ok=True)
+        removed.append(tmp)
+    return removed
+
+
+def resolve_runner(name: str) -> Callable[[RunSpec, Path | None], dict[str, Any]]:
+    """Import ``module:function`` (a run function taking (spec, run_dir) and returning a record)."""
+    module_name, _, attr = name.partition(":")
+    try:
+        return getattr(importlib.import_module(module_name), attr)
+    except (ImportError, AttributeError) as exc:
+        raise FiascoError(f"cannot import run function {name!r}: {exc}") from None
+
+
+def _init_worker(threads: int) -> None:
+    """Worker set-up (before torch/mujoco import): one thread each, so workers do not oversubscribe."""
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_NUM_THREADS", "FIASCO_THREADS"):
+        os.environ[var] = str(threads)
+
+
+def _execute(runner: str, spec: RunSpec, run_dir: str | None) -> dict[str, Any]:
+    fn = resolve_runner(runner)
+    return fn(spec, Path(run_dir) if run_dir else None)
+
+
+def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, backend: str = "process",
+              address: str | None = None, runner: str = DEFAULT_RUNNER, progress: bool = True,
+              check: Callable[[RunSpec], Any] | None = None) -> SweepResult:
+    """Run every spec of ``runs`` not already finished in ``out``, then summarise all of them.
+
+    ``check`` (e.g. the runner's config resolution) is applied to every spec before anything is
+    started or written, so a bad grid fails with one error and leaves ``out`` untouched.
+    """
+    from tqdm import tqdm
+
+    if backend not in BACKENDS:
+        raise FiascoError(f"unknown sweep backend {backend!r}; choose one of: {', '.join(BACKENDS)}")
+    if not isinstance(workers, int) or workers < 1:
+        raise FiascoError(f"--workers must be a positive integer, got {workers!r}")
+    if backend == "ray" and importlib.util.find_spec("ray") is None:
+        raise FiascoError("the ray backend needs Ray: pip install 'fiasco-sim[ray]' (an optional extra)")
+    ids = [s.run_id for s in runs]
+    if len(set(ids)) != len(ids):
+        raise FiascoError("the sweep grid has duplicate runs (repeated seeds or strategies?)")
+    if check is not None:
+        for spec in runs:
+            check(spec)
+    resolve_runner(runner)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    remove_partial_files(out)
+    write_json(out / "sweep.json", {"runner": runner, "runs": [
+        {"run_id": s.run_id, "task": s.task, **s.labels(), "seed": s.seed, "overrides": list(s.overrides)}
+        for s in runs]})
+
+    result = SweepResult(out=out)
+    todo = []
+    for spec in runs:
+        if finished_record(out, spec) is not None:
+            result.skipped.append(spec.run_id)
+        else:
+            todo.append(spec)
+
+    bar = tqdm(total=len(runs), initial=len(result.skipped), desc="sweep", unit="run", disable=not progress)
+
+    def finish(spec: RunSpec, record: dict[str, Any] | None, error: BaseException | None) -> None:
+        if error is not None:
+            result.failed[spec.run_id] = f"{type(error).__name__}: {error}".splitlines()[0]
+        else:
+            write_record(record_dir(out, spec), record)
+            result.completed.append(spec.run_id)
+        bar.update(1)
+
+    try:
+        if backend == "ray":
+            _run_ray(todo, out, runner, address, finish)
+        elif workers == 1:
+            for spec in todo:
+                try:
+                    record = _execute(runner, spec, str(record_dir(out, spec)))
+                except Exception as exc:  # one failed run must not lose the others
+                    finish(spec, None, exc)
+                else:
+                    finish(spec, record, None)
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            with cf.ProcessPoolExecutor(max_workers=min(workers, max(1, len(todo))), mp_context=ctx,
+                                        initializer=_init_worker, initargs=(1,)) as pool:
+                futures = {pool.submit(_execute, runner, spec, str(record_dir(out, spec))): spec for spec in todo}
+                for fut in cf.as_completed(futures):
+                    spec = futures[fut]
+                    exc = fut.exception()
+                    finish(spec, None if exc else fut.result(), exc)
+    finally:
+        bar.close()
+
+    summarise(out, runs, result)
+    return result
+
+
+def _run_ray(todo: Sequence[RunSpec], out: Path, runner: str, address: str | None,
+             finish: Callable[[RunSpec, dict[str, Any] | None, BaseException | None], None]) -> None:
+    import ray
+
+    ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    remote = ray.remote(num_cpus=1)(_execute)
+    pending = {remote.remote(runner, spec, None): spec for spec in todo}
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        ref = done[0]
+        spec = pending.pop(ref)
+        try:
+            record = ray.get(ref)
+        except Exception as exc:
+            finish(spec, None, exc)
+        else:
+            finish(spec, record, None)
+
+
+def collect_records(out: Path, runs: Iterable[RunSpec] | None = None) -> list[dict[str, Any]]:
+    """Valid records of ``runs`` in ``out`` (all records under ``out`` when ``runs`` is None)."""
+    out = Path(out)
+    if runs is None:
+        records = [read_record(p) for p in sorted(out.rglob(RECORD_NAME))]
+    else:
+        records = [finished_record(out, s) for s in runs]
+    return [r for r in records if r is not None]
+
+
+def summarise(out: Path, runs: Sequence[RunSpec] | None, result: SweepResult | None = None) -> SweepResult:
+    """Write ``summary.csv`` and ``accuracy.png`` for the finished runs of the grid."""
+    from fiasco_sim.experiment.plots import accuracy_figure
+
+    result = result or SweepResult(out=Path(out))
+    records = collect_records(out, runs)
+    if not records:
+        return result
+    result.summary_csv = write_summary_csv(Path(out) / "summary.csv", summary_rows(records))
+    units = {r["curve"]["x_unit"] for r in records}
+    plotted = [r for r in records if r["curve"]["x_unit"] == sorted(units)[0]]
+    result.accuracy_png = accuracy_figure(plotted, Path(out) / "accuracy.png", title=plotted[0]["task"])
+    return result
+
+
+def parse_list(text: str, choices: Sequence[str], what: str) -> list[str]:
+    """``all`` or a comma list, each a member of ``choices`` (one-line error otherwise)."""
+    if text.strip() == "all":
+        return list(choices)
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise FiascoError(f"empty {what} list")
+    for item in items:
+        if item not in choices:
+            raise FiascoError(f"unknown {what} {item!r}; choose one of: {', '.join(choices)} (or all)")
+    return items

@@ -1,0 +1,261 @@
+"""Active class selection: turn a learner's state into an ordering of classes, most wanted first.
+
+Strategies (DESIGN.md §3.4):
+
+* ``low_class_weight`` — fewest examples seen first;
+* ``low_cluster_weight`` — lowest mean cluster weight (examples per cluster) first;
+* ``low_cluster_variance`` / ``high_cluster_variance`` — lowest / highest mean cluster variance
+  (mean over a class's clusters of the per-dimension population variance; singletons count 0);
+* ``uniform`` — a fresh random order at every call;
+* ``redistrict`` — for the batch SVM: classes whose cross-validated predictions change most
+  when the latest batch is added are wanted most (see :class:`RedistrictStrategy`).
+
+Every strategy ranks **all** classes it is given (the scene's classes). Classes the learner has
+not seen come first under every statistic-based strategy (in random order among themselves).
+Ties — equal statistics, or unseen classes — are broken by a random draw from the strategy's
+own generator ``derive_rng(random_state, "acs", name)``, never by class index; a fresh draw is
+made at each call, so the stream advances identically for a given seed and call sequence.
+
+Statistics come from the learner's cluster space (``cluster_space_``, FIASco). ``low_class_weight``
+also works for the baselines (from their stored labels or class counts); the cluster-based
+strategies raise a FiascoError for a learner without clusters rather than invent statistics.
+Use :meth:`StatisticStrategy.rank_statistics` to rank a plain table of numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from fiasco_sim.errors import FiascoError
+from fiasco_sim.learning.clusters import ClassStatistics
+from fiasco_sim.learning.linear_svm import LinearSVM
+from fiasco_sim.learning.validation import label_key
+from fiasco_sim.seeding import derive_rng
+
+STRATEGIES = (
+    "low_class_weight",
+    "low_cluster_weight",
+    "low_cluster_variance",
+    "high_cluster_variance",
+    "uniform",
+    "redistrict",
+)
+
+# statistic name, sign (+1: low value wanted first, -1: high value wanted first)
+_STATISTIC_RULES: dict[str, tuple[str, float]] = {
+    "low_class_weight": ("class_weight", 1.0),
+    "low_cluster_weight": ("mean_cluster_weight", 1.0),
+    "low_cluster_variance": ("mean_cluster_variance", 1.0),
+    "high_cluster_variance": ("mean_cluster_variance", -1.0),
+}
+
+
+def _check_classes(classes: object) -> list[object]:
+    arr = np.asarray(classes)
+    if arr.ndim != 1 or arr.size == 0:
+        raise FiascoError(f"classes to rank must be a non-empty 1-D list of labels, got shape {arr.shape}")
+    keys = [label_key(c) for c in arr]
+    if len(set(keys)) != len(keys):
+        raise FiascoError("classes to rank contain duplicate labels")
+    return keys
+
+
+class Strategy:
+    """Base: ``rank(learner, classes) -> ndarray`` of the classes, most wanted first."""
+
+    name = ""
+
+    def __init__(self, random_state: int | None = 0) -> None:
+        if random_state is not None and (
+            isinstance(random_state, bool) or not isinstance(random_state, (int, np.integer)) or random_state < 0
+        ):
+            raise FiascoError(f"random_state must be a non-negative int or None, got {random_state!r}")
+        self.random_state = 0 if random_state is None else int(random_state)
+        self._rng = derive_rng(int(self.random_state), "acs", self.name)
+
+    def rank(self, learner: object, classes: Sequence[object] | np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _order(self, keys: list[object], primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
+        """Sort by ``primary`` then ``secondary`` ascending; remaining ties by a fresh random draw."""
+        tie_break = self._rng.random(len(keys))
+        order = np.lexsort((tie_break, secondary, primary))
+        out = np.empty(len(keys), dtype=object)
+        out[:] = keys
+        ranked = out[order]
+        try:
+            return ranked.astype(np.asarray(keys).dtype)
+        except (TypeError, ValueError):
+            return ranked
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, random_state={self.random_state!r})"
+
+
+class StatisticStrategy(Strategy):
+    """Order by one class statistic (low or high first); unseen classes first."""
+
+    def __init__(self, name: str, random_state: int | None = 0) -> None:
+        self.name = name
+        self.statistic, self.sign = _STATISTIC_RULES[name]
+        super().__init__(random_state)
+
+    def rank(self, learner: object, classes: Sequence[object] | np.ndarray) -> np.ndarray:
+        return self.rank_statistics(learner_statistics(learner, self.statistic), classes)
+
+    def rank_statistics(
+        self, table: Mapping[object, ClassStatistics | Mapping[str, float] | float], classes: Sequence[object] | np.ndarray
+    ) -> np.ndarray:
+        """Rank ``classes`` from a table label -> statistics (ClassStatistics, dict or the number itself)."""
+        keys = _check_classes(classes)
+        table = {label_key(k): v for k, v in table.items()}
+        seen = np.array([k in table for k in keys])
+        values = np.zeros(len(keys))
+        for i, k in enumerate(keys):
+            if seen[i]:
+                values[i] = self.sign * _statistic_value(table[k], self.statistic)
+        return self._order(keys, seen.astype(np.float64), np.where(seen, values, 0.0))
+
+
+def _statistic_value(entry: object, statistic: str) -> float:
+    if isinstance(entry, ClassStatistics):
+        value = getattr(entry, statistic)
+    elif isinstance(entry, Mapping):
+        if statistic not in entry:
+            raise FiascoError(f"statistics entry lacks {statistic!r} (has {sorted(entry)})")
+        value = entry[statistic]
+    else:
+        value = entry
+    value = float(value)
+    if not np.isfinite(value):
+        raise FiascoError(f"statistic {statistic} is not finite: {value}")
+    return value
+
+
+def learner_statistics(learner: object, statistic: str) -> dict[object, ClassStatistics | float]:
+    """The per-class table a statistic strategy reads from ``learner`` (empty before any fit)."""
+    space = getattr(learner, "cluster_space_", None)
+    if space is not None:
+        return dict(space.class_statistics())
+    if not hasattr(learner, "classes_"):
+        if hasattr(learner, "partial_fit"):
+            return {}  # an unfitted learner: every class is unseen
+        raise FiascoError(f"cannot rank classes from a {type(learner).__name__}: not a learner")
+    if statistic == "class_weight":
+        return {label_key(c): float(n) for c, n in zip(learner.classes_, _class_counts(learner), strict=True)}
+    raise FiascoError(
+        f"{statistic} needs cluster statistics, which {type(learner).__name__} does not keep; "
+        "use FIAScoClassifier, or the strategies low_class_weight, uniform or redistrict"
+    )
+
+
+def _class_counts(learner: object) -> np.ndarray:
+    if hasattr(learner, "counts_"):
+        return np.asarray(learner.counts_)
+    if hasattr(learner, "y_"):
+        return np.array([np.count_nonzero(learner.y_ == c) for c in learner.classes_])
+    raise FiascoError(f"{type(learner).__name__} keeps no class counts")
+
+
+class UniformStrategy(Strategy):
+    """A fresh uniformly random order of the classes at every call (own seeded stream)."""
+
+    name = "uniform"
+
+    def rank(self, learner: object, classes: Sequence[object] | np.ndarray) -> np.ndarray:
+        keys = _check_classes(classes)
+        zeros = np.zeros(len(keys))
+        return self._order(keys, zeros, zeros)
+
+
+class RedistrictStrategy(Strategy):
+    """Redistricting (Lomasky et al., 2007) for :class:`~fiasco_sim.learning.baselines.BatchSVMClassifier`.
+
+    Let O be the examples stored before the latest ``partial_fit`` and B the latest batch. O is
+    split into ``n_folds`` seeded folds; for each fold F two linear SVMs (the learner's C and
+    solver) are trained, on O∖F and on (O∖F) ∪ B, and both predict F. A class's score is the
+    fraction of its examples in O whose prediction changed. Highest score is wanted first.
+    Unseen classes come first; classes seen only in B (no examples in O) score 1 (all that is
+    known about them is new); before any second update every seen class ties (random order).
+    """
+
+    name = "redistrict"
+
+    def __init__(self, random_state: int | None = 0, n_folds: int = 3) -> None:
+        super().__init__(random_state)
+        if n_folds < 2:
+            raise FiascoError(f"redistrict needs n_folds >= 2, got {n_folds}")
+        self.n_folds = n_folds
+
+    def rank(self, learner: object, classes: Sequence[object] | np.ndarray) -> np.ndarray:
+        keys = _check_classes(classes)
+        return self.rank_scores(self.scores(learner), keys)
+
+    def rank_scores(self, scores: Mapping[object, float], classes: Sequence[object] | np.ndarray) -> np.ndarray:
+        """Rank ``classes`` from a table label -> redistricting score (higher: more wanted)."""
+        keys = _check_classes(classes)
+        scores = {label_key(k): float(v) for k, v in scores.items()}
+        seen = np.array([k in scores for k in keys])
+        values = np.array([-scores[k] if s else 0.0 for k, s in zip(keys, seen, strict=True)])
+        return self._order(keys, seen.astype(np.float64), values)
+
+    def scores(self, learner: object) -> dict[object, float]:
+        """Redistricting score of every class the learner has seen."""
+        if not hasattr(learner, "classes_"):
+            return {}
+        if not (hasattr(learner, "X_") and hasattr(learner, "n_before_update_")):
+            raise FiascoError(
+                f"redistrict needs the stored training data of BatchSVMClassifier; "
+                f"{type(learner).__name__} keeps none"
+            )
+        X, y, n_old = learner.X_, learner.y_, learner.n_before_update_
+        classes = learner.classes_
+        old_y = y[:n_old]
+        result = {label_key(c): 1.0 for c in classes}
+        if n_old == 0:
+            return {k: 0.0 for k in result}
+        old_classes = np.unique(old_y)
+        if n_old < self.n_folds or old_classes.size < 2:
+            for c in old_classes:
+                result[label_key(c)] = 0.0
+            return result
+        fold = self._rng.permutation(n_old) % self.n_folds
+        changed = np.zeros(n_old, dtype=bool)
+        new_X, new_y = X[n_old:], y[n_old:]
+        for f in range(self.n_folds):
+            held = fold == f
+            train_X, train_y = X[:n_old][~held], old_y[~held]
+            before = _fit_predict(learner, train_X, train_y, X[:n_old][held], classes)
+            after = _fit_predict(
+                learner, np.concatenate([train_X, new_X]), np.concatenate([train_y, new_y]), X[:n_old][held], classes
+            )
+            changed[held] = before != after
+        for c in old_classes:
+            result[label_key(c)] = float(changed[old_y == c].mean())
+        return result
+
+
+def _fit_predict(learner: object, X: np.ndarray, y: np.ndarray, X_test: np.ndarray, classes: np.ndarray) -> np.ndarray:
+    present, index = np.unique(y, return_inverse=True)
+    solver = getattr(learner, "solver", "gram")
+    if solver == "auto":
+        solver = "gram" if X.shape[0] <= 6000 else "svc"
+    svm = LinearSVM(C=getattr(learner, "C", 1.0), solver=solver).fit(X, index, n_classes=present.size)
+    return present[svm.predict(X_test)]
+
+
+def make_strategy(name: str, random_state: int | None = 0, **kwargs: object) -> Strategy:
+    """The ACS strategy called ``name`` (one of :data:`STRATEGIES`), seeded by ``random_state``."""
+    if name in _STATISTIC_RULES:
+        if kwargs:
+            raise FiascoError(f"strategy {name} takes no options, got {sorted(kwargs)}")
+        return StatisticStrategy(name, random_state)
+    if name == "uniform":
+        if kwargs:
+            raise FiascoError(f"strategy uniform takes no options, got {sorted(kwargs)}")
+        return UniformStrategy(random_state)
+    if name == "redistrict":
+        return RedistrictStrategy(random_state, **kwargs)  # type: ignore[arg-type]
+    raise FiascoError(f"unknown ACS strategy {name!r}; choose one of {', '.join(STRATEGIES)}")

@@ -1,0 +1,94 @@
+"""What every incremental learner shares: label bookkeeping, input checks, predict/score.
+
+Subclasses implement ``_reset()``, ``_update(X, y_index, new_label_mask)`` and
+``_class_scores(X) -> (n, n_classes)``; ``classes_`` is the sorted array of every label seen.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+
+from fiasco_sim.errors import FiascoError
+from fiasco_sim.learning.validation import check_features, check_fitted, check_labels
+
+
+class IncrementalClassifier(ClassifierMixin, BaseEstimator):
+    """Base of the FIASco, batch-SVM and nearest-class-mean learners (scikit-learn API)."""
+
+    def fit(self, X: object, y: object) -> IncrementalClassifier:
+        """Forget everything, then learn from ``(X, y)`` as one increment."""
+        for attr in [a for a in vars(self) if a.endswith("_") and not a.startswith("__")]:
+            delattr(self, attr)
+        return self.partial_fit(X, y)
+
+    def partial_fit(self, X: object, y: object, classes: object = None) -> IncrementalClassifier:
+        """Learn one increment ``(X, y)``; labels may be new or return from earlier increments.
+
+        ``classes`` (scikit-learn's partial_fit argument) is optional here: the label set
+        grows as labels arrive; when given, every label of ``y`` must be in it.
+        """
+        start = time.perf_counter()
+        X = check_features(X, getattr(self, "n_features_in_", None))
+        y = check_labels(y, X.shape[0])
+        if classes is not None:
+            unknown = np.setdiff1d(y, np.asarray(classes))
+            if unknown.size:
+                raise FiascoError(f"labels {unknown[:5].tolist()} of y are not in the given classes")
+        self._check_params()
+        if not hasattr(self, "classes_"):
+            self._reset()
+            self.n_features_in_ = X.shape[1]
+            self.n_updates_ = 0
+            old = np.empty(0, dtype=y.dtype)
+        else:
+            old = self.classes_
+            if (old.dtype.kind in "US") != (y.dtype.kind in "US"):
+                raise FiascoError(
+                    f"y holds {y.dtype.kind in 'US' and 'string' or 'integer'} labels but earlier "
+                    f"increments used {old.dtype.kind in 'US' and 'string' or 'integer'} labels"
+                )
+        classes = np.unique(np.concatenate([old, y]))
+        self.classes_ = classes
+        self._update(X, np.searchsorted(classes, y), old)
+        self.n_updates_ += 1
+        self.last_update_seconds_ = time.perf_counter() - start
+        return self
+
+    def decision_function(self, X: object) -> np.ndarray:
+        """Per-class scores ``(n_samples, n_classes)`` in the order of ``classes_`` (higher: likelier)."""
+        check_fitted(self)
+        X = check_features(X, self.n_features_in_)
+        return self._class_scores(X)
+
+    def predict(self, X: object) -> np.ndarray:
+        """Predicted labels (from ``classes_``)."""
+        check_fitted(self)
+        X = check_features(X, self.n_features_in_)
+        return self.classes_[self._predict_index(X)]
+
+    def _predict_index(self, X: np.ndarray) -> np.ndarray:
+        return np.argmax(self._class_scores(X), axis=1)
+
+    def class_index(self, label: object) -> int:
+        """Index of ``label`` in ``classes_`` (FiascoError if the learner never saw it)."""
+        check_fitted(self)
+        pos = int(np.searchsorted(self.classes_, label))
+        if pos >= self.classes_.size or self.classes_[pos] != label:
+            raise FiascoError(f"unknown class label {label!r}: {type(self).__name__} has not seen it")
+        return pos
+
+    # -- subclass hooks -----------------------------------------------------------------------
+    def _check_params(self) -> None:
+        """Validate hyper-parameters (called by every partial_fit, as scikit-learn does)."""
+
+    def _reset(self) -> None:
+        raise NotImplementedError
+
+    def _update(self, X: np.ndarray, y_index: np.ndarray, old_classes: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _class_scores(self, X: np.ndarray) -> np.ndarray:
+        raise NotImplementedError

@@ -1,0 +1,95 @@
+"""Baseline learners with the FIASco API: batch SVM (the paper's "SVM" rows) and nearest class mean."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fiasco_sim.errors import FiascoError
+from fiasco_sim.learning.base import IncrementalClassifier
+from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
+from fiasco_sim.learning.validation import check_positive
+
+# Above this many stored examples the ``auto`` solver stops precomputing the n×n Gram matrix
+# (float64: 6,000² × 8 B = 288 MB) and lets libsvm evaluate the linear kernel itself.
+GRAM_LIMIT = 6000
+
+
+class BatchSVMClassifier(IncrementalClassifier):
+    """Keeps every feature vector seen and retrains a linear SVM on all of them at each update.
+
+    Stored vectors are float32 (as backbones produce them). ``solver="auto"`` uses the exact
+    Gram-matrix solver up to ``GRAM_LIMIT`` stored examples and libsvm's linear kernel beyond.
+    """
+
+    def __init__(self, C: float = 1.0, solver: str = "auto") -> None:
+        self.C = C
+        self.solver = solver
+
+    def _check_params(self) -> None:
+        check_positive(self.C, "C")
+        if self.solver != "auto" and self.solver not in SOLVERS:
+            raise FiascoError(f"unknown SVM solver {self.solver!r}; choose auto or one of {', '.join(SOLVERS)}")
+
+    def _reset(self) -> None:
+        self.X_ = np.empty((0, self.n_features_in_ if hasattr(self, "n_features_in_") else 0), dtype=np.float32)
+        self.y_ = np.empty(0)
+
+    def _update(self, X: np.ndarray, y_index: np.ndarray, old_classes: np.ndarray) -> None:
+        labels = self.classes_[y_index]
+        self.n_before_update_ = int(self.X_.shape[0])  # the examples stored before this batch
+        self.X_ = np.concatenate([self.X_.reshape(-1, X.shape[1]), X.astype(np.float32)])
+        self.y_ = labels if self.y_.size == 0 else np.concatenate([self.y_, labels])
+        solver = self.solver
+        if solver == "auto":
+            solver = "gram" if self.X_.shape[0] <= GRAM_LIMIT else "svc"
+        self.svm_ = LinearSVM(C=self.C, solver=solver).fit(
+            self.X_, np.searchsorted(self.classes_, self.y_), n_classes=self.classes_.size
+        )
+
+    def _class_scores(self, X: np.ndarray) -> np.ndarray:
+        return self.svm_.decision_function(X)
+
+    def _predict_index(self, X: np.ndarray) -> np.ndarray:
+        return self.svm_.predict(X)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held: every stored feature vector and label plus the SVM weights."""
+        if not hasattr(self, "X_"):
+            return 0
+        return int(self.X_.nbytes + self.y_.nbytes) + (self.svm_.nbytes if hasattr(self, "svm_") else 0)
+
+
+class NearestClassMeanClassifier(IncrementalClassifier):
+    """Running class means (float64 sums and counts); predicts the class of the nearest mean."""
+
+    def __init__(self) -> None:
+        pass
+
+    def _reset(self) -> None:
+        self.sums_ = np.empty((0, self.n_features_in_ if hasattr(self, "n_features_in_") else 0))
+        self.counts_ = np.empty(0, dtype=np.int64)
+
+    def _update(self, X: np.ndarray, y_index: np.ndarray, old_classes: np.ndarray) -> None:
+        n_classes, dim = self.classes_.size, X.shape[1]
+        sums = np.zeros((n_classes, dim))
+        counts = np.zeros(n_classes, dtype=np.int64)
+        if old_classes.size:
+            where = np.searchsorted(self.classes_, old_classes)
+            sums[where] = self.sums_
+            counts[where] = self.counts_
+        np.add.at(sums, y_index, X)
+        np.add.at(counts, y_index, 1)
+        self.sums_, self.counts_ = sums, counts
+        self.means_ = sums / counts[:, None]
+
+    def _class_scores(self, X: np.ndarray) -> np.ndarray:
+        """Negative squared Euclidean distance to every class mean."""
+        d2 = (X * X).sum(1)[:, None] - 2 * X @ self.means_.T + (self.means_ * self.means_).sum(1)[None, :]
+        return -d2
+
+    @property
+    def nbytes(self) -> int:
+        if not hasattr(self, "sums_"):
+            return 0
+        return int(self.sums_.nbytes + self.counts_.nbytes + self.means_.nbytes)

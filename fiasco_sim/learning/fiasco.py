@@ -1,0 +1,148 @@
+"""The FIASco learner: Agg-Var clusters + Gaussian pseudo-exemplars + a linear SVM.
+
+Each ``partial_fit(X, y)``:
+
+1. adds the batch to the :class:`~fiasco_sim.learning.clusters.ClusterSpace` (threshold D);
+2. draws ``n_pseudo`` (N_P) pseudo-exemplars for every *old* class — every class that had
+   clusters before this batch, returning classes included (their clusters already hold the new
+   vectors) — shared among its clusters in proportion to cluster weight (largest-remainder
+   rounding, see :func:`allocate_pseudo_exemplars`), each drawn from a Gaussian at the centroid
+   with that cluster's per-dimension variance (a singleton, variance 0, contributes copies of
+   its centroid);
+3. trains a linear SVM on those pseudo-exemplars plus the batch's own feature vectors (for a
+   class first seen in this batch these are its only training examples).
+
+The draws come from ``derive_rng(random_state, "fiasco", "pseudo_exemplars", update_number)``,
+so a run is reproducible and each update has its own stream.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from fiasco_sim.errors import FiascoError
+from fiasco_sim.learning.base import IncrementalClassifier
+from fiasco_sim.learning.clusters import ClusterSpace
+from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
+from fiasco_sim.learning.validation import check_count, check_positive
+from fiasco_sim.seeding import derive_rng
+
+
+def allocate_pseudo_exemplars(weights: np.ndarray, n_pseudo: int) -> np.ndarray:
+    """Split ``n_pseudo`` among clusters in proportion to ``weights``; the counts sum to ``n_pseudo``.
+
+    Largest-remainder (Hamilton) rounding: each cluster gets ⌊N_P·wᵢ/W⌋, and the left-over
+    units go one each to the clusters with the largest fractional parts (ties: heavier cluster
+    first, then the older cluster). With more clusters than N_P the lightest get none.
+    """
+    weights = np.asarray(weights, dtype=np.float64)
+    if weights.ndim != 1 or weights.size == 0 or np.any(weights <= 0):
+        raise FiascoError("cluster weights must be a non-empty 1-D array of positive counts")
+    quota = n_pseudo * weights / weights.sum()
+    counts = np.floor(quota).astype(np.int64)
+    left = n_pseudo - int(counts.sum())
+    if left > 0:
+        frac = quota - counts
+        order = np.lexsort((np.arange(weights.size), -weights, -frac))
+        counts[order[:left]] += 1
+    return counts
+
+
+def draw_pseudo_exemplars(
+    space: ClusterSpace, labels: list[object], n_pseudo: int, rng: np.random.Generator
+) -> tuple[np.ndarray, list[object], np.ndarray]:
+    """Pseudo-exemplars of ``labels``: ``(X (n, d) float64, labels, counts per label)``.
+
+    Rows are grouped by label in the order given; ``counts[i]`` == ``n_pseudo`` for every label.
+    """
+    centres, scales = [], []
+    for label in labels:
+        centroids, weights, variances = space.clusters_of(label)
+        per_cluster = allocate_pseudo_exemplars(weights, n_pseudo)
+        centres.append(np.repeat(centroids, per_cluster, axis=0))
+        scales.append(np.repeat(np.sqrt(variances), per_cluster, axis=0))
+    if not labels:
+        return np.empty((0, space.n_features or 0)), [], np.empty(0, dtype=np.int64)
+    centre = np.concatenate(centres)
+    X = centre + np.concatenate(scales) * rng.standard_normal(centre.shape)
+    return X, list(labels), np.full(len(labels), n_pseudo, dtype=np.int64)
+
+
+class FIAScoClassifier(IncrementalClassifier):
+    """FIASco: few-shot incremental learner of CBCL-PR clusters, pseudo-exemplars and a linear SVM.
+
+    Parameters
+    ----------
+    distance_threshold : D, the Agg-Var distance threshold (feature units; calibrate it per
+        backbone with :func:`fiasco_sim.learning.calibration.calibrate_threshold`). The
+        default 15.0 is the paper's value for 512-d ResNet-34 features.
+    n_pseudo : N_P, pseudo-exemplars per old class per update (the paper: 40 Grocery, 5 CIFAR-100).
+    C : SVM regularisation.
+    solver : linear SVM solver, one of ``linear_svm.SOLVERS`` (``gram``: exact libsvm OvO, fast).
+    random_state : int seed of the pseudo-exemplar draws (None means 0).
+    """
+
+    def __init__(
+        self,
+        distance_threshold: float = 15.0,
+        n_pseudo: int = 40,
+        C: float = 1.0,
+        solver: str = "gram",
+        random_state: int | None = None,
+    ) -> None:
+        self.distance_threshold = distance_threshold
+        self.n_pseudo = n_pseudo
+        self.C = C
+        self.solver = solver
+        self.random_state = random_state
+
+    def _check_params(self) -> None:
+        check_positive(self.distance_threshold, "distance_threshold D")
+        check_count(self.n_pseudo, "n_pseudo (N_P)")
+        check_positive(self.C, "C")
+        if self.solver not in SOLVERS:
+            raise FiascoError(f"unknown SVM solver {self.solver!r}; choose one of {', '.join(SOLVERS)}")
+        if self.random_state is not None and (
+            isinstance(self.random_state, bool)
+            or not isinstance(self.random_state, (int, np.integer))
+            or self.random_state < 0
+        ):
+            raise FiascoError(f"random_state must be a non-negative int or None, got {self.random_state!r}")
+        space = getattr(self, "cluster_space_", None)
+        if space is not None and space.distance_threshold != float(self.distance_threshold):
+            raise FiascoError("distance_threshold changed after fitting; call fit() to start over")
+
+    def _reset(self) -> None:
+        self.cluster_space_ = ClusterSpace(self.distance_threshold)
+
+    def _update(self, X: np.ndarray, y_index: np.ndarray, old_classes: np.ndarray) -> None:
+        t0 = time.perf_counter()
+        labels = self.classes_[y_index]
+        self.cluster_space_.add(X, labels)
+        t1 = time.perf_counter()
+        seed = 0 if self.random_state is None else int(self.random_state)
+        rng = derive_rng(seed, "fiasco", "pseudo_exemplars", self.n_updates_)
+        P, _, _ = draw_pseudo_exemplars(self.cluster_space_, list(old_classes), self.n_pseudo, rng)
+        P_index = np.repeat(np.searchsorted(self.classes_, old_classes), self.n_pseudo)
+        t2 = time.perf_counter()
+        self.svm_ = LinearSVM(C=self.C, solver=self.solver).fit(
+            np.concatenate([P, X]), np.concatenate([P_index, y_index]), n_classes=self.classes_.size
+        )
+        t3 = time.perf_counter()
+        self.n_pseudo_exemplars_ = int(P.shape[0])
+        self.timing_ = {"clusters": t1 - t0, "pseudo_exemplars": t2 - t1, "svm": t3 - t2}
+
+    def _class_scores(self, X: np.ndarray) -> np.ndarray:
+        return self.svm_.decision_function(X)
+
+    def _predict_index(self, X: np.ndarray) -> np.ndarray:
+        return self.svm_.predict(X)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of learned state: the cluster arrays plus the SVM weights (no training data)."""
+        if not hasattr(self, "cluster_space_"):
+            return 0
+        return self.cluster_space_.nbytes + (self.svm_.nbytes if hasattr(self, "svm_") else 0)

@@ -1,0 +1,147 @@
+"""Linear multi-class SVM solvers behind one interface, chosen by measurement (docs/learning.md).
+
+``gram`` (the default) solves exactly the problem of ``SVC(kernel="linear")`` — libsvm's
+one-vs-one C-SVM — but hands libsvm the precomputed Gram matrix X·Xᵀ (one BLAS call) instead
+of letting it evaluate 1280-d dot products one at a time, then recovers the primal weight
+vector of every class pair from the dual coefficients. Predictions equal ``SVC(kernel="linear")``
+to rounding, at ~5× less fit time; prediction is one matrix product with the pair weights and
+needs no training data. ``svc`` (scikit-learn's SVC with the linear kernel) and ``liblinear``
+(``LinearSVC``, one-vs-rest) are kept for comparison.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.svm import SVC, LinearSVC
+from threadpoolctl import threadpool_limits
+
+from fiasco_sim.errors import FiascoError
+
+SOLVERS = ("gram", "svc", "liblinear")
+
+
+class LinearSVM:
+    """A fitted-or-not linear multi-class SVM: ``fit(X, y)``, ``decision_function``, ``predict``.
+
+    ``y`` must hold integer class indices 0..n_classes-1 (the estimators map labels to indices).
+    With one class only, the model predicts that class (an SVM needs two).
+    """
+
+    def __init__(self, C: float = 1.0, solver: str = "gram", tol: float = 1e-3, max_iter: int = -1) -> None:
+        if solver not in SOLVERS:
+            raise FiascoError(f"unknown SVM solver {solver!r}; choose one of {', '.join(SOLVERS)}")
+        self.C = C
+        self.solver = solver
+        self.tol = tol
+        self.max_iter = max_iter
+        self.n_classes_ = 0
+
+    # The pair weights (n_pairs, d) and intercepts (n_pairs,) of one-vs-one, in libsvm's order
+    # (0,1), (0,2), ..., (1,2), ...; or (n_classes, d) one-vs-rest weights for liblinear.
+    coef_: np.ndarray
+    intercept_: np.ndarray
+
+    def fit(self, X: np.ndarray, y: np.ndarray, n_classes: int | None = None) -> LinearSVM:
+        y = np.asarray(y, dtype=np.int64)
+        self.n_classes_ = int(n_classes if n_classes is not None else y.max() + 1)
+        present = np.unique(y)
+        if present.size < 2:
+            self._single = int(present[0])
+            self.coef_ = np.zeros((0, X.shape[1]))
+            self.intercept_ = np.zeros(0)
+            return self
+        self._single = None
+        if present.size != self.n_classes_:
+            raise FiascoError(f"SVM training data covers {present.size} of {self.n_classes_} classes")
+        if self.solver == "liblinear":
+            model = LinearSVC(C=self.C, tol=self.tol * 1e-1, max_iter=max(self.max_iter, 1000), dual="auto")
+            model.fit(X, y)
+            self.coef_ = model.coef_.astype(np.float64)
+            self.intercept_ = model.intercept_.astype(np.float64)
+            if self.n_classes_ == 2:
+                self.coef_ = np.vstack([-self.coef_, self.coef_])
+                self.intercept_ = np.concatenate([-self.intercept_, self.intercept_])
+            return self
+        X64 = np.ascontiguousarray(X, dtype=np.float64)
+        if self.solver == "gram":
+            model = SVC(kernel="precomputed", C=self.C, tol=self.tol, max_iter=self.max_iter)
+            model.fit(X64 @ X64.T, y)
+            sv = X64[model.support_]
+        else:
+            model = SVC(kernel="linear", C=self.C, tol=self.tol, max_iter=self.max_iter)
+            model.fit(X64, y)
+            sv = model.support_vectors_
+        self.coef_ = _one_vs_one_coef(model.dual_coef_, model.n_support_, sv)
+        self.intercept_ = np.asarray(model._intercept_, dtype=np.float64).copy()
+        return self
+
+    @property
+    def ovo(self) -> bool:
+        return self.solver != "liblinear"
+
+    def pair_decisions(self, X: np.ndarray) -> np.ndarray:
+        """One-vs-one decision values (n, n_pairs); positive favours the first class of a pair."""
+        return X @ self.coef_.T + self.intercept_
+
+    def decision_function(self, X: np.ndarray) -> np.ndarray:
+        """Per-class scores (n, n_classes): OvO votes plus scaled confidences (like SVC's "ovr")."""
+        X = np.asarray(X, dtype=np.float64)
+        if self._single is not None:
+            scores = np.full((X.shape[0], max(self.n_classes_, 1)), -1.0)
+            scores[:, self._single] = 1.0
+            return scores
+        if not self.ovo:
+            return X @ self.coef_.T + self.intercept_
+        dec = self.pair_decisions(X)
+        votes, conf = _pair_votes(dec, self.n_classes_)
+        # Same transform as scikit-learn's _ovr_decision_function: confidences squashed into
+        # (-1/3, 1/3) so they only break ties between equal vote counts.
+        return votes + conf / (3 * (np.abs(conf) + 1))
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """Class indices; OvO majority vote with libsvm's rule (ties: lowest class index)."""
+        X = np.asarray(X, dtype=np.float64)
+        if self._single is not None:
+            return np.full(X.shape[0], self._single, dtype=np.int64)
+        if not self.ovo:
+            return np.argmax(X @ self.coef_.T + self.intercept_, axis=1)
+        votes, _ = _pair_votes(self.pair_decisions(X), self.n_classes_)
+        return np.argmax(votes, axis=1)
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.coef_.nbytes + self.intercept_.nbytes) if hasattr(self, "coef_") else 0
+
+
+def _pair_votes(dec: np.ndarray, n_classes: int) -> tuple[np.ndarray, np.ndarray]:
+    """OvO votes and summed signed confidences per class from pair decisions (n, n_pairs)."""
+    first, second = np.triu_indices(n_classes, k=1)
+    pairs = np.arange(first.size)
+    to_first = np.zeros((first.size, n_classes))
+    to_first[pairs, first] = 1.0
+    to_second = np.zeros((first.size, n_classes))
+    to_second[pairs, second] = 1.0
+    wins_first = (dec > 0).astype(np.float64)
+    votes = wins_first @ to_first + (1.0 - wins_first) @ to_second
+    conf = dec @ (to_first - to_second)
+    return votes, conf
+
+
+def _one_vs_one_coef(dual_coef: np.ndarray, n_support: np.ndarray, support_vectors: np.ndarray) -> np.ndarray:
+    """Primal weights of every class pair from libsvm's dual (as scikit-learn's SVC.coef_)."""
+    n_class = dual_coef.shape[0] + 1
+    locs = np.concatenate([[0], np.cumsum(n_support)])
+    # block[c] = dual_coef[:, SVs of c] @ SVs of c : (n_class - 1, d)
+    # Many small products: multi-threaded BLAS only adds hand-off latency here (10x slower on
+    # a busy 2-core machine), so run them on one thread.
+    with threadpool_limits(1, user_api="blas"):
+        blocks = [
+            dual_coef[:, locs[c] : locs[c + 1]] @ support_vectors[locs[c] : locs[c + 1]] for c in range(n_class)
+        ]
+    coef = np.empty((n_class * (n_class - 1) // 2, support_vectors.shape[1]))
+    p = 0
+    for c1 in range(n_class):
+        for c2 in range(c1 + 1, n_class):
+            coef[p] = blocks[c1][c2 - 1] + blocks[c2][c1]
+            p += 1
+    return coef

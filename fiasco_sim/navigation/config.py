@@ -1,0 +1,82 @@
+"""The ``[navigation]`` task section: which navigator runs and its parameters.
+
+Distances are metres, times seconds of simulated time, speeds m/s and rad/s. The mode is the
+only thing a navigation ablation changes (``--set navigation.mode=astar``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+from fiasco_sim.errors import ConfigError
+
+NavigationMode = Literal["potential_field", "astar", "ompl", "hybrid"]
+PlannerName = Literal["rrtconnect", "rrtstar", "prmstar"]
+
+
+@dataclass(frozen=True)
+class NavigationConfig:
+    """Parameters of the navigator (see ``docs/navigation.md`` for what each one does)."""
+
+    mode: NavigationMode = "potential_field"
+    # potential field (DESIGN.md §3.5)
+    force_table: str = "mod1"
+    d_far: float = 6.0
+    d_close: float = 1.0
+    repulsion_gain: float = 4.0
+    repulsion_range: float = 0.45
+    # local-minimum escape
+    escape_radius: float = 0.4
+    escape_time: float = 12.0
+    escape_out_time: float = 6.0
+    escape_exclusion_deg: float = 60.0
+    # occupancy grid / planners
+    cell_size: float = 0.05
+    robot_radius: float = 0.3
+    planning_margin: float = 0.1
+    safety_distance: float = 0.1
+    scan_max_range: float = 8.0
+    unknown_is_free: bool = True
+    planner: PlannerName = "rrtconnect"
+    planner_time: float = 0.5
+    hybrid_planner: Literal["astar", "ompl"] = "astar"
+    # path following
+    max_linear_speed: float = 0.5
+    max_angular_speed: float = 1.5
+    lookahead: float = 0.35
+    arrival_tolerance: float = 0.1
+    scan_turn_speed: float = 1.2
+    # stuck detection
+    stuck_window: float = 4.0
+    stuck_distance: float = 0.1
+
+    def validate(self, prefix: str = "") -> None:
+        """Check value ranges; errors name the dotted key."""
+        from fiasco_sim.navigation.potential_field import FORCE_TABLES
+
+        p = f"{prefix}." if prefix else ""
+        if self.force_table not in FORCE_TABLES:
+            raise ConfigError(
+                f"{p}force_table: unknown table {self.force_table!r} (known: {', '.join(FORCE_TABLES)})"
+            )
+        positive = (
+            "d_far", "d_close", "repulsion_range", "escape_radius", "escape_time", "escape_out_time",
+            "cell_size", "scan_max_range", "planner_time", "max_linear_speed", "max_angular_speed",
+            "lookahead", "arrival_tolerance", "scan_turn_speed", "stuck_window", "stuck_distance",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"{p}{name}: must be a positive number, got {value!r}")
+        for name in ("repulsion_gain", "robot_radius", "planning_margin", "safety_distance"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"{p}{name}: must be a non-negative number, got {value!r}")
+        if self.d_close >= self.d_far:
+            raise ConfigError(f"{p}d_close: must be smaller than d_far ({self.d_far}), got {self.d_close}")
+        if not 0 <= self.escape_exclusion_deg < 180:
+            raise ConfigError(f"{p}escape_exclusion_deg: must be in [0, 180), got {self.escape_exclusion_deg}")
+        if self.cell_size > 1.0:
+            raise ConfigError(f"{p}cell_size: must be at most 1 m, got {self.cell_size}")

@@ -1,0 +1,220 @@
+"""ACS potential field (DESIGN.md §3.5): item point sources, obstacle repulsion, escape.
+
+Item i at pᵢ, at distance dᵢ ≤ d_far, adds a force of magnitude |fᵢ|/dᵢ along the line to
+the robot: towards the item when fᵢ < 0 (attractive), away from it when fᵢ > 0. fᵢ is the
+per-quartile value of the item's class in a named force table, the quartiles coming from an
+ACS ordering of the classes. Range-scan obstacles add a short-range repulsion. Everything is
+vectorised and finite everywhere: distances are clamped to ``EPS_DISTANCE`` and a source at
+the robot's own position (no direction) contributes nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from fiasco_sim.errors import FiascoError
+
+#: Per-quartile force values (Q1 = most wanted classes). Exactly DESIGN.md §3.5; negative
+#: attracts, positive repels. The published code's 0/0/−10/−20 is a defect, not a table here.
+FORCE_TABLES: dict[str, tuple[float, float, float, float]] = {
+    "attract_repulse": (-20.0, -10.0, 10.0, 20.0),
+    "attract_ignore": (-20.0, -10.0, 0.0, 0.0),
+    "mod1": (-20.0, -10.0, 5.0, 5.0),
+    "mod2": (-20.0, -10.0, -5.0, -5.0),
+    "mod3": (-20.0, -10.0, -10.0, -10.0),
+    "attract_only": (-20.0, -20.0, -20.0, -20.0),
+}
+
+#: Smallest distance used in 1/d terms (m): an item at the robot gives a bounded force.
+EPS_DISTANCE = 1e-3
+
+
+def force_table(name: str) -> tuple[float, float, float, float]:
+    """The named table's (Q1, Q2, Q3, Q4) values; an unknown name is a one-line error."""
+    try:
+        return FORCE_TABLES[name]
+    except KeyError:
+        raise FiascoError(f"unknown force table {name!r} (known: {', '.join(FORCE_TABLES)})") from None
+
+
+def quartile_of_rank(n_classes: int) -> np.ndarray:
+    """Quartile index (0..3) of each rank 0..n-1, split like ``np.array_split(ranks, 4)``.
+
+    When n is not divisible by 4 the first ``n % 4`` quartiles get one class more; e.g. for
+    41 classes the sizes are 11/10/10/10, so the middle class (rank 20) is in Q2; for 81 they
+    are 21/20/20/20 and the middle class (rank 40) is again the last of Q2. With fewer than 4
+    classes, ranks fill Q1, Q2, Q3 in order.
+    """
+    if n_classes < 0:
+        raise FiascoError(f"number of classes must be non-negative, got {n_classes}")
+    quartile = np.empty(n_classes, dtype=np.int64)
+    for q, ranks in enumerate(np.array_split(np.arange(n_classes), 4)):
+        quartile[ranks] = q
+    return quartile
+
+
+def quartile_forces(ordering: Sequence[int] | np.ndarray, table: str | Sequence[float]) -> dict[int, float]:
+    """Map each class of an ACS ``ordering`` (most wanted first) to its quartile force value."""
+    values = force_table(table) if isinstance(table, str) else tuple(float(v) for v in table)
+    if len(values) != 4:
+        raise FiascoError(f"a force table needs 4 values (Q1..Q4), got {len(values)}")
+    order = np.asarray(ordering).ravel()
+    if order.size and not np.issubdtype(order.dtype, np.integer):
+        raise FiascoError(f"class ordering must hold integer class ids, got dtype {order.dtype}")
+    if len(np.unique(order)) != order.size:
+        raise FiascoError("class ordering lists a class more than once")
+    quartile = quartile_of_rank(order.size)
+    return {int(c): values[q] for c, q in zip(order, quartile, strict=True)}
+
+
+def class_force_values(classes: np.ndarray, forces: Mapping[int, float], default: float = 0.0) -> np.ndarray:
+    """Force value of each item from its class id (classes not in ``forces`` get ``default``)."""
+    classes = np.asarray(classes).ravel()
+    return np.array([forces.get(int(c), default) for c in classes], dtype=np.float64)
+
+
+def item_force(
+    position: np.ndarray, item_positions: np.ndarray, item_values: np.ndarray, d_far: float
+) -> np.ndarray:
+    """Sum of the item sources' forces on a robot at ``position`` (2-vector, world frame)."""
+    pos = np.asarray(position, dtype=np.float64)[:2]
+    pts = np.asarray(item_positions, dtype=np.float64).reshape(-1, 2)
+    values = np.asarray(item_values, dtype=np.float64).ravel()
+    if pts.shape[0] != values.shape[0]:
+        raise FiascoError(f"{pts.shape[0]} item positions but {values.shape[0]} force values")
+    if pts.shape[0] == 0:
+        return np.zeros(2)
+    delta = pts - pos
+    dist = np.hypot(delta[:, 0], delta[:, 1])
+    use = (dist <= d_far) & (dist > 0.0) & (values != 0.0)
+    if not use.any():
+        return np.zeros(2)
+    dist_u = dist[use]
+    unit = delta[use] / dist_u[:, None]
+    magnitude = -values[use] / np.maximum(dist_u, EPS_DISTANCE)  # >0 pulls towards the item
+    return magnitude @ unit
+
+
+def obstacle_force(
+    yaw: float,
+    distances: np.ndarray,
+    angles: np.ndarray,
+    gain: float,
+    influence: float,
+    offset: float = 0.0,
+) -> np.ndarray:
+    """Short-range repulsion from range-scan hits (world frame).
+
+    A beam whose clearance c = distance − ``offset`` is below ``influence`` pushes away from
+    its hit point with ``gain · (1/c − 1/influence) · Δθ``, where Δθ is the angular spacing per
+    beam, so the total does not depend on how many beams the scanner has. Invalid readings
+    (NaN, inf, ≤ 0) are ignored; clearances are clamped to ``EPS_DISTANCE``.
+    """
+    d = np.asarray(distances, dtype=np.float64).ravel()
+    a = np.asarray(angles, dtype=np.float64).ravel()
+    if d.shape != a.shape:
+        raise FiascoError(f"range scan has {d.size} distances but {a.size} angles")
+    if d.size == 0 or gain == 0.0:
+        return np.zeros(2)
+    clearance = d - offset
+    valid = np.isfinite(d) & (d > 0.0) & (clearance < influence)
+    if not valid.any():
+        return np.zeros(2)
+    spacing = 2.0 * math.pi / d.size
+    c = np.maximum(clearance[valid], EPS_DISTANCE)
+    magnitude = gain * (1.0 / c - 1.0 / influence) * spacing
+    world = a[valid] + yaw
+    return -np.array([magnitude @ np.cos(world), magnitude @ np.sin(world)])
+
+
+@dataclass
+class EscapeState:
+    """What the local-minimum escape is doing: ``idle``, ``returning`` or ``heading_out``."""
+
+    phase: str = "idle"
+    anchor: np.ndarray | None = None
+    anchor_time: float = 0.0
+    stuck_at: np.ndarray | None = None
+    came_from: float | None = None
+    heading: float | None = None
+    phase_start: float = 0.0
+    count: int = 0
+
+
+class LocalMinimumEscape:
+    """Detects a local minimum and drives the escape manoeuvre (DESIGN.md §3.5).
+
+    Time is counted while the robot stays within ``radius`` of an anchor point (the anchor
+    moves to the robot whenever it leaves that disc). Past ``limit`` seconds the robot
+    returns to the start point, then heads out for ``out_time`` seconds in a random direction
+    at least ``exclusion`` radians away from the direction in which it had left the start
+    towards the minimum. Draws only from the generator it was given.
+    """
+
+    def __init__(
+        self,
+        radius: float,
+        limit: float,
+        out_time: float,
+        exclusion: float,
+        rng: np.random.Generator,
+        return_timeout: float = 60.0,
+    ) -> None:
+        self.radius = float(radius)
+        self.limit = float(limit)
+        self.out_time = float(out_time)
+        self.exclusion = float(exclusion)
+        self.return_timeout = float(return_timeout)
+        self.rng = rng
+        self.start = np.zeros(2)
+        self.state = EscapeState()
+
+    def reset(self, start: np.ndarray, time: float = 0.0) -> None:
+        """Forget everything; ``start`` is the point escapes return to."""
+        self.start = np.asarray(start, dtype=np.float64)[:2].copy()
+        self.state = EscapeState(anchor=self.start.copy(), anchor_time=float(time))
+
+    def _new_heading(self, came_from: float | None) -> float:
+        if came_from is None:
+            return float(self.rng.uniform(-math.pi, math.pi))
+        width = 2.0 * math.pi - 2.0 * self.exclusion
+        return float(_wrap(came_from + self.exclusion + self.rng.uniform(0.0, width)))
+
+    def update(self, position: np.ndarray, time: float) -> np.ndarray | None:
+        """Advance the state; returns the unit direction to drive in, or None (use the field)."""
+        pos = np.asarray(position, dtype=np.float64)[:2]
+        st = self.state
+        if st.anchor is None:
+            self.reset(pos, time)
+            st = self.state
+        if st.phase == "idle":
+            if np.hypot(*(pos - st.anchor)) > self.radius:
+                st.anchor, st.anchor_time = pos.copy(), float(time)
+                return None
+            if time - st.anchor_time < self.limit:
+                return None
+            st.stuck_at = pos.copy()
+            offset = pos - self.start
+            st.came_from = float(math.atan2(offset[1], offset[0])) if np.hypot(*offset) > self.radius else st.heading
+            st.phase, st.phase_start, st.count = "returning", float(time), st.count + 1
+        if st.phase == "returning":
+            offset = self.start - pos
+            dist = float(np.hypot(*offset))
+            if dist > self.radius and time - st.phase_start < self.return_timeout:
+                return offset / dist
+            st.heading = self._new_heading(st.came_from)
+            st.phase, st.phase_start = "heading_out", float(time)
+        if st.phase == "heading_out":
+            if time - st.phase_start < self.out_time:
+                return np.array([math.cos(st.heading), math.sin(st.heading)])
+            st.phase = "idle"
+            st.anchor, st.anchor_time = pos.copy(), float(time)
+        return None
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi

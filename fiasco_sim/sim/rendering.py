@@ -1,0 +1,83 @@
+"""Offscreen renderers: fast ones for the robot's own views, nicer ones for videos.
+
+A :class:`RendererPool` keeps one ``mujoco.Renderer`` per (quality, width, height), because
+creating a GL context costs far more than a frame. Fast renderers have no multisampling
+(``model.vis.quality.offsamples = 0`` is set before the context is made), no shadows,
+reflections or skybox: about 100+ fps at 320x240 on two cores of llvmpipe, against ~5 fps
+with MuJoCo's defaults. Video renderers use the configured multisampling and shadows.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
+import mujoco
+
+Quality = Literal["fast", "video"]
+
+
+class RendererPool:
+    """Renderers for one model, cached per quality and size; :meth:`close` frees them all."""
+
+    def __init__(self, model: mujoco.MjModel, *, video_offsamples: int = 4,
+                 video_shadows: bool = True, video_reflections: bool = False) -> None:
+        self.model = model
+        self.video_offsamples = int(video_offsamples)
+        self.video_shadows = bool(video_shadows)
+        self.video_reflections = bool(video_reflections)
+        self._renderers: dict[tuple[str, int, int], mujoco.Renderer] = {}
+
+    def get(self, width: int, height: int, quality: Quality = "fast") -> mujoco.Renderer:
+        """The renderer for ``width`` x ``height`` pixels at ``quality`` (made on first use)."""
+        key = (quality, int(width), int(height))
+        renderer = self._renderers.get(key)
+        if renderer is None:
+            renderer = self._make(int(width), int(height), quality)
+            self._renderers[key] = renderer
+        return renderer
+
+    def _make(self, width: int, height: int, quality: Quality) -> mujoco.Renderer:
+        model = self.model
+        glob = model.vis.global_
+        glob.offwidth = max(int(glob.offwidth), width)
+        glob.offheight = max(int(glob.offheight), height)
+        fast = quality == "fast"
+        saved = int(model.vis.quality.offsamples)
+        model.vis.quality.offsamples = 0 if fast else self.video_offsamples
+        try:
+            renderer = mujoco.Renderer(model, height=height, width=width,
+                                       max_geom=max(10000, 2 * int(model.ngeom) + 1000))
+        finally:
+            model.vis.quality.offsamples = saved
+        flags = renderer.scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0 if fast else int(self.video_shadows)
+        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0 if fast else int(self.video_reflections)
+        if fast:
+            flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = 0
+        return renderer
+
+    def close(self) -> None:
+        """Free every GL context now (safe to call twice)."""
+        renderers, self._renderers = self._renderers, {}
+        for renderer in renderers.values():
+            try:
+                renderer.close()
+            except Exception:  # a context already torn down at exit: nothing left to free
+                pass
+
+    def __len__(self) -> int:
+        return len(self._renderers)
+
+
+def scene_option(**flags: Any) -> mujoco.MjvOption:
+    """An ``MjvOption`` with MuJoCo's defaults and the named ``mjVIS_*`` / geom-group changes."""
+    option = mujoco.MjvOption()
+    for name, value in flags.items():
+        if name == "geomgroup":
+            option.geomgroup[:] = value
+        elif name == "sitegroup":
+            option.sitegroup[:] = value
+        else:
+            option.flags[getattr(mujoco.mjtVisFlag, name)] = int(value)
+    return option

@@ -1,0 +1,204 @@
+"""The classes a world holds and their textures, from the procedural generator or Grocery Store photos.
+
+A :class:`Catalog` lists the task's classes (original fine / coarse ids of the source, so the
+world agrees with the offline datasets) with the item template each uses, and makes the
+texture variants of a class for a split: training items carry ``train`` textures, items
+flagged ``test`` carry ``test`` textures (for the Grocery Store source: photos of the test
+split only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from fiasco_sim.datasets.base import read_rgb
+from fiasco_sim.datasets.grocery import load_grocery, read_class_table
+from fiasco_sim.datasets.procedural import _KINDS, SPLIT_OFFSETS, VARIETIES_PER_KIND, ProceduralGrocery
+from fiasco_sim.errors import ConfigError, FiascoError, MissingResourceError
+from fiasco_sim.seeding import derive_rng
+from fiasco_sim.settings import grocery_root
+from fiasco_sim.world.config import WorldConfig
+from fiasco_sim.world.templates import SHAPE_ALIASES, item_template
+
+TEXTURE_SPLITS = ("train", "test")
+PROCEDURAL_DEFAULT_CLASSES = {"all": 81, "produce": 41}
+
+# Grocery Store coarse classes -> (item template, scale of the template). Sizes follow the
+# real products: melons and cabbages are big, garlic and mushrooms small.
+GROCERY_SHAPES: dict[str, tuple[str, float]] = {
+    "Apple": ("fruit_sphere", 1.0), "Avocado": ("fruit_ellipsoid", 1.0), "Banana": ("vegetable_capsule", 1.0),
+    "Kiwi": ("fruit_ellipsoid", 0.8), "Lemon": ("fruit_ellipsoid", 0.95), "Lime": ("fruit_sphere", 0.8),
+    "Mango": ("fruit_ellipsoid", 1.2), "Melon": ("fruit_sphere", 1.6), "Nectarine": ("fruit_sphere", 0.9),
+    "Orange": ("fruit_sphere", 1.0), "Papaya": ("fruit_ellipsoid", 1.5), "Passion-Fruit": ("fruit_sphere", 0.8),
+    "Peach": ("fruit_sphere", 0.95), "Pear": ("fruit_ellipsoid", 1.1), "Pineapple": ("fruit_ellipsoid", 1.6),
+    "Plum": ("fruit_sphere", 0.75), "Pomegranate": ("fruit_sphere", 1.1), "Red-Grapefruit": ("fruit_sphere", 1.3),
+    "Satsumas": ("fruit_sphere", 0.85),
+    "Juice": ("box", 1.0), "Milk": ("box", 1.0), "Oatghurt": ("box", 0.85), "Oat-Milk": ("box", 1.0),
+    "Sour-Cream": ("can", 0.9), "Sour-Milk": ("box", 1.0), "Soyghurt": ("can", 1.0), "Soy-Milk": ("box", 1.0),
+    "Yoghurt": ("box", 0.85),
+    "Asparagus": ("vegetable_capsule", 0.9), "Aubergine": ("fruit_ellipsoid", 1.5), "Cabbage": ("fruit_sphere", 1.6),
+    "Carrots": ("vegetable_capsule", 0.85), "Cucumber": ("vegetable_capsule", 1.2), "Garlic": ("fruit_sphere", 0.7),
+    "Ginger": ("fruit_ellipsoid", 0.9), "Leek": ("vegetable_capsule", 1.4), "Mushroom": ("fruit_sphere", 0.6),
+    "Onion": ("fruit_sphere", 1.0), "Pepper": ("fruit_ellipsoid", 1.1), "Potato": ("fruit_ellipsoid", 1.0),
+    "Red-Beet": ("fruit_sphere", 0.9), "Tomato": ("fruit_sphere", 0.9), "Zucchini": ("vegetable_capsule", 1.2),
+}
+
+
+@dataclass(frozen=True)
+class ItemClass:
+    """One class of the world: source ids and names, item template, size scale, produce or not."""
+
+    fine_id: int
+    name: str
+    coarse_id: int
+    coarse_name: str
+    shape: str
+    scale: float
+    produce: bool
+
+
+@dataclass(frozen=True)
+class Texture:
+    """One texture variant: the image and where it came from (a photo path or a procedural key)."""
+
+    image: np.ndarray
+    source: str
+
+
+class Catalog:
+    """The task's classes and their texture variants (see the module docstring)."""
+
+    def __init__(self, config: WorldConfig, classes: tuple[ItemClass, ...], source: str,
+                 procedural: ProceduralGrocery | None = None, root: Path | None = None) -> None:
+        self.config = config
+        self.classes = classes
+        self.source = source
+        self.procedural = procedural
+        """The procedural generator (None for Grocery Store photos)."""
+        self._root = root
+        self._photos: dict[str, dict[int, list[Path]]] = {}
+
+    def __len__(self) -> int:
+        return len(self.classes)
+
+    def by_id(self) -> dict[int, ItemClass]:
+        """Classes keyed by fine id."""
+        return {c.fine_id: c for c in self.classes}
+
+    def _split_photos(self, split: str) -> dict[int, list[Path]]:
+        if split not in self._photos:
+            images = load_grocery(self._root, "test" if split == "test" else "train")
+            per_class: dict[int, list[Path]] = {}
+            for path, label in zip(images.paths, images.labels, strict=True):
+                per_class.setdefault(int(label), []).append(Path(path))
+            self._photos[split] = per_class
+        return self._photos[split]
+
+    def textures(self, fine_id: int, split: str, seed: int) -> list[Texture]:
+        """The ``textures_per_class`` variants of class ``fine_id`` for ``split`` (train / test)."""
+        if split not in TEXTURE_SPLITS:
+            raise FiascoError(f"texture split must be one of {TEXTURE_SPLITS}, got {split!r}")
+        n, size = self.config.textures_per_class, self.config.texture_size
+        if self.procedural is not None:
+            out = []
+            for k in range(n):
+                instance = SPLIT_OFFSETS[split] + k
+                image = self.procedural.texture(fine_id, instance, (size, size))
+                out.append(Texture(image, f"procedural:{self.procedural.seed}:{fine_id}:{split}:{instance}"))
+            return out
+        photos = self._split_photos(split).get(int(fine_id), [])
+        if not photos:
+            raise MissingResourceError(f"Grocery Store {split} split has no photos of class {fine_id}")
+        rng = derive_rng(seed, "world", "photos", split, int(fine_id))
+        picks = rng.choice(len(photos), size=min(n, len(photos)), replace=False)
+        out = []
+        for i in sorted(int(p) for p in picks):
+            path = photos[i]
+            image = _square(read_rgb(path), size)
+            out.append(Texture(image, path.relative_to(self._root / "dataset").as_posix()))
+        return out
+
+
+def _square(image: np.ndarray, size: int) -> np.ndarray:
+    """Centre-crop to a square and resize (area interpolation) to ``size`` x ``size``."""
+    h, w = image.shape[:2]
+    s = min(h, w)
+    y0, x0 = (h - s) // 2, (w - s) // 2
+    crop = image[y0:y0 + s, x0:x0 + s]
+    return np.ascontiguousarray(cv2.resize(crop, (size, size), interpolation=cv2.INTER_AREA))
+
+
+def _select(config: WorldConfig, names: list[str], eligible: list[int], default_n: int, prefix: str) -> list[int]:
+    """Fine ids chosen by ``classes`` (names) or the first ``n_classes`` eligible ids."""
+    key = f"{prefix}." if prefix else ""
+    if config.classes:
+        index = {n: i for i, n in enumerate(names)}
+        chosen = []
+        for name in config.classes:
+            if name not in index:
+                close = [n for n in names if name.lower() in n.lower()][:3]
+                hint = f" (did you mean {', '.join(close)}?)" if close else ""
+                raise ConfigError(f"{key}classes: unknown class {name!r}{hint}")
+            if index[name] not in eligible:
+                raise ConfigError(f"{key}classes: {name!r} is not in class_subset {config.class_subset!r}")
+            chosen.append(index[name])
+        return sorted(chosen)
+    n = config.n_classes if config.n_classes is not None else default_n
+    if n > len(eligible):
+        raise ConfigError(
+            f"{key}n_classes: {n} classes requested but the {config.texture_source} source has only "
+            f"{len(eligible)} in class_subset {config.class_subset!r}"
+        )
+    return eligible[:n]
+
+
+def resolve_catalog(config: WorldConfig, prefix: str = "world") -> Catalog:
+    """The catalog of a world config; bad class choices and a missing dataset name the key."""
+    key = f"{prefix}." if prefix else ""
+    if config.texture_source == "procedural":
+        default_n = PROCEDURAL_DEFAULT_CLASSES[config.class_subset]
+        families = ("fruit", "vegetable") if config.class_subset == "produce" else None
+        wanted = config.n_classes if config.n_classes is not None else default_n
+        try:
+            # The first n classes of a generator are the same classes under any n, so the
+            # catalog asks for the largest sensible generator and selects from it.
+            gen_n = max(wanted, 1)
+            if config.classes:  # names may be any slot: take the whole generator
+                gen_n = VARIETIES_PER_KIND * sum(families is None or k.family in families for k in _KINDS)
+            generator = ProceduralGrocery(gen_n, config.procedural_seed, families)
+        except FiascoError as exc:
+            raise ConfigError(f"{key}n_classes: {exc}") from exc
+        names = list(generator.class_names)
+        eligible = list(range(len(names)))
+        ids = _select(config, names, eligible, default_n, prefix)
+        classes = tuple(
+            ItemClass(c.fine_id, c.name, c.coarse_id, c.coarse_name, SHAPE_ALIASES.get(c.shape, c.shape),
+                      _procedural_scale(c.shape, c.extent), c.family in ("fruit", "vegetable"))
+            for c in (generator.classes[i] for i in ids)
+        )
+        return Catalog(config, classes, "procedural", procedural=generator)
+    try:
+        root = grocery_root(config.grocery_root)
+    except MissingResourceError as exc:
+        raise ConfigError(f"{key}grocery_root: {exc}") from exc
+    assert root is not None
+    class_names, coarse_of, coarse_names, iconic = read_class_table(root)
+    produce = [i for i, p in enumerate(iconic) if "/Fruit/" in p.as_posix() or "/Vegetables/" in p.as_posix()]
+    eligible = produce if config.class_subset == "produce" else list(range(len(class_names)))
+    ids = _select(config, class_names, eligible, len(eligible), prefix)
+    classes = []
+    for i in ids:
+        coarse = coarse_names[coarse_of[i]]
+        shape, scale = GROCERY_SHAPES.get(coarse, ("box", 1.0))
+        classes.append(ItemClass(i, class_names[i], coarse_of[i], coarse, shape, scale, i in produce))
+    return Catalog(config, tuple(classes), "grocery", root=root)
+
+
+def _procedural_scale(shape: str, extent: tuple[float, float, float]) -> float:
+    """Uniform scale of the item template so its largest side matches the class's extent."""
+    template = item_template(shape).extent()
+    return float(np.clip(max(extent) / float(template.max()), 0.5, 2.0))

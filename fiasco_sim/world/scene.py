@@ -1,0 +1,489 @@
+"""Scene builder: a task's world (layout, classes, textures, items, robot) composed with ``dm_control.mjcf``.
+
+:func:`build_scene` is seeded: the same config and seed give the identical XML and assets.
+Items are static bodies (no joints) named ``item_NNNN`` with geoms ``item_NNNN_<part>``; the
+scene metadata (:class:`ItemInfo`) lists each item's geom names, so segmentation maps a geom
+to (item id, class). World geoms (floor, walls, furniture, items) are in geom group 0; the
+robot (``models/robot/robot.xml``, attached with the prefix ``robot/``) uses groups 1-2.
+"""
+
+from __future__ import annotations
+
+import fiasco_sim.gl  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import mujoco
+import numpy as np
+from dm_control import mjcf
+
+from fiasco_sim.errors import ConfigError, FiascoError, MissingResourceError
+from fiasco_sim.seeding import derive_rng
+from fiasco_sim.settings import MODELS_DIR
+from fiasco_sim.storage import atomic_path
+from fiasco_sim.world.catalog import Catalog, ItemClass, resolve_catalog
+from fiasco_sim.world.config import N_BUILDINGS, WorldConfig
+from fiasco_sim.world.layouts import (
+    APPROACH_CLEARANCE,
+    Box,
+    Building,
+    FloorPlan,
+    Place,
+    lab_plan,
+    store_plan,
+    table_surface,
+)
+from fiasco_sim.world.templates import GeomSpec, item_template, load_template, wall_dims
+
+ROBOT_MODEL = MODELS_DIR / "robot" / "robot.xml"
+ROBOT_PREFIX = "robot/"
+ITEM_GAP = 0.02  # free space between neighbouring items on a surface (m)
+YAW_JITTER = 0.2  # round items stand with a random yaw in +-YAW_JITTER (rad), long ones less
+WORLD_GROUP = 0
+
+
+@dataclass(frozen=True)
+class ItemInfo:
+    """One physical item: ids, class, where it stands, what draws it, which texture it carries."""
+
+    id: int
+    fine_id: int
+    class_name: str
+    coarse_id: int
+    coarse_name: str
+    container: int
+    body: str
+    geom_names: tuple[str, ...]
+    position: tuple[float, float, float]  # bottom centre, world frame
+    yaw: float
+    shape: str
+    test: bool
+    texture: str  # photo path relative to the dataset's dataset/ folder, or a procedural key
+
+
+@dataclass(frozen=True)
+class ContainerInfo:
+    """A container (store cabinet or lab class patch) holding items of one class."""
+
+    id: int
+    name: str
+    fine_id: int
+    class_name: str
+    coarse_id: int
+    position: tuple[float, float, float]  # centre of the top surface
+    yaw: float
+    approach: tuple[float, float, float]  # robot pose (x, y, yaw) facing it
+    building: int  # building (store) or table (lab) index
+    items: tuple[int, ...]
+
+
+@dataclass
+class Scene:
+    """A composed world: the MJCF model, its assets and what is where (metadata)."""
+
+    mjcf_model: mjcf.RootElement
+    config: WorldConfig
+    seed: int
+    layout: str
+    classes: tuple[ItemClass, ...]
+    items: tuple[ItemInfo, ...]
+    containers: tuple[ContainerInfo, ...]
+    buildings: tuple[Building, ...]
+    walls: tuple[Box, ...]
+    furniture: tuple[Box, ...]
+    bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax of the free space
+    start_pose: tuple[float, float, float]
+    robot_prefix: str | None
+    texture_source: str
+    procedural: dict[str, Any] | None = None  # generator args (n_classes, seed, families)
+    _xml: str | None = field(default=None, repr=False)
+
+    def to_xml(self) -> str:
+        """The scene's MJCF text (asset files referenced by content-hashed names)."""
+        if self._xml is None:
+            self._xml = self.mjcf_model.to_xml_string()
+        return self._xml
+
+    def assets(self) -> dict[str, bytes]:
+        """Asset files (textures, robot meshes) by the names the XML uses."""
+        return self.mjcf_model.get_assets()
+
+    def compile(self) -> mujoco.MjModel:
+        """Compile to a ``mujoco.MjModel``."""
+        try:
+            return mujoco.MjModel.from_xml_string(self.to_xml(), self.assets())
+        except ValueError as exc:
+            raise FiascoError(f"scene does not compile: {exc}") from exc
+
+    def export(self, directory: str | Path) -> Path:
+        """Write ``scene.xml`` and every asset into ``directory``; plain mujoco loads the XML."""
+        out = Path(directory)
+        out.mkdir(parents=True, exist_ok=True)
+        for name, data in self.assets().items():
+            with atomic_path(out / name) as tmp:
+                Path(tmp).write_bytes(data)
+        with atomic_path(out / "scene.xml") as tmp:
+            Path(tmp).write_text(self.to_xml(), encoding="utf-8")
+        return out / "scene.xml"
+
+    def item_of_geom(self, model: mujoco.MjModel) -> np.ndarray:
+        """Per geom id of ``model``: the item id it draws, -1 for non-item geoms."""
+        out = np.full(model.ngeom, -1, dtype=np.int64)
+        for item in self.items:
+            for name in item.geom_names:
+                gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+                if gid < 0:
+                    raise FiascoError(f"geom {name!r} of item {item.id} is not in the model")
+                out[gid] = item.id
+        return out
+
+    def metadata(self) -> dict[str, Any]:
+        """JSON-friendly description of the scene (no MJCF)."""
+        return {
+            "layout": self.layout,
+            "seed": self.seed,
+            "texture_source": self.texture_source,
+            "procedural": self.procedural,
+            "bounds": list(self.bounds),
+            "start_pose": list(self.start_pose),
+            "robot_prefix": self.robot_prefix,
+            "classes": [asdict(c) for c in self.classes],
+            "items": [asdict(i) for i in self.items],
+            "containers": [asdict(c) for c in self.containers],
+            "buildings": [asdict(b) for b in self.buildings],
+            "walls": [asdict(w) for w in self.walls],
+            "furniture": [asdict(f) for f in self.furniture],
+        }
+
+
+# --------------------------------------------------------------------------- assignment
+
+def group_classes(classes: Sequence[ItemClass], capacities: Sequence[int], rng: np.random.Generator) -> list[list[int]]:
+    """Split classes into buildings by coarse category, balanced greedily.
+
+    Coarse groups go, largest first, to the building with the fewest classes so far that still
+    has room for the whole group (ties broken by a seeded building order); a group that fits
+    nowhere whole is split over the emptiest buildings. Returns fine ids per building.
+    """
+    groups: dict[int, list[int]] = {}
+    for c in classes:
+        groups.setdefault(c.coarse_id, []).append(c.fine_id)
+    order = sorted(groups, key=lambda g: (-len(groups[g]), g))
+    priority = rng.permutation(len(capacities))
+    rank = {int(b): i for i, b in enumerate(priority)}
+    out: list[list[int]] = [[] for _ in capacities]
+    for g in order:
+        members = groups[g]
+        fitting = [b for b in range(len(capacities)) if len(out[b]) + len(members) <= capacities[b]]
+        if fitting:
+            best = min(fitting, key=lambda b: (len(out[b]), rank[b]))
+            out[best] += members
+            continue
+        for fid in members:
+            room = [b for b in range(len(capacities)) if len(out[b]) < capacities[b]]
+            best = min(room, key=lambda b: (len(out[b]), rank[b]))
+            out[best].append(fid)
+    return out
+
+
+def _store_assignment(catalog: Catalog, plan: FloorPlan, seed: int) -> list[int]:
+    """Fine id per store container: each class of a building once, the rest drawn at random."""
+    per_building = [[i for i, p in enumerate(plan.places) if p.group == b] for b in range(N_BUILDINGS)]
+    rng = derive_rng(seed, "world", "assignment")
+    groups = group_classes(catalog.classes, [len(p) for p in per_building], rng)
+    assignment = [-1] * len(plan.places)
+    for b, places in enumerate(per_building):
+        if not places:
+            continue
+        members = groups[b]
+        if not members:
+            members = [int(rng.choice([c.fine_id for c in catalog.classes]))]
+        extra = rng.choice(members, size=len(places) - len(members), replace=True) if len(places) > len(members) else []
+        labels = list(members) + [int(x) for x in extra]
+        for place, fid in zip(rng.permutation(places), rng.permutation(labels), strict=True):
+            assignment[int(place)] = int(fid)
+    return assignment
+
+
+# --------------------------------------------------------------------------- item placement
+
+def _footprint(cls: ItemClass, jitter: float) -> tuple[float, float]:
+    """Cell size (x, y) one item of ``cls`` needs on a surface, gap included."""
+    ext = item_template(cls.shape).extent() * cls.scale * (1.0 + jitter)
+    return float(ext[0]) + ITEM_GAP, float(ext[1]) + ITEM_GAP
+
+
+def _grid(n: int, half: tuple[float, float], cell: tuple[float, float], what: str) -> tuple[list[tuple[float, float]], bool]:
+    """``n`` cell centres spread evenly over a surface of half size ``half`` (front rows first).
+
+    Items are turned by 90 degrees (second value True) when more of them fit that way.
+    """
+    def capacity(cx: float, cy: float) -> tuple[int, int]:
+        return int((2 * half[0]) // cx), int((2 * half[1]) // cy)
+
+    straight, turned = capacity(*cell), capacity(cell[1], cell[0])
+    rotated = turned[0] * turned[1] > straight[0] * straight[1] and straight[0] * straight[1] < n
+    cols, rows = turned if rotated else straight
+    if cols * rows < n:
+        raise ConfigError(
+            f"world.items_per_container: {n} items of {what} do not fit on a "
+            f"{2 * half[0]:.2f} m x {2 * half[1]:.2f} m surface (at most {max(cols * rows, 0)})"
+        )
+    rows_used = math.ceil(n / cols)
+    cols_used = math.ceil(n / rows_used)
+    sx, sy = 2 * half[0] / cols_used, 2 * half[1] / rows_used
+    cells = []
+    for k in range(n):
+        r, c = divmod(k, cols_used)
+        in_row = min(cols_used, n - r * cols_used)
+        offset = (cols_used - in_row) * sx / 2
+        cells.append((-half[0] + offset + (c + 0.5) * sx, -half[1] + (r + 0.5) * sy))
+    return cells, rotated
+
+
+def _lab_places(catalog: Catalog, plan: FloorPlan, counts: dict[int, int], cloth: bool,
+                jitter: float) -> tuple[list[Place], list[int]]:
+    """Pack one patch per class along the tables, classes ordered by coarse label."""
+    height, (hx, hy) = table_surface(cloth)
+    cloth_half_y = hy + 0.02
+    ordered = sorted(catalog.classes, key=lambda c: (c.coarse_id, c.fine_id))
+    places, labels = [], []
+    table, cursor = 0, -hx
+    for cls in ordered:
+        cell = _footprint(cls, jitter)
+        rows = max(1, int((2 * hy) // cell[1]))
+        cols = math.ceil(counts[cls.fine_id] / rows)
+        width = cols * cell[0]
+        if width > 2 * hx:
+            raise ConfigError(f"world.items_per_container: {counts[cls.fine_id]} items of {cls.name} do not fit on a lab table")
+        if cursor + width > hx + 1e-9:
+            table, cursor = table + 1, -hx
+        if table >= len(plan.tables):
+            raise ConfigError(
+                f"world.n_tables: {len(catalog)} classes with up to {catalog.config.items_per_container[1]} "
+                f"items each do not fit on {len(plan.tables)} tables; raise n_tables (max 8) or lower items_per_container"
+            )
+        (tx, ty), yaw = plan.tables[table]
+        c, s = math.cos(yaw), math.sin(yaw)
+        lx = cursor + width / 2
+        center = (tx + c * lx, ty + s * lx, height)
+        ay = -cloth_half_y - APPROACH_CLEARANCE
+        approach = (tx + c * lx - s * ay, ty + s * lx + c * ay, _wrap(yaw + math.pi / 2))
+        places.append(Place(center, _wrap(yaw), (width / 2, hy), approach, table))
+        labels.append(cls.fine_id)
+        cursor += width
+    return places, labels
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+# --------------------------------------------------------------------------- MJCF
+
+def _fmt(values: Sequence[float]) -> list[float]:
+    return [round(float(v), 6) for v in values]
+
+
+def _add_box(parent: Any, box: Box, material: str, **kw: Any) -> None:
+    parent.add("geom", name=box.name, type="box", size=_fmt(box.half), pos=_fmt(box.center),
+               euler=[0, 0, round(box.yaw, 6)], material=material, group=WORLD_GROUP, **kw)
+
+
+def _png(image: np.ndarray) -> bytes:
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[:, :, ::-1]))
+    if not ok:
+        raise FiascoError("could not encode a texture as PNG")
+    return buf.tobytes()
+
+
+def _new_root(layout: str, bounds: tuple[float, float, float, float]) -> mjcf.RootElement:
+    root = mjcf.RootElement(model=f"fiasco_{layout}")
+    root.compiler.angle = "radian"
+    root.option.integrator = "implicitfast"
+    root.visual.quality.numslices = 12  # cheap spheres / cylinders for software rendering
+    root.visual.quality.numstacks = 8
+    getattr(root.visual, "global").offwidth = 1280
+    getattr(root.visual, "global").offheight = 960
+    root.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    root.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+    span = max(bounds[2] - bounds[0], bounds[3] - bounds[1])
+    root.statistic.extent = round(span, 3)
+    root.statistic.center = [round((bounds[0] + bounds[2]) / 2, 3), round((bounds[1] + bounds[3]) / 2, 3), 0.5]
+    a = root.asset
+    a.add("texture", name="floor_tex", type="2d", builtin="checker", rgb1=[0.55, 0.55, 0.52],
+          rgb2=[0.5, 0.5, 0.47], width=256, height=256)
+    a.add("material", name="floor", texture="floor_tex", texrepeat=[1, 1], texuniform=True, reflectance=0)
+    wall_rgba = list(wall_dims().rgba)
+    a.add("material", name="wall", rgba=wall_rgba)
+    shelf = load_template("furniture", "shelf", "container").geom("cabinet")
+    a.add("material", name="container", rgba=list(shelf.rgba))
+    a.add("material", name="path", rgba=[0.72, 0.66, 0.55, 1])
+    wb = root.worldbody
+    half = [round((bounds[2] - bounds[0]) / 2 + 2, 3), round((bounds[3] - bounds[1]) / 2 + 2, 3), 0.1]
+    wb.add("geom", name="floor", type="plane", size=half, material="floor", group=WORLD_GROUP,
+           pos=[round((bounds[0] + bounds[2]) / 2, 3), round((bounds[1] + bounds[3]) / 2, 3), 0])
+    wb.add("light", name="sun", directional=True, pos=[0, 0, 10], dir=[0.3, 0.2, -1], castshadow=False,
+           diffuse=[0.55, 0.55, 0.55])
+    return root
+
+
+def _add_geom(body: Any, spec: GeomSpec, name: str, scale: float, material: str | None) -> None:
+    kw: dict[str, Any] = {}
+    if spec.euler is not None:
+        kw["euler"] = _fmt(np.radians(spec.euler))
+    if material is not None:
+        kw["material"] = material
+    else:
+        kw["rgba"] = list(spec.rgba)
+    body.add("geom", name=name, type=spec.type, size=_fmt(np.array(spec.size) * scale),
+             pos=_fmt(np.array(spec.pos) * scale), group=WORLD_GROUP, **kw)
+
+
+def _add_table(root: mjcf.RootElement, name: str, xy: tuple[float, float], yaw: float, cloth: bool) -> None:
+    table = load_template("furniture", "table", "table")
+    body = root.worldbody.add("body", name=name, pos=[round(xy[0], 6), round(xy[1], 6), 0],
+                              euler=[0, 0, round(yaw, 6)])
+    for g in table.geoms:
+        if g.name == "cloth" and not cloth:
+            continue
+        _add_geom(body, g, f"{name}_{g.name}", 1.0, None)
+
+
+def _attach_robot(root: mjcf.RootElement, robot: str | Path | mjcf.RootElement, start: tuple[float, float, float]) -> str:
+    """Attach the robot at the origin (its planar joints are world x / y / yaw) and add a
+    ``start`` keyframe with the base at the start pose."""
+    if isinstance(robot, mjcf.RootElement):
+        model = robot
+    else:
+        path = Path(robot)
+        if not path.is_file():
+            raise MissingResourceError(f"robot model not found: {path}")
+        model = mjcf.from_path(str(path))
+    model.model = ROBOT_PREFIX.rstrip("/")
+    root.attach(model)
+    joints = [j for j in model.find_all("joint") if j.tag != "freejoint"]
+    qpos = [0.0] * len(joints)
+    names = [j.name for j in joints]
+    for value, joint in zip(start, ("base_x", "base_y", "base_yaw"), strict=True):
+        if joint not in names:
+            raise MissingResourceError(f"robot model has no joint {joint!r} (its planar base)")
+        qpos[names.index(joint)] = float(value)
+    root.keyframe.add("key", name="start", qpos=_fmt(qpos))
+    return ROBOT_PREFIX
+
+
+def build_scene(config: WorldConfig, seed: int | None = None, *,
+                robot: str | Path | mjcf.RootElement | None = None, catalog: Catalog | None = None) -> Scene:
+    """Compose the world of ``config`` for ``seed`` (default: ``config.seed``).
+
+    ``robot`` replaces ``models/robot/robot.xml`` (a path or an MJCF root); with
+    ``config.robot = false`` there is none. ``catalog`` reuses a resolved class catalog.
+    """
+    seed = config.seed if seed is None else int(seed)
+    if seed < 0:
+        raise ConfigError(f"world.seed: must be >= 0, got {seed}")
+    catalog = catalog or resolve_catalog(config)
+    lo, hi = config.items_per_container
+    count_rng = derive_rng(seed, "world", "counts")
+    if config.layout == "store":
+        if len(catalog) > config.n_containers:
+            raise ConfigError(f"world.n_classes: {len(catalog)} classes but only {config.n_containers} containers")
+        plan = store_plan(config.n_containers)
+        labels = _store_assignment(catalog, plan, seed)
+        places = plan.places
+        counts = [int(count_rng.integers(lo, hi + 1)) for _ in places]
+    else:
+        plan = lab_plan(config.n_tables, config.cloth)
+        drawn = {c.fine_id: int(count_rng.integers(lo, hi + 1)) for c in catalog.classes}
+        places, labels = _lab_places(catalog, plan, drawn, config.cloth, config.size_jitter)
+        counts = [drawn[f] for f in labels]
+    start = config.start if config.start is not None else plan.start
+    bounds = (plan.bounds[0], plan.bounds[2], plan.bounds[1], plan.bounds[3])
+
+    root = _new_root(config.layout, bounds)
+    wb = root.worldbody
+    for wall in plan.walls:
+        _add_box(wb, wall, "wall")
+    for box in plan.decor:
+        _add_box(wb, box, "path", contype=0, conaffinity=0)
+    if config.layout == "store":
+        wb.add("geom", name="plaza", type="cylinder", size=[3.0, 0.001], pos=[0, 0, 0.001], material="path",
+               contype=0, conaffinity=0, group=WORLD_GROUP)
+        for box in plan.furniture:
+            _add_box(wb, box, "container")
+    else:
+        for i, (xy, yaw) in enumerate(plan.tables):
+            _add_table(root, f"table_{i}", xy, yaw, config.cloth)
+
+    # Textures: a few variants per class and split, only for classes present.
+    classes = catalog.by_id()
+    materials: dict[tuple[int, str], list[tuple[str, str]]] = {}
+
+    def variants(fid: int, split: str) -> list[tuple[str, str]]:
+        key = (fid, split)
+        if key not in materials:
+            out = []
+            for k, tex in enumerate(catalog.textures(fid, split, seed)):
+                name = f"c{fid:03d}_{split}{k}"
+                root.asset.add("texture", name=name, type="2d", file=mjcf.Asset(_png(tex.image), ".png"))
+                root.asset.add("material", name=name, texture=name, specular=0.2, shininess=0.2)
+                out.append((name, tex.source))
+            materials[key] = out
+        return materials[key]
+
+    item_rng = derive_rng(seed, "world", "items")
+    items: list[ItemInfo] = []
+    containers: list[ContainerInfo] = []
+    for cid, (place, fid, n) in enumerate(zip(places, labels, counts, strict=True)):
+        cls = classes[fid]
+        template = item_template(cls.shape)
+        cells, turned = _grid(n, place.half, _footprint(cls, config.size_jitter), cls.name)
+        n_test = int(round(n * config.test_fraction))
+        test_set = set(int(i) for i in item_rng.choice(n, size=n_test, replace=False)) if n_test else set()
+        c, s = math.cos(place.yaw), math.sin(place.yaw)
+        ext = template.extent()
+        yaw_jitter = YAW_JITTER * float(min(ext[0], ext[1]) / max(ext[0], ext[1])) ** 2
+        ids = []
+        for k, (lx, ly) in enumerate(cells):
+            item_id = len(items)
+            test = k in test_set
+            options = variants(fid, "test" if test else "train")
+            name_mat, source = options[int(item_rng.integers(len(options)))]
+            scale = cls.scale * (1.0 + float(item_rng.uniform(-config.size_jitter, config.size_jitter)))
+            yaw = _wrap(place.yaw + (math.pi / 2 if turned else 0.0) + float(item_rng.uniform(-yaw_jitter, yaw_jitter)))
+            pos = (place.center[0] + c * lx - s * ly, place.center[1] + s * lx + c * ly, place.center[2] + 0.0005)
+            body_name = f"item_{item_id:04d}"
+            body = wb.add("body", name=body_name, pos=_fmt(pos), euler=[0, 0, round(yaw, 6)])
+            geom_names = []
+            for g in template.geoms:
+                gname = f"{body_name}_{g.name}"
+                _add_geom(body, g, gname, scale, name_mat if g.name == "body" else None)
+                geom_names.append(gname)
+            items.append(ItemInfo(item_id, fid, cls.name, cls.coarse_id, cls.coarse_name, cid, body_name,
+                                  tuple(geom_names), tuple(round(v, 6) for v in pos), round(yaw, 6), cls.shape,
+                                  test, source))
+            ids.append(item_id)
+        containers.append(ContainerInfo(cid, f"container_{cid:03d}", fid, cls.name, cls.coarse_id,
+                                        tuple(round(v, 6) for v in place.center), round(place.yaw, 6),
+                                        tuple(round(v, 6) for v in place.approach), place.group, tuple(ids)))
+
+    prefix = None
+    if config.robot:
+        prefix = _attach_robot(root, robot if robot is not None else ROBOT_MODEL, start)
+    proc = None
+    if catalog.procedural is not None:
+        g = catalog.procedural
+        proc = {"n_classes": g.n_classes, "seed": g.seed, "families": list(g.families)}
+    return Scene(
+        mjcf_model=root, config=config, seed=seed, layout=config.layout,
+        classes=tuple(sorted(catalog.classes, key=lambda c: c.fine_id)), items=tuple(items),
+        containers=tuple(containers), buildings=tuple(plan.buildings), walls=tuple(plan.walls),
+        furniture=tuple(plan.furniture), bounds=bounds, start_pose=tuple(float(v) for v in start),
+        robot_prefix=prefix, texture_source=catalog.source, procedural=proc,
+    )

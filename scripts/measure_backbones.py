@@ -1,0 +1,62 @@
+"""Measure the backbones on the Grocery Store dataset: linear SVC on features of the whole
+train split, accuracy on the official val and test splits (81 fine classes).
+
+    nice .venv/bin/python scripts/measure_backbones.py [--backbones mobilenet_v2 efficientnet_lite0]
+
+Features go through the feature-bank cache, so a second run only refits the SVCs. The
+classifier is ``sklearn.svm.SVC(kernel="linear", C=1.0)`` on the raw pooled features.
+``efficientnet_lite0:tf`` is EfficientNet-Lite0 with the TensorFlow Lite input scaling
+(mean 127, std 128 per channel) instead of ImageNet mean/std, for comparison.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import numpy as np
+from sklearn.svm import SVC
+
+from fiasco_sim.perception.backbones import load_backbone
+from fiasco_sim.perception.feature_bank import feature_bank
+
+
+def grocery(split: str, root: str | None):
+    from fiasco_sim.datasets import load_dataset
+
+    return load_dataset("grocery", split, root=root)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--backbones", nargs="+", default=["mobilenet_v2", "efficientnet_lite0", "efficientnet_lite0:tf"])
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--grocery-root", default=None, help="default: $FIASCO_GROCERY_ROOT")
+    args = ap.parse_args()
+    splits = {s: grocery(s, args.grocery_root) for s in ("train", "val", "test")}
+    rows = []
+    for spec_name in args.backbones:
+        name, _, variant = spec_name.partition(":")
+        bb = load_backbone(name, threads=args.threads)
+        if variant == "tf":
+            bb.spec = dataclasses.replace(bb.spec, mean=(127 / 255,) * 3, std=(128 / 255,) * 3)
+        t0 = time.perf_counter()
+        feats = {s: feature_bank(ds, bb, progress=True) for s, ds in splits.items()}
+        t_feat = time.perf_counter() - t0
+        Xtr, ytr = feats["train"]
+        t0 = time.perf_counter()
+        svc = SVC(kernel="linear", C=1.0).fit(Xtr, ytr)
+        t_fit = time.perf_counter() - t0
+        acc = {s: float(np.mean(svc.predict(feats[s][0]) == feats[s][1])) for s in ("val", "test")}
+        norms = np.linalg.norm(Xtr, axis=1)
+        rows.append((spec_name, acc["val"], acc["test"], t_feat, t_fit, float(np.median(norms))))
+        print(f"{spec_name}: val {acc['val']:.4f} test {acc['test']:.4f} (features {t_feat:.0f}s, fit {t_fit:.1f}s)", flush=True)
+    print("\n| backbone | val acc | test acc | feature time (s) | SVC fit (s) | median ||x|| |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r[0]} | {100 * r[1]:.1f} % | {100 * r[2]:.1f} % | {r[3]:.0f} | {r[4]:.1f} | {r[5]:.1f} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,193 @@
+"""Navigation config, occupancy grid, path following and the Navigator on a kinematic disc robot."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fiasco_sim.config import from_mapping
+from fiasco_sim.errors import ConfigError, FiascoError
+from fiasco_sim.navigation.config import NavigationConfig
+from fiasco_sim.navigation.navigator import Navigator, Observation, items_in_odometry_frame
+from fiasco_sim.navigation.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from fiasco_sim.navigation.path_following import PathFollower, StuckDetector
+
+# ------------------------------------------------------------------ config
+
+
+def test_config_defaults_and_errors():
+    cfg = from_mapping(NavigationConfig, {"mode": "astar", "planner": "prmstar"}, prefix="navigation")
+    assert cfg.mode == "astar" and cfg.force_table == "mod1"
+    with pytest.raises(ConfigError, match="navigation.mode"):
+        from_mapping(NavigationConfig, {"mode": "teleport"}, prefix="navigation")
+    with pytest.raises(ConfigError, match="navigation.force_table"):
+        from_mapping(NavigationConfig, {"force_table": "zeros"}, prefix="navigation")
+    with pytest.raises(ConfigError, match="navigation.cell_size"):
+        from_mapping(NavigationConfig, {"cell_size": 0}, prefix="navigation")
+    with pytest.raises(ConfigError, match="navigation.d_close"):
+        from_mapping(NavigationConfig, {"d_close": 9.0, "d_far": 5.0}, prefix="navigation")
+    with pytest.raises(ConfigError, match="unknown key navigation.speed"):
+        from_mapping(NavigationConfig, {"speed": 1}, prefix="navigation")
+
+
+# ------------------------------------------------------------------ occupancy
+
+
+def test_world_cell_round_trip():
+    grid = OccupancyGrid((-1.0, 2.0), (40, 30), 0.1)
+    pts = np.array([[-0.95, 2.05], [2.94, 4.99]])
+    cells = grid.world_to_cell(pts)
+    np.testing.assert_array_equal(cells, [[0, 0], [39, 29]])
+    np.testing.assert_allclose(grid.cell_to_world(cells), [[-0.95, 2.05], [2.95, 4.95]])
+    assert not grid.in_bounds(grid.world_to_cell(np.array([-1.01, 2.0])))
+
+
+def test_scan_marks_free_and_occupied_and_inflates():
+    grid = OccupancyGrid.around((0.0, 0.0), 3.0, 0.05, robot_radius=0.3)
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    # a wall at x = 2 (beams towards +x hit it), elsewhere no hit (max range 2.5)
+    with np.errstate(divide="ignore"):
+        d = np.where(np.cos(angles) > 0.8, 2.0 / np.cos(angles), 2.5)
+    grid.integrate_scan((0.0, 0.0, 0.0), d, angles, max_range=2.5)
+    c = grid.world_to_cell(np.array([2.0 + 1e-6, 0.0]))
+    assert grid.state[c[0], c[1]] == OCCUPIED
+    mid = grid.world_to_cell(np.array([1.0, 0.0]))
+    assert grid.state[mid[0], mid[1]] == FREE
+    far = grid.world_to_cell(np.array([-2.9, -2.9]))
+    assert grid.state[far[0], far[1]] == UNKNOWN
+    assert not grid.is_free_world(np.array([[1.8, 0.0]]))[0]  # within robot radius of the wall
+    assert grid.is_free_world(np.array([[1.6, 0.0]]))[0]
+    # a rotated pose gives the same wall in world coordinates
+    g2 = OccupancyGrid.around((0.0, 0.0), 3.0, 0.05)
+    g2.integrate_scan((0.0, 0.0, math.pi / 2), d, angles - math.pi / 2, max_range=2.5)
+    assert g2.state[c[0], c[1]] == OCCUPIED
+
+
+def test_from_boxes_thin_obstacle_and_rotation():
+    grid = OccupancyGrid.from_boxes([(1.0, 1.0, 0.005, 0.5), (3.0, 1.0, 0.5, 0.05, math.pi / 2)], (0, 0, 4, 2), 0.1)
+    assert (grid.state[10, 5:15] == OCCUPIED).all() or (grid.state[9, 5:15] == OCCUPIED).all()
+    assert grid.state[30, 15] == OCCUPIED and grid.state[35, 10] == FREE
+    with pytest.raises(FiascoError, match="bounds"):
+        OccupancyGrid.from_boxes([], (0, 0, 0, 1), 0.1)
+
+
+# ------------------------------------------------------------------ path following
+
+
+def test_path_follower_reaches_end_of_l_path():
+    path = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
+    f = PathFollower(path, 0.5, 1.5, 0.3, 0.05)
+    pose = np.array([0.0, 0.1, 0.0])
+    for _ in range(2000):
+        cmd = f.command(pose)
+        if cmd.arrived:
+            break
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        pose = pose + 0.05 * np.array([c * cmd.vx - s * cmd.vy, s * cmd.vx + c * cmd.vy, cmd.wz])
+        assert np.hypot(cmd.vx, cmd.vy) <= 0.5 + 1e-9
+    assert cmd.arrived and np.hypot(*(pose[:2] - [2.0, 2.0])) <= 0.05
+
+
+def test_stuck_detector():
+    det = StuckDetector(window=2.0, min_distance=0.1)
+    t = 0.0
+    assert not any(det.update(t + 0.1 * k, (0.01 * k, 0.0), True) for k in range(15))
+    assert any(det.update(1.5 + 0.1 * k, (0.15, 0.0), True) for k in range(30))
+    det.reset()
+    assert not any(det.update(10 + 0.1 * k, (0.0, 0.0), False) for k in range(40))
+    moving = [det.update(20 + 0.1 * k, (0.05 * k, 0.0), True) for k in range(60)]
+    assert not any(moving)
+
+
+# ------------------------------------------------------------------ kinematic disc robot
+
+
+class DiscWorld:
+    """A disc robot among boxes: integrates commands, ray-casts a 360° scan, no penetration."""
+
+    def __init__(self, boxes, bounds, radius=0.25, n_beams=90, max_range=8.0, dt=0.05):
+        self.truth = OccupancyGrid.from_boxes(boxes, bounds, 0.02, robot_radius=0.0)
+        self.radius, self.max_range, self.dt = radius, max_range, dt
+        self.angles = np.linspace(-math.pi, math.pi, n_beams, endpoint=False)
+        self.collisions = 0
+
+    def occupied(self, pts):
+        c = self.truth.world_to_cell(pts)
+        ok = self.truth.in_bounds(c)
+        out = np.ones(ok.shape, dtype=bool)
+        out[ok] = self.truth.state[c[ok][:, 0], c[ok][:, 1]] == OCCUPIED
+        return out
+
+    def scan(self, pose):
+        t = np.arange(0.0, self.max_range, 0.01)
+        w = pose[2] + self.angles
+        pts = pose[:2] + np.stack([np.cos(w)[:, None] * t, np.sin(w)[:, None] * t], axis=-1)
+        hit = self.occupied(pts.reshape(-1, 2)).reshape(pts.shape[:2])
+        first = np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
+        return np.where(first >= 0, t[np.maximum(first, 0)], self.max_range)
+
+    def footprint_clear(self, xy):
+        a = np.linspace(0, 2 * math.pi, 24, endpoint=False)
+        ring = xy + self.radius * np.stack([np.cos(a), np.sin(a)], axis=-1)
+        return not self.occupied(np.vstack([ring, xy[None]])).any()
+
+    def move(self, pose, cmd):
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        v = np.array([c * cmd.vx - s * cmd.vy, s * cmd.vx + c * cmd.vy])
+        new_xy = pose[:2] + v * self.dt
+        if not self.footprint_clear(new_xy):
+            self.collisions += 1
+            new_xy = pose[:2]
+        return np.array([new_xy[0], new_xy[1], pose[2] + cmd.wz * self.dt])
+
+
+def run_to_item(mode, boxes, bounds, start, items, classes, ordering, steps=4000, **cfg_kw):
+    cfg = NavigationConfig(mode=mode, robot_radius=0.25, d_far=12.0, cell_size=0.05, **cfg_kw)
+    world = DiscWorld(boxes, bounds, radius=0.25)
+    nav = Navigator(cfg, np.random.default_rng(0))
+    nav.set_ordering(ordering)
+    pose = np.array(start, dtype=float)
+    nav.reset(pose, 0.0)
+    for k in range(steps):
+        obs = Observation(k * world.dt, pose.copy(), world.scan(pose), world.angles, items, classes)
+        cmd = nav.step(obs)
+        assert np.isfinite([cmd.vx, cmd.vy, cmd.wz]).all()
+        if cmd.arrived:
+            return True, pose, world.collisions, nav
+        pose = world.move(pose, cmd)
+    return False, pose, world.collisions, nav
+
+
+ROOM = [(0.0, 3.0, 3.0, 0.05), (0.0, -3.0, 3.0, 0.05), (3.0, 0.0, 0.05, 3.0), (-3.0, 0.0, 0.05, 3.0)]
+TABLE = [(0.5, 0.0, 0.3, 1.2)]  # a table between start and the wanted item
+
+
+@pytest.mark.parametrize("mode", ["potential_field", "astar", "ompl", "hybrid"])
+def test_navigator_reaches_item_behind_table(mode):
+    items = np.array([[2.2, 0.2], [-2.0, 2.0]])
+    classes = np.array([0, 3])
+    ok, pose, collisions, nav = run_to_item(mode, ROOM + TABLE, (-3.2, -3.2, 3.2, 3.2), (-1.5, 0.0, 0.0),
+                                            items, classes, ordering=[0, 1, 2, 3])
+    assert ok, f"{mode} did not arrive; ended at {pose}"
+    assert np.hypot(*(pose[:2] - items[0])) <= 1.0
+    assert collisions == 0
+
+
+def test_items_in_odometry_frame():
+    world = np.array([[2.0, 1.0]])
+    same = items_in_odometry_frame((0.0, 0.0, 0.3), (0.0, 0.0, 0.3), world)
+    np.testing.assert_allclose(same, world)
+    shifted = items_in_odometry_frame((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), world)
+    np.testing.assert_allclose(shifted, [[3.0, 1.0]])
+    rotated = items_in_odometry_frame((0.0, 0.0, 0.0), (0.0, 0.0, math.pi / 2), world)
+    np.testing.assert_allclose(rotated, [[-1.0, 2.0]], atol=1e-12)
+
+
+def test_observation_validation():
+    nav = Navigator(NavigationConfig(), np.random.default_rng(0))
+    with pytest.raises(FiascoError, match="classes"):
+        nav.step(Observation(0.0, np.zeros(3), np.ones(4), np.zeros(4), np.zeros((2, 2)), np.zeros(3)))
+    with pytest.raises(FiascoError, match="pose"):
+        nav.step(Observation(0.0, np.array([np.nan, 0, 0]), np.ones(4), np.zeros(4)))

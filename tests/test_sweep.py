@@ -1,0 +1,166 @@
+"""Sweep mechanics: grid planning, atomic records, resume after a kill, summary and plot.
+
+The run function here (``synthetic_runner``) stands in for an episode so the sweep's own
+behaviour (parallel workers, resume, partial files, aggregation) is tested in seconds; the
+real episode runner is exercised by tests/test_protocols.py.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fiasco_sim.errors import FiascoError
+from fiasco_sim.experiment.record import EpisodeLog, environment_info, read_record
+from fiasco_sim.experiment.sweep import (
+    RunSpec,
+    parse_list,
+    plan_runs,
+    record_dir,
+    run_sweep,
+)
+
+RUNNER = "test_sweep:synthetic_runner"
+TESTS = Path(__file__).resolve().parent
+
+
+def synthetic_runner(spec: RunSpec, run_dir: Path | None) -> dict:
+    """A deterministic record from the spec (seeded curve); sleeps to simulate work."""
+    time.sleep(float(os.environ.get("SWEEP_TEST_SLEEP", "0")))
+    rng = np.random.default_rng([spec.seed, len(spec.acs), len(spec.learner)])
+    acc = np.clip(np.cumsum(rng.uniform(0, 0.1, size=5)), 0, 1)
+    log = EpisodeLog(x_unit="s")
+    for i, a in enumerate(acc):
+        log.add_point(120.0 * i, float(a))
+        log.add_update(120.0 * i, 3, 3 * (i + 1), 0.001)
+    log.sim_time_s = 600.0
+    return log.to_record(task=spec.task, seed=spec.seed,
+                         labels={"protocol": "interval", **spec.labels()}, config={},
+                         environment=environment_info(), wall_time_s=0.0)
+
+
+def grid(seeds: int = 3) -> list[RunSpec]:
+    return plan_runs("store_procedural", learners=["fiasco", "svm"], acs=["uniform", "redistrict"],
+                     navs=["potential_field"], seeds=list(range(seeds)))
+
+
+def test_plan_runs_pairs_redistrict_with_svm_only() -> None:
+    runs = grid(2)
+    assert len(runs) == 6
+    assert {(r.learner, r.acs) for r in runs} == {("fiasco", "uniform"), ("svm", "uniform"), ("svm", "redistrict")}
+    assert len({r.run_id for r in runs}) == 6
+    with pytest.raises(FiascoError, match="empty"):
+        plan_runs("t", learners=["fiasco"], acs=["redistrict"], navs=["astar"], seeds=[0])
+
+
+def test_parse_list() -> None:
+    assert parse_list("all", ["a", "b"], "mode") == ["a", "b"]
+    assert parse_list("b, a", ["a", "b"], "mode") == ["b", "a"]
+    with pytest.raises(FiascoError, match="unknown mode 'c'"):
+        parse_list("a,c", ["a", "b"], "mode")
+
+
+def test_sweep_writes_records_summary_plot_and_resumes(tmp_path, monkeypatch) -> None:
+    monkeypatch.syspath_prepend(str(TESTS))
+    runs = grid(3)
+    result = run_sweep(runs, tmp_path, workers=1, runner=RUNNER, progress=False)
+    assert sorted(result.completed) == sorted(r.run_id for r in runs) and not result.failed
+    assert (tmp_path / "summary.csv").is_file() and (tmp_path / "accuracy.png").stat().st_size > 1000
+    summary = (tmp_path / "summary.csv").read_text()
+    assert len(summary.splitlines()) == 1 + 3
+    # a stale temp file and a truncated record (what a kill can leave) are cleaned / rerun
+    victim = record_dir(tmp_path, runs[0]) / "record.json"
+    victim.write_text(victim.read_text()[:100])
+    stale = record_dir(tmp_path, runs[1]) / ".record.json.abcd.tmp.json"
+    stale.write_text("{")
+    again = run_sweep(runs, tmp_path, workers=1, runner=RUNNER, progress=False)
+    assert again.completed == [runs[0].run_id]
+    assert len(again.skipped) == len(runs) - 1
+    assert not stale.exists()
+    assert (tmp_path / "summary.csv").read_text() == summary
+
+
+def test_bad_check_writes_nothing(tmp_path) -> None:
+    def check(spec: RunSpec) -> None:
+        raise FiascoError("learner.acs: unknown")
+
+    with pytest.raises(FiascoError, match="learner.acs"):
+        run_sweep(grid(1), tmp_path / "out", runner=RUNNER, progress=False, check=check)
+    assert not (tmp_path / "out").exists()
+
+
+def test_ray_backend_without_ray_is_a_clear_error(tmp_path) -> None:
+    pytest.importorskip("pytest")
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is not None:
+        pytest.skip("ray is installed")
+    with pytest.raises(FiascoError, match=r"pip install 'fiasco-sim\[ray\]'"):
+        run_sweep(grid(1), tmp_path / "out", backend="ray", runner=RUNNER, progress=False)
+    assert not (tmp_path / "out").exists()
+
+
+_SCRIPT = textwrap.dedent("""
+    import sys
+    sys.path.insert(0, {tests!r})
+    from test_sweep import grid
+    from fiasco_sim.experiment.sweep import run_sweep
+    run_sweep(grid(4), {out!r}, workers=2, runner="test_sweep:synthetic_runner", progress=False)
+""")
+
+
+def _start(out: Path, sleep: str) -> subprocess.Popen:
+    env = dict(os.environ, SWEEP_TEST_SLEEP=sleep)
+    return subprocess.Popen([sys.executable, "-c", _SCRIPT.format(tests=str(TESTS), out=str(out))],
+                            env=env, start_new_session=True)
+
+
+def test_killed_sweep_resumes_to_the_same_summary(tmp_path) -> None:
+    """SIGKILL the whole sweep (driver and workers) part-way, restart, compare with a clean run."""
+    killed = tmp_path / "killed"
+    proc = _start(killed, "0.4")
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        done = list(killed.glob("runs/*/record.json"))
+        if len(done) >= 2:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    n_before = len(list(killed.glob("runs/*/record.json")))
+    assert 2 <= n_before < 12, n_before
+    assert not (killed / "summary.csv").exists()
+    for p in killed.glob("runs/*/record.json"):
+        assert read_record(p) is not None  # every record left behind is complete
+    assert _start(killed, "0").wait(timeout=120) == 0
+    clean = tmp_path / "clean"
+    assert _start(clean, "0").wait(timeout=120) == 0
+    assert len(list(killed.glob("runs/*/record.json"))) == 12
+    assert not list(killed.rglob(".*tmp*"))
+    assert (killed / "summary.csv").read_text() == (clean / "summary.csv").read_text()
+
+
+def test_report_cli_writes_table_and_figures(tmp_path, monkeypatch, capsys) -> None:
+    from fiasco_sim.cli import main
+
+    monkeypatch.syspath_prepend(str(TESTS))
+    run_sweep(grid(2), tmp_path, runner=RUNNER, progress=False)
+    (tmp_path / "summary.csv").unlink()
+    assert main(["report", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "| store_procedural | interval | dataset | svm | redistrict |" in out
+    for name in ("report.md", "summary.csv", "accuracy.png", "cost.png"):
+        assert (tmp_path / name).stat().st_size > 100, name
+    assert main(["report", str(tmp_path / "nothing")]) == 2
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["report", str(empty)]) == 2
+    assert list(empty.iterdir()) == []
