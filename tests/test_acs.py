@@ -166,3 +166,14 @@ def test_make_strategy_errors() -> None:
         "uniform",
         "redistrict",
     )
+
+
+def test_batch_svm_with_threshold_keeps_clusters_for_acs() -> None:
+    X = np.random.default_rng(0).normal(size=(9, 4))
+    y = np.array([0, 0, 0, 1, 1, 2, 2, 2, 2])
+    learner = BatchSVMClassifier(distance_threshold=100.0).fit(X, y)
+    plain = BatchSVMClassifier().fit(X, y)
+    np.testing.assert_array_equal(learner.decision_function(X), plain.decision_function(X))
+    assert learner.cluster_space_.statistics_of(2).class_weight == 4
+    order = make_strategy("low_cluster_weight", 0).rank(learner, [0, 1, 2, 3]).tolist()
+    assert order == [3, 1, 0, 2]

@@ -152,7 +152,7 @@ def test_gram_solver_equals_exact_linear_svc() -> None:
     X, y = GEN.dataset(10, np.random.default_rng(11))
     X_test, _ = held_out()
     reference = SVC(kernel="linear").fit(X, y)
-    for solver in ("gram", "svc"):
+    for solver in ("auto", "gram", "svc"):
         model = LinearSVM(solver=solver).fit(X, y)
         np.testing.assert_array_equal(model.predict(X_test), reference.predict(X_test))
         np.testing.assert_allclose(model.decision_function(X_test), reference.decision_function(X_test), atol=1e-8)
@@ -161,7 +161,7 @@ def test_gram_solver_equals_exact_linear_svc() -> None:
 def test_sklearn_compatibility() -> None:
     model = FIAScoClassifier(distance_threshold=3.0, n_pseudo=5, C=0.5, random_state=2)
     params = model.get_params()
-    assert params == {"distance_threshold": 3.0, "n_pseudo": 5, "C": 0.5, "solver": "gram", "random_state": 2}
+    assert params == {"distance_threshold": 3.0, "n_pseudo": 5, "C": 0.5, "solver": "auto", "random_state": 2}
     copy = clone(model)
     assert copy.get_params() == params and not hasattr(copy, "classes_")
     copy.set_params(n_pseudo=9)

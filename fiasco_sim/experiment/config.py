@@ -33,6 +33,8 @@ class ProtocolConfig:
     ``request_examples`` examples each, evaluated at the start and every ``eval_every``
     requests. The initial training set covers ``initial_classes`` classes with a random
     (lo, hi) ``initial_examples`` count each (small and uneven, as in the paper).
+    ``seed`` is the run seed: every random stream of the episode (initial set, container
+    stocks, learner, ACS, navigator, sensor noise) derives from it; the layout is ``world.seed``'s.
     ``test_per_class`` caps the test examples per class (``None``: the whole test split).
     ``detector`` finds items in camera frames in ``camera`` mode (``dataset`` mode uses the
     oracle on the segmentation render: it needs item identities, not pixels).
@@ -40,6 +42,7 @@ class ProtocolConfig:
     """
 
     protocol: Literal["interval", "request"] = "interval"
+    seed: int = 0
     interval_s: float = 120.0
     n_intervals: int = 30
     container_examples: tuple[int, int] = (5, 9)
@@ -78,6 +81,8 @@ class ProtocolConfig:
             raise ConfigError(
                 f"{_key(prefix, 'procedural_image_size')}: must be in 16..512, got {self.procedural_image_size}"
             )
+        if self.seed < 0:
+            raise ConfigError(f"{_key(prefix, 'seed')}: must be >= 0, got {self.seed}")
         if self.initial_classes < 0:
             raise ConfigError(f"{_key(prefix, 'initial_classes')}: must be >= 0, got {self.initial_classes}")
         for name in ("container_examples", "initial_examples"):

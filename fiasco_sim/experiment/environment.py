@@ -8,7 +8,9 @@ container positions in its odometry frame (what the robot believes, drift includ
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +31,10 @@ class SimEnvironment:
     """Wraps a :class:`~fiasco_sim.sim.RobotSim` for the protocols (drive, sense, containers)."""
 
     def __init__(self, sim: Any) -> None:
+        import fiasco_sim.gl  # noqa: F401  (before mujoco)
+        import mujoco
+
+        self._sensor_bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.sim = sim
         if not sim.items:
             raise FiascoError("the scene has no items: an episode needs containers to visit")
@@ -104,9 +110,23 @@ class SimEnvironment:
         before = self.sim.true_pose()
         self.sim.set_base_velocity(*command)
         n = max(1, int(round(duration / self._timestep)))
-        self.sim.step(n)
+        with self._sensors_off():
+            self.sim.step(n)
         after = self.sim.true_pose()
         return float(math.hypot(after[0] - before[0], after[1] - before[1]))
+
+    @contextlib.contextmanager
+    def _sensors_off(self) -> Iterator[None]:
+        """Skip MuJoCo's sensor stage while stepping: the 60 range beams cost more than the
+        physics, and the protocols read them once per control step (``range_scan`` recomputes
+        position sensors on demand, see ``RobotSim._refresh_sensors``)."""
+        opt = self.sim.model.opt
+        saved = int(opt.disableflags)
+        opt.disableflags = saved | self._sensor_bit
+        try:
+            yield
+        finally:
+            opt.disableflags = saved
 
     def stop(self) -> None:
         self.sim.set_base_velocity(0.0, 0.0, 0.0)

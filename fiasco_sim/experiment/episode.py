@@ -132,6 +132,10 @@ class Episode:
         if self.video is not None:
             self.video.note_collection(container, class_id, n, predicted)
 
+    def new_interval(self) -> None:
+        if self.video is not None:
+            self.video.new_interval()
+
     def frame(self, log: EpisodeLog, ordering: np.ndarray, diag: Any = None, force: bool = False,
               detections: Any = None) -> None:
         if self.video is not None:

@@ -69,6 +69,12 @@ class FeatureInstances:
             self._next[c] += 1
         return X[np.asarray(out, dtype=np.int64)] if out else np.empty((0, self.dim), np.float32)
 
+    def training_pool(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every training vector of the scene's classes (for calibrating D)."""
+        X = np.concatenate([self._train[int(c)] for c in self.classes])
+        y = np.concatenate([np.full(self._train[int(c)].shape[0], c, dtype=np.int64) for c in self.classes])
+        return X, y
+
     #: The dataset source classifies detections without looking at pixels.
     needs_rgb = False
 

@@ -37,6 +37,7 @@ def run_interval(ep: Episode) -> EpisodeLog:
 
     for k in range(proto.n_intervals):
         stock = rng.integers(lo, hi + 1, size=len(positions))
+        ep.new_interval()
         t_end = (k + 1) * proto.interval_s
         batch_X: list[np.ndarray] = []
         batch_y: list[np.ndarray] = []

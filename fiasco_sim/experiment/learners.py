@@ -16,27 +16,52 @@ def backbone_name(cfg: LearnerConfig) -> str:
     return cfg.backbone or DEFAULT_BACKBONE
 
 
-def distance_threshold(cfg: LearnerConfig, dataset_family: str) -> float:
-    """FIASco's D: ``learner.D`` if set, else the calibrated default of the backbone."""
+def distance_threshold(cfg: LearnerConfig, dataset_family: str, instances: Any = None) -> tuple[float, str]:
+    """FIASco's D and where it came from: ``learner.D``, the backbone's calibrated table, or
+    calibrated here on the scene's training pool (cached on disk, keyed by the features)."""
     if cfg.D is not None:
-        return float(cfg.D)
-    from fiasco_sim.perception import backbones
+        return float(cfg.D), "given"
+    from fiasco_sim.perception.backbones import distance_threshold_for
 
-    lookup = getattr(backbones, "distance_threshold_for", None)
-    if lookup is None:
-        raise ConfigError("learner.D: no calibrated default available for this backbone; set learner.D")
-    return float(lookup(backbone_name(cfg), dataset_family))
+    table = distance_threshold_for(backbone_name(cfg), dataset_family)
+    if table is not None:
+        return float(table), "calibrated default"
+    if instances is None:
+        raise ConfigError(f"learner.D: backbone {backbone_name(cfg)} has no calibrated D; set learner.D")
+    return _calibrated(cfg, instances), "calibrated on the scene's training pool"
 
 
-def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str) -> Any:
+def _calibrated(cfg: LearnerConfig, instances: Any) -> float:
+    import hashlib
+    import json
+
+    import numpy as np
+
+    from fiasco_sim.learning import calibrate_threshold
+    from fiasco_sim.settings import cache_dir
+    from fiasco_sim.storage import write_json
+
+    X, y = instances.training_pool()
+    digest = hashlib.sha256(np.ascontiguousarray(X).tobytes() + np.ascontiguousarray(y).tobytes()).hexdigest()[:24]
+    path = cache_dir() / "thresholds" / f"{digest}-np{cfg.n_pseudo}.json"
+    try:
+        return float(json.loads(path.read_text())["D"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    cal = calibrate_threshold(X, y, n_pseudo=cfg.n_pseudo, random_state=0)
+    write_json(path, {"D": float(cal.threshold), "n_pseudo": cfg.n_pseudo, "n": int(X.shape[0])})
+    return float(cal.threshold)
+
+
+def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str, instances: Any = None) -> Any:
     """A fresh FIASco or batch-SVM learner; FIASco's pseudo-exemplar draws are seeded by ``seed``."""
     from fiasco_sim.learning import BatchSVMClassifier, FIAScoClassifier
 
     if cfg.learner == "svm":
         return BatchSVMClassifier()
     rs = int(derive_rng(seed, "learner", "fiasco").integers(2**31))
-    return FIAScoClassifier(distance_threshold=distance_threshold(cfg, dataset_family),
-                            n_pseudo=cfg.n_pseudo, random_state=rs)
+    D, _ = distance_threshold(cfg, dataset_family, instances)
+    return FIAScoClassifier(distance_threshold=D, n_pseudo=cfg.n_pseudo, random_state=rs)
 
 
 def make_ranker(cfg: LearnerConfig, seed: int) -> Any:

@@ -137,6 +137,7 @@ def _search_and_choose(ep: Episode, log: EpisodeLog, ordering: np.ndarray, posit
     for pan in SEARCH_PANS:
         env.sim.set_head(pan, SEARCH_TILT, instant=True)
         frame = env.look(need_rgb=ep.instances.needs_rgb)
+        shown = []
         for det in ep.detector.detect(frame.rgb, frame.item_map):
             container = env.container_of_item(det.item_id) if det.item_id is not None else None
             if container is None or container in seen or container == last_fetched:
@@ -146,7 +147,8 @@ def _search_and_choose(ep: Episode, log: EpisodeLog, ordering: np.ndarray, posit
             predicted = int(ep.learner.predict(X)[0]) if hasattr(ep.learner, "classes_") else -1
             distance = float(np.hypot(*(positions[container] - env.true_pose()[:2])))
             seen[container] = (predicted, distance)
-        ep.frame(log, ordering, detections=seen, force=True)
+            shown.append((det.box, ep.class_name(predicted) if predicted >= 0 else "?"))
+        ep.frame(log, ordering, detections=shown, force=True)
     env.sim.set_head(0.0, 0.0, instant=True)
     if not seen:
         return None

@@ -28,7 +28,7 @@ FLAG_KEYS = {
     "acs": "learner.acs",
     "nav": "navigation.mode",
     "source": "protocol.source",
-    "seed": "seed",
+    "seed": "protocol.seed",
 }
 
 
@@ -87,7 +87,7 @@ def resolve(task: str | Path | None = None, overrides: Sequence[str] = ()) -> Re
     protocol = _section(loaded, "protocol", ProtocolConfig)
     learner = _section(loaded, "learner", LearnerConfig)
     navigation = _section(loaded, "navigation", NavigationConfig)
-    seed = int(getattr(loaded, "seed", 0) or 0)
+    seed = protocol.seed
     task_name = str(getattr(loaded, "name", None) or Path(name).stem)
     return ResolvedRun(loaded, task_name, seed, protocol, learner, navigation, tuple(overrides))
 
@@ -125,6 +125,10 @@ def _gl_info() -> dict[str, Any]:
 def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: bool = False,
                 on_progress: Callable[[int, int, EpisodeLog], None] | None = None) -> dict[str, Any]:
     """Build and run the episode of ``run``; returns its record (not yet written)."""
+    # torch/torchvision must be loaded before any EGL context exists (the EGL probe of
+    # fiasco_sim.gl, a renderer): importing them afterwards segfaults inside triton's import.
+    import torchvision  # noqa: F401
+
     from fiasco_sim.experiment.episode import Episode
     from fiasco_sim.experiment.learners import make_learner, make_ranker
     from fiasco_sim.sim import RobotSim
@@ -134,9 +138,12 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
     instances = _instances(run, catalog, progress)
     from fiasco_sim.experiment.features import dataset_family
 
-    learner = make_learner(run.learner, run.seed, dataset_family(catalog))
+    learner = make_learner(run.learner, run.seed, dataset_family(catalog), instances)
     ranker = make_ranker(run.learner, run.seed)
-    sim = RobotSim.from_task(run.task, seed=run.seed)
+    from fiasco_sim.world.scene import build_scene
+
+    scene = build_scene(run.task.world, catalog=catalog)  # the layout is world.seed's
+    sim = RobotSim(scene, run.task.sim, seed=run.seed)
     recorder = None
     try:
         from fiasco_sim.experiment.environment import SimEnvironment

@@ -11,7 +11,11 @@ from fiasco_sim.learning.acs import (
 from fiasco_sim.learning.baselines import BatchSVMClassifier, NearestClassMeanClassifier
 from fiasco_sim.learning.calibration import ThresholdCalibration, calibrate_threshold
 from fiasco_sim.learning.clusters import ClassStatistics, ClusterSpace
-from fiasco_sim.learning.fiasco import FIAScoClassifier, allocate_pseudo_exemplars, draw_pseudo_exemplars
+from fiasco_sim.learning.fiasco import (
+    FIAScoClassifier,
+    allocate_pseudo_exemplars,
+    draw_pseudo_exemplars,
+)
 from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
 from fiasco_sim.learning.synthetic import SyntheticFeatures
 

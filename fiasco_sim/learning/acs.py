@@ -16,8 +16,9 @@ Ties — equal statistics, or unseen classes — are broken by a random draw fro
 own generator ``derive_rng(random_state, "acs", name)``, never by class index; a fresh draw is
 made at each call, so the stream advances identically for a given seed and call sequence.
 
-Statistics come from the learner's cluster space (``cluster_space_``, FIASco). ``low_class_weight``
-also works for the baselines (from their stored labels or class counts); the cluster-based
+Statistics come from the learner's cluster space (``cluster_space_``: FIASco, or the batch SVM
+built with ``distance_threshold=D``, which then keeps clusters beside its data). ``low_class_weight``
+also works for any baseline (from its stored labels or class counts); the cluster-based
 strategies raise a FiascoError for a learner without clusters rather than invent statistics.
 Use :meth:`StatisticStrategy.rank_statistics` to rank a plain table of numbers.
 """
@@ -147,7 +148,8 @@ def learner_statistics(learner: object, statistic: str) -> dict[object, ClassSta
         return {label_key(c): float(n) for c, n in zip(learner.classes_, _class_counts(learner), strict=True)}
     raise FiascoError(
         f"{statistic} needs cluster statistics, which {type(learner).__name__} does not keep; "
-        "use FIAScoClassifier, or the strategies low_class_weight, uniform or redistrict"
+        "use FIAScoClassifier or BatchSVMClassifier(distance_threshold=D), or the strategies "
+        "low_class_weight, uniform or redistrict"
     )
 
 
@@ -239,10 +241,7 @@ class RedistrictStrategy(Strategy):
 
 def _fit_predict(learner: object, X: np.ndarray, y: np.ndarray, X_test: np.ndarray, classes: np.ndarray) -> np.ndarray:
     present, index = np.unique(y, return_inverse=True)
-    solver = getattr(learner, "solver", "gram")
-    if solver == "auto":
-        solver = "gram" if X.shape[0] <= 6000 else "svc"
-    svm = LinearSVM(C=getattr(learner, "C", 1.0), solver=solver).fit(X, index, n_classes=present.size)
+    svm = LinearSVM(C=getattr(learner, "C", 1.0), solver=getattr(learner, "solver", "auto")).fit(X, index, n_classes=present.size)
     return present[svm.predict(X_test)]
 
 

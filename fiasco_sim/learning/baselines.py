@@ -6,12 +6,9 @@ import numpy as np
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.base import IncrementalClassifier
+from fiasco_sim.learning.clusters import ClusterSpace
 from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
 from fiasco_sim.learning.validation import check_positive
-
-# Above this many stored examples the ``auto`` solver stops precomputing the n×n Gram matrix
-# (float64: 6,000² × 8 B = 288 MB) and lets libsvm evaluate the linear kernel itself.
-GRAM_LIMIT = 6000
 
 
 class BatchSVMClassifier(IncrementalClassifier):
@@ -19,30 +16,37 @@ class BatchSVMClassifier(IncrementalClassifier):
 
     Stored vectors are float32 (as backbones produce them). ``solver="auto"`` uses the exact
     Gram-matrix solver up to ``GRAM_LIMIT`` stored examples and libsvm's linear kernel beyond.
+    With ``distance_threshold`` set it also keeps an Agg-Var :class:`ClusterSpace`
+    (``cluster_space_``) beside the data — it does not affect the SVM — so the cluster-based
+    ACS strategies can rank classes for the batch learner too.
     """
 
-    def __init__(self, C: float = 1.0, solver: str = "auto") -> None:
+    def __init__(self, C: float = 1.0, solver: str = "auto", distance_threshold: float | None = None) -> None:
         self.C = C
         self.solver = solver
+        self.distance_threshold = distance_threshold
 
     def _check_params(self) -> None:
         check_positive(self.C, "C")
-        if self.solver != "auto" and self.solver not in SOLVERS:
-            raise FiascoError(f"unknown SVM solver {self.solver!r}; choose auto or one of {', '.join(SOLVERS)}")
+        if self.distance_threshold is not None:
+            check_positive(self.distance_threshold, "distance_threshold D")
+        if self.solver not in SOLVERS:
+            raise FiascoError(f"unknown SVM solver {self.solver!r}; choose one of {', '.join(SOLVERS)}")
 
     def _reset(self) -> None:
         self.X_ = np.empty((0, self.n_features_in_ if hasattr(self, "n_features_in_") else 0), dtype=np.float32)
         self.y_ = np.empty(0)
+        if self.distance_threshold is not None:
+            self.cluster_space_ = ClusterSpace(self.distance_threshold)
 
     def _update(self, X: np.ndarray, y_index: np.ndarray, old_classes: np.ndarray) -> None:
         labels = self.classes_[y_index]
         self.n_before_update_ = int(self.X_.shape[0])  # the examples stored before this batch
         self.X_ = np.concatenate([self.X_.reshape(-1, X.shape[1]), X.astype(np.float32)])
         self.y_ = labels if self.y_.size == 0 else np.concatenate([self.y_, labels])
-        solver = self.solver
-        if solver == "auto":
-            solver = "gram" if self.X_.shape[0] <= GRAM_LIMIT else "svc"
-        self.svm_ = LinearSVM(C=self.C, solver=solver).fit(
+        if self.distance_threshold is not None:
+            self.cluster_space_.add(X, labels)
+        self.svm_ = LinearSVM(C=self.C, solver=self.solver).fit(
             self.X_, np.searchsorted(self.classes_, self.y_), n_classes=self.classes_.size
         )
 
@@ -57,7 +61,8 @@ class BatchSVMClassifier(IncrementalClassifier):
         """Bytes held: every stored feature vector and label plus the SVM weights."""
         if not hasattr(self, "X_"):
             return 0
-        return int(self.X_.nbytes + self.y_.nbytes) + (self.svm_.nbytes if hasattr(self, "svm_") else 0)
+        held = int(self.X_.nbytes + self.y_.nbytes) + (self.svm_.nbytes if hasattr(self, "svm_") else 0)
+        return held + (self.cluster_space_.nbytes if hasattr(self, "cluster_space_") else 0)
 
 
 class NearestClassMeanClassifier(IncrementalClassifier):

@@ -57,16 +57,17 @@ def draw_pseudo_exemplars(
 
     Rows are grouped by label in the order given; ``counts[i]`` == ``n_pseudo`` for every label.
     """
+    if not labels:
+        return np.empty((0, space.n_features or 0)), [], np.empty(0, dtype=np.int64)
     centres, scales = [], []
     for label in labels:
         centroids, weights, variances = space.clusters_of(label)
-        per_cluster = allocate_pseudo_exemplars(weights, n_pseudo)
-        centres.append(np.repeat(centroids, per_cluster, axis=0))
-        scales.append(np.repeat(np.sqrt(variances), per_cluster, axis=0))
-    if not labels:
-        return np.empty((0, space.n_features or 0)), [], np.empty(0, dtype=np.int64)
+        rows = np.repeat(np.arange(weights.size), allocate_pseudo_exemplars(weights, n_pseudo))
+        centres.append(centroids[rows])
+        scales.append(np.sqrt(variances[rows]))
     centre = np.concatenate(centres)
-    X = centre + np.concatenate(scales) * rng.standard_normal(centre.shape)
+    # float32 standard normals: half the cost of float64, and far finer than the spread they scale
+    X = centre + np.concatenate(scales) * rng.standard_normal(centre.shape, dtype=np.float32)
     return X, list(labels), np.full(len(labels), n_pseudo, dtype=np.int64)
 
 
@@ -80,7 +81,8 @@ class FIAScoClassifier(IncrementalClassifier):
         default 15.0 is the paper's value for 512-d ResNet-34 features.
     n_pseudo : N_P, pseudo-exemplars per old class per update (the paper: 40 Grocery, 5 CIFAR-100).
     C : SVM regularisation.
-    solver : linear SVM solver, one of ``linear_svm.SOLVERS`` (``gram``: exact libsvm OvO, fast).
+    solver : linear SVM solver, one of ``linear_svm.SOLVERS`` (``auto``: the exact libsvm OvO
+        problem, through the precomputed Gram matrix up to ``GRAM_LIMIT`` examples).
     random_state : int seed of the pseudo-exemplar draws (None means 0).
     """
 
@@ -89,7 +91,7 @@ class FIAScoClassifier(IncrementalClassifier):
         distance_threshold: float = 15.0,
         n_pseudo: int = 40,
         C: float = 1.0,
-        solver: str = "gram",
+        solver: str = "auto",
         random_state: int | None = None,
     ) -> None:
         self.distance_threshold = distance_threshold

@@ -6,7 +6,8 @@ of letting it evaluate 1280-d dot products one at a time, then recovers the prim
 vector of every class pair from the dual coefficients. Predictions equal ``SVC(kernel="linear")``
 to rounding, at ~5× less fit time; prediction is one matrix product with the pair weights and
 needs no training data. ``svc`` (scikit-learn's SVC with the linear kernel) and ``liblinear``
-(``LinearSVC``, one-vs-rest) are kept for comparison.
+(``LinearSVC``, one-vs-rest) are kept for comparison; ``auto`` picks ``gram`` up to
+``GRAM_LIMIT`` examples and ``svc`` beyond (same solution, no n×n matrix).
 """
 
 from __future__ import annotations
@@ -17,7 +18,11 @@ from threadpoolctl import threadpool_limits
 
 from fiasco_sim.errors import FiascoError
 
-SOLVERS = ("gram", "svc", "liblinear")
+SOLVERS = ("auto", "gram", "svc", "liblinear")
+
+# ``auto`` uses ``gram`` up to this many training examples (the float64 Gram matrix of 6,000
+# is 288 MB) and ``svc`` (libsvm evaluating the linear kernel itself, exact too) beyond.
+GRAM_LIMIT = 6000
 
 
 class LinearSVM:
@@ -27,7 +32,7 @@ class LinearSVM:
     With one class only, the model predicts that class (an SVM needs two).
     """
 
-    def __init__(self, C: float = 1.0, solver: str = "gram", tol: float = 1e-3, max_iter: int = -1) -> None:
+    def __init__(self, C: float = 1.0, solver: str = "auto", tol: float = 1e-3, max_iter: int = -1) -> None:
         if solver not in SOLVERS:
             raise FiascoError(f"unknown SVM solver {solver!r}; choose one of {', '.join(SOLVERS)}")
         self.C = C
@@ -53,7 +58,11 @@ class LinearSVM:
         self._single = None
         if present.size != self.n_classes_:
             raise FiascoError(f"SVM training data covers {present.size} of {self.n_classes_} classes")
-        if self.solver == "liblinear":
+        solver = self.solver
+        if solver == "auto":
+            solver = "gram" if X.shape[0] <= GRAM_LIMIT else "svc"
+        self.fitted_solver_ = solver
+        if solver == "liblinear":
             model = LinearSVC(C=self.C, tol=self.tol * 1e-1, max_iter=max(self.max_iter, 1000), dual="auto")
             model.fit(X, y)
             self.coef_ = model.coef_.astype(np.float64)
@@ -63,7 +72,7 @@ class LinearSVM:
                 self.intercept_ = np.concatenate([-self.intercept_, self.intercept_])
             return self
         X64 = np.ascontiguousarray(X, dtype=np.float64)
-        if self.solver == "gram":
+        if solver == "gram":
             model = SVC(kernel="precomputed", C=self.C, tol=self.tol, max_iter=self.max_iter)
             model.fit(X64 @ X64.T, y)
             sv = X64[model.support_]
@@ -77,7 +86,7 @@ class LinearSVM:
 
     @property
     def ovo(self) -> bool:
-        return self.solver != "liblinear"
+        return self.solver != "liblinear"  # auto, gram and svc all solve libsvm's OvO problem
 
     def pair_decisions(self, X: np.ndarray) -> np.ndarray:
         """One-vs-one decision values (n, n_pairs); positive favours the first class of a pair."""

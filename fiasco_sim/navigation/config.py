@@ -38,7 +38,8 @@ class NavigationConfig:
     planning_margin: float = 0.1
     safety_distance: float = 0.1
     scan_max_range: float = 8.0
-    unknown_is_free: bool = True
+    unknown_is_free: bool = False
+    use_prior_map: bool = True
     planner: PlannerName = "rrtconnect"
     planner_time: float = 0.5
     hybrid_planner: Literal["astar", "ompl"] = "astar"

@@ -27,8 +27,9 @@ import numpy as np
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.astar import plan_astar
 from fiasco_sim.navigation.config import NavigationConfig
-from fiasco_sim.navigation.occupancy import OccupancyGrid
+from fiasco_sim.navigation.occupancy import FREE, OccupancyGrid
 from fiasco_sim.navigation.path_following import PathFollower, StuckDetector, heading_rate, world_to_robot
+from fiasco_sim.navigation.prior_map import PriorMap, merge_scans
 from fiasco_sim.navigation.potential_field import (
     EPS_DISTANCE,
     LocalMinimumEscape,
@@ -112,13 +113,20 @@ class NavCommand:
 class Navigator:
     """Turns observations into base velocity commands in one of four modes (module docstring)."""
 
-    def __init__(self, config: NavigationConfig, rng: np.random.Generator, forces: Mapping[int, float] | None = None) -> None:
+    def __init__(
+        self,
+        config: NavigationConfig,
+        rng: np.random.Generator,
+        forces: Mapping[int, float] | None = None,
+        prior_map: PriorMap | None = None,
+    ) -> None:
         if not isinstance(config, NavigationConfig):
             raise FiascoError(f"Navigator needs a NavigationConfig, got {type(config).__name__}")
         config.validate("navigation")
         self.config = config
         self.rng = rng
         self.forces: dict[int, float] = dict(forces or {})
+        self.prior_map = prior_map if config.use_prior_map else None
         self.escape = LocalMinimumEscape(
             config.escape_radius, config.escape_time, config.escape_out_time,
             math.radians(config.escape_exclusion_deg), rng,
@@ -189,9 +197,18 @@ class Navigator:
         return vx, vy, wz
 
     def _grid_from(self, scans: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]], center: np.ndarray) -> OccupancyGrid:
+        """The planning grid: the prior map's area when one with bounds is given (so planners
+        may route through mapped but unseen space), else a square around the robot; then the
+        scans (placed by odometry) are ray-marked into it."""
         cfg = self.config
+        radius = cfg.robot_radius + cfg.planning_margin
+        if self.prior_map is not None and self.prior_map.bounds is not None:
+            grid = self.prior_map.grid(cfg.cell_size, radius)
+            for pose, d, a in scans:
+                grid.integrate_scan(pose, d, a, cfg.scan_max_range)
+            return grid
         return OccupancyGrid.from_scans(
-            scans, cfg.cell_size, cfg.robot_radius + cfg.planning_margin, cfg.scan_max_range, center=center,
+            scans, cfg.cell_size, radius, cfg.scan_max_range, center=center,
             half_extent=max(cfg.d_far, cfg.scan_max_range) + 1.0, unknown_is_free=cfg.unknown_is_free,
         )
 
@@ -217,14 +234,23 @@ class Navigator:
             path = np.vstack([start[None, :], path])
         return path
 
-    def _goal_near(self, grid: OccupancyGrid, target: np.ndarray) -> np.ndarray | None:
-        """A free point within reach of ``target`` (so arriving there is within d_close)."""
-        cfg = self.config
-        reach = cfg.d_close - cfg.arrival_tolerance - cfg.cell_size
-        if grid.is_free_world(target[None, :])[0]:
-            return target.copy()
-        cell = grid.nearest_free_cell(target, reach)
-        return None if cell is None else grid.cell_to_world(cell)
+    def _goal_near(self, grid: OccupancyGrid, target: np.ndarray, robot: np.ndarray) -> np.ndarray | None:
+        """Where to plan to for ``target``: the free cell nearest to it.
+
+        When that cell is within reach (arriving there is within d_close) this is the final
+        goal; otherwise (the target lies in unobserved space) it is an intermediate goal from
+        which the robot scans again. None when that would not bring it closer.
+        """
+        cx, cy = grid.cell_centers()
+        dist = np.hypot(cx - target[0], cy - target[1]).ravel()
+        idx = np.flatnonzero(~grid.blocked.ravel())
+        if idx.size == 0:
+            return None
+        k = idx[int(np.argmin(dist[idx]))]
+        goal = np.array([cx.ravel()[k], cy.ravel()[k]])
+        if np.hypot(*(goal - robot)) < 2.0 * self.config.arrival_tolerance:
+            return None
+        return goal
 
     def _start_following(self, path: np.ndarray, target: tuple[int | None, np.ndarray], now: float) -> None:
         cfg = self.config
@@ -240,7 +266,7 @@ class Navigator:
     def _explore_target(self, grid: OccupancyGrid, pose: np.ndarray) -> tuple[None, np.ndarray] | None:
         """A random known-free, reachable-looking point 2–5 m away (no attractive item in view)."""
         cx, cy = grid.cell_centers()
-        known_free = (grid.state == 1) & ~grid.blocked
+        known_free = (grid.state == FREE) & ~grid.blocked
         dist = np.hypot(cx - pose[0], cy - pose[1])
         cand = np.flatnonzero(known_free & (dist >= 2.0) & (dist <= 5.0))
         if cand.size == 0:
@@ -254,6 +280,9 @@ class Navigator:
     def step(self, obs: Observation, target: tuple[int | None, Sequence[float]] | None = None) -> NavCommand:
         """One control step. ``target`` = (item id, position) overrides the navigator's choice."""
         obs = obs.checked()
+        if self.prior_map is not None and len(self.prior_map):
+            virtual = self.prior_map.virtual_scan(obs.pose, obs.scan_angles, self.config.scan_max_range)
+            obs.scan_distances = merge_scans(obs.scan_distances, virtual)
         if not self._started:
             self.reset(obs.pose, obs.time)
         if target is not None:
@@ -346,7 +375,7 @@ class Navigator:
         candidates = [chosen] if chosen is not None else []
         path = None
         for cand in candidates:
-            goal = self._goal_near(grid, cand[1])
+            goal = self._goal_near(grid, cand[1], obs.pose[:2])
             if goal is not None:
                 path = self._plan(grid, obs.pose[:2], goal, planner)
             if path is not None:
@@ -403,7 +432,7 @@ class Navigator:
         if trigger:
             grid = self._grid_from(list(self._memory), obs.pose[:2])
             self.grid = grid
-            goal = self._goal_near(grid, chosen[1])
+            goal = self._goal_near(grid, chosen[1], obs.pose[:2])
             path = None if goal is None else self._plan(grid, obs.pose[:2], goal, cfg.hybrid_planner)
             if path is not None:
                 self._start_following(path, chosen, obs.time)

@@ -121,6 +121,14 @@ class OccupancyGrid:
             grid.integrate_scan(pose, d, a, max_range)
         return grid
 
+    def copy(self) -> OccupancyGrid:
+        """An independent copy (cell states and settings)."""
+        out = OccupancyGrid(self.origin, self.shape, self.cell_size, self.robot_radius, self.unknown_is_free)
+        out.state[:] = self.state
+        out._clearance = self._clearance
+        out._blocked = self._blocked
+        return out
+
     # ----------------------------------------------------------------- geometry
     @property
     def shape(self) -> tuple[int, int]:

@@ -103,3 +103,112 @@ class ApproachConfig:
         if self.lateral_jitter < 0 or self.min_pixels < 1:
             raise FiascoError("approach lateral_jitter must be >= 0 and min_pixels >= 1")
         return self
+
+
+@dataclass
+class ItemViews:
+    """Crops of items seen by the head camera, with where they were seen from."""
+
+    crops: list[np.ndarray]
+    item_ids: np.ndarray  # (n,) int64
+    labels: np.ndarray  # (n,) int64 fine class ids
+    poses: np.ndarray  # (n, 5): robot x, y, yaw, head pan, tilt
+    pixels: np.ndarray  # (n,) visible pixels of the item in its frame
+
+    def __len__(self) -> int:
+        return len(self.crops)
+
+    @staticmethod
+    def empty() -> ItemViews:
+        return ItemViews([], np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 5)), np.zeros(0, np.int64))
+
+    @staticmethod
+    def concat(parts: Sequence[ItemViews]) -> ItemViews:
+        parts = [p for p in parts if len(p)]
+        if not parts:
+            return ItemViews.empty()
+        return ItemViews(
+            [c for p in parts for c in p.crops], np.concatenate([p.item_ids for p in parts]),
+            np.concatenate([p.labels for p in parts]), np.concatenate([p.poses for p in parts]),
+            np.concatenate([p.pixels for p in parts]),
+        )
+
+
+def item_target(sim: Any, item_id: int) -> np.ndarray:
+    """The world point to look at for an item: its body position raised by half its height."""
+    item = sim.item(item_id)
+    pos = sim.data.xpos[item.body_id].copy()
+    tops = [
+        sim.data.geom_xpos[g][2] + float(np.max(np.abs(sim.data.geom_xmat[g].reshape(3, 3)) @ sim.model.geom_aabb[g][3:]))
+        for g in item.geom_ids
+    ]
+    pos[2] = (pos[2] + max(tops)) / 2 if tops else pos[2]
+    return pos
+
+
+def view_item(
+    sim: Any, item_id: int, pose: Sequence[float], *, width: int = 320, height: int = 240,
+    padding: float = DEFAULT_PADDING, min_pixels: int = 50, pan_offset: float = 0.0, tilt_offset: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, int] | None:
+    """Put the robot at ``pose``, aim the head at the item, render; ``(crop, pose5, pixels)`` or None.
+
+    The crop is the padded square around the item's box from the segmentation render (the
+    oracle box). None when fewer than ``min_pixels`` of the item are visible.
+    """
+    from fiasco_sim.perception.detector_training import aim_head
+    from fiasco_sim.perception.oracle_detector import item_boxes
+
+    sim.set_pose(*pose)
+    aim_head(sim, item_target(sim, item_id), pan_offset, tilt_offset)
+    seg = sim.item_mask(sim.render_head(width, height, "segmentation"))
+    found = item_boxes(np.where(seg == item_id, seg, -1), min_pixels)
+    if len(found.ids) == 0:
+        return None
+    rgb = sim.render_head(width, height, "rgb")
+    crops, kept = extract_crops(rgb, found.boxes, padding)
+    if not crops:
+        return None
+    return crops[0], np.concatenate([np.asarray(sim.true_pose(), float), np.asarray(sim.head(), float)]), int(found.pixels[0])
+
+
+def approach_crops(
+    sim: Any, item_id: int, config: ApproachConfig | None = None, *, seed: int = 0,
+    start: Sequence[float] | None = None, scene: Any = None,
+) -> ItemViews:
+    """Crops of one item seen from positions along the robot's approach to it (camera mode).
+
+    The approach runs on the straight line from ``start`` (default: the robot's current
+    pose) to the item; views are taken at ``config.distances`` from the item, each shifted
+    sideways by a seeded random offset, turned toward the item with the head aimed at it. With
+    ``scene`` given, positions inside walls or furniture are skipped. The robot is left at the
+    last view pose.
+    """
+    from fiasco_sim.perception.detector_training import pose_is_free
+
+    config = (config or ApproachConfig()).validate()
+    item = sim.item(item_id)
+    target = item_target(sim, item_id)
+    x, y, _ = (float(v) for v in (start if start is not None else sim.true_pose()))
+    direction = np.array([target[0] - x, target[1] - y])
+    norm = float(np.linalg.norm(direction))
+    if norm < 1e-6:
+        raise FiascoError(f"the approach to item {item_id} starts on top of it")
+    direction /= norm
+    normal = np.array([-direction[1], direction[0]])
+    rng = np.random.default_rng([int(seed), int(item_id)])
+    views = []
+    for d in config.distances:
+        xy = target[:2] - d * direction + rng.normal(0.0, config.lateral_jitter) * normal
+        if scene is not None and not pose_is_free(scene, xy):
+            continue
+        yaw = math.atan2(target[1] - xy[1], target[0] - xy[0])
+        got = view_item(sim, item_id, (xy[0], xy[1], yaw), width=config.width, height=config.height,
+                        padding=config.padding, min_pixels=config.min_pixels)
+        if got is not None:
+            views.append(got)
+    if not views:
+        return ItemViews.empty()
+    crops, poses, pixels = zip(*views, strict=True)
+    n = len(crops)
+    return ItemViews(list(crops), np.full(n, item.id, np.int64), np.full(n, item.class_id, np.int64),
+                     np.stack(poses), np.asarray(pixels, np.int64))

@@ -7,6 +7,10 @@ is labelled by hand. The loop itself works on any ``(uint8 frames, list of boxes
 
 Loss per frame batch: sigmoid focal loss on every cell's objectness (normalised by the number
 of positive cells) plus GIoU loss of the positive cells' boxes.
+
+``torch._dynamo`` is imported up front: torch's optimisers import it (and with it triton) on
+first use, and triton's LLVM segfaults the process when it is loaded after Mesa's llvmpipe
+has created a GL context. Importing it before any rendering avoids that.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch._dynamo  # noqa: F401  (see below)
 from torch.nn import functional as F
 from tqdm.auto import tqdm
 
@@ -347,7 +352,7 @@ def sample_view(
     for _ in range(max_tries):
         c = containers[int(rng.integers(len(containers)))]
         ax, ay, ayaw = c.approach
-        back = rng.uniform(-0.2, 2.2)
+        back = 2.4 * rng.random() ** 2 - 0.2  # near views more often: items are small
         side = rng.uniform(-1.2, 1.2)
         fx, fy = math.cos(ayaw), math.sin(ayaw)
         xy = np.array([ax - back * fx - side * fy, ay - back * fy + side * fx])
@@ -424,3 +429,47 @@ def render_dataset(
     finally:
         bar.close()
     return DetectorDataset.concat(parts)
+
+
+def detector_metrics(detector: GridDetector, dataset: DetectorDataset, *, batch_size: int = 16,
+                     iou_threshold: float = 0.5, score_threshold: float | None = None) -> dict[str, Any]:
+    """Precision/recall at the detector's threshold and AP (mAP@0.5, one class) on ``dataset``,
+    overall and per texture source (frames' ``sources``)."""
+    from fiasco_sim.perception.detection import FrameTruth, evaluate_detections
+
+    preds = []
+    for start in range(0, len(dataset), batch_size):
+        preds += detector.predict_arrays(dataset.frames[start : start + batch_size], score_threshold=0.01)
+    thr = detector.score_threshold if score_threshold is None else float(score_threshold)
+    truths = [FrameTruth(b, g) for b, g in zip(dataset.boxes, dataset.ignore, strict=True)]
+    groups: dict[str, list[int]] = {"all": list(range(len(dataset)))}
+    for i, tag in enumerate(dataset.sources):
+        parts = tag.split("/")
+        if len(parts) >= 2:
+            groups.setdefault(parts[1], []).append(i)
+            groups.setdefault(f"{parts[0]}/{parts[1]}", []).append(i)
+    out: dict[str, Any] = {}
+    for name, idx in groups.items():
+        m = evaluate_detections([preds[i] for i in idx], [truths[i] for i in idx], iou_threshold, thr)
+        out[name] = {**m.as_dict(), "frames": len(idx)}
+    return out
+
+
+def choose_score_threshold(detector: GridDetector, dataset: DetectorDataset, *, min_precision: float = 0.85) -> float:
+    """The lowest score threshold (0.05 steps) whose precision on ``dataset`` is ≥ ``min_precision``;
+    else the one with the best F1. Picked on frames of the training scenes, never on eval frames."""
+    from fiasco_sim.perception.detection import FrameTruth, evaluate_detections
+
+    preds = []
+    for start in range(0, len(dataset), 16):
+        preds += detector.predict_arrays(dataset.frames[start : start + 16], score_threshold=0.01)
+    truths = [FrameTruth(b, g) for b, g in zip(dataset.boxes, dataset.ignore, strict=True)]
+    best_f1, best_thr = -1.0, 0.5
+    for thr in np.arange(0.05, 0.951, 0.05):
+        m = evaluate_detections(preds, truths, 0.5, float(thr))
+        if m.precision >= min_precision and m.n_detections:
+            return round(float(thr), 2)
+        f1 = 2 * m.precision * m.recall / max(m.precision + m.recall, 1e-9)
+        if f1 > best_f1:
+            best_f1, best_thr = f1, round(float(thr), 2)
+    return best_thr

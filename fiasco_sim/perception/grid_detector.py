@@ -195,13 +195,17 @@ class GridDetector:
         net: GridNet,
         config: GridConfig,
         *,
-        score_threshold: float = 0.5,
+        score_threshold: float | None = None,
         iou_threshold: float = 0.45,
         max_detections: int = 50,
         threads: int | None = None,
         meta: dict[str, Any] | None = None,
         weights_hash: str = "untrained",
     ) -> None:
+        meta = dict(meta or {})
+        if score_threshold is None:
+            # The threshold picked on training-scene frames when the weights were made.
+            score_threshold = float(meta.get("score_threshold", 0.5))
         if not 0.0 <= score_threshold <= 1.0:
             raise FiascoError(f"score_threshold must be in [0, 1], got {score_threshold}")
         if max_detections < 1:
@@ -212,7 +216,7 @@ class GridDetector:
         self.iou_threshold = float(iou_threshold)
         self.max_detections = int(max_detections)
         self.threads = threads
-        self.meta = dict(meta or {})
+        self.meta = meta
         self.weights_hash = weights_hash
 
     @classmethod

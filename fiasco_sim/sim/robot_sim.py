@@ -39,6 +39,9 @@ from fiasco_sim.sim.rendering import RendererPool, scene_option
 RenderKind = Literal["rgb", "depth", "segmentation"]
 ARM_JOINTS = ("shoulder_pitch", "shoulder_roll", "elbow")
 N_RANGE_BEAMS = 60
+TOP_VIEW_AMBIENT = 0.45  # headlight of the top-down map view (see render_top)
+TOP_VIEW_DIFFUSE = 0.15
+CULLED_GROUP = 5  # a geom group no view shows; geoms outside the head camera's frustum go here
 
 _LIVE_SIMS: weakref.WeakSet[RobotSim] = weakref.WeakSet()
 
@@ -136,6 +139,8 @@ class RobotSim:
                                   video_shadows=self.config.video_shadows,
                                   video_reflections=self.config.video_reflections)
         self._top_camera = mujoco.MjvCamera()
+        self.frustum_culling = True
+        """Skip geoms outside the head camera's view when rendering it (same pixels, faster)."""
         # Sensor rays and other debug drawings stay out of every image.
         self._scene_option = scene_option(mjVIS_RANGEFINDER=0)
         _LIVE_SIMS.add(self)
@@ -192,6 +197,7 @@ class RobotSim:
         static = model.body_weldid[model.geom_bodyid] == 0
         collides = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
         self._obstacle_geom = static & collides & (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE)
+        self._cullable = (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE) & (model.geom_rbound > 0)
         # Range sensors: the rangefinders on the robot's range_NN sites.
         S = mujoco.mjtObj.mjOBJ_SENSOR
         sensors = [self._id(S, f"range_{i:02d}") for i in range(N_RANGE_BEAMS)]
@@ -506,8 +512,36 @@ class RobotSim:
             raise FiascoError(f"render kind must be 'rgb', 'depth' or 'segmentation', got {kind!r}")
         self._refresh_sensors()
         renderer = self._pool.get(w, h, quality)
-        renderer.update_scene(self.data, camera=self._camera_id, scene_option=self._scene_option)
+        model = self.model
+        groups = model.geom_group
+        saved = groups.copy()
+        if self.frustum_culling:
+            groups[self._outside_head_view(w, h)] = CULLED_GROUP
+        try:
+            renderer.update_scene(self.data, camera=self._camera_id, scene_option=self._scene_option)
+        finally:
+            groups[:] = saved
         return self._render(renderer, kind)
+
+    def _outside_head_view(self, width: int, height: int) -> np.ndarray:
+        """Geoms whose bounding sphere lies wholly outside the head camera's view frustum.
+
+        Software GL pays for every geom drawn, seen or not; skipping these (by moving them to a
+        hidden geom group for one update) makes head views several times faster and changes
+        no pixel: the test is conservative (bounding spheres, planes never skipped).
+        """
+        model, data = self.model, self.data
+        cam = self._camera_id
+        local = (data.geom_xpos - data.cam_xpos[cam]) @ data.cam_xmat[cam].reshape(3, 3)
+        forward = -local[:, 2]
+        radius = model.geom_rbound
+        half_v = math.radians(float(model.cam_fovy[cam])) / 2
+        half_h = math.atan(math.tan(half_v) * width / height)
+        outside = (forward < -radius) | (
+            np.abs(local[:, 0]) * math.cos(half_h) - forward * math.sin(half_h) > radius) | (
+            np.abs(local[:, 1]) * math.cos(half_v) - forward * math.sin(half_v) > radius)
+        outside &= self._cullable
+        return outside
 
     @staticmethod
     def _render(renderer: mujoco.Renderer, kind: str) -> np.ndarray:
@@ -549,14 +583,20 @@ class RobotSim:
         cam.elevation = -90.0
         cam.azimuth = 90.0
         glob, headlight = self.model.vis.global_, self.model.vis.headlight
-        saved_fovy, saved_headlight = float(glob.fovy), int(headlight.active)
+        saved = (float(glob.fovy), int(headlight.active), headlight.ambient.copy(),
+                 headlight.diffuse.copy(), headlight.specular.copy())
         glob.fovy = span  # an orthographic free camera's fovy is the view height in metres
-        if self.model.nlight > 0:
-            headlight.active = 0  # a light straight overhead on top of the scene's washes it out
+        # A headlight straight overhead adds to the scene's lights on every horizontal
+        # surface: light the map mostly by flat ambient light so it neither washes out nor darkens.
+        headlight.active = 1
+        headlight.ambient[:] = TOP_VIEW_AMBIENT
+        headlight.diffuse[:] = TOP_VIEW_DIFFUSE
+        headlight.specular[:] = 0.0
         try:
             renderer.update_scene(self.data, camera=cam, scene_option=self._scene_option)
         finally:
-            glob.fovy, headlight.active = saved_fovy, saved_headlight
+            glob.fovy, headlight.active = saved[0], saved[1]
+            headlight.ambient[:], headlight.diffuse[:], headlight.specular[:] = saved[2:]
         return self._render(renderer, kind)
 
     def _top_frame(self, w: int, h: int, margin: float) -> tuple[np.ndarray, float]:

@@ -9,15 +9,20 @@ split only).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from fiasco_sim.datasets.base import read_rgb
 from fiasco_sim.datasets.grocery import load_grocery, read_class_table
-from fiasco_sim.datasets.procedural import _KINDS, SPLIT_OFFSETS, VARIETIES_PER_KIND, ProceduralGrocery
+from fiasco_sim.datasets.procedural import (
+    _KINDS,
+    SPLIT_OFFSETS,
+    VARIETIES_PER_KIND,
+    ProceduralGrocery,
+)
 from fiasco_sim.errors import ConfigError, FiascoError, MissingResourceError
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.settings import grocery_root
@@ -80,7 +85,7 @@ class Catalog:
         self.procedural = procedural
         """The procedural generator (None for Grocery Store photos)."""
         self._root = root
-        self._photos: dict[str, dict[int, list[Path]]] = {}
+        self._photos: dict[str, dict[int, list[str]]] = {}
 
     def __len__(self) -> int:
         return len(self.classes)
@@ -89,13 +94,10 @@ class Catalog:
         """Classes keyed by fine id."""
         return {c.fine_id: c for c in self.classes}
 
-    def _split_photos(self, split: str) -> dict[int, list[Path]]:
+    def _split_photos(self, split: str) -> dict[int, list[str]]:
         if split not in self._photos:
-            images = load_grocery(self._root, "test" if split == "test" else "train")
-            per_class: dict[int, list[Path]] = {}
-            for path, label in zip(images.paths, images.labels, strict=True):
-                per_class.setdefault(int(label), []).append(Path(path))
-            self._photos[split] = per_class
+            assert self._root is not None
+            self._photos[split] = _photos_by_class(str(self._root), split)
         return self._photos[split]
 
     def textures(self, fine_id: int, split: str, seed: int) -> list[Texture]:
@@ -117,10 +119,33 @@ class Catalog:
         picks = rng.choice(len(photos), size=min(n, len(photos)), replace=False)
         out = []
         for i in sorted(int(p) for p in picks):
-            path = photos[i]
-            image = _square(read_rgb(path), size)
-            out.append(Texture(image, path.relative_to(self._root / "dataset").as_posix()))
+            rel = photos[i]
+            image = _square(_read_photo(self._root / "dataset" / rel, size), size)
+            out.append(Texture(image, rel))
         return out
+
+
+@functools.lru_cache(maxsize=8)
+def _photos_by_class(root: str, split: str) -> dict[int, list[str]]:
+    """Photo paths (relative to ``dataset/``) per fine id of a split, from the dataset's list file."""
+    images = load_grocery(root, split)
+    base = images.root / "dataset"
+    per_class: dict[int, list[str]] = {}
+    for path, label in zip(images.paths, images.labels, strict=True):
+        per_class.setdefault(int(label), []).append(Path(path).relative_to(base).as_posix())
+    return per_class
+
+
+def _read_photo(path: Path, size: int) -> np.ndarray:
+    """A photo as uint8 RGB, decoded at reduced resolution when that still exceeds ``size``."""
+    flag = cv2.IMREAD_COLOR
+    probe = cv2.imread(str(path), cv2.IMREAD_REDUCED_COLOR_2) if size <= 160 else None
+    image = probe if probe is not None and min(probe.shape[:2]) >= size else None
+    if image is None:
+        image = cv2.imread(str(path), flag)
+    if image is None:
+        raise MissingResourceError(f"cannot read Grocery Store photo {path}")
+    return np.ascontiguousarray(image[:, :, ::-1])
 
 
 def _square(image: np.ndarray, size: int) -> np.ndarray:

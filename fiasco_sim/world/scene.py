@@ -7,6 +7,7 @@ to (item id, class). World geoms (floor, walls, furniture, items) are in geom gr
 robot (``models/robot/robot.xml``, attached with the prefix ``robot/``) uses groups 1-2.
 """
 
+# ruff: noqa: I001  (fiasco_sim.gl must be imported before mujoco)
 from __future__ import annotations
 
 import fiasco_sim.gl  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
@@ -27,23 +28,13 @@ from fiasco_sim.seeding import derive_rng
 from fiasco_sim.settings import MODELS_DIR
 from fiasco_sim.storage import atomic_path
 from fiasco_sim.world.catalog import Catalog, ItemClass, resolve_catalog
-from fiasco_sim.world.config import N_BUILDINGS, WorldConfig
-from fiasco_sim.world.layouts import (
-    APPROACH_CLEARANCE,
-    Box,
-    Building,
-    FloorPlan,
-    Place,
-    lab_plan,
-    store_plan,
-    table_surface,
-)
+from fiasco_sim.world.config import WorldConfig
+from fiasco_sim.world.layouts import Box, Building, lab_plan, store_plan
+from fiasco_sim.world.placement import YAW_JITTER, footprint, grid, lab_places, store_assignment, wrap
 from fiasco_sim.world.templates import GeomSpec, item_template, load_template, wall_dims
 
 ROBOT_MODEL = MODELS_DIR / "robot" / "robot.xml"
 ROBOT_PREFIX = "robot/"
-ITEM_GAP = 0.02  # free space between neighbouring items on a surface (m)
-YAW_JITTER = 0.2  # round items stand with a random yaw in +-YAW_JITTER (rad), long ones less
 WORLD_GROUP = 0
 
 
@@ -161,129 +152,6 @@ class Scene:
         }
 
 
-# --------------------------------------------------------------------------- assignment
-
-def group_classes(classes: Sequence[ItemClass], capacities: Sequence[int], rng: np.random.Generator) -> list[list[int]]:
-    """Split classes into buildings by coarse category, balanced greedily.
-
-    Coarse groups go, largest first, to the building with the fewest classes so far that still
-    has room for the whole group (ties broken by a seeded building order); a group that fits
-    nowhere whole is split over the emptiest buildings. Returns fine ids per building.
-    """
-    groups: dict[int, list[int]] = {}
-    for c in classes:
-        groups.setdefault(c.coarse_id, []).append(c.fine_id)
-    order = sorted(groups, key=lambda g: (-len(groups[g]), g))
-    priority = rng.permutation(len(capacities))
-    rank = {int(b): i for i, b in enumerate(priority)}
-    out: list[list[int]] = [[] for _ in capacities]
-    for g in order:
-        members = groups[g]
-        fitting = [b for b in range(len(capacities)) if len(out[b]) + len(members) <= capacities[b]]
-        if fitting:
-            best = min(fitting, key=lambda b: (len(out[b]), rank[b]))
-            out[best] += members
-            continue
-        for fid in members:
-            room = [b for b in range(len(capacities)) if len(out[b]) < capacities[b]]
-            best = min(room, key=lambda b: (len(out[b]), rank[b]))
-            out[best].append(fid)
-    return out
-
-
-def _store_assignment(catalog: Catalog, plan: FloorPlan, seed: int) -> list[int]:
-    """Fine id per store container: each class of a building once, the rest drawn at random."""
-    per_building = [[i for i, p in enumerate(plan.places) if p.group == b] for b in range(N_BUILDINGS)]
-    rng = derive_rng(seed, "world", "assignment")
-    groups = group_classes(catalog.classes, [len(p) for p in per_building], rng)
-    assignment = [-1] * len(plan.places)
-    for b, places in enumerate(per_building):
-        if not places:
-            continue
-        members = groups[b]
-        if not members:
-            members = [int(rng.choice([c.fine_id for c in catalog.classes]))]
-        extra = rng.choice(members, size=len(places) - len(members), replace=True) if len(places) > len(members) else []
-        labels = list(members) + [int(x) for x in extra]
-        for place, fid in zip(rng.permutation(places), rng.permutation(labels), strict=True):
-            assignment[int(place)] = int(fid)
-    return assignment
-
-
-# --------------------------------------------------------------------------- item placement
-
-def _footprint(cls: ItemClass, jitter: float) -> tuple[float, float]:
-    """Cell size (x, y) one item of ``cls`` needs on a surface, gap included."""
-    ext = item_template(cls.shape).extent() * cls.scale * (1.0 + jitter)
-    return float(ext[0]) + ITEM_GAP, float(ext[1]) + ITEM_GAP
-
-
-def _grid(n: int, half: tuple[float, float], cell: tuple[float, float], what: str) -> tuple[list[tuple[float, float]], bool]:
-    """``n`` cell centres spread evenly over a surface of half size ``half`` (front rows first).
-
-    Items are turned by 90 degrees (second value True) when more of them fit that way.
-    """
-    def capacity(cx: float, cy: float) -> tuple[int, int]:
-        return int((2 * half[0]) // cx), int((2 * half[1]) // cy)
-
-    straight, turned = capacity(*cell), capacity(cell[1], cell[0])
-    rotated = turned[0] * turned[1] > straight[0] * straight[1] and straight[0] * straight[1] < n
-    cols, rows = turned if rotated else straight
-    if cols * rows < n:
-        raise ConfigError(
-            f"world.items_per_container: {n} items of {what} do not fit on a "
-            f"{2 * half[0]:.2f} m x {2 * half[1]:.2f} m surface (at most {max(cols * rows, 0)})"
-        )
-    rows_used = math.ceil(n / cols)
-    cols_used = math.ceil(n / rows_used)
-    sx, sy = 2 * half[0] / cols_used, 2 * half[1] / rows_used
-    cells = []
-    for k in range(n):
-        r, c = divmod(k, cols_used)
-        in_row = min(cols_used, n - r * cols_used)
-        offset = (cols_used - in_row) * sx / 2
-        cells.append((-half[0] + offset + (c + 0.5) * sx, -half[1] + (r + 0.5) * sy))
-    return cells, rotated
-
-
-def _lab_places(catalog: Catalog, plan: FloorPlan, counts: dict[int, int], cloth: bool,
-                jitter: float) -> tuple[list[Place], list[int]]:
-    """Pack one patch per class along the tables, classes ordered by coarse label."""
-    height, (hx, hy) = table_surface(cloth)
-    cloth_half_y = hy + 0.02
-    ordered = sorted(catalog.classes, key=lambda c: (c.coarse_id, c.fine_id))
-    places, labels = [], []
-    table, cursor = 0, -hx
-    for cls in ordered:
-        cell = _footprint(cls, jitter)
-        rows = max(1, int((2 * hy) // cell[1]))
-        cols = math.ceil(counts[cls.fine_id] / rows)
-        width = cols * cell[0]
-        if width > 2 * hx:
-            raise ConfigError(f"world.items_per_container: {counts[cls.fine_id]} items of {cls.name} do not fit on a lab table")
-        if cursor + width > hx + 1e-9:
-            table, cursor = table + 1, -hx
-        if table >= len(plan.tables):
-            raise ConfigError(
-                f"world.n_tables: {len(catalog)} classes with up to {catalog.config.items_per_container[1]} "
-                f"items each do not fit on {len(plan.tables)} tables; raise n_tables (max 8) or lower items_per_container"
-            )
-        (tx, ty), yaw = plan.tables[table]
-        c, s = math.cos(yaw), math.sin(yaw)
-        lx = cursor + width / 2
-        center = (tx + c * lx, ty + s * lx, height)
-        ay = -cloth_half_y - APPROACH_CLEARANCE
-        approach = (tx + c * lx - s * ay, ty + s * lx + c * ay, _wrap(yaw + math.pi / 2))
-        places.append(Place(center, _wrap(yaw), (width / 2, hy), approach, table))
-        labels.append(cls.fine_id)
-        cursor += width
-    return places, labels
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
 # --------------------------------------------------------------------------- MJCF
 
 def _fmt(values: Sequence[float]) -> list[float]:
@@ -296,7 +164,7 @@ def _add_box(parent: Any, box: Box, material: str, **kw: Any) -> None:
 
 
 def _png(image: np.ndarray) -> bytes:
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[:, :, ::-1]))
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[:, :, ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, 1])
     if not ok:
         raise FiascoError("could not encode a texture as PNG")
     return buf.tobytes()
@@ -318,6 +186,8 @@ def _new_root(layout: str, bounds: tuple[float, float, float, float]) -> mjcf.Ro
     a = root.asset
     a.add("texture", name="floor_tex", type="2d", builtin="checker", rgb1=[0.55, 0.55, 0.52],
           rgb2=[0.5, 0.5, 0.47], width=256, height=256)
+    a.add("texture", name="sky", type="skybox", builtin="gradient", rgb1=[0.75, 0.82, 0.9],
+          rgb2=[0.95, 0.95, 0.95], width=64, height=64)
     a.add("material", name="floor", texture="floor_tex", texrepeat=[1, 1], texuniform=True, reflectance=0)
     wall_rgba = list(wall_dims().rgba)
     a.add("material", name="wall", rgba=wall_rgba)
@@ -325,7 +195,9 @@ def _new_root(layout: str, bounds: tuple[float, float, float, float]) -> mjcf.Ro
     a.add("material", name="container", rgba=list(shelf.rgba))
     a.add("material", name="path", rgba=[0.72, 0.66, 0.55, 1])
     wb = root.worldbody
-    half = [round((bounds[2] - bounds[0]) / 2 + 2, 3), round((bounds[3] - bounds[1]) / 2 + 2, 3), 0.1]
+    # size[2] is the plane's render grid spacing: a fine grid over 40 m costs more than all
+    # items together in software rendering, so keep it coarse.
+    half = [round((bounds[2] - bounds[0]) / 2 + 2, 3), round((bounds[3] - bounds[1]) / 2 + 2, 3), 2.0]
     wb.add("geom", name="floor", type="plane", size=half, material="floor", group=WORLD_GROUP,
            pos=[round((bounds[0] + bounds[2]) / 2, 3), round((bounds[1] + bounds[3]) / 2, 3), 0])
     wb.add("light", name="sun", directional=True, pos=[0, 0, 10], dir=[0.3, 0.2, -1], castshadow=False,
@@ -395,13 +267,13 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
         if len(catalog) > config.n_containers:
             raise ConfigError(f"world.n_classes: {len(catalog)} classes but only {config.n_containers} containers")
         plan = store_plan(config.n_containers)
-        labels = _store_assignment(catalog, plan, seed)
+        labels = store_assignment(catalog, plan, seed)
         places = plan.places
         counts = [int(count_rng.integers(lo, hi + 1)) for _ in places]
     else:
         plan = lab_plan(config.n_tables, config.cloth)
         drawn = {c.fine_id: int(count_rng.integers(lo, hi + 1)) for c in catalog.classes}
-        places, labels = _lab_places(catalog, plan, drawn, config.cloth, config.size_jitter)
+        places, labels = lab_places(catalog, plan, drawn, config.cloth, config.size_jitter)
         counts = [drawn[f] for f in labels]
     start = config.start if config.start is not None else plan.start
     bounds = (plan.bounds[0], plan.bounds[2], plan.bounds[1], plan.bounds[3])
@@ -443,7 +315,7 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
     for cid, (place, fid, n) in enumerate(zip(places, labels, counts, strict=True)):
         cls = classes[fid]
         template = item_template(cls.shape)
-        cells, turned = _grid(n, place.half, _footprint(cls, config.size_jitter), cls.name)
+        cells, turned = grid(n, place.half, footprint(cls, config.size_jitter), cls.name)
         n_test = int(round(n * config.test_fraction))
         test_set = set(int(i) for i in item_rng.choice(n, size=n_test, replace=False)) if n_test else set()
         c, s = math.cos(place.yaw), math.sin(place.yaw)
@@ -456,7 +328,7 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
             options = variants(fid, "test" if test else "train")
             name_mat, source = options[int(item_rng.integers(len(options)))]
             scale = cls.scale * (1.0 + float(item_rng.uniform(-config.size_jitter, config.size_jitter)))
-            yaw = _wrap(place.yaw + (math.pi / 2 if turned else 0.0) + float(item_rng.uniform(-yaw_jitter, yaw_jitter)))
+            yaw = wrap(place.yaw + (math.pi / 2 if turned else 0.0) + float(item_rng.uniform(-yaw_jitter, yaw_jitter)))
             pos = (place.center[0] + c * lx - s * ly, place.center[1] + s * lx + c * ly, place.center[2] + 0.0005)
             body_name = f"item_{item_id:04d}"
             body = wb.add("body", name=body_name, pos=_fmt(pos), euler=[0, 0, round(yaw, 6)])

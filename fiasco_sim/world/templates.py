@@ -97,7 +97,7 @@ def _floats(text: str | None, default: tuple[float, ...] | None = None) -> tuple
     return tuple(float(v) for v in text.split())
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load_template(kind: str, name: str, body: str) -> Template:
     """Read body ``body`` of ``models/<kind>/<name>.xml`` (cached)."""
     path = MODELS_DIR / kind / f"{name}.xml"

@@ -1,0 +1,148 @@
+"""``fiasco-sim detector``: train the grid detector on auto-labelled renders, evaluate detectors."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fiasco_sim.errors import FiascoError
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "detector",
+        help="train / evaluate the item detector (grid detector trained on auto-labelled renders)",
+        description=(
+            "train: render frames of randomised store and lab scenes (both texture sources when the "
+            "Grocery dataset is present), label them from segmentation, train the grid detector and "
+            "write its weights. eval: precision, recall and mAP@0.5 on frames of held-out scenes "
+            "(other layout seeds and class appearances), for items covering >= 400 pixels at 320x240."
+        ),
+    )
+    sub = p.add_subparsers(dest="detector_command", metavar="ACTION")
+    t = sub.add_parser("train", help="render auto-labelled frames and train the grid detector")
+    t.add_argument("--frames", type=int, default=1200, help="training frames over all scenes (default 1200)")
+    t.add_argument("--epochs", type=int, default=14, help="training epochs (default 14)")
+    t.add_argument("--batch-size", type=int, default=16, help="frames per batch (default 16)")
+    t.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (default 3e-3)")
+    t.add_argument("--seed", type=int, default=0, help="seed of frames, initialisation and batches (default 0)")
+    t.add_argument("--out", default="fiasco_sim/data/grid_detector.pt",
+                   help="weights file to write (default: the shipped fiasco_sim/data/grid_detector.pt)")
+    t.add_argument("--time-limit", type=float, default=900.0,
+                   help="stop training after the epoch that passes this many seconds (default 900)")
+    _common(t)
+    t.set_defaults(func=run_train)
+    e = sub.add_parser("eval", help="precision / recall / mAP@0.5 on held-out frames")
+    e.add_argument("--detector", default="grid", help="grid (default) or oracle (sanity check)")
+    e.add_argument("--weights", default=None, help="grid weights file (default: the shipped one)")
+    e.add_argument("--frames", type=int, default=400, help="evaluation frames over all held-out scenes (default 400)")
+    e.add_argument("--seed", type=int, default=1, help="seed of the evaluation views (default 1)")
+    e.add_argument("--score-threshold", type=float, default=None,
+                   help="detection score threshold (default: the one stored with the weights)")
+    e.add_argument("--json", default=None, help="also write the metrics to this JSON file")
+    _common(e)
+    e.set_defaults(func=run_eval)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--grocery-root", default=None, help="Grocery Store root (default $FIASCO_GROCERY_ROOT)")
+    p.add_argument("--threads", type=int, default=None, help="torch threads (default $FIASCO_THREADS or all cores)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _threads(args: argparse.Namespace) -> int:
+    from fiasco_sim.settings import default_threads
+
+    n = args.threads if args.threads is not None else default_threads()
+    if n < 1:
+        raise FiascoError(f"--threads must be >= 1, got {n}")
+    return int(n)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    import time
+
+    from fiasco_sim.perception.detector_training import (
+        TrainConfig,
+        choose_score_threshold,
+        default_scene_specs,
+        detector_metrics,
+        render_dataset,
+        train_grid_detector,
+    )
+    from fiasco_sim.perception.grid_detector import save_weights, torch_threads
+    from fiasco_sim.seeding import derive_rng
+
+    if args.frames < 20 or args.epochs < 1:
+        raise FiascoError(f"need --frames >= 20 and --epochs >= 1, got {args.frames}, {args.epochs}")
+    out = Path(args.out)
+    if out.exists() and out.is_dir():
+        raise FiascoError(f"--out {out} is a directory")
+    threads = _threads(args)
+    start = time.perf_counter()
+    specs = default_scene_specs("train", args.grocery_root)
+    data = render_dataset(specs, args.frames, args.seed, grocery_root=args.grocery_root, progress=not args.no_progress)
+    render_s = time.perf_counter() - start
+    order = derive_rng(args.seed, "detector", "split").permutation(len(data))
+    n_val = max(1, len(data) // 10)
+    val, train = data.subset(order[:n_val]), data.subset(order[n_val:])
+    cfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed, threads=threads)
+    det, history = train_grid_detector(train, train=cfg, progress=not args.no_progress, time_limit_s=args.time_limit)
+    with torch_threads(threads):
+        thr = choose_score_threshold(det, val)
+        det.score_threshold = thr
+        val_metrics = detector_metrics(det, val)["all"]
+    meta = {
+        "score_threshold": thr,
+        "scenes": [s.tag for s in specs],
+        "frames": len(train),
+        "validation_frames": n_val,
+        "seed": args.seed,
+        "train": {**cfg.__dict__, "threads": threads},
+        "epochs_run": len(history["epochs"]),
+        "final_loss": history["epochs"][-1]["loss"],
+        "render_seconds": round(render_s, 1),
+        "train_seconds": round(history["seconds"], 1),
+        "validation": {k: val_metrics[k] for k in ("precision", "recall", "ap")},
+    }
+    digest = save_weights(out, det.net, det.config, meta)
+    print(f"rendered {len(data)} frames of {len(specs)} scenes in {render_s:.0f} s; trained "
+          f"{len(history['epochs'])} epochs in {history['seconds']:.0f} s")
+    print(f"score threshold {thr:.2f}; validation (training scenes): precision {val_metrics['precision']:.3f} "
+          f"recall {val_metrics['recall']:.3f} AP@0.5 {val_metrics['ap']:.3f}")
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB, sha256 {digest[:12]})")
+    return 0
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    from fiasco_sim.perception.detector_training import default_scene_specs, detector_metrics, render_dataset
+    from fiasco_sim.perception.grid_detector import GridDetector, torch_threads
+    from fiasco_sim.storage import write_json
+
+    threads = _threads(args)
+    specs = default_scene_specs("eval", args.grocery_root)
+    if args.detector == "grid":
+        det = GridDetector.load(args.weights, score_threshold=args.score_threshold, threads=threads)
+    elif args.detector == "oracle":
+        det = None
+    else:
+        raise FiascoError(f"--detector must be grid or oracle, got {args.detector!r}")
+    data = render_dataset(specs, args.frames, args.seed, grocery_root=args.grocery_root, progress=not args.no_progress)
+    if det is None:
+        from fiasco_sim.perception.detection import FrameTruth, evaluate_detections
+
+        m = evaluate_detections([(b, [1.0] * len(b)) for b in data.boxes],
+                                [FrameTruth(b, g) for b, g in zip(data.boxes, data.ignore, strict=True)])
+        results = {"all": {**m.as_dict(), "frames": len(data)}}
+    else:
+        with torch_threads(threads):
+            results = detector_metrics(det, data)
+    print(f"held-out scenes: {', '.join(s.tag for s in specs)}")
+    print(f"{'frames':<22} {'n':>5} {'items':>6} {'precision':>9} {'recall':>7} {'mAP@0.5':>8}")
+    for name, m in results.items():
+        print(f"{name:<22} {m['frames']:>5} {m['n_truth']:>6} {m['precision']:>9.3f} {m['recall']:>7.3f} {m['ap']:>8.3f}")
+    if args.json:
+        write_json(args.json, {"detector": args.detector, "weights": args.weights, "scenes": [s.tag for s in specs],
+                               "frames": args.frames, "seed": args.seed, "metrics": results})
+    return 0

@@ -1,0 +1,185 @@
+"""Episode videos: the head-camera view beside a top-down map, as an mp4 (imageio-ffmpeg).
+
+The map is one orthographic render of the scene (items do not move), redrawn each frame with
+the robot's trail, containers coloured by their class's ACS quartile (Q1 red … Q4 blue; grey
+when emptied), the potential-field force arrows or the planned path, the current target,
+and an inset of the accuracy curve so far. During a request search the head view shows the
+detections with the learner's predicted labels. A frame is taken every ``1 / fps`` seconds
+of simulated time (and at every search look), so the video plays in simulated real time.
+The file is written to a temporary name and renamed when the episode ends: never half-written.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fiasco_sim.errors import FiascoError
+
+QUARTILE_COLOURS = ((220, 40, 40), (240, 150, 30), (60, 160, 230), (40, 70, 200))  # RGB, Q1..Q4
+EMPTY_COLOUR = (150, 150, 150)
+HEAD_SIZE = (320, 240)
+MAP_SIZE = 480
+
+
+class VideoRecorder:
+    """Collects frames of an episode and writes them to ``path`` (mp4) on :meth:`close`."""
+
+    def __init__(self, path: str | os.PathLike[str], env: Any, fps: float = 10.0) -> None:
+        import imageio.v2 as imageio
+
+        self.path = Path(path)
+        if self.path.suffix.lower() != ".mp4":
+            raise FiascoError(f"video file must end in .mp4, got {self.path}")
+        if not fps > 0:
+            raise FiascoError(f"video fps must be > 0, got {fps}")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".tmp.mp4", dir=self.path.parent)
+        os.close(fd)
+        self._tmp = Path(tmp)
+        self.env = env
+        self.fps = float(fps)
+        self._next = 0.0
+        self._trail: list[np.ndarray] = []
+        self._emptied: set[int] = set()
+        self._last_event = ""
+        self.n_frames = 0
+        self._writer = imageio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264",
+                                          quality=7, macro_block_size=8, pixelformat="yuv420p")
+        sim = env.sim
+        self._map = np.ascontiguousarray(sim.render_top(MAP_SIZE, MAP_SIZE, quality="fast"))
+        self._origin, self._scale = sim.top_view_transform(MAP_SIZE, MAP_SIZE)
+
+    # ----------------------------------------------------------------- events
+    def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
+        self._emptied.add(int(container))
+        guess = "" if predicted is None else f" (predicted {predicted})"
+        self._last_event = f"t={self.env.time:.0f}s: {n} examples of class {class_id}{guess}"
+
+    def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
+                    detections: Any = None) -> None:
+        """Add a frame if one is due (every 1/fps simulated seconds) or ``force``."""
+        now = self.env.time
+        self._trail.append(self.env.true_pose()[:2].copy())
+        if not force and now + 1e-9 < self._next:
+            return
+        self._next = now + 1.0 / self.fps
+        if diag is not None:
+            self._diag = diag
+        frame = self._compose(ep, log, ordering, getattr(self, "_diag", None), detections)
+        self._writer.append_data(frame)
+        self.n_frames += 1
+
+    def new_interval(self) -> None:
+        """Containers are restocked: draw them in colour again."""
+        self._emptied.clear()
+
+    # ----------------------------------------------------------------- drawing
+    def _px(self, xy: np.ndarray) -> tuple[int, int]:
+        return int(round(self._origin[0] + self._scale * xy[0])), int(round(self._origin[1] - self._scale * xy[1]))
+
+    def _compose(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any, detections: Any) -> np.ndarray:
+        import cv2
+
+        sim = self.env.sim
+        head = np.ascontiguousarray(sim.render_head(*HEAD_SIZE, kind="rgb")).copy()
+        if detections:
+            for box, text in detections:
+                x0, y0, x1, y1 = (int(v) for v in box)
+                cv2.rectangle(head, (x0, y0), (x1, y1), (255, 255, 0), 1)
+                cv2.putText(head, text, (x0, max(10, y0 - 3)), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (255, 255, 0), 1)
+        top = self._map.copy()
+        quartile = _quartiles(ordering)
+        positions = self.env.container_positions()
+        classes = self.env.container_classes()
+        for k, (p, c) in enumerate(zip(positions, classes, strict=True)):
+            colour = EMPTY_COLOUR if k in self._emptied else QUARTILE_COLOURS[quartile.get(int(c), 3)]
+            cv2.circle(top, self._px(p), 4, colour, -1)
+        if len(self._trail) > 1:
+            pts = np.array([self._px(p) for p in self._trail[-4000:]], dtype=np.int32)
+            cv2.polylines(top, [pts], False, (255, 255, 255), 1)
+        pose = self.env.true_pose()
+        centre = self._px(pose[:2])
+        cv2.circle(top, centre, 6, (30, 30, 30), -1)
+        tip = self._px(pose[:2] + 0.6 * np.array([np.cos(pose[2]), np.sin(pose[2])]))
+        cv2.line(top, centre, tip, (255, 255, 255), 2)
+        if diag is not None:
+            path = getattr(diag, "path", None)
+            if path is not None and len(path) > 1:
+                world = _odom_to_world(np.asarray(path), self.env.odometry_pose(), pose)
+                cv2.polylines(top, [np.array([self._px(p) for p in world], np.int32)], False, (0, 255, 0), 2)
+            else:
+                for force, colour in ((getattr(diag, "item_force", None), (255, 0, 255)),
+                                      (getattr(diag, "obstacle_force", None), (0, 255, 255))):
+                    if force is not None and np.hypot(*force) > 1e-6:
+                        f = np.asarray(force, dtype=float)
+                        f = f / max(np.hypot(*f), 1e-9) * min(2.0, 0.5 + np.hypot(*f))
+                        cv2.arrowedLine(top, centre, self._px(pose[:2] + f), colour, 2, tipLength=0.3)
+            target = getattr(diag, "target_position", None)
+            if target is not None:
+                world = _odom_to_world(np.asarray(target)[None, :], self.env.odometry_pose(), pose)[0]
+                cv2.drawMarker(top, self._px(world), (0, 255, 0), cv2.MARKER_CROSS, 12, 2)
+        _inset(top, log)
+        canvas = np.zeros((MAP_SIZE, HEAD_SIZE[0] + MAP_SIZE, 3), dtype=np.uint8)
+        canvas[:HEAD_SIZE[1], :HEAD_SIZE[0]] = head
+        canvas[:, HEAD_SIZE[0]:] = top
+        lines = [f"t = {self.env.time:7.1f} s", f"{ep.learner_config.learner} / {ep.learner_config.acs}",
+                 f"nav {ep.navigation.mode}", f"accuracy {100 * ep.last_accuracy:.1f} %",
+                 f"distance {log.distance_driven_m:.0f} m"]
+        if diag is not None:
+            lines.append(f"state {getattr(diag, 'state', '')}")
+        if self._last_event:
+            lines.append(self._last_event[:44])
+        for i, text in enumerate(lines):
+            cv2.putText(canvas, text, (8, HEAD_SIZE[1] + 24 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
+                        (230, 230, 230), 1, cv2.LINE_AA)
+        return canvas
+
+    # ----------------------------------------------------------------- lifetime
+    def close(self) -> Path:
+        """Finish the file and move it into place."""
+        self._writer.close()
+        os.replace(self._tmp, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        """Drop the partial video (the episode failed)."""
+        with contextlib.suppress(Exception):
+            self._writer.close()
+        self._tmp.unlink(missing_ok=True)
+
+
+def _quartiles(ordering: np.ndarray) -> dict[int, int]:
+    """Class -> quartile index 0..3 of an ACS ordering (most wanted first)."""
+    n = len(ordering)
+    return {int(c): min(3, (4 * i) // max(n, 1)) for i, c in enumerate(ordering)}
+
+
+def _odom_to_world(points: np.ndarray, odom: np.ndarray, true: np.ndarray) -> np.ndarray:
+    """Map points from the odometry frame to the world (inverse of the navigator's view)."""
+    from fiasco_sim.navigation.navigator import items_in_odometry_frame
+
+    return items_in_odometry_frame(odom, true, points)
+
+
+def _inset(img: np.ndarray, log: Any) -> None:
+    """Draw the accuracy curve so far in the map's lower-right corner."""
+    import cv2
+
+    w, h, pad = 150, 80, 8
+    x0, y0 = img.shape[1] - w - pad, img.shape[0] - h - pad
+    cv2.rectangle(img, (x0, y0), (x0 + w, y0 + h), (20, 20, 20), -1)
+    cv2.putText(img, "accuracy", (x0 + 4, y0 + 12), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (220, 220, 220), 1)
+    acc = list(log.curve_accuracy)
+    if len(acc) < 1:
+        return
+    n = max(len(acc) - 1, 1)
+    pts = np.array([[x0 + 4 + (w - 8) * i / n, y0 + h - 4 - (h - 20) * a] for i, a in enumerate(acc)], np.int32)
+    if len(pts) > 1:
+        cv2.polylines(img, [pts], False, (80, 220, 80), 1, cv2.LINE_AA)
+    cv2.circle(img, tuple(int(v) for v in pts[-1]), 2, (80, 220, 80), -1)

@@ -1,0 +1,105 @@
+"""A prior map of furniture footprints, seen as a virtual range scan from the odometry pose.
+
+The robot's range sensors sit at one height (0.30 m in ``models/robot``) and see only the
+legs of a table whose top and cloth overhang higher up, where the robot's torso and arms
+are. A building map of the furniture footprints (what a real robot would be given) fills
+that gap: each beam also reads the distance to the nearest footprint along it, computed from
+the *odometry* pose, and the navigator uses the minimum of the real and the virtual reading.
+With drift the virtual scan is placed wrongly, as a map would be on a real robot.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+from fiasco_sim.errors import FiascoError
+
+
+def _box_tuple(box: Any) -> tuple[float, float, float, float, float]:
+    """(cx, cy, half_x, half_y, yaw) from a tuple or an object with center/half/yaw."""
+    if hasattr(box, "center") and hasattr(box, "half"):
+        return (float(box.center[0]), float(box.center[1]), float(box.half[0]), float(box.half[1]),
+                float(getattr(box, "yaw", 0.0)))
+    b = [float(v) for v in box]
+    if len(b) == 4:
+        b.append(0.0)
+    if len(b) != 5:
+        raise FiascoError(f"a footprint is (cx, cy, half_x, half_y[, yaw]), got {len(b)} values")
+    return tuple(b)  # type: ignore[return-value]
+
+
+class PriorMap:
+    """Rectangular footprints (n, 5) = (cx, cy, half_x, half_y, yaw) in the world frame."""
+
+    def __init__(self, boxes: Iterable[Any], bounds: Sequence[float] | None = None) -> None:
+        """``bounds`` = (xmin, ymin, xmax, ymax) of the mapped area: inside it, space not
+        covered by a footprint is known free (planners may use it before seeing it)."""
+        rows = [_box_tuple(b) for b in boxes]
+        self.boxes = np.array(rows, dtype=np.float64).reshape(-1, 5)
+        if not np.isfinite(self.boxes).all() or (self.boxes[:, 2:4] < 0).any():
+            raise FiascoError("prior map footprints must be finite with non-negative half sizes")
+        self.bounds = None if bounds is None else tuple(float(v) for v in bounds)
+        if self.bounds is not None and not (len(self.bounds) == 4 and self.bounds[2] > self.bounds[0]
+                                            and self.bounds[3] > self.bounds[1]):
+            raise FiascoError(f"prior map bounds must be (xmin, ymin, xmax, ymax), got {bounds!r}")
+        self._grids: dict[tuple[float, float], Any] = {}
+        self._cos = np.cos(self.boxes[:, 4])
+        self._sin = np.sin(self.boxes[:, 4])
+
+    def __len__(self) -> int:
+        return self.boxes.shape[0]
+
+    def grid(self, cell_size: float, robot_radius: float):
+        """The mapped area as a known :class:`OccupancyGrid` (cached per cell size and radius);
+        callers get a copy they may integrate scans into."""
+        from fiasco_sim.navigation.occupancy import OccupancyGrid
+
+        if self.bounds is None:
+            raise FiascoError("this prior map has no bounds, so it cannot be turned into a grid")
+        key = (float(cell_size), float(robot_radius))
+        if key not in self._grids:
+            margin = 2.0 * cell_size
+            xmin, ymin, xmax, ymax = self.bounds
+            self._grids[key] = OccupancyGrid.from_boxes(
+                self.boxes, (xmin - margin, ymin - margin, xmax + margin, ymax + margin), cell_size, robot_radius)
+        return self._grids[key].copy()
+
+    def virtual_scan(self, pose: Sequence[float], angles: np.ndarray, max_range: float) -> np.ndarray:
+        """Distance along each robot-frame beam from ``pose`` to the nearest footprint.
+
+        A beam that starts inside a footprint reads 0; no hit reads ``max_range``.
+        """
+        angles = np.asarray(angles, dtype=np.float64).ravel()
+        out = np.full(angles.shape, float(max_range))
+        if len(self) == 0 or angles.size == 0:
+            return out
+        x, y, yaw = (float(v) for v in pose[:3])
+        world = yaw + angles
+        dx, dy = np.cos(world)[:, None], np.sin(world)[:, None]
+        ox = (x - self.boxes[:, 0]) * self._cos + (y - self.boxes[:, 1]) * self._sin
+        oy = -(x - self.boxes[:, 0]) * self._sin + (y - self.boxes[:, 1]) * self._cos
+        # beam direction in each box frame: (beams, boxes)
+        lx = dx * self._cos + dy * self._sin
+        ly = -dx * self._sin + dy * self._cos
+        tiny = 1e-12
+        lx = np.where(np.abs(lx) < tiny, tiny, lx)
+        ly = np.where(np.abs(ly) < tiny, tiny, ly)
+        hx, hy = self.boxes[:, 2], self.boxes[:, 3]
+        t1x, t2x = (-hx - ox) / lx, (hx - ox) / lx
+        t1y, t2y = (-hy - oy) / ly, (hy - oy) / ly
+        tmin = np.maximum(np.minimum(t1x, t2x), np.minimum(t1y, t2y))
+        tmax = np.minimum(np.maximum(t1x, t2x), np.maximum(t1y, t2y))
+        hit = tmax >= np.maximum(tmin, 0.0)
+        dist = np.where(hit, np.maximum(tmin, 0.0), np.inf).min(axis=1)
+        return np.minimum(out, dist)
+
+
+def merge_scans(real: np.ndarray, virtual: np.ndarray) -> np.ndarray:
+    """Per-beam minimum of a real and a virtual scan (invalid real readings defer to virtual)."""
+    real = np.asarray(real, dtype=np.float64)
+    ok = np.isfinite(real) & (real >= 0)
+    return np.where(ok, np.minimum(real, virtual), virtual)
+

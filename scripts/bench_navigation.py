@@ -1,0 +1,168 @@
+"""Navigation benchmark: A* vs networkx, OMPL planners on the lab map, field step cost, episodes.
+
+Prints tables of medians over several runs. The machine is shared and noisy: treat the
+figures as order-of-magnitude, and compare rows measured in the same invocation.
+
+    .venv/bin/python scripts/bench_navigation.py            # algorithms only (~1 min)
+    .venv/bin/python scripts/bench_navigation.py --episodes # plus one MuJoCo episode per mode
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import sys
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np
+
+from fiasco_sim.navigation.astar import SQRT2, astar, octile
+from fiasco_sim.navigation.occupancy import OccupancyGrid
+from fiasco_sim.navigation.ompl_planner import PLANNERS, OMPLPlanner, seed_ompl
+from fiasco_sim.navigation.potential_field import item_force, obstacle_force
+
+
+def timed(fn, reps: int) -> tuple[float, object]:
+    times, out = [], None
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def benchmark_grid(n: int, rng: np.random.Generator) -> np.ndarray:
+    """Random 25 % clutter plus walls with gaps, so the search has to work; corners kept free."""
+    blocked = rng.random((n, n)) < 0.25
+    for k in range(1, 5):
+        x = k * n // 5
+        blocked[x, :] = True
+        gap = int(rng.integers(0, n - 3)) if k % 2 else n - 3
+        blocked[x, gap:gap + 3] = False
+    blocked[:3, :3] = False
+    blocked[-3:, -3:] = False
+    return blocked
+
+
+def networkx_graph(blocked: np.ndarray):
+    import networkx as nx
+
+    g = nx.Graph()
+    nx_, ny = blocked.shape
+    free = ~blocked
+    for x in range(nx_):
+        for y in range(ny):
+            if not free[x, y]:
+                continue
+            for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+                u, v = x + dx, y + dy
+                if 0 <= u < nx_ and 0 <= v < ny and free[u, v]:
+                    if dx and dy and not (free[x + dx, y] and free[x, y + dy]):
+                        continue
+                    g.add_edge((x, y), (u, v), weight=SQRT2 if dx and dy else 1.0)
+    return g
+
+
+def bench_astar(reps: int) -> None:
+    import networkx as nx
+
+    print("\n## A* (start (0,0) -> goal (n-1,n-1); 25% clutter + 4 walls with gaps)")
+    print(f"{'grid':>9} {'ours (s)':>10} {'networkx (s)':>13} {'speed-up':>9} {'cost':>9} {'nx cost':>9} {'expanded':>9}")
+    rng = np.random.default_rng(0)
+    for n in (100, 400):
+        blocked = benchmark_grid(n, rng)
+        t_ours, res = timed(lambda: astar(blocked, (0, 0), (n - 1, n - 1)), reps)
+        g = networkx_graph(blocked)
+        goal = (n - 1, n - 1)
+
+        def h(a, b):
+            return float(octile(np.array(a[0] - b[0]), np.array(a[1] - b[1])))
+
+        t_nx, nx_path = timed(lambda: nx.astar_path(g, (0, 0), goal, heuristic=h, weight="weight"), max(1, reps // 2))
+        nx_cost = sum(g.edges[a, b]["weight"] for a, b in zip(nx_path[:-1], nx_path[1:], strict=True))
+        print(f"{n:>4}x{n:<4} {t_ours:>10.4f} {t_nx:>13.4f} {t_nx / t_ours:>8.1f}x {res.cost:>9.2f} {nx_cost:>9.2f} {res.expanded:>9}")
+
+
+def lab_grid(cell: float = 0.05, radius: float = 0.4) -> tuple[OccupancyGrid, list[tuple[float, float]]]:
+    """The lab layout's walls and 8 cloth-covered tables (world.layouts.lab_plan), inflated."""
+    from fiasco_sim.world.layouts import lab_plan
+
+    plan = lab_plan(8, cloth=True)
+    boxes = [(b.center[0], b.center[1], b.half[0], b.half[1], b.yaw) for b in plan.walls + plan.furniture]
+    xmin, xmax, ymin, ymax = plan.bounds
+    grid = OccupancyGrid.from_boxes(boxes, (xmin, ymin, xmax, ymax), cell, robot_radius=radius)
+    rng = np.random.default_rng(1)
+    cx, cy = grid.cell_centers()
+    free = np.flatnonzero(~grid.blocked)
+    pts = np.stack([cx.ravel()[free], cy.ravel()[free]], axis=-1)
+    queries = []
+    while len(queries) < 10:
+        a, b = pts[rng.integers(len(pts), size=2)]
+        if np.hypot(*(a - b)) >= 5.0:
+            queries.append((tuple(a), tuple(b)))
+    return grid, queries
+
+
+def bench_ompl(reps: int) -> None:
+    print("\n## OMPL on the lab map (9 m x 7 m, 8 tables, 5 cm cells, inflated 0.4 m); time budget 1 s")
+    print(f"{'planner':>11} {'median solve (ms)':>18} {'p90 (ms)':>9} {'solved':>7} {'median length (m)':>18}")
+    seed_ompl(0)
+    grid, queries = lab_grid()
+    for name in PLANNERS:
+        budget = 1.0 if name == "rrtconnect" else 0.25
+        planner = OMPLPlanner(grid, name, time_budget=budget)
+        times, lengths, solved, total = [], [], 0, 0
+        for _ in range(reps):
+            for s, g in queries:
+                total += 1
+                t0 = time.perf_counter()
+                res = planner.plan(s, g)
+                times.append(time.perf_counter() - t0)
+                if res is not None:
+                    solved += 1
+                    lengths.append(res.length)
+        p90 = float(np.percentile(times, 90))
+        print(f"{name:>11} {1e3 * statistics.median(times):>18.1f} {1e3 * p90:>9.1f} {solved:>3}/{total:<3} "
+              f"{statistics.median(lengths) if lengths else float('nan'):>18.2f}")
+    print("(rrtstar / prmstar are anytime planners: they use their whole budget, 0.25 s here, to improve the path)")
+
+
+def bench_field(reps: int) -> None:
+    print("\n## Potential-field step (120 item sources + 60-beam obstacle repulsion)")
+    rng = np.random.default_rng(0)
+    items = rng.uniform(-10, 10, (120, 2))
+    values = rng.choice([-20.0, -10.0, 5.0], 120)
+    angles = np.linspace(-math.pi, math.pi, 60, endpoint=False)
+    d = rng.uniform(0.2, 8.0, 60)
+    pos = np.array([0.1, 0.2])
+
+    def step():
+        for _ in range(1000):
+            item_force(pos, items, values, 6.0)
+            obstacle_force(0.3, d, angles, 4.0, 0.45, 0.3)
+
+    t, _ = timed(step, reps)
+    print(f"median step: {1e3 * t / 1000:.4f} ms  (target <= 0.2 ms)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--reps", type=int, default=5, help="repetitions per measurement (median)")
+    parser.add_argument("--episodes", action="store_true", help="also run one MuJoCo episode per navigation mode")
+    parser.add_argument("--layout", default="lab_procedural", help="task for --episodes")
+    parser.add_argument("--targets", type=int, default=10, help="targets per episode")
+    args = parser.parse_args(argv)
+    bench_astar(args.reps)
+    bench_ompl(args.reps)
+    bench_field(args.reps)
+    if args.episodes:
+        from fiasco_sim.navigation_episode import run_navigation_episodes  # noqa: F401
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,143 @@
+"""Perception in the simulation: oracle boxes vs projected geometry, shipped detector on a rendered
+frame, approach crops and test views."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from fiasco_sim.perception.crops import ApproachConfig, approach_crops, crop_features
+from fiasco_sim.perception.detection import box_iou, make_detector
+from fiasco_sim.perception.detector_training import SceneSpec, aim_head, head_camera_pose
+from fiasco_sim.perception.oracle_detector import OracleDetector
+
+torch.set_num_threads(1)
+
+
+def projected_box(sim, item_id: int, width: int, height: int) -> np.ndarray:
+    """The item's geoms' AABB corners through the head camera's pinhole model -> pixel box."""
+    pos, rot, fovy = head_camera_pose(sim)
+    f = (height / 2) / math.tan(math.radians(fovy) / 2)
+    uv = []
+    for g in sim.item(item_id).geom_ids:
+        centre, half = sim.model.geom_aabb[g][:3], sim.model.geom_aabb[g][3:]
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        local = centre + signs * half
+        world = sim.data.geom_xpos[g] + local @ sim.data.geom_xmat[g].reshape(3, 3).T
+        cam = (world - pos) @ rot  # camera frame: x right, y up, looking along -z
+        assert np.all(cam[:, 2] < 0), "item behind the camera"
+        uv.append(np.stack([width / 2 + f * cam[:, 0] / -cam[:, 2], height / 2 - f * cam[:, 1] / -cam[:, 2]], 1))
+    uv = np.concatenate(uv)
+    return np.array([uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max()])
+
+
+@pytest.fixture(scope="module")
+def calibration_sim():
+    from fiasco_sim.sim.calibration_scene import calibration_scene
+    from fiasco_sim.sim.robot_sim import RobotSim
+
+    with RobotSim(calibration_scene(4)) as sim:
+        yield sim
+
+
+def test_oracle_boxes_match_projected_item_boxes(calibration_sim) -> None:
+    sim = calibration_sim
+    w, h = 320, 240
+    sim.set_pose(-0.8, 0.1, math.pi)
+    aim_head(sim, (-1.8, 0.0, 0.8))
+    seg = sim.item_mask(sim.render_head(w, h, "segmentation"))
+    dets = {d.item_id: d for d in OracleDetector(min_pixels=20).detect(None, seg)}
+    assert set(dets) == {0, 1, 2, 3}
+    for item_id, det in dets.items():
+        proj = projected_box(sim, item_id, w, h)
+        iou = box_iou([det.box], [proj])[0, 0]
+        # Boxes seen from above a table: the AABB silhouette is the cube's silhouette.
+        assert iou > 0.85, (item_id, det.box, proj, iou)
+
+
+def test_oracle_boxes_lie_inside_projected_boxes_in_a_store_scene() -> None:
+    from fiasco_sim.sim.robot_sim import RobotSim
+    from fiasco_sim.world.scene import build_scene
+
+    scene = build_scene(SceneSpec("store", "procedural", 5).world_config(), seed=5)
+    w, h = 320, 240
+    with RobotSim(scene) as sim:
+        c = scene.containers[0]
+        sim.set_pose(*c.approach)
+        target = scene.items[c.items[0]]
+        aim_head(sim, np.array(target.position) + (0, 0, 0.05))
+        seg = sim.item_mask(sim.render_head(w, h, "segmentation"))
+        dets = OracleDetector(min_pixels=50).detect(None, seg)
+        assert len(dets) >= 2
+        frame = np.array([0, 0, w, h])
+        for det in dets:
+            proj = projected_box(sim, det.item_id, w, h)
+            clipped = np.concatenate([np.maximum(proj[:2], frame[:2]), np.minimum(proj[2:], frame[2:])])
+            # Visible pixels never fall outside the projected bounding box (1 px rasterisation slack).
+            assert np.all(np.asarray(det.box[:2]) >= clipped[:2] - 1.5), (det, clipped)
+            assert np.all(np.asarray(det.box[2:]) <= clipped[2:] + 1.5), (det, clipped)
+        best = max(box_iou([d.box], [projected_box(sim, d.item_id, w, h)])[0, 0] for d in dets)
+        assert best > 0.5
+
+
+def test_shipped_detector_finds_items_in_a_rendered_frame(calibration_sim) -> None:
+    sim = calibration_sim
+    sim.set_pose(-1.0, 0.0, math.pi)
+    aim_head(sim, (-1.8, 0.0, 0.8))
+    rgb = sim.render_head(320, 240, "rgb")
+    seg = sim.item_mask(sim.render_head(320, 240, "segmentation"))
+    detector = make_detector("grid", threads=1)
+    dets = detector.detect(rgb, seg)
+    hits = {d.item_id for d in dets if d.item_id is not None}
+    assert len(hits) >= 3, dets  # four well separated boxes on a table
+    truth = {d.item_id: d.box for d in OracleDetector().detect(None, seg)}
+    for d in dets:
+        if d.item_id in truth:
+            assert box_iou([d.box], [truth[d.item_id]])[0, 0] > 0.4
+
+
+def test_approach_crops_are_nonempty_and_features_have_backbone_dim(calibration_sim) -> None:
+    from fiasco_sim.perception.backbones import load_backbone
+
+    sim = calibration_sim
+    views = approach_crops(sim, 2, ApproachConfig(distances=(2.0, 1.4, 1.0)), seed=0, start=(1.0, 0.0, math.pi))
+    assert len(views) == 3
+    assert all(c.ndim == 3 and min(c.shape[:2]) >= 8 and c.std() > 0 for c in views.crops)
+    assert set(views.labels.tolist()) == {sim.item(2).class_id}
+    # Nearer views see the item bigger.
+    assert views.pixels[-1] > views.pixels[0]
+    backbone = load_backbone("resnet18", allow_random=True, threads=1)
+    feats = crop_features(backbone, views.crops)
+    assert feats.shape == (3, backbone.dim) and np.all(np.isfinite(feats))
+    again = approach_crops(sim, 2, ApproachConfig(distances=(2.0, 1.4, 1.0)), seed=0, start=(1.0, 0.0, math.pi))
+    np.testing.assert_array_equal(again.crops[1], views.crops[1])
+
+
+def test_camera_test_views_are_seeded_and_of_test_items(tmp_path) -> None:
+    from fiasco_sim.perception.backbones import load_backbone
+    from fiasco_sim.perception.crop_cache import CropFeatureCache
+    from fiasco_sim.perception.test_views import TestViewConfig, cached_view_features, camera_test_views
+    from fiasco_sim.sim.robot_sim import RobotSim
+    from fiasco_sim.world.scene import build_scene
+
+    spec = SceneSpec("lab", "procedural", 3)
+    scene = build_scene(spec.world_config(), seed=3)
+    test_ids = {it.id for it in scene.items if it.test}
+    cfg = TestViewConfig(views_per_item=1)
+    with RobotSim(scene) as sim:
+        sub = type(scene)(**{**scene.__dict__, "items": tuple(it for it in scene.items if it.id in sorted(test_ids)[:6] or not it.test)})
+        a = camera_test_views(sub, sim, cfg, seed=4)
+        b = camera_test_views(sub, sim, cfg, seed=4)
+        assert len(a) >= 4 and set(a.item_ids.tolist()) <= test_ids
+        assert all(np.array_equal(x, y) for x, y in zip(a.crops, b.crops, strict=True))
+        backbone = load_backbone("resnet18", allow_random=True, threads=1)
+        cache = CropFeatureCache(tmp_path)
+        first = cached_view_features("test", sub, sim, "lab/seed3", backbone, seed=4, config=cfg, cache=cache)
+        second = cached_view_features("test", sub, sim, "lab/seed3", backbone, seed=4, config=cfg, cache=cache)
+    assert cache.misses == 1 and cache.hits == 1
+    np.testing.assert_array_equal(first["features"], second["features"])
+    assert first["features"].shape == (len(a), backbone.dim)
+    np.testing.assert_array_equal(first["labels"], a.labels)

@@ -1,0 +1,140 @@
+"""Task files: loading by name or path, overrides, and clear errors naming the bad key."""
+
+from __future__ import annotations
+
+import dataclasses
+import pickle
+from pathlib import Path
+
+import pytest
+
+from fiasco_sim import task as task_module
+from fiasco_sim.errors import ConfigError, FiascoError
+from fiasco_sim.settings import GROCERY_ENV, TASKS_DIR
+from fiasco_sim.sim.config import SimConfig
+from fiasco_sim.task import SECTIONS, Task, load_task, task_from_mapping
+from fiasco_sim.world import WorldConfig
+
+TASKS = ["store_procedural", "store_grocery", "lab_procedural", "lab_grocery"]
+
+
+@pytest.fixture
+def with_grocery(grocery_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    monkeypatch.setenv(GROCERY_ENV, str(grocery_path))
+    return grocery_path
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "task.toml"
+    path.write_text(text)
+    return path
+
+
+def test_task_files_exist():
+    assert sorted(p.stem for p in TASKS_DIR.glob("*.toml")) >= sorted(TASKS)
+
+
+@pytest.mark.parametrize("name", ["store_procedural", "lab_procedural"])
+def test_procedural_tasks_load(name: str):
+    task = load_task(name)
+    assert isinstance(task, Task) and task.name == name
+    assert isinstance(task.world, WorldConfig) and isinstance(task.sim, SimConfig)
+    assert task.world.texture_source == "procedural"
+    assert task.world.layout == name.split("_")[0]
+    assert task.path == TASKS_DIR / f"{name}.toml"
+
+
+@pytest.mark.grocery
+@pytest.mark.parametrize("name", ["store_grocery", "lab_grocery"])
+def test_grocery_tasks_load(name: str, with_grocery: Path):
+    task = load_task(name)
+    assert task.world.texture_source == "grocery"
+
+
+def test_load_by_path_and_overrides(tmp_path: Path):
+    path = _write(tmp_path, '[world]\nlayout = "lab"\nclass_subset = "produce"\nn_classes = 10\n')
+    task = load_task(str(path), ["world.seed=7", "sim.range_noise=0.01"])
+    assert task.world.seed == 7 and task.sim.range_noise == pytest.approx(0.01)
+    assert task.world.n_classes == 10 and task.name == "task"
+
+
+def test_absent_sections_take_defaults(tmp_path: Path):
+    task = load_task(str(_write(tmp_path, "")))
+    assert task.world == WorldConfig() and task.sim == SimConfig()
+
+
+def test_to_dict_round_trips_and_pickles():
+    task = load_task("lab_procedural")
+    data = task.to_dict()
+    assert data["world"]["layout"] == "lab" and data["name"] == "lab_procedural"
+    again = task_from_mapping({k: v for k, v in data.items()}, name=task.name)
+    assert again.world == task.world and again.sim == task.sim
+    assert pickle.loads(pickle.dumps(task)).world == task.world
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        task.name = "x"  # type: ignore[misc]
+
+
+def test_registry_takes_new_sections(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):
+    @dataclasses.dataclass(frozen=True)
+    class Demo:
+        mode: str = "a"
+
+    monkeypatch.setitem(SECTIONS, "demo", Demo)
+    task = load_task(str(_write(tmp_path, '[demo]\nmode = "b"\n')))
+    assert task.demo == Demo("b") and task.section("demo").mode == "b"
+    assert load_task(str(_write(tmp_path, ""))).demo == Demo()
+
+
+@pytest.mark.parametrize("text, key", [
+    ('[world]\nlayout = "mall"\n', "world.layout"),
+    ("[world]\nn_classes = 200\nn_containers = 120\n", "world.n_classes"),
+    ('[world]\nn_containers = "many"\n', "world.n_containers"),
+    ("[world]\nitems_per_container = [9, 5]\n", "world.items_per_container"),
+    ("[world]\nitems_per_container = 5\n", "world.items_per_container"),
+    ("[world]\ncloth = 1\n", "world.cloth"),
+    ("[world]\nn_colours = 3\n", "world.n_colours"),
+    ("[sim]\ntimestep = -1\n", "sim.timestep"),
+    ("[wrold]\nlayout = 'lab'\n", "wrold"),
+    ("speed = 3\n", "speed"),
+    ('[world]\nclasses = ["Not-A-Class", "Other"]\n', "world.classes"),
+    ('[world]\nlayout = "lab"\nn_classes = 60\nclass_subset = "produce"\nn_tables = 2\n', "world.n_tables"),
+    ("[world]\nitems_per_container = [12, 12]\n", "world.items_per_container"),
+])
+def test_bad_task_files_name_the_key(tmp_path: Path, text: str, key: str):
+    with pytest.raises(ConfigError) as info:
+        load_task(str(_write(tmp_path, text)))
+    message = str(info.value)
+    assert key in message and "\n" not in message
+
+
+def test_missing_grocery_directory_names_the_key(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setenv(GROCERY_ENV, str(tmp_path / "absent"))
+    with pytest.raises(ConfigError, match=r"world\.grocery_root: .*not found"):
+        load_task("store_grocery")
+    monkeypatch.delenv(GROCERY_ENV)
+    with pytest.raises(ConfigError, match=r"world\.grocery_root: .*not set"):
+        load_task("lab_grocery")
+    path = _write(tmp_path, f'[world]\ntexture_source = "grocery"\ngrocery_root = "{tmp_path / "nope"}"\n')
+    with pytest.raises(ConfigError, match="world.grocery_root"):
+        load_task(str(path))
+
+
+def test_unknown_task_name_and_bad_files(tmp_path: Path):
+    with pytest.raises(ConfigError, match="unknown task 'no_such_task'"):
+        load_task("no_such_task")
+    with pytest.raises(FiascoError, match="not found"):
+        load_task(str(tmp_path / "missing.toml"))
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_task(str(_write(tmp_path, "[world\n")))
+    with pytest.raises(ConfigError, match="--set"):
+        load_task("lab_procedural", ["world.seed"])
+
+
+def test_task_module_has_no_mujoco_import():
+    """Validating a task must not pay for MuJoCo: the scene builder is imported lazily."""
+    import ast
+
+    tree = ast.parse(Path(task_module.__file__).read_text())
+    top = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
+    names = {a.name for n in top for a in n.names} | {getattr(n, "module", "") or "" for n in top}
+    assert not any("mujoco" in n or "dm_control" in n for n in names)
