@@ -37,12 +37,18 @@ def _set_threads(n: int) -> None:
         os.environ[var] = str(n)
 
 
+CPU_TIMES: list[float] = []  # CPU seconds (all threads) of the last median_time call's runs
+
+
 def median_time(fn: Callable[[], object], repeats: int) -> tuple[float, object]:
+    """Median wall seconds of ``repeats`` calls (CPU seconds of each go to ``CPU_TIMES``)."""
     times, out = [], None
+    CPU_TIMES.clear()
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = fn()
         times.append(time.perf_counter() - t)
+        CPU_TIMES.append(time.process_time() - c)
     return statistics.median(times), out
 
 
@@ -100,16 +106,31 @@ def bench_solvers(args: argparse.Namespace) -> None:
         y = np.concatenate([np.repeat(np.arange(81), n_pseudo), y_new])
         results[n_pseudo] = (X, y)
     X, y = results[40]
+    print("| solver | SVM fit wall s (median) | CPU s (median) | test acc | agrees with exact SVC |")
+    print("|---|---|---|---|---|")
+
+    class Rows(list):  # prints each row as it is measured
+        def append(self, row: tuple) -> None:  # type: ignore[override]
+            super().append(row)
+            name, t, acc, agree = row
+            cpu = statistics.median(CPU_TIMES)
+            print(f"| {name} | {t:.3f} | {cpu:.3f} | {acc:.3f} | {agree:.3f} |", flush=True)
+
     t_ref, ref = median_time(lambda: SVC(kernel="linear").fit(X, y), max(1, args.repeats // 2))
     ref_pred = ref.predict(X_test)
-    rows = [("SVC(kernel=linear), exact reference", t_ref, (ref_pred == y_test).mean(), 1.0)]
-    for solver, label in [("gram", "gram: precomputed Gram + libsvm OvO (default)"),
-                          ("liblinear", "liblinear LinearSVC (OvR)")]:
+    rows = Rows()
+    rows.append(("SVC(kernel=linear), exact reference", t_ref, (ref_pred == y_test).mean(), 1.0))
+    candidates = [("gram", "gram: precomputed Gram + libsvm OvO (default)")]
+    if not args.skip_slow:
+        candidates.append(("liblinear", "liblinear LinearSVC (OvR)"))
+    for solver, label in candidates:
         reps = args.repeats if solver == "gram" else 1
         t, m = median_time(lambda s=solver: LinearSVM(solver=s).fit(X, y), reps)
         pred = m.predict(X_test)
         rows.append((label, t, (pred == y_test).mean(), (pred == ref_pred).mean()))
     try:
+        if args.skip_slow:
+            raise ImportError
         import torch
 
         torch.set_num_threads(args.threads)
@@ -127,10 +148,6 @@ def bench_solvers(args: argparse.Namespace) -> None:
         t, m = median_time(lambda Xn=Xn, yn=yn: LinearSVM(solver="gram").fit(Xn, yn), args.repeats)
         pred = m.predict(X_test)
         rows.append((f"gram, N_P={n_pseudo} ({Xn.shape[0]} examples)", t, (pred == y_test).mean(), (pred == ref_pred).mean()))
-    print("| solver | SVM fit s (median) | test acc | agrees with exact SVC |")
-    print("|---|---|---|---|")
-    for name, t, acc, agree in rows:
-        print(f"| {name} | {t:.3f} | {acc:.3f} | {agree:.3f} |", flush=True)
 
     def whole_update() -> object:
         m = copy.deepcopy(model)
@@ -139,7 +156,7 @@ def bench_solvers(args: argparse.Namespace) -> None:
 
     t, m = median_time(whole_update, args.repeats)
     print(f"\nwhole FIASco update (clusters + pseudo-exemplars + SVM, N_P=40, {m.n_pseudo_exemplars_} pseudo + 60 new): "
-          f"median {t:.3f} s; parts of the last: " + ", ".join(f"{k} {v:.3f} s" for k, v in m.timing_.items()))
+          f"median {t:.3f} s wall, {statistics.median(CPU_TIMES):.3f} s CPU; parts of the last: " + ", ".join(f"{k} {v:.3f} s" for k, v in m.timing_.items()))
     print(f"FIASco test accuracy after it: {m.score(X_test, y_test):.3f}")
 
 
@@ -176,8 +193,8 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
     learners["batch SVM"] = BatchSVMClassifier()
     X_test, y_test = gen.dataset(10, np.random.default_rng(args.seed + 1))
     print(f"\n## {scale} scale: {n_classes} classes, 1280-d, {len(plan)} updates to {sum(p.size for p in plan)} examples, D={D}")
-    print("| update | examples | classes seen | learner | update s (median) | MB held | clusters | test acc (seen) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| update | examples | classes seen | learner | update wall s (median) | CPU s | MB held | clusters | test acc (seen) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     seen_examples = 0
     from tqdm.auto import tqdm
 
@@ -188,16 +205,19 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
             if name == "batch SVM" and step > batch_stop:
                 continue
             reps = repeats if step in checkpoints else 1
-            times = []
+            times, cpus = [], []
             for _ in range(reps - 1):  # the same update on copies of the state (copying not timed)
-                times.append(copy.deepcopy(learner).partial_fit(X, labels).last_update_seconds_)
+                c = copy.deepcopy(learner).partial_fit(X, labels)
+                times.append(c.last_update_seconds_)
+                cpus.append(c.last_update_cpu_seconds_)
             learner.partial_fit(X, labels)
             t = statistics.median([*times, learner.last_update_seconds_])
+            cpu = statistics.median([*cpus, learner.last_update_cpu_seconds_])
             if step in checkpoints:
                 mask = np.isin(y_test, learner.classes_)
                 acc = learner.score(X_test[mask], y_test[mask])
                 clusters = learner.cluster_space_.n_clusters if hasattr(learner, "cluster_space_") else "-"
-                print(f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | {t:.3f} | "
+                print(f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | {t:.3f} | {cpu:.3f} | "
                       f"{learner.nbytes / 1e6:.1f} | {clusters} | {acc:.3f} |", flush=True)
 
 
@@ -211,6 +231,7 @@ def main() -> None:
     parser.add_argument("--grocery-D", type=float, default=41.0, help="D for the 81-class synthetic features")
     parser.add_argument("--cifar-D", type=float, default=41.0, help="D for the 100-class synthetic features")
     parser.add_argument("--progress", action="store_true")
+    parser.add_argument("--skip-slow", action="store_true", help="solvers: leave out liblinear and torch (minutes)")
     args = parser.parse_args()
     _set_threads(args.threads)
     print(f"# bench_learner: threads={args.threads}, repeats={args.repeats}, seed={args.seed}, cores={os.cpu_count()}")

@@ -69,16 +69,33 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(("physics steps/s (robot driving)", f"{args.steps / physics_s:,.0f} "
                                                         f"({args.steps / physics_s * sim.model.opt.timestep:.0f}x real time)"))
         container = scene.containers[min(args.container, len(scene.containers) - 1)]
-        sim.set_pose(*container.approach)
-        sim.set_head(0.0, look_down_tilt(sim, container.position), instant=True)
+
+        def at_start() -> None:
+            sim.set_pose(*scene.start_pose)
+            sim.set_head(0.0, 0.2, instant=True)
+
+        def at_container() -> None:
+            sim.set_pose(*container.approach)
+            sim.set_head(0.0, look_down_tilt(sim, container.position), instant=True)
+
+        # Both views render the same frames per run; the table shows the two side by side.
+        views = (("start", at_start), (f"container {container.id}", at_container))
         for width, height in SIZES:
             for kind in KINDS:
-                sim.render_head(width, height, kind=kind)  # make the renderer first
-                t = median_time(lambda: [sim.render_head(width, height, kind=kind) for _ in range(args.frames)], args.runs)
-                rows.append((f"head {kind} {width}x{height}", f"{args.frames / t:.0f} fps"))
+                figures = []
+                for _name, place in views:
+                    place()
+                    sim.render_head(width, height, kind=kind)  # make the renderer first
+                    t = median_time(lambda: [sim.render_head(width, height, kind=kind) for _ in range(args.frames)], args.runs)
+                    figures.append(f"{args.frames / t:5.0f}")
+                rows.append((f"head {kind} {width}x{height} (fps: start / container)", " / ".join(figures)))
         sim.frustum_culling = False
-        t = median_time(lambda: [sim.render_head(320, 240) for _ in range(args.frames)], args.runs)
-        rows.append(("head rgb 320x240, no frustum culling", f"{args.frames / t:.0f} fps"))
+        figures = []
+        for _name, place in views:
+            place()
+            t = median_time(lambda: [sim.render_head(320, 240) for _ in range(args.frames)], args.runs)
+            figures.append(f"{args.frames / t:5.0f}")
+        rows.append(("head rgb 320x240 without frustum culling", " / ".join(figures)))
         sim.frustum_culling = True
         sim.render_top(640, 640)
         t = median_time(lambda: [sim.render_top(640, 640) for _ in range(max(1, args.frames // 4))], args.runs)

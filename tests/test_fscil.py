@@ -149,3 +149,20 @@ def test_out_that_is_a_file_is_rejected(tmp_path, capsys):
     assert main(["fscil", *TINY, "--out", str(target)]) == 2
     assert "is not a directory" in capsys.readouterr().err
     assert target.read_text() == "x"
+
+
+def test_distance_threshold_given_tabled_or_calibrated_on_train():
+    from fiasco_sim.experiment.fscil import choose_distance_threshold
+    from fiasco_sim.perception.backbones import DEFAULT_DISTANCE_THRESHOLD, PROCEDURAL_DISTANCE_THRESHOLD
+
+    assert choose_distance_threshold(FSCILSettings(distance_threshold=2.5)) == (2.5, "given")
+    D, source = choose_distance_threshold(FSCILSettings(dataset="grocery", backbone="mobilenet_v2"))
+    assert (D, source) == (DEFAULT_DISTANCE_THRESHOLD["mobilenet_v2"], "calibrated default")
+    D, _ = choose_distance_threshold(FSCILSettings(dataset="procedural", backbone="mobilenet_v2"))
+    assert D == PROCEDURAL_DISTANCE_THRESHOLD["mobilenet_v2"]
+    # resnet18 has no table entry: D is calibrated on the train features (scale-relative grid)
+    feats = _blobs()
+    D, source = choose_distance_threshold(FSCILSettings(backbone="resnet18"), feats)
+    assert source == "calibrated on the train split" and 0 < D < 20
+    with pytest.raises(FiascoError, match="no default D for backbone resnet18"):
+        choose_distance_threshold(FSCILSettings(backbone="resnet18"))

@@ -254,3 +254,17 @@ def test_grocery_scene_uses_split_photos(task: str, grocery_path: Path, monkeypa
         assert len(scene.containers) == 120 and len(scene.classes) == 81
     else:
         assert len(scene.classes) == 41 and all(c.produce for c in scene.classes)
+
+
+def test_metadata_is_json_and_start_pose_is_the_keyframe(tmp_path: Path):
+    import json
+
+    scene = build_scene(WorldConfig(layout="lab", class_subset="produce", n_classes=8, start=(1.0, -0.5, 0.3)))
+    data = json.loads(json.dumps(scene.metadata()))
+    assert len(data["items"]) == len(scene.items) and data["start_pose"] == [1.0, -0.5, 0.3]
+    assert data["procedural"]["families"] == ["fruit", "vegetable"]
+    model = scene.compile()
+    qpos = model.key("start").qpos
+    for joint, value in zip(("base_x", "base_y", "base_yaw"), (1.0, -0.5, 0.3), strict=True):
+        assert qpos[model.jnt_qposadr[model.joint(scene.robot_prefix + joint).id]] == pytest.approx(value)
+    assert build_scene(WorldConfig(layout="lab", class_subset="produce", n_classes=8, robot=False)).compile().nq == 0

@@ -29,6 +29,8 @@ def add_parser(subparsers: Any) -> None:
     r.add_argument("--out", default=None, metavar="FILE.png", help="output file (default: <task>_<view>.png)")
     r.add_argument("--container", type=int, default=None, metavar="N",
                    help="head view: stand at container N's approach pose, looking at its items")
+    r.add_argument("--back", type=float, default=0.0, metavar="METRES",
+                   help="with --container: step back this far from the approach pose (default: 0)")
     r.add_argument("--pose", default=None, metavar="X,Y,YAW", help="head view: robot pose (m, m, rad)")
     r.add_argument("--head", default=None, metavar="PAN,TILT", help="head angles in radians (tilt + looks down)")
     r.add_argument("--seed", type=int, default=None, help="layout seed (default: the task's)")
@@ -103,6 +105,10 @@ def _render(args: argparse.Namespace) -> int:
         raise FiascoError("--container, --pose and --head apply to the head view only")
     if args.container is not None and args.pose is not None:
         raise FiascoError("give either --container or --pose, not both")
+    if not (math.isfinite(args.back) and 0 <= args.back <= 20):
+        raise FiascoError(f"--back must be between 0 and 20 metres, got {args.back}")
+    if args.back and args.container is None:
+        raise FiascoError("--back applies with --container only")
     size = parse_size(args.size) if args.size else ((640, 480) if args.view == "head" else (800, 800))
     pose = _floats(args.pose, 3, "--pose") if args.pose else None
     head = _floats(args.head, 2, "--head") if args.head else None
@@ -124,7 +130,8 @@ def _render(args: argparse.Namespace) -> int:
                 if not 0 <= args.container < len(scene.containers):
                     raise FiascoError(f"--container must be in 0..{len(scene.containers) - 1}, got {args.container}")
                 container = scene.containers[args.container]
-                sim.set_pose(*container.approach)
+                x, y, yaw = container.approach
+                sim.set_pose(x - args.back * math.cos(yaw), y - args.back * math.sin(yaw), yaw)
                 tilt = look_down_tilt(sim, container.position)
             elif pose is not None:
                 sim.set_pose(*pose)

@@ -257,7 +257,7 @@ def plot_curves(path: Path, rows: Sequence[Mapping[str, Any]], title: str) -> No
     ax.set_xlabel("classes seen")
     ax.set_ylabel("test accuracy on seen classes (%)")
     ax.set_ylim(0, 100)
-    ax.set_title(title, fontsize=9)
+    ax.set_title(title, fontsize=8)
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
@@ -293,8 +293,8 @@ def run_benchmark(settings: FSCILSettings, out_dir: Path | None = None, *, progr
         r["distance_threshold"] = D if r["learner"] == "fiasco" else ""
     paths: dict[str, Path] = {}
     if out_dir is not None:
-        title = (f"{settings.ways}-way {settings.shots}-shot FSCIL, {features.description}\n"
-                 f"{settings.backbone_name}, D={D:.4g} ({D_source}), {len(seeds)} seeds")
+        title = (f"{settings.ways}-way {settings.shots}-shot FSCIL · {settings.backbone_name} · "
+                 f"D={D:.4g} ({D_source}) · {len(seeds)} seeds\n{features.description}")
         paths = write_outputs(Path(out_dir), rows, summary, title)
         paths["run"] = Path(out_dir) / "run.json"
         write_json(paths["run"], {

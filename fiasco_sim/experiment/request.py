@@ -144,6 +144,8 @@ def _search_and_choose(ep: Episode, log: EpisodeLog, ordering: np.ndarray, posit
                 continue
             cls = int(env.container_classes()[container])
             X = ep.instances.detection_features(env, container, cls, frame.rgb, det.box)
+            if X.shape[0] == 0:
+                continue
             predicted = int(ep.learner.predict(X)[0]) if hasattr(ep.learner, "classes_") else -1
             distance = float(np.hypot(*(positions[container] - env.true_pose()[:2])))
             seen[container] = (predicted, distance)

@@ -77,8 +77,19 @@ def _section(task: Any, name: str, cls: type) -> Any:
     return value
 
 
+def preload_torch() -> None:
+    """Import torch and torchvision before anything creates an EGL context.
+
+    Importing torchvision after :mod:`fiasco_sim.gl`'s EGL probe (or a MuJoCo renderer) has
+    run segfaults inside triton's import (seen with torch 2.14 / Mesa EGL), and validating a
+    task already loads the world modules, so every entry point calls this first.
+    """
+    import torchvision  # noqa: F401
+
+
 def resolve(task: str | Path | None = None, overrides: Sequence[str] = ()) -> ResolvedRun:
     """Load and validate ``task`` (a name in ``tasks/`` or a path) with ``--set`` overrides."""
+    preload_torch()
     from fiasco_sim.navigation.config import NavigationConfig
     from fiasco_sim.task import load_task
 
@@ -125,42 +136,49 @@ def _gl_info() -> dict[str, Any]:
 def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: bool = False,
                 on_progress: Callable[[int, int, EpisodeLog], None] | None = None) -> dict[str, Any]:
     """Build and run the episode of ``run``; returns its record (not yet written)."""
-    # torch/torchvision must be loaded before any EGL context exists (the EGL probe of
-    # fiasco_sim.gl, a renderer): importing them afterwards segfaults inside triton's import.
-    import torchvision  # noqa: F401
-
+    preload_torch()
+    from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.experiment.episode import Episode
-    from fiasco_sim.experiment.learners import make_learner, make_ranker
+    from fiasco_sim.experiment.features import dataset_family, dataset_instances, load_backbone_for
+    from fiasco_sim.experiment.learners import distance_threshold, make_learner, make_ranker
+    from fiasco_sim.seeding import derive_rng
     from fiasco_sim.sim import RobotSim
-
-    start = time.perf_counter()
-    catalog = _catalog(run.task)
-    instances = _instances(run, catalog, progress)
-    from fiasco_sim.experiment.features import dataset_family
-
-    learner = make_learner(run.learner, run.seed, dataset_family(catalog), instances)
-    ranker = make_ranker(run.learner, run.seed)
+    from fiasco_sim.world.catalog import resolve_catalog
     from fiasco_sim.world.scene import build_scene
 
+    start = time.perf_counter()
+    catalog = resolve_catalog(run.task.world)
+    backbone = load_backbone_for(run.learner)
+    family = dataset_family(catalog)
+    rng = derive_rng(run.seed, "episode", "instances")
+    pool = None
+    if run.protocol.source == "dataset" or (run.learner.learner == "fiasco" and run.learner.D is None):
+        # the dataset source, or (camera mode) the photos of the scene's classes to calibrate D on
+        pool = dataset_instances(catalog, run.protocol, backbone, rng, progress=progress)
     scene = build_scene(run.task.world, catalog=catalog)  # the layout is world.seed's
     sim = RobotSim(scene, run.task.sim, seed=run.seed)
     recorder = None
     try:
-        from fiasco_sim.experiment.environment import SimEnvironment
-
         env = SimEnvironment(sim)
-        if hasattr(instances, "bind"):
-            instances.bind(env)
+        if run.protocol.source == "dataset":
+            instances = pool
+        else:
+            from fiasco_sim.experiment.camera import CameraInstances, scene_key
+
+            instances = CameraInstances(scene, env, backbone, rng, scene_key(run.task_name, run.task.world),
+                                        run.protocol.test_per_class, progress=progress)
+        learner = make_learner(run.learner, run.seed, family, pool)
+        ranker = make_ranker(run.learner, run.seed)
         if video is not None:
             from fiasco_sim.experiment.video import VideoRecorder
 
-            recorder = VideoRecorder(video, env, fps=getattr(run.task.sim, "video_fps", 10))
-        detector = _detector(run)
+            recorder = VideoRecorder(video, env, fps=run.task.sim.video_fps)
         names = {c.fine_id: c.name for c in catalog.classes}
         ep = Episode(seed=run.seed, protocol=run.protocol, learner_config=run.learner,
                      navigation=run.navigation, env=env, instances=instances, learner=learner,
-                     ranker=ranker, class_names=names, video=recorder, detector=detector,
+                     ranker=ranker, class_names=names, video=recorder, detector=_detector(run),
                      on_progress=on_progress)
+        setup_s = time.perf_counter() - start
         if run.protocol.protocol == "interval":
             from fiasco_sim.experiment.interval import run_interval
 
@@ -169,35 +187,25 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
             from fiasco_sim.experiment.request import run_request
 
             log = run_request(ep)
+        if run.learner.learner == "fiasco":
+            log.extra["distance_threshold"], log.extra["distance_threshold_source"] = \
+                distance_threshold(run.learner, family, pool)
+        log.extra["n_test"] = int(len(instances.test_y))
+        log.extra["backbone"] = backbone.name
         if recorder is not None:
             recorder.close()
             log.extra["video"] = str(video)
+            log.extra["video_frames"] = recorder.n_frames
             recorder = None
     finally:
         if recorder is not None:
             recorder.abort()
         sim.close()
-    return log.to_record(task=run.task_name, seed=run.seed, labels=run.labels(), config=config_dict(run),
-                         environment=environment_info(_gl_info()), wall_time_s=time.perf_counter() - start)
-
-
-def _catalog(task: Any) -> Any:
-    from fiasco_sim.world.catalog import resolve_catalog
-
-    return resolve_catalog(task.world)
-
-
-def _instances(run: ResolvedRun, catalog: Any, progress: bool) -> Any:
-    from fiasco_sim.experiment.features import dataset_instances, load_backbone_for
-    from fiasco_sim.seeding import derive_rng
-
-    backbone = load_backbone_for(run.learner)
-    rng = derive_rng(run.seed, "episode", "instances")
-    if run.protocol.source == "dataset":
-        return dataset_instances(catalog, run.protocol, backbone, rng, progress=progress)
-    from fiasco_sim.experiment.camera import CameraInstances
-
-    return CameraInstances(run, catalog, backbone, rng)
+    record = log.to_record(task=run.task_name, seed=run.seed, labels=run.labels(), config=config_dict(run),
+                           environment=environment_info(_gl_info()), wall_time_s=time.perf_counter() - start)
+    record["timings"]["setup_s"] = setup_s
+    record["timings"]["episode_s"] = record["timings"]["wall_time_s"] - setup_s
+    return record
 
 
 def _detector(run: ResolvedRun) -> Any:

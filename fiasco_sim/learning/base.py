@@ -30,7 +30,7 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
         ``classes`` (scikit-learn's partial_fit argument) is optional here: the label set
         grows as labels arrive; when given, every label of ``y`` must be in it.
         """
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         X = check_features(X, getattr(self, "n_features_in_", None))
         y = check_labels(y, X.shape[0])
         if classes is not None:
@@ -55,6 +55,8 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
         self._update(X, np.searchsorted(classes, y), old)
         self.n_updates_ += 1
         self.last_update_seconds_ = time.perf_counter() - start
+        # CPU seconds of the whole process (all threads): a load-independent cost measure
+        self.last_update_cpu_seconds_ = time.process_time() - start_cpu
         return self
 
     def decision_function(self, X: object) -> np.ndarray:

@@ -20,9 +20,9 @@ from fiasco_sim.errors import FiascoError
 
 SOLVERS = ("auto", "gram", "svc", "liblinear")
 
-# ``auto`` uses ``gram`` up to this many training examples (the float64 Gram matrix of 6,000
-# is 288 MB) and ``svc`` (libsvm evaluating the linear kernel itself, exact too) beyond.
-GRAM_LIMIT = 6000
+# ``auto`` uses ``gram`` up to this many training examples (the float64 Gram matrix of 10,000
+# is 800 MB; peak RSS ~1.2 GB) and ``svc`` (libsvm evaluating the linear kernel itself, exact too) beyond.
+GRAM_LIMIT = 10000
 
 
 class LinearSVM:

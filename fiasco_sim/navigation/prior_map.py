@@ -18,9 +18,15 @@ import numpy as np
 from fiasco_sim.errors import FiascoError
 
 
-def _box_tuple(box: Any) -> tuple[float, float, float, float, float]:
-    """(cx, cy, half_x, half_y, yaw) from a tuple or an object with center/half/yaw."""
+def _box_tuple(box: Any, robot_height: float) -> tuple[float, float, float, float, float] | None:
+    """(cx, cy, half_x, half_y, yaw) from a tuple or an object with center/half/yaw.
+
+    A 3-D box (center and half with z) entirely above ``robot_height`` (a door lintel) is
+    no obstacle: None.
+    """
     if hasattr(box, "center") and hasattr(box, "half"):
+        if len(box.center) >= 3 and len(box.half) >= 3 and float(box.center[2]) - float(box.half[2]) >= robot_height:
+            return None
         return (float(box.center[0]), float(box.center[1]), float(box.half[0]), float(box.half[1]),
                 float(getattr(box, "yaw", 0.0)))
     b = [float(v) for v in box]
@@ -34,10 +40,13 @@ def _box_tuple(box: Any) -> tuple[float, float, float, float, float]:
 class PriorMap:
     """Rectangular footprints (n, 5) = (cx, cy, half_x, half_y, yaw) in the world frame."""
 
-    def __init__(self, boxes: Iterable[Any], bounds: Sequence[float] | None = None) -> None:
+    def __init__(self, boxes: Iterable[Any], bounds: Sequence[float] | None = None,
+                 robot_height: float = 1.3) -> None:
         """``bounds`` = (xmin, ymin, xmax, ymax) of the mapped area: inside it, space not
-        covered by a footprint is known free (planners may use it before seeing it)."""
-        rows = [_box_tuple(b) for b in boxes]
+        covered by a footprint is known free (planners may use it before seeing it). Boxes
+        may be objects with ``center``/``half``/``yaw`` (e.g. ``world.layouts.Box``) or
+        tuples; 3-D boxes whose bottom is above ``robot_height`` are left out."""
+        rows = [r for r in (_box_tuple(b, robot_height) for b in boxes) if r is not None]
         self.boxes = np.array(rows, dtype=np.float64).reshape(-1, 5)
         if not np.isfinite(self.boxes).all() or (self.boxes[:, 2:4] < 0).any():
             raise FiascoError("prior map footprints must be finite with non-negative half sizes")

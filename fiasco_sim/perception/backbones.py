@@ -41,12 +41,15 @@ DEFAULT_BACKBONE = "mobilenet_v2"
 #: (docs/perception.md). ``resnet34`` keeps the paper's value (its weights are not available
 #: here to calibrate); backbones missing from the table are calibrated on the fly.
 DEFAULT_DISTANCE_THRESHOLD: dict[str, float] = {
+    "mobilenet_v2": 10.19,
     "resnet34": 15.0,
 }
 
 #: The same for the procedural grocery classes (40 classes x 15 train images, seed 0), whose
 #: features are spread differently from real photos.
-PROCEDURAL_DISTANCE_THRESHOLD: dict[str, float] = {}
+PROCEDURAL_DISTANCE_THRESHOLD: dict[str, float] = {
+    "mobilenet_v2": 6.41,
+}
 
 
 class ImageSource(Protocol):

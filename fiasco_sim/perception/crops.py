@@ -134,16 +134,25 @@ class ItemViews:
         )
 
 
+def item_world_aabb(sim: Any, item_id: int) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame axis-aligned box ``(lo, hi)`` around the item's geoms (from their local AABBs).
+
+    Works from geoms, not the item's body: the sim may fuse static bodies into the world.
+    """
+    los, his = [], []
+    for g in sim.item(item_id).geom_ids:
+        rot = sim.data.geom_xmat[g].reshape(3, 3)
+        centre = sim.data.geom_xpos[g] + rot @ sim.model.geom_aabb[g][:3]
+        half = np.abs(rot) @ sim.model.geom_aabb[g][3:]
+        los.append(centre - half)
+        his.append(centre + half)
+    return np.min(los, axis=0), np.max(his, axis=0)
+
+
 def item_target(sim: Any, item_id: int) -> np.ndarray:
-    """The world point to look at for an item: its body position raised by half its height."""
-    item = sim.item(item_id)
-    pos = sim.data.xpos[item.body_id].copy()
-    tops = [
-        sim.data.geom_xpos[g][2] + float(np.max(np.abs(sim.data.geom_xmat[g].reshape(3, 3)) @ sim.model.geom_aabb[g][3:]))
-        for g in item.geom_ids
-    ]
-    pos[2] = (pos[2] + max(tops)) / 2 if tops else pos[2]
-    return pos
+    """The world point to look at for an item: the centre of its world bounding box."""
+    lo, hi = item_world_aabb(sim, item_id)
+    return (lo + hi) / 2
 
 
 def view_item(

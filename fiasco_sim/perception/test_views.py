@@ -32,7 +32,7 @@ class TestViewConfig:
     bearing: float = 0.6
     light: tuple[float, float] = (0.6, 1.3)
     head_jitter: float = 0.08
-    min_pixels: int = 100
+    min_pixels: int = 60
     padding: float = DEFAULT_PADDING
     width: int = 320
     height: int = 240

@@ -39,10 +39,17 @@ class CalibrationScene:
                                                  ROOM_HALF + WALL_THICKNESS, ROOM_HALF + WALL_THICKNESS)
     start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
+    def to_xml(self) -> str:
+        """The scene's MJCF text."""
+        return self.mjcf_model.to_xml_string()
+
+    def assets(self) -> dict[str, bytes]:
+        """Asset files by the names the XML uses."""
+        return self.mjcf_model.get_assets()
+
     def compile(self) -> mujoco.MjModel:
         """The scene as a ``mujoco.MjModel`` (via its XML and assets)."""
-        return mujoco.MjModel.from_xml_string(self.mjcf_model.to_xml_string(),
-                                              self.mjcf_model.get_assets())
+        return mujoco.MjModel.from_xml_string(self.to_xml(), self.assets())
 
 
 def calibration_scene(n_items: int = 4) -> CalibrationScene:

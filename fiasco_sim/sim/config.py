@@ -61,6 +61,9 @@ class SimConfig:
     """Shadows in video frames (the robot's own views never have them)."""
     video_reflections: bool = False
     """Reflections in video frames."""
+    fuse_static: bool = True
+    """Compile the scene with static bodies fused into the world (same geometry and geom
+    names, several times faster physics; body names of static items are gone)."""
 
     def validate(self, prefix: str = "sim") -> None:
         """Check value ranges; raise :class:`ConfigError` naming the key."""

@@ -17,7 +17,7 @@ class SimItem:
 
     ``id`` is the item's identifier in the scene metadata, ``class_id`` its fine class,
     ``geom_ids`` the MuJoCo geoms that draw it (used to decode segmentation renders) and
-    ``body_id`` the body whose pose is the item's pose.
+    ``body_id`` its body (the world body once static bodies are fused).
     """
 
     id: int
@@ -62,16 +62,17 @@ def resolve_items(model: Any, records: Iterable[Any]) -> list[SimItem]:
             if gid < 0:
                 raise FiascoError(f"scene item {item_id}: geom {name!r} is not in the model")
             geom_ids.append(gid)
+        body_id = -1
         if body_name is not None:
             body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, str(body_name))
-            if body_id < 0:
+            if body_id < 0 and not geom_ids:  # a fused static body is fine when geoms are named
                 raise FiascoError(f"scene item {item_id}: body {body_name!r} is not in the model")
             if not geom_ids:
                 geom_ids = [int(g) for g in np.nonzero(model.geom_bodyid == body_id)[0]]
-        elif geom_ids:
-            body_id = int(model.geom_bodyid[geom_ids[0]])
-        else:
+        elif not geom_ids:
             raise FiascoError(f"scene item {item_id}: metadata names neither geoms nor a body")
+        if body_id < 0:
+            body_id = int(model.geom_bodyid[geom_ids[0]])
         if not geom_ids:
             raise FiascoError(f"scene item {item_id}: its body has no geoms")
         items.append(SimItem(

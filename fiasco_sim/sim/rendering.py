@@ -2,9 +2,11 @@
 
 A :class:`RendererPool` keeps one ``mujoco.Renderer`` per (quality, width, height), because
 creating a GL context costs far more than a frame. Fast renderers have no multisampling
-(``model.vis.quality.offsamples = 0`` is set before the context is made), no shadows,
-reflections or skybox: about 100+ fps at 320x240 on two cores of llvmpipe, against ~5 fps
-with MuJoCo's defaults. Video renderers use the configured multisampling and shadows.
+(``model.vis.quality.offsamples = 0`` is set before the context is made), one quad per box
+face, no shadows, reflections or skybox, and (in :class:`~fiasco_sim.sim.RobotSim`) geoms
+outside the camera's view frustum skipped: tens to 100+ fps at 320x240 on two cores of
+llvmpipe, against ~5 fps with MuJoCo's defaults. Video renderers use the configured
+multisampling and shadows.
 """
 
 from __future__ import annotations
@@ -43,13 +45,18 @@ class RendererPool:
         glob.offwidth = max(int(glob.offwidth), width)
         glob.offheight = max(int(glob.offheight), height)
         fast = quality == "fast"
-        saved = int(model.vis.quality.offsamples)
-        model.vis.quality.offsamples = 0 if fast else self.video_offsamples
+        vq = model.vis.quality
+        saved = (int(vq.offsamples), int(vq.numquads))
+        vq.offsamples = 0 if fast else self.video_offsamples
+        if fast:
+            # One quad per box face: lighting is directional, so subdividing faces changes
+            # almost nothing on screen but costs vertices on every box.
+            vq.numquads = 1
         try:
             renderer = mujoco.Renderer(model, height=height, width=width,
                                        max_geom=max(10000, 2 * int(model.ngeom) + 1000))
         finally:
-            model.vis.quality.offsamples = saved
+            vq.offsamples, vq.numquads = saved
         flags = renderer.scene.flags
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0 if fast else int(self.video_shadows)
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0 if fast else int(self.video_reflections)

@@ -53,19 +53,38 @@ def _close_live_sims() -> None:
         sim.close()
 
 
-def _unpack_scene(scene: Any) -> tuple[mujoco.MjModel, Any, list[Any], Any, Any]:
+def _compile_fused(scene: Any) -> mujoco.MjModel:
+    """Compile a scene's MJCF with static bodies fused into the world body.
+
+    The world's items and furniture are bodies without joints; fused, MuJoCo's collision
+    broadphase has a handful of bodies instead of hundreds (about 6x more physics steps per
+    second in the store). Geom names survive fusion, so items are still found by their geoms.
+    """
+    try:
+        spec = mujoco.MjSpec.from_string(scene.to_xml(), assets=scene.assets())
+        spec.compiler.fusestatic = True
+        return spec.compile()
+    except ValueError as exc:
+        raise FiascoError(f"scene does not compile: {exc}") from exc
+
+
+def _unpack_scene(scene: Any, fuse_static: bool) -> tuple[mujoco.MjModel, Any, list[Any], Any, Any]:
     """``(model, keep_alive, item records, layout bounds, start pose)`` of a scene.
 
     ``scene`` is a compiled ``mujoco.MjModel`` or a world scene with ``compile()`` (returning
-    an ``MjModel`` or a ``dm_control.mjcf.Physics``) and metadata attributes ``items``,
-    ``bounds`` and ``start_pose``.
+    an ``MjModel`` or a ``dm_control.mjcf.Physics``; a scene with ``to_xml()`` and
+    ``assets()`` is compiled here, with static bodies fused when ``fuse_static``) and metadata
+    attributes ``items``, ``bounds`` and ``start_pose``.
     """
     if isinstance(scene, mujoco.MjModel):
         return scene, None, [], None, None
     compile_fn = getattr(scene, "compile", None)
     if not callable(compile_fn):
         raise FiascoError(f"RobotSim needs a mujoco.MjModel or a scene with compile(), got {type(scene).__name__}")
-    compiled = compile_fn()
+    if fuse_static and callable(getattr(scene, "to_xml", None)) and callable(getattr(scene, "assets", None)):
+        compiled = _compile_fused(scene)
+    else:
+        compiled = compile_fn()
     keep = compiled
     if isinstance(compiled, mujoco.MjModel):
         model = compiled
@@ -115,7 +134,7 @@ class RobotSim:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise FiascoError(f"seed must be a non-negative integer, got {seed!r}")
         self.seed = int(seed)
-        self.model, self._keep_alive, records, bounds, start = _unpack_scene(scene)
+        self.model, self._keep_alive, records, bounds, start = _unpack_scene(scene, self.config.fuse_static)
         if items is not None:
             records = list(items)
         self._pool: RendererPool | None = None
@@ -123,6 +142,9 @@ class RobotSim:
         model = self.model
         model.opt.timestep = self.config.timestep
         model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        # Sensors (60 rangefinder rays against every geom) are computed on demand, not in
+        # every physics step: see _refresh_sensors.
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.data = mujoco.MjData(model)
         self._resolve_robot()
         self._camera_id = self._id(mujoco.mjtObj.mjOBJ_CAMERA, "head_camera")
@@ -133,6 +155,7 @@ class RobotSim:
         self._item_of_geom, self._class_of_geom = geom_lookup(model.ngeom, self.items)
         self._obstacle_geom &= self._item_of_geom[:-1] < 0  # bumping an item is not a collision
         self._item_index = {item.id: i for i, item in enumerate(self.items)}
+        self._item_geom = np.array([item.geom_ids[0] for item in self.items], dtype=np.int64)
         self._bounds = self._layout_bounds(bounds)
         self._start = _as_pose(start)
         self._pool = RendererPool(model, video_offsamples=self.config.video_offsamples,
@@ -282,7 +305,8 @@ class RobotSim:
         mujoco.mj_forward(self.model, data)
         self._odometry.reset(*self.true_pose())
         self._contacts = set()
-        self._sensed_time = data.time
+        self._kinematics_time = data.time
+        self._sensed_time = math.nan
 
     @property
     def time(self) -> float:
@@ -352,7 +376,8 @@ class RobotSim:
                 data.qvel[self._joint_dof[name]] = 0.0
         if instant:
             mujoco.mj_forward(model, data)
-            self._sensed_time = data.time
+            self._kinematics_time = data.time
+            self._sensed_time = math.nan
 
     def point_at(self, xyz: Sequence[float], arm: Literal["auto", "left", "right"] = "auto",
                  instant: bool = False) -> str:
@@ -385,7 +410,10 @@ class RobotSim:
         return side
 
     def hand_position(self, side: Literal["left", "right"]) -> np.ndarray:
-        """World position of a hand's finger tip (as of the last kinematics update)."""
+        """World position of a hand's finger tip."""
+        if side not in ("left", "right"):
+            raise FiascoError(f"hand_position: side must be 'left' or 'right', got {side!r}")
+        self._refresh_kinematics()
         return self.data.site_xpos[self._id(mujoco.mjtObj.mjOBJ_SITE, f"{side}_hand")].copy()
 
     # ------------------------------------------------------------------ stepping
@@ -451,13 +479,25 @@ class RobotSim:
         return bool(self._contacts)
 
     # ------------------------------------------------------------------ sensors
-    def _refresh_sensors(self) -> None:
-        # mj_step computes sensors before integrating; bring position sensors up to date.
-        if self._sensed_time != self.data.time:
+    def _refresh_kinematics(self) -> None:
+        # mj_step leaves positions of the step's start in data; bring them up to date.
+        if self._kinematics_time != self.data.time:
             mujoco.mj_kinematics(self.model, self.data)
             mujoco.mj_comPos(self.model, self.data)
             mujoco.mj_camlight(self.model, self.data)
-            mujoco.mj_sensorPos(self.model, self.data)
+            self._kinematics_time = self.data.time
+
+    def _refresh_sensors(self) -> None:
+        # Sensors are disabled during stepping (cost); evaluate position sensors when read.
+        self._refresh_kinematics()
+        if self._sensed_time != self.data.time:
+            opt = self.model.opt
+            flags = int(opt.disableflags)
+            opt.disableflags = flags & ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+            try:
+                mujoco.mj_sensorPos(self.model, self.data)
+            finally:
+                opt.disableflags = flags
             self._sensed_time = self.data.time
 
     @property
@@ -483,15 +523,21 @@ class RobotSim:
         return np.clip(distances, 0.0, rmax), self._range_angles.copy()
 
     def item_poses(self) -> np.ndarray:
-        """``(n_items, 7)``: position and quaternion (w, x, y, z) of each item in ``items`` order."""
+        """``(n_items, 7)``: centre and orientation quaternion (w, x, y, z) of each item's
+        main (first) geom, in ``items`` order."""
         self._check_open()
-        self._refresh_sensors()
-        bodies = [item.body_id for item in self.items]
-        return np.hstack([self.data.xpos[bodies], self.data.xquat[bodies]]) if bodies else np.zeros((0, 7))
+        self._refresh_kinematics()
+        out = np.zeros((len(self.items), 7))
+        out[:, :3] = self.data.geom_xpos[self._item_geom]
+        for row, geom in zip(out, self._item_geom, strict=True):
+            mujoco.mju_mat2Quat(row[3:], self.data.geom_xmat[geom])
+        return out
 
     def item_positions(self) -> np.ndarray:
-        """``(n_items, 3)`` item positions in ``items`` order."""
-        return self.item_poses()[:, :3]
+        """``(n_items, 3)``: centre of each item's main (first) geom, in ``items`` order."""
+        self._check_open()
+        self._refresh_kinematics()
+        return self.data.geom_xpos[self._item_geom].copy()
 
     # ------------------------------------------------------------------ rendering
     def _size(self, width: int | None, height: int | None, default: tuple[int, int]) -> tuple[int, int]:
@@ -510,7 +556,7 @@ class RobotSim:
         w, h = self._size(width, height, (self.config.camera_width, self.config.camera_height))
         if kind not in ("rgb", "depth", "segmentation"):
             raise FiascoError(f"render kind must be 'rgb', 'depth' or 'segmentation', got {kind!r}")
-        self._refresh_sensors()
+        self._refresh_kinematics()
         renderer = self._pool.get(w, h, quality)
         model = self.model
         groups = model.geom_group
@@ -572,7 +618,7 @@ class RobotSim:
         self._check_open()
         side = self.config.top_size
         w, h = self._size(width, height, (side, side))
-        self._refresh_sensors()
+        self._refresh_kinematics()
         renderer = self._pool.get(w, h, quality)
         center, span = self._top_frame(w, h, margin)
         cam = self._top_camera

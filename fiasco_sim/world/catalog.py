@@ -10,6 +10,7 @@ split only).
 from __future__ import annotations
 
 import functools
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from fiasco_sim.datasets.procedural import (
 )
 from fiasco_sim.errors import ConfigError, FiascoError, MissingResourceError
 from fiasco_sim.seeding import derive_rng
-from fiasco_sim.settings import grocery_root
+from fiasco_sim.settings import GROCERY_ENV, grocery_root
 from fiasco_sim.world.config import WorldConfig
 from fiasco_sim.world.templates import SHAPE_ALIASES, item_template
 
@@ -68,10 +69,20 @@ class ItemClass:
 
 @dataclass(frozen=True)
 class Texture:
-    """One texture variant: the image and where it came from (a photo path or a procedural key)."""
+    """One texture variant: the image, its PNG encoding, and where it came from (a photo path
+    relative to the dataset's ``dataset/`` folder, or a procedural key)."""
 
     image: np.ndarray
     source: str
+    png: bytes
+
+
+def _texture(image: np.ndarray, source: str) -> Texture:
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[:, :, ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    if not ok:
+        raise FiascoError(f"could not encode texture {source} as PNG")
+    image.setflags(write=False)
+    return Texture(image, source, buf.tobytes())
 
 
 class Catalog:
@@ -86,6 +97,7 @@ class Catalog:
         """The procedural generator (None for Grocery Store photos)."""
         self._root = root
         self._photos: dict[str, dict[int, list[str]]] = {}
+        self._textures: dict[tuple[int, str, int], list[Texture]] = {}
 
     def __len__(self) -> int:
         return len(self.classes)
@@ -104,13 +116,20 @@ class Catalog:
         """The ``textures_per_class`` variants of class ``fine_id`` for ``split`` (train / test)."""
         if split not in TEXTURE_SPLITS:
             raise FiascoError(f"texture split must be one of {TEXTURE_SPLITS}, got {split!r}")
+        # Procedural textures do not depend on the layout seed; photo choices do.
+        key = (int(fine_id), split, -1 if self.procedural is not None else int(seed))
+        if key not in self._textures:
+            self._textures[key] = self._make_textures(int(fine_id), split, int(seed))
+        return self._textures[key]
+
+    def _make_textures(self, fine_id: int, split: str, seed: int) -> list[Texture]:
         n, size = self.config.textures_per_class, self.config.texture_size
         if self.procedural is not None:
             out = []
             for k in range(n):
                 instance = SPLIT_OFFSETS[split] + k
                 image = self.procedural.texture(fine_id, instance, (size, size))
-                out.append(Texture(image, f"procedural:{self.procedural.seed}:{fine_id}:{split}:{instance}"))
+                out.append(_texture(image, f"procedural:{self.procedural.seed}:{fine_id}:{split}:{instance}"))
             return out
         photos = self._split_photos(split).get(int(fine_id), [])
         if not photos:
@@ -121,7 +140,7 @@ class Catalog:
         for i in sorted(int(p) for p in picks):
             rel = photos[i]
             image = _square(_read_photo(self._root / "dataset" / rel, size), size)
-            out.append(Texture(image, rel))
+            out.append(_texture(image, rel))
         return out
 
 
@@ -181,8 +200,29 @@ def _select(config: WorldConfig, names: list[str], eligible: list[int], default_
     return eligible[:n]
 
 
+_CATALOGS: dict[tuple, Catalog] = {}
+_MAX_CATALOGS = 4
+
+
 def resolve_catalog(config: WorldConfig, prefix: str = "world") -> Catalog:
-    """The catalog of a world config; bad class choices and a missing dataset name the key."""
+    """The catalog of a world config; bad class choices and a missing dataset name the key.
+
+    Catalogs (and the textures they made) are reused for configs that agree on the class and
+    texture keys, so building a world for many seeds in one process encodes each texture once.
+    """
+    cache_key = (config.texture_source, config.grocery_root, config.class_subset, config.n_classes,
+                 config.classes, config.procedural_seed, config.textures_per_class, config.texture_size,
+                 os.environ.get(GROCERY_ENV) if config.texture_source == "grocery" else None)
+    if cache_key in _CATALOGS:
+        return _CATALOGS[cache_key]
+    catalog = _resolve_catalog(config, prefix)
+    if len(_CATALOGS) >= _MAX_CATALOGS:
+        _CATALOGS.pop(next(iter(_CATALOGS)))
+    _CATALOGS[cache_key] = catalog
+    return catalog
+
+
+def _resolve_catalog(config: WorldConfig, prefix: str) -> Catalog:
     key = f"{prefix}." if prefix else ""
     if config.texture_source == "procedural":
         default_n = PROCEDURAL_DEFAULT_CLASSES[config.class_subset]

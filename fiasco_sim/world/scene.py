@@ -18,7 +18,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import mujoco
 import numpy as np
 from dm_control import mjcf
@@ -163,19 +162,12 @@ def _add_box(parent: Any, box: Box, material: str, **kw: Any) -> None:
                euler=[0, 0, round(box.yaw, 6)], material=material, group=WORLD_GROUP, **kw)
 
 
-def _png(image: np.ndarray) -> bytes:
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[:, :, ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, 1])
-    if not ok:
-        raise FiascoError("could not encode a texture as PNG")
-    return buf.tobytes()
-
-
 def _new_root(layout: str, bounds: tuple[float, float, float, float]) -> mjcf.RootElement:
     root = mjcf.RootElement(model=f"fiasco_{layout}")
     root.compiler.angle = "radian"
     root.option.integrator = "implicitfast"
-    root.visual.quality.numslices = 12  # cheap spheres / cylinders for software rendering
-    root.visual.quality.numstacks = 8
+    root.visual.quality.numslices = 8  # cheap spheres / cylinders for software rendering (videos may raise it)
+    root.visual.quality.numstacks = 5
     getattr(root.visual, "global").offwidth = 1280
     getattr(root.visual, "global").offheight = 960
     root.visual.headlight.ambient = [0.35, 0.35, 0.35]
@@ -303,7 +295,7 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
             out = []
             for k, tex in enumerate(catalog.textures(fid, split, seed)):
                 name = f"c{fid:03d}_{split}{k}"
-                root.asset.add("texture", name=name, type="2d", file=mjcf.Asset(_png(tex.image), ".png"))
+                root.asset.add("texture", name=name, type="2d", file=mjcf.Asset(tex.png, ".png"))
                 root.asset.add("material", name=name, texture=name, specular=0.2, shininess=0.2)
                 out.append((name, tex.source))
             materials[key] = out

@@ -1,0 +1,94 @@
+"""The ``camera`` instance source: examples are crops of the robot's own views.
+
+Training examples: when the robot collects at a container (interval protocol) or fetches a
+requested one (request protocol), it looks, from the pose it actually reached, at the
+container's training items in turn (head aimed at each, small seeded head offsets when an
+item is viewed again) and crops each visible item around its segmentation box; each crop
+is one example. Detections (request protocol) are classified from the crop of their box in
+the search frame. The test set is perception's fixed, seeded set of rendered views of the
+held-out (``test``-flagged) items, cached by scene, seed and backbone.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Any
+
+import numpy as np
+
+from fiasco_sim.errors import FiascoError
+
+MIN_PIXELS = 60
+HEAD_JITTER = 0.06
+
+
+class CameraInstances:
+    """Examples and test set from rendered head-camera crops (see the module docstring)."""
+
+    needs_rgb = True
+
+    def __init__(self, scene: Any, env: Any, backbone: Any, rng: np.random.Generator, scene_key: str,
+                 test_per_class: int | None = None, progress: bool = False) -> None:
+        from fiasco_sim.perception.test_views import cached_view_features
+
+        self.scene = scene
+        self.env = env
+        self.backbone = backbone
+        self.dim = int(backbone.dim)
+        self._rng = rng
+        self.classes = np.asarray(sorted({int(c.fine_id) for c in scene.classes}), dtype=np.int64)
+        test = cached_view_features("test", scene, env.sim, scene_key, backbone, seed=0, progress=progress)
+        env.reset()  # the test views moved the robot
+        X, y = np.asarray(test["features"], np.float32), np.asarray(test["labels"], np.int64)
+        if X.shape[0] == 0:
+            raise FiascoError("camera mode: no test views could be rendered (no visible test items)")
+        if test_per_class is not None:
+            keep = np.concatenate([np.flatnonzero(y == c)[:test_per_class] for c in np.unique(y)])
+            X, y = X[np.sort(keep)], y[np.sort(keep)]
+        self.test_X, self.test_y = X, y
+        self.classes_without_test = sorted(set(self.classes.tolist()) - set(np.unique(y).tolist()))
+        test_ids = {it.id for it in scene.items if it.test}
+        self._train_items = [[i for i in ids if i not in test_ids] for ids in env.container_item_ids]
+
+    def examples(self, env: Any, container: int, class_id: int, n: int) -> np.ndarray:
+        """Up to ``n`` crops of the container's training items seen from the robot's pose."""
+        from fiasco_sim.perception.crops import extract_crops, item_target
+        from fiasco_sim.perception.detector_training import aim_head
+        from fiasco_sim.perception.oracle_detector import item_boxes
+
+        sim = env.sim
+        items = self._train_items[int(container)] or list(env.container_item_ids[int(container)])
+        crops = []
+        for k in range(int(n)):
+            item_id = items[k % len(items)]
+            pan, tilt = (0.0, 0.0) if k < len(items) else self._rng.uniform(-HEAD_JITTER, HEAD_JITTER, 2)
+            aim_head(sim, item_target(sim, item_id), float(pan), float(tilt))
+            seg = sim.item_mask(sim.render_head(kind="segmentation"))
+            found = item_boxes(np.where(seg == item_id, seg, -1), MIN_PIXELS)
+            if len(found.ids) == 0:
+                continue
+            got, _ = extract_crops(sim.render_head(kind="rgb"), found.boxes)
+            crops.extend(got)
+        sim.set_head(0.0, 0.0, instant=True)
+        if not crops:
+            return np.zeros((0, self.dim), np.float32)
+        return np.asarray(self.backbone.extract(crops), np.float32)
+
+    def detection_features(self, env: Any, container: int, class_id: int, rgb: np.ndarray,
+                           box: Any) -> np.ndarray:
+        """The feature of a detection: its padded crop in the search frame."""
+        from fiasco_sim.perception.crops import extract_crops
+
+        crops, _ = extract_crops(rgb, [box])
+        if not crops:
+            return np.zeros((0, self.dim), np.float32)
+        return np.asarray(self.backbone.extract(crops), np.float32)
+
+
+def scene_key(task_name: str, world_config: Any) -> str:
+    """What identifies a scene for the crop cache: task name plus a digest of its world config."""
+    from fiasco_sim.config import to_dict
+
+    digest = hashlib.sha256(json.dumps(to_dict(world_config), sort_keys=True).encode()).hexdigest()[:16]
+    return f"{task_name}/{digest}"

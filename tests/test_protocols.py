@@ -1,0 +1,113 @@
+"""End-to-end episodes: short interval and request runs on both procedural layouts.
+
+Kept short with ``--set`` (few classes, tens of simulated seconds, coarse physics step);
+features come from the real MobileNetV2 backbone and are cached for the session.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+torch = pytest.importorskip("torch")
+torch.set_num_threads(1)
+
+from fiasco_sim.cli import main  # noqa: E402
+from fiasco_sim.experiment.record import check_record, read_record, without_timings  # noqa: E402
+
+SMALL = [
+    "world.n_classes=6", "protocol.procedural_train_per_class=6", "protocol.procedural_test_per_class=2",
+    "protocol.procedural_image_size=64", "sim.timestep=0.02", "sim.control_period=0.1",
+    "protocol.initial_classes=3", "navigation.d_far=12.0",
+]
+STORE = ["world.n_containers=8"]
+INTERVAL = ["protocol.interval_s=40", "protocol.n_intervals=2"]
+REQUEST = ["protocol.protocol=\"request\"", "protocol.n_requests=2", "protocol.eval_every=1",
+           "protocol.request_timeout_s=40"]
+
+
+def run_cli(tmp_path, task: str, extra: list[str], name: str, *flags: str) -> tuple[int, dict | None]:
+    out = tmp_path / name
+    args = ["run", task, "--out", str(out), "--quiet", *flags]
+    for item in SMALL + (STORE if task.startswith("store") else []) + extra:
+        args += ["--set", item]
+    rc = main(args)
+    return rc, read_record(out) if rc == 0 else None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", ["store_procedural", "lab_procedural"])
+@pytest.mark.parametrize("protocol", ["interval", "request"])
+def test_short_episode_writes_valid_record(tmp_path, task: str, protocol: str) -> None:
+    rc, record = run_cli(tmp_path, task, INTERVAL if protocol == "interval" else REQUEST, "run")
+    assert rc == 0 and record is not None
+    assert check_record(record) == []
+    assert record["labels"]["protocol"] == protocol
+    assert record["task"] == task
+    assert record["config"]["world"]["n_classes"] == 6
+    if protocol == "interval":
+        assert record["curve"]["x"] == pytest.approx([0.0, 40.0, 80.0])
+        assert record["sim_time_s"] == pytest.approx(80.0)
+    else:
+        assert record["curve"]["x"] == [0, 1, 2]
+        fetched = sum(u["n_new"] for u in record["updates"][1:])
+        assert fetched == 10 * (2 - record["extra"]["requests_given_up"] - record["extra"]["targets_not_reached"])
+    # the initial set: 3 classes with 1..5 examples each
+    assert record["updates"][0]["n_classes"] == 3
+    assert sum(record["examples_per_class"].values()) == record["updates"][-1]["n_total"]
+    assert record["distance_driven_m"] > 0.5
+
+
+@pytest.mark.slow
+def test_same_seed_same_record(tmp_path) -> None:
+    rc1, a = run_cli(tmp_path, "lab_procedural", INTERVAL, "a", "--seed", "3", "--acs", "uniform")
+    rc2, b = run_cli(tmp_path, "lab_procedural", INTERVAL, "b", "--seed", "3", "--acs", "uniform")
+    rc3, c = run_cli(tmp_path, "lab_procedural", INTERVAL, "c", "--seed", "4", "--acs", "uniform")
+    assert rc1 == rc2 == rc3 == 0
+    assert a["timings"]["wall_time_s"] != b["timings"]["wall_time_s"]
+    assert without_timings(a) == without_timings(b)
+    assert without_timings(a) != without_timings(c)
+
+
+@pytest.mark.parametrize("flags", [
+    ["--set", "protocol.no_such_key=1"],
+    ["--set", "protocol.n_intervals=\"many\""],
+    ["--set", "protocol.n_intervals=0"],
+    ["--set", "navigation.mode=teleport"],
+    ["--acs", "bogus"],
+    ["--acs", "low_cluster_weight", "--learner", "svm"],
+    ["--nav", "teleport"],
+    ["--source", "telepathy"],
+    ["--seed", "-1"],
+    ["--video", "out.gif"],
+    ["--set", "nonsense"],
+])
+def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, flags: list[str]) -> None:
+    out = tmp_path / "out"
+    rc = main(["run", "lab_procedural", "--out", str(out), "--quiet", *flags])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1 and err[0].startswith("fiasco-sim: error:"), err
+    assert not out.exists()
+
+
+def test_unreadable_task_file(tmp_path, capsys) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[world\nlayout = 'store'")
+    for task in (str(bad), str(tmp_path / "missing.toml"), "no_such_task"):
+        rc = main(["run", task, "--out", str(tmp_path / "out"), "--quiet"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_record_is_plain_json(tmp_path) -> None:
+    """A record written by the CLI reads back with the stdlib json module alone."""
+    from fiasco_sim.experiment.record import EpisodeLog, environment_info, write_record
+
+    log = EpisodeLog(x_unit="requests")
+    log.add_point(0, 0.25)
+    rec = log.to_record(task="t", seed=0, labels={}, config={}, environment=environment_info(), wall_time_s=0.1)
+    path = write_record(tmp_path, rec)
+    assert json.loads(path.read_text())["curve"]["x_unit"] == "requests"
