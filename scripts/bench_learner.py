@@ -193,9 +193,10 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
     learners["batch SVM"] = BatchSVMClassifier()
     X_test, y_test = gen.dataset(10, np.random.default_rng(args.seed + 1))
     print(f"\n## {scale} scale: {n_classes} classes, 1280-d, {len(plan)} updates to {sum(p.size for p in plan)} examples, D={D}")
-    print("| update | examples | classes seen | learner | update wall s (median) | CPU s | MB held | clusters | test acc (seen) |")
+    print("| update | examples | classes seen | learner | update wall s (median) | CPU s | MB held | clusters (their MB) | test acc (seen) |")
     print("|---|---|---|---|---|---|---|---|---|")
     seen_examples = 0
+    skipped: list = []  # batches the batch SVM did not get in --quick mode
     from tqdm.auto import tqdm
 
     for step, labels in enumerate(tqdm(plan, desc=scale, unit="update", disable=not args.progress), start=1):
@@ -203,6 +204,17 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
         seen_examples += labels.size
         for name, learner in learners.items():
             if name == "batch SVM" and step > batch_stop:
+                skipped.append((X, labels))
+                if step == len(plan) and args.batch_final:
+                    # its update = a refit on everything stored, so one fit on all data measures it
+                    X_all = np.concatenate([learner.X_, *(b[0] for b in skipped)])
+                    y_all = np.concatenate([learner.y_, *(b[1] for b in skipped)])
+                    learner.fit(X_all, y_all)
+                    t, cpu = learner.last_update_seconds_, learner.last_update_cpu_seconds_
+                    mask = np.isin(y_test, learner.classes_)
+                    print(f"| {step} | {seen_examples} | {learner.classes_.size} | {name} (one fit on all) | {t:.3f} | "
+                          f"{cpu:.3f} | {learner.nbytes / 1e6:.1f} | - | {learner.score(X_test[mask], y_test[mask]):.3f} |",
+                          flush=True)
                 continue
             reps = repeats if step in checkpoints else 1
             times, cpus = [], []
@@ -216,7 +228,8 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
             if step in checkpoints:
                 mask = np.isin(y_test, learner.classes_)
                 acc = learner.score(X_test[mask], y_test[mask])
-                clusters = learner.cluster_space_.n_clusters if hasattr(learner, "cluster_space_") else "-"
+                space = getattr(learner, "cluster_space_", None)
+                clusters = f"{space.n_clusters} ({space.nbytes / 1e6:.1f} MB)" if space is not None else "-"
                 print(f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | {t:.3f} | {cpu:.3f} | "
                       f"{learner.nbytes / 1e6:.1f} | {clusters} | {acc:.3f} |", flush=True)
 
@@ -231,6 +244,8 @@ def main() -> None:
     parser.add_argument("--grocery-D", type=float, default=41.0, help="D for the 81-class synthetic features")
     parser.add_argument("--cifar-D", type=float, default=41.0, help="D for the 100-class synthetic features")
     parser.add_argument("--progress", action="store_true")
+    parser.add_argument("--batch-final", action="store_true",
+                        help="with --quick: still time the batch SVM's last update (one fit on all 45,000)")
     parser.add_argument("--skip-slow", action="store_true", help="solvers: leave out liblinear and torch (minutes)")
     args = parser.parse_args()
     _set_threads(args.threads)

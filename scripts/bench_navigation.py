@@ -75,14 +75,15 @@ def bench_astar(reps: int) -> None:
     rng = np.random.default_rng(0)
     for n in (100, 400):
         blocked = benchmark_grid(n, rng)
-        t_ours, res = timed(lambda: astar(blocked, (0, 0), (n - 1, n - 1)), reps)
+        t_ours, res = timed(lambda b=blocked, n=n: astar(b, (0, 0), (n - 1, n - 1)), reps)
         g = networkx_graph(blocked)
         goal = (n - 1, n - 1)
 
         def h(a, b):
             return float(octile(np.array(a[0] - b[0]), np.array(a[1] - b[1])))
 
-        t_nx, nx_path = timed(lambda: nx.astar_path(g, (0, 0), goal, heuristic=h, weight="weight"), max(1, reps // 2))
+        t_nx, nx_path = timed(lambda g=g, goal=goal: nx.astar_path(g, (0, 0), goal, heuristic=h, weight="weight"),
+                              max(1, reps // 2))
         nx_cost = sum(g.edges[a, b]["weight"] for a, b in zip(nx_path[:-1], nx_path[1:], strict=True))
         print(f"{n:>4}x{n:<4} {t_ours:>10.4f} {t_nx:>13.4f} {t_nx / t_ours:>8.1f}x {res.cost:>9.2f} {nx_cost:>9.2f} {res.expanded:>9}")
 
@@ -149,18 +150,62 @@ def bench_field(reps: int) -> None:
     print(f"median step: {1e3 * t / 1000:.4f} ms  (target <= 0.2 ms)")
 
 
+def bench_episodes(task_name: str, n_targets: int, drift: float) -> None:
+    """One navigation-only episode per mode: the same seeded sequence of container targets."""
+    import dataclasses
+
+    from tqdm import tqdm
+
+    from fiasco_sim.navigation.episode import navigate_to
+    from fiasco_sim.navigation.navigator import Navigator
+    from fiasco_sim.navigation.prior_map import PriorMap
+    from fiasco_sim.sim.robot_sim import RobotSim
+    from fiasco_sim.task import load_task
+    from fiasco_sim.world import build_scene
+
+    task = load_task(task_name)
+    scene = build_scene(task.world, seed=0)
+    prior = PriorMap(list(scene.walls) + list(scene.furniture), bounds=scene.bounds)
+    rng = np.random.default_rng(0)
+    targets = rng.choice(len(scene.containers), size=min(n_targets, len(scene.containers)), replace=False)
+    d_far = 20.0 if task.world.layout == "store" else task.navigation.d_far
+    print(f"\n## Navigation-only episode on {task_name}: {len(targets)} containers (seeded), drift {drift}, "
+          f"d_far {d_far} m, 150 s limit per target")
+    print(f"{'mode':>16} {'reached':>8} {'sim time (s)':>13} {'distance (m)':>13} {'collisions':>11} "
+          f"{'escapes':>8} {'plans':>6} {'wall (s)':>9}")
+    sim_cfg = dataclasses.replace(task.sim, odometry_translation_noise=drift, odometry_heading_noise=drift)
+    for mode in ("potential_field", "astar", "ompl", "hybrid"):
+        cfg = dataclasses.replace(task.navigation, mode=mode, d_far=d_far)
+        t0 = time.perf_counter()
+        with RobotSim(scene, sim_cfg, seed=0) as sim:
+            nav = Navigator(cfg, np.random.default_rng(0), prior_map=prior)
+            nav.reset(sim.odometry_pose(), sim.time)
+            outs = []
+            for k in tqdm(targets, desc=mode, leave=False):
+                c = scene.containers[int(k)]
+                nav.forces = {c.fine_id: -20.0}
+                outs.append(navigate_to(sim, nav, c.id, c.position[:2], c.fine_id, max_time=150.0))
+        wall = time.perf_counter() - t0
+        reached = sum(o.reached and o.believed_arrival for o in outs)
+        print(f"{mode:>16} {reached:>4}/{len(outs):<3} {sum(o.time for o in outs):>13.1f} "
+              f"{sum(o.distance_driven for o in outs):>13.1f} {sum(o.collisions for o in outs):>11} "
+              f"{sum(o.escapes for o in outs):>8} {sum(o.plans for o in outs):>6} {wall:>9.1f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reps", type=int, default=5, help="repetitions per measurement (median)")
     parser.add_argument("--episodes", action="store_true", help="also run one MuJoCo episode per navigation mode")
     parser.add_argument("--layout", default="lab_procedural", help="task for --episodes")
     parser.add_argument("--targets", type=int, default=10, help="targets per episode")
+    parser.add_argument("--drift", type=float, default=0.0,
+                        help="odometry translation and heading noise (per sqrt(m)) for --episodes")
     args = parser.parse_args(argv)
     bench_astar(args.reps)
     bench_ompl(args.reps)
     bench_field(args.reps)
     if args.episodes:
-        from fiasco_sim.navigation_episode import run_navigation_episodes  # noqa: F401
+        bench_episodes(args.layout, args.targets, args.drift)
     return 0
 
 

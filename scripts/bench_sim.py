@@ -30,6 +30,22 @@ def median_time(fn, runs: int) -> float:
     return statistics.median(times)
 
 
+def frame_rate(render, frames: int, runs: int) -> str:
+    """``"wall fps (CPU ms per frame)"``, medians over runs.
+
+    CPU time counts every thread of this process (llvmpipe's too), so it moves much less
+    than wall time when other jobs compete for the cores.
+    """
+    walls, cpus = [], []
+    for _ in range(runs):
+        t0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(frames):
+            render()
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return f"{frames / statistics.median(walls):4.0f} fps ({1000 * statistics.median(cpus) / frames:5.1f} ms CPU)"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="store_procedural", help="task name or path (default: store_procedural)")
@@ -86,23 +102,23 @@ def main(argv: list[str] | None = None) -> int:
                 for _name, place in views:
                     place()
                     sim.render_head(width, height, kind=kind)  # make the renderer first
-                    t = median_time(lambda: [sim.render_head(width, height, kind=kind) for _ in range(args.frames)], args.runs)
-                    figures.append(f"{args.frames / t:5.0f}")
-                rows.append((f"head {kind} {width}x{height} (fps: start / container)", " / ".join(figures)))
+                    figures.append(frame_rate(lambda w=width, h=height, k=kind: sim.render_head(w, h, kind=k),
+                                              args.frames, args.runs))
+                rows.append((f"head {kind} {width}x{height}", " | ".join(figures)))
         sim.frustum_culling = False
         figures = []
         for _name, place in views:
             place()
-            t = median_time(lambda: [sim.render_head(320, 240) for _ in range(args.frames)], args.runs)
-            figures.append(f"{args.frames / t:5.0f}")
-        rows.append(("head rgb 320x240 without frustum culling", " / ".join(figures)))
+            figures.append(frame_rate(lambda: sim.render_head(320, 240), args.frames, args.runs))
+        rows.append(("head rgb 320x240, no culling", " | ".join(figures)))
         sim.frustum_culling = True
+        few = max(1, args.frames // 4)
         sim.render_top(640, 640)
-        t = median_time(lambda: [sim.render_top(640, 640) for _ in range(max(1, args.frames // 4))], args.runs)
-        rows.append(("top view rgb 640x640", f"{max(1, args.frames // 4) / t:.0f} fps"))
+        rows.append(("top view rgb 640x640", frame_rate(lambda: sim.render_top(640, 640), few, args.runs)))
+        at_container()
         sim.render_head(640, 480, quality="video")
-        t = median_time(lambda: [sim.render_head(640, 480, quality="video") for _ in range(max(1, args.frames // 4))], args.runs)
-        rows.append(("head rgb 640x480, video quality", f"{max(1, args.frames // 4) / t:.0f} fps"))
+        rows.append(("head rgb 640x480, video quality (container)",
+                     frame_rate(lambda: sim.render_head(640, 480, quality="video"), few, args.runs)))
 
     gl = gl_info()
     rows.append(("GL", f"{gl['backend']}, {gl['renderer']}"))
@@ -110,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
 
     rows.append(("threads", f"LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS')}, cpus={os.cpu_count()}"))
     width = max(len(k) for k, _ in rows)
-    print(f"{'measure':<{width}}  median of {args.runs} runs")
+    print(f"{'measure':<{width}}  median of {args.runs} runs; head views: start | container {container.id}")
     print("-" * (width + 30))
     for key, value in rows:
         print(f"{key:<{width}}  {value}")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning import (
@@ -177,3 +179,24 @@ def test_batch_svm_with_threshold_keeps_clusters_for_acs() -> None:
     assert learner.cluster_space_.statistics_of(2).class_weight == 4
     order = make_strategy("low_cluster_weight", 0).rank(learner, [0, 1, 2, 3]).tolist()
     assert order == [3, 1, 0, 2]
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.dictionaries(st.integers(0, 40), st.integers(1, 5), min_size=1, max_size=25),
+    st.integers(0, 10),
+    st.sampled_from(STATISTIC_STRATEGIES),
+    st.integers(0, 2**31 - 1),
+)
+def test_ranking_property_unseen_first_then_sorted(
+    table: dict[int, int], n_unseen: int, name: str, seed: int
+) -> None:
+    stats = {c: ClassStatistics.from_numbers(v, v / 2, v / 3) for c, v in table.items()}
+    unseen = [100 + i for i in range(n_unseen)]
+    order = make_strategy(name, seed).rank_statistics(stats, [*table, *unseen]).tolist()
+    assert set(order[:n_unseen]) == set(unseen)
+    field = {"low_class_weight": "class_weight", "low_cluster_weight": "mean_cluster_weight"}.get(
+        name, "mean_cluster_variance"
+    )
+    values = [getattr(stats[c], field) for c in order[n_unseen:]]
+    assert values == sorted(values, reverse=(name == "high_cluster_variance"))

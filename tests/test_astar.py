@@ -31,7 +31,7 @@ def reference_costs(blocked: np.ndarray, start: tuple[int, int]) -> np.ndarray:
         rows.append(idx[src_x, src_y][ok])
         cols.append(idx[dst_x, dst_y][ok])
         w.append(np.full(ok.sum(), math.sqrt(2) if dx and dy else 1.0))
-    r = np.concatenate(rows); c = np.concatenate(cols); ww = np.concatenate(w)
+    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
     graph = coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
                        shape=(nx * ny, nx * ny)).tocsr()
     return dijkstra(graph, indices=idx[start]).reshape(nx, ny)

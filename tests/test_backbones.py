@@ -190,7 +190,7 @@ def test_bad_batch_size_and_threads():
 
 
 def test_extract_sets_and_restores_thread_count():
-    bb = load_backbone("resnet18", allow_random=True, threads=2)
-    torch.set_num_threads(1)
+    bb = load_backbone("resnet18", allow_random=True, threads=1)
+    torch.set_num_threads(2)
     bb.extract(_images(1))
-    assert torch.get_num_threads() == 1
+    assert torch.get_num_threads() == 2 and bb.threads == 1

@@ -182,3 +182,24 @@ def test_shipped_weights_load() -> None:
     assert det.weights_hash != "untrained"
     out = det.detect(np.full((240, 320, 3), 90, np.uint8))
     assert all(isinstance(d, Detection) for d in out)
+
+
+def test_make_detector_bad_option_is_clear() -> None:
+    with pytest.raises(FiascoError, match="bad options for detector 'oracle'"):
+        make_detector("oracle", min_pixel=3)
+    assert make_detector("oracle", min_pixels=3).min_pixels == 3
+    with pytest.raises(FiascoError, match="bad options for detector 'grid'"):
+        make_detector("grid", score=0.3)
+
+
+def test_eval_scenes_are_held_out() -> None:
+    from fiasco_sim.perception.detector_training import default_scene_specs
+
+    train = default_scene_specs("train")
+    held_out = default_scene_specs("eval")
+    assert {s.layout for s in held_out} == {"lab", "store"}
+    assert not {s.seed for s in train} & {s.seed for s in held_out}
+    proc = lambda specs: {s.procedural_seed for s in specs if s.texture_source == "procedural"}  # noqa: E731
+    assert not proc(train) & proc(held_out)
+    with pytest.raises(FiascoError, match="split"):
+        default_scene_specs("test")

@@ -153,7 +153,10 @@ def test_out_that_is_a_file_is_rejected(tmp_path, capsys):
 
 def test_distance_threshold_given_tabled_or_calibrated_on_train():
     from fiasco_sim.experiment.fscil import choose_distance_threshold
-    from fiasco_sim.perception.backbones import DEFAULT_DISTANCE_THRESHOLD, PROCEDURAL_DISTANCE_THRESHOLD
+    from fiasco_sim.perception.backbones import (
+        DEFAULT_DISTANCE_THRESHOLD,
+        PROCEDURAL_DISTANCE_THRESHOLD,
+    )
 
     assert choose_distance_threshold(FSCILSettings(distance_threshold=2.5)) == (2.5, "given")
     D, source = choose_distance_threshold(FSCILSettings(dataset="grocery", backbone="mobilenet_v2"))

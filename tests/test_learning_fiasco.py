@@ -228,3 +228,19 @@ def test_predict_before_fit(cls: type) -> None:
     with pytest.raises(FiascoError, match="not fitted yet") as info:
         cls().predict(np.zeros((1, 4)))
     assert isinstance(info.value, NotFittedError)
+
+
+def test_pseudo_exemplar_stream_per_seed_and_update() -> None:
+    """Each update draws from its own stream of the seed: same seed same draws, other seed others."""
+    from fiasco_sim.seeding import derive_rng
+
+    space = ClusterSpace(distance_threshold=100.0)
+    rng = np.random.default_rng(0)
+    space.add(rng.normal(size=(20, 4)), np.repeat([0, 1], 10))
+
+    def draws(seed: int, update: int) -> np.ndarray:
+        return draw_pseudo_exemplars(space, [0, 1], 6, derive_rng(seed, "fiasco", "pseudo_exemplars", update))[0]
+
+    np.testing.assert_array_equal(draws(1, 2), draws(1, 2))
+    assert not np.allclose(draws(1, 2), draws(2, 2))
+    assert not np.allclose(draws(1, 2), draws(1, 3))

@@ -107,7 +107,7 @@ def test_stuck_detector():
 class DiscWorld:
     """A disc robot among boxes: integrates commands, ray-casts a 360° scan, no penetration."""
 
-    def __init__(self, boxes, bounds, radius=0.25, n_beams=90, max_range=8.0, dt=0.05):
+    def __init__(self, boxes, bounds, radius=0.25, n_beams=60, max_range=8.0, dt=0.05):
         self.truth = OccupancyGrid.from_boxes(boxes, bounds, 0.02, robot_radius=0.0)
         self.radius, self.max_range, self.dt = radius, max_range, dt
         self.angles = np.linspace(-math.pi, math.pi, n_beams, endpoint=False)
@@ -121,7 +121,7 @@ class DiscWorld:
         return out
 
     def scan(self, pose):
-        t = np.arange(0.0, self.max_range, 0.01)
+        t = np.arange(0.0, self.max_range, 0.02)
         w = pose[2] + self.angles
         pts = pose[:2] + np.stack([np.cos(w)[:, None] * t, np.sin(w)[:, None] * t], axis=-1)
         hit = self.occupied(pts.reshape(-1, 2)).reshape(pts.shape[:2])
@@ -191,3 +191,44 @@ def test_observation_validation():
         nav.step(Observation(0.0, np.zeros(3), np.ones(4), np.zeros(4), np.zeros((2, 2)), np.zeros(3)))
     with pytest.raises(FiascoError, match="pose"):
         nav.step(Observation(0.0, np.array([np.nan, 0, 0]), np.ones(4), np.zeros(4)))
+
+
+# ------------------------------------------------------------------ prior map
+
+
+def test_prior_map_virtual_scan_matches_ray_cast():
+    from fiasco_sim.navigation.prior_map import PriorMap, merge_scans
+
+    boxes = [(2.0, 0.0, 0.5, 0.5), (0.0, 3.0, 1.0, 0.2, math.pi / 4)]
+    prior = PriorMap(boxes, bounds=(-5, -5, 5, 5))
+    world = DiscWorld(boxes, (-9, -9, 9, 9))
+    pose = np.array([0.0, 0.0, 0.3])
+    virtual = prior.virtual_scan(pose, world.angles, 8.0)
+    agree = np.abs(virtual - world.scan(pose)) <= 0.05
+    assert agree.mean() >= 0.95  # grazing beams may differ: the reference grows boxes by half a cell
+    assert (virtual < 8.0).sum() >= 10
+    assert prior.virtual_scan(pose, np.array([-0.3]), 8.0)[0] == pytest.approx(1.5, abs=1e-9)  # along +x
+    assert prior.virtual_scan((2.0, 0.0, 0.0), world.angles, 8.0).max() == 0.0  # inside a box
+    real = np.full(world.angles.shape, 3.0)
+    real[0] = np.nan  # an invalid reading defers to the map
+    merged = merge_scans(real, virtual)
+    np.testing.assert_array_equal(merged[1:], np.minimum(3.0, virtual[1:]))
+    assert merged[0] == virtual[0]
+
+
+def test_prior_map_skips_boxes_above_the_robot_and_builds_a_grid():
+    from types import SimpleNamespace
+
+    from fiasco_sim.navigation.prior_map import PriorMap
+
+    lintel = SimpleNamespace(center=(0.0, 0.0, 2.3), half=(1.0, 0.1, 0.2), yaw=0.0)
+    wall = SimpleNamespace(center=(0.0, 2.0, 1.2), half=(3.0, 0.1, 1.2), yaw=0.0)
+    prior = PriorMap([lintel, wall], bounds=(-3, -3, 3, 3))
+    assert len(prior) == 1
+    grid = prior.grid(0.1, 0.2)
+    assert grid.is_free_world(np.array([[0.0, 0.0]]))[0]
+    assert not grid.is_free_world(np.array([[0.0, 2.0], [0.0, 1.75]])).any()
+    grid.state[:] = 0  # callers get a copy
+    assert prior.grid(0.1, 0.2).is_free_world(np.array([[0.0, 0.0]]))[0]
+    with pytest.raises(FiascoError, match="bounds"):
+        PriorMap([], bounds=(1, 1, 0, 0))

@@ -155,7 +155,7 @@ def test_escape_gets_point_robot_out_of_u_trap():
 def test_escape_new_direction_differs_from_the_one_it_came_from():
     rng = np.random.default_rng(0)
     escape = LocalMinimumEscape(radius=0.2, limit=1.0, out_time=1.0, exclusion=math.radians(60), rng=rng)
-    for trial in range(50):
+    for _ in range(50):
         escape.reset([0.0, 0.0], 0.0)
         stuck = np.array([3.0, 0.0])
         escape.update(stuck, 0.0)

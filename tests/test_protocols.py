@@ -111,3 +111,14 @@ def test_record_is_plain_json(tmp_path) -> None:
     rec = log.to_record(task="t", seed=0, labels={}, config={}, environment=environment_info(), wall_time_s=0.1)
     path = write_record(tmp_path, rec)
     assert json.loads(path.read_text())["curve"]["x_unit"] == "requests"
+
+
+@pytest.mark.slow
+def test_camera_mode_episode(tmp_path) -> None:
+    """Camera source: examples and test set are crops of rendered views (oracle boxes)."""
+    rc, record = run_cli(tmp_path, "lab_procedural", INTERVAL + ["protocol.detector=\"oracle\""], "cam",
+                         "--source", "camera")
+    assert rc == 0 and check_record(record) == []
+    assert record["labels"]["source"] == "camera"
+    assert record["extra"]["n_test"] > 0
+    assert sum(record["examples_per_class"].values()) > 0

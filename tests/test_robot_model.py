@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import fiasco_sim.gl  # noqa: F401  (before mujoco)
-import mujoco
+import mujoco  # conftest imported fiasco_sim.gl first, so MUJOCO_GL is set
 import numpy as np
 import pytest
 

@@ -201,3 +201,17 @@ def test_closed_sim_refuses_work(scene) -> None:
     sim.close()
     with pytest.raises(FiascoError, match="closed"):
         sim.step()
+
+
+def test_item_poses_and_metadata(sim: RobotSim) -> None:
+    from fiasco_sim.sim.calibration_scene import ITEM_HALF, TABLE_HEIGHT
+
+    poses = sim.item_poses()
+    assert poses.shape == (len(sim.items), 7)
+    assert np.allclose(np.linalg.norm(poses[:, 3:], axis=1), 1.0)
+    assert np.allclose(poses[:, 2], TABLE_HEIGHT + ITEM_HALF, atol=0.01)  # boxes resting on the table
+    assert np.allclose(sim.item_positions(), poses[:, :3])
+    assert [item.class_id for item in sim.items] == [10, 11, 10, 11]
+    assert sim.item(2).container == "table"
+    with pytest.raises(FiascoError, match="no item with id 99"):
+        sim.item(99)

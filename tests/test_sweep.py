@@ -123,6 +123,7 @@ def _start(out: Path, sleep: str) -> subprocess.Popen:
                             env=env, start_new_session=True)
 
 
+@pytest.mark.slow
 def test_killed_sweep_resumes_to_the_same_summary(tmp_path) -> None:
     """SIGKILL the whole sweep (driver and workers) part-way, restart, compare with a clean run."""
     killed = tmp_path / "killed"
@@ -164,3 +165,41 @@ def test_report_cli_writes_table_and_figures(tmp_path, monkeypatch, capsys) -> N
     empty.mkdir()
     assert main(["report", str(empty)]) == 2
     assert list(empty.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_sweep_cli_with_real_episodes(tmp_path) -> None:
+    """The sweep command on real (tiny) episodes: a record per run, summary rows per configuration."""
+    import torch
+
+    from fiasco_sim.cli import main
+
+    torch.set_num_threads(1)
+    small = ["world.n_classes=6", "protocol.n_intervals=1", "protocol.interval_s=20",
+             "protocol.procedural_train_per_class=6", "protocol.procedural_test_per_class=2",
+             "protocol.procedural_image_size=64", "sim.timestep=0.02", "sim.control_period=0.1"]
+    args = ["sweep", "lab_procedural", "--learner", "fiasco,svm", "--acs", "uniform,redistrict",
+            "--seeds", "2", "--workers", "2", "--out", str(tmp_path), "--quiet"]
+    for item in small:
+        args += ["--set", item]
+    assert main(args) == 0
+    records = sorted(tmp_path.glob("runs/*/record.json"))
+    assert len(records) == 6  # fiasco-uniform, svm-uniform, svm-redistrict x 2 seeds
+    rows = (tmp_path / "summary.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3
+    assert all(",2," in row for row in rows[1:])  # two runs per configuration
+    assert main(args) == 0  # resume: nothing to do, same summary
+    assert (tmp_path / "summary.csv").read_text().splitlines() == rows
+    bad = list(args)
+    bad[bad.index("uniform,redistrict")] = "uniform,teleport"
+    assert main(bad) == 2
+
+
+def test_changed_overrides_rerun(tmp_path, monkeypatch) -> None:
+    """A record made with other --set overrides is not taken as finished."""
+    monkeypatch.syspath_prepend(str(TESTS))
+    runs = grid(1)
+    run_sweep(runs, tmp_path, runner=RUNNER, progress=False)
+    changed = [RunSpec(r.task, r.learner, r.acs, r.nav, r.seed, r.source, ("protocol.n_intervals=3",)) for r in runs]
+    again = run_sweep(changed, tmp_path, runner=RUNNER, progress=False)
+    assert sorted(again.completed) == sorted(r.run_id for r in runs) and not again.skipped

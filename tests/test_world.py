@@ -268,3 +268,15 @@ def test_metadata_is_json_and_start_pose_is_the_keyframe(tmp_path: Path):
     for joint, value in zip(("base_x", "base_y", "base_yaw"), (1.0, -0.5, 0.3), strict=True):
         assert qpos[model.jnt_qposadr[model.joint(scene.robot_prefix + joint).id]] == pytest.approx(value)
     assert build_scene(WorldConfig(layout="lab", class_subset="produce", n_classes=8, robot=False)).compile().nq == 0
+
+
+@pytest.mark.parametrize("which", ["store", "lab"])
+def test_items_of_a_container_do_not_overlap(which: str, store, lab):
+    scene = store if which == "store" else lab
+    for c in scene.containers:
+        pos = np.array([scene.items[i].position[:2] for i in c.items])
+        item = scene.items[c.items[0]]
+        cls = next(k for k in scene.classes if k.fine_id == item.fine_id)
+        ext = item_template(cls.shape).extent() * cls.scale * (1 - scene.config.size_jitter)
+        gaps = np.linalg.norm(pos[:, None] - pos[None], axis=-1) + np.eye(len(pos)) * 9
+        assert gaps.min() >= min(ext[0], ext[1]) - 1e-6, (c.id, gaps.min())

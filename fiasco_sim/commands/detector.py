@@ -42,6 +42,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     _common(e)
     e.set_defaults(func=run_eval)
+    c = sub.add_parser("camera-svm", help="linear-SVM upper bound on camera-mode test views of a task")
+    c.add_argument("--task", action="append", default=None,
+                   help="task name or file (repeatable; default: lab_grocery and store_procedural)")
+    c.add_argument("--backbone", default=None, help="feature extractor (default: the project default)")
+    c.add_argument("--seed", type=int, default=0, help="seed of the views (default 0)")
+    c.add_argument("--json", default=None, help="also write the results to this JSON file")
+    _common(c)
+    c.set_defaults(func=run_camera_svm)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
@@ -128,7 +136,8 @@ def run_eval(args: argparse.Namespace) -> int:
         det = None
     else:
         raise FiascoError(f"--detector must be grid or oracle, got {args.detector!r}")
-    data = render_dataset(specs, args.frames, args.seed, grocery_root=args.grocery_root, progress=not args.no_progress)
+    data = render_dataset(specs, args.frames, args.seed, grocery_root=args.grocery_root,
+                          progress=not args.no_progress, min_label_pixels=1)
     if det is None:
         from fiasco_sim.perception.detection import FrameTruth, evaluate_detections
 
@@ -145,4 +154,28 @@ def run_eval(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, {"detector": args.detector, "weights": args.weights, "scenes": [s.tag for s in specs],
                                "frames": args.frames, "seed": args.seed, "metrics": results})
+    return 0
+
+
+def run_camera_svm(args: argparse.Namespace) -> int:
+    from fiasco_sim.perception.backbones import DEFAULT_BACKBONE, load_backbone
+    from fiasco_sim.perception.test_views import camera_svm_upper_bound
+    from fiasco_sim.storage import write_json
+    from fiasco_sim.task import load_task
+
+    backbone = load_backbone(args.backbone or DEFAULT_BACKBONE, threads=_threads(args))
+    results = []
+    for name in args.task or ["lab_grocery", "store_procedural"]:
+        task = load_task(name)
+        if args.grocery_root and getattr(task.world, "texture_source", "") == "grocery":
+            import dataclasses
+
+            task = task.replace(world=dataclasses.replace(task.world, grocery_root=args.grocery_root))
+        r = camera_svm_upper_bound(task, backbone, seed=args.seed, progress=not args.no_progress)
+        results.append(r)
+        print(f"{r['task']:<18} {r['backbone']:<18} classes {r['classes']:>3}  train crops {r['train_crops']:>5}  "
+              f"test views {r['test_views']:>4} ({r['test_items']} items)  accuracy {r['accuracy']:.3f}  "
+              f"median crop pixels train/test {r['median_train_pixels']:.0f}/{r['median_test_pixels']:.0f}")
+    if args.json:
+        write_json(args.json, {"seed": args.seed, "results": results})
     return 0

@@ -25,7 +25,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--shots", type=int, default=5, help="training images per class and session (default 5)")
     p.add_argument("--seeds", type=int, default=10, help="number of seeds 0..SEEDS-1 (default 10)")
     p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
-    p.add_argument("--out", default="results/fscil", help="output directory (default results/fscil)")
+    p.add_argument("--out", default="runs/fscil", metavar="DIR", help="output directory (default runs/fscil)")
     p.add_argument("--grocery-root", default=None, help="Grocery Store root (default $FIASCO_GROCERY_ROOT)")
     p.add_argument("--n-classes", type=int, default=40, help="procedural: number of classes (default 40)")
     p.add_argument("--n-per-class", type=int, default=15,

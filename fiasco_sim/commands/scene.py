@@ -168,8 +168,7 @@ def _export(args: argparse.Namespace) -> int:
     _task, scene = _build(args)
     xml = scene.export(directory)
 
-    import fiasco_sim.gl  # noqa: F401  (before mujoco)
-    import mujoco
+    import mujoco  # fiasco_sim.gl was imported by the scene builder above
 
     try:
         model = mujoco.MjModel.from_xml_path(str(xml))

@@ -25,7 +25,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
     p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
     p.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count)")
-    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: sweeps/<task>)")
+    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: runs/sweeps/<task>)")
     p.add_argument("--backend", choices=("process", "ray"), default="process")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -68,7 +68,7 @@ def _run(args: argparse.Namespace) -> int:
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     runs = plan_runs(task, learners=learners, acs=acs, navs=navs, seeds=seeds, sources=sources,
                      overrides=args.overrides)
-    out = Path(args.out) if args.out is not None else Path("sweeps") / base.task_name
+    out = Path(args.out) if args.out is not None else Path("runs") / "sweeps" / base.task_name
     workers = args.workers if args.workers is not None else max(1, os.cpu_count() or 1)
     result = run_sweep(runs, out, workers=workers, backend=args.backend, address=args.address,
                        progress=not args.quiet, check=check_spec)

@@ -51,6 +51,31 @@ class CameraInstances:
         test_ids = {it.id for it in scene.items if it.test}
         self._train_items = [[i for i in ids if i not in test_ids] for ids in env.container_item_ids]
 
+    def initial_examples(self, class_id: int, n: int) -> np.ndarray:
+        """Initial-set examples: crops along seeded approaches to the class's training items
+        (perception's approach views; the robot is reset afterwards by the protocol)."""
+        from fiasco_sim.perception.crops import ApproachConfig, approach_crops
+
+        containers = [c for c in self.scene.containers if int(c.fine_id) == int(class_id)]
+        test_ids = {it.id for it in self.scene.items if it.test}
+        items = [i for c in containers for i in c.items if i not in test_ids]
+        crops: list[np.ndarray] = []
+        config = ApproachConfig(width=320, height=240)
+        seed = int(self._rng.integers(2**31))
+        for item_id in items:
+            item = next(it for it in self.scene.items if it.id == item_id)
+            c = next(c for c in containers if c.id == item.container)
+            far = max(config.distances) + 1.0
+            start = (item.position[0] - far * np.cos(c.approach[2]),
+                     item.position[1] - far * np.sin(c.approach[2]), c.approach[2])
+            crops.extend(approach_crops(self.env.sim, item_id, config, seed=seed, start=start, scene=self.scene).crops)
+            if len(crops) >= n:
+                break
+        crops = crops[:int(n)]
+        if not crops:
+            return np.zeros((0, self.dim), np.float32)
+        return np.asarray(self.backbone.extract(crops), np.float32)
+
     def examples(self, env: Any, container: int, class_id: int, n: int) -> np.ndarray:
         """Up to ``n`` crops of the container's training items seen from the robot's pose."""
         from fiasco_sim.perception.crops import extract_crops, item_target

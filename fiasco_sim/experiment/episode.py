@@ -72,10 +72,10 @@ class Episode:
         """Train on the small, uneven initial set (nothing if ``initial_classes`` is 0)."""
         plan = initial_set(self.instances, self.rng("initial"), self.protocol.initial_classes,
                            self.protocol.initial_examples)
-        X = [self.instances.draw(c, n) for c, n in plan]
-        y = [np.full(n, c, dtype=np.int64) for c, n in plan]
-        for c, n in plan:
-            log.count_examples(self.class_name(c), n)
+        X = [self.instances.initial_examples(c, n) for c, n in plan]
+        y = [np.full(x.shape[0], c, dtype=np.int64) for x, (c, _) in zip(X, plan, strict=True)]
+        for x, (c, _) in zip(X, plan, strict=True):
+            log.count_examples(self.class_name(c), x.shape[0])
         self.update(log, 0.0, X, y)
 
     def update(self, log: EpisodeLog, x: float, batch_X: Sequence[np.ndarray], batch_y: Sequence[np.ndarray]) -> None:

@@ -78,6 +78,10 @@ class FeatureInstances:
     #: The dataset source classifies detections without looking at pixels.
     needs_rgb = False
 
+    def initial_examples(self, class_id: int, n: int) -> np.ndarray:
+        """Examples of the initial training set (dataset source: train-split samples)."""
+        return self.draw(class_id, n)
+
     def examples(self, env: object, container: int, class_id: int, n: int) -> np.ndarray:
         """Training examples received at ``container`` (dataset source: train-split samples)."""
         return self.draw(class_id, n)

@@ -28,8 +28,8 @@ def run_interval(ep: Episode) -> EpisodeLog:
     d_far, d_close = ep.navigation.d_far, ep.navigation.d_close
     lo, hi = proto.container_examples
 
+    ep.initial_training(log)  # before the reset: camera mode renders the initial views
     env.reset()
-    ep.initial_training(log)
     log.add_point(0.0, ep.evaluate())
     ordering = ep.rank()
     ep.navigator_reset(env.odometry_pose(), ordering)

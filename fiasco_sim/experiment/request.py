@@ -41,8 +41,8 @@ def run_request(ep: Episode) -> EpisodeLog:
     rng = ep.rng("relocate")
     positions = env.container_positions()
     classes = env.container_classes()
+    ep.initial_training(log)  # before the reset: camera mode renders the initial views
     env.reset()
-    ep.initial_training(log)
     log.add_point(0, ep.evaluate())
     ordering = ep.rank()
     ep.navigator_reset(env.odometry_pose(), ordering)

@@ -96,9 +96,13 @@ def record_dir(out: Path, spec: RunSpec) -> Path:
     return Path(out) / "runs" / spec.run_id
 
 
+def _spec_dict(spec: RunSpec) -> dict[str, Any]:
+    return {"task": spec.task, **spec.labels(), "seed": spec.seed, "overrides": list(spec.overrides)}
+
+
 def _matches(record: Mapping[str, Any], spec: RunSpec) -> bool:
-    labels = record.get("labels", {})
-    return record.get("seed") == spec.seed and all(labels.get(k) == v for k, v in spec.labels().items())
+    """A record belongs to ``spec`` only if it was made for exactly this spec (overrides too)."""
+    return record.get("run_spec") == _spec_dict(spec)
 
 
 def finished_record(out: Path, spec: RunSpec) -> dict[str, Any] | None:
@@ -167,9 +171,7 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     remove_partial_files(out)
-    write_json(out / "sweep.json", {"runner": runner, "runs": [
-        {"run_id": s.run_id, "task": s.task, **s.labels(), "seed": s.seed, "overrides": list(s.overrides)}
-        for s in runs]})
+    write_json(out / "sweep.json", {"runner": runner, "runs": [{"run_id": s.run_id, **_spec_dict(s)} for s in runs]})
 
     result = SweepResult(out=out)
     todo = []
@@ -185,6 +187,7 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
         if error is not None:
             result.failed[spec.run_id] = f"{type(error).__name__}: {error}".splitlines()[0]
         else:
+            record = {**record, "run_spec": _spec_dict(spec)}
             write_record(record_dir(out, spec), record)
             result.completed.append(spec.run_id)
         bar.update(1)

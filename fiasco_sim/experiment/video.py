@@ -144,6 +144,7 @@ class VideoRecorder:
     def close(self) -> Path:
         """Finish the file and move it into place."""
         self._writer.close()
+        os.chmod(self._tmp, 0o644)  # mkstemp creates it private
         os.replace(self._tmp, self.path)
         return self.path
 

@@ -18,6 +18,7 @@ from fiasco_sim.learning.fiasco import (
 )
 from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
 from fiasco_sim.learning.synthetic import SyntheticFeatures
+from fiasco_sim.learning.validation import NotFittedFiascoError
 
 __all__ = [
     "STRATEGIES",
@@ -28,6 +29,7 @@ __all__ = [
     "FIAScoClassifier",
     "LinearSVM",
     "NearestClassMeanClassifier",
+    "NotFittedFiascoError",
     "RedistrictStrategy",
     "StatisticStrategy",
     "Strategy",

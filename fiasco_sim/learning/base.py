@@ -1,6 +1,6 @@
 """What every incremental learner shares: label bookkeeping, input checks, predict/score.
 
-Subclasses implement ``_reset()``, ``_update(X, y_index, new_label_mask)`` and
+Subclasses implement ``_reset()``, ``_update(X, y_index, old_classes)`` and
 ``_class_scores(X) -> (n, n_classes)``; ``classes_`` is the sorted array of every label seen.
 """
 

@@ -35,7 +35,7 @@ def allocate_pseudo_exemplars(weights: np.ndarray, n_pseudo: int) -> np.ndarray:
 
     Largest-remainder (Hamilton) rounding: each cluster gets ⌊N_P·wᵢ/W⌋, and the left-over
     units go one each to the clusters with the largest fractional parts (ties: heavier cluster
-    first, then the older cluster). With more clusters than N_P the lightest get none.
+    first, then the older cluster). With more clusters than N_P some get none.
     """
     weights = np.asarray(weights, dtype=np.float64)
     if weights.ndim != 1 or weights.size == 0 or np.any(weights <= 0):

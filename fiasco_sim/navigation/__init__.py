@@ -1,1 +1,22 @@
-"""Navigation on plain numpy arrays (plus OMPL): potential field, grids, A*, planners. No MuJoCo."""
+"""Navigation on plain numpy arrays (plus OMPL): potential field, grids, A*, planners. No MuJoCo.
+
+Entry point: :class:`~fiasco_sim.navigation.navigator.Navigator` (modes ``potential_field``,
+``astar``, ``ompl``, ``hybrid``) configured by
+:class:`~fiasco_sim.navigation.config.NavigationConfig`; see ``docs/navigation.md``.
+"""
+
+from fiasco_sim.navigation.config import NavigationConfig
+from fiasco_sim.navigation.navigator import NavCommand, Navigator, Observation, items_in_odometry_frame
+from fiasco_sim.navigation.potential_field import FORCE_TABLES, quartile_forces
+from fiasco_sim.navigation.prior_map import PriorMap
+
+__all__ = [
+    "FORCE_TABLES",
+    "NavCommand",
+    "NavigationConfig",
+    "Navigator",
+    "Observation",
+    "PriorMap",
+    "items_in_odometry_frame",
+    "quartile_forces",
+]

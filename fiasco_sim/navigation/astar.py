@@ -51,7 +51,7 @@ def astar(blocked: np.ndarray, start: Sequence[int], goal: Sequence[int]) -> Gri
     nx, ny = grid.shape
     sx, sy = (int(v) for v in start)
     gx, gy = (int(v) for v in goal)
-    for name, (x, y) in (("start", (sx, sy)), ("goal", (gx, gy))):
+    for x, y in ((sx, sy), (gx, gy)):
         if not (0 <= x < nx and 0 <= y < ny):
             return None
         if grid[x, y]:

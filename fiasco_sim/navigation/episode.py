@@ -15,7 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from fiasco_sim.navigation.navigator import NavCommand, Navigator, Observation, items_in_odometry_frame
+from fiasco_sim.navigation.navigator import (
+    NavCommand,
+    Navigator,
+    Observation,
+    items_in_odometry_frame,
+)
 
 
 @dataclass

@@ -28,8 +28,12 @@ from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.astar import plan_astar
 from fiasco_sim.navigation.config import NavigationConfig
 from fiasco_sim.navigation.occupancy import FREE, OccupancyGrid
-from fiasco_sim.navigation.path_following import PathFollower, StuckDetector, heading_rate, world_to_robot
-from fiasco_sim.navigation.prior_map import PriorMap, merge_scans
+from fiasco_sim.navigation.path_following import (
+    PathFollower,
+    StuckDetector,
+    heading_rate,
+    world_to_robot,
+)
 from fiasco_sim.navigation.potential_field import (
     EPS_DISTANCE,
     LocalMinimumEscape,
@@ -38,6 +42,7 @@ from fiasco_sim.navigation.potential_field import (
     obstacle_force,
     quartile_forces,
 )
+from fiasco_sim.navigation.prior_map import PriorMap, merge_scans
 
 #: Force magnitude (|fᵢ|/dᵢ units) at which the field command reaches full speed.
 FIELD_SATURATION = 1.0

@@ -91,11 +91,14 @@ class ApproachConfig:
     """Distances (m, base centre to item) of the views, far to near."""
     lateral_jitter: float = 0.15
     """Std (m) of a sideways offset of each view position, so views differ in angle."""
-    min_pixels: int = 50
+    min_pixels: int = 200
     """An item needs this many visible pixels in a view to give a crop."""
     padding: float = DEFAULT_PADDING
-    width: int = 320
-    height: int = 240
+    width: int = 640
+    """Render size of the views the crops are cut from. The grocery items are small (a fruit
+    at 1 m covers ~20x20 pixels at 320x240), so the head camera's crops come from a 640x480
+    render of the same camera (the detector itself works on 320x240)."""
+    height: int = 480
 
     def validate(self) -> ApproachConfig:
         if not self.distances or any(not (d > 0 and math.isfinite(d)) for d in self.distances):

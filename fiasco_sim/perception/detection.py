@@ -292,7 +292,11 @@ def make_detector(name: str, **kwargs: Any) -> Detector:
         factories[name] = OnnxDetector
     else:
         raise FiascoError(f"unknown detector {name!r}; choose one of: {', '.join(DETECTOR_NAMES)}")
+    import inspect
+
+    factory = factories[name]
     try:
-        return factories[name](**kwargs)
+        inspect.signature(factory).bind(**kwargs)
     except TypeError as exc:
         raise FiascoError(f"bad options for detector {name!r}: {exc}") from None
+    return factory(**kwargs)

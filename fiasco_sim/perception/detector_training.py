@@ -263,14 +263,14 @@ class SceneSpec:
 
         common: dict[str, Any] = {
             "layout": self.layout, "texture_source": self.texture_source, "seed": int(self.seed),
-            "items_per_container": (3, 7), "textures_per_class": 2,
+            "items_per_container": (3, 4) if self.layout == "lab" else (3, 7), "textures_per_class": 2,
         }
         if self.texture_source == "grocery":
             common["grocery_root"] = grocery_root
         else:
             common["procedural_seed"] = int(self.procedural_seed)
         if self.layout == "lab":
-            return WorldConfig(class_subset="produce", n_tables=8, **common)
+            return WorldConfig(class_subset="produce", n_classes=41, n_tables=8, **common)
         return WorldConfig(n_containers=40, n_classes=40, **common)
 
 
@@ -380,11 +380,13 @@ def render_frames(
     height: int = 240,
     grocery_root: str | None = None,
     progress: Any = None,
+    min_label_pixels: int = MIN_LABEL_PIXELS,
 ) -> DetectorDataset:
     """``n_frames`` auto-labelled head-camera frames of one randomised scene.
 
-    Labels are the oracle boxes of every item with ≥ :data:`MIN_LABEL_PIXELS` visible pixels;
-    those under :data:`MIN_COUNTED_PIXELS` are flagged ``ignore``. A view whose target item is
+    Labels are the oracle boxes of every item with ≥ ``min_label_pixels`` visible pixels;
+    those under :data:`MIN_COUNTED_PIXELS` are flagged ``ignore`` (evaluation frames use
+    ``min_label_pixels=1``, so a detection of a barely visible item is never a false positive). A view whose target item is
     hidden (e.g. behind a wall) is redrawn, except one in ten kept as a background example.
     """
     from fiasco_sim.perception.oracle_detector import item_boxes
@@ -405,7 +407,7 @@ def render_frames(
             pose, target, item_id = view
             sim.set_pose(*pose)
             aim_head(sim, target, rng.uniform(-0.25, 0.25), rng.uniform(-0.15, 0.15))
-            found = item_boxes(sim.item_mask(sim.render_head(width, height, "segmentation")), MIN_LABEL_PIXELS)
+            found = item_boxes(sim.item_mask(sim.render_head(width, height, "segmentation")), min_label_pixels)
             if item_id not in found.ids and rng.random() < 0.9:
                 continue
             frames[k] = sim.render_head(width, height, "rgb")
@@ -424,6 +426,7 @@ def render_dataset(
     *,
     grocery_root: str | None = None,
     progress: bool = True,
+    min_label_pixels: int = MIN_LABEL_PIXELS,
 ) -> DetectorDataset:
     """About ``n_frames`` frames split evenly over ``specs`` (each scene rendered in turn)."""
     if n_frames < len(specs):
@@ -431,7 +434,8 @@ def render_dataset(
     per = [n_frames // len(specs) + (1 if i < n_frames % len(specs) else 0) for i in range(len(specs))]
     bar = tqdm(total=n_frames, desc="render frames", unit="frame", disable=not progress)
     try:
-        parts = [render_frames(s, n, seed, grocery_root=grocery_root, progress=bar) for s, n in zip(specs, per, strict=True)]
+        parts = [render_frames(s, n, seed, grocery_root=grocery_root, progress=bar, min_label_pixels=min_label_pixels)
+                 for s, n in zip(specs, per, strict=True)]
     finally:
         bar.close()
     return DetectorDataset.concat(parts)

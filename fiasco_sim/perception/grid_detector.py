@@ -42,8 +42,8 @@ class GridConfig:
 
     input_width: int = 320
     input_height: int = 240
-    widths: tuple[int, ...] = (16, 32, 48, 64, 96)  # strides 2, 4, 8, 16, 32
-    neck: int = 48
+    widths: tuple[int, ...] = (8, 16, 32, 48, 64)  # strides 2, 4, 8, 16, 32
+    neck: int = 32
     center_fraction: float = 0.5  # cells whose centre lies in this central part of a box are positive
 
     @property
@@ -220,11 +220,15 @@ class GridDetector:
         self.weights_hash = weights_hash
 
     @classmethod
-    def load(cls, weights: str | Path | None = None, **kwargs: Any) -> GridDetector:
+    def load(
+        cls, weights: str | Path | None = None, *, score_threshold: float | None = None,
+        iou_threshold: float = 0.45, max_detections: int = 50, threads: int | None = None,
+    ) -> GridDetector:
         """The detector from a weights file (default: the one shipped in ``fiasco_sim/data``)."""
         path = Path(weights) if weights is not None else DEFAULT_WEIGHTS
         net, config, meta, digest = load_weights(path)
-        return cls(net, config, meta=meta, weights_hash=digest, **kwargs)
+        return cls(net, config, meta=meta, weights_hash=digest, score_threshold=score_threshold,
+                   iou_threshold=iou_threshold, max_detections=max_detections, threads=threads)
 
     def predict_arrays(self, frames: list[np.ndarray] | np.ndarray, score_threshold: float | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
         """Boxes (n, 4) in frame pixels and scores (n,) per frame, after thresholding and NMS."""

@@ -32,10 +32,10 @@ class TestViewConfig:
     bearing: float = 0.6
     light: tuple[float, float] = (0.6, 1.3)
     head_jitter: float = 0.08
-    min_pixels: int = 60
+    min_pixels: int = 240
     padding: float = DEFAULT_PADDING
-    width: int = 320
-    height: int = 240
+    width: int = 640  # as ApproachConfig: crops come from a 640x480 render of the head camera
+    height: int = 480
     max_tries: int = 12
 
     __test__ = False  # not a pytest test class
@@ -182,3 +182,43 @@ def cached_view_features(
                 "item_ids": views.item_ids, "poses": views.poses, "pixels": views.pixels}
 
     return cache.get_or_compute(parts, compute)
+
+
+def camera_svm_upper_bound(
+    task: Any, backbone: Any, *, seed: int = 0, train_config: ApproachConfig | None = None,
+    test_config: TestViewConfig | None = None, cache: Any = None, progress: bool = False,
+) -> dict[str, Any]:
+    """Linear-SVM accuracy on a task's camera-mode test views, trained on camera-mode crops of
+    every (non-test) item of every class at once: the upper bound of an incremental learner
+    that sees the same crops.
+
+    ``task`` is a loaded :class:`~fiasco_sim.task.Task`. Features go through the crop cache.
+    """
+    from sklearn.preprocessing import StandardScaler
+    from sklearn.svm import LinearSVC
+    from sklearn.pipeline import make_pipeline
+
+    from fiasco_sim.sim.robot_sim import RobotSim
+    from fiasco_sim.world.scene import build_scene
+
+    scene = build_scene(task.world)
+    key = f"{task.name}/world-seed{scene.seed}/{scene.texture_source}"
+    with RobotSim(scene) as sim:
+        train = cached_view_features("train", scene, sim, key, backbone, seed=seed, config=train_config,
+                                     cache=cache, progress=progress)
+        test = cached_view_features("test", scene, sim, key, backbone, seed=seed, config=test_config,
+                                    cache=cache, progress=progress)
+    if len(train["labels"]) == 0 or len(test["labels"]) == 0:
+        raise FiascoError(f"task {task.name}: no camera-mode crops rendered (items never visible?)")
+    clf = make_pipeline(StandardScaler(), LinearSVC(C=0.01, max_iter=5000, random_state=seed))
+    clf.fit(train["features"], train["labels"])
+    pred = clf.predict(test["features"])
+    seen = np.isin(test["labels"], np.unique(train["labels"]))
+    return {
+        "task": task.name, "backbone": backbone.name, "classes": int(len(np.unique(train["labels"]))),
+        "train_crops": int(len(train["labels"])), "test_views": int(len(test["labels"])),
+        "test_items": int(len(np.unique(test["item_ids"]))),
+        "accuracy": float(np.mean(pred == test["labels"])),
+        "accuracy_seen_classes": float(np.mean(pred[seen] == test["labels"][seen])) if seen.any() else float("nan"),
+        "median_train_pixels": float(np.median(train["pixels"])), "median_test_pixels": float(np.median(test["pixels"])),
+    }

@@ -8,12 +8,14 @@ origin facing +x. Composed with ``dm_control.mjcf`` like the world's scenes, wit
 attached under the ``robot/`` prefix.
 """
 
+# ruff: noqa: I001  (fiasco_sim.gl must be imported before mujoco)
 from __future__ import annotations
+
+import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 
 from dataclasses import dataclass, field
 from typing import Any
 
-import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 import mujoco
 import numpy as np
 

@@ -23,7 +23,7 @@ class SimItem:
     id: int
     class_id: int
     class_name: str
-    container: str | None
+    container: int | str | None
     body_id: int
     geom_ids: tuple[int, ...]
 
@@ -77,7 +77,7 @@ def resolve_items(model: Any, records: Iterable[Any]) -> list[SimItem]:
             raise FiascoError(f"scene item {item_id}: its body has no geoms")
         items.append(SimItem(
             id=item_id, class_id=int(class_id), class_name=class_name,
-            container=None if container is None else str(container),
+            container=container if container is None or isinstance(container, (int, str)) else str(container),
             body_id=int(body_id), geom_ids=tuple(geom_ids),
         ))
     ids = [item.id for item in items]

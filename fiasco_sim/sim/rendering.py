@@ -9,11 +9,13 @@ llvmpipe, against ~5 fps with MuJoCo's defaults. Video renderers use the configu
 multisampling and shadows.
 """
 
+# ruff: noqa: I001  (fiasco_sim.gl must be imported before mujoco)
 from __future__ import annotations
+
+import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 
 from typing import Any, Literal
 
-import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 import mujoco
 
 Quality = Literal["fast", "video"]

@@ -16,7 +16,10 @@ found automatically. Conventions:
   contact are :attr:`RobotSim.contact_steps`.
 """
 
+# ruff: noqa: I001  (fiasco_sim.gl must be imported before mujoco)
 from __future__ import annotations
+
+import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 
 import atexit
 import math
@@ -24,16 +27,15 @@ import weakref
 from collections.abc import Iterable, Sequence
 from typing import Any, Literal
 
-import numpy as np
-
-import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 import mujoco
+import numpy as np
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.sim.config import SimConfig
 from fiasco_sim.sim.items import SimItem, geom_lookup, resolve_items
 from fiasco_sim.sim.odometry import Odometry, wrap_angle
+from fiasco_sim.sim.portals import PortalCuller, rooms_from_scene
 from fiasco_sim.sim.rendering import RendererPool, scene_option
 
 RenderKind = Literal["rgb", "depth", "segmentation"]
@@ -68,16 +70,17 @@ def _compile_fused(scene: Any) -> mujoco.MjModel:
         raise FiascoError(f"scene does not compile: {exc}") from exc
 
 
-def _unpack_scene(scene: Any, fuse_static: bool) -> tuple[mujoco.MjModel, Any, list[Any], Any, Any]:
-    """``(model, keep_alive, item records, layout bounds, start pose)`` of a scene.
+def _unpack_scene(scene: Any, fuse_static: bool) -> tuple[mujoco.MjModel, Any, list[Any], Any, Any, list[Any]]:
+    """``(model, keep_alive, item records, layout bounds, start pose, buildings)`` of a scene.
 
     ``scene`` is a compiled ``mujoco.MjModel`` or a world scene with ``compile()`` (returning
     an ``MjModel`` or a ``dm_control.mjcf.Physics``; a scene with ``to_xml()`` and
     ``assets()`` is compiled here, with static bodies fused when ``fuse_static``) and metadata
-    attributes ``items``, ``bounds`` and ``start_pose``.
+    attributes ``items``, ``bounds``, ``start_pose`` and ``buildings`` (rooms with doorways,
+    used to skip geoms hidden behind walls when rendering).
     """
     if isinstance(scene, mujoco.MjModel):
-        return scene, None, [], None, None
+        return scene, None, [], None, None, []
     compile_fn = getattr(scene, "compile", None)
     if not callable(compile_fn):
         raise FiascoError(f"RobotSim needs a mujoco.MjModel or a scene with compile(), got {type(scene).__name__}")
@@ -97,7 +100,7 @@ def _unpack_scene(scene: Any, fuse_static: bool) -> tuple[mujoco.MjModel, Any, l
     if bounds is None:
         bounds = getattr(scene, "layout_bounds", None)
     start = getattr(scene, "start_pose", None)
-    return model, keep, records, bounds, start
+    return model, keep, records, bounds, start, list(getattr(scene, "buildings", None) or [])
 
 
 def _as_pose(pose: Any) -> tuple[float, float, float] | None:
@@ -129,16 +132,18 @@ class RobotSim:
 
     def __init__(self, scene: Any, config: SimConfig | None = None, seed: int = 0,
                  items: Iterable[Any] | None = None) -> None:
+        self._closed = True  # until the renderers exist: close() / __del__ have nothing to free
+        self._pool: RendererPool | None = None
         self.config = config if config is not None else SimConfig()
         self.config.validate("sim")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise FiascoError(f"seed must be a non-negative integer, got {seed!r}")
         self.seed = int(seed)
-        self.model, self._keep_alive, records, bounds, start = _unpack_scene(scene, self.config.fuse_static)
+        self.model, self._keep_alive, records, bounds, start, buildings = _unpack_scene(scene, self.config.fuse_static)
+        self._rooms = rooms_from_scene(buildings)
+        self._portals: PortalCuller | None = None
         if items is not None:
             records = list(items)
-        self._pool: RendererPool | None = None
-        self._closed = False
         model = self.model
         model.opt.timestep = self.config.timestep
         model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -161,6 +166,7 @@ class RobotSim:
         self._pool = RendererPool(model, video_offsamples=self.config.video_offsamples,
                                   video_shadows=self.config.video_shadows,
                                   video_reflections=self.config.video_reflections)
+        self._closed = False
         self._top_camera = mujoco.MjvCamera()
         self.frustum_culling = True
         """Skip geoms outside the head camera's view when rendering it (same pixels, faster)."""
@@ -418,7 +424,11 @@ class RobotSim:
 
     # ------------------------------------------------------------------ stepping
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps, holding the commanded base velocity."""
+        """Advance ``n`` physics steps, holding the commanded base velocity.
+
+        Afterwards ``data``'s positions (bodies, geoms, cameras, sites) are those of the new
+        state; sensors are evaluated when read.
+        """
         self._check_open()
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise FiascoError(f"step: n must be a non-negative integer, got {n!r}")
@@ -438,6 +448,8 @@ class RobotSim:
             wx, wy = data.qvel[da[0]], data.qvel[da[1]]
             odometry.update(c * wx + s * wy, -s * wx + c * wy, data.qvel[da[2]], dt)
             self._count_contacts()
+        # Positions in data (xpos, geom_xpos, cam_xpos ...) describe the state after the step.
+        self._refresh_kinematics()
 
     def step_control(self) -> None:
         """Advance one control period (``sim.control_period`` seconds)."""
@@ -570,11 +582,13 @@ class RobotSim:
         return self._render(renderer, kind)
 
     def _outside_head_view(self, width: int, height: int) -> np.ndarray:
-        """Geoms whose bounding sphere lies wholly outside the head camera's view frustum.
+        """Geoms whose bounding sphere lies wholly outside the head camera's view frustum, or
+        inside a room the camera sees only through its doorway and outside that view
+        (:mod:`fiasco_sim.sim.portals`).
 
         Software GL pays for every geom drawn, seen or not; skipping these (by moving them to a
         hidden geom group for one update) makes head views several times faster and changes
-        no pixel: the test is conservative (bounding spheres, planes never skipped).
+        no pixel: the tests are conservative (bounding spheres, planes never skipped).
         """
         model, data = self.model, self.data
         cam = self._camera_id
@@ -586,6 +600,11 @@ class RobotSim:
         outside = (forward < -radius) | (
             np.abs(local[:, 0]) * math.cos(half_h) - forward * math.sin(half_h) > radius) | (
             np.abs(local[:, 1]) * math.cos(half_v) - forward * math.sin(half_v) > radius)
+        if self._rooms:
+            if self._portals is None:
+                static = (model.body_weldid[model.geom_bodyid] == 0) & self._cullable
+                self._portals = PortalCuller(self._rooms, data.geom_xpos, radius, static)
+            outside |= self._portals.hidden(data.cam_xpos[cam], model.ngeom)
         outside &= self._cullable
         return outside
 

@@ -8,9 +8,9 @@ along a row, rows 1.7 m apart, the first row 3 m inside the door wall; the robot
 container from the aisle on its door side.
 
 ``lab`` (the paper's real-robot room): one closed room, 9 m x 7 m inside, with up to eight
-tables (1.6 m x 0.8 m, top at 0.75 m) along the walls: three on the north wall, one on the
-east, three on the south, one on the west, filled clockwise so that neighbouring class
-patches sit on the same or the next table. The robot starts in the middle.
+tables (1.6 m x 0.8 m, top at 0.75 m) along the walls: three on the north wall, three on
+the south, one east and one west, filled in that order so that neighbouring class patches
+sit on the same or the next table. The robot starts in the middle.
 
 Frames: x east, y north, yaw counter-clockwise from +x, metres and radians.
 """
@@ -176,7 +176,11 @@ def store_plan(n_containers: int) -> FloorPlan:
 
 
 def lab_table_slots() -> list[tuple[tuple[float, float], float]]:
-    """The eight table places (centre, yaw) in clockwise order; local -y faces the room centre."""
+    """The eight table places (centre, yaw); local -y faces the room centre.
+
+    North wall west to east, south wall east to west (the nearest places to the centre, so
+    the start sees them best), then east and west.
+    """
     table = load_template("furniture", "table", "table")
     lo, hi = table.bounds()  # with the cloth: the outer size
     half_x, half_y = (hi[0] - lo[0]) / 2, (hi[1] - lo[1]) / 2
@@ -185,8 +189,8 @@ def lab_table_slots() -> list[tuple[tuple[float, float], float]]:
     north_y = ry - LAB_WALL_GAP - half_y
     east_x = rx - LAB_WALL_GAP - half_y
     slots = [((x, north_y), 0.0) for x in (-pitch, 0.0, pitch)]
-    slots.append(((east_x, 0.0), -math.pi / 2))
     slots += [((x, -north_y), math.pi) for x in (pitch, 0.0, -pitch)]
+    slots.append(((east_x, 0.0), -math.pi / 2))
     slots.append(((-east_x, 0.0), math.pi / 2))
     return slots
 

@@ -14,7 +14,7 @@ import numpy as np
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.world.catalog import Catalog, ItemClass
-from fiasco_sim.world.config import N_BUILDINGS
+from fiasco_sim.world.config import N_BUILDINGS, WorldConfig
 from fiasco_sim.world.layouts import (
     APPROACH_CLEARANCE,
     FloorPlan,
@@ -110,6 +110,42 @@ def grid(n: int, half: tuple[float, float], cell: tuple[float, float], what: str
     return cells, rotated
 
 
+def lab_rows(n: int) -> int:
+    """Items of a lab patch per row (front row; the back row takes the rest)."""
+    return math.ceil(n / 2)
+
+
+def lab_cell(cell: tuple[float, float], half_y: float) -> tuple[tuple[float, float], bool]:
+    """Long items lie across the table (turned 90 degrees) when two rows of them fit its depth."""
+    if cell[0] > cell[1] and 2 * cell[0] <= 2 * half_y:
+        return (cell[1], cell[0]), True
+    return cell, False
+
+
+def lab_patch_width(n: int, cell: tuple[float, float], half_y: float) -> float:
+    """Length of table a lab patch of ``n`` items needs: two staggered rows."""
+    cell, _ = lab_cell(cell, half_y)
+    return cell[0] if n == 1 else (lab_rows(n) + 0.5) * cell[0]
+
+
+def lab_grid(n: int, half: tuple[float, float], cell: tuple[float, float]) -> tuple[list[tuple[float, float]], bool]:
+    """Cell centres of a lab patch: a front row at the table's room-side edge and a back row,
+    shifted by half a cell, at its far edge, so that from the room the back items show
+    between and above the front ones (items one behind the other would hide each other)."""
+    cell, turned = lab_cell(cell, half[1])
+    if n == 1:
+        return [(0.0, -half[1] + cell[1] / 2)], turned
+    per_row = lab_rows(n)
+    pitch = 2 * half[0] / (per_row + 0.5)
+    cells = []
+    for k in range(n):
+        row, col = divmod(k, per_row)
+        x = -half[0] + (col + 0.5 + 0.5 * row) * pitch
+        y = -half[1] + cell[1] / 2 if row == 0 else half[1] - cell[1] / 2
+        cells.append((x, y))
+    return cells, turned
+
+
 def _pack(widths: Sequence[float], n_tables: int, length: float, target: float | None) -> list[int] | None:
     """Table index per block, in order; a table is closed when full (or past ``target``)."""
     table, used, out = 0, 0.0, []
@@ -136,9 +172,8 @@ def lab_places(catalog: Catalog, plan: FloorPlan, counts: dict[int, int], cloth:
     widths = []
     for cls in ordered:
         cell = footprint(cls, jitter)
-        rows = max(1, int((2 * hy) // cell[1]))
-        widths.append(math.ceil(counts[cls.fine_id] / rows) * cell[0])
-        if widths[-1] > 2 * hx:
+        widths.append(lab_patch_width(counts[cls.fine_id], cell, hy))
+        if widths[-1] > 2 * hx or 2 * cell[1] > 2 * hy:
             raise ConfigError(f"world.items_per_container: {counts[cls.fine_id]} items of {cls.name} do not fit on a lab table")
     n_tables = len(plan.tables)
     tables = _pack(widths, n_tables, 2 * hx, sum(widths) / n_tables) or _pack(widths, n_tables, 2 * hx, None)
@@ -167,7 +202,7 @@ def wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-def check_fits(config, catalog: Catalog) -> None:
+def check_fits(config: WorldConfig, catalog: Catalog) -> None:
     """Raise :class:`ConfigError` (naming the key) unless the most items per container fit.
 
     Uses the upper end of ``items_per_container`` for every container, so any seed fits.
@@ -181,5 +216,4 @@ def check_fits(config, catalog: Catalog) -> None:
         plan = lab_plan(config.n_tables, config.cloth)
         places, _ = lab_places(catalog, plan, {c.fine_id: most for c in catalog.classes}, config.cloth,
                                config.size_jitter)
-        for place, cls in zip(places, sorted(catalog.classes, key=lambda c: (c.coarse_id, c.fine_id)), strict=True):
-            grid(most, place.half, footprint(cls, config.size_jitter), cls.name)
+        del places  # lab_places raised if the patches do not fit

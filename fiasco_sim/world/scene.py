@@ -29,7 +29,7 @@ from fiasco_sim.storage import atomic_path
 from fiasco_sim.world.catalog import Catalog, ItemClass, resolve_catalog
 from fiasco_sim.world.config import WorldConfig
 from fiasco_sim.world.layouts import Box, Building, lab_plan, store_plan
-from fiasco_sim.world.placement import YAW_JITTER, footprint, grid, lab_places, store_assignment, wrap
+from fiasco_sim.world.placement import YAW_JITTER, footprint, grid, lab_grid, lab_places, store_assignment, wrap
 from fiasco_sim.world.templates import GeomSpec, item_template, load_template, wall_dims
 
 ROBOT_MODEL = MODELS_DIR / "robot" / "robot.xml"
@@ -307,8 +307,12 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
     for cid, (place, fid, n) in enumerate(zip(places, labels, counts, strict=True)):
         cls = classes[fid]
         template = item_template(cls.shape)
-        cells, turned = grid(n, place.half, footprint(cls, config.size_jitter), cls.name)
-        n_test = int(round(n * config.test_fraction))
+        cell = footprint(cls, config.size_jitter)
+        if config.layout == "lab":
+            cells, turned = lab_grid(n, place.half, cell)
+        else:
+            cells, turned = grid(n, place.half, cell, cls.name)
+        n_test = int(math.floor(n * config.test_fraction + 0.5))  # round half up
         test_set = set(int(i) for i in item_rng.choice(n, size=n_test, replace=False)) if n_test else set()
         c, s = math.cos(place.yaw), math.sin(place.yaw)
         ext = template.extent()

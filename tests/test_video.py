@@ -1,0 +1,43 @@
+"""``fiasco-sim run --video``: an mp4 of head view + map is written completely, or not at all."""
+
+from __future__ import annotations
+
+import pytest
+
+torch = pytest.importorskip("torch")
+torch.set_num_threads(1)
+
+from fiasco_sim.cli import main  # noqa: E402
+from fiasco_sim.experiment.record import read_record  # noqa: E402
+
+SETTINGS = ["world.n_classes=6", "protocol.procedural_train_per_class=6", "protocol.procedural_test_per_class=2",
+            "protocol.procedural_image_size=64", "sim.timestep=0.02", "sim.control_period=0.1",
+            "sim.video_fps=2", "protocol.n_intervals=1", "protocol.interval_s=10"]
+
+
+@pytest.mark.slow
+def test_video_of_a_short_episode(tmp_path) -> None:
+    import imageio.v2 as imageio
+
+    out, video = tmp_path / "run", tmp_path / "videos" / "episode.mp4"
+    args = ["run", "lab_procedural", "--out", str(out), "--video", str(video), "--quiet"]
+    for item in SETTINGS:
+        args += ["--set", item]
+    assert main(args) == 0
+    record = read_record(out)
+    assert record is not None and record["extra"]["video"] == str(video)
+    reader = imageio.get_reader(video)
+    n = reader.count_frames()
+    frame = reader.get_data(n - 1)
+    reader.close()
+    assert n == record["extra"]["video_frames"] >= 10 * 2  # 2 frames per simulated second
+    assert frame.shape == (480, 800, 3)
+    head, top = frame[:240, :320], frame[:, 320:]
+    assert head.std() > 5 and top.std() > 5  # both panels show something
+    assert [p.name for p in video.parent.iterdir()] == ["episode.mp4"]  # no temporary file left
+
+
+def test_video_needs_mp4(tmp_path, capsys) -> None:
+    assert main(["run", "lab_procedural", "--out", str(tmp_path / "o"), "--video", str(tmp_path / "v.avi")]) == 2
+    assert "mp4" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists() and not (tmp_path / "v.avi").exists()
