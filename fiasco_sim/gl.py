@@ -4,9 +4,13 @@
 (MuJoCo reads ``MUJOCO_GL`` once, at import). The rules:
 
 - a user's ``MUJOCO_GL`` is respected as given;
-- otherwise ``egl`` is used if an EGL context can actually be created (probed with plain
-  ``ctypes`` calls into ``libEGL``, so a failing probe never crashes the process and never
-  locks PyOpenGL to a platform), else ``osmesa``;
+- otherwise ``egl`` is used if an EGL context can actually be created, else ``osmesa``. The
+  probe makes plain ``ctypes`` calls into ``libEGL`` in a short-lived child process, so a
+  failing (or crashing) driver never takes this process down, and no GL library is loaded
+  here before MuJoCo loads its own (``$FIASCO_EGL_LIBRARY`` names another ``libEGL``);
+- with a software (Mesa llvmpipe) backend ahead, ``triton`` (PyTorch's compiler, which
+  bundles its own LLVM) is imported first if it is installed: once Mesa's LLVM is in the
+  process, a later ``import torchvision`` (which imports triton) segfaults;
 - ``PYOPENGL_PLATFORM`` follows ``MUJOCO_GL`` (unless the user set it), so PyOpenGL calls
   (``glGetString``) talk to the same context MuJoCo renders into;
 - ``LP_NUM_THREADS`` (llvmpipe's rasteriser threads) is set from
@@ -19,7 +23,10 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import importlib.util
+import inspect
 import os
+import subprocess
 import sys
 import warnings
 from typing import Any
@@ -49,9 +56,9 @@ def _egl_device_display(egl: ctypes.CDLL) -> int | None:
     return get_platform_display(EGL_PLATFORM_DEVICE_EXT, devices[0], None) or None
 
 
-def _egl_context_works() -> bool:
+def _egl_context_works(library: str | None = None) -> bool:
     """True when libEGL can initialise a display and create an OpenGL context on it."""
-    name = ctypes.util.find_library("EGL") or "libEGL.so.1"
+    name = library or ctypes.util.find_library("EGL") or "libEGL.so.1"
     try:
         egl = ctypes.CDLL(name)
     except OSError:
@@ -98,6 +105,32 @@ def _egl_context_works() -> bool:
         return False
 
 
+def _probe_egl() -> bool:
+    """Run :func:`_egl_context_works` in a child interpreter; any failure means no EGL."""
+    source = "\n".join([
+        "import ctypes, ctypes.util",
+        inspect.getsource(_egl_device_display),
+        inspect.getsource(_egl_context_works),
+        f"print(int(_egl_context_works({os.environ.get('FIASCO_EGL_LIBRARY') or None!r})))",
+    ])
+    try:
+        done = subprocess.run([sys.executable, "-S", "-c", source], capture_output=True, text=True,
+                              timeout=30, env={**os.environ, "PYTHONNOUSERSITE": "1"})
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return done.returncode == 0 and done.stdout.strip() == "1"
+
+
+def _preload_triton() -> None:
+    """Import triton (if installed) before Mesa's LLVM can be loaded (see the module doc)."""
+    if "triton" in sys.modules or importlib.util.find_spec("triton") is None:
+        return
+    try:
+        import triton  # noqa: F401
+    except Exception:  # a broken triton is torch's problem, not the renderer's
+        pass
+
+
 def choose_backend() -> str:
     """Set ``MUJOCO_GL`` / ``PYOPENGL_PLATFORM`` / ``LP_NUM_THREADS`` and return the backend."""
     os.environ.setdefault("LP_NUM_THREADS", str(default_threads()))
@@ -109,10 +142,11 @@ def choose_backend() -> str:
                           "(import fiasco_sim.gl first, or set MUJOCO_GL=egl)", RuntimeWarning, stacklevel=2)
             backend = "glfw"
         else:
-            backend = "egl" if _egl_context_works() else "osmesa"
+            backend = "egl" if _probe_egl() else "osmesa"
             os.environ["MUJOCO_GL"] = backend
     if backend in ("egl", "osmesa"):
         os.environ.setdefault("PYOPENGL_PLATFORM", backend)
+        _preload_triton()
     return backend
 
 

@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reps", type=int, default=5, help="repetitions per measurement (median)")
     parser.add_argument("--episodes", action="store_true", help="also run one MuJoCo episode per navigation mode")
-    parser.add_argument("--layout", default="lab_procedural", help="task for --episodes")
+    parser.add_argument("--task", default="lab_procedural", help="task for --episodes")
     parser.add_argument("--targets", type=int, default=10, help="targets per episode")
     parser.add_argument("--drift", type=float, default=0.0,
                         help="odometry translation and heading noise (per sqrt(m)) for --episodes")
@@ -205,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
     bench_ompl(args.reps)
     bench_field(args.reps)
     if args.episodes:
-        bench_episodes(args.layout, args.targets, args.drift)
+        bench_episodes(args.task, args.targets, args.drift)
     return 0
 
 

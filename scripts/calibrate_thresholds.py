@@ -6,9 +6,10 @@ For each backbone: features of the Grocery Store *train* split (and of the proce
 pool the ``fscil`` command uses by default: 40 classes x 15 images), then
 :func:`fiasco_sim.learning.calibration.calibrate_threshold` holds out 20 % of every class,
 feeds the rest to FIASco in 5 seeded class increments, and scores the held-out part for every D
-of a grid relative to the median same-class nearest-neighbour distance. The Grocery val/test
-splits are never touched. Prints the grid tables and a dict literal for
-``fiasco_sim/perception/backbones.py``.
+of a grid relative to the median same-class nearest-neighbour distance; the largest D whose
+accuracy is within ``--tolerance`` of the best is chosen. The Grocery val/test
+splits are never touched. Prints the grid tables and the chosen D per backbone and dataset, for
+the tables in ``fiasco_sim/perception/backbones.py``.
 """
 
 from __future__ import annotations
@@ -30,6 +31,9 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--grocery-root", default=None)
     ap.add_argument("--seed", type=int, default=0, help="seed of the held-out split and increments")
+    ap.add_argument("--tolerance", type=float, default=0.005,
+                    help="accuracy within this of the best counts as a tie; ties go to the larger D "
+                         "(default 0.005: 2-3 of the ~530 held-out Grocery images)")
     args = ap.parse_args()
     from fiasco_sim.datasets import load_dataset
     from fiasco_sim.datasets.procedural import ProceduralGrocery
@@ -45,7 +49,8 @@ def main() -> None:
         for dname, ds in data.items():
             X, y = feature_bank(ds, bb, progress=True)
             t0 = time.perf_counter()
-            cal = calibrate_threshold(X, y, relative_grid=RELATIVE_GRID, random_state=args.seed, progress=True)
+            cal = calibrate_threshold(X, y, relative_grid=RELATIVE_GRID, random_state=args.seed,
+                                      tolerance=args.tolerance, progress=True)
             print(f"\n{name} on {dname} train (seed {args.seed}, {X.shape[0]} vectors, reference distance "
                   f"{cal.reference_distance:.3f}, {time.perf_counter() - t0:.0f}s):")
             print(cal.format_table(), flush=True)

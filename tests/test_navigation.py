@@ -173,6 +173,23 @@ def test_navigator_reaches_item_behind_table(mode):
     assert ok, f"{mode} did not arrive; ended at {pose}"
     assert np.hypot(*(pose[:2] - items[0])) <= 1.0
     assert collisions == 0
+    if mode == "hybrid":
+        assert nav.counters["plans"] >= 1  # the target was behind the table: it planned
+    if mode in ("astar", "ompl"):
+        assert nav.counters["plans"] >= 1 and nav.grid is not None
+
+
+@pytest.mark.parametrize("mode", ["astar", "ompl"])
+def test_planned_mode_at_target_arrives_without_scanning(mode):
+    nav = Navigator(NavigationConfig(mode=mode), np.random.default_rng(0))
+    nav.set_ordering([0, 1, 2, 3])
+    obs = Observation(0.0, np.zeros(3), np.full(8, 8.0), np.linspace(-math.pi, math.pi, 8, endpoint=False),
+                      np.array([[0.5, 0.0]]), np.array([0]))
+    cmd = nav.step(obs)
+    assert cmd.arrived and cmd.target_id == 0 and (cmd.vx, cmd.vy, cmd.wz) == (0.0, 0.0, 0.0)
+    obs.item_positions = np.array([[3.0, 0.0]])
+    cmd = nav.step(obs)
+    assert cmd.state == "scan" and cmd.wz > 0  # a new leg starts with the turn in place
 
 
 def test_items_in_odometry_frame():

@@ -60,3 +60,35 @@ def test_exit_with_open_renderers_is_clean() -> None:
     out = _run(code, FIASCO_THREADS="1")
     assert out.returncode == 0 and out.stdout.strip() == "done"
     assert out.stderr == ""
+
+
+def test_missing_egl_library_falls_back_to_osmesa(monkeypatch) -> None:
+    import ctypes
+
+    import fiasco_sim.gl as gl
+
+    def no_library(*args, **kwargs):
+        raise OSError("libEGL.so.1: cannot open shared object file")
+
+    monkeypatch.setattr(ctypes, "CDLL", no_library)
+    assert gl._egl_context_works() is False
+    code = "import os, fiasco_sim.gl as gl\nprint(gl.BACKEND, os.environ['MUJOCO_GL'], os.environ['PYOPENGL_PLATFORM'])\n"
+    out = _run(code, FIASCO_EGL_LIBRARY="libEGL_does_not_exist.so")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["osmesa", "osmesa", "osmesa"]
+
+
+def test_torchvision_after_rendering_does_not_crash() -> None:
+    """Mesa's LLVM loaded before triton's made ``import torchvision`` segfault (exit -11)."""
+    code = (
+        "import fiasco_sim.gl\n"
+        "import mujoco\n"
+        "m = mujoco.MjModel.from_xml_string('<mujoco/>')\n"
+        "r = mujoco.Renderer(m, 8, 8)\n"
+        "import torchvision\n"
+        "r.close()\n"
+        "print('ok')\n"
+    )
+    out = _run(code, FIASCO_THREADS="1")
+    assert out.returncode == 0, f"exit {out.returncode}: {out.stderr[-300:]}"
+    assert out.stdout.strip() == "ok"

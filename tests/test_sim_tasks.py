@@ -163,7 +163,9 @@ def test_every_lab_class_patch_seen_from_start(lab) -> None:
 
 
 @pytest.mark.parametrize("pose", [(0.0, 0.0, 0.0, 0.2), (6.5, 0.5, 0.2, 0.3), (13.0, 0.0, 0.0, 0.3),
-                                  (13.0, 20.0, -1.57, 0.2), (0.0, 9.0, 1.57, 0.2)])
+                                  (13.0, 20.0, -1.57, 0.2), (0.0, 9.0, 1.57, 0.2),
+                                  (9.0, 0.0, math.pi, 0.05),  # inside building 0, out through two doors
+                                  (6.925, 0.0, math.pi, 0.05)])  # standing in a doorway
 def test_culling_skips_geoms_but_no_pixels(store, pose) -> None:
     """Frustum and doorway culling draw fewer geoms and exactly the same images."""
     _scene, sim = store

@@ -31,8 +31,9 @@ class SimEnvironment:
     """Wraps a :class:`~fiasco_sim.sim.RobotSim` for the protocols (drive, sense, containers)."""
 
     def __init__(self, sim: Any) -> None:
-        import fiasco_sim.gl  # noqa: F401  (before mujoco)
         import mujoco
+
+        import fiasco_sim.gl  # noqa: F401  (before mujoco)
 
         self._sensor_bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.sim = sim

@@ -49,7 +49,7 @@ def accuracy_figure(records: Sequence[Mapping[str, Any]], path: str | Path, titl
     groups = group_records(records)
     varying = varying_positions(list(groups))
     with plt.rc_context(_STYLE):
-        fig, ax = plt.subplots(figsize=(5.0, 3.4))
+        fig, ax = plt.subplots(figsize=(6.2, 3.4))
         for key, group in groups.items():
             x, acc = curve_arrays(group)
             xs, xlabel = _x_axis(group, x)
@@ -62,7 +62,7 @@ def accuracy_figure(records: Sequence[Mapping[str, Any]], path: str | Path, titl
         ax.set_ylim(bottom=0)
         if title:
             ax.set_title(title)
-        ax.legend(fontsize=7, loc="lower right")
+        ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
         fig.tight_layout()
         return _save(fig, path)
 
@@ -100,6 +100,6 @@ def _save(fig: Any, path: str | Path) -> Path:
 
     path = Path(path)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png")
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", bbox_inches="tight")
     plt.close(fig)
     return path

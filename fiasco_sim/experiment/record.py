@@ -171,7 +171,7 @@ def check_record(record: Any) -> list[str]:
     else:
         if any(not _finite(a) or not 0.0 <= a <= 1.0 for a in acc):
             problems.append("curve.accuracy: values must be finite and in [0, 1]")
-        if any(not _finite(v) for v in x) or any(b < a for a, b in zip(x, x[1:])):
+        if any(not _finite(v) for v in x) or any(b < a for a, b in zip(x, x[1:], strict=False)):
             problems.append("curve.x: values must be finite and non-decreasing")
         elif not problems:
             if not math.isclose(record["final_accuracy"], acc[-1], abs_tol=1e-12):

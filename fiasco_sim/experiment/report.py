@@ -13,7 +13,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fiasco_sim.errors import MissingResourceError
-from fiasco_sim.experiment.aggregate import cost_rows, markdown_table, summary_rows, write_summary_csv
+from fiasco_sim.experiment.aggregate import (
+    cost_rows,
+    markdown_table,
+    summary_rows,
+    write_summary_csv,
+)
 from fiasco_sim.experiment.sweep import collect_records
 from fiasco_sim.storage import atomic_open
 

@@ -47,7 +47,7 @@ class VideoRecorder:
         self._next = 0.0
         self._trail: list[np.ndarray] = []
         self._emptied: set[int] = set()
-        self._last_event = ""
+        self._event: tuple[float, int, int, int | None] | None = None
         self.n_frames = 0
         self._writer = imageio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264",
                                           quality=7, macro_block_size=8, pixelformat="yuv420p")
@@ -58,8 +58,7 @@ class VideoRecorder:
     # ----------------------------------------------------------------- events
     def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
         self._emptied.add(int(container))
-        guess = "" if predicted is None else f" (predicted {predicted})"
-        self._last_event = f"t={self.env.time:.0f}s: {n} examples of class {class_id}{guess}"
+        self._event = (self.env.time, int(n), int(class_id), predicted)
 
     def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
                     detections: Any = None) -> None:
@@ -133,8 +132,11 @@ class VideoRecorder:
                  f"distance {log.distance_driven_m:.0f} m"]
         if diag is not None:
             lines.append(f"state {getattr(diag, 'state', '')}")
-        if self._last_event:
-            lines.append(self._last_event[:44])
+        if self._event is not None:
+            t, n, cls, predicted = self._event
+            lines.append(f"t={t:.0f}s: {n} x {ep.class_name(cls)}"[:40])
+            if predicted is not None:
+                lines.append(f"  (predicted {ep.class_name(predicted) if predicted >= 0 else '?'})"[:40])
         for i, text in enumerate(lines):
             cv2.putText(canvas, text, (8, HEAD_SIZE[1] + 24 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
                         (230, 230, 230), 1, cv2.LINE_AA)

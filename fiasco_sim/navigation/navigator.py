@@ -366,6 +366,12 @@ class Navigator:
                 if cmd.arrived:
                     cmd.vx = cmd.vy = cmd.wz = 0.0
             return cmd
+        if not self._scans:
+            # a new leg: already there?
+            here = self._target_or_choice(obs, target)
+            if self._arrived(obs, here):
+                self._last_reached = here[0]
+                return NavCommand(0.0, 0.0, 0.0, "arrived", here[0], here[1], True, escape_phase="idle")
         # scanning: turn once in place, recording every scan with its odometry pose
         self._scans.append((obs.pose.copy(), obs.scan_distances.copy(), obs.scan_angles.copy()))
         if self._last_yaw is not None:
