@@ -147,7 +147,26 @@ def bench_field(reps: int) -> None:
             obstacle_force(0.3, d, angles, 4.0, 0.45, 0.3)
 
     t, _ = timed(step, reps)
-    print(f"median step: {1e3 * t / 1000:.4f} ms  (target <= 0.2 ms)")
+    print(f"median force computation: {1e3 * t / 1000:.4f} ms  (target <= 0.2 ms)")
+
+    from fiasco_sim.navigation import NavigationConfig, Navigator, Observation, PriorMap
+    from fiasco_sim.world.layouts import lab_plan
+
+    plan = lab_plan(8, cloth=True)
+    xmin, xmax, ymin, ymax = plan.bounds
+    for prior in (None, PriorMap(plan.walls + plan.furniture, bounds=(xmin, ymin, xmax, ymax))):
+        nav = Navigator(NavigationConfig(), np.random.default_rng(0), prior_map=prior)
+        nav.set_ordering(list(range(81)))
+        obs = Observation(0.0, np.zeros(3), d, angles, items, rng.integers(0, 81, 120))
+
+        def nav_steps(nav=nav, obs=obs):
+            for k in range(300):
+                obs.time = 0.05 * k
+                nav.step(obs)
+
+        t, _ = timed(nav_steps, reps)
+        what = "no prior map" if prior is None else f"lab prior map, {len(prior)} boxes"
+        print(f"median full Navigator.step (field mode, {what}): {1e3 * t / 300:.4f} ms")
 
 
 def bench_episodes(task_name: str, n_targets: int, drift: float) -> None:

@@ -10,11 +10,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-pytest.importorskip("mujoco")
-
-from fiasco_sim.navigation.episode import navigate_to  # noqa: E402
-from fiasco_sim.navigation.navigator import Navigator  # noqa: E402
-from fiasco_sim.navigation.prior_map import PriorMap  # noqa: E402
+from fiasco_sim.navigation.episode import navigate_to
+from fiasco_sim.navigation.navigator import Navigator
+from fiasco_sim.navigation.prior_map import PriorMap
 
 MODES = ("potential_field", "astar", "ompl", "hybrid")
 TASKS = ("lab_procedural", "store_procedural")

@@ -74,6 +74,12 @@ def test_metrics_hand_cases() -> None:
     assert m.ap == pytest.approx(0.75)
     assert average_precision(np.array([1.0, 1.0]), 2) == pytest.approx(1.0)
     assert average_precision(np.array([0.0, 1.0]), 1) == pytest.approx(0.5)
+    # COCO area rule: unmatched boxes under min_area (the 9x10 duplicate, the 10x10 one at
+    # (60, 60)) are ignored; an unmatched 30x30 box is still a false positive.
+    m = evaluate_detections(preds, truth, iou_threshold=0.5, score_threshold=0.5, min_area=400)
+    assert (m.true_positives, m.false_positives) == (1, 0)
+    big = [(np.array([[100, 100, 130, 130]]), np.array([0.9]))]
+    assert evaluate_detections(big, [FrameTruth(np.zeros((0, 4)))], min_area=400).false_positives == 1
     empty = evaluate_detections([(np.zeros((0, 4)), np.zeros(0))], [FrameTruth(np.zeros((0, 4)))])
     assert empty.precision == 1.0 and empty.recall == 1.0
 

@@ -169,3 +169,8 @@ def test_distance_threshold_given_tabled_or_calibrated_on_train():
     assert source == "calibrated on the train split" and 0 < D < 20
     with pytest.raises(FiascoError, match="no default D for backbone resnet18"):
         choose_distance_threshold(FSCILSettings(backbone="resnet18"))
+
+
+def test_run_fscil_rejects_more_ways_than_classes():
+    with pytest.raises(FiascoError, match=r"ways \(7\) exceeds the number of classes \(6\)"):
+        run_fscil(_blobs(), {"memo": lambda rs: _Memorise()}, ways=7, shots=2, seeds=[0], progress=False)

@@ -182,3 +182,11 @@ def test_field_step_cost_is_small():
         obstacle_force(0.3, d, angles, 4.0, 0.45, 0.3)
     per = (time.perf_counter() - t0) / reps
     assert per < 2e-3  # loose bound for a shared machine; the benchmark records the real figure
+
+
+def test_class_force_values_lookup():
+    from fiasco_sim.navigation.potential_field import class_force_values
+
+    np.testing.assert_array_equal(class_force_values([3, 1, 7, 1], {1: -20.0, 3: 5.0}), [5.0, -20.0, 0.0, -20.0])
+    assert class_force_values([], {1: 2.0}).size == 0
+    np.testing.assert_array_equal(class_force_values([2], {}, default=-1.0), [-1.0])

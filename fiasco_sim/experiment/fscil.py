@@ -188,6 +188,8 @@ def run_fscil(features: FeatureSplits, learners: Mapping[str, LearnerFactory], *
     from tqdm.auto import tqdm
 
     classes = np.unique(features.y_train)
+    if ways > classes.size:
+        raise FiascoError(f"ways ({ways}) exceeds the number of classes ({classes.size})")
     missing = np.setdiff1d(classes, np.unique(features.y_test))
     if missing.size:
         raise FiascoError(f"classes {missing[:5].tolist()} have training but no test examples")

@@ -78,14 +78,17 @@ def cost_figure(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
         fig, ax = plt.subplots(figsize=(5.0, 3.2))
         xlabel = "update"
         for learner, group in sorted(by_learner.items()):
-            n = min(len(r["timings"]["train_times_s"]) for r in group)
-            times = np.asarray([r["timings"]["train_times_s"][:n] for r in group], dtype=float)
-            x = np.asarray([u["x"] for u in group[0]["updates"][:n]], dtype=float)
+            # runs update only after blocks that brought data, so pool updates by their x
+            points: dict[float, list[float]] = {}
+            for r in group:
+                for u, t in zip(r["updates"], r["timings"]["train_times_s"], strict=False):
+                    points.setdefault(round(float(u["x"]), 3), []).append(float(t))
+            x = np.asarray(sorted(points), dtype=float)
+            mean = np.asarray([np.mean(points[k]) for k in sorted(points)])
+            std = np.asarray([np.std(points[k], ddof=1) if len(points[k]) > 1 else 0.0 for k in sorted(points)])
             xs, xlabel = _x_axis(group, x)
-            mean = times.mean(axis=0)
-            std = times.std(axis=0, ddof=1) if len(group) > 1 else np.zeros_like(mean)
             name = {"fiasco": "FIASco", "svm": "batch SVM"}.get(learner, learner)
-            (line,) = ax.plot(xs, mean, lw=1.4, label=f"{name} (n={len(group)})")
+            (line,) = ax.plot(xs, mean, lw=1.4, marker=".", ms=3, label=f"{name} ({len(group)} runs)")
             ax.fill_between(xs, np.maximum(mean - std, 0), mean + std, color=line.get_color(), alpha=0.18, lw=0)
         ax.set_xlabel(xlabel)
         ax.set_ylabel("train time per update (s)")

@@ -12,7 +12,8 @@ One request:
    ``wanted(pred) / max(distance, d_close)`` with ``wanted = 1 - rank / n_classes`` (1 for the
    top of the ACS ordering) — containers already fetched in the last request are skipped;
 5. **drive** there (only the chosen container is given to the navigator, as the target),
-   **point** at it, receive its **true label and** ``request_examples`` examples.
+   **point** at it (then lower the arm), receive its **true label and**
+   ``request_examples`` examples.
 
 The learner is updated after every request and evaluated at the start and every
 ``eval_every`` requests (and after the last). A search that finds nothing relocates again
@@ -65,8 +66,12 @@ def run_request(ep: Episode) -> EpisodeLog:
             if not arrived:
                 arrivals_missed += 1
             else:
-                item_xyz = env.container_point(container)
-                env.sim.point_at(item_xyz, instant=True)
+                # point (shown in the video), then lower the arm before moving again: an arm left
+                # raised sweeps through tables and items on the next turn
+                side = env.sim.point_at(env.container_point(container), instant=True)
+                ep.frame(log, ordering, force=True)
+                x, y, _ = env.true_pose()
+                env.sim.point_at((x, y, -50.0), arm=side, instant=True)
                 cls = int(classes[container])
                 X = ep.instances.examples(env, container, cls, proto.request_examples)
                 log.count_examples(ep.class_name(cls), X.shape[0])

@@ -6,7 +6,12 @@ Entry point: :class:`~fiasco_sim.navigation.navigator.Navigator` (modes ``potent
 """
 
 from fiasco_sim.navigation.config import NavigationConfig
-from fiasco_sim.navigation.navigator import NavCommand, Navigator, Observation, items_in_odometry_frame
+from fiasco_sim.navigation.navigator import (
+    NavCommand,
+    Navigator,
+    Observation,
+    items_in_odometry_frame,
+)
 from fiasco_sim.navigation.potential_field import FORCE_TABLES, quartile_forces
 from fiasco_sim.navigation.prior_map import PriorMap
 

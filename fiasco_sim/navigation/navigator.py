@@ -140,6 +140,11 @@ class Navigator:
         self.counters = {"escapes": 0, "plans": 0, "plan_failures": 0, "replans_stuck": 0,
                          "safety_stops": 0, "arrivals": 0}
         self._started = False
+        if config.mode == "ompl" or (config.mode == "hybrid" and config.hybrid_planner == "ompl"):
+            from fiasco_sim.navigation.ompl_planner import seed_ompl
+
+            # effective only if OMPL has not drawn a random number yet in this process
+            seed_ompl(int(rng.integers(2**31 - 1)))
         self._reset_plan_state()
 
     # ----------------------------------------------------------------- setup

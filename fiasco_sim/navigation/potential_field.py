@@ -73,8 +73,18 @@ def quartile_forces(ordering: Sequence[int] | np.ndarray, table: str | Sequence[
 
 def class_force_values(classes: np.ndarray, forces: Mapping[int, float], default: float = 0.0) -> np.ndarray:
     """Force value of each item from its class id (classes not in ``forces`` get ``default``)."""
-    classes = np.asarray(classes).ravel()
-    return np.array([forces.get(int(c), default) for c in classes], dtype=np.float64)
+    classes = np.asarray(classes).ravel().astype(np.int64)
+    out = np.full(classes.shape, float(default))
+    if not forces or classes.size == 0:
+        return out
+    keys = np.fromiter(forces.keys(), dtype=np.int64, count=len(forces))
+    vals = np.fromiter(forces.values(), dtype=np.float64, count=len(forces))
+    order = np.argsort(keys)
+    keys, vals = keys[order], vals[order]
+    pos = np.clip(np.searchsorted(keys, classes), 0, keys.size - 1)
+    found = keys[pos] == classes
+    out[found] = vals[pos[found]]
+    return out
 
 
 def item_force(

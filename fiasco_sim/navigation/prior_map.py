@@ -57,6 +57,7 @@ class PriorMap:
         self._grids: dict[tuple[float, float], Any] = {}
         self._cos = np.cos(self.boxes[:, 4])
         self._sin = np.sin(self.boxes[:, 4])
+        self._radius = np.hypot(self.boxes[:, 2], self.boxes[:, 3])
 
     def __len__(self) -> int:
         return self.boxes.shape[0]
@@ -86,17 +87,22 @@ class PriorMap:
         if len(self) == 0 or angles.size == 0:
             return out
         x, y, yaw = (float(v) for v in pose[:3])
+        # only boxes that can be within range (centre distance minus half diagonal)
+        near = np.hypot(self.boxes[:, 0] - x, self.boxes[:, 1] - y) - self._radius < max_range
+        if not near.any():
+            return out
+        boxes, cos_b, sin_b = self.boxes[near], self._cos[near], self._sin[near]
         world = yaw + angles
         dx, dy = np.cos(world)[:, None], np.sin(world)[:, None]
-        ox = (x - self.boxes[:, 0]) * self._cos + (y - self.boxes[:, 1]) * self._sin
-        oy = -(x - self.boxes[:, 0]) * self._sin + (y - self.boxes[:, 1]) * self._cos
+        ox = (x - boxes[:, 0]) * cos_b + (y - boxes[:, 1]) * sin_b
+        oy = -(x - boxes[:, 0]) * sin_b + (y - boxes[:, 1]) * cos_b
         # beam direction in each box frame: (beams, boxes)
-        lx = dx * self._cos + dy * self._sin
-        ly = -dx * self._sin + dy * self._cos
+        lx = dx * cos_b + dy * sin_b
+        ly = -dx * sin_b + dy * cos_b
         tiny = 1e-12
         lx = np.where(np.abs(lx) < tiny, tiny, lx)
         ly = np.where(np.abs(ly) < tiny, tiny, ly)
-        hx, hy = self.boxes[:, 2], self.boxes[:, 3]
+        hx, hy = boxes[:, 2], boxes[:, 3]
         t1x, t2x = (-hx - ox) / lx, (hx - ox) / lx
         t1y, t2y = (-hy - oy) / ly, (hy - oy) / ly
         tmin = np.maximum(np.minimum(t1x, t2x), np.minimum(t1y, t2y))

@@ -38,10 +38,12 @@ DEFAULT_BACKBONE = "mobilenet_v2"
 
 #: FIASco's distance threshold D per backbone, in feature units, calibrated by
 #: ``scripts/calibrate_thresholds.py`` on held-out parts of the Grocery Store *train* split
-#: (docs/perception.md). ``resnet34`` keeps the paper's value (its weights are not available
-#: here to calibrate); backbones missing from the table are calibrated on the fly.
+#: (docs/perception.md; both equal 1.0 x the median same-class nearest-neighbour distance).
+#: ``resnet34`` keeps the paper's value (its weights are not available here to calibrate);
+#: backbones missing from the table are calibrated on the fly by their callers.
 DEFAULT_DISTANCE_THRESHOLD: dict[str, float] = {
     "mobilenet_v2": 10.19,
+    "efficientnet_lite0": 8.96,
     "resnet34": 15.0,
 }
 
@@ -49,6 +51,7 @@ DEFAULT_DISTANCE_THRESHOLD: dict[str, float] = {
 #: features are spread differently from real photos.
 PROCEDURAL_DISTANCE_THRESHOLD: dict[str, float] = {
     "mobilenet_v2": 6.41,
+    "efficientnet_lite0": 8.56,
 }
 
 

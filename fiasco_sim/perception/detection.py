@@ -8,7 +8,9 @@ segmentation render) a detection also names the item it hits.
 Metrics follow PASCAL VOC: detections are matched greedily by score to the unmatched
 ground-truth box of highest IoU (≥ the threshold); ground truth flagged ``ignore`` (e.g. items
 covering fewer than 400 pixels) neither counts as missed nor turns a detection that hits it
-into a false positive. AP is the area under the all-point interpolated precision/recall curve.
+into a false positive. As in COCO's area-range evaluation, an unmatched detection whose box is
+smaller than ``min_area`` is ignored too (it is about an object outside the evaluated size
+range). AP is the area under the all-point interpolated precision/recall curve.
 """
 
 from __future__ import annotations
@@ -187,13 +189,17 @@ class DetectionMetrics:
 
 
 def match_frame(
-    det_boxes: np.ndarray, det_scores: np.ndarray, truth: FrameTruth, iou_threshold: float
+    det_boxes: np.ndarray, det_scores: np.ndarray, truth: FrameTruth, iou_threshold: float,
+    min_area: float = 0.0,
 ) -> np.ndarray:
-    """Per detection: 1 true positive, 0 false positive, -1 ignored (hit an ignored truth box)."""
+    """Per detection: 1 true positive, 0 false positive, -1 ignored (hit an ignored truth box,
+    or unmatched with a box smaller than ``min_area``)."""
     det_boxes = as_boxes(det_boxes)
     order = np.argsort(-np.asarray(det_scores, dtype=np.float64), kind="stable")
     result = np.zeros(len(det_boxes), dtype=np.int8)
+    small = box_area(det_boxes) < min_area if len(det_boxes) else np.zeros(0, dtype=bool)
     if len(truth.boxes) == 0:
+        result[small] = -1
         return result
     iou = box_iou(det_boxes, truth.boxes)
     taken = np.zeros(len(truth.boxes), dtype=bool)
@@ -205,7 +211,7 @@ def match_frame(
             taken[j] = True
             result[i] = 1
             continue
-        if np.any((iou[i] >= iou_threshold) & truth.ignore):
+        if np.any((iou[i] >= iou_threshold) & truth.ignore) or small[i]:
             result[i] = -1
     return result
 
@@ -232,11 +238,14 @@ def evaluate_detections(
     truths: Sequence[FrameTruth],
     iou_threshold: float = 0.5,
     score_threshold: float = 0.5,
+    min_area: float = 0.0,
 ) -> DetectionMetrics:
     """Precision/recall (detections scoring ≥ ``score_threshold``) and AP over a set of frames.
 
     ``predictions[k]`` is ``(boxes (n, 4), scores (n,))`` of frame ``k``; ``truths[k]`` its
-    ground truth. Precision is 1 when nothing is detected, recall 1 when there is nothing to find.
+    ground truth. Unmatched detections with box area under ``min_area`` are ignored (see the
+    module docstring). Precision is 1 when nothing is detected, recall 1 when there is nothing
+    to find.
     """
     if len(predictions) != len(truths):
         raise FiascoError(f"got predictions for {len(predictions)} frames but truth for {len(truths)}")
@@ -247,7 +256,7 @@ def evaluate_detections(
         boxes = as_boxes(boxes)
         if len(scores) != len(boxes):
             raise FiascoError(f"a frame has {len(boxes)} boxes but {len(scores)} scores")
-        m = match_frame(boxes, scores, truth, iou_threshold)
+        m = match_frame(boxes, scores, truth, iou_threshold, min_area)
         counted = m >= 0
         all_scores.append(scores[counted])
         all_tp.append(m[counted].astype(np.float64))

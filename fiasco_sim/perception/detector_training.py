@@ -460,7 +460,8 @@ def detector_metrics(detector: GridDetector, dataset: DetectorDataset, *, batch_
             groups.setdefault(f"{parts[0]}/{parts[1]}", []).append(i)
     out: dict[str, Any] = {}
     for name, idx in groups.items():
-        m = evaluate_detections([preds[i] for i in idx], [truths[i] for i in idx], iou_threshold, thr)
+        m = evaluate_detections([preds[i] for i in idx], [truths[i] for i in idx], iou_threshold, thr,
+                                min_area=MIN_COUNTED_PIXELS)
         out[name] = {**m.as_dict(), "frames": len(idx)}
     return out
 
@@ -476,7 +477,7 @@ def choose_score_threshold(detector: GridDetector, dataset: DetectorDataset, *, 
     truths = [FrameTruth(b, g) for b, g in zip(dataset.boxes, dataset.ignore, strict=True)]
     best_f1, best_thr = -1.0, 0.5
     for thr in np.arange(0.05, 0.951, 0.05):
-        m = evaluate_detections(preds, truths, 0.5, float(thr))
+        m = evaluate_detections(preds, truths, 0.5, float(thr), min_area=MIN_COUNTED_PIXELS)
         if m.precision >= min_precision and m.n_detections:
             return round(float(thr), 2)
         f1 = 2 * m.precision * m.recall / max(m.precision + m.recall, 1e-9)
