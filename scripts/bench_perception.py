@@ -62,8 +62,8 @@ def main(argv: list[str] | None = None) -> int:
         backbone.extract(crops_pool, batch_size=32)
         return (time.perf_counter() - t) / len(crops_pool) * 1000
 
-    from fiasco_sim.sim.robot_sim import RobotSim
     from fiasco_sim.perception.detector_training import aim_head, sample_view
+    from fiasco_sim.sim.robot_sim import RobotSim
     from fiasco_sim.world.scene import build_scene
 
     scene = build_scene(SceneSpec(layout, source, 11, 11).world_config(), seed=11)

@@ -139,7 +139,11 @@ def _synthetic(n: int, seed: int) -> tuple[np.ndarray, list[np.ndarray]]:
 
 
 def test_training_loop_learns_rectangles() -> None:
-    from fiasco_sim.perception.detector_training import DetectorDataset, TrainConfig, train_grid_detector
+    from fiasco_sim.perception.detector_training import (
+        DetectorDataset,
+        TrainConfig,
+        train_grid_detector,
+    )
 
     frames, boxes = _synthetic(96, 0)
     det, hist = train_grid_detector(

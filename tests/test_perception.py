@@ -119,7 +119,11 @@ def test_approach_crops_are_nonempty_and_features_have_backbone_dim(calibration_
 def test_camera_test_views_are_seeded_and_of_test_items(tmp_path) -> None:
     from fiasco_sim.perception.backbones import load_backbone
     from fiasco_sim.perception.crop_cache import CropFeatureCache
-    from fiasco_sim.perception.test_views import TestViewConfig, cached_view_features, camera_test_views
+    from fiasco_sim.perception.test_views import (
+        TestViewConfig,
+        cached_view_features,
+        camera_test_views,
+    )
     from fiasco_sim.sim.robot_sim import RobotSim
     from fiasco_sim.world.scene import build_scene
 

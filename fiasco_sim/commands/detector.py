@@ -124,7 +124,11 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def run_eval(args: argparse.Namespace) -> int:
-    from fiasco_sim.perception.detector_training import default_scene_specs, detector_metrics, render_dataset
+    from fiasco_sim.perception.detector_training import (
+        default_scene_specs,
+        detector_metrics,
+        render_dataset,
+    )
     from fiasco_sim.perception.grid_detector import GridDetector, torch_threads
     from fiasco_sim.storage import write_json
 

@@ -248,13 +248,14 @@ def plot_curves(path: Path, rows: Sequence[Mapping[str, Any]], title: str) -> No
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
-    for name in dict.fromkeys(r["learner"] for r in rows):
+    styles = ("-", "--", ":", "-.")
+    for k, name in enumerate(dict.fromkeys(r["learner"] for r in rows)):
         mine = [r for r in rows if r["learner"] == name]
         seen = sorted({r["n_classes_seen"] for r in mine})
         acc = np.array([[r["accuracy"] for r in mine if r["n_classes_seen"] == s] for s in seen], dtype=float)
         mean = 100 * acc.mean(1)
         std = 100 * acc.std(1, ddof=1) if acc.shape[1] > 1 else np.zeros_like(mean)
-        ax.plot(seen, mean, marker="o", ms=3, label=LEARNER_LABELS.get(name, name))
+        ax.plot(seen, mean, styles[k % len(styles)], marker="o", ms=3, label=LEARNER_LABELS.get(name, name))
         ax.fill_between(seen, mean - std, mean + std, alpha=0.2)
     ax.set_xlabel("classes seen")
     ax.set_ylabel("test accuracy on seen classes (%)")

@@ -100,12 +100,12 @@ class EpisodeLog:
 
     def add_point(self, x: float, accuracy: float) -> None:
         """Append one evaluation to the accuracy curve."""
-        self.curve_x.append(float(x))
+        self.curve_x.append(round(float(x), 6))  # simulated time carries float step noise
         self.curve_accuracy.append(float(accuracy))
 
     def add_update(self, x: float, n_new: int, n_total: int, train_time_s: float, **info: Any) -> None:
         """Record one learner update (its wall time goes under ``timings``)."""
-        self.updates.append({"x": float(x), "n_new": int(n_new), "n_total": int(n_total), **info})
+        self.updates.append({"x": round(float(x), 6), "n_new": int(n_new), "n_total": int(n_total), **info})
         self.train_times_s.append(float(train_time_s))
 
     def count_examples(self, class_name: str, n: int) -> None:

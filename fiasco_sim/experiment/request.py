@@ -4,7 +4,7 @@ One request:
 
 1. **relocate** — turn once in place recording range scans, build the occupancy grid, pick a
    random known-free end location 1.5–4 m away (seeded) and drive there with the navigator;
-2. **search** — sweep the head camera (pan angles ``SEARCH_PANS``), render, detect items
+2. **search** — sweep the head camera (``SEARCH_PANS`` x ``SEARCH_TILTS``), render, detect items
    (the oracle detector on the segmentation render in ``dataset`` mode; the configured
    detector on the RGB frame in ``camera`` mode);
 3. **classify** each detected container with the current learner;
@@ -30,7 +30,7 @@ from fiasco_sim.experiment.episode import Episode
 from fiasco_sim.experiment.record import EpisodeLog
 
 SEARCH_PANS = (-1.2, -0.6, 0.0, 0.6, 1.2)
-SEARCH_TILT = 0.35
+SEARCH_TILTS = (0.3, 0.6)  # items on tables 1.5-4 m away sit 0.2-0.6 rad below the horizon
 MAX_SEARCHES = 3
 
 
@@ -139,8 +139,8 @@ def _search_and_choose(ep: Episode, log: EpisodeLog, ordering: np.ndarray, posit
     """Sweep the head, detect and classify; the (container, predicted class) to fetch, if any."""
     env = ep.env
     seen: dict[int, tuple[int, float]] = {}  # container -> (predicted class, distance)
-    for pan in SEARCH_PANS:
-        env.sim.set_head(pan, SEARCH_TILT, instant=True)
+    for pan, tilt in ((p, t) for t in SEARCH_TILTS for p in SEARCH_PANS):
+        env.sim.set_head(pan, tilt, instant=True)
         frame = env.look(need_rgb=ep.instances.needs_rgb)
         shown = []
         for det in ep.detector.detect(frame.rgb, frame.item_map):

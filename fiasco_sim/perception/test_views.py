@@ -19,7 +19,14 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from fiasco_sim.errors import FiascoError
-from fiasco_sim.perception.crops import DEFAULT_PADDING, ApproachConfig, ItemViews, approach_crops, crop_features, view_item
+from fiasco_sim.perception.crops import (
+    DEFAULT_PADDING,
+    ApproachConfig,
+    ItemViews,
+    approach_crops,
+    crop_features,
+    view_item,
+)
 from fiasco_sim.seeding import derive_rng
 
 
@@ -194,9 +201,9 @@ def camera_svm_upper_bound(
 
     ``task`` is a loaded :class:`~fiasco_sim.task.Task`. Features go through the crop cache.
     """
+    from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
     from sklearn.svm import LinearSVC
-    from sklearn.pipeline import make_pipeline
 
     from fiasco_sim.sim.robot_sim import RobotSim
     from fiasco_sim.world.scene import build_scene

@@ -1,7 +1,7 @@
 <mujoco model="table">
   <!-- Lab table, 1.6 x 0.8 m, top surface at 0.75 m; four legs. Geom "cloth" is the optional
-       dark table cloth (as in the paper's real-robot lab): a box over the top that hangs 0.3 m
-       down the sides; the scene builder drops it when the task turns cloth off. Items stand on
+       dark table cloth (as in the paper's real-robot lab): a box over the top that hangs down
+       the sides to 0.15 m above the floor, low enough for the robot's range sensors (0.3 m); the scene builder drops it when the task turns cloth off. Items stand on
        the highest surface (cloth top 0.755 m, or table top 0.75 m). -->
   <compiler angle="degree"/>
   <worldbody>
@@ -13,7 +13,7 @@
       <geom name="leg_1" type="cylinder" size="0.025 0.355" pos="-0.74 0.34 0.355" rgba="0.3 0.3 0.3 1"/>
       <geom name="leg_2" type="cylinder" size="0.025 0.355" pos="0.74 -0.34 0.355" rgba="0.3 0.3 0.3 1"/>
       <geom name="leg_3" type="cylinder" size="0.025 0.355" pos="-0.74 -0.34 0.355" rgba="0.3 0.3 0.3 1"/>
-      <geom name="cloth" type="box" size="0.82 0.42 0.15" pos="0 0 0.605" rgba="0.07 0.07 0.09 1"/>
+      <geom name="cloth" type="box" size="0.82 0.42 0.3025" pos="0 0 0.4525" rgba="0.07 0.07 0.09 1"/>
     </body>
   </worldbody>
 </mujoco>
