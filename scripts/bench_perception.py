@@ -46,10 +46,13 @@ def main(argv: list[str] | None = None) -> int:
     frames = list(data.frames)
     boxes_per_frame = [len(detector.detect(f)) for f in frames]
 
+    cpu: dict[str, list[float]] = {"detector": [], "backbone": []}
+
     def time_detector() -> float:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         for f in frames:
             detector.detect(f)
+        cpu["detector"].append((time.process_time() - c) / len(frames) * 1000)
         return (time.perf_counter() - t) / len(frames) * 1000
 
     crops_pool = []
@@ -58,8 +61,9 @@ def main(argv: list[str] | None = None) -> int:
     crops_pool = (crops_pool * 4)[:64] if crops_pool else [np.zeros((40, 40, 3), np.uint8)] * 64
 
     def time_backbone() -> float:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         backbone.extract(crops_pool, batch_size=32)
+        cpu["backbone"].append((time.process_time() - c) / len(crops_pool) * 1000)
         return (time.perf_counter() - t) / len(crops_pool) * 1000
 
     from fiasco_sim.perception.detector_training import aim_head, sample_view
@@ -97,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         return (time.perf_counter() - t) / len(views) * 1000
 
     time_detector(), time_backbone()  # warm-up
+    cpu["detector"].clear()
+    cpu["backbone"].clear()
     det_ms = [time_detector() for _ in range(args.repeats)]
     bb_ms = [time_backbone() for _ in range(args.repeats)]
     render_ms = [time_render() for _ in range(args.repeats)]
@@ -108,7 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'measure':<36} {'median':>10} {'min':>10} {'max':>10}")
     rows = [
         ("grid detector ms/frame (320x240)", det_ms),
+        ("  detector CPU ms/frame (all threads)", cpu["detector"]),
         (f"backbone ms/crop (batch 32, {backbone.input_size}px)", bb_ms),
+        ("  backbone CPU ms/crop (all threads)", cpu["backbone"]),
         ("render rgb ms/frame (320x240)", render_ms),
         ("end to end crops/s", [c for c, _ in e2e]),
         ("end to end frames/s", [f for _, f in e2e]),

@@ -5,8 +5,8 @@ train split, accuracy on the official val and test splits (81 fine classes).
 
 Features go through the feature-bank cache, so a second run only refits the SVCs. The
 classifier is ``sklearn.svm.SVC(kernel="linear", C=1.0)`` on the raw pooled features.
-``efficientnet_lite0:tf`` is EfficientNet-Lite0 with the TensorFlow Lite input scaling
-(mean 127, std 128 per channel) instead of ImageNet mean/std, for comparison.
+``efficientnet_lite0:imagenet`` is EfficientNet-Lite0 with ImageNet mean/std instead of its
+own TensorFlow input scaling (mean 127, std 128 per channel), for comparison.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import time
 import numpy as np
 from sklearn.svm import SVC
 
-from fiasco_sim.perception.backbones import load_backbone
+from fiasco_sim.perception.backbones import IMAGENET_MEAN, IMAGENET_STD, load_backbone
 from fiasco_sim.perception.feature_bank import feature_bank
 
 
@@ -46,7 +46,7 @@ def imagenet_check(bb, val) -> tuple[int, float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--backbones", nargs="+", default=["mobilenet_v2", "efficientnet_lite0", "efficientnet_lite0:tf"])
+    ap.add_argument("--backbones", nargs="+", default=["mobilenet_v2", "efficientnet_lite0", "efficientnet_lite0:imagenet"])
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--grocery-root", default=None, help="default: $FIASCO_GROCERY_ROOT")
     ap.add_argument("--splits", nargs="+", default=["val", "test"], choices=["val", "test"],
@@ -57,8 +57,8 @@ def main() -> None:
     for spec_name in args.backbones:
         name, _, variant = spec_name.partition(":")
         bb = load_backbone(name, threads=args.threads)
-        if variant == "tf":
-            bb.spec = dataclasses.replace(bb.spec, mean=(127 / 255,) * 3, std=(128 / 255,) * 3)
+        if variant == "imagenet":
+            bb.spec = dataclasses.replace(bb.spec, mean=IMAGENET_MEAN, std=IMAGENET_STD)
         t0 = time.perf_counter()
         feats = {s: feature_bank(ds, bb, progress=True) for s, ds in splits.items()}
         t_feat = time.perf_counter() - t0

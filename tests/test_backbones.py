@@ -141,6 +141,9 @@ def test_batch_size_does_not_change_features(name, mobilenet):
 def test_efficientnet_lite0_loads_its_package_weights():
     bb = load_backbone("efficientnet_lite0", threads=1)
     assert bb.weights_hash.startswith("57934424") and bb.dim == 1280
+    # its TensorFlow input scaling (x - 127) / 128, not ImageNet mean/std (docs/perception.md)
+    assert bb.preprocessing["mean"] == [127 / 255] * 3 and bb.preprocessing["std"] == [128 / 255] * 3
+    assert load_backbone("mobilenet_v2", threads=1).preprocessing["mean"] == [0.485, 0.456, 0.406]
 
 
 class _Source:

@@ -83,20 +83,30 @@ def test_oracle_boxes_lie_inside_projected_boxes_in_a_store_scene() -> None:
         assert best > 0.5
 
 
-def test_shipped_detector_finds_items_in_a_rendered_frame(calibration_sim) -> None:
-    sim = calibration_sim
-    sim.set_pose(-1.0, 0.0, math.pi)
-    aim_head(sim, (-1.8, 0.0, 0.8))
-    rgb = sim.render_head(320, 240, "rgb")
-    seg = sim.item_mask(sim.render_head(320, 240, "segmentation"))
+def test_shipped_detector_finds_items_in_a_rendered_frame() -> None:
+    from fiasco_sim.perception.detector_training import sample_view
+    from fiasco_sim.sim.robot_sim import RobotSim
+    from fiasco_sim.world.scene import build_scene
+
+    # A held-out scene (layout seed and class appearances never trained on).
+    scene = build_scene(SceneSpec("store", "procedural", 100, 7).world_config(), seed=100)
     detector = make_detector("grid", threads=1)
-    dets = detector.detect(rgb, seg)
-    hits = {d.item_id for d in dets if d.item_id is not None}
-    assert len(hits) >= 3, dets  # four well separated boxes on a table
-    truth = {d.item_id: d.box for d in OracleDetector().detect(None, seg)}
-    for d in dets:
-        if d.item_id in truth:
-            assert box_iou([d.box], [truth[d.item_id]])[0, 0] > 0.4
+    rng = np.random.default_rng(5)
+    n_hits = n_dets = n_big = 0
+    with RobotSim(scene) as sim:
+        for _ in range(3):
+            pose, target, _ = sample_view(scene, rng)
+            sim.set_pose(*pose)
+            aim_head(sim, target)
+            rgb = sim.render_head(320, 240, "rgb")
+            seg = sim.item_mask(sim.render_head(320, 240, "segmentation"))
+            dets = detector.detect(rgb, seg)
+            truth = {d.item_id: d.box for d in OracleDetector(min_pixels=400).detect(None, seg)}
+            n_big += len(truth)
+            n_dets += len(dets)
+            n_hits += sum(1 for d in dets if d.item_id in truth and box_iou([d.box], [truth[d.item_id]])[0, 0] >= 0.5)
+    assert n_big >= 3
+    assert n_hits >= 0.6 * n_big, (n_hits, n_big, n_dets)
 
 
 def test_approach_crops_are_nonempty_and_features_have_backbone_dim(calibration_sim) -> None:

@@ -22,7 +22,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     sub = p.add_subparsers(dest="detector_command", metavar="ACTION")
     t = sub.add_parser("train", help="render auto-labelled frames and train the grid detector")
     t.add_argument("--frames", type=int, default=1200, help="training frames over all scenes (default 1200)")
-    t.add_argument("--epochs", type=int, default=14, help="training epochs (default 14)")
+    t.add_argument("--epochs", type=int, default=20, help="training epochs (default 20)")
     t.add_argument("--batch-size", type=int, default=16, help="frames per batch (default 16)")
     t.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (default 3e-3)")
     t.add_argument("--seed", type=int, default=0, help="seed of frames, initialisation and batches (default 0)")

@@ -30,13 +30,16 @@ class Frame:
 class SimEnvironment:
     """Wraps a :class:`~fiasco_sim.sim.RobotSim` for the protocols (drive, sense, containers)."""
 
-    def __init__(self, sim: Any) -> None:
+    def __init__(self, sim: Any, scene: Any = None) -> None:
+        """``scene`` (the world scene ``sim`` was built from) gives the navigator its prior
+        map of walls and furniture; without it the navigator has only its range scans."""
         import mujoco
 
         import fiasco_sim.gl  # noqa: F401  (before mujoco)
 
         self._sensor_bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.sim = sim
+        self.scene = scene
         if not sim.items:
             raise FiascoError("the scene has no items: an episode needs containers to visit")
         positions3 = sim.item_positions()
@@ -54,6 +57,14 @@ class SimEnvironment:
         self._container_of_item = {iid: c for c, ids in enumerate(self.container_item_ids) for iid in ids}
         self.control_dt = float(sim.config.control_period)
         self._timestep = float(sim.model.opt.timestep)
+
+    def prior_map(self) -> Any:
+        """The scene's walls and furniture as a navigation ``PriorMap`` (None without a scene)."""
+        if self.scene is None:
+            return None
+        from fiasco_sim.navigation.prior_map import PriorMap
+
+        return PriorMap(list(self.scene.walls) + list(self.scene.furniture), bounds=self.scene.bounds)
 
     # ---------------------------------------------------------------- containers
     def container_positions(self) -> np.ndarray:

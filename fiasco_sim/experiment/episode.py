@@ -45,7 +45,9 @@ class Episode:
         from fiasco_sim.navigation.navigator import Navigator
 
         if self.navigator is None:
-            self.navigator = Navigator(self.navigation, self.rng("navigation"))
+            prior = getattr(self.env, "prior_map", None)
+            self.navigator = Navigator(self.navigation, self.rng("navigation"),
+                                       prior_map=prior() if callable(prior) else None)
         if self.detector is None:
             from fiasco_sim.perception.detection import make_detector
 

@@ -27,6 +27,8 @@ def run_interval(ep: Episode) -> EpisodeLog:
     classes = env.container_classes()
     d_far, d_close = ep.navigation.d_far, ep.navigation.d_close
     lo, hi = proto.container_examples
+    visited: set[int] = set()
+    collections = 0
 
     ep.initial_training(log)  # before the reset: camera mode renders the initial views
     env.reset()
@@ -55,6 +57,8 @@ def run_interval(ep: Episode) -> EpisodeLog:
             for c in reached:
                 n = int(stock[c])
                 stock[c] = 0
+                visited.add(int(c))
+                collections += 1
                 cls = int(classes[c])
                 batch_X.append(ep.instances.examples(env, int(c), cls, n))
                 batch_y.append(np.full(n, cls, dtype=np.int64))
@@ -69,4 +73,7 @@ def run_interval(ep: Episode) -> EpisodeLog:
     log.sim_time_s = env.time
     log.collisions = env.collision_count()
     log.escapes, log.time_stuck_s = ep.navigation_counters()
+    log.extra["containers_visited"] = len(visited)
+    log.extra["container_collections"] = collections
+    log.extra["classes_collected"] = len({int(classes[c]) for c in visited})
     return log

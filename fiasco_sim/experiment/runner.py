@@ -159,7 +159,7 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
     sim = RobotSim(scene, run.task.sim, seed=run.seed)
     recorder = None
     try:
-        env = SimEnvironment(sim)
+        env = SimEnvironment(sim, scene=scene)
         if run.protocol.source == "dataset":
             instances = pool
         else:

@@ -32,6 +32,11 @@ class NavigationConfig:
     escape_time: float = 12.0
     escape_out_time: float = 6.0
     escape_exclusion_deg: float = 60.0
+    # escape legs follow A* paths on the map (prior map + recent scans) instead of straight
+    # lines; heading out goes escape_out_distance m from the start (0: d_far, where new items
+    # come into view)
+    escape_planned: bool = True
+    escape_out_distance: float = 0.0
     # occupancy grid / planners
     cell_size: float = 0.05
     robot_radius: float = 0.3
@@ -71,7 +76,7 @@ class NavigationConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"{p}{name}: must be a positive number, got {value!r}")
-        for name in ("repulsion_gain", "robot_radius", "planning_margin", "safety_distance"):
+        for name in ("repulsion_gain", "robot_radius", "planning_margin", "safety_distance", "escape_out_distance"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{p}{name}: must be a non-negative number, got {value!r}")

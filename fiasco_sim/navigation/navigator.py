@@ -135,9 +135,12 @@ class Navigator:
         self.escape = LocalMinimumEscape(
             config.escape_radius, config.escape_time, config.escape_out_time,
             math.radians(config.escape_exclusion_deg), rng,
+            planner=self._escape_plan if config.escape_planned else None,
+            out_distance=config.escape_out_distance or config.d_far,
+            speed=config.max_linear_speed, lookahead=config.lookahead,
         )
         self.stuck = StuckDetector(config.stuck_window, config.stuck_distance)
-        self.counters = {"escapes": 0, "plans": 0, "plan_failures": 0, "replans_stuck": 0,
+        self.counters = {"escapes": 0, "escape_plans": 0, "escape_plan_failures": 0, "plans": 0, "plan_failures": 0, "replans_stuck": 0,
                          "safety_stops": 0, "arrivals": 0}
         self._started = False
         if config.mode == "ompl" or (config.mode == "hybrid" and config.hybrid_planner == "ompl"):
@@ -244,6 +247,38 @@ class Navigator:
             path = np.vstack([start[None, :], path])
         return path
 
+    def _escape_plan(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray | None:
+        """A* path for an escape leg on the prior map's grid (or the recent scans' grid) plus
+        the recent scans, at ≥ 0.1 m cells; the goal snaps to the nearest free cell."""
+        cfg = self.config
+        cell = max(cfg.cell_size, 0.1)
+        radius = cfg.robot_radius + cfg.planning_margin
+        scans = list(self._memory)
+        if self.prior_map is not None and self.prior_map.bounds is not None:
+            grid = self.prior_map.grid(cell, radius)
+            for pose, d, a in scans[-10:]:
+                grid.integrate_scan(pose, d, a, cfg.scan_max_range)
+        elif scans:
+            grid = OccupancyGrid.from_scans(
+                scans, cell, radius, cfg.scan_max_range, center=start,
+                half_extent=max(cfg.d_far, cfg.scan_max_range) + 1.0, unknown_is_free=cfg.unknown_is_free)
+        else:
+            return None
+        self.counters["escape_plans"] += 1
+        xmin, ymin, xmax, ymax = grid.extent
+        goal = np.clip(np.asarray(goal, dtype=np.float64)[:2], [xmin + cell, ymin + cell], [xmax - cell, ymax - cell])
+        g = grid.nearest_free_cell(goal, max(cfg.d_far, 2.0))
+        s = grid.nearest_free_cell(start, 4.0 * cfg.robot_radius + cell)
+        path = None
+        if g is not None and s is not None:
+            s_world = grid.cell_to_world(s)
+            path = plan_astar(grid, s_world, grid.cell_to_world(g))
+            if path is not None and not np.allclose(s_world, start):
+                path = np.vstack([np.asarray(start, dtype=np.float64)[None, :2], path])
+        if path is None:
+            self.counters["escape_plan_failures"] += 1
+        return path
+
     def _goal_near(self, grid: OccupancyGrid, target: np.ndarray, robot: np.ndarray) -> np.ndarray | None:
         """Where to plan to for ``target``: the free cell nearest to it.
 
@@ -311,6 +346,8 @@ class Navigator:
         return target is not None and float(np.hypot(*(target[1] - obs.pose[:2]))) <= self.config.d_close
 
     def _step_field(self, obs: Observation, target) -> NavCommand:
+        if self.config.mode == "potential_field":
+            self._memory.append((obs.pose.copy(), obs.scan_distances.copy(), obs.scan_angles.copy()))
         f_items, f_obs = self._field_forces(obs)
         chosen = self._target_or_choice(obs, target)
         direction = self.escape.update(obs.pose[:2], obs.time)
@@ -323,7 +360,8 @@ class Navigator:
         vx, vy, wz = self._drive(force, obs.pose[2])
         return NavCommand(vx, vy, wz, "escape" if direction is not None else "field",
                           None if chosen is None else chosen[0], None if chosen is None else chosen[1],
-                          self._arrived(obs, chosen), f_items, f_obs, None, self.escape.state.phase)
+                          self._arrived(obs, chosen), f_items, f_obs,
+                          self.escape.path if direction is not None else None, self.escape.state.phase)
 
     def _follow(self, obs: Observation, state: str) -> tuple[NavCommand, bool]:
         """Follow the current path; returns the command and whether following has ended."""

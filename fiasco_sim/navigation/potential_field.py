@@ -11,7 +11,7 @@ the robot's own position (no direction) contributes nothing.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -155,6 +155,10 @@ class EscapeState:
     count: int = 0
 
 
+#: Plans a world path (n, 2) from a start to (near) a goal, or returns None.
+EscapePlanner = Callable[[np.ndarray, np.ndarray], "np.ndarray | None"]
+
+
 class LocalMinimumEscape:
     """Detects a local minimum and drives the escape manoeuvre (DESIGN.md §3.5).
 
@@ -163,6 +167,12 @@ class LocalMinimumEscape:
     returns to the start point, then heads out for ``out_time`` seconds in a random direction
     at least ``exclusion`` radians away from the direction in which it had left the start
     towards the minimum. Draws only from the generator it was given.
+
+    With a ``planner`` (the navigator's A* on its map) both legs follow planned paths instead
+    of straight lines, so walls and building corners between the minimum and the start do not
+    trap the return: the return follows a path to the start, and heading out follows a path
+    to (the free point nearest) ``start + out_distance · (cos h, sin h)``, ending at its end or
+    after a length-based timeout. Where the planner finds no path the leg is the straight line.
     """
 
     def __init__(
@@ -173,6 +183,10 @@ class LocalMinimumEscape:
         exclusion: float,
         rng: np.random.Generator,
         return_timeout: float = 60.0,
+        planner: EscapePlanner | None = None,
+        out_distance: float = 0.0,
+        speed: float = 0.5,
+        lookahead: float = 0.35,
     ) -> None:
         self.radius = float(radius)
         self.limit = float(limit)
@@ -180,19 +194,51 @@ class LocalMinimumEscape:
         self.exclusion = float(exclusion)
         self.return_timeout = float(return_timeout)
         self.rng = rng
+        self.planner = planner
+        self.out_distance = float(out_distance)
+        self.speed = float(speed)
+        self.lookahead = float(lookahead)
         self.start = np.zeros(2)
         self.state = EscapeState()
+        self.path: np.ndarray | None = None
+        self._follower = None
+        self._deadline = math.inf
 
     def reset(self, start: np.ndarray, time: float = 0.0) -> None:
         """Forget everything; ``start`` is the point escapes return to."""
         self.start = np.asarray(start, dtype=np.float64)[:2].copy()
         self.state = EscapeState(anchor=self.start.copy(), anchor_time=float(time))
+        self._clear_path()
+
+    def _clear_path(self) -> None:
+        self.path, self._follower, self._deadline = None, None, math.inf
 
     def _new_heading(self, came_from: float | None) -> float:
         if came_from is None:
             return float(self.rng.uniform(-math.pi, math.pi))
         width = 2.0 * math.pi - 2.0 * self.exclusion
         return float(_wrap(came_from + self.exclusion + self.rng.uniform(0.0, width)))
+
+    def _plan_leg(self, pos: np.ndarray, goal: np.ndarray, time: float, min_time: float) -> None:
+        """Plan pos → goal with the planner (if any); the leg ends after its timeout."""
+        from fiasco_sim.navigation.path_following import PathFollower
+
+        self._clear_path()
+        path = None if self.planner is None else self.planner(pos, goal)
+        if path is None or len(path) < 2:
+            return
+        self.path = np.asarray(path, dtype=np.float64)
+        self._follower = PathFollower(self.path, self.speed, 1.0, self.lookahead, self.radius)
+        self._deadline = time + max(min_time, 2.0 * self._follower.length / max(self.speed, 1e-6) + 10.0)
+
+    def _path_direction(self, pos: np.ndarray) -> np.ndarray | None:
+        """Unit direction towards the lookahead point of the current path; None at its end."""
+        fc = self._follower.command((pos[0], pos[1], 0.0))
+        if fc.arrived:
+            return None
+        to = fc.lookahead_point - pos
+        norm = float(np.hypot(*to))
+        return None if norm < 1e-9 else to / norm
 
     def update(self, position: np.ndarray, time: float) -> np.ndarray | None:
         """Advance the state; returns the unit direction to drive in, or None (use the field)."""
@@ -211,18 +257,34 @@ class LocalMinimumEscape:
             offset = pos - self.start
             st.came_from = float(math.atan2(offset[1], offset[0])) if np.hypot(*offset) > self.radius else st.heading
             st.phase, st.phase_start, st.count = "returning", float(time), st.count + 1
+            if np.hypot(*offset) > self.radius:
+                self._plan_leg(pos, self.start, time, self.return_timeout)
         if st.phase == "returning":
             offset = self.start - pos
             dist = float(np.hypot(*offset))
-            if dist > self.radius and time - st.phase_start < self.return_timeout:
+            if self._follower is not None:
+                if dist > self.radius and time < self._deadline:
+                    direction = self._path_direction(pos)
+                    if direction is not None:
+                        return direction
+            elif dist > self.radius and time - st.phase_start < self.return_timeout:
                 return offset / dist
             st.heading = self._new_heading(st.came_from)
             st.phase, st.phase_start = "heading_out", float(time)
+            self._clear_path()
+            if self.out_distance > 0:
+                goal = self.start + self.out_distance * np.array([math.cos(st.heading), math.sin(st.heading)])
+                self._plan_leg(pos, goal, time, self.out_time)
         if st.phase == "heading_out":
-            if time - st.phase_start < self.out_time:
+            if self._follower is not None:
+                direction = self._path_direction(pos) if time < self._deadline else None
+                if direction is not None:
+                    return direction
+            elif time - st.phase_start < self.out_time:
                 return np.array([math.cos(st.heading), math.sin(st.heading)])
             st.phase = "idle"
             st.anchor, st.anchor_time = pos.copy(), float(time)
+            self._clear_path()
         return None
 
 
