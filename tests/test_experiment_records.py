@@ -67,8 +67,8 @@ def test_learner_validation() -> None:
         from_mapping(LearnerConfig, {"backbone": "vgg"}, prefix="learner")
     with pytest.raises(ConfigError, match=r"learner\.acs: 'redistrict' needs the batch learner"):
         from_mapping(LearnerConfig, {"acs": "redistrict", "learner": "fiasco"}, prefix="learner")
-    with pytest.raises(ConfigError, match=r"learner\.acs: 'low_cluster_weight' needs FIASco"):
-        from_mapping(LearnerConfig, {"acs": "low_cluster_weight", "learner": "svm"}, prefix="learner")
+    # the batch SVM keeps a cluster space beside its data, so cluster strategies rank it too
+    assert from_mapping(LearnerConfig, {"acs": "low_cluster_weight", "learner": "svm"}, prefix="learner").acs == "low_cluster_weight"
     with pytest.raises(ConfigError, match=r"learner\.acs: unknown ACS strategy 'bogus'"):
         from_mapping(LearnerConfig, {"acs": "bogus"}, prefix="learner")
 

@@ -76,7 +76,7 @@ def test_same_seed_same_record(tmp_path) -> None:
     ["--set", "protocol.n_intervals=0"],
     ["--set", "navigation.mode=teleport"],
     ["--acs", "bogus"],
-    ["--acs", "low_cluster_weight", "--learner", "svm"],
+    ["--acs", "redistrict", "--learner", "fiasco"],
     ["--nav", "teleport"],
     ["--source", "telepathy"],
     ["--seed", "-1"],

@@ -124,9 +124,9 @@ class LearnerConfig:
                 f"{_key(prefix, 'acs')}: unknown ACS strategy {self.acs!r}; choose one of: {', '.join(names)}"
             )
         if not compatible(self.learner, self.acs):
-            need = "the batch learner (learner = \"svm\")" if self.acs == "redistrict" else \
-                "FIASco's cluster statistics (learner = \"fiasco\")"
-            raise ConfigError(f"{_key(prefix, 'acs')}: {self.acs!r} needs {need}")
+            raise ConfigError(
+                f"{_key(prefix, 'acs')}: {self.acs!r} needs the batch learner (learner = \"svm\")"
+            )
         if self.backbone is not None:
             from fiasco_sim.perception.backbones import BACKBONE_NAMES
 
@@ -137,15 +137,13 @@ class LearnerConfig:
                 )
 
 
-#: Strategies that read cluster statistics (FIASco only) and those that need stored data (SVM only).
-CLUSTER_STRATEGIES = ("low_cluster_weight", "low_cluster_variance", "high_cluster_variance")
+#: Strategies that need the stored data of the batch learner (SVM only). The cluster-statistic
+#: strategies work for both learners: the batch SVM keeps a cluster space beside its data.
 BATCH_STRATEGIES = ("redistrict",)
 
 
 def compatible(learner: str, acs: str) -> bool:
     """Whether ACS strategy ``acs`` can rank the classes of learner ``learner``."""
-    if acs in CLUSTER_STRATEGIES:
-        return learner == "fiasco"
     if acs in BATCH_STRATEGIES:
         return learner == "svm"
     return True

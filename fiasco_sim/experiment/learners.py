@@ -54,13 +54,17 @@ def _calibrated(cfg: LearnerConfig, instances: Any) -> float:
 
 
 def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str, instances: Any = None) -> Any:
-    """A fresh FIASco or batch-SVM learner; FIASco's pseudo-exemplar draws are seeded by ``seed``."""
+    """A fresh FIASco or batch-SVM learner; FIASco's pseudo-exemplar draws are seeded by ``seed``.
+
+    The batch SVM keeps an Agg-Var cluster space with the same D beside its stored data (it
+    does not change the SVM), so the cluster-statistic ACS strategies rank its classes too.
+    """
     from fiasco_sim.learning import BatchSVMClassifier, FIAScoClassifier
 
-    if cfg.learner == "svm":
-        return BatchSVMClassifier()
-    rs = int(derive_rng(seed, "learner", "fiasco").integers(2**31))
     D, _ = distance_threshold(cfg, dataset_family, instances)
+    if cfg.learner == "svm":
+        return BatchSVMClassifier(distance_threshold=D)
+    rs = int(derive_rng(seed, "learner", "fiasco").integers(2**31))
     return FIAScoClassifier(distance_threshold=D, n_pseudo=cfg.n_pseudo, random_state=rs)
 
 

@@ -72,7 +72,7 @@ def plan_runs(task: str, *, learners: Sequence[str], acs: Sequence[str], navs: S
               seeds: Sequence[int], sources: Sequence[str] = ("dataset",),
               overrides: Sequence[str] = ()) -> list[RunSpec]:
     """The grid, in a fixed order; learner/strategy pairs that cannot work are left out
-    (cluster-statistic strategies need FIASco, ``redistrict`` the batch SVM)."""
+    (``redistrict`` needs the batch SVM)."""
     from fiasco_sim.experiment.config import compatible
 
     if not seeds:
@@ -88,7 +88,7 @@ def plan_runs(task: str, *, learners: Sequence[str], acs: Sequence[str], navs: S
                         runs.append(RunSpec(task, learner, strategy, nav, int(seed), source, tuple(overrides)))
     if not runs:
         raise FiascoError("the sweep grid is empty: no learner/strategy pair is compatible "
-                          "(cluster strategies need fiasco, redistrict needs svm)")
+                          "(redistrict needs svm)")
     return runs
 
 
