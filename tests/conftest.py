@@ -8,15 +8,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("LP_NUM_THREADS", "1")
 os.environ.setdefault("FIASCO_THREADS", "1")
 
-try:  # torchvision (triton) must load before fiasco_sim.gl's EGL probe: the other order segfaults
-    import torchvision  # noqa: E402,F401
-except ImportError:  # pragma: no cover
-    pass
-import fiasco_sim.gl  # noqa: E402,F401  (chooses MUJOCO_GL before any test imports mujoco)
 from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
 
+import fiasco_sim.gl  # noqa: E402,F401  (chooses MUJOCO_GL before any test imports mujoco)
 from fiasco_sim.settings import GROCERY_ENV, grocery_root  # noqa: E402
 
 

@@ -77,19 +77,8 @@ def _section(task: Any, name: str, cls: type) -> Any:
     return value
 
 
-def preload_torch() -> None:
-    """Import torch and torchvision before anything creates an EGL context.
-
-    Importing torchvision after :mod:`fiasco_sim.gl`'s EGL probe (or a MuJoCo renderer) has
-    run segfaults inside triton's import (seen with torch 2.14 / Mesa EGL), and validating a
-    task already loads the world modules, so every entry point calls this first.
-    """
-    import torchvision  # noqa: F401
-
-
 def resolve(task: str | Path | None = None, overrides: Sequence[str] = ()) -> ResolvedRun:
     """Load and validate ``task`` (a name in ``tasks/`` or a path) with ``--set`` overrides."""
-    preload_torch()
     from fiasco_sim.navigation.config import NavigationConfig
     from fiasco_sim.task import load_task
 
@@ -136,7 +125,6 @@ def _gl_info() -> dict[str, Any]:
 def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: bool = False,
                 on_progress: Callable[[int, int, EpisodeLog], None] | None = None) -> dict[str, Any]:
     """Build and run the episode of ``run``; returns its record (not yet written)."""
-    preload_torch()
     from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.experiment.episode import Episode
     from fiasco_sim.experiment.features import dataset_family, dataset_instances, load_backbone_for

@@ -7,29 +7,18 @@ is labelled by hand. The loop itself works on any ``(uint8 frames, list of boxes
 
 Loss per frame batch: sigmoid focal loss on every cell's objectness (normalised by the number
 of positive cells) plus GIoU loss of the positive cells' boxes.
-
-torch's optimisers import ``torch._dynamo`` on first use, which imports triton (a GPU
-kernel compiler, unused on CPU); triton's bundled LLVM segfaults the process when Mesa's
-LLVM is already loaded (``fiasco_sim.gl``'s EGL probe or any GL context does that). So,
-unless triton is already imported, it is hidden from torch (``sys.modules["triton"] =
-None``, which torch reads as "not installed") before ``torch._dynamo`` is imported.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-if "triton" not in sys.modules:
-    sys.modules["triton"] = None  # type: ignore[assignment]  (see the module docstring)
-
 import numpy as np
 import torch
-import torch._dynamo  # noqa: F401,E402
 from torch.nn import functional as F
 from tqdm.auto import tqdm
 
