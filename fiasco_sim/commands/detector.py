@@ -21,8 +21,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     sub = p.add_subparsers(dest="detector_command", metavar="ACTION")
     t = sub.add_parser("train", help="render auto-labelled frames and train the grid detector")
-    t.add_argument("--frames", type=int, default=1200, help="training frames over all scenes (default 1200)")
-    t.add_argument("--epochs", type=int, default=20, help="training epochs (default 20)")
+    t.add_argument("--frames", type=int, default=2200, help="training frames over all scenes (default 2200)")
+    t.add_argument("--epochs", type=int, default=24, help="training epochs (default 24)")
     t.add_argument("--batch-size", type=int, default=16, help="frames per batch (default 16)")
     t.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (default 3e-3)")
     t.add_argument("--seed", type=int, default=0, help="seed of frames, initialisation and batches (default 0)")
@@ -80,7 +80,6 @@ def run_train(args: argparse.Namespace) -> int:
         train_grid_detector,
     )
     from fiasco_sim.perception.grid_detector import save_weights, torch_threads
-    from fiasco_sim.seeding import derive_rng
 
     if args.frames < 20 or args.epochs < 1:
         raise FiascoError(f"need --frames >= 20 and --epochs >= 1, got {args.frames}, {args.epochs}")
@@ -91,19 +90,27 @@ def run_train(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     specs = default_scene_specs("train", args.grocery_root)
     data = render_dataset(specs, args.frames, args.seed, grocery_root=args.grocery_root, progress=not args.no_progress)
+    # The score threshold is picked on frames of separate validation scenes (unseen layouts
+    # and class appearances, like the held-out ones; never the held-out scenes themselves).
+    val_specs = default_scene_specs("val", args.grocery_root)
+    val = render_dataset(val_specs, max(len(val_specs), args.frames // 8), args.seed, grocery_root=args.grocery_root,
+                         progress=not args.no_progress, min_label_pixels=1)
+    n_val = len(val)
+    train = data
     render_s = time.perf_counter() - start
-    order = derive_rng(args.seed, "detector", "split").permutation(len(data))
-    n_val = max(1, len(data) // 10)
-    val, train = data.subset(order[:n_val]), data.subset(order[n_val:])
     cfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed, threads=threads)
     det, history = train_grid_detector(train, train=cfg, progress=not args.no_progress, time_limit_s=args.time_limit)
+    det.box_voting = True
     with torch_threads(threads):
         thr = choose_score_threshold(det, val)
         det.score_threshold = thr
         val_metrics = detector_metrics(det, val)["all"]
     meta = {
         "score_threshold": thr,
+        "box_voting": True,
+        "nms_iou": det.iou_threshold,
         "scenes": [s.tag for s in specs],
+        "validation_scenes": [s.tag for s in val_specs],
         "frames": len(train),
         "validation_frames": n_val,
         "seed": args.seed,
@@ -117,7 +124,7 @@ def run_train(args: argparse.Namespace) -> int:
     digest = save_weights(out, det.net, det.config, meta)
     print(f"rendered {len(data)} frames of {len(specs)} scenes in {render_s:.0f} s; trained "
           f"{len(history['epochs'])} epochs in {history['seconds']:.0f} s")
-    print(f"score threshold {thr:.2f}; validation (training scenes): precision {val_metrics['precision']:.3f} "
+    print(f"score threshold {thr:.2f}; validation (validation scenes): precision {val_metrics['precision']:.3f} "
           f"recall {val_metrics['recall']:.3f} AP@0.5 {val_metrics['ap']:.3f}")
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB, sha256 {digest[:12]})")
     return 0

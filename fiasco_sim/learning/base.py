@@ -94,3 +94,15 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
 
     def _class_scores(self, X: np.ndarray) -> np.ndarray:
         raise NotImplementedError
+
+
+class LinearSVMHead:
+    """Scores and predictions from the fitted linear SVM ``svm_`` (FIASco and the batch SVM)."""
+
+    svm_: object
+
+    def _class_scores(self, X: np.ndarray) -> np.ndarray:
+        return self.svm_.decision_function(X)  # type: ignore[attr-defined]
+
+    def _predict_index(self, X: np.ndarray) -> np.ndarray:
+        return self.svm_.predict(X)  # type: ignore[attr-defined]

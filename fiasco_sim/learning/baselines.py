@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
-from fiasco_sim.learning.base import IncrementalClassifier
+from fiasco_sim.learning.base import IncrementalClassifier, LinearSVMHead
 from fiasco_sim.learning.clusters import ClusterSpace
 from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
 from fiasco_sim.learning.validation import check_positive
 
 
-class BatchSVMClassifier(IncrementalClassifier):
+class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
     """Keeps every feature vector seen and retrains a linear SVM on all of them at each update.
 
     Stored vectors are float32 (as backbones produce them). ``solver="auto"`` uses the exact
@@ -49,12 +49,6 @@ class BatchSVMClassifier(IncrementalClassifier):
         self.svm_ = LinearSVM(C=self.C, solver=self.solver).fit(
             self.X_, np.searchsorted(self.classes_, self.y_), n_classes=self.classes_.size
         )
-
-    def _class_scores(self, X: np.ndarray) -> np.ndarray:
-        return self.svm_.decision_function(X)
-
-    def _predict_index(self, X: np.ndarray) -> np.ndarray:
-        return self.svm_.predict(X)
 
     @property
     def nbytes(self) -> int:

@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
-from fiasco_sim.learning.base import IncrementalClassifier
+from fiasco_sim.learning.base import IncrementalClassifier, LinearSVMHead
 from fiasco_sim.learning.clusters import ClusterSpace
 from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
 from fiasco_sim.learning.validation import check_count, check_positive
@@ -71,7 +71,7 @@ def draw_pseudo_exemplars(
     return X, list(labels), np.full(len(labels), n_pseudo, dtype=np.int64)
 
 
-class FIAScoClassifier(IncrementalClassifier):
+class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
     """FIASco: few-shot incremental learner of CBCL-PR clusters, pseudo-exemplars and a linear SVM.
 
     Parameters
@@ -135,12 +135,6 @@ class FIAScoClassifier(IncrementalClassifier):
         t3 = time.perf_counter()
         self.n_pseudo_exemplars_ = int(P.shape[0])
         self.timing_ = {"clusters": t1 - t0, "pseudo_exemplars": t2 - t1, "svm": t3 - t2}
-
-    def _class_scores(self, X: np.ndarray) -> np.ndarray:
-        return self.svm_.decision_function(X)
-
-    def _predict_index(self, X: np.ndarray) -> np.ndarray:
-        return self.svm_.predict(X)
 
     @property
     def nbytes(self) -> int:

@@ -140,7 +140,8 @@ class Navigator:
             speed=config.max_linear_speed, lookahead=config.lookahead,
         )
         self.stuck = StuckDetector(config.stuck_window, config.stuck_distance)
-        self.counters = {"escapes": 0, "escape_plans": 0, "escape_plan_failures": 0, "plans": 0, "plan_failures": 0, "replans_stuck": 0,
+        self.counters = {"escapes": 0, "escape_plans": 0, "escape_plan_failures": 0,
+                         "plans": 0, "plan_failures": 0, "replans_stuck": 0,
                          "safety_stops": 0, "arrivals": 0}
         self._started = False
         if config.mode == "ompl" or (config.mode == "hybrid" and config.hybrid_planner == "ompl"):

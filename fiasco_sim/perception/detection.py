@@ -121,6 +121,34 @@ def nms(boxes: Any, scores: Any, iou_threshold: float = 0.45) -> np.ndarray:
     return np.asarray(keep, dtype=np.int64)
 
 
+def weighted_nms(boxes: Any, scores: Any, iou_threshold: float = 0.45) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy NMS with box voting: each kept box becomes the score-weighted mean of itself and
+    the boxes it suppresses (IoU > ``iou_threshold``); its score stays the highest one.
+
+    Neighbouring grid cells on one elongated item tend to predict boxes shifted to either side
+    of it; averaging such a cluster centres the box instead of keeping one of the shifted ones.
+    Returns (boxes (n, 4), scores (n,)), highest score first.
+    """
+    b = as_boxes(boxes)
+    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    if len(s) != len(b):
+        raise FiascoError(f"weighted_nms got {len(b)} boxes but {len(s)} scores")
+    if not 0.0 <= iou_threshold <= 1.0:
+        raise FiascoError(f"iou_threshold must be in [0, 1], got {iou_threshold}")
+    order = np.argsort(-s, kind="stable")
+    out_b: list[np.ndarray] = []
+    out_s: list[float] = []
+    while len(order):
+        i = int(order[0])
+        overlap = box_iou(b[i : i + 1], b[order])[0]
+        cluster = order[(overlap > iou_threshold) | (order == i)]
+        w = s[cluster]
+        out_b.append((b[cluster] * w[:, None]).sum(0) / max(float(w.sum()), 1e-12))
+        out_s.append(float(s[i]))
+        order = order[~np.isin(order, cluster)]
+    return np.asarray(out_b, dtype=np.float64).reshape(-1, 4), np.asarray(out_s, dtype=np.float64)
+
+
 def detections_from_arrays(
     boxes: np.ndarray, scores: np.ndarray, seg: np.ndarray | None = None, min_overlap: float = 0.3
 ) -> list[Detection]:

@@ -271,19 +271,27 @@ def texture_sources(grocery_root: str | None = None) -> tuple[str, ...]:
 
 
 def default_scene_specs(split: str, grocery_root: str | None = None) -> list[SceneSpec]:
-    """Training (``train``) or held-out (``eval``) scenes: both layouts, every texture source.
+    """Training (``train``), validation (``val``) or held-out (``eval``) scenes: both layouts,
+    every texture source.
 
-    Held-out scenes use other layout seeds and, for the procedural source, another class
-    appearance seed, so evaluation frames show arrangements and item looks never trained on.
+    Validation and held-out scenes use layout seeds and, for the procedural source, class
+    appearance seeds of their own, so their frames show arrangements and item looks never
+    trained on. Validation scenes pick the score threshold (frames of training scenes are
+    too easy and would pick one that is too low); held-out scenes only measure.
     """
-    if split not in ("train", "eval"):
-        raise FiascoError(f"scene split must be 'train' or 'eval', got {split!r}")
-    seeds = (0, 1, 2) if split == "train" else (100, 101)
-    proc = {"train": (0, 1, 2), "eval": (7, 8)}[split]
+    if split not in ("train", "val", "eval"):
+        raise FiascoError(f"scene split must be 'train', 'val' or 'eval', got {split!r}")
+    # Procedural scenes get more training layouts, each with its own class appearance: the
+    # held-out appearances are new, so the net must see many to generalise (dataset photos
+    # already vary within a class).
+    seeds = {"train": {"procedural": (0, 1, 2, 3, 4), "grocery": (0, 1, 2)},
+             "val": {"procedural": (50, 51), "grocery": (50, 51)},
+             "eval": {"procedural": (100, 101), "grocery": (100, 101)}}[split]
+    proc = {"train": (0, 1, 2, 3, 4), "val": (5, 6), "eval": (7, 8)}[split]
     out = []
     for source in texture_sources(grocery_root):
         for layout in ("lab", "store"):
-            for k, s in enumerate(seeds):
+            for k, s in enumerate(seeds[source]):
                 out.append(SceneSpec(layout, source, s, proc[k] if source == "procedural" else 0))
     return out
 

@@ -29,7 +29,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from fiasco_sim.errors import FiascoError, MissingResourceError
-from fiasco_sim.perception.detection import Detection, check_rgb, detections_from_arrays, nms
+from fiasco_sim.perception.detection import Detection, check_rgb, detections_from_arrays, nms, weighted_nms
 
 WEIGHTS_FORMAT = "fiasco-grid-detector"
 WEIGHTS_VERSION = 1
@@ -199,6 +199,7 @@ class GridDetector:
         iou_threshold: float = 0.45,
         max_detections: int = 50,
         threads: int | None = None,
+        box_voting: bool | None = None,
         meta: dict[str, Any] | None = None,
         weights_hash: str = "untrained",
     ) -> None:
@@ -216,19 +217,25 @@ class GridDetector:
         self.iou_threshold = float(iou_threshold)
         self.max_detections = int(max_detections)
         self.threads = threads
+        # Box voting (weighted NMS) is the default of weights trained with it in mind.
+        self.box_voting = bool(meta.get("box_voting", False)) if box_voting is None else bool(box_voting)
         self.meta = meta
         self.weights_hash = weights_hash
 
     @classmethod
     def load(
         cls, weights: str | Path | None = None, *, score_threshold: float | None = None,
-        iou_threshold: float = 0.45, max_detections: int = 50, threads: int | None = None,
+        iou_threshold: float | None = None, max_detections: int = 50, threads: int | None = None,
+        box_voting: bool | None = None,
     ) -> GridDetector:
         """The detector from a weights file (default: the one shipped in ``fiasco_sim/data``)."""
         path = Path(weights) if weights is not None else DEFAULT_WEIGHTS
         net, config, meta, digest = load_weights(path)
+        if iou_threshold is None:
+            iou_threshold = float(meta.get("nms_iou", 0.45))
         return cls(net, config, meta=meta, weights_hash=digest, score_threshold=score_threshold,
-                   iou_threshold=iou_threshold, max_detections=max_detections, threads=threads)
+                   iou_threshold=iou_threshold, max_detections=max_detections, threads=threads,
+                   box_voting=box_voting)
 
     def predict_arrays(self, frames: list[np.ndarray] | np.ndarray, score_threshold: float | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
         """Boxes (n, 4) in frame pixels and scores (n,) per frame, after thresholding and NMS."""
@@ -251,8 +258,12 @@ class GridDetector:
             b[:, [1, 3]] = np.clip(b[:, [1, 3]], 0, h)
             ok = (b[:, 2] - b[:, 0] >= 1) & (b[:, 3] - b[:, 1] >= 1)
             b, s = b[ok], s[ok]
-            idx = nms(b, s, self.iou_threshold)[: self.max_detections]
-            out.append((b[idx], s[idx]))
+            if self.box_voting:
+                b, s = weighted_nms(b, s, self.iou_threshold)
+                out.append((b[: self.max_detections], s[: self.max_detections]))
+            else:
+                idx = nms(b, s, self.iou_threshold)[: self.max_detections]
+                out.append((b[idx], s[idx]))
         return out
 
     def detect(self, rgb: np.ndarray, seg: np.ndarray | None = None) -> list[Detection]:
