@@ -16,6 +16,7 @@ from fiasco_sim.perception.detection import (
     item_in_box,
     make_detector,
     nms,
+    weighted_nms,
 )
 from fiasco_sim.perception.grid_detector import (
     DEFAULT_WEIGHTS,
@@ -138,6 +139,21 @@ def _synthetic(n: int, seed: int) -> tuple[np.ndarray, list[np.ndarray]]:
     return frames, boxes
 
 
+def test_weighted_nms_averages_offset_duplicates() -> None:
+    # Two boxes shifted left/right of one item (IoU 0.6) merge into their score-weighted mean;
+    # a far box is untouched. Order is by score; the kept score is the cluster's best.
+    boxes = [[0, 0, 20, 10], [5, 0, 25, 10], [50, 50, 60, 60]]
+    b, s = weighted_nms(boxes, [0.6, 0.4, 0.9], 0.45)
+    np.testing.assert_allclose(s, [0.9, 0.6])
+    np.testing.assert_allclose(b, [[50, 50, 60, 60], [2, 0, 22, 10]])
+    # Below the threshold nothing merges: the same boxes as plain NMS keeps.
+    b, _ = weighted_nms(boxes, [0.6, 0.4, 0.9], 0.7)
+    np.testing.assert_allclose(b, np.asarray(boxes, float)[nms(boxes, [0.6, 0.4, 0.9], 0.7)])
+    assert weighted_nms(np.zeros((0, 4)), [], 0.5)[0].shape == (0, 4)
+    with pytest.raises(FiascoError, match="scores"):
+        weighted_nms(boxes, [0.1], 0.5)
+
+
 def test_training_loop_learns_rectangles() -> None:
     from fiasco_sim.perception.detector_training import (
         DetectorDataset,
@@ -209,7 +225,32 @@ def test_eval_scenes_are_held_out() -> None:
     held_out = default_scene_specs("eval")
     assert {s.layout for s in held_out} == {"lab", "store"}
     assert not {s.seed for s in train} & {s.seed for s in held_out}
+    val = default_scene_specs("val")
     proc = lambda specs: {s.procedural_seed for s in specs if s.texture_source == "procedural"}  # noqa: E731
     assert not proc(train) & proc(held_out)
+    # Validation scenes (threshold choice) share nothing with training or held-out scenes.
+    assert {s.layout for s in val} == {"lab", "store"}
+    assert not {s.seed for s in val} & ({s.seed for s in train} | {s.seed for s in held_out})
+    assert not proc(val) & (proc(train) | proc(held_out))
     with pytest.raises(FiascoError, match="split"):
         default_scene_specs("test")
+
+
+def test_score_threshold_maximises_worst_group_margin() -> None:
+    from fiasco_sim.perception.detector_training import DetectorDataset, choose_score_threshold
+
+    class Fixed:
+        """Every frame: the true box at score 0.9, a false one at 0.3 (lab) or 0.6 (store)."""
+
+        def predict_arrays(self, frames, score_threshold=None):
+            return [(np.array([[0, 0, 40, 40], [100, 100, 140, 140]], float), np.array([0.9, fp])) for fp in fps[: len(frames)]]
+
+    truth = [np.array([[0, 0, 40, 40]], float)] * 4
+    fps = [0.3, 0.3, 0.6, 0.6]
+    data = DetectorDataset(np.zeros((4, 8, 8, 3), np.uint8), truth,
+                           sources=["lab/procedural/a", "lab/procedural/a", "store/procedural/b", "store/procedural/b"])
+    # Precision is 0.5 in store/procedural until the threshold passes 0.6: the lowest threshold
+    # clearing every group's false box wins, not the lowest one that suits the pooled frames.
+    assert choose_score_threshold(Fixed(), data) == 0.65
+    fps = [0.3, 0.3, 0.3, 0.3]
+    assert choose_score_threshold(Fixed(), data) == 0.35

@@ -32,6 +32,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="stop training after the epoch that passes this many seconds (default 900)")
     _common(t)
     t.set_defaults(func=run_train)
+    k = sub.add_parser("calibrate", help="re-pick the score threshold of a weights file on validation scenes")
+    k.add_argument("--weights", default="fiasco_sim/data/grid_detector.pt",
+                   help="weights file to update in place (default: the shipped one)")
+    k.add_argument("--frames", type=int, default=275,
+                   help="validation frames (default 275, what `train --frames 2200` renders)")
+    k.add_argument("--seed", type=int, default=0, help="seed of the validation views (default 0, as train)")
+    _common(k)
+    k.set_defaults(func=run_calibrate)
     e = sub.add_parser("eval", help="precision / recall / mAP@0.5 on held-out frames")
     e.add_argument("--detector", default="grid", help="grid (default) or oracle (sanity check)")
     e.add_argument("--weights", default=None, help="grid weights file (default: the shipped one)")
@@ -127,6 +135,37 @@ def run_train(args: argparse.Namespace) -> int:
     print(f"score threshold {thr:.2f}; validation (validation scenes): precision {val_metrics['precision']:.3f} "
           f"recall {val_metrics['recall']:.3f} AP@0.5 {val_metrics['ap']:.3f}")
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB, sha256 {digest[:12]})")
+    return 0
+
+
+def run_calibrate(args: argparse.Namespace) -> int:
+    """Pick the score threshold of existing weights on validation-scene frames, as `train` does."""
+    from fiasco_sim.perception.detector_training import (
+        choose_score_threshold,
+        default_scene_specs,
+        detector_metrics,
+        render_dataset,
+    )
+    from fiasco_sim.perception.grid_detector import GridDetector, save_weights, torch_threads
+
+    threads = _threads(args)
+    det = GridDetector.load(args.weights, threads=threads, box_voting=True)
+    val_specs = default_scene_specs("val", args.grocery_root)
+    if args.frames < len(val_specs):
+        raise FiascoError(f"need --frames >= {len(val_specs)} (one per validation scene), got {args.frames}")
+    val = render_dataset(val_specs, args.frames, args.seed, grocery_root=args.grocery_root,
+                         progress=not args.no_progress, min_label_pixels=1)
+    with torch_threads(threads):
+        old = float(det.meta.get("score_threshold", 0.5))
+        det.score_threshold = choose_score_threshold(det, val)
+        m = detector_metrics(det, val)["all"]
+    meta = {**det.meta, "score_threshold": det.score_threshold, "box_voting": True, "nms_iou": det.iou_threshold,
+            "validation_scenes": [s.tag for s in val_specs], "validation_frames": len(val),
+            "validation": {k: m[k] for k in ("precision", "recall", "ap")}}
+    digest = save_weights(args.weights, det.net, det.config, meta)
+    print(f"score threshold {old:.2f} -> {det.score_threshold:.2f}; validation scenes: precision {m['precision']:.3f} "
+          f"recall {m['recall']:.3f} AP@0.5 {m['ap']:.3f}")
+    print(f"wrote {args.weights} (sha256 {digest[:12]})")
     return 0
 
 

@@ -463,21 +463,33 @@ def detector_metrics(detector: GridDetector, dataset: DetectorDataset, *, batch_
     return out
 
 
-def choose_score_threshold(detector: GridDetector, dataset: DetectorDataset, *, min_precision: float = 0.85) -> float:
-    """The lowest score threshold (0.05 steps) whose precision on ``dataset`` is ≥ ``min_precision``;
-    else the one with the best F1. Picked on frames of the training scenes, never on eval frames."""
+def choose_score_threshold(detector: GridDetector, dataset: DetectorDataset, *, min_precision: float = 0.8,
+                           min_recall: float = 0.9) -> float:
+    """The score threshold (0.05 steps) with the largest worst-case margin to the targets.
+
+    For each layout and texture source of ``dataset`` (frames' ``sources``, e.g.
+    ``store/procedural``) the margin is
+    ``min(precision - min_precision, recall - min_recall)``; the threshold maximising the
+    smallest margin over these groups wins (ties: the lower threshold). Meant for frames of the
+    validation scenes, never the held-out ones.
+    """
     from fiasco_sim.perception.detection import FrameTruth, evaluate_detections
 
     preds = []
     for start in range(0, len(dataset), 16):
         preds += detector.predict_arrays(dataset.frames[start : start + 16], score_threshold=0.01)
     truths = [FrameTruth(b, g) for b, g in zip(dataset.boxes, dataset.ignore, strict=True)]
-    best_f1, best_thr = -1.0, 0.5
-    for thr in np.arange(0.05, 0.951, 0.05):
-        m = evaluate_detections(preds, truths, 0.5, float(thr), min_area=MIN_COUNTED_PIXELS)
-        if m.precision >= min_precision and m.n_detections:
-            return round(float(thr), 2)
-        f1 = 2 * m.precision * m.recall / max(m.precision + m.recall, 1e-9)
-        if f1 > best_f1:
-            best_f1, best_thr = f1, round(float(thr), 2)
+    groups: dict[str, list[int]] = {}
+    for i, tag in enumerate(dataset.sources):
+        parts = tag.split("/")
+        groups.setdefault("/".join(parts[:2]) if len(parts) >= 2 else "all", []).append(i)
+    best_margin, best_thr = -np.inf, 0.5
+    for thr in np.round(np.arange(0.05, 0.951, 0.05), 2):
+        margin = np.inf
+        for idx in groups.values():
+            m = evaluate_detections([preds[i] for i in idx], [truths[i] for i in idx], 0.5, float(thr),
+                                    min_area=MIN_COUNTED_PIXELS)
+            margin = min(margin, m.precision - min_precision, m.recall - min_recall)
+        if margin > best_margin + 1e-9:
+            best_margin, best_thr = margin, round(float(thr), 2)
     return best_thr
