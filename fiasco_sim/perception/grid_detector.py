@@ -29,7 +29,13 @@ from torch import nn
 from torch.nn import functional as F
 
 from fiasco_sim.errors import FiascoError, MissingResourceError
-from fiasco_sim.perception.detection import Detection, check_rgb, detections_from_arrays, nms, weighted_nms
+from fiasco_sim.perception.detection import (
+    Detection,
+    check_rgb,
+    detections_from_arrays,
+    nms,
+    weighted_nms,
+)
 
 WEIGHTS_FORMAT = "fiasco-grid-detector"
 WEIGHTS_VERSION = 1
