@@ -102,23 +102,8 @@ def nms(boxes: Any, scores: Any, iou_threshold: float = 0.45) -> np.ndarray:
     A box is dropped when its IoU with an already kept, higher-scoring box exceeds
     ``iou_threshold``. Ties in score keep the lower index first (stable sort).
     """
-    b = as_boxes(boxes)
-    s = np.asarray(scores, dtype=np.float64).reshape(-1)
-    if len(s) != len(b):
-        raise FiascoError(f"nms got {len(b)} boxes but {len(s)} scores")
-    if not 0.0 <= iou_threshold <= 1.0:
-        raise FiascoError(f"iou_threshold must be in [0, 1], got {iou_threshold}")
-    order = np.argsort(-s, kind="stable")
-    keep: list[int] = []
-    while len(order):
-        i = int(order[0])
-        keep.append(i)
-        if len(order) == 1:
-            break
-        rest = order[1:]
-        overlap = box_iou(b[i : i + 1], b[rest])[0]
-        order = rest[overlap <= iou_threshold]
-    return np.asarray(keep, dtype=np.int64)
+    _, _, groups = _greedy_groups(boxes, scores, iou_threshold, "nms")
+    return np.asarray([kept for kept, _ in groups], dtype=np.int64)
 
 
 def weighted_nms(boxes: Any, scores: Any, iou_threshold: float = 0.45) -> tuple[np.ndarray, np.ndarray]:
@@ -129,24 +114,35 @@ def weighted_nms(boxes: Any, scores: Any, iou_threshold: float = 0.45) -> tuple[
     of it; averaging such a cluster centres the box instead of keeping one of the shifted ones.
     Returns (boxes (n, 4), scores (n,)), highest score first.
     """
+    b, s, groups = _greedy_groups(boxes, scores, iou_threshold, "weighted_nms")
+    out_b = [(b[g] * s[g][:, None]).sum(0) / max(float(s[g].sum()), 1e-12) for _, g in groups]
+    out_s = [float(s[kept]) for kept, _ in groups]
+    return np.asarray(out_b, dtype=np.float64).reshape(-1, 4), np.asarray(out_s, dtype=np.float64)
+
+
+def _greedy_groups(
+    boxes: Any, scores: Any, iou_threshold: float, caller: str
+) -> tuple[np.ndarray, np.ndarray, list[tuple[int, np.ndarray]]]:
+    """The greedy NMS pass shared by :func:`nms` and :func:`weighted_nms`.
+
+    Returns the validated boxes and scores and, highest score first, each kept box's index with
+    the indices it suppresses (itself included).
+    """
     b = as_boxes(boxes)
     s = np.asarray(scores, dtype=np.float64).reshape(-1)
     if len(s) != len(b):
-        raise FiascoError(f"weighted_nms got {len(b)} boxes but {len(s)} scores")
+        raise FiascoError(f"{caller} got {len(b)} boxes but {len(s)} scores")
     if not 0.0 <= iou_threshold <= 1.0:
         raise FiascoError(f"iou_threshold must be in [0, 1], got {iou_threshold}")
     order = np.argsort(-s, kind="stable")
-    out_b: list[np.ndarray] = []
-    out_s: list[float] = []
+    groups: list[tuple[int, np.ndarray]] = []
     while len(order):
         i = int(order[0])
         overlap = box_iou(b[i : i + 1], b[order])[0]
-        cluster = order[(overlap > iou_threshold) | (order == i)]
-        w = s[cluster]
-        out_b.append((b[cluster] * w[:, None]).sum(0) / max(float(w.sum()), 1e-12))
-        out_s.append(float(s[i]))
-        order = order[~np.isin(order, cluster)]
-    return np.asarray(out_b, dtype=np.float64).reshape(-1, 4), np.asarray(out_s, dtype=np.float64)
+        suppressed = (overlap > iou_threshold) | (order == i)
+        groups.append((i, order[suppressed]))
+        order = order[~suppressed]
+    return b, s, groups
 
 
 def detections_from_arrays(
