@@ -69,6 +69,17 @@ class Episode:
     def class_name(self, class_id: int) -> str:
         return self.class_names.get(int(class_id), str(class_id))
 
+    def start(self, log: EpisodeLog, x0: float) -> np.ndarray:
+        """Begin an episode: initial training, reset, first evaluation at ``x0``, first ranking,
+        navigator reset and first video frame. Returns the first ACS ordering."""
+        self.initial_training(log)  # before the reset: camera mode renders the initial views
+        self.env.reset()
+        log.add_point(x0, self.evaluate())
+        ordering = self.rank()
+        self.navigator_reset(self.env.odometry_pose(), ordering)
+        self.frame(log, ordering, force=True)
+        return ordering
+
     # --------------------------------------------------------------- learning
     def initial_training(self, log: EpisodeLog) -> None:
         """Train on the small, uneven initial set (nothing if ``initial_classes`` is 0)."""

@@ -30,12 +30,7 @@ def run_interval(ep: Episode) -> EpisodeLog:
     visited: set[int] = set()
     collections = 0
 
-    ep.initial_training(log)  # before the reset: camera mode renders the initial views
-    env.reset()
-    log.add_point(0.0, ep.evaluate())
-    ordering = ep.rank()
-    ep.navigator_reset(env.odometry_pose(), ordering)
-    ep.frame(log, ordering, force=True)
+    ordering = ep.start(log, 0.0)
 
     for k in range(proto.n_intervals):
         stock = rng.integers(lo, hi + 1, size=len(positions))

@@ -42,12 +42,7 @@ def run_request(ep: Episode) -> EpisodeLog:
     rng = ep.rng("relocate")
     positions = env.container_positions()
     classes = env.container_classes()
-    ep.initial_training(log)  # before the reset: camera mode renders the initial views
-    env.reset()
-    log.add_point(0, ep.evaluate())
-    ordering = ep.rank()
-    ep.navigator_reset(env.odometry_pose(), ordering)
-    ep.frame(log, ordering, force=True)
+    ordering = ep.start(log, 0)
     last_fetched: int | None = None
     given_up = 0
     arrivals_missed = 0
