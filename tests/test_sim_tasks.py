@@ -63,6 +63,30 @@ def test_store_scene_steps(store) -> None:
     assert np.linalg.norm(sim.true_pose()[:2] - scene.start_pose[:2]) == pytest.approx(1.0, rel=0.1)
 
 
+def test_range_scan_equals_mujoco_rangefinders_in_the_store(store) -> None:
+    """The scan is cast with one culled mj_multiRay; it must read what the model's own
+    rangefinder sensors read (no hit or beyond range_max: range_max)."""
+    import mujoco
+
+    scene, sim = store
+    rmax = sim.config.range_max
+    poses = [(0.0, 0.0, 0.0), (6.5, 0.0, 0.3), (13.0, -2.0, 1.2), (0.5, 11.0, -2.0), (-4.0, -4.0, 0.7)]
+    checked = 0
+    for x, y, yaw in poses:
+        sim.set_pose(x, y, yaw)
+        d, _ = sim.range_scan()
+        data = sim.data
+        flags = int(sim.model.opt.disableflags)
+        sim.model.opt.disableflags = flags & ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        mujoco.mj_sensorPos(sim.model, data)
+        sim.model.opt.disableflags = flags
+        raw = data.sensordata[sim._range_adr]
+        expected = np.where((raw < 0) | (raw > rmax), rmax, raw)
+        np.testing.assert_allclose(d, expected, atol=1e-9)
+        checked += int(np.sum(expected < rmax))
+    assert checked > 60  # the poses see walls and containers, not only open space
+
+
 def test_range_readings_match_lab_walls(lab) -> None:
     scene, sim = lab
     for pose in ((0.0, 0.0, 0.0), (1.2, -0.8, 2.0)):

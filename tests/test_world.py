@@ -157,7 +157,30 @@ def test_store_compiles_steps_and_maps_geoms(store):
     assert (item_of_geom >= 0).sum() == sum(len(i.geom_names) for i in store.items)
     b = store.bounds
     assert b[0] < 0 < b[2] and b[1] < 0 < b[3]
-    assert len(store.walls) == 4 * 6
+    assert len(store.walls) == 4 * 6 + 4  # 6 per building, 4 plaza corners
+
+
+def test_store_plaza_is_closed_and_every_container_reachable(store):
+    """With the robot's own radius, the start's free region holds every approach point and
+    none of the open ground behind the buildings (the corner gaps used to lead there)."""
+    from scipy import ndimage
+
+    from fiasco_sim.navigation.prior_map import PriorMap
+    from fiasco_sim.world.layouts import store_plan
+
+    grid = PriorMap(list(store.walls) + list(store.furniture), bounds=store.bounds).grid(0.1, 0.3)
+    regions, _ = ndimage.label(~grid.blocked)
+
+    def region(points):
+        cells = grid.world_to_cell(np.asarray(points, dtype=float))
+        return regions[cells[:, 0], cells[:, 1]]
+
+    start = region([[0.0, 0.0]])[0]
+    assert start > 0
+    approaches = [place.approach[:2] for place in store_plan(len(store.containers)).places]
+    assert np.all(region(approaches) == start)
+    behind = [[sx * 16.0, sy * 16.0] for sx in (-1, 1) for sy in (-1, 1)]
+    assert not np.any(region(behind) == start)
 
 
 def test_same_seed_same_xml_other_seed_other_assignment():

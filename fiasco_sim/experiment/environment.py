@@ -8,9 +8,7 @@ container positions in its odometry frame (what the robot believes, drift includ
 
 from __future__ import annotations
 
-import contextlib
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,11 +31,6 @@ class SimEnvironment:
     def __init__(self, sim: Any, scene: Any = None) -> None:
         """``scene`` (the world scene ``sim`` was built from) gives the navigator its prior
         map of walls and furniture; without it the navigator has only its range scans."""
-        import mujoco
-
-        import fiasco_sim.gl  # noqa: F401  (before mujoco)
-
-        self._sensor_bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.sim = sim
         self.scene = scene
         if not sim.items:
@@ -122,23 +115,9 @@ class SimEnvironment:
         before = self.sim.true_pose()
         self.sim.set_base_velocity(*command)
         n = max(1, int(round(duration / self._timestep)))
-        with self._sensors_off():
-            self.sim.step(n)
+        self.sim.step(n)
         after = self.sim.true_pose()
         return float(math.hypot(after[0] - before[0], after[1] - before[1]))
-
-    @contextlib.contextmanager
-    def _sensors_off(self) -> Iterator[None]:
-        """Skip MuJoCo's sensor stage while stepping: the 60 range beams cost more than the
-        physics, and the protocols read them once per control step (``range_scan`` recomputes
-        position sensors on demand, see ``RobotSim._refresh_sensors``)."""
-        opt = self.sim.model.opt
-        saved = int(opt.disableflags)
-        opt.disableflags = saved | self._sensor_bit
-        try:
-            yield
-        finally:
-            opt.disableflags = saved
 
     def stop(self) -> None:
         self.sim.set_base_velocity(0.0, 0.0, 0.0)

@@ -114,26 +114,25 @@ class LinearSVM:
             return np.full(X.shape[0], self._single, dtype=np.int64)
         if not self.ovo:
             return np.argmax(X @ self.coef_.T + self.intercept_, axis=1)
-        votes, _ = _pair_votes(self.pair_decisions(X), self.n_classes_)
-        return np.argmax(votes, axis=1)
+        return np.argmax(_pair_votes(self.pair_decisions(X), self.n_classes_, confidences=False)[0], axis=1)
 
     @property
     def nbytes(self) -> int:
         return int(self.coef_.nbytes + self.intercept_.nbytes) if hasattr(self, "coef_") else 0
 
 
-def _pair_votes(dec: np.ndarray, n_classes: int) -> tuple[np.ndarray, np.ndarray]:
-    """OvO votes and summed signed confidences per class from pair decisions (n, n_pairs)."""
+def _pair_votes(dec: np.ndarray, n_classes: int, confidences: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """OvO votes and (optionally) summed signed confidences per class from pair decisions
+    (n, n_pairs). A pair's vote goes to its first class where dec > 0, else to its second:
+    votes = wins @ (first − second) + (votes every class gets when it always wins as second)."""
     first, second = np.triu_indices(n_classes, k=1)
     pairs = np.arange(first.size)
-    to_first = np.zeros((first.size, n_classes))
-    to_first[pairs, first] = 1.0
-    to_second = np.zeros((first.size, n_classes))
-    to_second[pairs, second] = 1.0
-    wins_first = (dec > 0).astype(np.float64)
-    votes = wins_first @ to_first + (1.0 - wins_first) @ to_second
-    conf = dec @ (to_first - to_second)
-    return votes, conf
+    signed = np.zeros((first.size, n_classes))
+    signed[pairs, first] = 1.0
+    signed[pairs, second] = -1.0
+    as_second = np.bincount(second, minlength=n_classes).astype(np.float64)
+    votes = (dec > 0).astype(np.float64) @ signed + as_second
+    return votes, (dec @ signed if confidences else None)
 
 
 def _one_vs_one_coef(dual_coef: np.ndarray, n_support: np.ndarray, support_vectors: np.ndarray) -> np.ndarray:

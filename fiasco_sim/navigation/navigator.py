@@ -21,6 +21,7 @@ import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 
@@ -36,8 +37,8 @@ from fiasco_sim.navigation.path_following import (
 )
 from fiasco_sim.navigation.potential_field import (
     EPS_DISTANCE,
+    ForceLookup,
     LocalMinimumEscape,
-    class_force_values,
     item_force,
     obstacle_force,
     quartile_forces,
@@ -130,7 +131,7 @@ class Navigator:
         config.validate("navigation")
         self.config = config
         self.rng = rng
-        self.forces: dict[int, float] = dict(forces or {})
+        self.forces = forces or {}
         self.prior_map = prior_map if config.use_prior_map else None
         self.escape = LocalMinimumEscape(
             config.escape_radius, config.escape_time, config.escape_out_time,
@@ -152,10 +153,20 @@ class Navigator:
         self._reset_plan_state()
 
     # ----------------------------------------------------------------- setup
+    @property
+    def forces(self) -> Mapping[int, float]:
+        """Force value per class id (read-only view; assign a new mapping to change it)."""
+        return MappingProxyType(self._forces)
+
+    @forces.setter
+    def forces(self, forces: Mapping[int, float]) -> None:
+        self._forces = {int(c): float(v) for c, v in forces.items()}
+        self._force_values = ForceLookup(self._forces)
+
     def set_ordering(self, ordering: Sequence[int] | np.ndarray, table: str | None = None) -> dict[int, float]:
         """Set the class forces from an ACS ordering (most wanted first) and a named table."""
         self.forces = quartile_forces(ordering, table or self.config.force_table)
-        return self.forces
+        return dict(self._forces)
 
     def reset(self, pose: Sequence[float], time: float = 0.0) -> None:
         """Start an episode at ``pose`` (odometry): the escape's start point, empty memory."""
@@ -182,7 +193,7 @@ class Navigator:
         """The observed item that pulls hardest (largest −fᵢ/dᵢ with fᵢ < 0, within d_far)."""
         if obs.item_positions.shape[0] == 0:
             return None
-        values = class_force_values(obs.item_classes, self.forces)
+        values = self._force_values(obs.item_classes)
         dist = np.hypot(*(obs.item_positions - obs.pose[:2]).T)
         score = np.where((values < 0) & (dist <= self.config.d_far), -values / np.maximum(dist, EPS_DISTANCE), -np.inf)
         if self._last_reached is not None:
@@ -194,7 +205,7 @@ class Navigator:
 
     def _field_forces(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         cfg = self.config
-        values = class_force_values(obs.item_classes, self.forces)
+        values = self._force_values(obs.item_classes)
         f_items = item_force(obs.pose, obs.item_positions, values, cfg.d_far)
         f_obs = obstacle_force(obs.pose[2], obs.scan_distances, obs.scan_angles,
                                cfg.repulsion_gain, cfg.repulsion_range, offset=cfg.robot_radius)

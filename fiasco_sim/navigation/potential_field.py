@@ -71,20 +71,30 @@ def quartile_forces(ordering: Sequence[int] | np.ndarray, table: str | Sequence[
     return {int(c): values[q] for c, q in zip(order, quartile, strict=True)}
 
 
+class ForceLookup:
+    """Class id → force value, sorted once so that each control step's lookup is vectorised."""
+
+    def __init__(self, forces: Mapping[int, float]) -> None:
+        keys = np.fromiter(forces.keys(), dtype=np.int64, count=len(forces))
+        vals = np.fromiter(forces.values(), dtype=np.float64, count=len(forces))
+        order = np.argsort(keys)
+        self._keys, self._vals = keys[order], vals[order]
+
+    def __call__(self, classes: np.ndarray, default: float = 0.0) -> np.ndarray:
+        """Force value of each class id (ids without a force get ``default``)."""
+        classes = np.asarray(classes).ravel().astype(np.int64)
+        out = np.full(classes.shape, float(default))
+        if self._keys.size == 0 or classes.size == 0:
+            return out
+        pos = np.clip(np.searchsorted(self._keys, classes), 0, self._keys.size - 1)
+        found = self._keys[pos] == classes
+        out[found] = self._vals[pos[found]]
+        return out
+
+
 def class_force_values(classes: np.ndarray, forces: Mapping[int, float], default: float = 0.0) -> np.ndarray:
     """Force value of each item from its class id (classes not in ``forces`` get ``default``)."""
-    classes = np.asarray(classes).ravel().astype(np.int64)
-    out = np.full(classes.shape, float(default))
-    if not forces or classes.size == 0:
-        return out
-    keys = np.fromiter(forces.keys(), dtype=np.int64, count=len(forces))
-    vals = np.fromiter(forces.values(), dtype=np.float64, count=len(forces))
-    order = np.argsort(keys)
-    keys, vals = keys[order], vals[order]
-    pos = np.clip(np.searchsorted(keys, classes), 0, keys.size - 1)
-    found = keys[pos] == classes
-    out[found] = vals[pos[found]]
-    return out
+    return ForceLookup(forces)(classes, default)
 
 
 def item_force(

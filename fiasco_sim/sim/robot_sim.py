@@ -147,8 +147,8 @@ class RobotSim:
         model = self.model
         model.opt.timestep = self.config.timestep
         model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-        # Sensors (60 rangefinder rays against every geom) are computed on demand, not in
-        # every physics step: see _refresh_sensors.
+        # MuJoCo's sensor stage (60 rangefinder rays against every geom) never runs:
+        # range_scan casts the same rays itself when asked.
         model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.data = mujoco.MjData(model)
         self._resolve_robot()
@@ -241,6 +241,16 @@ class RobotSim:
             zaxis = mat.reshape(3, 3)[:, 2]
             angles.append(math.atan2(zaxis[1], zaxis[0]))
         self._range_angles = np.array(angles)
+        # The scan is cast with one mj_multiRay from the shared beam origin, with geoms beyond
+        # range_max culled: the rangefinders' readings (same exclusions: the site's body) at a
+        # fraction of their cost in a large scene (they test every geom, one ray at a time).
+        self._range_sites = np.array([model.sensor_objid[s] for s in sensors])
+        bodies = set(model.site_bodyid[self._range_sites].tolist())
+        if len(bodies) != 1 or np.ptp(model.site_pos[self._range_sites], axis=0).max() > 1e-9:
+            raise FiascoError("robot range sites range_00..range_59 must share one body and one origin")
+        self._range_body = bodies.pop()
+        self._ray_geomid = np.zeros(N_RANGE_BEAMS, dtype=np.int32)
+        self._ray_dist = np.zeros(N_RANGE_BEAMS)
         # World pose of the base frame when its planar joints are zero.
         scratch = mujoco.MjData(model)
         scratch.qpos[:] = model.qpos0
@@ -312,7 +322,6 @@ class RobotSim:
         self._odometry.reset(*self.true_pose())
         self._contacts = set()
         self._kinematics_time = data.time
-        self._sensed_time = math.nan
 
     @property
     def time(self) -> float:
@@ -383,7 +392,6 @@ class RobotSim:
         if instant:
             mujoco.mj_forward(model, data)
             self._kinematics_time = data.time
-            self._sensed_time = math.nan
 
     def point_at(self, xyz: Sequence[float], arm: Literal["auto", "left", "right"] = "auto",
                  instant: bool = False) -> str:
@@ -499,19 +507,6 @@ class RobotSim:
             mujoco.mj_camlight(self.model, self.data)
             self._kinematics_time = self.data.time
 
-    def _refresh_sensors(self) -> None:
-        # Sensors are disabled during stepping (cost); evaluate position sensors when read.
-        self._refresh_kinematics()
-        if self._sensed_time != self.data.time:
-            opt = self.model.opt
-            flags = int(opt.disableflags)
-            opt.disableflags = flags & ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-            try:
-                mujoco.mj_sensorPos(self.model, self.data)
-            finally:
-                opt.disableflags = flags
-            self._sensed_time = self.data.time
-
     @property
     def range_angles(self) -> np.ndarray:
         """Beam angles of the range scan in the robot frame (radians, counter-clockwise)."""
@@ -524,9 +519,13 @@ class RobotSim:
         Gaussian noise from the sim's seeded stream; readings stay in ``[0, range_max]``.
         """
         self._check_open()
-        self._refresh_sensors()
-        raw = self.data.sensordata[self._range_adr].astype(float)
+        self._refresh_kinematics()
         rmax = self.config.range_max
+        origin = self.data.site_xpos[self._range_sites[0]].copy()
+        beams = self.data.site_xmat[self._range_sites][:, 2::3].ravel()  # each site's z axis
+        mujoco.mj_multiRay(self.model, self.data, origin, beams, None, 1, self._range_body,
+                           self._ray_geomid, self._ray_dist, None, N_RANGE_BEAMS, rmax)
+        raw = self._ray_dist.copy()
         hit = raw >= 0
         distances = np.where(hit, raw, rmax)
         if self.config.range_noise > 0:

@@ -2,7 +2,11 @@
 
 ``store`` (the paper's simulation map): four square buildings, 12 m x 12 m inside, whose
 centres lie 13 m east, north, west and south of the start point at the origin. Each has a
-2 m doorway in the wall facing the centre, reached by a path from a central plaza. Inside,
+2 m doorway in the wall facing the centre, reached by a path from a central plaza. Short
+walls join neighbouring buildings' door-wall corners, so the plaza is closed and the four
+doorways are its only exits (the ~1 m gaps between corners otherwise led to the open ground
+behind the buildings, where a 0.6 m robot could squeeze through but its planners, which keep
+0.4 m from walls, could not plan back). Inside,
 containers (display cabinets, 1.0 m x 0.5 m, top at 0.70 m) stand in rows of six, 1.6 m apart
 along a row, rows 1.7 m apart, the first row 3 m inside the door wall; the robot approaches a
 container from the aisle on its door side.
@@ -132,6 +136,24 @@ def _room_walls(name: str, center: tuple[float, float], yaw: float, half: tuple[
     return walls
 
 
+def _plaza_corner_walls(buildings: list[Building], side: float, t: float) -> list[Box]:
+    """One wall per pair of neighbouring buildings, joining the nearest ends of their door walls."""
+    h = wall_dims().height
+    ends = [np.array([_to_world(b.center, b.yaw, sx * (side + t), -side - t / 2) for sx in (-1.0, 1.0)])
+            for b in buildings]
+    walls = []
+    for b, here in enumerate(ends):
+        there = ends[(b + 1) % len(ends)]
+        gaps = np.linalg.norm(here[:, None, :] - there[None, :, :], axis=2)
+        i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
+        a, c = here[i], there[j]
+        mid = (a + c) / 2
+        yaw = math.atan2(c[1] - a[1], c[0] - a[0])
+        walls.append(Box(f"plaza_corner{b}", "wall", (float(mid[0]), float(mid[1]), h / 2),
+                         (float(gaps[i, j]) / 2 + t / 2, t / 2, h / 2), yaw))
+    return walls
+
+
 def store_plan(n_containers: int) -> FloorPlan:
     """The store: four buildings, ``n_containers`` split as evenly as possible among them."""
     shelf = load_template("furniture", "shelf", "container")
@@ -169,6 +191,7 @@ def store_plan(n_containers: int) -> FloorPlan:
                 plan.places.append(Place((wx, wy, top), _wrap(yaw), (cab_half[0] - 0.02, cab_half[1] - 0.02),
                                          (ax, ay, _wrap(yaw + math.pi / 2)), b))
                 k += 1
+    plan.walls += _plaza_corner_walls(plan.buildings, side, t)
     reach = STORE_BUILDING_DISTANCE + side + t
     plan.bounds = (-reach, reach, -reach, reach)
     plan.start = (0.0, 0.0, 0.0)
