@@ -43,7 +43,8 @@ def synthetic_runner(spec: RunSpec, run_dir: Path | None) -> dict:
         log.add_update(120.0 * i, 3, 3 * (i + 1), 0.001)
     log.sim_time_s = 600.0
     return log.to_record(task=spec.task, seed=spec.seed,
-                         labels={"protocol": "interval", **spec.labels()}, config={},
+                         labels={"protocol": "interval", **spec.labels()},
+                         config={"mark": os.environ.get("FIASCO_TEST_MARK"), "threads": os.environ.get("LP_NUM_THREADS")},
                          environment=environment_info(), wall_time_s=0.0)
 
 
@@ -97,15 +98,37 @@ def test_bad_check_writes_nothing(tmp_path) -> None:
     assert not (tmp_path / "out").exists()
 
 
-def test_ray_backend_without_ray_is_a_clear_error(tmp_path) -> None:
-    pytest.importorskip("pytest")
+def test_ray_backend_without_ray_is_a_clear_error(tmp_path, monkeypatch) -> None:
     import importlib.util
 
-    if importlib.util.find_spec("ray") is not None:
-        pytest.skip("ray is installed")
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ray" else real(name, *a))
     with pytest.raises(FiascoError, match=r"pip install 'fiasco-sim\[ray\]'"):
         run_sweep(grid(1), tmp_path / "out", backend="ray", runner=RUNNER, progress=False)
     assert not (tmp_path / "out").exists()
+
+
+def test_ray_backend_on_a_local_instance_matches_the_process_backend(tmp_path, monkeypatch) -> None:
+    """The same grid on a local Ray instance (2 CPUs) and in worker processes: same records
+    (apart from wall times), same summary, same worker settings; a rerun skips everything."""
+    pytest.importorskip("ray")
+    monkeypatch.syspath_prepend(str(TESTS))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.setenv("FIASCO_TEST_MARK", "from the driver")
+    runs = grid(2)
+    on_ray = run_sweep(runs, tmp_path / "ray", workers=2, backend="ray", runner=RUNNER, progress=False)
+    assert sorted(on_ray.completed) == sorted(r.run_id for r in runs) and not on_ray.failed
+    run_sweep(runs, tmp_path / "proc", workers=2, runner=RUNNER, progress=False)
+    assert (tmp_path / "ray" / "summary.csv").read_text() == (tmp_path / "proc" / "summary.csv").read_text()
+    for spec in runs:
+        a = read_record(record_dir(tmp_path / "ray", spec) / "record.json")
+        b = read_record(record_dir(tmp_path / "proc", spec) / "record.json")
+        assert a["curve"] == b["curve"] and a["run_spec"] == b["run_spec"]
+        # the workers got the driver's FIASCO_* settings and one thread each
+        assert a["config"] == b["config"] == {"mark": "from the driver", "threads": "1"}
+    again = run_sweep(runs, tmp_path / "ray", workers=2, backend="ray", runner=RUNNER, progress=False)
+    assert not again.completed and len(again.skipped) == len(runs)
+
 
 
 _SCRIPT = textwrap.dedent("""

@@ -134,9 +134,13 @@ def resolve_runner(name: str) -> Callable[[RunSpec, Path | None], dict[str, Any]
         raise FiascoError(f"cannot import run function {name!r}: {exc}") from None
 
 
+#: Thread settings of every worker: one thread each, so workers do not oversubscribe.
+WORKER_THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_NUM_THREADS", "FIASCO_THREADS")
+
+
 def _init_worker(threads: int) -> None:
-    """Worker set-up (before torch/mujoco import): one thread each, so workers do not oversubscribe."""
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_NUM_THREADS", "FIASCO_THREADS"):
+    """Worker set-up (before torch/mujoco import): ``threads`` threads each."""
+    for var in WORKER_THREAD_VARS:
         os.environ[var] = str(threads)
 
 
@@ -193,8 +197,10 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
         bar.update(1)
 
     try:
-        if backend == "ray":
-            _run_ray(todo, out, runner, address, finish)
+        if not todo:
+            pass
+        elif backend == "ray":
+            _run_ray(todo, out, runner, address, workers, finish)
         elif workers == 1:
             for spec in todo:
                 try:
@@ -219,23 +225,49 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
     return result
 
 
-def _run_ray(todo: Sequence[RunSpec], out: Path, runner: str, address: str | None,
+def _ray_env_vars() -> dict[str, str]:
+    """What a Ray worker needs from this process's environment: one thread per task, and the
+    project's settings (dataset root, cache) and import path, which a cluster's workers do not
+    inherit."""
+    env = {var: "1" for var in WORKER_THREAD_VARS}
+    for var, value in os.environ.items():
+        if (var.startswith("FIASCO_") and var not in env) or var == "PYTHONPATH":
+            env[var] = value
+    return env
+
+
+def _run_ray(todo: Sequence[RunSpec], out: Path, runner: str, address: str | None, workers: int,
              finish: Callable[[RunSpec, dict[str, Any] | None, BaseException | None], None]) -> None:
+    """Run ``todo`` as Ray tasks (one CPU each). Without ``address`` this starts a local Ray
+    instance with ``workers`` CPUs and shuts it down afterwards; records come back to this
+    process, which writes them, so resuming works exactly as with the process backend."""
     import ray
 
-    ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
-    remote = ray.remote(num_cpus=1)(_execute)
-    pending = {remote.remote(runner, spec, None): spec for spec in todo}
-    while pending:
-        done, _ = ray.wait(list(pending), num_returns=1)
-        ref = done[0]
-        spec = pending.pop(ref)
-        try:
-            record = ray.get(ref)
-        except Exception as exc:
-            finish(spec, None, exc)
-        else:
-            finish(spec, record, None)
+    if ray.is_initialized():
+        raise FiascoError("Ray is already initialised in this process; run the sweep in a fresh process")
+    options: dict[str, Any] = {"runtime_env": {"env_vars": _ray_env_vars()}, "log_to_driver": False}
+    if address is None:
+        options.update(num_cpus=workers, include_dashboard=False)
+    try:
+        ray.init(address=address, **options)
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        where = f"the Ray cluster at {address!r}" if address else "a local Ray instance"
+        raise FiascoError(f"could not start or reach {where}: {str(exc).splitlines()[0]}") from exc
+    try:
+        remote = ray.remote(num_cpus=1)(_execute)
+        pending = {remote.remote(runner, spec, None): spec for spec in todo}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            ref = done[0]
+            spec = pending.pop(ref)
+            try:
+                record = ray.get(ref)
+            except Exception as exc:  # one failed run must not lose the others
+                finish(spec, None, exc)
+            else:
+                finish(spec, record, None)
+    finally:
+        ray.shutdown()
 
 
 def collect_records(out: Path, runs: Iterable[RunSpec] | None = None) -> list[dict[str, Any]]:
