@@ -226,3 +226,17 @@ def test_changed_overrides_rerun(tmp_path, monkeypatch) -> None:
     changed = [RunSpec(r.task, r.learner, r.acs, r.nav, r.seed, r.source, ("protocol.n_intervals=3",)) for r in runs]
     again = run_sweep(changed, tmp_path, runner=RUNNER, progress=False)
     assert sorted(again.completed) == sorted(r.run_id for r in runs) and not again.skipped
+
+
+def test_plot_styles_pair_learners_by_line_style_and_strategies_by_colour() -> None:
+    from fiasco_sim.experiment.aggregate import varying_positions
+    from fiasco_sim.experiment.plots import _line_styles
+
+    keys = [("t", "interval", "dataset", learner, acs, "potential_field")
+            for learner, acs in [("fiasco", "uniform"), ("svm", "uniform"), ("svm", "redistrict")]]
+    styles = _line_styles(keys, varying_positions(keys))
+    assert styles[keys[0]][0] == styles[keys[1]][0] != styles[keys[2]][0]  # colour: the strategy
+    assert styles[keys[0]][1] != styles[keys[1]][1] == styles[keys[2]][1]  # line style: the learner
+    one_field = [("t", "interval", "dataset", "fiasco", acs, "astar") for acs in ("a", "b", "c")]
+    one = _line_styles(one_field, varying_positions(one_field))
+    assert {d for _, d in one.values()} == {"-"} and len({c for c, _ in one.values()}) == 3

@@ -11,7 +11,12 @@ from typing import Any
 
 import numpy as np
 
-from fiasco_sim.experiment.aggregate import config_label, group_records, varying_positions
+from fiasco_sim.experiment.aggregate import (
+    CONFIG_KEYS,
+    config_label,
+    group_records,
+    varying_positions,
+)
 from fiasco_sim.experiment.record import curve_arrays
 from fiasco_sim.storage import atomic_path
 
@@ -43,11 +48,36 @@ def _x_axis(records: Sequence[Mapping[str, Any]], x: np.ndarray) -> tuple[np.nda
     return x, "requests"
 
 
+_DASHES = ("-", "--", ":", "-.")
+
+
+def _line_styles(keys: Sequence[tuple[str, ...]], varying: Sequence[int]) -> dict[tuple[str, ...], tuple[Any, str]]:
+    """Colour and line style per configuration. When the learner varies together with other
+    fields, the learner picks the line style and the other fields the colour, so the same
+    strategy under FIASco and the batch SVM shares a colour; otherwise each configuration
+    gets its own colour (tab10, then tab20 beyond ten)."""
+    from matplotlib import colormaps
+
+    learner = CONFIG_KEYS.index("learner")
+    by_learner = learner in varying and len(varying) > 1
+    rest = [i for i in varying if not (by_learner and i == learner)]
+    colour_keys = sorted({tuple(k[i] for i in rest) for k in keys})
+    learners = sorted({k[learner] for k in keys})
+    cmap = colormaps["tab10" if len(colour_keys) <= 10 else "tab20"]
+    out = {}
+    for k in keys:
+        colour = cmap(colour_keys.index(tuple(k[i] for i in rest)) % cmap.N)
+        dashes = _DASHES[learners.index(k[learner]) % len(_DASHES)] if by_learner else "-"
+        out[k] = (colour, dashes)
+    return out
+
+
 def accuracy_figure(records: Sequence[Mapping[str, Any]], path: str | Path, title: str | None = None) -> Path:
     """Accuracy vs simulated time (or requests): mean over seeds ±1 σ, one line per configuration."""
     plt = _pyplot()
     groups = group_records(records)
     varying = varying_positions(list(groups))
+    styles = _line_styles(list(groups), varying)
     with plt.rc_context(_STYLE):
         fig, ax = plt.subplots(figsize=(6.2, 3.4))
         for key, group in groups.items():
@@ -55,8 +85,10 @@ def accuracy_figure(records: Sequence[Mapping[str, Any]], path: str | Path, titl
             xs, xlabel = _x_axis(group, x)
             mean = 100 * acc.mean(axis=0)
             std = 100 * acc.std(axis=0, ddof=1) if len(group) > 1 else np.zeros_like(mean)
-            (line,) = ax.plot(xs, mean, lw=1.4, label=f"{config_label(key, varying)} (n={len(group)})")
-            ax.fill_between(xs, mean - std, mean + std, color=line.get_color(), alpha=0.18, lw=0)
+            color, dashes = styles[key]
+            ax.plot(xs, mean, lw=1.4, color=color, linestyle=dashes,
+                    label=f"{config_label(key, varying)} (n={len(group)})")
+            ax.fill_between(xs, mean - std, mean + std, color=color, alpha=0.15, lw=0)
             ax.set_xlabel(xlabel)
         ax.set_ylabel("test accuracy (%)")
         ax.set_ylim(bottom=0)
