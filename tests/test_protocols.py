@@ -122,3 +122,18 @@ def test_camera_mode_episode(tmp_path) -> None:
     assert record["labels"]["source"] == "camera"
     assert record["extra"]["n_test"] > 0
     assert sum(record["examples_per_class"].values()) > 0
+
+
+@pytest.mark.slow
+def test_interval_learns_what_the_source_returns_when_it_sees_fewer_examples(tmp_path, monkeypatch) -> None:
+    """A source may return fewer examples than a container's stock (camera mode: an item out
+    of view); labels, counts and the learner must follow what was returned."""
+    from fiasco_sim.experiment.instances import FeatureInstances
+
+    full = FeatureInstances.examples
+    monkeypatch.setattr(FeatureInstances, "examples", lambda self, env, c, cls, n: full(self, env, c, cls, n)[:-1])
+    rc, record = run_cli(tmp_path, "store_procedural", INTERVAL, "fewer")
+    assert rc == 0 and check_record(record) == []
+    received = sum(u["n_new"] for u in record["updates"][1:])
+    assert received == record["extra"]["examples_offered"] - record["extra"]["container_collections"] > 0
+    assert sum(record["examples_per_class"].values()) == record["updates"][-1]["n_total"]

@@ -4,7 +4,7 @@ Each interval the robot explores for ``protocol.interval_s`` seconds of simulate
 the navigator (forces from the current ACS ordering). Containers within ``d_far`` of the
 robot's odometry pose are what it observes; a non-empty container within ``d_close`` of the
 robot's *true* position is collected (its whole stock of 5–9 examples, then it is empty
-until the next interval's restock). After the interval the learner is updated with the
+until the next interval's restock; the camera source may see fewer of them). After the interval the learner is updated with the
 examples collected, evaluated on the fixed test set of all scene classes, and the classes
 are re-ranked for the navigator.
 """
@@ -29,6 +29,7 @@ def run_interval(ep: Episode) -> EpisodeLog:
     lo, hi = proto.container_examples
     visited: set[int] = set()
     collections = 0
+    examples_offered = 0
 
     ordering = ep.start(log, 0.0)
 
@@ -50,12 +51,16 @@ def run_interval(ep: Episode) -> EpisodeLog:
             true_xy = env.true_pose()[:2]
             reached = np.flatnonzero((np.hypot(*(positions - true_xy).T) <= d_close) & (stock > 0))
             for c in reached:
-                n = int(stock[c])
+                offered = int(stock[c])
                 stock[c] = 0
                 visited.add(int(c))
                 collections += 1
                 cls = int(classes[c])
-                batch_X.append(ep.instances.examples(env, int(c), cls, n))
+                # the camera source returns fewer examples when an item is out of view
+                X = ep.instances.examples(env, int(c), cls, offered)
+                n = int(X.shape[0])
+                examples_offered += offered
+                batch_X.append(X)
                 batch_y.append(np.full(n, cls, dtype=np.int64))
                 log.count_examples(ep.class_name(cls), n)
                 ep.note_collection(int(c), cls, n)
@@ -71,4 +76,5 @@ def run_interval(ep: Episode) -> EpisodeLog:
     log.extra["containers_visited"] = len(visited)
     log.extra["container_collections"] = collections
     log.extra["classes_collected"] = len({int(classes[c]) for c in visited})
+    log.extra["examples_offered"] = examples_offered  # stock of the containers collected
     return log
