@@ -137,3 +137,21 @@ def test_interval_learns_what_the_source_returns_when_it_sees_fewer_examples(tmp
     received = sum(u["n_new"] for u in record["updates"][1:])
     assert received == record["extra"]["examples_offered"] - record["extra"]["container_collections"] > 0
     assert sum(record["examples_per_class"].values()) == record["updates"][-1]["n_total"]
+
+
+def test_camera_cache_key_follows_the_scene_geometry_and_the_camera() -> None:
+    """The camera crop cache must not serve views of an older layout or another camera."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from fiasco_sim.experiment.camera import scene_key
+    from fiasco_sim.task import load_task
+    from fiasco_sim.world import build_scene
+
+    task = load_task("lab_procedural")
+    scene = build_scene(task.world)
+    key = scene_key("lab_procedural", scene, task.sim)
+    assert key == scene_key("lab_procedural", build_scene(task.world), task.sim)
+    moved = SimpleNamespace(config=scene.config, to_xml=lambda: scene.to_xml().replace("</worldbody>", "<!-- moved -->\n</worldbody>"))
+    assert scene_key("lab_procedural", moved, task.sim) != key
+    assert scene_key("lab_procedural", scene, replace(task.sim, head_fovy=task.sim.head_fovy + 5)) != key

@@ -111,9 +111,13 @@ class CameraInstances:
         return np.asarray(self.backbone.extract(crops), np.float32)
 
 
-def scene_key(task_name: str, world_config: Any) -> str:
-    """What identifies a scene for the crop cache: task name plus a digest of its world config."""
+def scene_key(task_name: str, scene: Any, sim_config: Any) -> str:
+    """What identifies a scene's camera views for the crop cache: the task name plus a digest
+    of the world config, the compiled scene's MJCF (so a change to the layout code invalidates
+    the cache, not only a change of settings) and the sim config (camera, resolution)."""
     from fiasco_sim.config import to_dict
 
-    digest = hashlib.sha256(json.dumps(to_dict(world_config), sort_keys=True).encode()).hexdigest()[:16]
-    return f"{task_name}/{digest}"
+    h = hashlib.sha256(json.dumps(to_dict(scene.config), sort_keys=True).encode())
+    h.update(scene.to_xml().encode())
+    h.update(json.dumps(to_dict(sim_config), sort_keys=True).encode())
+    return f"{task_name}/{h.hexdigest()[:16]}"

@@ -153,7 +153,7 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
         else:
             from fiasco_sim.experiment.camera import CameraInstances, scene_key
 
-            instances = CameraInstances(scene, env, backbone, rng, scene_key(run.task_name, run.task.world),
+            instances = CameraInstances(scene, env, backbone, rng, scene_key(run.task_name, scene, run.task.sim),
                                         run.protocol.test_per_class, progress=progress)
         learner = make_learner(run.learner, run.seed, family, pool)
         ranker = make_ranker(run.learner, run.seed)
