@@ -4,9 +4,9 @@ Each interval the robot explores for ``protocol.interval_s`` seconds of simulate
 the navigator (forces from the current ACS ordering). Containers within ``d_far`` of the
 robot's odometry pose are what it observes; a non-empty container within ``d_close`` of the
 robot's *true* position is collected (its whole stock of 5–9 examples, then it is empty
-until the next interval's restock; the camera source may see fewer of them). After the interval the learner is updated with the
-examples collected, evaluated on the fixed test set of all scene classes, and the classes
-are re-ranked for the navigator.
+until the next interval's restock; the camera source may see fewer of them). After the
+interval the learner is updated with the examples collected, evaluated on the fixed test set
+of all scene classes, and the classes are re-ranked for the navigator.
 """
 
 from __future__ import annotations

@@ -197,11 +197,9 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
         bar.update(1)
 
     try:
-        if not todo:
-            pass
-        elif backend == "ray":
+        if todo and backend == "ray":
             _run_ray(todo, out, runner, address, workers, finish)
-        elif workers == 1:
+        elif workers == 1 or not todo:
             for spec in todo:
                 try:
                     record = _execute(runner, spec, str(record_dir(out, spec)))
@@ -211,7 +209,7 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
                     finish(spec, record, None)
         else:
             ctx = multiprocessing.get_context("spawn")
-            with cf.ProcessPoolExecutor(max_workers=min(workers, max(1, len(todo))), mp_context=ctx,
+            with cf.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
                                         initializer=_init_worker, initargs=(1,)) as pool:
                 futures = {pool.submit(_execute, runner, spec, str(record_dir(out, spec))): spec for spec in todo}
                 for fut in cf.as_completed(futures):
