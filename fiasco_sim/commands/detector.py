@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from fiasco_sim.errors import FiascoError
 
@@ -81,13 +83,11 @@ def run_train(args: argparse.Namespace) -> int:
 
     from fiasco_sim.perception.detector_training import (
         TrainConfig,
-        choose_score_threshold,
         default_scene_specs,
-        detector_metrics,
         render_dataset,
         train_grid_detector,
     )
-    from fiasco_sim.perception.grid_detector import save_weights, torch_threads
+    from fiasco_sim.perception.grid_detector import save_weights
 
     if args.frames < 20 or args.epochs < 1:
         raise FiascoError(f"need --frames >= 20 and --epochs >= 1, got {args.frames}, {args.epochs}")
@@ -103,50 +103,53 @@ def run_train(args: argparse.Namespace) -> int:
     val_specs = default_scene_specs("val", args.grocery_root)
     val = render_dataset(val_specs, max(len(val_specs), args.frames // 8), args.seed, grocery_root=args.grocery_root,
                          progress=not args.no_progress, min_label_pixels=1)
-    n_val = len(val)
-    train = data
     render_s = time.perf_counter() - start
     cfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed, threads=threads)
-    det, history = train_grid_detector(train, train=cfg, progress=not args.no_progress, time_limit_s=args.time_limit)
-    det.box_voting = True
-    with torch_threads(threads):
-        thr = choose_score_threshold(det, val)
-        det.score_threshold = thr
-        val_metrics = detector_metrics(det, val)["all"]
+    det, history = train_grid_detector(data, train=cfg, progress=not args.no_progress, time_limit_s=args.time_limit)
+    calibration = _calibrate_on_validation(det, val, val_specs, threads)
     meta = {
-        "score_threshold": thr,
-        "box_voting": True,
-        "nms_iou": det.iou_threshold,
+        **calibration,
         "scenes": [s.tag for s in specs],
-        "validation_scenes": [s.tag for s in val_specs],
-        "frames": len(train),
-        "validation_frames": n_val,
+        "frames": len(data),
         "seed": args.seed,
         "train": {**cfg.__dict__, "threads": threads},
         "epochs_run": len(history["epochs"]),
         "final_loss": history["epochs"][-1]["loss"],
         "render_seconds": round(render_s, 1),
         "train_seconds": round(history["seconds"], 1),
-        "validation": {k: val_metrics[k] for k in ("precision", "recall", "ap")},
     }
     digest = save_weights(out, det.net, det.config, meta)
+    m = calibration["validation"]
     print(f"rendered {len(data)} frames of {len(specs)} scenes in {render_s:.0f} s; trained "
           f"{len(history['epochs'])} epochs in {history['seconds']:.0f} s")
-    print(f"score threshold {thr:.2f}; validation (validation scenes): precision {val_metrics['precision']:.3f} "
-          f"recall {val_metrics['recall']:.3f} AP@0.5 {val_metrics['ap']:.3f}")
+    print(f"score threshold {det.score_threshold:.2f}; validation (validation scenes): precision {m['precision']:.3f} "
+          f"recall {m['recall']:.3f} AP@0.5 {m['ap']:.3f}")
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB, sha256 {digest[:12]})")
     return 0
+
+
+def _calibrate_on_validation(det: Any, val: Sequence[Any], val_specs: Sequence[Any], threads: int) -> dict[str, Any]:
+    """Turn on box voting, pick the score threshold on the validation frames and measure
+    there; returns the weights-file metadata that records it (shared by train and calibrate)."""
+    from fiasco_sim.perception.detector_training import choose_score_threshold, detector_metrics
+    from fiasco_sim.perception.grid_detector import torch_threads
+
+    det.box_voting = True
+    with torch_threads(threads):
+        det.score_threshold = choose_score_threshold(det, val)
+        m = detector_metrics(det, val)["all"]
+    return {"score_threshold": det.score_threshold, "box_voting": True, "nms_iou": det.iou_threshold,
+            "validation_scenes": [s.tag for s in val_specs], "validation_frames": len(val),
+            "validation": {k: m[k] for k in ("precision", "recall", "ap")}}
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
     """Pick the score threshold of existing weights on validation-scene frames, as `train` does."""
     from fiasco_sim.perception.detector_training import (
-        choose_score_threshold,
         default_scene_specs,
-        detector_metrics,
         render_dataset,
     )
-    from fiasco_sim.perception.grid_detector import GridDetector, save_weights, torch_threads
+    from fiasco_sim.perception.grid_detector import GridDetector, save_weights
 
     threads = _threads(args)
     det = GridDetector.load(args.weights, threads=threads, box_voting=True)
@@ -155,14 +158,10 @@ def run_calibrate(args: argparse.Namespace) -> int:
         raise FiascoError(f"need --frames >= {len(val_specs)} (one per validation scene), got {args.frames}")
     val = render_dataset(val_specs, args.frames, args.seed, grocery_root=args.grocery_root,
                          progress=not args.no_progress, min_label_pixels=1)
-    with torch_threads(threads):
-        old = float(det.meta.get("score_threshold", 0.5))
-        det.score_threshold = choose_score_threshold(det, val)
-        m = detector_metrics(det, val)["all"]
-    meta = {**det.meta, "score_threshold": det.score_threshold, "box_voting": True, "nms_iou": det.iou_threshold,
-            "validation_scenes": [s.tag for s in val_specs], "validation_frames": len(val),
-            "validation": {k: m[k] for k in ("precision", "recall", "ap")}}
-    digest = save_weights(args.weights, det.net, det.config, meta)
+    old = float(det.meta.get("score_threshold", 0.5))
+    calibration = _calibrate_on_validation(det, val, val_specs, threads)
+    digest = save_weights(args.weights, det.net, det.config, {**det.meta, **calibration})
+    m = calibration["validation"]
     print(f"score threshold {old:.2f} -> {det.score_threshold:.2f}; validation scenes: precision {m['precision']:.3f} "
           f"recall {m['recall']:.3f} AP@0.5 {m['ap']:.3f}")
     print(f"wrote {args.weights} (sha256 {digest[:12]})")
