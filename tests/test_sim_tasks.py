@@ -70,6 +70,7 @@ def test_range_scan_equals_mujoco_rangefinders_in_the_store(store) -> None:
 
     scene, sim = store
     rmax = sim.config.range_max
+    adr = [sim.model.sensor_adr[sim.model.sensor(f"range_{i:02d}").id] for i in range(60)]
     poses = [(0.0, 0.0, 0.0), (6.5, 0.0, 0.3), (13.0, -2.0, 1.2), (0.5, 11.0, -2.0), (-4.0, -4.0, 0.7)]
     checked = 0
     for x, y, yaw in poses:
@@ -80,7 +81,7 @@ def test_range_scan_equals_mujoco_rangefinders_in_the_store(store) -> None:
         sim.model.opt.disableflags = flags & ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         mujoco.mj_sensorPos(sim.model, data)
         sim.model.opt.disableflags = flags
-        raw = data.sensordata[sim._range_adr]
+        raw = data.sensordata[adr]
         expected = np.where((raw < 0) | (raw > rmax), rmax, raw)
         np.testing.assert_allclose(d, expected, atol=1e-9)
         checked += int(np.sum(expected < rmax))

@@ -232,7 +232,6 @@ class RobotSim:
         sensors = [self._id(S, f"range_{i:02d}") for i in range(N_RANGE_BEAMS)]
         if any(model.sensor_type[s] != mujoco.mjtSensor.mjSENS_RANGEFINDER for s in sensors):
             raise FiascoError("robot sensors range_00..range_59 must be rangefinders")
-        self._range_adr = np.array([model.sensor_adr[s] for s in sensors])
         angles = []
         for s in sensors:
             site = model.sensor_objid[s]
