@@ -70,7 +70,7 @@ def test_range_scan_equals_mujoco_rangefinders_in_the_store(store) -> None:
 
     scene, sim = store
     rmax = sim.config.range_max
-    adr = [sim.model.sensor_adr[sim.model.sensor(f"range_{i:02d}").id] for i in range(60)]
+    adr = [sim.model.sensor_adr[sim.model.sensor(f"{scene.robot_prefix}range_{i:02d}").id] for i in range(60)]
     poses = [(0.0, 0.0, 0.0), (6.5, 0.0, 0.3), (13.0, -2.0, 1.2), (0.5, 11.0, -2.0), (-4.0, -4.0, 0.7)]
     checked = 0
     for x, y, yaw in poses:
