@@ -149,13 +149,13 @@ def bench_field(reps: int) -> None:
     t, _ = timed(step, reps)
     print(f"median force computation: {1e3 * t / 1000:.4f} ms  (target <= 0.2 ms)")
 
-    from fiasco_sim.navigation import NavigationConfig, Navigator, Observation, PriorMap
+    from fiasco_sim.navigation import NavigationConfig, Observation, PriorMap, make_navigator
     from fiasco_sim.world.layouts import lab_plan
 
     plan = lab_plan(8, cloth=True)
     xmin, xmax, ymin, ymax = plan.bounds
     for prior in (None, PriorMap(plan.walls + plan.furniture, bounds=(xmin, ymin, xmax, ymax))):
-        nav = Navigator(NavigationConfig(), np.random.default_rng(0), prior_map=prior)
+        nav = make_navigator(NavigationConfig(), np.random.default_rng(0), prior_map=prior)
         nav.set_ordering(list(range(81)))
         obs = Observation(0.0, np.zeros(3), d, angles, items, rng.integers(0, 81, 120))
 
@@ -176,7 +176,7 @@ def bench_episodes(task_name: str, n_targets: int, drift: float) -> None:
     from tqdm import tqdm
 
     from fiasco_sim.navigation.episode import navigate_to
-    from fiasco_sim.navigation.navigator import Navigator
+    from fiasco_sim.navigation.navigator import make_navigator
     from fiasco_sim.navigation.prior_map import PriorMap
     from fiasco_sim.sim.robot_sim import RobotSim
     from fiasco_sim.task import load_task
@@ -197,7 +197,7 @@ def bench_episodes(task_name: str, n_targets: int, drift: float) -> None:
         cfg = dataclasses.replace(task.navigation, mode=mode, d_far=d_far)
         t0 = time.perf_counter()
         with RobotSim(scene, sim_cfg, seed=0) as sim:
-            nav = Navigator(cfg, np.random.default_rng(0), prior_map=prior)
+            nav = make_navigator(cfg, np.random.default_rng(0), prior_map=prior)
             nav.reset(sim.odometry_pose(), sim.time)
             outs = []
             for k in tqdm(targets, desc=mode, leave=False):

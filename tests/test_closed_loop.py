@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from fiasco_sim.navigation.episode import navigate_to
-from fiasco_sim.navigation.navigator import Navigator
+from fiasco_sim.navigation.navigator import make_navigator
 from fiasco_sim.navigation.prior_map import PriorMap
 
 MODES = ("potential_field", "astar", "ompl", "hybrid")
@@ -70,7 +70,7 @@ def run_legs(task, scene, prior, mode, targets, translation_noise=0.0, heading_n
     cfg = dataclasses.replace(task.navigation, mode=mode, d_far=D_FAR[task.name], use_prior_map=use_prior_map)
     outcomes = []
     with RobotSim(scene, sim_cfg, seed=0) as sim:
-        nav = Navigator(cfg, np.random.default_rng(0), prior_map=prior)
+        nav = make_navigator(cfg, np.random.default_rng(0), prior_map=prior)
         nav.reset(sim.odometry_pose(), sim.time)
         for k in targets:
             c = scene.containers[k]

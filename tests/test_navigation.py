@@ -10,7 +10,7 @@ import pytest
 from fiasco_sim.config import from_mapping
 from fiasco_sim.errors import ConfigError, FiascoError
 from fiasco_sim.navigation.config import NavigationConfig
-from fiasco_sim.navigation.navigator import Navigator, Observation, items_in_odometry_frame
+from fiasco_sim.navigation.navigator import make_navigator, Observation, items_in_odometry_frame
 from fiasco_sim.navigation.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from fiasco_sim.navigation.path_following import PathFollower, StuckDetector
 
@@ -19,7 +19,7 @@ from fiasco_sim.navigation.path_following import PathFollower, StuckDetector
 
 def test_config_defaults_and_errors():
     cfg = from_mapping(NavigationConfig, {"mode": "astar", "planner": "prmstar"}, prefix="navigation")
-    assert cfg.mode == "astar" and cfg.force_table == "mod1"
+    assert cfg.mode == "astar" and cfg.force_table == "attract_ignore"
     with pytest.raises(ConfigError, match="navigation.mode"):
         from_mapping(NavigationConfig, {"mode": "teleport"}, prefix="navigation")
     with pytest.raises(ConfigError, match="navigation.force_table"):
@@ -146,7 +146,7 @@ class DiscWorld:
 def run_to_item(mode, boxes, bounds, start, items, classes, ordering, steps=4000, **cfg_kw):
     cfg = NavigationConfig(mode=mode, robot_radius=0.25, d_far=12.0, cell_size=0.05, **cfg_kw)
     world = DiscWorld(boxes, bounds, radius=0.25)
-    nav = Navigator(cfg, np.random.default_rng(0))
+    nav = make_navigator(cfg, np.random.default_rng(0))
     nav.set_ordering(ordering)
     pose = np.array(start, dtype=float)
     nav.reset(pose, 0.0)
@@ -181,7 +181,7 @@ def test_navigator_reaches_item_behind_table(mode):
 
 @pytest.mark.parametrize("mode", ["astar", "ompl"])
 def test_planned_mode_at_target_arrives_without_scanning(mode):
-    nav = Navigator(NavigationConfig(mode=mode), np.random.default_rng(0))
+    nav = make_navigator(NavigationConfig(mode=mode), np.random.default_rng(0))
     nav.set_ordering([0, 1, 2, 3])
     obs = Observation(0.0, np.zeros(3), np.full(8, 8.0), np.linspace(-math.pi, math.pi, 8, endpoint=False),
                       np.array([[0.5, 0.0]]), np.array([0]))
@@ -203,7 +203,7 @@ def test_items_in_odometry_frame():
 
 
 def test_observation_validation():
-    nav = Navigator(NavigationConfig(), np.random.default_rng(0))
+    nav = make_navigator(NavigationConfig(), np.random.default_rng(0))
     with pytest.raises(FiascoError, match="classes"):
         nav.step(Observation(0.0, np.zeros(3), np.ones(4), np.zeros(4), np.zeros((2, 2)), np.zeros(3)))
     with pytest.raises(FiascoError, match="pose"):

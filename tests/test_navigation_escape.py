@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from fiasco_sim.navigation.config import NavigationConfig
-from fiasco_sim.navigation.navigator import Navigator, Observation
+from fiasco_sim.navigation.navigator import make_navigator, Observation
 from fiasco_sim.navigation.prior_map import PriorMap
 
 # An L: a wall along x = 2 (y in [-1, 3]) and one along y = 3 (x in [2, 6]); the pocket they
@@ -34,7 +34,7 @@ def _clearance(p: np.ndarray) -> float:
 def _drive(cfg: NavigationConfig, seconds: float, seed: int = 0):
     """Run the field with no items from the pocket; the start point is the origin."""
     prior = PriorMap(WALLS, bounds=BOUNDS)
-    nav = Navigator(cfg, np.random.default_rng(seed), prior_map=prior)
+    nav = make_navigator(cfg, np.random.default_rng(seed), prior_map=prior)
     nav.reset([START[0], START[1], 0.0], 0.0)
     x, y, yaw = POCKET[0], POCKET[1], 0.0
     dt, t = 0.1, 0.0
@@ -54,7 +54,7 @@ def _drive(cfg: NavigationConfig, seconds: float, seed: int = 0):
 
 
 def test_planned_escape_returns_around_the_corner_and_leaves_in_a_new_direction():
-    cfg = NavigationConfig(escape_time=5.0, escape_out_distance=4.0)
+    cfg = NavigationConfig(explore=False, escape_time=5.0, escape_out_distance=4.0)
     nav, trace, phases, min_clear = _drive(cfg, 80.0)
     assert nav.counters["escapes"] >= 1 and nav.counters["escape_plans"] >= 2
     assert nav.counters["escape_plan_failures"] == 0
@@ -78,7 +78,7 @@ def test_planned_escape_returns_around_the_corner_and_leaves_in_a_new_direction(
 def test_straight_escape_is_trapped_by_the_corner():
     """The same situation with the straight-line return (the published behaviour): it never
     gets back to the start within the 60 s return cap."""
-    cfg = NavigationConfig(escape_time=5.0, escape_planned=False)
+    cfg = NavigationConfig(explore=False, escape_time=5.0, escape_planned=False)
     nav, trace, phases, _ = _drive(cfg, 70.0)
     ret = [k for k, p in enumerate(phases) if p[0] == "returning"]
     assert ret, "the escape never started"

@@ -29,7 +29,9 @@ class ProtocolConfig:
     ``interval``: explore for ``interval_s`` seconds of simulated time, ``n_intervals`` times;
     examples are collected at containers within ``navigation.d_close`` (each holds a random
     ``container_examples`` = (lo, hi) count, inclusive, restocked every interval); containers
-    within ``navigation.d_far`` are observed by the navigator (one setting for both stages). ``request``: ``n_requests`` requests of
+    within ``navigation.d_far`` are observed by the navigator (one setting for both stages) —
+    with ``line_of_sight`` only those not hidden behind a wall (a robot cannot see through
+    walls; ``false``: every container within the radius, through walls). ``request``: ``n_requests`` requests of
     ``request_examples`` examples each, evaluated at the start and every ``eval_every``
     requests. The initial training set covers ``initial_classes`` classes with a random
     (lo, hi) ``initial_examples`` count each (small and uneven, as in the paper).
@@ -46,6 +48,7 @@ class ProtocolConfig:
     interval_s: float = 120.0
     n_intervals: int = 30
     container_examples: tuple[int, int] = (5, 9)
+    line_of_sight: bool = True
     initial_classes: int = 5
     initial_examples: tuple[int, int] = (1, 5)
     n_requests: int = 60

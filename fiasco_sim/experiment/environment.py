@@ -50,6 +50,7 @@ class SimEnvironment:
         self._container_of_item = {iid: c for c, ids in enumerate(self.container_item_ids) for iid in ids}
         self.control_dt = float(sim.config.control_period)
         self._timestep = float(sim.model.opt.timestep)
+        self._occlusion: Any = None
 
     def prior_map(self) -> Any:
         """The scene's walls and furniture as a navigation ``PriorMap`` (None without a scene)."""
@@ -81,6 +82,18 @@ class SimEnvironment:
         seg = self.sim.render_head(kind="segmentation")
         rgb = self.sim.render_head(kind="rgb") if need_rgb else None
         return Frame(rgb, self.sim.item_mask(seg))
+
+    def in_sight(self, index: np.ndarray) -> np.ndarray:
+        """For containers ``index``: whether the robot (true position) sees them past the
+        walls (:mod:`fiasco_sim.world.sight`); all True without a scene."""
+        index = np.asarray(index, dtype=np.int64)
+        if self.scene is None:
+            return np.ones(index.shape, dtype=bool)
+        if self._occlusion is None:
+            from fiasco_sim.world.sight import WallOcclusion
+
+            self._occlusion = WallOcclusion(self.scene.walls)
+        return self._occlusion.visible(self.true_pose()[:2], self._positions[index])
 
     def observed_positions(self, index: np.ndarray) -> np.ndarray:
         """Positions of containers ``index`` as the robot believes them (odometry frame)."""

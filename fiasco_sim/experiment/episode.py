@@ -39,15 +39,14 @@ class Episode:
     navigator: Any = None
     ordering: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     last_accuracy: float = 0.0
-    _stuck_time: float = 0.0
 
     def __post_init__(self) -> None:
-        from fiasco_sim.navigation.navigator import Navigator
+        from fiasco_sim.navigation.navigator import make_navigator
 
         if self.navigator is None:
             prior = getattr(self.env, "prior_map", None)
-            self.navigator = Navigator(self.navigation, self.rng("navigation"),
-                                       prior_map=prior() if callable(prior) else None)
+            self.navigator = make_navigator(self.navigation, self.rng("navigation"),
+                                            prior_map=prior() if callable(prior) else None)
         if self.detector is None:
             from fiasco_sim.perception.detection import make_detector
 
@@ -132,13 +131,16 @@ class Episode:
 
         obs = Observation(now, pose, scan[0], scan[1], positions, classes, ids)
         cmd = self.navigator.step(obs, target)
-        if cmd.state == "escape" or cmd.escape_phase not in ("idle", "field"):
-            self._stuck_time += self.control_dt
         return (cmd.vx, cmd.vy, cmd.wz), cmd
 
-    def navigation_counters(self) -> tuple[int, float]:
-        """(escapes, seconds spent escaping local minima)."""
-        return int(self.navigator.counters.get("escapes", 0)), float(self._stuck_time)
+    def record_navigation(self, log: EpisodeLog) -> None:
+        """Copy the navigator's escape count and time per state into the log."""
+        nav = self.navigator
+        log.escapes = int(nav.counters.get("escapes", 0))
+        log.time_escaping_s = float(nav.time_in_state.get("escape", 0.0))
+        log.time_exploring_s = float(nav.time_in_state.get("explore", 0.0))
+        log.extra["navigation_time_in_state_s"] = {k: round(v, 6) for k, v in sorted(nav.time_in_state.items())}
+        log.extra["navigation_counters"] = dict(nav.counters)
 
     # --------------------------------------------------------------- hooks
     def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:

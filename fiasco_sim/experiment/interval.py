@@ -2,7 +2,7 @@
 
 Each interval the robot explores for ``protocol.interval_s`` seconds of simulated time with
 the navigator (forces from the current ACS ordering). Containers within ``d_far`` of the
-robot's odometry pose are what it observes; a non-empty container within ``d_close`` of the
+robot and not hidden behind a wall (``protocol.line_of_sight``) are what it observes; a non-empty container within ``d_close`` of the
 robot's *true* position is collected (its whole stock of 5–9 examples, then it is empty
 until the next interval's restock; the camera source may see fewer of them). After the
 interval the learner is updated with the examples collected, evaluated on the fixed test set
@@ -32,6 +32,7 @@ def run_interval(ep: Episode) -> EpisodeLog:
     examples_offered = 0
 
     ordering = ep.start(log, 0.0)
+    log.add_collected(0.0, 0)
 
     for k in range(proto.n_intervals):
         stock = rng.integers(lo, hi + 1, size=len(positions))
@@ -43,6 +44,8 @@ def run_interval(ep: Episode) -> EpisodeLog:
             pose = env.odometry_pose()
             distance = np.hypot(*(positions - env.true_pose()[:2]).T)  # what the sensors measure
             visible = np.flatnonzero((distance <= d_far) & (stock > 0))
+            if proto.line_of_sight:
+                visible = visible[env.in_sight(visible)]
             scan = env.range_scan()
             command, diag = ep.navigate(env.time, pose, scan, env.observed_positions(visible),
                                         classes[visible], visible)
@@ -67,12 +70,13 @@ def run_interval(ep: Episode) -> EpisodeLog:
             ep.frame(log, ordering, diag=diag)
         ep.update(log, env.time, batch_X, batch_y)
         log.add_point(env.time, ep.evaluate())
+        log.add_collected(env.time, len({int(classes[c]) for c in visited}))
         ordering = ep.rank()
         ep.set_ordering(ordering)
         ep.progress(k + 1, proto.n_intervals, log)
     log.sim_time_s = env.time
     log.collisions = env.collision_count()
-    log.escapes, log.time_stuck_s = ep.navigation_counters()
+    ep.record_navigation(log)
     log.extra["containers_visited"] = len(visited)
     log.extra["container_collections"] = collections
     log.extra["classes_collected"] = len({int(classes[c]) for c in visited})

@@ -51,7 +51,8 @@ _REQUIRED: dict[str, type | tuple[type, ...]] = {
     "distance_driven_m": (int, float),
     "collisions": int,
     "escapes": int,
-    "time_stuck_s": (int, float),
+    "time_escaping_s": (int, float),
+    "time_exploring_s": (int, float),
     "examples_per_class": dict,
     "sim_time_s": (int, float),
     "timings": dict,
@@ -94,7 +95,9 @@ class EpisodeLog:
     distance_driven_m: float = 0.0
     collisions: int = 0
     escapes: int = 0
-    time_stuck_s: float = 0.0
+    time_escaping_s: float = 0.0
+    time_exploring_s: float = 0.0
+    curve_classes_collected: list[int] = field(default_factory=list)
     sim_time_s: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -107,6 +110,12 @@ class EpisodeLog:
         """Record one learner update (its wall time goes under ``timings``)."""
         self.updates.append({"x": round(float(x), 6), "n_new": int(n_new), "n_total": int(n_total), **info})
         self.train_times_s.append(float(train_time_s))
+
+    def add_collected(self, x: float, n_classes: int) -> None:
+        """Append the number of distinct classes collected so far, at the curve's point ``x``."""
+        if len(self.curve_classes_collected) >= len(self.curve_x) or not math.isclose(self.curve_x[len(self.curve_classes_collected)], round(float(x), 6)):
+            raise FiascoError(f"classes-collected point at {x} does not match the accuracy curve")
+        self.curve_classes_collected.append(int(n_classes))
 
     def count_examples(self, class_name: str, n: int) -> None:
         """Add ``n`` training examples of ``class_name`` to the per-class count."""
@@ -126,14 +135,17 @@ class EpisodeLog:
             "labels": {k: labels.get(k) for k in _LABELS},
             "config": dict(config),
             "environment": dict(environment),
-            "curve": {"x": list(self.curve_x), "x_unit": self.x_unit, "accuracy": acc.tolist()},
+            "curve": {"x": list(self.curve_x), "x_unit": self.x_unit, "accuracy": acc.tolist(),
+                      **({"classes_collected": list(self.curve_classes_collected)}
+                         if self.curve_classes_collected else {})},
             "final_accuracy": float(acc[-1]),
             "average_incremental_accuracy": float(acc.mean()),
             "updates": list(self.updates),
             "distance_driven_m": float(self.distance_driven_m),
             "collisions": int(self.collisions),
             "escapes": int(self.escapes),
-            "time_stuck_s": float(self.time_stuck_s),
+            "time_escaping_s": float(self.time_escaping_s),
+            "time_exploring_s": float(self.time_exploring_s),
             "examples_per_class": dict(sorted(self.examples_per_class.items())),
             "sim_time_s": float(self.sim_time_s),
             "extra": dict(self.extra),
@@ -174,6 +186,12 @@ def check_record(record: Any) -> list[str]:
         if any(not _finite(v) for v in x) or any(b < a for a, b in zip(x, x[1:], strict=False)):
             problems.append("curve.x: values must be finite and non-decreasing")
         elif not problems:
+            collected = curve.get("classes_collected")
+            if collected is not None and (
+                    not isinstance(collected, list) or len(collected) != len(acc)
+                    or any(not isinstance(v, int) or isinstance(v, bool) or v < 0 for v in collected)
+                    or any(b < a for a, b in zip(collected, collected[1:], strict=False))):
+                problems.append("curve.classes_collected: must be non-decreasing counts, one per point")
             if not math.isclose(record["final_accuracy"], acc[-1], abs_tol=1e-12):
                 problems.append("final_accuracy: differs from the last point of the curve")
             if not math.isclose(record["average_incremental_accuracy"], float(np.mean(acc)), abs_tol=1e-9):
@@ -183,7 +201,7 @@ def check_record(record: Any) -> list[str]:
             problems.append(f"timings.{key}: missing")
     if any(not isinstance(v, int) or v < 0 for v in record["examples_per_class"].values()):
         problems.append("examples_per_class: counts must be non-negative integers")
-    for key in ("distance_driven_m", "collisions", "escapes", "time_stuck_s", "sim_time_s"):
+    for key in ("distance_driven_m", "collisions", "escapes", "time_escaping_s", "time_exploring_s", "sim_time_s"):
         if record[key] < 0:
             problems.append(f"{key}: must be >= 0")
     return problems

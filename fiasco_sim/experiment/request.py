@@ -43,6 +43,8 @@ def run_request(ep: Episode) -> EpisodeLog:
     positions = env.container_positions()
     classes = env.container_classes()
     ordering = ep.start(log, 0)
+    log.add_collected(0, 0)
+    fetched_classes: set[int] = set()
     last_fetched: int | None = None
     given_up = 0
     arrivals_missed = 0
@@ -73,15 +75,18 @@ def run_request(ep: Episode) -> EpisodeLog:
                 ep.note_collection(container, cls, X.shape[0], predicted=predicted)
                 ep.update(log, r, [X], [np.full(X.shape[0], cls, dtype=np.int64)])
                 last_fetched = container
+                fetched_classes.add(cls)
                 ordering = ep.rank()
                 ep.set_ordering(ordering)
         if r % proto.eval_every == 0 or r == proto.n_requests:
             log.add_point(r, ep.evaluate())
+            log.add_collected(r, len(fetched_classes))
         ep.progress(r, proto.n_requests, log)
     log.sim_time_s = env.time
     log.collisions = env.collision_count()
-    log.escapes, log.time_stuck_s = ep.navigation_counters()
-    log.extra.update({"requests_given_up": given_up, "targets_not_reached": arrivals_missed})
+    ep.record_navigation(log)
+    log.extra.update({"requests_given_up": given_up, "targets_not_reached": arrivals_missed,
+                      "classes_collected": len(fetched_classes)})
     return log
 
 

@@ -1,7 +1,8 @@
 """Navigation on plain numpy arrays (plus OMPL): potential field, grids, A*, planners. No MuJoCo.
 
-Entry point: :class:`~fiasco_sim.navigation.navigator.Navigator` (modes ``potential_field``,
-``astar``, ``ompl``, ``hybrid``) configured by
+Entry point: :func:`~fiasco_sim.navigation.navigator.make_navigator` builds the
+:class:`~fiasco_sim.navigation.navigator.Navigator` registered for the mode (``potential_field``,
+``astar``, ``ompl``, ``hybrid``; one class each in ``navigation/modes``) configured by
 :class:`~fiasco_sim.navigation.config.NavigationConfig`; see ``docs/navigation.md``.
 """
 
@@ -11,6 +12,7 @@ from fiasco_sim.navigation.navigator import (
     Navigator,
     Observation,
     items_in_odometry_frame,
+    make_navigator,
 )
 from fiasco_sim.navigation.potential_field import FORCE_TABLES, quartile_forces
 from fiasco_sim.navigation.prior_map import PriorMap
@@ -23,5 +25,6 @@ __all__ = [
     "Observation",
     "PriorMap",
     "items_in_odometry_frame",
+    "make_navigator",
     "quartile_forces",
 ]

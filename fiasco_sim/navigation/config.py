@@ -22,9 +22,14 @@ class NavigationConfig:
 
     mode: NavigationMode = "potential_field"
     # potential field (DESIGN.md §3.5)
-    force_table: str = "mod1"
+    force_table: str = "attract_ignore"
     d_far: float = 6.0
     d_close: float = 1.0
+    # item sources pull along the shortest free path on the prior map ("geodesic",
+    # navigation/geodesic.py, on field_cell cells) or the straight line ("euclidean", the
+    # paper's field; without a prior map the field is always euclidean)
+    field_distance: Literal["geodesic", "euclidean"] = "geodesic"
+    field_cell: float = 0.25
     repulsion_gain: float = 4.0
     repulsion_range: float = 0.45
     # local-minimum escape
@@ -35,8 +40,19 @@ class NavigationConfig:
     # escape legs follow A* paths on the map (prior map + recent scans) instead of straight
     # lines; heading out goes escape_out_distance m from the start (0: d_far, where new items
     # come into view)
+    # the return leg goes back escape_retreat m along the robot's own trail (0: to the start,
+    # the paper's return home); heading out then goes escape_out_distance m (0: d_far when
+    # returning to the start, explore_radius after a retreat)
     escape_planned: bool = True
+    escape_retreat: float = 3.0
     escape_out_distance: float = 0.0
+    # exploration when nothing attracts (navigation/exploration.py): go to the reachable
+    # explore_cell cell minimising (seconds spent within explore_radius of it) +
+    # explore_distance_cost x (path distance in m); goals closer than explore_radius excluded
+    explore: bool = True
+    explore_cell: float = 0.25
+    explore_radius: float = 4.0
+    explore_distance_cost: float = 0.2
     # occupancy grid / planners
     cell_size: float = 0.05
     robot_radius: float = 0.3
@@ -71,12 +87,14 @@ class NavigationConfig:
             "d_far", "d_close", "repulsion_range", "escape_radius", "escape_time", "escape_out_time",
             "cell_size", "scan_max_range", "planner_time", "max_linear_speed", "max_angular_speed",
             "lookahead", "arrival_tolerance", "scan_turn_speed", "stuck_window", "stuck_distance",
+            "explore_cell", "explore_radius", "field_cell",
         )
         for name in positive:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"{p}{name}: must be a positive number, got {value!r}")
-        for name in ("repulsion_gain", "robot_radius", "planning_margin", "safety_distance", "escape_out_distance"):
+        for name in ("repulsion_gain", "robot_radius", "planning_margin", "safety_distance", "escape_out_distance", "escape_retreat",
+                     "explore_distance_cost"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{p}{name}: must be a non-negative number, got {value!r}")

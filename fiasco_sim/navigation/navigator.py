@@ -1,15 +1,23 @@
 """The navigator: observations in, a base velocity command (robot frame) out, every step.
 
-Modes (``NavigationConfig.mode``; nothing else changes between them, so they can be ablated):
+One class per mode, registered by name (``NavigationConfig.mode``; nothing else changes
+between modes, so they can be ablated); :func:`make_navigator` builds the configured one:
 
-- ``potential_field`` — reactive: item forces (ACS quartile table) + obstacle repulsion,
-  recomputed every control step from the newest observation; local-minimum escape.
-- ``astar`` / ``ompl`` — deliberative: turn once in place to scan, build the inflated
-  occupancy grid, choose a target, plan to a free point within reach of it and follow the
+- ``potential_field`` (:class:`~fiasco_sim.navigation.modes.field.FieldNavigator`) —
+  reactive: item forces (ACS quartile table) + obstacle repulsion, recomputed every control
+  step from the newest observation; exploration when nothing attracts; local-minimum escape.
+- ``astar`` / ``ompl`` (:class:`~fiasco_sim.navigation.modes.planned.PlannedNavigator`) —
+  deliberative: turn once in place to scan, build the inflated occupancy grid, choose a
+  target (or an exploration goal), plan to a free point within reach of it and follow the
   path; new observations are ignored until arrival (a stuck detector forces a re-scan).
-- ``hybrid`` — reactive, but when the robot is stuck in a local minimum or the chosen target
-  is behind an obstacle it plans (``hybrid_planner``) on a grid from its recent scans and
-  follows that path, then returns to the field.
+- ``hybrid`` (:class:`~fiasco_sim.navigation.modes.hybrid.HybridNavigator`) — the field, but
+  when the robot is stuck in a local minimum or the chosen target is behind an obstacle it
+  plans (``hybrid_planner``) on a grid from its recent scans and follows that path.
+
+The base class :class:`Navigator` holds what the modes share: forces, target choice, the
+planners, the path follower, the local-minimum escape, the :class:`~fiasco_sim.navigation.
+exploration.Explorer` and the per-state time accounting (``time_in_state``: seconds of
+simulated time spent in each command state, e.g. ``escape`` and ``explore``).
 
 Only odometry reaches the navigator: the pose, and item positions expressed in the odometry
 frame (see :func:`items_in_odometry_frame`). The true pose only scores it.
@@ -19,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -28,7 +36,9 @@ import numpy as np
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.astar import plan_astar
 from fiasco_sim.navigation.config import NavigationConfig
-from fiasco_sim.navigation.occupancy import FREE, OccupancyGrid
+from fiasco_sim.navigation.exploration import Explorer
+from fiasco_sim.navigation.geodesic import GeodesicField
+from fiasco_sim.navigation.occupancy import OccupancyGrid
 from fiasco_sim.navigation.path_following import (
     PathFollower,
     StuckDetector,
@@ -116,8 +126,43 @@ class NavCommand:
     escape_phase: str = "idle"
 
 
+#: Mode name → navigator class; filled by :func:`register_mode` (see ``navigation/modes``).
+MODES: dict[str, type[Navigator]] = {}
+
+
+def register_mode(*names: str) -> Callable[[type[Navigator]], type[Navigator]]:
+    """Class decorator: make a :class:`Navigator` subclass the implementation of ``names``."""
+
+    def add(cls: type[Navigator]) -> type[Navigator]:
+        for name in names:
+            if name in MODES and MODES[name] is not cls:
+                raise FiascoError(f"navigation mode {name!r} is registered twice")
+            MODES[name] = cls
+        return cls
+
+    return add
+
+
+def make_navigator(
+    config: NavigationConfig,
+    rng: np.random.Generator,
+    forces: Mapping[int, float] | None = None,
+    prior_map: PriorMap | None = None,
+) -> Navigator:
+    """The navigator for ``config.mode`` (the registered class), ready for :meth:`Navigator.reset`."""
+    import fiasco_sim.navigation.modes  # noqa: F401  (registers the modes)
+
+    if not isinstance(config, NavigationConfig):
+        raise FiascoError(f"a navigator needs a NavigationConfig, got {type(config).__name__}")
+    try:
+        cls = MODES[config.mode]
+    except KeyError:
+        raise FiascoError(f"unknown navigation mode {config.mode!r} (known: {', '.join(sorted(MODES))})") from None
+    return cls(config, rng, forces=forces, prior_map=prior_map)
+
+
 class Navigator:
-    """Turns observations into base velocity commands in one of four modes (module docstring)."""
+    """What every mode shares; a mode implements :meth:`_step` (module docstring)."""
 
     def __init__(
         self,
@@ -136,21 +181,34 @@ class Navigator:
         self.escape = LocalMinimumEscape(
             config.escape_radius, config.escape_time, config.escape_out_time,
             math.radians(config.escape_exclusion_deg), rng,
-            planner=self._escape_plan if config.escape_planned else None,
-            out_distance=config.escape_out_distance or config.d_far,
-            speed=config.max_linear_speed, lookahead=config.lookahead,
+            planner=self.plan_on_map if config.escape_planned else None,
+            out_distance=config.escape_out_distance or (
+                config.d_far if config.escape_retreat == 0 else config.explore_radius),
+            speed=config.max_linear_speed, lookahead=config.lookahead, retreat=config.escape_retreat,
         )
         self.stuck = StuckDetector(config.stuck_window, config.stuck_distance)
         self.counters = {"escapes": 0, "escape_plans": 0, "escape_plan_failures": 0,
                          "plans": 0, "plan_failures": 0, "replans_stuck": 0,
-                         "safety_stops": 0, "arrivals": 0}
+                         "safety_stops": 0, "arrivals": 0, "explore_goals": 0}
+        #: simulated seconds spent in each command state (``field``, ``explore``, ``escape``, ...)
+        self.time_in_state: dict[str, float] = {}
+        self.explorer: Explorer | None = None
+        self.geodesic: GeodesicField | None = None
         self._started = False
-        if config.mode == "ompl" or (config.mode == "hybrid" and config.hybrid_planner == "ompl"):
+        self._last_step: tuple[float, str] | None = None
+        self._memory: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=40)
+        self.grid: OccupancyGrid | None = None
+        self._last_reached: int | None = None
+        if self.uses_ompl:
             from fiasco_sim.navigation.ompl_planner import seed_ompl
 
             # effective only if OMPL has not drawn a random number yet in this process
             seed_ompl(int(rng.integers(2**31 - 1)))
-        self._reset_plan_state()
+
+    #: whether this mode plans with OMPL (so OMPL is seeded from the navigator's stream)
+    @property
+    def uses_ompl(self) -> bool:
+        return False
 
     # ----------------------------------------------------------------- setup
     @property
@@ -169,26 +227,51 @@ class Navigator:
         return dict(self._forces)
 
     def reset(self, pose: Sequence[float], time: float = 0.0) -> None:
-        """Start an episode at ``pose`` (odometry): the escape's start point, empty memory."""
-        self.escape.reset(np.asarray(pose, dtype=np.float64)[:2], time)
+        """Start a leg or an episode at ``pose`` (odometry): the escape's start point, no plan.
+
+        What the robot has learnt of the world stays: the exploration visit map (built at the
+        first reset), the counters and the time per state."""
+        xy = np.asarray(pose, dtype=np.float64)[:2]
+        self.escape.reset(xy, time)
         self.stuck.reset()
-        self._reset_plan_state()
+        self._memory.clear()
+        self._last_reached = None
+        self._last_step = None
+        self.grid = None
+        if self.explorer is None:
+            self.explorer = self._make_explorer(xy)
+            self.geodesic = self._make_geodesic()
+        self.explorer.stop()
+        self._reset_mode()
         self._started = True
 
-    def _reset_plan_state(self) -> None:
-        self.phase = "scan" if self.config.mode in ("astar", "ompl") else "field"
-        self._scans: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        self._turned = 0.0
-        self._last_yaw: float | None = None
-        self._follower: PathFollower | None = None
-        self._target: tuple[int | None, np.ndarray] | None = None
-        self._last_reached: int | None = None
-        self._follow_deadline = math.inf
-        self._cooldown_until = -math.inf
-        self._memory: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=40)
-        self.grid: OccupancyGrid | None = None
+    def _reset_mode(self) -> None:
+        """Clear the mode's own plan state (override)."""
 
-    # ----------------------------------------------------------------- helpers
+    def _make_explorer(self, start: np.ndarray) -> Explorer:
+        """The explorer over the prior map's area (goals by path distance on its free space), or
+        without a map over a square around the start, driving straight."""
+        cfg = self.config
+        kw = dict(speed=cfg.max_linear_speed, lookahead=cfg.lookahead, arrival=cfg.d_close)
+        if self.prior_map is not None and self.prior_map.bounds is not None:
+            fine = self.prior_map.grid(max(cfg.cell_size, 0.1), cfg.robot_radius + cfg.planning_margin)
+            return Explorer.over_area(fine.is_free_world, fine.extent, cfg.explore_cell, cfg.explore_radius,
+                                      self.rng, cfg.explore_distance_cost, planner=self.plan_on_map, **kw)
+        half = 2.0 * cfg.d_far
+        bounds = (start[0] - half, start[1] - half, start[0] + half, start[1] + half)
+        return Explorer.over_area(lambda p: np.ones(len(p), dtype=bool), bounds, cfg.explore_cell,
+                                  cfg.explore_radius, self.rng, cfg.explore_distance_cost, **kw)
+
+    def _make_geodesic(self) -> GeodesicField | None:
+        """Path distances for the field's sources (``field_distance = "geodesic"`` and a prior
+        map with bounds), else None (straight-line field)."""
+        cfg = self.config
+        if cfg.field_distance != "geodesic" or self.prior_map is None or self.prior_map.bounds is None:
+            return None
+        fine = self.prior_map.grid(max(cfg.cell_size, 0.1), cfg.robot_radius + cfg.planning_margin)
+        return GeodesicField.over_area(fine.is_free_world, fine.extent, cfg.field_cell, cfg.d_close)
+
+    # ----------------------------------------------------------------- shared helpers
     def choose_target(self, obs: Observation) -> tuple[int, np.ndarray] | None:
         """The observed item that pulls hardest (largest −fᵢ/dᵢ with fᵢ < 0, within d_far)."""
         if obs.item_positions.shape[0] == 0:
@@ -203,13 +286,48 @@ class Navigator:
             return None
         return int(obs.item_ids[k]), obs.item_positions[k].copy()
 
+    def _target_or_choice(self, obs: Observation, target):
+        return target if target is not None else self.choose_target(obs)
+
+    def _arrived(self, obs: Observation, target) -> bool:
+        return target is not None and float(np.hypot(*(target[1] - obs.pose[:2]))) <= self.config.d_close
+
+    def _remember(self, obs: Observation) -> None:
+        self._memory.append((obs.pose.copy(), obs.scan_distances.copy(), obs.scan_angles.copy()))
+
     def _field_forces(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         cfg = self.config
         values = self._force_values(obs.item_classes)
-        f_items = item_force(obs.pose, obs.item_positions, values, cfg.d_far)
+        if self.geodesic is None:
+            f_items = item_force(obs.pose, obs.item_positions, values, cfg.d_far)
+        else:
+            f_items = self._geodesic_item_force(obs, values)
         f_obs = obstacle_force(obs.pose[2], obs.scan_distances, obs.scan_angles,
                                cfg.repulsion_gain, cfg.repulsion_range, offset=cfg.robot_radius)
         return f_items, f_obs
+
+    def _geodesic_item_force(self, obs: Observation, values: np.ndarray) -> np.ndarray:
+        """Attractive sources (fᵢ < 0) pull |fᵢ|/pathᵢ along their first path step; repulsive
+        ones push along the straight line as in the paper (away from the item: backwards along
+        a path would push into the walls behind the robot). Sources beyond d_far (straight
+        line: the observation radius) or unreachable add nothing."""
+        assert self.geodesic is not None
+        cfg = self.config
+        pull = values < 0.0
+        force = item_force(obs.pose, obs.item_positions[~pull], values[~pull], cfg.d_far)
+        euclid = np.hypot(*(obs.item_positions - obs.pose[:2]).T) if len(values) else np.zeros(0)
+        use = np.flatnonzero(pull & (euclid <= cfg.d_far))
+        if use.size == 0:
+            return force
+        unit, dist = self.geodesic.directions(obs.pose[:2], obs.item_ids[use], obs.item_positions[use])
+        ok = np.isfinite(dist)
+        pull = (-values[use][ok] / np.maximum(dist[ok], EPS_DISTANCE)) @ unit[ok]
+        # the path direction is known to be free: a weak (far) pull still drives at full
+        # speed, so the scan's repulsion near a corner cannot balance it into a standstill
+        norm = float(np.hypot(*pull))
+        if 1e-9 < norm < FIELD_SATURATION:
+            pull *= FIELD_SATURATION / norm
+        return force + pull
 
     def _drive(self, force_world: np.ndarray, yaw: float) -> tuple[float, float, float]:
         cfg = self.config
@@ -259,9 +377,10 @@ class Navigator:
             path = np.vstack([start[None, :], path])
         return path
 
-    def _escape_plan(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray | None:
-        """A* path for an escape leg on the prior map's grid (or the recent scans' grid) plus
-        the recent scans, at ≥ 0.1 m cells; the goal snaps to the nearest free cell."""
+    def plan_on_map(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray | None:
+        """A* path for an escape or exploration leg on the prior map's grid (or the recent
+        scans' grid) plus the recent scans, at ≥ 0.1 m cells; the goal snaps to the nearest
+        free cell."""
         cfg = self.config
         cell = max(cfg.cell_size, 0.1)
         radius = cfg.robot_radius + cfg.planning_margin
@@ -320,61 +439,6 @@ class Navigator:
         self._follow_deadline = now + 3.0 * length / cfg.max_linear_speed + 10.0
         self.stuck.reset()
 
-    def _explore_target(self, grid: OccupancyGrid, pose: np.ndarray) -> tuple[None, np.ndarray] | None:
-        """A random known-free, reachable-looking point 2–5 m away (no attractive item in view)."""
-        cx, cy = grid.cell_centers()
-        known_free = (grid.state == FREE) & ~grid.blocked
-        dist = np.hypot(cx - pose[0], cy - pose[1])
-        cand = np.flatnonzero(known_free & (dist >= 2.0) & (dist <= 5.0))
-        if cand.size == 0:
-            cand = np.flatnonzero(known_free & (dist >= 0.5))
-        if cand.size == 0:
-            return None
-        k = int(self.rng.choice(cand))
-        return None, np.array([cx.ravel()[k], cy.ravel()[k]])
-
-    # ----------------------------------------------------------------- step
-    def step(self, obs: Observation, target: tuple[int | None, Sequence[float]] | None = None) -> NavCommand:
-        """One control step. ``target`` = (item id, position) overrides the navigator's choice."""
-        obs = obs.checked()
-        if self.prior_map is not None and len(self.prior_map):
-            virtual = self.prior_map.virtual_scan(obs.pose, obs.scan_angles, self.config.scan_max_range)
-            obs.scan_distances = merge_scans(obs.scan_distances, virtual)
-        if not self._started:
-            self.reset(obs.pose, obs.time)
-        if target is not None:
-            target = (None if target[0] is None else int(target[0]), np.asarray(target[1], dtype=np.float64)[:2])
-        mode = self.config.mode
-        if mode == "potential_field":
-            return self._step_field(obs, target)
-        if mode == "hybrid":
-            return self._step_hybrid(obs, target)
-        return self._step_planned(obs, target, mode)
-
-    def _target_or_choice(self, obs: Observation, target):
-        return target if target is not None else self.choose_target(obs)
-
-    def _arrived(self, obs: Observation, target) -> bool:
-        return target is not None and float(np.hypot(*(target[1] - obs.pose[:2]))) <= self.config.d_close
-
-    def _step_field(self, obs: Observation, target) -> NavCommand:
-        if self.config.mode == "potential_field":
-            self._memory.append((obs.pose.copy(), obs.scan_distances.copy(), obs.scan_angles.copy()))
-        f_items, f_obs = self._field_forces(obs)
-        chosen = self._target_or_choice(obs, target)
-        direction = self.escape.update(obs.pose[:2], obs.time)
-        if self.escape.state.count > self.counters["escapes"]:
-            self.counters["escapes"] = self.escape.state.count
-        if direction is not None:
-            force = FIELD_SATURATION * direction + f_obs
-        else:
-            force = f_items + f_obs
-        vx, vy, wz = self._drive(force, obs.pose[2])
-        return NavCommand(vx, vy, wz, "escape" if direction is not None else "field",
-                          None if chosen is None else chosen[0], None if chosen is None else chosen[1],
-                          self._arrived(obs, chosen), f_items, f_obs,
-                          self.escape.path if direction is not None else None, self.escape.state.phase)
-
     def _follow(self, obs: Observation, state: str) -> tuple[NavCommand, bool]:
         """Follow the current path; returns the command and whether following has ended."""
         assert self._follower is not None and self._target is not None
@@ -411,101 +475,37 @@ class Navigator:
         clearance = d[np.isfinite(d) & (d > 0)] - self.config.robot_radius
         return bool(clearance.size and clearance.min() < self.config.safety_distance)
 
-    def _step_planned(self, obs: Observation, target, planner: str) -> NavCommand:
-        cfg = self.config
-        if self.phase == "follow":
-            cmd, ended = self._follow(obs, "follow")
-            if ended:
-                self.phase = "scan"
-                self._scans, self._turned, self._last_yaw = [], 0.0, None
-                if cmd.arrived:
-                    cmd.vx = cmd.vy = cmd.wz = 0.0
-            return cmd
-        if not self._scans:
-            # a new leg: already there?
-            here = self._target_or_choice(obs, target)
-            if self._arrived(obs, here):
-                self._last_reached = here[0]
-                return NavCommand(0.0, 0.0, 0.0, "arrived", here[0], here[1], True, escape_phase="idle")
-        # scanning: turn once in place, recording every scan with its odometry pose
-        self._scans.append((obs.pose.copy(), obs.scan_distances.copy(), obs.scan_angles.copy()))
-        if self._last_yaw is not None:
-            self._turned += abs(math.remainder(obs.pose[2] - self._last_yaw, 2.0 * math.pi))
-        self._last_yaw = float(obs.pose[2])
-        if self._turned < 2.0 * math.pi:
-            return NavCommand(0.0, 0.0, cfg.scan_turn_speed, "scan", escape_phase="idle")
-        grid = self._grid_from(self._scans, obs.pose[:2])
-        self.grid = grid
-        self._scans, self._turned, self._last_yaw = [], 0.0, None
-        chosen = self._target_or_choice(obs, target)
-        candidates = [chosen] if chosen is not None else []
-        path = None
-        for cand in candidates:
-            goal = self._goal_near(grid, cand[1], obs.pose[:2])
-            if goal is not None:
-                path = self._plan(grid, obs.pose[:2], goal, planner)
-            if path is not None:
-                chosen = cand
-                break
-        if path is None:
-            chosen = self._explore_target(grid, obs.pose)
-            if chosen is not None:
-                path = self._plan(grid, obs.pose[:2], chosen[1], planner)
-        if path is None:
-            return NavCommand(0.0, 0.0, cfg.scan_turn_speed, "no_path", escape_phase="idle")
-        self._start_following(path, chosen, obs.time)
-        self.phase = "follow"
-        cmd, ended = self._follow(obs, "follow")
-        if ended:
-            self.phase = "scan"
+    def _explore_goal(self, position: np.ndarray) -> tuple[None, np.ndarray] | None:
+        """An exploration goal from the visit map as a (no item, position) target, or None."""
+        assert self.explorer is not None
+        goal = self.explorer.choose_goal(position)
+        if goal is None:
+            return None
+        self.counters["explore_goals"] += 1
+        return None, goal
+
+    # ----------------------------------------------------------------- step
+    def step(self, obs: Observation, target: tuple[int | None, Sequence[float]] | None = None) -> NavCommand:
+        """One control step. ``target`` = (item id, position) overrides the navigator's choice."""
+        obs = obs.checked()
+        if self.prior_map is not None and len(self.prior_map):
+            virtual = self.prior_map.virtual_scan(obs.pose, obs.scan_angles, self.config.scan_max_range)
+            obs.scan_distances = merge_scans(obs.scan_distances, virtual)
+        if not self._started:
+            self.reset(obs.pose, obs.time)
+        if target is not None:
+            target = (None if target[0] is None else int(target[0]), np.asarray(target[1], dtype=np.float64)[:2])
+        if self._last_step is not None:
+            # the previous command ran from its step until now
+            dt = obs.time - self._last_step[0]
+            if dt > 0:
+                state = self._last_step[1]
+                self.time_in_state[state] = self.time_in_state.get(state, 0.0) + dt
+                assert self.explorer is not None
+                self.explorer.record(obs.pose[:2], dt)
+        cmd = self._step(obs, target)
+        self._last_step = (obs.time, cmd.state)
         return cmd
 
-    def _target_blocked(self, obs: Observation, target) -> bool:
-        """True if the range beam towards the target hits something well short of it."""
-        if target is None or obs.scan_distances.size == 0:
-            return False
-        rel = target[1] - obs.pose[:2]
-        dist = float(np.hypot(*rel))
-        if dist <= self.config.d_close:
-            return False
-        bearing = math.atan2(rel[1], rel[0]) - obs.pose[2]
-        diff = np.abs(np.remainder(obs.scan_angles - bearing + math.pi, 2.0 * math.pi) - math.pi)
-        k = int(np.argmin(diff))
-        spacing = 2.0 * math.pi / obs.scan_angles.size
-        if diff[k] > 2.0 * spacing:
-            return False  # no beam points that way
-        beam = obs.scan_distances[k]
-        return bool(np.isfinite(beam) and 0 < beam < dist - self.config.d_close)
-
-    def _step_hybrid(self, obs: Observation, target) -> NavCommand:
-        cfg = self.config
-        self._memory.append((obs.pose.copy(), obs.scan_distances.copy(), obs.scan_angles.copy()))
-        if self.phase == "follow":
-            cmd, ended = self._follow(obs, "hybrid_follow")
-            if ended:
-                self.phase = "field"
-                self._cooldown_until = obs.time + cfg.stuck_window
-                self.escape.reset(self.escape.start, obs.time)
-                self.escape.state.anchor = obs.pose[:2].copy()
-            return cmd
-        chosen = self._target_or_choice(obs, target)
-        st = self.escape.state
-        in_minimum = st.phase == "idle" and st.anchor is not None and \
-            float(np.hypot(*(obs.pose[:2] - st.anchor))) <= cfg.escape_radius and \
-            obs.time - st.anchor_time >= cfg.escape_time
-        trigger = chosen is not None and not self._arrived(obs, chosen) and obs.time >= self._cooldown_until and (
-            in_minimum or self._target_blocked(obs, chosen))
-        if trigger:
-            grid = self._grid_from(list(self._memory), obs.pose[:2])
-            self.grid = grid
-            goal = self._goal_near(grid, chosen[1], obs.pose[:2])
-            path = None if goal is None else self._plan(grid, obs.pose[:2], goal, cfg.hybrid_planner)
-            if path is not None:
-                self._start_following(path, chosen, obs.time)
-                self.phase = "follow"
-                cmd, ended = self._follow(obs, "hybrid_follow")
-                if ended:
-                    self.phase = "field"
-                return cmd
-            self._cooldown_until = obs.time + cfg.stuck_window
-        return self._step_field(obs, target)
+    def _step(self, obs: Observation, target: tuple[int | None, np.ndarray] | None) -> NavCommand:
+        raise NotImplementedError

@@ -178,6 +178,11 @@ class LocalMinimumEscape:
     at least ``exclusion`` radians away from the direction in which it had left the start
     towards the minimum. Draws only from the generator it was given.
 
+    With ``retreat`` > 0 the return leg does not go all the way back to the start but to the
+    point of the robot's own trail ``retreat`` metres (along the trail) before the minimum —
+    back out the way it came, as far as needed to leave the minimum's basin — and heading out
+    starts from there: the same manoeuvre, short (the paper's return home was a teleport).
+
     With a ``planner`` (the navigator's A* on its map) both legs follow planned paths instead
     of straight lines, so walls and building corners between the minimum and the start do not
     trap the return: the return follows a path to the start, and heading out follows a path
@@ -197,8 +202,10 @@ class LocalMinimumEscape:
         out_distance: float = 0.0,
         speed: float = 0.5,
         lookahead: float = 0.35,
+        retreat: float = 0.0,
     ) -> None:
         self.radius = float(radius)
+        self.retreat = float(retreat)
         self.limit = float(limit)
         self.out_time = float(out_time)
         self.exclusion = float(exclusion)
@@ -217,8 +224,21 @@ class LocalMinimumEscape:
     def reset(self, start: np.ndarray, time: float = 0.0) -> None:
         """Forget everything; ``start`` is the point escapes return to."""
         self.start = np.asarray(start, dtype=np.float64)[:2].copy()
+        self.home = self.start.copy()  # where the current escape returns to
         self.state = EscapeState(anchor=self.start.copy(), anchor_time=float(time))
+        self._trail: list[np.ndarray] = [self.start.copy()]
         self._clear_path()
+
+    def _trail_point(self, pos: np.ndarray) -> np.ndarray:
+        """The trail point ``retreat`` metres (along the trail) back from ``pos``; the start if
+        the trail is shorter."""
+        walked, prev = 0.0, pos
+        for p in reversed(self._trail):
+            walked += float(np.hypot(*(p - prev)))
+            prev = p
+            if walked >= self.retreat:
+                return p.copy()
+        return self.start.copy()
 
     def _clear_path(self) -> None:
         self.path, self._follower, self._deadline = None, None, math.inf
@@ -258,19 +278,25 @@ class LocalMinimumEscape:
             self.reset(pos, time)
             st = self.state
         if st.phase == "idle":
+            if self.retreat > 0 and np.hypot(*(pos - self._trail[-1])) >= 0.25:
+                self._trail.append(pos.copy())
+                if len(self._trail) > 4096:
+                    del self._trail[:1024]
             if np.hypot(*(pos - st.anchor)) > self.radius:
                 st.anchor, st.anchor_time = pos.copy(), float(time)
                 return None
             if time - st.anchor_time < self.limit:
                 return None
             st.stuck_at = pos.copy()
-            offset = pos - self.start
+            self.home = self._trail_point(pos) if self.retreat > 0 else self.start.copy()
+            offset = pos - self.home
             st.came_from = float(math.atan2(offset[1], offset[0])) if np.hypot(*offset) > self.radius else st.heading
             st.phase, st.phase_start, st.count = "returning", float(time), st.count + 1
             if np.hypot(*offset) > self.radius:
-                self._plan_leg(pos, self.start, time, self.return_timeout)
+                # back along the trail: a short leg, so a short timeout (to the start: generous)
+                self._plan_leg(pos, self.home, time, 0.0 if self.retreat > 0 else self.return_timeout)
         if st.phase == "returning":
-            offset = self.start - pos
+            offset = self.home - pos
             dist = float(np.hypot(*offset))
             if self._follower is not None:
                 if dist > self.radius and time < self._deadline:
@@ -283,7 +309,7 @@ class LocalMinimumEscape:
             st.phase, st.phase_start = "heading_out", float(time)
             self._clear_path()
             if self.out_distance > 0:
-                goal = self.start + self.out_distance * np.array([math.cos(st.heading), math.sin(st.heading)])
+                goal = self.home + self.out_distance * np.array([math.cos(st.heading), math.sin(st.heading)])
                 self._plan_leg(pos, goal, time, self.out_time)
         if st.phase == "heading_out":
             if self._follower is not None:
@@ -294,6 +320,7 @@ class LocalMinimumEscape:
                 return np.array([math.cos(st.heading), math.sin(st.heading)])
             st.phase = "idle"
             st.anchor, st.anchor_time = pos.copy(), float(time)
+            self._trail.append(pos.copy())
             self._clear_path()
         return None
 

@@ -1,0 +1,145 @@
+"""Path distances on the prior map: the field's geodesic sources (a navigation function).
+
+The paper's field pulls along the straight line to each item. In a store that line often
+runs through a shelf row or a wall: the item behind it pulls the robot against the obstacle,
+the range-scan repulsion balances the pull, and the robot sits in a local minimum until the
+escape fires (most of an episode's time before this module). With ``navigation.field_distance
+= "geodesic"`` each item instead pulls along the first step of the shortest free path from the
+robot to the place from which it can be collected (free cells within ``reach`` of it), with
+magnitude |fᵢ| / (path length + reach): the same sources, quartile table and 1/d fall-off,
+measured along the floor the robot can drive on. A single source then has no local minimum
+(path distance decreases along the path); the sum of several can still balance, which the
+local-minimum escape handles as before.
+
+The distances come from Dijkstra on a coarse grid (``cell``) of the prior map's free space
+(8-connected, no corner cutting), computed once per item the first time it is seen.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from fiasco_sim.errors import FiascoError
+
+_SQRT2 = math.sqrt(2.0)
+
+
+def grid_graph(free: np.ndarray) -> csr_matrix:
+    """8-connected graph over the free cells of ``free`` ([ix, iy]); costs 1 and √2 (cell
+    units); a diagonal edge only where both orthogonal neighbours are free (no corner cutting)."""
+    nx, ny = free.shape
+    index = np.arange(nx * ny).reshape(nx, ny)
+    rows, cols, costs = [], [], []
+    for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        si, sj = max(0, -di), max(0, -dj)
+        ni, nj = nx - abs(di), ny - abs(dj)
+        src = (slice(si, si + ni), slice(sj, sj + nj))
+        dst = (slice(si + di, si + di + ni), slice(sj + dj, sj + dj + nj))
+        ok = free[src] & free[dst]
+        if di and dj:
+            ok &= free[si + di:si + di + ni, sj:sj + nj] & free[si:si + ni, sj + dj:sj + dj + nj]
+        s, d = index[src][ok], index[dst][ok]
+        w = np.full(s.size, _SQRT2 if (di and dj) else 1.0)
+        rows += [s, d]
+        cols += [d, s]
+        costs += [w, w]
+    n = nx * ny
+    return coo_matrix((np.concatenate(costs), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+
+
+class GeodesicField:
+    """Path-distance fields to items over a coarse free-space grid (module docstring)."""
+
+    def __init__(self, free: np.ndarray, origin: Sequence[float], cell: float, reach: float) -> None:
+        if free.ndim != 2 or free.size == 0:
+            raise FiascoError(f"geodesic field needs a non-empty 2-D free mask, got shape {free.shape}")
+        self.free = np.asarray(free, dtype=bool)
+        self.origin = np.asarray(origin, dtype=np.float64)[:2].copy()
+        self.cell = float(cell)
+        self.reach = float(reach)
+        self._graph = grid_graph(self.free)
+        nx, ny = self.free.shape
+        xs = self.origin[0] + (np.arange(nx) + 0.5) * self.cell
+        ys = self.origin[1] + (np.arange(ny) + 0.5) * self.cell
+        self._cx, self._cy = np.meshgrid(xs, ys, indexing="ij")
+        self._fields: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        r = 2
+        di, dj = np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1), indexing="ij")
+        keep = (di != 0) | (dj != 0)
+        self._win = (di[keep], dj[keep])
+
+    @classmethod
+    def over_area(cls, area_free: Callable[[np.ndarray], np.ndarray], bounds: Sequence[float], cell: float,
+                  reach: float) -> GeodesicField:
+        """A field over ``bounds`` (xmin, ymin, xmax, ymax), free where ``area_free`` says so at
+        the coarse cell centres."""
+        xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+        shape = (max(1, int(math.ceil((xmax - xmin) / cell))), max(1, int(math.ceil((ymax - ymin) / cell))))
+        xs = xmin + (np.arange(shape[0]) + 0.5) * cell
+        ys = ymin + (np.arange(shape[1]) + 0.5) * cell
+        cx, cy = np.meshgrid(xs, ys, indexing="ij")
+        free = np.asarray(area_free(np.stack([cx.ravel(), cy.ravel()], axis=-1)), dtype=bool).reshape(shape)
+        return cls(free, (xmin, ymin), cell, reach)
+
+    def _field(self, item_id: int, position: np.ndarray) -> np.ndarray:
+        """Path distance (m) from every cell to the reach region of the item (inf: unreachable)."""
+        cached = self._fields.get(item_id)
+        if cached is not None and np.hypot(*(cached[0] - position)) <= 0.5 * self.cell:
+            return cached[1]
+        around = np.hypot(self._cx - position[0], self._cy - position[1])
+        sources = np.flatnonzero((self.free & (around <= self.reach)).ravel())
+        if sources.size == 0:  # the coarse grid shows no free cell within reach: the nearest ones
+            free_d = np.where(self.free, around, np.inf).ravel()
+            sources = np.flatnonzero(free_d <= min(float(free_d.min()) + self.cell, 3.0 * self.reach))
+        if sources.size == 0:
+            dist = np.full(self.free.shape, np.inf, dtype=np.float32)
+        else:
+            dist = dijkstra(self._graph, indices=sources, min_only=True).reshape(self.free.shape)
+            dist = (dist * self.cell).astype(np.float32)
+        self._fields[item_id] = (position.copy(), dist)
+        return dist
+
+    def directions(self, robot: Sequence[float], item_ids: np.ndarray, positions: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Per item: the unit direction (n, 2) of the first path step from ``robot`` and the
+        path length to the item (path to its reach region + ``reach``; inf if unreachable).
+
+        Within the reach region (or off the grid) the direction is the straight line and the
+        distance Euclidean, as in the paper's field."""
+        pos = np.asarray(robot, dtype=np.float64)[:2]
+        pts = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+        delta = pts - pos
+        euclid = np.hypot(delta[:, 0], delta[:, 1])
+        unit = delta / np.maximum(euclid, 1e-9)[:, None]
+        dist = euclid.copy()
+        nx, ny = self.free.shape
+        ci = int(math.floor((pos[0] - self.origin[0]) / self.cell))
+        cj = int(math.floor((pos[1] - self.origin[1]) / self.cell))
+        if not (0 <= ci < nx and 0 <= cj < ny):
+            return unit, dist
+        wi, wj = self._win[0] + ci, self._win[1] + cj
+        ok = (wi >= 0) & (wi < nx) & (wj >= 0) & (wj < ny)
+        wi, wj = wi[ok], wj[ok]
+        step = np.hypot(self._cx[wi, wj] - pos[0], self._cy[wi, wj] - pos[1])
+        for k, (iid, p) in enumerate(zip(np.asarray(item_ids).ravel(), pts, strict=True)):
+            if euclid[k] <= self.reach:
+                continue
+            field = self._field(int(iid), p)
+            here = float(field[ci, cj])
+            if here <= self.cell:
+                continue  # at the reach region's edge: the straight line finishes the approach
+            cand = field[wi, wj] + step  # path length via each nearby cell
+            j = int(np.argmin(cand))
+            best = float(cand[j])
+            if not math.isfinite(best):
+                dist[k] = math.inf if not math.isfinite(here) else here + self.reach
+                continue
+            to = np.array([self._cx[wi[j], wj[j]] - pos[0], self._cy[wi[j], wj[j]] - pos[1]])
+            unit[k] = to / max(float(np.hypot(*to)), 1e-9)
+            dist[k] = min(best, here if math.isfinite(here) else best) + self.reach
+        return unit, dist

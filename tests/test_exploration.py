@@ -1,0 +1,151 @@
+"""Exploration, the geodesic field, line of sight and the mode registry (kinematic robot on the
+store's floor plan, no MuJoCo)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fiasco_sim.errors import FiascoError
+from fiasco_sim.navigation.config import NavigationConfig
+from fiasco_sim.navigation.exploration import Explorer, VisitMap
+from fiasco_sim.navigation.geodesic import GeodesicField
+from fiasco_sim.navigation.navigator import MODES, Observation, make_navigator
+from fiasco_sim.navigation.prior_map import PriorMap
+from fiasco_sim.world.layouts import store_plan
+from fiasco_sim.world.sight import WallOcclusion
+
+ANGLES = np.linspace(-math.pi, math.pi, 60, endpoint=False)
+
+
+@pytest.fixture(scope="module")
+def store():
+    plan = store_plan(120)
+    xmin, xmax, ymin, ymax = plan.bounds
+    prior = PriorMap(list(plan.walls) + list(plan.furniture), bounds=(xmin, ymin, xmax, ymax))
+    return plan, prior
+
+
+def _inside(building, xy) -> bool:
+    c, s = math.cos(-building.yaw), math.sin(-building.yaw)
+    dx, dy = xy[0] - building.center[0], xy[1] - building.center[1]
+    lx, ly = c * dx - s * dy, s * dx + c * dy
+    return abs(lx) < building.half[0] and abs(ly) < building.half[1]
+
+
+def _drive(nav, pose, seconds, items=np.zeros((0, 2)), classes=np.zeros(0, dtype=np.int64), dt=0.1, t0=0.0):
+    """Integrate the commands of ``nav`` on a kinematic holonomic robot (scan: far everywhere,
+    the prior map's virtual scan supplies the walls). Returns poses, commands and states."""
+    pose = np.asarray(pose, dtype=float).copy()
+    poses, cmds = [], []
+    t = t0
+    far = np.full(ANGLES.shape, nav.config.scan_max_range)
+    while t < t0 + seconds:
+        cmd = nav.step(Observation(t, pose.copy(), far, ANGLES, items, classes))
+        cmds.append(cmd)
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        pose += np.array([(c * cmd.vx - s * cmd.vy) * dt, (s * cmd.vx + c * cmd.vy) * dt, cmd.wz * dt])
+        t += dt
+        poses.append(pose.copy())
+    return np.array(poses), cmds
+
+
+def test_robot_with_nothing_attracting_leaves_the_building_it_knows_for_an_unvisited_one(store):
+    plan, prior = store
+    nav = make_navigator(NavigationConfig(), np.random.default_rng(0), prior_map=prior)
+    home = plan.buildings[0]
+    start = np.array([home.center[0], home.center[1], 0.0])
+    nav.reset(start, 0.0)
+    # it has already spent a long time all over its own building
+    cx, cy = home.center
+    for x in np.linspace(cx - 5, cx + 5, 11):
+        for y in np.linspace(cy - 5, cy + 5, 11):
+            nav.explorer.record((x, y), 5.0)
+    poses, cmds = _drive(nav, start, 150.0)
+    states = {c.state for c in cmds}
+    assert "explore" in states and "escape" not in states
+    others = [b for b in plan.buildings if b.id != home.id]
+    reached = [any(_inside(b, p[:2]) for p in poses) for b in others]
+    assert any(reached), "the robot never entered another building"
+    assert nav.counters["explore_goals"] >= 1
+    assert nav.time_in_state["explore"] > 100.0
+
+
+def test_visit_map_and_goal_choice():
+    visits = VisitMap((0.0, 0.0), (20, 4), 1.0, 1.0)
+    visits.add((2.5, 2.5), 3.0)
+    assert visits.counts[2, 2] == 3.0 and visits.counts[3, 2] == 3.0 and visits.counts[3, 3] == 0.0
+    free = np.ones((20, 4), dtype=bool)
+    free[10, :3] = False  # a wall with a gap at the top
+    visits = VisitMap((0.0, 0.0), (20, 4), 1.0, 3.0)
+    ex = Explorer(visits, free, np.random.default_rng(0), distance_cost=0.1)
+    for x in range(0, 10):
+        ex.record((x + 0.5, 1.5), 10.0)  # the left part is well known
+    goal = ex.choose_goal((5.0, 1.5))
+    assert goal is not None and goal[0] > 10.0  # beyond the wall, through the gap
+    a = Explorer(visits, free, np.random.default_rng(3), 0.1).choose_goal((5.0, 1.5))
+    b = Explorer(visits, free, np.random.default_rng(3), 0.1).choose_goal((5.0, 1.5))
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(FiascoError, match="free mask"):
+        Explorer(visits, free[:5], np.random.default_rng(0), 0.1)
+
+
+def test_geodesic_source_pulls_around_a_wall_towards_the_door():
+    # a wall at x = 0 from beyond the map's lower edge up to y = 3; the door is above y = 3
+    prior = PriorMap([(0.0, -1.75, 0.1, 4.75)], bounds=(-6.0, -6.0, 6.0, 6.0))
+    fine = prior.grid(0.1, 0.4)
+    field = GeodesicField.over_area(fine.is_free_world, fine.extent, 0.25, 1.0)
+    robot, item = np.array([-2.0, -2.0]), np.array([2.0, -2.0])
+    unit, dist = field.directions(robot, np.array([7]), item[None, :])
+    assert unit[0, 1] > 0.5  # up towards the door, not into the wall (+x)
+    # around the wall's end (y = 3 + inflation) and back: far longer than the straight 4 m
+    assert 10.0 < dist[0] < 14.0
+    unit2, dist2 = field.directions(np.array([2.0, 0.0]), np.array([7]), item[None, :])
+    assert unit2[0, 1] < -0.9 and dist2[0] == pytest.approx(2.0, abs=0.3)  # open line: straight
+
+
+def test_line_of_sight_blocked_by_walls_not_by_lintels():
+    from types import SimpleNamespace
+
+    wall = SimpleNamespace(center=(0.0, 0.0, 1.2), half=(0.1, 2.0, 1.2), yaw=0.0)
+    lintel = SimpleNamespace(center=(0.0, 5.0, 2.3), half=(0.1, 1.0, 0.2), yaw=0.0)
+    occ = WallOcclusion([wall, lintel])
+    assert len(occ) == 1
+    seen = occ.visible((-3.0, 0.0), np.array([[3.0, 0.0], [3.0, 5.0], [-1.0, 1.0], [3.0, 6.0]]))
+    assert seen.tolist() == [False, True, True, True]
+
+
+@pytest.mark.parametrize("mode", ["potential_field", "astar", "ompl", "hybrid"])
+def test_every_mode_through_the_one_interface(store, mode):
+    _, prior = store
+    assert set(MODES) == {"potential_field", "astar", "ompl", "hybrid"}
+    cfg = NavigationConfig(mode=mode, planner_time=0.2)
+    runs = []
+    for _ in range(2):
+        nav = make_navigator(cfg, np.random.default_rng(5), prior_map=prior)
+        assert isinstance(nav, MODES[mode])
+        nav.set_ordering([0, 1, 2, 3])
+        nav.reset((0.0, 0.0, 0.0), 0.0)
+        items = np.array([[3.0, 0.5], [-2.0, -2.0]])
+        poses, cmds = _drive(nav, (0.0, 0.0, 0.0), 30.0, items, np.array([0, 3]))
+        for c in cmds:
+            assert math.hypot(c.vx, c.vy) <= cfg.max_linear_speed + 1e-9
+            assert abs(c.wz) <= max(cfg.max_angular_speed, cfg.scan_turn_speed) + 1e-9
+        runs.append(np.array([(c.vx, c.vy, c.wz) for c in cmds]))
+        arrived = [c for c in cmds if c.arrived]
+        assert arrived, f"{mode} never arrived at the attracting item"
+    if mode != "ompl":  # OMPL is seeded once per process: repeatable only across processes
+        np.testing.assert_array_equal(runs[0], runs[1])
+    # at the item: a planned mode stops (zero command)
+    if mode in ("astar", "ompl"):
+        stop = next(c for c in cmds if c.arrived)
+        assert (stop.vx, stop.vy, stop.wz) == (0.0, 0.0, 0.0)
+
+
+def test_unknown_mode_is_a_clear_error():
+    cfg = NavigationConfig()
+    object.__setattr__(cfg, "mode", "teleport")
+    with pytest.raises(FiascoError, match="unknown navigation mode 'teleport'"):
+        make_navigator(cfg, np.random.default_rng(0))
