@@ -1,32 +1,42 @@
-"""A* on an 8-connected grid: binary heap, admissible octile heuristic, no corner cutting.
+"""A* on an 8-connected grid without corner cutting, exact, searched by python-tcod (C).
 
 Orthogonal steps cost 1, diagonal steps √2 (times the cell size for world units). A diagonal
 step is allowed only when both orthogonal neighbours it passes between are free, so a path
-never squeezes between two obstacle cells that touch at a corner. The octile distance is the
-exact cost on an empty grid, hence admissible and consistent: the first time the goal is
-popped its cost is optimal. When no path exists the search exhausts and returns None.
+never squeezes between two obstacle cells that touch at a corner. When no path exists the
+result is None.
 
-Speed: the grid is flattened with a one-cell blocked border (no bounds checks), the heuristic
-is precomputed for every cell with numpy, and the inner loop works on Python lists.
+The search is ``tcod.path`` (libtcod's C pathfinder): a :class:`tcod.path.CustomGraph` with
+orthogonal edges, one diagonal edge rule per direction whose ``condition`` mask marks the cells
+from which that diagonal does not cut a corner, and the octile heuristic (A*). tcod works in
+32-bit integers, so the step costs are scaled to K and R with R/K a convergent of √2 (99/70,
+8119/5741, ...). That search returns a path optimal for the integer costs; it is optimal for
+the true costs 1 and √2 too unless some other path differs from it by n diagonals and m
+orthogonal steps with 0 < m + n√2 ≤ |R - K√2|·|n|/K. Every such pair has |n| ≤ cost/√2, so
+after the search :func:`_certified` checks all n in that range (√2 is badly approximable:
+this holds for paths of up to about K diagonal steps). The scale is the largest convergent
+for which no distance can pass 2³¹ (from the free-cell count before the search; from the
+first path's cost for a second, finer search when the first is not certified).
 """
 
 from __future__ import annotations
 
-import heapq
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
 
 SQRT2 = math.sqrt(2.0)
+_INT32_MAX = 2**31 - 1
 
 
 @dataclass(frozen=True)
 class GridPath:
-    """A found path: cells (n, 2) from start to goal and its cost in cell units."""
+    """A found path: cells (n, 2) from start to goal, its cost in cell units, and ``expanded``:
+    the cells the search reached (tcod reports no expansion count; this is an upper bound)."""
 
     cells: np.ndarray
     cost: float
@@ -40,86 +50,112 @@ def octile(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     return np.maximum(dx, dy) + (SQRT2 - 1.0) * np.minimum(dx, dy)
 
 
+@lru_cache(maxsize=1)
+def _sqrt2_convergents() -> tuple[tuple[int, int], ...]:
+    """(K, R) with R/K the continued-fraction convergents of √2: (2, 3), (5, 7), (12, 17), ..."""
+    out, k, r = [], 2, 3
+    while r <= _INT32_MAX:
+        out.append((k, r))
+        k, r = k + r, r + 2 * k
+    return tuple(out)
+
+
+def _scale_for(max_steps: float) -> tuple[int, int] | None:
+    """The finest (K, R) such that ``max_steps`` diagonal steps (R each) fit in int32."""
+    fit = [kr for kr in _sqrt2_convergents() if kr[1] * max_steps <= _INT32_MAX]
+    return fit[-1] if fit else None
+
+
+def _certified(k: int, r: int, cost: float) -> bool:
+    """True when a path optimal for integer step costs (K, R) of true cost ``cost`` is also
+    optimal for (1, √2): no n ≤ cost/√2 has dist(n√2, ℤ)·K ≤ |R - K√2|·n (module docstring)."""
+    n_max = int(cost / SQRT2) + 1
+    n = np.arange(1, n_max + 1, dtype=np.float64)
+    frac = n * SQRT2
+    gap = np.abs(frac - np.rint(frac))
+    delta = abs(r * r - 2 * k * k) / (r + k * SQRT2)  # |R - K√2| without cancellation
+    return bool(np.all(k * gap > delta * n * (1.0 + 1e-6) + 1e-9))
+
+
+def _graph(free: np.ndarray, k: int, r: int):
+    """tcod graph: orthogonal steps cost K into free cells, diagonals R where no corner is cut."""
+    import tcod.path
+
+    nx, ny = free.shape
+    cost = free.astype(np.int8)
+    graph = tcod.path.CustomGraph((nx, ny))
+    for step in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        graph.add_edge(step, k, cost=cost)
+    for dx, dy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+        # condition at the source cell (x, y): (x+dx, y) and (x, y+dy) are both free
+        ok = np.zeros((nx, ny), dtype=np.int8)
+        xs = slice(max(0, -dx), nx - max(0, dx))  # x with x+dx inside
+        ys = slice(max(0, -dy), ny - max(0, dy))
+        ok[xs, ys] = free[xs.start + dx:xs.stop + dx, ys] & free[xs, ys.start + dy:ys.stop + dy]
+        graph.add_edge((dx, dy), r, cost=cost, condition=ok)
+    graph.set_heuristic(cardinal=k, diagonal=r)
+    return graph
+
+
+def _search(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int], k: int, r: int):
+    """One tcod A*: (cells, orthogonal steps, diagonal steps, reached cells), or None."""
+    import tcod.path
+
+    pf = tcod.path.Pathfinder(_graph(free, k, r))
+    pf.add_root(start)
+    cells = np.asarray(pf.path_to(goal), dtype=np.int64)
+    dist = pf.distance
+    if dist[goal] == np.iinfo(dist.dtype).max:
+        return None
+    diagonal = int(np.count_nonzero(np.all(np.diff(cells, axis=0) != 0, axis=1)))
+    orthogonal = cells.shape[0] - 1 - diagonal
+    if k * orthogonal + r * diagonal != int(dist[goal]):
+        raise FiascoError("tcod A* returned a path whose cost is not its distance")
+    reached = int(np.count_nonzero(dist != np.iinfo(dist.dtype).max))
+    return cells, orthogonal, diagonal, reached
+
+
 def astar(blocked: np.ndarray, start: Sequence[int], goal: Sequence[int]) -> GridPath | None:
     """Shortest 8-connected path on ``blocked`` (bool, [ix, iy]) from ``start`` to ``goal``.
 
-    Returns None when start or goal is blocked/outside the grid or when no path exists.
+    Exact for step costs 1 and √2, no corner cutting. Returns None when start or goal is
+    blocked/outside the grid or when no path exists.
     """
     grid = np.asarray(blocked)
     if grid.ndim != 2 or grid.size == 0:
         raise FiascoError(f"A* needs a non-empty 2-D grid, got shape {grid.shape}")
     nx, ny = grid.shape
-    sx, sy = (int(v) for v in start)
-    gx, gy = (int(v) for v in goal)
-    for x, y in ((sx, sy), (gx, gy)):
+    s = tuple(int(v) for v in start)
+    g = tuple(int(v) for v in goal)
+    for x, y in (s, g):
         if not (0 <= x < nx and 0 <= y < ny):
             return None
         if grid[x, y]:
             return None
-    if (sx, sy) == (gx, gy):
-        return GridPath(np.array([[sx, sy]], dtype=np.int64), 0.0, 0)
-
-    # padded, flattened: index = (x+1)*W + (y+1)
-    W = ny + 2
-    padded = np.ones((nx + 2, W), dtype=bool)
-    padded[1:-1, 1:-1] = grid.astype(bool)
-    wall = padded.ravel().tolist()
-    px, py = np.meshgrid(np.arange(nx + 2) - 1, np.arange(W) - 1, indexing="ij")
-    h = octile(px - gx, py - gy).ravel().tolist()
-
-    s = (sx + 1) * W + (sy + 1)
-    g_idx = (gx + 1) * W + (gy + 1)
-    size = len(wall)
-    inf = math.inf
-    gcost = [inf] * size
-    parent = [-1] * size
-    closed = bytearray(size)
-    gcost[s] = 0.0
-    heap: list[tuple[float, float, int]] = [(h[s], h[s], s)]
-    push, pop = heapq.heappush, heapq.heappop
-    N, S, E, Wn = W, -W, 1, -1  # +x, -x, +y, -y offsets
-    orth = (N, S, E, Wn)
-    diag = ((N + E, N, E), (N + Wn, N, Wn), (S + E, S, E), (S + Wn, S, Wn))
-    expanded = 0
-    while heap:
-        _, _, u = pop(heap)
-        if closed[u]:
-            continue
-        if u == g_idx:
-            break
-        closed[u] = 1
-        expanded += 1
-        gu = gcost[u]
-        for off in orth:
-            v = u + off
-            if wall[v] or closed[v]:
-                continue
-            nv = gu + 1.0
-            if nv < gcost[v]:
-                gcost[v] = nv
-                parent[v] = u
-                hv = h[v]
-                push(heap, (nv + hv, hv, v))
-        nd = gu + SQRT2
-        for off, a, b in diag:
-            v = u + off
-            if wall[v] or closed[v] or wall[u + a] or wall[u + b]:
-                continue
-            if nd < gcost[v]:
-                gcost[v] = nd
-                parent[v] = u
-                hv = h[v]
-                push(heap, (nd + hv, hv, v))
-    else:
+    if s == g:
+        return GridPath(np.array([s], dtype=np.int64), 0.0, 0)
+    free = ~grid.astype(bool)
+    # Any distance tcod stores or queues is at most R·(free cells + the heuristic's reach).
+    scale = _scale_for(float(np.count_nonzero(free) + max(nx, ny) + 2))
+    if scale is None:
+        raise FiascoError(f"grid {nx}x{ny} is too large for tcod's 32-bit path costs")
+    found = _search(free, s, g, *scale)
+    if found is None:
         return None
-    if gcost[g_idx] == inf:
-        return None
-    chain = [g_idx]
-    while chain[-1] != s:
-        chain.append(parent[chain[-1]])
-    idx = np.asarray(chain[::-1], dtype=np.int64)
-    cells = np.stack([idx // W - 1, idx % W - 1], axis=-1)
-    return GridPath(cells, float(gcost[g_idx]), expanded)
+    cost = found[1] + found[2] * SQRT2
+    if not _certified(*scale, cost):
+        # A second, finer search: the goal is reachable, so it stops before any queued
+        # distance passes R·(this path's cost + 2 steps).
+        finer = _scale_for(cost + 3.0)
+        if finer is None or finer[0] <= scale[0]:
+            raise FiascoError(f"A* path of cost {cost:.1f} cells is too long for exact 32-bit search")
+        scale = finer
+        found = _search(free, s, g, *scale)
+        cost = found[1] + found[2] * SQRT2
+        if not _certified(*scale, cost):
+            raise FiascoError(f"A* path of cost {cost:.1f} cells is too long for exact 32-bit search")
+    cells, orthogonal, diagonal, reached = found
+    return GridPath(cells, float(cost), reached)
 
 
 def path_cost(cells: np.ndarray) -> float:
