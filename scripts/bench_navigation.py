@@ -1,9 +1,10 @@
-"""Navigation benchmark: A* vs networkx, OMPL planners on the lab map, field step cost, episodes.
+"""Navigation benchmark: A* vs scipy's Dijkstra and networkx, OMPL planners on the lab map, field step cost, episodes.
 
 Prints tables of medians over several runs. The machine is shared and noisy: treat the
 figures as order-of-magnitude, and compare rows measured in the same invocation.
 
     .venv/bin/python scripts/bench_navigation.py            # algorithms only (~1 min)
+    .venv/bin/python scripts/bench_navigation.py --astar-only --reps 9   # the A* table only
     .venv/bin/python scripts/bench_navigation.py --episodes # plus one MuJoCo episode per mode
 """
 
@@ -67,25 +68,63 @@ def networkx_graph(blocked: np.ndarray):
     return g
 
 
+def scipy_graph(blocked: np.ndarray):
+    """CSR graph of the same move rules (8-connected, no corner cutting, costs 1 and √2)."""
+    from scipy.sparse import coo_matrix
+
+    nx_, ny = blocked.shape
+    idx = np.arange(nx_ * ny).reshape(nx_, ny)
+    free = ~blocked
+    rows, cols, w = [], [], []
+    for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        sx, tx = slice(0, nx_ - dx), slice(dx, nx_)
+        sy, ty = slice(max(0, -dy), ny - max(0, dy)), slice(max(0, dy), ny - max(0, -dy))
+        ok = free[sx, sy] & free[tx, ty]
+        if dx and dy:
+            ok &= free[tx, sy] & free[sx, ty]
+        rows.append(idx[sx, sy][ok])
+        cols.append(idx[tx, ty][ok])
+        w.append(np.full(int(ok.sum()), SQRT2 if dx and dy else 1.0))
+    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
+    return coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+                      shape=(nx_ * ny, nx_ * ny)).tocsr()
+
+
 def bench_astar(reps: int) -> None:
     import networkx as nx
+    from scipy.sparse.csgraph import dijkstra
 
-    print("\n## A* (start (0,0) -> goal (n-1,n-1); 25% clutter + 4 walls with gaps)")
-    print(f"{'grid':>9} {'ours (s)':>10} {'networkx (s)':>13} {'speed-up':>9} {'cost':>9} {'nx cost':>9} {'expanded':>9}")
+    print("\n## A* (tcod, exact) vs scipy Dijkstra from the start to every cell (graph prebuilt) and networkx A*")
+    print("(start (0,0) -> goal (n-1,n-1); 25% clutter + 4 walls with gaps; 1500x1500: 25% clutter only)")
+    print(f"{'grid':>9} {'A* (s)':>8} {'Dijkstra (s)':>13} {'A*/Dijkstra':>12} {'graph build (s)':>16} "
+          f"{'networkx (s)':>13} {'cost':>9} {'scipy cost':>11} {'nx cost':>9} {'reached':>8}")
     rng = np.random.default_rng(0)
-    for n in (100, 400):
-        blocked = benchmark_grid(n, rng)
-        t_ours, res = timed(lambda b=blocked, n=n: astar(b, (0, 0), (n - 1, n - 1)), reps)
-        g = networkx_graph(blocked)
+    for n in (100, 400, 1500):
+        if n <= 400:
+            blocked = benchmark_grid(n, rng)
+        else:
+            blocked = np.random.default_rng(1).random((n, n)) < 0.25
+            blocked[:3, :3] = blocked[-3:, -3:] = False
         goal = (n - 1, n - 1)
+        k = reps if n <= 400 else max(1, min(reps, 3))
+        t_ours, res = timed(lambda b=blocked, goal=goal: astar(b, (0, 0), goal), k)
+        t_build, graph = timed(lambda b=blocked: scipy_graph(b), max(1, k // 2))
+        t_dij, dist = timed(lambda g=graph: dijkstra(g, indices=0), k)
+        sp_cost = float(dist[n * n - 1])
+        cost = res.cost if res is not None else float("inf")
+        t_nx, nx_cost = float("nan"), float("nan")
+        if n <= 400:
+            g = networkx_graph(blocked)
 
-        def h(a, b):
-            return float(octile(np.array(a[0] - b[0]), np.array(a[1] - b[1])))
+            def h(a, b):
+                return float(octile(np.array(a[0] - b[0]), np.array(a[1] - b[1])))
 
-        t_nx, nx_path = timed(lambda g=g, goal=goal: nx.astar_path(g, (0, 0), goal, heuristic=h, weight="weight"),
-                              max(1, reps // 2))
-        nx_cost = sum(g.edges[a, b]["weight"] for a, b in zip(nx_path[:-1], nx_path[1:], strict=True))
-        print(f"{n:>4}x{n:<4} {t_ours:>10.4f} {t_nx:>13.4f} {t_nx / t_ours:>8.1f}x {res.cost:>9.2f} {nx_cost:>9.2f} {res.expanded:>9}")
+            t_nx, nx_path = timed(lambda g=g, goal=goal: nx.astar_path(g, (0, 0), goal, heuristic=h, weight="weight"),
+                                  max(1, reps // 2))
+            nx_cost = sum(g.edges[a, b]["weight"] for a, b in zip(nx_path[:-1], nx_path[1:], strict=True))
+        print(f"{n:>4}x{n:<4} {t_ours:>8.4f} {t_dij:>13.4f} {t_ours / t_dij:>12.2f} {t_build:>16.4f} "
+              f"{t_nx:>13.4f} {cost:>9.2f} {sp_cost:>11.2f} {nx_cost:>9.2f} {res.expanded if res else 0:>8}")
+    print("(A*: tcod's C pathfinder per call, graph masks included; reached = cells given a distance)")
 
 
 def lab_grid(cell: float = 0.05, radius: float = 0.4) -> tuple[OccupancyGrid, list[tuple[float, float]]]:
@@ -214,6 +253,7 @@ def bench_episodes(task_name: str, n_targets: int, drift: float) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reps", type=int, default=5, help="repetitions per measurement (median)")
+    parser.add_argument("--astar-only", action="store_true", help="run only the A* table")
     parser.add_argument("--episodes", action="store_true", help="also run one MuJoCo episode per navigation mode")
     parser.add_argument("--task", default="lab_procedural", help="task for --episodes")
     parser.add_argument("--targets", type=int, default=10, help="targets per episode")
@@ -221,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="odometry translation and heading noise (per sqrt(m)) for --episodes")
     args = parser.parse_args(argv)
     bench_astar(args.reps)
+    if args.astar_only:
+        return 0
     bench_ompl(args.reps)
     bench_field(args.reps)
     if args.episodes:
