@@ -125,6 +125,43 @@ def bench_astar(reps: int) -> None:
         print(f"{n:>4}x{n:<4} {t_ours:>8.4f} {t_dij:>13.4f} {t_ours / t_dij:>12.2f} {t_build:>16.4f} "
               f"{t_nx:>13.4f} {cost:>9.2f} {sp_cost:>11.2f} {nx_cost:>9.2f} {res.expanded if res else 0:>8}")
     print("(A*: tcod's C pathfinder per call, graph masks included; reached = cells given a distance)")
+    bench_astar_store(reps)
+
+
+def bench_astar_store(reps: int, n_goals: int = 10) -> None:
+    """A* on the store's prior-map grid (what escape plans and planned legs search)."""
+    from scipy import ndimage
+    from scipy.sparse.csgraph import dijkstra
+
+    from fiasco_sim.navigation.prior_map import PriorMap
+    from fiasco_sim.task import load_task
+    from fiasco_sim.world import build_scene
+
+    task = load_task("store_procedural")
+    scene = build_scene(task.world, seed=0)
+    prior = PriorMap(list(scene.walls) + list(scene.furniture), bounds=scene.bounds)
+    print(f"\n## A* on the store_procedural prior grid (0.4 m inflation): start (0, 0) -> {n_goals} seeded "
+          f"reachable cells; medians")
+    print(f"{'cells':>6} {'grid':>9} {'A* (s)':>8} {'Dijkstra (s)':>13} {'A*/Dijkstra':>12} {'median cost':>12}")
+    rng = np.random.default_rng(0)
+    for cell in (0.1, 0.05):
+        grid = prior.grid(cell, 0.4)
+        start = tuple(int(v) for v in grid.world_to_cell(np.array([[0.0, 0.0]]))[0])
+        labels, _ = ndimage.label(~grid.blocked)
+        reachable = np.argwhere(labels == labels[start])
+        goals = [tuple(int(v) for v in reachable[j]) for j in rng.integers(len(reachable), size=n_goals)]
+        times, costs = [], []
+        for goal in goals:
+            t, res = timed(lambda b=grid.blocked, s=start, goal=goal: astar(b, s, goal), reps)
+            times.append(t)
+            costs.append(res.cost)
+        nx_, ny = grid.blocked.shape
+        graph = scipy_graph(grid.blocked)
+        source = start[0] * ny + start[1]
+        t_dij, _ = timed(lambda g=graph, i=source: dijkstra(g, indices=i), reps)
+        t_ours = statistics.median(times)
+        print(f"{cell:>6} {nx_:>4}x{ny:<4} {t_ours:>8.4f} {t_dij:>13.4f} {t_ours / t_dij:>12.2f} "
+              f"{statistics.median(costs):>12.1f}")
 
 
 def lab_grid(cell: float = 0.05, radius: float = 0.4) -> tuple[OccupancyGrid, list[tuple[float, float]]]:

@@ -14,8 +14,9 @@ the true costs 1 and √2 too unless some other path differs from it by n diagon
 orthogonal steps with 0 < m + n√2 ≤ |R - K√2|·|n|/K. Every such pair has |n| ≤ cost/√2, so
 after the search :func:`_certified` checks all n in that range (√2 is badly approximable:
 this holds for paths of up to about K diagonal steps). The scale is the largest convergent
-for which no distance can pass 2³¹ (from the free-cell count before the search; from the
-first path's cost for a second, finer search when the first is not certified).
+for which no distance can pass 2³¹ (from the size of the start's 4-connected component before
+the search; from the first path's cost for a second, finer search when the first is not
+certified). Start and goal in different components (a scipy label) return None unsearched.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from scipy import ndimage
 
 from fiasco_sim.errors import FiascoError
 
@@ -135,8 +137,14 @@ def astar(blocked: np.ndarray, start: Sequence[int], goal: Sequence[int]) -> Gri
     if s == g:
         return GridPath(np.array([s], dtype=np.int64), 0.0, 0)
     free = ~grid.astype(bool)
-    # Any distance tcod stores or queues is at most R·(free cells + the heuristic's reach).
-    scale = _scale_for(float(np.count_nonzero(free) + max(nx, ny) + 2))
+    # Without corner cutting, 8-connected reachability is 4-connected reachability: a cheap
+    # label answers "no path" without a search and bounds the component the search can see.
+    labels, _ = ndimage.label(free)
+    if labels[s] != labels[g]:
+        return None
+    component = int(np.count_nonzero(labels == labels[s]))
+    # Any distance tcod stores or queues is at most R·(component cells + the heuristic's reach).
+    scale = _scale_for(float(component + max(nx, ny) + 2))
     if scale is None:
         raise FiascoError(f"grid {nx}x{ny} is too large for tcod's 32-bit path costs")
     found = _search(free, s, g, *scale)
