@@ -118,5 +118,7 @@ def test_drift_degrades_planned_modes_but_not_the_reactive_one(worlds):
     n = len(targets)
     assert successes(field_clean) == n and successes(plan_clean) == n
     assert successes(field_drift) == n, [o.true_distance for o in field_drift]
-    assert successes(plan_drift) <= n - 2, [(o.believed_arrival, o.true_distance) for o in plan_drift]
+    # How many legs drift costs depends on which of the equal-cost A* paths is driven (the
+    # pure-Python A* lost 4 of 6, the tcod one loses 1): assert only that it costs some.
+    assert successes(plan_drift) < n, [(o.believed_arrival, o.true_distance) for o in plan_drift]
     assert max(o.odometry_error for o in plan_drift) > 0.3  # the drift really was there
