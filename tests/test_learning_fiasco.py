@@ -158,6 +158,27 @@ def test_gram_solver_equals_exact_linear_svc() -> None:
         np.testing.assert_allclose(model.decision_function(X_test), reference.decision_function(X_test), atol=1e-8)
 
 
+@pytest.mark.parametrize("n_classes", [2, 3, 10])
+def test_linear_svm_predicts_like_linear_svc(n_classes: int) -> None:
+    # Overlapping classes, so that the intercept decides many predictions (the two-class
+    # sign error of weight vs intercept agreed with SVC on ~70 % of them).
+    rng = np.random.default_rng(n_classes)
+    centres = rng.normal(size=(n_classes, 6))
+    y = np.repeat(np.arange(n_classes), 40)
+    X = centres[y] + 1.2 * rng.normal(size=(y.size, 6)) + 3.0
+    X_test = centres[rng.integers(0, n_classes, 400)] + 1.2 * rng.normal(size=(400, 6)) + 3.0
+    svc = SVC(kernel="linear").fit(X, y)
+    reference = svc.predict(X_test)
+    assert len(np.unique(reference)) == n_classes
+    for solver in ("auto", "gram", "svc"):
+        model = LinearSVM(solver=solver).fit(X, y)
+        np.testing.assert_array_equal(model.predict(X_test), reference, err_msg=solver)
+        if n_classes == 2:  # SVC: one column, positive for class 1; ours: positive for class 0
+            np.testing.assert_allclose(model.pair_decisions(X_test)[:, 0], -svc.decision_function(X_test), atol=1e-6)
+        else:
+            np.testing.assert_allclose(model.decision_function(X_test), svc.decision_function(X_test), atol=1e-6)
+
+
 def test_sklearn_compatibility() -> None:
     model = FIAScoClassifier(distance_threshold=3.0, n_pseudo=5, C=0.5, random_state=2)
     params = model.get_params()

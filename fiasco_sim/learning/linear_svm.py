@@ -80,8 +80,12 @@ class LinearSVM:
             model = SVC(kernel="linear", C=self.C, tol=self.tol, max_iter=self.max_iter)
             model.fit(X64, y)
             sv = model.support_vectors_
-        self.coef_ = _one_vs_one_coef(model.dual_coef_, model.n_support_, sv)
-        self.intercept_ = np.asarray(model._intercept_, dtype=np.float64).copy()
+        # One consistent public pair: ``dual_coef_`` and ``intercept_``. For exactly two classes
+        # scikit-learn negates both (so that positive favours ``classes_[1]``); negate them back
+        # to libsvm's convention, positive favouring the first class of the pair.
+        sign = -1.0 if self.n_classes_ == 2 else 1.0
+        self.coef_ = sign * _one_vs_one_coef(model.dual_coef_, model.n_support_, sv)
+        self.intercept_ = sign * np.asarray(model.intercept_, dtype=np.float64)
         return self
 
     @property
