@@ -41,3 +41,15 @@ def test_video_needs_mp4(tmp_path, capsys) -> None:
     assert main(["run", "lab_procedural", "--out", str(tmp_path / "o"), "--video", str(tmp_path / "v.avi")]) == 2
     assert "mp4" in capsys.readouterr().err
     assert not (tmp_path / "o").exists() and not (tmp_path / "v.avi").exists()
+
+
+@pytest.mark.parametrize("n_classes", [6, 10, 14, 3, 41])
+def test_video_colours_the_navigators_quartiles(n_classes: int) -> None:
+    import numpy as np
+
+    from fiasco_sim.experiment.video import _quartiles
+    from fiasco_sim.navigation.potential_field import quartile_of_rank
+
+    ordering = np.random.default_rng(n_classes).permutation(n_classes)
+    by_rank = quartile_of_rank(n_classes)
+    assert _quartiles(ordering) == {int(c): int(by_rank[i]) for i, c in enumerate(ordering)}

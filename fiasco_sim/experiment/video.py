@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.navigation.potential_field import quartile_of_rank
 
 QUARTILE_COLOURS = ((220, 40, 40), (240, 150, 30), (60, 160, 230), (40, 70, 200))  # RGB, Q1..Q4
 EMPTY_COLOUR = (150, 150, 150)
@@ -158,9 +159,9 @@ class VideoRecorder:
 
 
 def _quartiles(ordering: np.ndarray) -> dict[int, int]:
-    """Class -> quartile index 0..3 of an ACS ordering (most wanted first)."""
-    n = len(ordering)
-    return {int(c): min(3, (4 * i) // max(n, 1)) for i, c in enumerate(ordering)}
+    """Class -> quartile index 0..3 of an ACS ordering (most wanted first), split exactly as
+    the potential-field navigator splits it (:func:`quartile_of_rank`)."""
+    return {int(c): int(q) for c, q in zip(ordering, quartile_of_rank(len(ordering)), strict=True)}
 
 
 def _odom_to_world(points: np.ndarray, odom: np.ndarray, true: np.ndarray) -> np.ndarray:
