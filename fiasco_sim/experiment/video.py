@@ -6,14 +6,14 @@ when emptied), the potential-field force arrows or the planned path, the current
 and an inset of the accuracy curve so far. During a request search the head view shows the
 detections with the learner's predicted labels. A frame is taken every ``1 / fps`` seconds
 of simulated time (and at every search look), so the video plays in simulated real time.
-The file is written to a temporary name and renamed when the episode ends: never half-written.
+The file is written to a temporary name and renamed (fsync'd) when the episode ends: never
+half-written.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +21,7 @@ import numpy as np
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.potential_field import quartile_of_rank
+from fiasco_sim.storage import AtomicFile
 
 QUARTILE_COLOURS = ((220, 40, 40), (240, 150, 30), (60, 160, 230), (40, 70, 200))  # RGB, Q1..Q4
 EMPTY_COLOUR = (150, 150, 150)
@@ -39,10 +40,8 @@ class VideoRecorder:
             raise FiascoError(f"video file must end in .mp4, got {self.path}")
         if not fps > 0:
             raise FiascoError(f"video fps must be > 0, got {fps}")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".tmp.mp4", dir=self.path.parent)
-        os.close(fd)
-        self._tmp = Path(tmp)
+        self._file = AtomicFile(self.path)
+        self._tmp = self._file.tmp
         self.env = env
         self.fps = float(fps)
         self._next = 0.0
@@ -50,11 +49,15 @@ class VideoRecorder:
         self._emptied: set[int] = set()
         self._event: tuple[float, int, int, int | None] | None = None
         self.n_frames = 0
-        self._writer = imageio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264",
-                                          quality=7, macro_block_size=8, pixelformat="yuv420p")
-        sim = env.sim
-        self._map = np.ascontiguousarray(sim.render_top(MAP_SIZE, MAP_SIZE, quality="fast"))
-        self._origin, self._scale = sim.top_view_transform(MAP_SIZE, MAP_SIZE)
+        try:
+            self._writer = imageio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264",
+                                              quality=7, macro_block_size=8, pixelformat="yuv420p")
+            sim = env.sim
+            self._map = np.ascontiguousarray(sim.render_top(MAP_SIZE, MAP_SIZE, quality="fast"))
+            self._origin, self._scale = sim.top_view_transform(MAP_SIZE, MAP_SIZE)
+        except BaseException:
+            self.abort()
+            raise
 
     # ----------------------------------------------------------------- events
     def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
@@ -145,17 +148,20 @@ class VideoRecorder:
 
     # ----------------------------------------------------------------- lifetime
     def close(self) -> Path:
-        """Finish the file and move it into place."""
-        self._writer.close()
-        os.chmod(self._tmp, 0o644)  # mkstemp creates it private
-        os.replace(self._tmp, self.path)
-        return self.path
+        """Finish the file and move it into place (fsync'd, :class:`~fiasco_sim.storage.AtomicFile`)."""
+        try:
+            self._writer.close()
+        except BaseException:
+            self._file.discard()
+            raise
+        return self._file.commit()
 
     def abort(self) -> None:
         """Drop the partial video (the episode failed)."""
-        with contextlib.suppress(Exception):
-            self._writer.close()
-        self._tmp.unlink(missing_ok=True)
+        if hasattr(self, "_writer"):
+            with contextlib.suppress(Exception):
+                self._writer.close()
+        self._file.discard()
 
 
 def _quartiles(ordering: np.ndarray) -> dict[int, int]:
