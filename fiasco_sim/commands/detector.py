@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 from fiasco_sim.errors import FiascoError
@@ -88,12 +87,11 @@ def run_train(args: argparse.Namespace) -> int:
         train_grid_detector,
     )
     from fiasco_sim.perception.grid_detector import save_weights
+    from fiasco_sim.storage import check_output_file
 
     if args.frames < 20 or args.epochs < 1:
         raise FiascoError(f"need --frames >= 20 and --epochs >= 1, got {args.frames}, {args.epochs}")
-    out = Path(args.out)
-    if out.exists() and out.is_dir():
-        raise FiascoError(f"--out {out} is a directory")
+    out = check_output_file(args.out, "--out")
     threads = _threads(args)
     start = time.perf_counter()
     specs = default_scene_specs("train", args.grocery_root)
@@ -150,7 +148,9 @@ def run_calibrate(args: argparse.Namespace) -> int:
         render_dataset,
     )
     from fiasco_sim.perception.grid_detector import GridDetector, save_weights
+    from fiasco_sim.storage import check_output_file
 
+    check_output_file(args.weights, "--weights")  # rewritten in place at the end
     threads = _threads(args)
     det = GridDetector.load(args.weights, threads=threads, box_voting=True)
     val_specs = default_scene_specs("val", args.grocery_root)
@@ -175,8 +175,10 @@ def run_eval(args: argparse.Namespace) -> int:
         render_dataset,
     )
     from fiasco_sim.perception.grid_detector import GridDetector, torch_threads
-    from fiasco_sim.storage import write_json
+    from fiasco_sim.storage import check_output_file, write_json
 
+    if args.json:
+        check_output_file(args.json, "--json")
     threads = _threads(args)
     specs = default_scene_specs("eval", args.grocery_root)
     if args.detector == "grid":
@@ -209,9 +211,11 @@ def run_eval(args: argparse.Namespace) -> int:
 def run_camera_svm(args: argparse.Namespace) -> int:
     from fiasco_sim.perception.backbones import DEFAULT_BACKBONE, load_backbone
     from fiasco_sim.perception.test_views import camera_svm_upper_bound
-    from fiasco_sim.storage import write_json
+    from fiasco_sim.storage import check_output_file, write_json
     from fiasco_sim.task import load_task
 
+    if args.json:
+        check_output_file(args.json, "--json")
     backbone = load_backbone(args.backbone or DEFAULT_BACKBONE, threads=_threads(args))
     results = []
     for name in args.task or ["lab_grocery", "store_procedural"]:

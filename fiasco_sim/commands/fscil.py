@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
-
-from fiasco_sim.errors import FiascoError
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -42,6 +39,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from fiasco_sim.experiment.fscil import FSCILSettings, run_benchmark
+    from fiasco_sim.storage import check_output_dir
 
     settings = FSCILSettings(
         dataset=args.dataset, backbone=args.backbone, ways=args.ways, shots=args.shots, seeds=args.seeds,
@@ -51,9 +49,7 @@ def run(args: argparse.Namespace) -> int:
         learners=tuple(n.strip() for n in args.learners.split(",") if n.strip()),
     )
     settings.validate()
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise FiascoError(f"--out {out} exists and is not a directory")
+    out = check_output_dir(args.out, "--out")
     # run_benchmark checks the weights and builds every feature bank before DIR is created
     _, summary, paths = run_benchmark(settings, out, progress=not args.no_progress)
     print(f"{'learner':<10} {'avg incremental acc':>20}  seeds")

@@ -18,7 +18,9 @@ def add_parser(subparsers: Any) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from fiasco_sim.experiment.report import make_report
+    from fiasco_sim.storage import check_output_dir
 
+    check_output_dir(args.directory, "DIR")  # the report is written into DIR
     report = make_report(args.directory)
     print(report.markdown)
     print(f"{report.n_records} records; wrote " + ", ".join(str(p) for p in report.paths))

@@ -41,17 +41,22 @@ def _run(args: argparse.Namespace) -> int:
 
     from fiasco_sim.experiment.record import write_record
     from fiasco_sim.experiment.runner import flag_overrides, resolve, run_episode
+    from fiasco_sim.storage import check_output_dir, check_output_file
 
     if args.seed is not None and args.seed < 0:
         raise FiascoError(f"--seed must be >= 0, got {args.seed}")
     if args.video is not None and Path(args.video).suffix.lower() != ".mp4":
         raise FiascoError(f"--video must name an .mp4 file, got {args.video!r}")
+    if args.out is not None:
+        check_output_dir(args.out, "--out")
+    if args.video is not None:
+        check_output_file(args.video, "--video")
     overrides = [*args.overrides, *flag_overrides(learner=args.learner, acs=args.acs, nav=args.nav,
                                                   source=args.source, seed=args.seed)]
     run = resolve(args.task, overrides)
     labels = run.labels()
     run_id = f"{run.task_name}-{labels['source']}-{labels['learner']}-{labels['acs']}-{labels['nav']}-s{run.seed}"
-    out = Path(args.out) if args.out is not None else Path("runs") / run_id
+    out = check_output_dir(args.out if args.out is not None else Path("runs") / run_id, "--out")
     total = run.protocol.n_intervals if run.protocol.protocol == "interval" else run.protocol.n_requests
     unit = "interval" if run.protocol.protocol == "interval" else "request"
     bar = tqdm(total=total, desc=run_id, unit=unit, disable=args.quiet)

@@ -99,7 +99,7 @@ def _false_colour(image: Any, kind: str) -> Any:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from fiasco_sim.storage import atomic_path
+    from fiasco_sim.storage import atomic_path, check_output_file
 
     if args.view == "top" and (args.container is not None or args.pose is not None or args.head is not None):
         raise FiascoError("--container, --pose and --head apply to the head view only")
@@ -115,8 +115,7 @@ def _render(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(f"{Path(str(args.task)).stem}_{args.view}.png")
     if out.suffix.lower() != ".png":
         raise FiascoError(f"--out must name a .png file, got {str(out)!r}")
-    if out.exists() and out.is_dir():
-        raise FiascoError(f"--out {str(out)!r} is a directory")
+    check_output_file(out, "--out")
 
     task, scene = _build(args)
     import imageio.v3 as iio
@@ -162,9 +161,9 @@ def look_down_tilt(sim: Any, target: Any) -> float:
 
 
 def _export(args: argparse.Namespace) -> int:
-    directory = Path(args.directory)
-    if directory.exists() and not directory.is_dir():
-        raise FiascoError(f"export directory {str(directory)!r} exists and is not a directory")
+    from fiasco_sim.storage import check_output_dir
+
+    directory = check_output_dir(args.directory, "DIR")
     _task, scene = _build(args)
     xml = scene.export(directory)
 

@@ -49,6 +49,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from fiasco_sim.experiment.runner import check_spec, resolve
     from fiasco_sim.experiment.sweep import parse_list, plan_runs, run_sweep
+    from fiasco_sim.storage import check_output_dir
 
     if args.seeds < 1:
         raise FiascoError(f"--seeds must be >= 1, got {args.seeds}")
@@ -58,6 +59,8 @@ def _run(args: argparse.Namespace) -> int:
         raise FiascoError(f"--workers must be >= 1, got {args.workers}")
     if args.address is not None and args.backend != "ray":
         raise FiascoError("--address is only used with --backend ray")
+    if args.out is not None:
+        check_output_dir(args.out, "--out")
     base = resolve(args.task, args.overrides)
     labels = base.labels()
     learners = parse_list(args.learner, ["fiasco", "svm"], "learner") if args.learner else [labels["learner"]]
@@ -68,7 +71,7 @@ def _run(args: argparse.Namespace) -> int:
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     runs = plan_runs(task, learners=learners, acs=acs, navs=navs, seeds=seeds, sources=sources,
                      overrides=args.overrides)
-    out = Path(args.out) if args.out is not None else Path("runs") / "sweeps" / base.task_name
+    out = check_output_dir(args.out if args.out is not None else Path("runs") / "sweeps" / base.task_name, "--out")
     workers = args.workers if args.workers is not None else max(1, os.cpu_count() or 1)
     result = run_sweep(runs, out, workers=workers, backend=args.backend, address=args.address,
                        progress=not args.quiet, check=check_spec)
