@@ -3,7 +3,8 @@
 ``import fiasco_sim.gl`` must come before the first ``import mujoco`` / ``dm_control``
 (MuJoCo reads ``MUJOCO_GL`` once, at import). The rules:
 
-- a user's ``MUJOCO_GL`` is respected as given;
+- a user's ``MUJOCO_GL`` is respected as given, if MuJoCo knows it (``egl``, ``osmesa``,
+  ``glfw`` or one of MuJoCo's synonyms); any other value is a one-line :class:`ConfigError`;
 - otherwise ``egl`` is used if an EGL context can actually be created, else ``osmesa``. The
   probe makes plain ``ctypes`` calls into ``libEGL`` in a short-lived child process, so a
   failing (or crashing) driver never takes this process down, and no GL library is loaded
@@ -31,9 +32,14 @@ import sys
 import warnings
 from typing import Any
 
+from fiasco_sim.errors import ConfigError
 from fiasco_sim.settings import default_threads
 
 _BACKENDS = ("egl", "osmesa", "glfw")
+"""The backends a user may name in ``MUJOCO_GL`` (besides MuJoCo's own synonyms below)."""
+
+_MUJOCO_SYNONYMS = ("glx", "enable", "enabled", "on", "true", "1", "disable", "disabled", "off", "false", "0")
+"""Other values MuJoCo accepts on Linux (GLFW / GLX, or rendering off); passed on as given."""
 
 
 def _egl_device_display(egl: ctypes.CDLL) -> int | None:
@@ -135,6 +141,10 @@ def choose_backend() -> str:
     """Set ``MUJOCO_GL`` / ``PYOPENGL_PLATFORM`` / ``LP_NUM_THREADS`` and return the backend."""
     os.environ.setdefault("LP_NUM_THREADS", str(default_threads()))
     backend = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if backend and backend not in _BACKENDS + _MUJOCO_SYNONYMS:
+        # MuJoCo would raise a RuntimeError at import, deep in a traceback; say it in one line.
+        raise ConfigError(f"MUJOCO_GL={os.environ['MUJOCO_GL']!r} is not an OpenGL backend; set it to one of "
+                          f"{', '.join(_BACKENDS)}, or unset it to choose egl or osmesa automatically")
     if not backend:
         if "mujoco" in sys.modules:
             # Too late to choose: MuJoCo already picked its default (GLFW, needs a display).
