@@ -115,9 +115,21 @@ def task_from_mapping(data: dict[str, Any], name: str = "task", path: Path | Non
                 sections=sections)
 
 
+def check_sets_something(data: dict[str, Any], path: Path) -> None:
+    """A task file that sets no key of any section (empty, or only a name / description /
+    empty tables) is almost surely a mistake (a truncated or wrong file): say so rather than
+    run a full default episode. Unknown keys are left to :func:`task_from_mapping` to name."""
+    if all(key in TOP_LEVEL_KEYS or (key in SECTIONS and data[key] == {}) for key in data):
+        raise ConfigError(f"task file {path} sets nothing (no key in any of "
+                          f"{', '.join(f'[{s}]' for s in SECTIONS)}); set at least one, or name a task "
+                          f"in tasks/ (e.g. store_procedural)")
+
+
 def load_task(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = (),
               check_resources: bool = True) -> Task:
     """Load and validate a task by name (``tasks/<name>.toml``) or path, with ``--set`` overrides.
+
+    A file that sets nothing is an error (:func:`check_sets_something`).
 
     ``check_resources`` also resolves the world's classes (and, for the Grocery Store source,
     checks the dataset folder) and checks that the items fit their containers / tables, so a
@@ -126,6 +138,7 @@ def load_task(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] =
     """
     path = task_path(name_or_path)
     data = load_toml(path)
+    check_sets_something(data, path)
     if overrides:
         data = apply_overrides(data, list(overrides))
     return task_from_mapping(data, name=path.stem, path=path, check_resources=check_resources)

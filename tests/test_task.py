@@ -59,8 +59,16 @@ def test_load_by_path_and_overrides(tmp_path: Path):
 
 
 def test_absent_sections_take_defaults(tmp_path: Path):
-    task = load_task(str(_write(tmp_path, "")))
+    task = load_task(str(_write(tmp_path, '[world]\nlayout = "store"\n')))
     assert task.world == WorldConfig() and task.sim == SimConfig()
+
+
+@pytest.mark.parametrize("text", ["", "\n# nothing yet\n", 'name = "x"\ndescription = "y"\n',
+                                  "[world]\n[sim]\n", 'name = "x"\n[protocol]\n'])
+def test_task_file_that_sets_nothing_is_an_error(tmp_path: Path, text: str):
+    with pytest.raises(ConfigError, match="sets nothing") as info:
+        load_task(str(_write(tmp_path, text)), ["world.seed=3"])
+    assert "\n" not in str(info.value) and "task.toml" in str(info.value)
 
 
 def test_to_dict_round_trips_and_pickles():
@@ -82,7 +90,7 @@ def test_registry_takes_new_sections(monkeypatch: pytest.MonkeyPatch, tmp_path: 
     monkeypatch.setitem(SECTIONS, "demo", Demo)
     task = load_task(str(_write(tmp_path, '[demo]\nmode = "b"\n')))
     assert task.demo == Demo("b") and task.section("demo").mode == "b"
-    assert load_task(str(_write(tmp_path, ""))).demo == Demo()
+    assert load_task(str(_write(tmp_path, "[sim]\nrange_noise = 0.01\n"))).demo == Demo()
 
 
 @pytest.mark.parametrize("text, key", [
