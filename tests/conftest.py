@@ -21,7 +21,7 @@ def grocery_path() -> Path:
     """The Grocery Store dataset root; skips the test with a reason when it is absent."""
     root = grocery_root(required=False)
     if root is None:
-        pytest.skip(f"Grocery Store dataset not available: set {GROCERY_ENV} (CI points it at ../shared/datasets/grocery-store)")
+        pytest.skip(f"Grocery Store dataset not available: set {GROCERY_ENV} (the folder holding dataset/)")
     return root
 
 

@@ -2,7 +2,7 @@
 
 Both are frozen dataclasses validated by :func:`fiasco_sim.config.from_mapping`; ``validate``
 checks value ranges and names the dotted key of a bad value (``protocol.d_close: must be > 0``).
-Defaults follow DESIGN.md §3.6 and the paper (§4): 30 intervals of 120 s of simulated time,
+Defaults follow the paper's protocols (docs/design.md): 30 intervals of 120 s of simulated time,
 5–9 examples per container, d_close 1 m; 60 requests of 10 examples, evaluation every 3.
 """
 

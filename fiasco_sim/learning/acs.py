@@ -1,6 +1,6 @@
 """Active class selection: turn a learner's state into an ordering of classes, most wanted first.
 
-Strategies (DESIGN.md §3.4):
+Strategies (docs/learning.md, docs/design.md):
 
 * ``low_class_weight`` — fewest examples seen first;
 * ``low_cluster_weight`` — lowest mean cluster weight (examples per cluster) first;
