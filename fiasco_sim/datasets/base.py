@@ -85,10 +85,6 @@ class LabelledImages(abc.ABC):
             raise FiascoError(f"subset indices must lie in [0, {len(self)}), got {idx.min()}..{idx.max()}")
         return SubsetImages(self, idx)
 
-    def class_counts(self) -> np.ndarray:
-        """Images per fine class id (length ``n_classes``)."""
-        return np.bincount(self.labels, minlength=len(self.class_names))
-
 
 class SubsetImages(LabelledImages):
     """A view of some images of a parent dataset (indices into it)."""

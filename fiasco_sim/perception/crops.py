@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
-from fiasco_sim.perception.detection import Detection, as_boxes, check_rgb
+from fiasco_sim.perception.detection import as_boxes, check_rgb
 
 DEFAULT_PADDING = 0.15
 MIN_CROP_SIDE = 8
@@ -70,17 +70,6 @@ def crop_features(backbone: Any, crops: Sequence[np.ndarray], batch_size: int = 
     if len(crops) == 0:
         return np.zeros((0, backbone.dim), dtype=np.float32)
     return backbone.extract(list(crops), batch_size=batch_size)
-
-
-def detections_to_features(
-    rgb: np.ndarray, detections: Sequence[Detection], backbone: Any, padding: float = DEFAULT_PADDING,
-    batch_size: int = 32,
-) -> tuple[np.ndarray, list[Detection]]:
-    """Features of the crops of ``detections`` in ``rgb`` and the detections they belong to."""
-    if not detections:
-        return np.zeros((0, backbone.dim), dtype=np.float32), []
-    crops, kept = extract_crops(rgb, [d.box for d in detections], padding)
-    return crop_features(backbone, crops, batch_size), [detections[i] for i in kept]
 
 
 @dataclass(frozen=True)

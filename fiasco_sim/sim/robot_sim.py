@@ -506,11 +506,6 @@ class RobotSim:
             mujoco.mj_camlight(self.model, self.data)
             self._kinematics_time = self.data.time
 
-    @property
-    def range_angles(self) -> np.ndarray:
-        """Beam angles of the range scan in the robot frame (radians, counter-clockwise)."""
-        return self._range_angles.copy()
-
     def range_scan(self) -> tuple[np.ndarray, np.ndarray]:
         """``(distances, angles)``: 60 beams over 360 deg, distances from the base axis.
 

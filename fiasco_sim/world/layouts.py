@@ -52,14 +52,6 @@ class Box:
     half: tuple[float, float, float]
     yaw: float = 0.0
 
-    def corners_xy(self) -> np.ndarray:
-        """The footprint's four corners, shape (4, 2)."""
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        hx, hy = self.half[0], self.half[1]
-        local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
-        rot = np.array([[c, -s], [s, c]])
-        return local @ rot.T + np.array(self.center[:2])
-
 
 @dataclass(frozen=True)
 class Place:
