@@ -11,7 +11,7 @@ from fiasco_sim.errors import FiascoError
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "fscil",
-        help="offline N-way k-shot class-incremental benchmark (FIASco, batch SVM, NCM)",
+        help="offline N-way k-shot class-incremental benchmark (FIASco, batch SVM, NCM, SLDA, CEC, FACT)",
         description=(
             "The paper's pure FSCIL setting: per seed the classes are shuffled and shown in sessions of "
             "WAYS classes with SHOTS training images each; after every increment each learner is scored "
@@ -34,21 +34,34 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--distance-threshold", "-D", type=float, default=None,
                    help="FIASco's D (default: the calibrated value of the backbone, docs/perception.md)")
     p.add_argument("--n-pseudo", type=int, default=40, help="FIASco's N_P, pseudo-exemplars per class (default 40)")
-    p.add_argument("--learners", default="fiasco,batch_svm,ncm", help="comma-separated subset of fiasco,batch_svm,ncm")
+    p.add_argument("--learners", default="fiasco,batch_svm,ncm",
+                   help="comma-separated subset of fiasco,batch_svm (alias svm),ncm,slda,cec,fact "
+                        "(default fiasco,batch_svm,ncm)")
+    p.add_argument("--base-classes", type=int, default=0,
+                   help="traditional FSCIL: a first session of this many classes with all their training "
+                        "images, then WAYS-way SHOTS-shot sessions (default 0: pure FSCIL)")
+    p.add_argument("--shrinkage", type=float, default=1e-4, help="SLDA covariance shrinkage (default 1e-4)")
+    p.add_argument("--hidden-dim", type=int, default=256, help="CEC/FACT head hidden width (default 256)")
+    p.add_argument("--epochs", type=int, default=50, help="CEC/FACT first-session epochs (default 50)")
+    p.add_argument("--lr", type=float, default=0.1, help="CEC/FACT first-session learning rate (default 0.1)")
+    p.add_argument("--episodes", type=int, default=100, help="CEC pseudo-incremental episodes (default 100)")
+    p.add_argument("--n-virtual", type=int, default=40, help="FACT virtual classes (default 40)")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default $FIASCO_THREADS or all cores)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from fiasco_sim.experiment.fscil import FSCILSettings, run_benchmark
+    from fiasco_sim.experiment.fscil import ALIASES, FSCILSettings, run_benchmark
 
     settings = FSCILSettings(
         dataset=args.dataset, backbone=args.backbone, ways=args.ways, shots=args.shots, seeds=args.seeds,
         first_seed=args.first_seed, n_classes=args.n_classes, n_per_class=args.n_per_class,
         n_test_per_class=args.n_test_per_class, grocery_root=args.grocery_root,
         distance_threshold=args.distance_threshold, n_pseudo=args.n_pseudo, threads=args.threads,
-        learners=tuple(n.strip() for n in args.learners.split(",") if n.strip()),
+        learners=tuple(ALIASES.get(n.strip(), n.strip()) for n in args.learners.split(",") if n.strip()),
+        base_classes=args.base_classes, shrinkage=args.shrinkage, hidden_dim=args.hidden_dim, epochs=args.epochs,
+        lr=args.lr, episodes=args.episodes, n_virtual=args.n_virtual,
     )
     settings.validate()
     out = Path(args.out)
@@ -56,8 +69,10 @@ def run(args: argparse.Namespace) -> int:
         raise FiascoError(f"--out {out} exists and is not a directory")
     # run_benchmark checks the weights and builds every feature bank before DIR is created
     _, summary, paths = run_benchmark(settings, out, progress=not args.no_progress)
-    print(f"{'learner':<10} {'avg incremental acc':>20}  seeds")
+    print(f"{'learner':<10} {'avg incremental acc (± std; ± 95% CI)':>38}  seeds  last   update wall s / CPU s (first | later)")
     for r in summary:
-        print(f"{r['learner']:<10} {100 * r['mean']:>12.1f} ± {100 * r['std']:4.1f} %  {r['n_seeds']}")
+        print(f"{r['learner']:<10} {100 * r['mean']:>12.1f} ± {100 * r['std']:4.1f} %  ± {100 * r['ci95']:4.1f} %"
+              f"          {r['n_seeds']:>3}  {100 * r['last']:5.1f}  {r['first_update_s']:.3f} / "
+              f"{r['first_update_cpu_s']:.3f} | {r['later_update_s']:.3f} / {r['later_update_cpu_s']:.3f}")
     print(f"wrote {paths['curves']}, {paths['summary']}, {paths['plot']} and {paths['run']}")
     return 0

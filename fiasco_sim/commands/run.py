@@ -24,7 +24,9 @@ def add_parser(subparsers: Any) -> None:
                     "config, versions). With no arguments: the embedded default store_procedural.",
     )
     add_run_options(p)
-    p.add_argument("--learner", choices=("fiasco", "svm"), default=None, help="learner (default: the task's)")
+    from fiasco_sim.experiment.config import LEARNERS
+
+    p.add_argument("--learner", choices=LEARNERS, default=None, help="learner (default: the task's)")
     p.add_argument("--acs", default=None, metavar="STRATEGY", help="ACS strategy (default: the task's)")
     p.add_argument("--nav", default=None, metavar="MODE",
                    help="navigation mode: potential_field, astar, ompl, hybrid (default: the task's)")

@@ -18,7 +18,7 @@ def add_parser(subparsers: Any) -> None:
                     "OUT/runs/, resuming finished runs; then OUT/summary.csv and OUT/accuracy.png.",
     )
     add_run_options(p)
-    p.add_argument("--learner", default=None, metavar="L[,L]", help="fiasco, svm or both (default: the task's)")
+    p.add_argument("--learner", default=None, metavar="L[,L]", help="fiasco, svm, slda, cec, fact, comma-separated (default: the task's)")
     p.add_argument("--acs", default=None, metavar="all|S[,S]", help="ACS strategies (default: the task's)")
     p.add_argument("--nav", default=None, metavar="all|M[,M]", help="navigation modes (default: the task's)")
     p.add_argument("--source", default=None, metavar="dataset|camera", help="instance source(s)")
@@ -60,7 +60,9 @@ def _run(args: argparse.Namespace) -> int:
         raise FiascoError("--address is only used with --backend ray")
     base = resolve(args.task, args.overrides)
     labels = base.labels()
-    learners = parse_list(args.learner, ["fiasco", "svm"], "learner") if args.learner else [labels["learner"]]
+    from fiasco_sim.experiment.config import LEARNERS
+
+    learners = parse_list(args.learner, list(LEARNERS), "learner") if args.learner else [labels["learner"]]
     acs = parse_list(args.acs, _strategies(), "ACS strategy") if args.acs else [labels["acs"]]
     navs = parse_list(args.nav, _modes(), "navigation mode") if args.nav else [labels["nav"]]
     sources = parse_list(args.source, ["dataset", "camera"], "source") if args.source else [labels["source"]]

@@ -15,7 +15,9 @@ from fiasco_sim.errors import ConfigError
 
 PROTOCOLS = ("interval", "request")
 SOURCES = ("dataset", "camera")
-LEARNERS = ("fiasco", "svm")
+LEARNERS = ("fiasco", "svm", "slda", "cec", "fact")
+#: the learners of fiasco_sim.learning.prototypes (a torch head trained in the first session)
+DEEP_LEARNERS = ("cec", "fact")
 
 
 def _key(prefix: str, name: str) -> str:
@@ -103,17 +105,27 @@ class LearnerConfig:
     ``D`` is FIASco's cluster distance threshold (``None``: the calibrated default of the
     backbone), ``n_pseudo`` its pseudo-exemplars per class (N_P, 40 for Grocery in the paper).
     ``backbone`` names the feature extractor (``None``: the package default).
+    ``shrinkage``: SLDA's covariance shrinkage ε. ``hidden_dim``, ``epochs``, ``lr``: the
+    first-session head of CEC and FACT; ``episodes``: CEC's pseudo-incremental episodes;
+    ``n_virtual``: FACT's virtual classes (defaults and sources: docs/learning.md).
     """
 
-    learner: Literal["fiasco", "svm"] = "fiasco"
+    learner: Literal["fiasco", "svm", "slda", "cec", "fact"] = "fiasco"
     acs: str = "low_class_weight"
     D: float | None = None
     n_pseudo: int = 40
     backbone: str | None = None
     allow_random_backbone: bool = False
+    shrinkage: float = 1e-4
+    hidden_dim: int = 256
+    epochs: int = 50
+    lr: float = 0.1
+    episodes: int = 100
+    n_virtual: int = 40
 
     def validate(self, prefix: str = "learner") -> None:
         """Check value ranges and names; the error names the dotted key."""
+        check_learner_params(self, prefix)
         if self.D is not None and not self.D > 0:
             raise ConfigError(f"{_key(prefix, 'D')}: must be > 0, got {self.D!r}")
         if self.n_pseudo < 1:
@@ -135,6 +147,22 @@ class LearnerConfig:
                     f"{_key(prefix, 'backbone')}: unknown backbone {self.backbone!r}; "
                     f"choose one of: {', '.join(BACKBONE_NAMES)}"
                 )
+
+
+def check_learner_params(values: object, prefix: str = "learner") -> None:
+    """Ranges of the SLDA / CEC / FACT hyper-parameters of ``values`` (attributes as in LearnerConfig)."""
+    import math
+
+    shrinkage = values.shrinkage  # type: ignore[attr-defined]
+    if not (isinstance(shrinkage, (int, float)) and math.isfinite(shrinkage) and 0 < shrinkage <= 1):
+        raise ConfigError(f"{_key(prefix, 'shrinkage')}: must be in (0, 1], got {shrinkage!r}")
+    lr = values.lr  # type: ignore[attr-defined]
+    if not (isinstance(lr, (int, float)) and math.isfinite(lr) and lr > 0):
+        raise ConfigError(f"{_key(prefix, 'lr')}: must be a finite number > 0, got {lr!r}")
+    for name, minimum in (("hidden_dim", 1), ("epochs", 1), ("episodes", 0), ("n_virtual", 1)):
+        value = getattr(values, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise ConfigError(f"{_key(prefix, name)}: must be an integer >= {minimum}, got {value!r}")
 
 
 #: Strategies that need the stored data of the batch learner (SVM only). The cluster-statistic

@@ -3,7 +3,9 @@
 Per seed the classes are shuffled and cut into sessions of ``ways`` classes (the last session
 takes the remainder); session ``t`` shows each of its classes through ``shots`` training
 examples drawn at random from the train split, starting with the first session (no large
-base session). After every increment each learner is scored on the test split restricted to
+base session). With ``base_classes`` = B > 0 it is the *traditional* setting instead: the
+first session holds the first B shuffled classes with *all* their training examples, then
+sessions of ``ways`` classes × ``shots`` follow. After every increment each learner is scored on the test split restricted to
 the classes seen so far; its *average incremental accuracy* is the mean over increments.
 Every random choice draws from ``derive_rng(seed, "fscil", ...)``, so the same seed gives the
 same class order, the same shots and the same learners' draws.
@@ -26,8 +28,11 @@ from fiasco_sim.seeding import derive_rng
 from fiasco_sim.storage import atomic_open, atomic_path, write_json
 
 DATASETS = ("procedural", "grocery")
-LEARNERS = ("fiasco", "batch_svm", "ncm")
-LEARNER_LABELS = {"fiasco": "FIASco", "batch_svm": "batch SVM", "ncm": "nearest class mean"}
+LEARNERS = ("fiasco", "batch_svm", "ncm", "slda", "cec", "fact")
+DEFAULT_LEARNERS = ("fiasco", "batch_svm", "ncm")
+ALIASES = {"svm": "batch_svm"}  # the episode config's name of the batch SVM
+LEARNER_LABELS = {"fiasco": "FIASco", "batch_svm": "batch SVM", "ncm": "nearest class mean",
+                  "slda": "SLDA", "cec": "CEC", "fact": "FACT"}
 
 
 @dataclass(frozen=True)
@@ -49,7 +54,15 @@ class FSCILSettings:
     distance_threshold: float | None = None  # None: the calibrated default of the backbone
     n_pseudo: int = 40
     threads: int | None = None
-    learners: tuple[str, ...] = LEARNERS
+    learners: tuple[str, ...] = DEFAULT_LEARNERS
+    base_classes: int = 0  # > 0: the traditional setting (a base session of this many classes, all shots)
+    # SLDA / CEC / FACT hyper-parameters (as in the episode's [learner] section)
+    shrinkage: float = 1e-4
+    hidden_dim: int = 256
+    epochs: int = 50
+    lr: float = 0.1
+    episodes: int = 100
+    n_virtual: int = 40
 
     def validate(self) -> None:
         """Raise a one-line FiascoError naming the first bad value."""
@@ -69,11 +82,20 @@ class FSCILSettings:
             math.isfinite(self.distance_threshold) and self.distance_threshold > 0
         ):
             raise FiascoError(f"distance threshold D must be a finite number > 0, got {self.distance_threshold}")
-        bad = [n for n in self.learners if n not in LEARNERS]
+        bad = [n for n in self.learners if n not in LEARNERS and n not in ALIASES]
         if bad or not self.learners:
             raise FiascoError(f"unknown learners {bad or list(self.learners)}; choose from: {', '.join(LEARNERS)}")
         if self.dataset == "procedural" and self.ways > self.n_classes:
             raise FiascoError(f"ways ({self.ways}) exceeds the number of classes ({self.n_classes})")
+        if isinstance(self.base_classes, bool) or not isinstance(self.base_classes, (int, np.integer)) \
+                or self.base_classes < 0:
+            raise FiascoError(f"base-classes must be an integer >= 0, got {self.base_classes!r}")
+        if self.dataset == "procedural" and self.base_classes >= self.n_classes:
+            raise FiascoError(f"base-classes ({self.base_classes}) must be below the number of classes "
+                              f"({self.n_classes})")
+        from fiasco_sim.experiment.config import check_learner_params
+
+        check_learner_params(self, prefix="")
         if self.dataset == "grocery":
             from fiasco_sim.settings import grocery_root
 
@@ -154,21 +176,39 @@ LearnerFactory = Callable[[int], Any]
 
 def make_learners(settings: FSCILSettings, D: float) -> dict[str, LearnerFactory]:
     """``name -> (random_state -> fresh estimator)`` for the learners of ``settings``; FIASco uses ``D``."""
+    from fiasco_sim.experiment.learners import make_streaming_learner
     from fiasco_sim.learning.baselines import BatchSVMClassifier, NearestClassMeanClassifier
     from fiasco_sim.learning.fiasco import FIAScoClassifier
+
+    def streaming(name: str) -> LearnerFactory:
+        return lambda rs: make_streaming_learner(_AsLearner(settings, name), rs)
 
     factories: dict[str, LearnerFactory] = {
         "fiasco": lambda rs: FIAScoClassifier(distance_threshold=D, n_pseudo=settings.n_pseudo, random_state=rs),
         "batch_svm": lambda rs: BatchSVMClassifier(),
         "ncm": lambda rs: NearestClassMeanClassifier(),
+        "slda": streaming("slda"),
+        "cec": streaming("cec"),
+        "fact": streaming("fact"),
     }
     return {name: factories[name] for name in settings.learners}
 
 
-def sessions(classes: np.ndarray, ways: int, seed: int) -> list[np.ndarray]:
-    """The classes of ``seed`` in shuffled order, cut into sessions of ``ways`` (last: remainder)."""
+class _AsLearner:
+    """The hyper-parameters of FSCILSettings under LearnerConfig's names, for one learner."""
+
+    def __init__(self, settings: FSCILSettings, learner: str) -> None:
+        self.learner = learner
+        for name in ("shrinkage", "hidden_dim", "epochs", "lr", "episodes", "n_virtual"):
+            setattr(self, name, getattr(settings, name))
+
+
+def sessions(classes: np.ndarray, ways: int, seed: int, base_classes: int = 0) -> list[np.ndarray]:
+    """The classes of ``seed`` in shuffled order, cut into sessions of ``ways`` (last: remainder);
+    with ``base_classes`` > 0 the first session holds that many classes instead."""
     order = derive_rng(seed, "fscil", "class-order").permutation(np.asarray(classes))
-    return [order[i:i + ways] for i in range(0, order.size, ways)]
+    head = [order[:base_classes]] if base_classes > 0 else []
+    return head + [order[i:i + ways] for i in range(base_classes, order.size, ways)]
 
 
 def draw_shots(y: np.ndarray, session_classes: np.ndarray, shots: int, rng: np.random.Generator) -> np.ndarray:
@@ -183,24 +223,31 @@ def draw_shots(y: np.ndarray, session_classes: np.ndarray, shots: int, rng: np.r
 
 
 def run_fscil(features: FeatureSplits, learners: Mapping[str, LearnerFactory], *, ways: int, shots: int,
-              seeds: Sequence[int], progress: bool = True) -> list[dict[str, Any]]:
-    """Rows ``(learner, seed, increment, n_classes_seen, accuracy)`` of every increment."""
+              seeds: Sequence[int], progress: bool = True, base_classes: int = 0) -> list[dict[str, Any]]:
+    """Rows ``(learner, seed, increment, n_classes_seen, accuracy)`` of every increment.
+
+    ``base_classes`` > 0: the traditional setting (first session = that many classes, with all
+    their training examples). Each row also has ``update_s``, the learner's update wall time.
+    """
     from tqdm.auto import tqdm
 
     classes = np.unique(features.y_train)
     if ways > classes.size:
         raise FiascoError(f"ways ({ways}) exceeds the number of classes ({classes.size})")
+    if base_classes >= classes.size:
+        raise FiascoError(f"base classes ({base_classes}) must be below the number of classes ({classes.size})")
     missing = np.setdiff1d(classes, np.unique(features.y_test))
     if missing.size:
         raise FiascoError(f"classes {missing[:5].tolist()} have training but no test examples")
-    n_sessions = math.ceil(classes.size / ways)
+    n_sessions = (1 if base_classes else 0) + math.ceil((classes.size - base_classes) / ways)
     rows: list[dict[str, Any]] = []
     bar = tqdm(total=len(seeds) * n_sessions * len(learners), desc="fscil", unit="update", disable=not progress)
     with bar:
         for seed in seeds:
-            plan = sessions(classes, ways, seed)
+            plan = sessions(classes, ways, seed, base_classes)
             shot_rng = derive_rng(seed, "fscil", "shots")
-            batches = [draw_shots(features.y_train, s, shots, shot_rng) for s in plan]
+            batches = [np.flatnonzero(np.isin(features.y_train, s)) if base_classes and t == 0
+                       else draw_shots(features.y_train, s, shots, shot_rng) for t, s in enumerate(plan)]
             for name, factory in learners.items():
                 learner = factory(int(derive_rng(seed, "fscil", "learner", name).integers(2**31)))
                 seen = np.empty(0, dtype=classes.dtype)
@@ -213,13 +260,19 @@ def run_fscil(features: FeatureSplits, learners: Mapping[str, LearnerFactory], *
                         "learner": name, "seed": int(seed), "increment": t + 1,
                         "n_classes_seen": int(seen.size),
                         "accuracy": float(np.mean(pred == features.y_test[test])),
+                        "update_s": float(getattr(learner, "last_update_seconds_", float("nan"))),
+                        "update_cpu_s": float(getattr(learner, "last_update_cpu_seconds_", float("nan"))),
                     })
                     bar.update(1)
     return rows
 
 
 def summarise(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Per learner: mean and sample std (ddof=1; 0 for one seed) of average incremental accuracy."""
+    """Per learner: mean, sample std (ddof=1; 0 for one seed) and the half-width of the 95 %
+    Student-t confidence interval of the mean (``ci95``; 0 for one seed) of the average
+    incremental accuracy, and the mean accuracy after the last increment (``last``)."""
+    from scipy.stats import t as student_t
+
     out = []
     for name in dict.fromkeys(r["learner"] for r in rows):
         per_seed: dict[int, list[float]] = {}
@@ -228,7 +281,17 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 per_seed.setdefault(r["seed"], []).append(r["accuracy"])
         avg = np.array([np.mean(v) for v in per_seed.values()])
         std = float(np.std(avg, ddof=1)) if avg.size > 1 else 0.0
-        out.append({"learner": name, "mean": float(avg.mean()), "std": std, "n_seeds": int(avg.size)})
+        ci = float(student_t.ppf(0.975, avg.size - 1) * std / np.sqrt(avg.size)) if avg.size > 1 else 0.0
+        last = float(np.mean([v[-1] for v in per_seed.values()]))
+        entry = {"learner": name, "mean": float(avg.mean()), "std": std, "n_seeds": int(avg.size),
+                 "ci95": ci, "last": last}
+        for key in ("update_s", "update_cpu_s"):
+            times = [(r["increment"], r.get(key, float("nan"))) for r in rows if r["learner"] == name]
+            first = [t for i, t in times if i == 1]
+            later = [t for i, t in times if i > 1]
+            entry[f"first_{key}"] = float(np.mean(first)) if first else float("nan")
+            entry[f"later_{key}"] = float(np.mean(later)) if later else float("nan")
+        out.append(entry)
     return out
 
 
@@ -274,7 +337,9 @@ def write_outputs(out_dir: Path, rows: Sequence[Mapping[str, Any]], summary: Seq
     """``fscil.csv``, ``summary.csv`` and ``fscil.png`` under ``out_dir``, each written atomically."""
     paths = {"curves": out_dir / "fscil.csv", "summary": out_dir / "summary.csv", "plot": out_dir / "fscil.png"}
     _write_csv(paths["curves"], rows, ("learner", "seed", "increment", "n_classes_seen", "accuracy"))
-    _write_csv(paths["summary"], summary, ("learner", "mean", "std", "n_seeds", "distance_threshold"))
+    _write_csv(paths["summary"], summary, ("learner", "mean", "std", "n_seeds", "distance_threshold", "ci95", "last",
+                                          "first_update_s", "later_update_s", "first_update_cpu_s",
+                                          "later_update_cpu_s"))
     plot_curves(paths["plot"], rows, title)
     return paths
 
@@ -290,13 +355,15 @@ def run_benchmark(settings: FSCILSettings, out_dir: Path | None = None, *, progr
     D, D_source = choose_distance_threshold(settings, features)
     learners = make_learners(settings, D)
     seeds = list(range(settings.first_seed, settings.first_seed + settings.seeds))
-    rows = run_fscil(features, learners, ways=settings.ways, shots=settings.shots, seeds=seeds, progress=progress)
+    rows = run_fscil(features, learners, ways=settings.ways, shots=settings.shots, seeds=seeds, progress=progress,
+                     base_classes=settings.base_classes)
     summary = summarise(rows)
     for r in summary:
         r["distance_threshold"] = D if r["learner"] == "fiasco" else ""
     paths: dict[str, Path] = {}
     if out_dir is not None:
-        title = (f"{settings.ways}-way {settings.shots}-shot FSCIL · {settings.backbone_name} · "
+        setting = f"base {settings.base_classes} classes, then " if settings.base_classes else ""
+        title = (f"{setting}{settings.ways}-way {settings.shots}-shot FSCIL · {settings.backbone_name} · "
                  f"D={D:.4g} ({D_source}) · {len(seeds)} seeds\n{features.description}")
         paths = write_outputs(Path(out_dir), rows, summary, title)
         paths["run"] = Path(out_dir) / "run.json"

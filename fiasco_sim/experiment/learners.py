@@ -53,19 +53,46 @@ def _calibrated(cfg: LearnerConfig, instances: Any) -> float:
     return float(cal.threshold)
 
 
+#: ACS strategies that read cluster statistics (a learner without its own clusters keeps a
+#: ClusterSpace beside its model for them, as the batch SVM does)
+CLUSTER_STRATEGIES = ("low_cluster_weight", "low_cluster_variance", "high_cluster_variance")
+
+
 def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str, instances: Any = None) -> Any:
-    """A fresh FIASco or batch-SVM learner; FIASco's pseudo-exemplar draws are seeded by ``seed``.
+    """A fresh learner of ``cfg.learner``; its random draws are seeded by ``seed``.
 
     The batch SVM keeps an Agg-Var cluster space with the same D beside its stored data (it
     does not change the SVM), so the cluster-statistic ACS strategies rank its classes too.
+    SLDA, CEC and FACT keep one only when ``cfg.acs`` reads cluster statistics (otherwise
+    ``low_class_weight`` reads their class counts and ``uniform`` nothing), so by default
+    they hold no per-example state.
     """
     from fiasco_sim.learning import BatchSVMClassifier, FIAScoClassifier
 
+    if cfg.learner in ("slda", "cec", "fact"):
+        D = distance_threshold(cfg, dataset_family, instances)[0] if cfg.acs in CLUSTER_STRATEGIES else None
+        return make_streaming_learner(cfg, seed, D)
     D, _ = distance_threshold(cfg, dataset_family, instances)
     if cfg.learner == "svm":
         return BatchSVMClassifier(distance_threshold=D)
     rs = int(derive_rng(seed, "learner", "fiasco").integers(2**31))
     return FIAScoClassifier(distance_threshold=D, n_pseudo=cfg.n_pseudo, random_state=rs)
+
+
+def make_streaming_learner(cfg: Any, seed: int, D: float | None = None) -> Any:
+    """SLDA, CEC or FACT with the hyper-parameters of ``cfg`` (a LearnerConfig or alike)."""
+    from fiasco_sim.learning import CECClassifier, FACTClassifier, StreamingLDAClassifier
+
+    if cfg.learner == "slda":
+        return StreamingLDAClassifier(shrinkage=cfg.shrinkage, distance_threshold=D)
+    rs = int(derive_rng(seed, "learner", cfg.learner).integers(2**31))
+    common = {"hidden_dim": cfg.hidden_dim, "epochs": cfg.epochs, "lr": cfg.lr, "random_state": rs,
+              "distance_threshold": D}
+    if cfg.learner == "cec":
+        return CECClassifier(episodes=cfg.episodes, **common)
+    if cfg.learner == "fact":
+        return FACTClassifier(n_virtual=cfg.n_virtual, **common)
+    raise ConfigError(f"learner.learner: unknown learner {cfg.learner!r}")
 
 
 def make_ranker(cfg: LearnerConfig, seed: int) -> Any:

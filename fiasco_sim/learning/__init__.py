@@ -1,4 +1,5 @@
-"""Learning on plain numpy arrays: cluster space, FIASco, baselines, ACS strategies. No MuJoCo."""
+"""Learning on plain numpy arrays: cluster space, FIASco, baselines (batch SVM, NCM, SLDA, CEC,
+FACT), ACS strategies. No MuJoCo; torch is imported only when CEC or FACT trains or predicts."""
 
 from fiasco_sim.learning.acs import (
     STRATEGIES,
@@ -10,13 +11,16 @@ from fiasco_sim.learning.acs import (
 )
 from fiasco_sim.learning.baselines import BatchSVMClassifier, NearestClassMeanClassifier
 from fiasco_sim.learning.calibration import ThresholdCalibration, calibrate_threshold
+from fiasco_sim.learning.cec import CECClassifier
 from fiasco_sim.learning.clusters import ClassStatistics, ClusterSpace
+from fiasco_sim.learning.fact import FACTClassifier
 from fiasco_sim.learning.fiasco import (
     FIAScoClassifier,
     allocate_pseudo_exemplars,
     draw_pseudo_exemplars,
 )
 from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
+from fiasco_sim.learning.slda import StreamingLDAClassifier
 from fiasco_sim.learning.synthetic import SyntheticFeatures
 from fiasco_sim.learning.validation import NotFittedFiascoError
 
@@ -24,14 +28,17 @@ __all__ = [
     "STRATEGIES",
     "SOLVERS",
     "BatchSVMClassifier",
+    "CECClassifier",
     "ClassStatistics",
     "ClusterSpace",
+    "FACTClassifier",
     "FIAScoClassifier",
     "LinearSVM",
     "NearestClassMeanClassifier",
     "NotFittedFiascoError",
     "RedistrictStrategy",
     "StatisticStrategy",
+    "StreamingLDAClassifier",
     "Strategy",
     "SyntheticFeatures",
     "ThresholdCalibration",

@@ -1,0 +1,239 @@
+"""CEC (Zhang et al., CVPR 2021, "Few-Shot Incremental Learning with Continually Evolved Classifiers").
+
+Re-implemented on frozen features after ``icoz69/CEC-CVPR2021`` (``models/base`` pre-training,
+``models/cec``):
+
+1. first session, pre-training: the MLP embedding head with a cosine classifier
+   (temperature 16) by cross-entropy, SGD (Nesterov momentum 0.9, weight decay 5e-4,
+   cosine-annealed lr 0.1); then the head is frozen and every class is represented by its
+   class-mean embedding (``replace_base_fc``);
+2. first session, the *continually evolved classifier*: a graph attention model (one-head
+   self-attention with residual + LayerNorm, CEC's ``MultiHeadAttention``; output dropout 0.5)
+   over the set {all prototypes} ∪ {the query}; the query and the adapted prototypes are
+   compared by ``temperature · cos``. It is trained by pseudo-incremental episodes sampled
+   from the first session's embedded data: ``episode_way`` classes, ``episode_shot`` support
+   vectors per class form the prototypes (CEC: 1), up to ``episode_query`` other vectors per
+   class are the queries (CEC: 10), cross-entropy over the episode's classes;
+3. later sessions add class-mean prototypes; every prediction adapts the whole prototype set
+   with the graph model (CEC's ``test``: fc weights ∪ query through ``slf_attn``).
+
+Deviations forced by frozen features: CEC makes its pseudo-novel half of each episode by
+rotating images by 90/180/270° (``low_way`` classes); rotations do not exist for feature
+vectors, so an episode's classes are all real first-session classes (``episode_way`` of them,
+default 15 + 15 → all of the first session's when it has fewer). The attention-weight dropout
+(0.1) is left out: inference uses an exact factorisation of the (P + 1)-node attention
+(see :func:`adapted_logits`) that training shares, so the two cannot differ.
+
+Hyper-parameters (source): temperature 16, episode_shot 1, episode_query 10, episode_way 30
+(15 + 15 low_way), SGD momentum 0.9 / weight decay 5e-4 (CEC ``train.py`` / README). CEC trains
+100 epochs × 50 episodes (5,000) with lrg 0.0002 on a GPU; here ``episodes`` = 300 with
+``graph_lr`` 0.01 (scaled to CPU: ~17× fewer steps, larger steps). Head pre-training: 100
+epochs (CEC pre-trains 100 epochs of a whole CNN; a small head converges in fewer).
+
+State: the head, the attention model (4·e² + 3e parameters), per-class embedding sums and
+counts. No training vectors (the first session's embeddings only during its ``partial_fit``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from fiasco_sim.learning.prototypes import (
+    PrototypeHeadClassifier,
+    batches,
+    check_fraction,
+    check_int,
+    cosine_logits,
+    make_head,
+    sgd,
+)
+from fiasco_sim.learning.validation import check_positive
+
+QUERY_CHUNK = 64  # queries adapted at once at inference (chunk × prototypes × d floats)
+
+
+def make_attention(dim: int, attention_dim: int, dropout: float) -> Any:
+    """CEC's one-head ``MultiHeadAttention(1, d, d_k, d_v)`` with d_k = d_v = ``attention_dim``:
+    W_q, W_k, W_v (d → d_k, no bias), fc (d_v → d), LayerNorm(d)."""
+    from torch import nn
+
+    class GraphAttention(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.w_q = nn.Linear(dim, attention_dim, bias=False)
+            self.w_k = nn.Linear(dim, attention_dim, bias=False)
+            self.w_v = nn.Linear(dim, attention_dim, bias=False)
+            std = math.sqrt(2.0 / (dim + attention_dim))
+            for lin in (self.w_q, self.w_k, self.w_v):
+                nn.init.normal_(lin.weight, mean=0.0, std=std)
+            self.fc = nn.Linear(attention_dim, dim)
+            nn.init.xavier_normal_(self.fc.weight)
+            self.norm = nn.LayerNorm(dim)
+            self.dropout = nn.Dropout(dropout)
+
+    return GraphAttention()
+
+
+def adapted_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature: float) -> Any:
+    """``temperature · cos(query', proto'_k)`` (n, P) after self-attention over {P prototypes, query}.
+
+    For each query the graph has P + 1 nodes. Node i's attention output is a softmax-weighted
+    mean of the value vectors; split into the P prototype keys and the query key it is
+    ``λ_i ū_i + (1 − λ_i) v_q`` with ``ū_i`` the softmax mean over the prototypes alone (the
+    same for every query), ``λ_i = σ(logsumexp_j a_ij − a_iq)``. The fc layer is linear, so
+    only λ depends on the query: the cost is O(n·P·d) instead of O(n·P²·d).
+    """
+    F = torch.nn.functional
+    scale = 1.0 / math.sqrt(attn.w_q.out_features)
+    Qp, Kp, Vp = attn.w_q(protos), attn.w_k(protos), attn.w_v(protos)
+    a_pp = (Qp @ Kp.T) * scale  # (P, P)
+    lse_p = torch.logsumexp(a_pp, dim=1)  # (P,)
+    U = F.softmax(a_pp, dim=1) @ Vp  # (P, d): ū_i
+    FU = U @ attn.fc.weight.T  # fc(ū) without bias
+    out = []
+    for start in range(0, queries.shape[0], QUERY_CHUNK):
+        q = queries[start:start + QUERY_CHUNK]
+        qq, kq, vq = attn.w_q(q), attn.w_k(q), attn.w_v(q)
+        a_pq = (kq @ Qp.T) * scale  # (c, P): prototype i attending to the query
+        lam = torch.sigmoid(lse_p[None, :] - a_pq)[..., None]  # (c, P, 1)
+        Fv = vq @ attn.fc.weight.T  # (c, d)
+        h = lam * FU[None] + (1 - lam) * Fv[:, None, :] + attn.fc.bias
+        h = attn.norm(attn.dropout(h) + protos[None])  # (c, P, d): adapted prototypes
+        # the query attends to all P + 1 nodes
+        a_q = torch.cat([(qq @ Kp.T) * scale, (qq * kq).sum(1, keepdim=True) * scale], dim=1)
+        w = F.softmax(a_q, dim=1)
+        oq = w[:, :-1] @ Vp + w[:, -1:] * vq
+        hq = attn.norm(attn.dropout(attn.fc(oq)) + q)  # (c, d)
+        out.append(temperature * F.cosine_similarity(hq[:, None, :], h, dim=-1))
+    return torch.cat(out, dim=0)
+
+
+class CECClassifier(PrototypeHeadClassifier):
+    """CEC: frozen pre-trained head + class-mean prototypes adapted by a graph attention model."""
+
+    method = "cec"
+
+    def __init__(
+        self,
+        hidden_dim: int = 256,
+        epochs: int = 50,
+        batch_size: int = 128,
+        lr: float = 0.1,
+        weight_decay: float = 5e-4,
+        temperature: float = 16.0,
+        attention_dim: int = 128,
+        episodes: int = 100,
+        episode_way: int = 30,
+        episode_shot: int = 1,
+        episode_query: int = 10,
+        graph_lr: float = 0.01,
+        dropout: float = 0.5,
+        random_state: int | None = None,
+        distance_threshold: float | None = None,
+    ) -> None:
+        self.hidden_dim = hidden_dim
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.lr = lr
+        self.weight_decay = weight_decay
+        self.temperature = temperature
+        self.attention_dim = attention_dim
+        self.episodes = episodes
+        self.episode_way = episode_way
+        self.episode_shot = episode_shot
+        self.episode_query = episode_query
+        self.graph_lr = graph_lr
+        self.dropout = dropout
+        self.random_state = random_state
+        self.distance_threshold = distance_threshold
+
+    def _check_params(self) -> None:
+        self._check_common()
+        check_int(self.attention_dim, "attention_dim")
+        check_int(self.episodes, "episodes", minimum=0)
+        check_int(self.episode_way, "episode_way", minimum=2)
+        check_int(self.episode_shot, "episode_shot")
+        check_int(self.episode_query, "episode_query")
+        check_positive(self.graph_lr, "graph_lr")
+        check_fraction(self.dropout, "dropout")
+        if float(self.dropout) >= 1.0:
+            from fiasco_sim.errors import FiascoError
+
+            raise FiascoError(f"dropout must be < 1, got {self.dropout!r}")
+
+    def _train_first_session(self, torch: Any, Z: Any, y: Any) -> None:
+        F = torch.nn.functional
+        n_base = int(y.max()) + 1
+        e = int(Z.shape[1])
+        T = float(self.temperature)
+        # 1. pre-training: head + cosine classifier
+        self.head_ = make_head(Z.shape[1], int(self.hidden_dim))
+        fc = torch.nn.Parameter(torch.empty(n_base, e))
+        torch.nn.init.kaiming_uniform_(fc, a=math.sqrt(5))
+        opt = sgd(torch, [*self.head_.parameters(), fc], float(self.lr), float(self.weight_decay))
+        epochs = int(self.epochs)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs)
+        self.head_.train()
+        for _ in range(epochs):
+            for idx in batches(Z.shape[0], int(self.batch_size)):
+                loss = F.cross_entropy(cosine_logits(self.head_(Z[idx]), fc, T), y[idx])
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+            sched.step()
+        self.head_.eval()
+        for p in self.head_.parameters():
+            p.requires_grad_(False)
+        # 2. graph attention by pseudo-incremental episodes on the frozen embeddings
+        self.attention_ = make_attention(e, int(self.attention_dim), float(self.dropout))
+        with torch.no_grad():
+            E = self.head_(Z)
+        self.n_episodes_trained_ = self._train_graph(torch, E, y, n_base)
+        self.attention_.eval()
+        for p in self.attention_.parameters():
+            p.requires_grad_(False)
+
+    def _train_graph(self, torch: Any, E: Any, y: Any, n_base: int) -> int:
+        """Pseudo-incremental episodes; returns how many were trained (0: too few examples)."""
+        F = torch.nn.functional
+        shot, n_query = int(self.episode_shot), int(self.episode_query)
+        pools = [torch.nonzero(y == c).flatten() for c in range(n_base)]
+        usable = [c for c in range(n_base) if pools[c].numel() >= shot]
+        if len(usable) < 2 or not any(pools[c].numel() > shot for c in usable):
+            return 0  # no episode has a query: the graph model stays as initialised, unused
+        opt = sgd(torch, list(self.attention_.parameters()), float(self.graph_lr), float(self.weight_decay))
+        self.attention_.train()
+        way = min(int(self.episode_way), len(usable))
+        usable_t = torch.tensor(usable)
+        trained = 0
+        for _ in range(int(self.episodes)):
+            classes = usable_t[torch.randperm(len(usable))[:way]]
+            protos, queries, labels = [], [], []
+            for j, c in enumerate(classes.tolist()):
+                pool = pools[c][torch.randperm(pools[c].numel())]
+                protos.append(E[pool[:shot]].mean(0))
+                q = pool[shot:shot + n_query]
+                queries.append(E[q])
+                labels.append(torch.full((q.numel(),), j, dtype=torch.long))
+            Q = torch.cat(queries)
+            if Q.shape[0] == 0:
+                continue
+            logits = adapted_logits(torch, self.attention_, torch.stack(protos), Q, float(self.temperature))
+            loss = F.cross_entropy(logits, torch.cat(labels))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            trained += 1
+        return trained
+
+    def _scores(self, torch: Any, E: Any) -> Any:
+        protos = torch.from_numpy(self.prototypes.astype(np.float32))
+        if self.n_episodes_trained_ == 0:
+            return cosine_logits(E, protos, float(self.temperature))
+        return adapted_logits(torch, self.attention_, protos, E, float(self.temperature))
+
+    def _method_nbytes(self) -> int:
+        return super()._method_nbytes() + self._torch_nbytes(getattr(self, "attention_", None))
