@@ -223,11 +223,13 @@ def draw_shots(y: np.ndarray, session_classes: np.ndarray, shots: int, rng: np.r
 
 
 def run_fscil(features: FeatureSplits, learners: Mapping[str, LearnerFactory], *, ways: int, shots: int,
-              seeds: Sequence[int], progress: bool = True, base_classes: int = 0) -> list[dict[str, Any]]:
+              seeds: Sequence[int], progress: bool = True, base_classes: int = 0,
+              timings: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
     """Rows ``(learner, seed, increment, n_classes_seen, accuracy)`` of every increment.
 
     ``base_classes`` > 0: the traditional setting (first session = that many classes, with all
-    their training examples). Each row also has ``update_s``, the learner's update wall time.
+    their training examples). ``timings``, when given, receives one ``(learner, seed,
+    increment, update_s, update_cpu_s)`` row per update (kept apart: rows are deterministic).
     """
     from tqdm.auto import tqdm
 
@@ -260,17 +262,23 @@ def run_fscil(features: FeatureSplits, learners: Mapping[str, LearnerFactory], *
                         "learner": name, "seed": int(seed), "increment": t + 1,
                         "n_classes_seen": int(seen.size),
                         "accuracy": float(np.mean(pred == features.y_test[test])),
-                        "update_s": float(getattr(learner, "last_update_seconds_", float("nan"))),
-                        "update_cpu_s": float(getattr(learner, "last_update_cpu_seconds_", float("nan"))),
                     })
+                    if timings is not None:
+                        timings.append({
+                            "learner": name, "seed": int(seed), "increment": t + 1,
+                            "update_s": float(getattr(learner, "last_update_seconds_", float("nan"))),
+                            "update_cpu_s": float(getattr(learner, "last_update_cpu_seconds_", float("nan"))),
+                        })
                     bar.update(1)
     return rows
 
 
-def summarise(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+def summarise(rows: Sequence[Mapping[str, Any]],
+              timings: Sequence[Mapping[str, Any]] = ()) -> list[dict[str, Any]]:
     """Per learner: mean, sample std (ddof=1; 0 for one seed) and the half-width of the 95 %
     Student-t confidence interval of the mean (``ci95``; 0 for one seed) of the average
-    incremental accuracy, and the mean accuracy after the last increment (``last``)."""
+    incremental accuracy, the mean accuracy after the last increment (``last``) and, from
+    ``timings``, mean wall / CPU seconds of the first update and of the later ones."""
     from scipy.stats import t as student_t
 
     out = []
@@ -286,7 +294,7 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         entry = {"learner": name, "mean": float(avg.mean()), "std": std, "n_seeds": int(avg.size),
                  "ci95": ci, "last": last}
         for key in ("update_s", "update_cpu_s"):
-            times = [(r["increment"], r.get(key, float("nan"))) for r in rows if r["learner"] == name]
+            times = [(r["increment"], r[key]) for r in timings if r["learner"] == name]
             first = [t for i, t in times if i == 1]
             later = [t for i, t in times if i > 1]
             entry[f"first_{key}"] = float(np.mean(first)) if first else float("nan")
@@ -355,9 +363,10 @@ def run_benchmark(settings: FSCILSettings, out_dir: Path | None = None, *, progr
     D, D_source = choose_distance_threshold(settings, features)
     learners = make_learners(settings, D)
     seeds = list(range(settings.first_seed, settings.first_seed + settings.seeds))
+    timings: list[dict[str, Any]] = []
     rows = run_fscil(features, learners, ways=settings.ways, shots=settings.shots, seeds=seeds, progress=progress,
-                     base_classes=settings.base_classes)
-    summary = summarise(rows)
+                     base_classes=settings.base_classes, timings=timings)
+    summary = summarise(rows, timings)
     for r in summary:
         r["distance_threshold"] = D if r["learner"] == "fiasco" else ""
     paths: dict[str, Path] = {}
