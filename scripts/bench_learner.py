@@ -1,6 +1,6 @@
 """Benchmark the learners: SVM solver candidates, and update time / bytes held as a run grows.
 
-    .venv/bin/python scripts/bench_learner.py [--part solvers grocery cifar] [--quick] [--threads 2]
+    .venv/bin/python scripts/bench_learner.py [--part solvers grocery cifar streaming] [--quick] [--threads 2]
 
 Parts (1280-d synthetic, non-negative, CNN-like features from ``SyntheticFeatures``):
 
@@ -14,6 +14,11 @@ Parts (1280-d synthetic, non-negative, CNN-like features from ``SyntheticFeature
   examples, to 45,000 over 100 classes. FIASco with N_P = 5 (the paper's CIFAR value) and 40
   vs the batch retrain. ``--quick`` stops the batch SVM after 3 increments (13,500 examples;
   its fit at 45,000 takes minutes) and times FIASco once per increment.
+
+* ``streaming`` — the ``grocery`` plan (81 classes, first update 100 examples of 10 classes,
+  then ~100 examples of ~12 returning classes per update) for SLDA, CEC and FACT (torch on
+  one thread), with NCM for reference: update wall / CPU seconds, MB held, test accuracy and
+  the time to predict the 810 test vectors (CEC adapts every prototype per query).
 
 Times are wall-clock medians on whatever machine runs this; a shared machine is noisy.
 """
@@ -234,9 +239,66 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
                       f"{learner.nbytes / 1e6:.1f} | {clusters} | {acc:.3f} |", flush=True)
 
 
+def bench_streaming(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from fiasco_sim.learning import (
+        CECClassifier,
+        FACTClassifier,
+        NearestClassMeanClassifier,
+        StreamingLDAClassifier,
+        SyntheticFeatures,
+    )
+
+    rng = np.random.default_rng(args.seed)
+    n_classes = 81
+    gen = SyntheticFeatures(n_classes=n_classes, dim=1280, seed=args.seed)
+    first = rng.choice(n_classes, 10, replace=False)
+    plan = [np.repeat(first, 10)]
+    while sum(p.size for p in plan) < 3000:
+        cls = rng.choice(n_classes, 12, replace=False)
+        plan.append(rng.choice(cls, 100))
+    learners = {
+        "NCM": NearestClassMeanClassifier(),
+        "SLDA": StreamingLDAClassifier(),
+        "CEC": CECClassifier(random_state=0),
+        "FACT": FACTClassifier(random_state=0),
+    }
+    import torch  # imported here so that the first update does not time the import
+
+    torch.set_num_threads(1)
+    X_test, y_test = gen.dataset(10, np.random.default_rng(args.seed + 1))
+    checkpoints = {1, 2, 5, 10, 20, len(plan)}
+    print(f"\n## streaming learners, grocery-scale plan: {n_classes} classes, 1280-d, {len(plan)} updates to "
+          f"{sum(p.size for p in plan)} examples")
+    print("| update | examples | classes seen | learner | update wall s | CPU s | MB held | test acc (seen) | "
+          "predict 810 s |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    seen_examples = 0
+    worst: dict[str, float] = {}
+    for step, labels in enumerate(plan, start=1):
+        X = gen.sample(labels, rng)
+        seen_examples += labels.size
+        for name, learner in learners.items():
+            learner.partial_fit(X, labels)
+            if step > 1:
+                worst[name] = max(worst.get(name, 0.0), learner.last_update_seconds_)
+            if step in checkpoints:
+                mask = np.isin(y_test, learner.classes_)
+                t = time.perf_counter()
+                pred = learner.predict(X_test)
+                t_pred = time.perf_counter() - t
+                acc = float(np.mean(pred[mask] == y_test[mask]))
+                print(f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | {learner.last_update_seconds_:.3f} | "
+                      f"{learner.last_update_cpu_seconds_:.3f} | {learner.nbytes / 1e6:.2f} | {acc:.3f} | {t_pred:.3f} |",
+                      flush=True)
+    print("\nslowest later update (wall s): " + ", ".join(f"{k} {v:.3f}" for k, v in worst.items()))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--part", nargs="+", choices=["solvers", "grocery", "cifar"], default=["solvers", "grocery", "cifar"])
+    parser.add_argument("--part", nargs="+", choices=["solvers", "grocery", "cifar", "streaming"],
+                        default=["solvers", "grocery", "cifar", "streaming"])
     parser.add_argument("--quick", action="store_true", help="CIFAR scale: batch SVM only for the first 3 increments")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=5)
@@ -256,6 +318,8 @@ def main() -> None:
         bench_growth(args, "grocery")
     if "cifar" in args.part:
         bench_growth(args, "cifar")
+    if "streaming" in args.part:
+        bench_streaming(args)
 
 
 if __name__ == "__main__":

@@ -155,8 +155,11 @@ def test_cec_attention_factorisation_equals_plain_self_attention():
     from fiasco_sim.learning.cec import adapted_logits, make_attention
 
     torch.manual_seed(0)
-    d, P, n = 12, 5, 7
+    d, P, n = 12, 5, 70  # more queries than one inference chunk
     attn = make_attention(d, 6, dropout=0.5).eval()
+    with torch.no_grad():  # a trained-looking LayerNorm (not the identity init)
+        attn.norm.weight.normal_(1.0, 0.3)
+        attn.norm.bias.normal_(0.0, 0.3)
     protos, queries = torch.randn(P, d), torch.randn(n, d)
     got = adapted_logits(torch, attn, protos, queries, 16.0)
     # reference: CEC's MultiHeadAttention over the P + 1 nodes of each query, written out plainly
@@ -165,7 +168,12 @@ def test_cec_attention_factorisation_equals_plain_self_attention():
     w = torch.softmax(q @ k.transpose(1, 2) / math.sqrt(6), dim=2)
     out = attn.norm(attn.fc(w @ v) + nodes)
     ref = 16.0 * torch.nn.functional.cosine_similarity(out[:, P:, :], out[:, :P, :], dim=-1)
-    torch.testing.assert_close(got, ref, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(got, ref, rtol=1e-4, atol=1e-4)
+    # the training path (chunked (n, P, d) tensor; dropout 0 here) gives the same logits
+    attn_train = make_attention(d, 6, dropout=0.0)
+    attn_train.load_state_dict(attn.state_dict())
+    attn_train.train()
+    torch.testing.assert_close(adapted_logits(torch, attn_train, protos, queries, 16.0), ref, rtol=1e-4, atol=1e-4)
 
 
 @pytest.mark.parametrize(

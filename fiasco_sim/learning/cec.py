@@ -84,7 +84,9 @@ def adapted_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature
     mean of the value vectors; split into the P prototype keys and the query key it is
     ``λ_i ū_i + (1 − λ_i) v_q`` with ``ū_i`` the softmax mean over the prototypes alone (the
     same for every query), ``λ_i = σ(logsumexp_j a_ij − a_iq)``. The fc layer is linear, so
-    only λ depends on the query: the cost is O(n·P·d) instead of O(n·P²·d).
+    only λ depends on the query: the cost is O(n·P·d) instead of O(n·P²·d). In eval mode the
+    LayerNorm and the cosine are computed from dot products too (:func:`_eval_logits`), so
+    no (n, P, d) tensor is built; training (dropout) builds it chunk by chunk.
     """
     F = torch.nn.functional
     scale = 1.0 / math.sqrt(attn.w_q.out_features)
@@ -93,6 +95,8 @@ def adapted_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature
     lse_p = torch.logsumexp(a_pp, dim=1)  # (P,)
     U = F.softmax(a_pp, dim=1) @ Vp  # (P, d): ū_i
     FU = U @ attn.fc.weight.T  # fc(ū) without bias
+    if not attn.training:
+        return _eval_logits(torch, attn, protos, queries, temperature, Qp, Kp, Vp, lse_p, FU, scale)
     out = []
     for start in range(0, queries.shape[0], QUERY_CHUNK):
         q = queries[start:start + QUERY_CHUNK]
@@ -108,6 +112,58 @@ def adapted_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature
         oq = w[:, :-1] @ Vp + w[:, -1:] * vq
         hq = attn.norm(attn.dropout(attn.fc(oq)) + q)  # (c, d)
         out.append(temperature * F.cosine_similarity(hq[:, None, :], h, dim=-1))
+    return torch.cat(out, dim=0)
+
+
+def _query_side(torch: Any, attn: Any, q: Any, Qp: Any, Kp: Any, Vp: Any, scale: float) -> tuple[Any, Any, Any]:
+    """For queries q: λ-logits a_pq (c, P), fc(v_q) (c, d) and the adapted query (c, d)."""
+    F = torch.nn.functional
+    qq, kq, vq = attn.w_q(q), attn.w_k(q), attn.w_v(q)
+    a_pq = (kq @ Qp.T) * scale
+    Fv = vq @ attn.fc.weight.T
+    a_q = torch.cat([(qq @ Kp.T) * scale, (qq * kq).sum(1, keepdim=True) * scale], dim=1)
+    w = F.softmax(a_q, dim=1)
+    hq = attn.norm(attn.fc(w[:, :-1] @ Vp + w[:, -1:] * vq) + q)
+    return a_pq, Fv, hq
+
+
+def _eval_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature: float, Qp: Any, Kp: Any,
+                 Vp: Any, lse_p: Any, FU: Any, scale: float) -> Any:
+    """Inference (no dropout) without the (n, P, d) tensor: LayerNorm and cosine from dot products.
+
+    The pre-norm adapted prototype is ``h = α_i − μ β_i + μ v`` with α_i = p_i + b + fc(ū_i),
+    β_i = fc(ū_i), v = fc(v_q), μ = 1 − λ. Its mean, variance, γ-weighted dot product with the
+    adapted query and γ-weighted norm are sums of (n × P) matrix products of centred parts.
+    """
+    g, beta_ln, eps = attn.norm.weight, attn.norm.bias, attn.norm.eps
+    d = protos.shape[1]
+    alpha = protos + attn.fc.bias + FU
+    A = alpha - alpha.mean(1, keepdim=True)  # centred α (P, d)
+    B = FU - FU.mean(1, keepdim=True)  # centred β (P, d)
+    g2 = g * g
+    AA, BB, AB = (A * A * g2).sum(1), (B * B * g2).sum(1), (A * B * g2).sum(1)  # γ²-weighted (P,)
+    A2, B2, ABu = (A * A).sum(1), (B * B).sum(1), (A * B).sum(1)  # unweighted (P,)
+    gb = g * beta_ln
+    Agb, Bgb = A @ gb, B @ gb  # (P,)
+    out = []
+    for start in range(0, queries.shape[0], QUERY_CHUNK):
+        q = queries[start:start + QUERY_CHUNK]
+        a_pq, Fv, hq = _query_side(torch, attn, q, Qp, Kp, Vp, scale)
+        mu = 1 - torch.sigmoid(lse_p[None, :] - a_pq)  # (c, P)
+        V = Fv - Fv.mean(1, keepdim=True)  # centred v (c, d)
+        # variance of h over d (population, as LayerNorm)
+        var = (A2[None] + mu**2 * (B2[None] + (V * V).sum(1, keepdim=True)) - 2 * mu * ABu[None]
+               + 2 * mu * (V @ A.T) - 2 * mu**2 * (V @ B.T)) / d
+        inv = 1.0 / torch.sqrt(var.clamp_min(0) + eps)
+        gq = hq * g  # (c, d)
+        dot = inv * (gq @ A.T - mu * (gq @ B.T) + mu * (gq * V).sum(1, keepdim=True)) + (hq @ beta_ln)[:, None]
+        Vg2 = V * g2
+        wsq = (AA[None] + mu**2 * (BB[None] + (V * Vg2).sum(1, keepdim=True)) - 2 * mu * AB[None]
+               + 2 * mu * (Vg2 @ A.T) - 2 * mu**2 * (Vg2 @ B.T))
+        lin = Agb[None] - mu * Bgb[None] + mu * (V @ gb)[:, None]
+        norm2 = inv**2 * wsq + 2 * inv * lin + (beta_ln @ beta_ln)
+        cos = dot / (torch.sqrt(norm2.clamp_min(1e-16)) * hq.norm(dim=1, keepdim=True).clamp_min(1e-8))
+        out.append(temperature * cos)
     return torch.cat(out, dim=0)
 
 
