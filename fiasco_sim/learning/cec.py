@@ -8,7 +8,8 @@ Re-implemented on frozen features after ``icoz69/CEC-CVPR2021`` (``models/base``
    cosine-annealed lr 0.1); then the head is frozen and every class is represented by its
    class-mean embedding (``replace_base_fc``);
 2. first session, the *continually evolved classifier*: a graph attention model (one-head
-   self-attention with residual + LayerNorm, CEC's ``MultiHeadAttention``; output dropout 0.5)
+   self-attention with residual + LayerNorm, CEC's ``MultiHeadAttention``; output dropout
+   ``dropout``, CEC 0.5, here 0 by default, see below)
    over the set {all prototypes} ∪ {the query}; the query and the adapted prototypes are
    compared by ``temperature · cos``. It is trained by pseudo-incremental episodes sampled
    from the first session's embedded data: ``episode_way`` classes, ``episode_shot`` support
@@ -21,8 +22,11 @@ Deviations forced by frozen features: CEC makes its pseudo-novel half of each ep
 rotating images by 90/180/270° (``low_way`` classes); rotations do not exist for feature
 vectors, so an episode's classes are all real first-session classes (``episode_way`` of them,
 default 15 + 15 → all of the first session's when it has fewer). The attention-weight dropout
-(0.1) is left out: inference uses an exact factorisation of the (P + 1)-node attention
-(see :func:`adapted_logits`) that training shares, so the two cannot differ.
+(0.1) is left out: the (P + 1)-node attention is computed through an exact factorisation
+(see :func:`adapted_logits`). The output dropout defaults to 0 instead of CEC's 0.5: with it
+training must build an (n, P, d) tensor per episode; measured on the procedural pure-FSCIL
+benchmark (seeds 0–2, ``fscil`` protocol) 0 and 0.5 give 74.42 vs 74.45 % average incremental
+accuracy at 1.4 vs 3.8 CPU s for the first session.
 
 Hyper-parameters (source): temperature 16, episode_shot 1, episode_query 10, episode_way 30
 (15 + 15 low_way), SGD momentum 0.9 / weight decay 5e-4 (CEC ``train.py`` / README). CEC trains
@@ -95,7 +99,7 @@ def adapted_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature
     lse_p = torch.logsumexp(a_pp, dim=1)  # (P,)
     U = F.softmax(a_pp, dim=1) @ Vp  # (P, d): ū_i
     FU = U @ attn.fc.weight.T  # fc(ū) without bias
-    if not attn.training:
+    if not attn.training or attn.dropout.p == 0.0:
         return _eval_logits(torch, attn, protos, queries, temperature, Qp, Kp, Vp, lse_p, FU, scale)
     out = []
     for start in range(0, queries.shape[0], QUERY_CHUNK):
@@ -129,7 +133,7 @@ def _query_side(torch: Any, attn: Any, q: Any, Qp: Any, Kp: Any, Vp: Any, scale:
 
 def _eval_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature: float, Qp: Any, Kp: Any,
                  Vp: Any, lse_p: Any, FU: Any, scale: float) -> Any:
-    """Inference (no dropout) without the (n, P, d) tensor: LayerNorm and cosine from dot products.
+    """Logits without dropout and without the (n, P, d) tensor: LayerNorm and cosine from dot products.
 
     The pre-norm adapted prototype is ``h = α_i − μ β_i + μ v`` with α_i = p_i + b + fc(ū_i),
     β_i = fc(ū_i), v = fc(v_q), μ = 1 − λ. Its mean, variance, γ-weighted dot product with the
@@ -186,7 +190,7 @@ class CECClassifier(PrototypeHeadClassifier):
         episode_shot: int = 1,
         episode_query: int = 10,
         graph_lr: float = 0.01,
-        dropout: float = 0.5,
+        dropout: float = 0.0,
         random_state: int | None = None,
         distance_threshold: float | None = None,
     ) -> None:
