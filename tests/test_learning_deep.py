@@ -269,3 +269,22 @@ def test_traditional_fscil_setting_base_session_then_ways():
     assert seen_sizes == [(4, 32), (4, 8), (4, 8)]  # base: all 8 examples of 4 classes; then 4-way 2-shot
     assert [r["n_classes_seen"] for r in rows] == [4, 8, 12]
     assert len(timings) == 3 and all(t["update_s"] >= 0 for t in timings)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("learner, acs", [("slda", "uniform"), ("cec", "uniform"), ("fact", "low_cluster_variance")])
+def test_short_episode_with_the_new_learners(tmp_path, learner, acs):
+    """An interval episode end to end: the initial set is the first session, intervals add classes."""
+    pytest.importorskip("torch")
+    from test_protocols import INTERVAL, run_cli
+
+    from fiasco_sim.experiment.record import check_record
+
+    rc, record = run_cli(tmp_path, "store_procedural", [*INTERVAL, "learner.epochs=5", "learner.episodes=5",
+                                                        "learner.hidden_dim=32"], "run",
+                         "--learner", learner, "--acs", acs)
+    assert rc == 0 and record is not None
+    assert check_record(record) == []
+    assert record["labels"]["learner"] == learner and record["labels"]["acs"] == acs
+    assert record["updates"][0]["n_classes"] == 3  # the first session: the initial set
+    assert len(record["curve"]["accuracy"]) == 3 and all(0.0 <= a <= 1.0 for a in record["curve"]["accuracy"])
