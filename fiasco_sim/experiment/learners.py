@@ -85,6 +85,8 @@ def make_streaming_learner(cfg: Any, seed: int, D: float | None = None) -> Any:
 
     if cfg.learner == "slda":
         return StreamingLDAClassifier(shrinkage=cfg.shrinkage, distance_threshold=D)
+    import torch  # noqa: F401  (imported here, so that the first update's time does not include it)
+
     rs = int(derive_rng(seed, "learner", cfg.learner).integers(2**31))
     common = {"hidden_dim": cfg.hidden_dim, "epochs": cfg.epochs, "lr": cfg.lr, "random_state": rs,
               "distance_threshold": D}
