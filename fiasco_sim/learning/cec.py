@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.prototypes import (
     PrototypeHeadClassifier,
     batches,
@@ -220,8 +221,6 @@ class CECClassifier(PrototypeHeadClassifier):
         check_positive(self.graph_lr, "graph_lr")
         check_fraction(self.dropout, "dropout")
         if float(self.dropout) >= 1.0:
-            from fiasco_sim.errors import FiascoError
-
             raise FiascoError(f"dropout must be < 1, got {self.dropout!r}")
 
     def _train_first_session(self, torch: Any, Z: Any, y: Any) -> None:

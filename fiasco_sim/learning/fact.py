@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.prototypes import (
     PrototypeHeadClassifier,
     batches,
@@ -94,8 +95,6 @@ class FACTClassifier(PrototypeHeadClassifier):
         check_positive(self.alpha, "alpha")
         check_fraction(self.eta, "eta")
         if isinstance(self.balance, bool) or not isinstance(self.balance, (int, float)) or not self.balance >= 0:
-            from fiasco_sim.errors import FiascoError
-
             raise FiascoError(f"balance must be a number >= 0, got {self.balance!r}")
 
     def _train_first_session(self, torch: Any, Z: Any, y: Any) -> None:
