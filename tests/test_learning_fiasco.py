@@ -161,7 +161,8 @@ def test_gram_solver_equals_exact_linear_svc() -> None:
 def test_sklearn_compatibility() -> None:
     model = FIAScoClassifier(distance_threshold=3.0, n_pseudo=5, C=0.5, random_state=2)
     params = model.get_params()
-    assert params == {"distance_threshold": 3.0, "n_pseudo": 5, "C": 0.5, "solver": "auto", "random_state": 2}
+    assert params == {"distance_threshold": 3.0, "n_pseudo": 5, "C": 0.5, "solver": "auto", "random_state": 2,
+                      "pseudo_exemplars": "weighted", "variance_update": "welford"}
     copy = clone(model)
     assert copy.get_params() == params and not hasattr(copy, "classes_")
     copy.set_params(n_pseudo=9)

@@ -39,6 +39,20 @@ class ProtocolConfig:
     ``detector`` finds items in camera frames in ``camera`` mode (``dataset`` mode uses the
     oracle on the segmentation render: it needs item identities, not pixels).
     ``procedural_*``: images per class generated for the train/test pools of procedural tasks.
+
+    Published-protocol settings (docs/reproduction.md; each switches back alone):
+    ``initial_set``: ``classes`` (``initial_classes`` random classes × ``initial_examples``) or
+    ``published`` (``initial_total`` examples — default: one per scene class — spread unevenly:
+    weight ``randint(initial_weights)`` per class, count ``rint(w/Σw·total)``, ±1 at random
+    classes until the sum is right; then ``initial_bonus`` more for every class, 1 in the
+    published real-robot code). ``split``: ``official`` (the dataset's train / test split) or
+    ``pooled_90_10`` (all photos of a class pooled, then a per-seed stratified 90:10 split).
+    ``reuse_photos``: ``false`` hands each photo out once; a class whose photos are used up is
+    no longer offered (its containers count as empty). ``spare_containers``: ``duplicate``
+    (the world's spare slots hold second containers of some classes) or ``empty`` (one
+    container per class is stocked; the others stay empty, as the published map's spare
+    slots). ``stock``: ``per_interval`` (a fresh 5–9 count per container every interval) or
+    ``per_seed`` (drawn once per seed, restocked to it every interval).
     """
 
     protocol: Literal["interval", "request"] = "interval"
@@ -59,9 +73,31 @@ class ProtocolConfig:
     procedural_train_per_class: int = 30
     procedural_test_per_class: int = 10
     procedural_image_size: int = 128
+    initial_set: Literal["classes", "published"] = "classes"
+    initial_total: int | None = None
+    initial_weights: tuple[int, int] = (1, 10)
+    initial_bonus: int = 0
+    split: Literal["official", "pooled_90_10"] = "official"
+    reuse_photos: bool = True
+    spare_containers: Literal["duplicate", "empty"] = "duplicate"
+    stock: Literal["per_interval", "per_seed"] = "per_interval"
 
     def validate(self, prefix: str = "protocol") -> None:
         """Check value ranges; the error names the dotted key."""
+        wl, wh = self.initial_weights
+        if not 1 <= wl <= wh:
+            raise ConfigError(f"{_key(prefix, 'initial_weights')}: expected [lo, hi] with 1 <= lo <= hi, got [{wl}, {wh}]")
+        if self.initial_total is not None and self.initial_total < 0:
+            raise ConfigError(f"{_key(prefix, 'initial_total')}: must be >= 0, got {self.initial_total}")
+        if self.initial_bonus < 0:
+            raise ConfigError(f"{_key(prefix, 'initial_bonus')}: must be >= 0, got {self.initial_bonus}")
+        if self.source == "camera":
+            for name, value, default in (("split", self.split, "official"),
+                                         ("reuse_photos", self.reuse_photos, True)):
+                if value != default:
+                    raise ConfigError(
+                        f"{_key(prefix, name)}: {value!r} needs protocol.source = \"dataset\" (camera examples are rendered views)"
+                    )
         positive = {
             "interval_s": self.interval_s, "request_timeout_s": self.request_timeout_s,
         }
@@ -103,6 +139,15 @@ class LearnerConfig:
     ``D`` is FIASco's cluster distance threshold (``None``: the calibrated default of the
     backbone), ``n_pseudo`` its pseudo-exemplars per class (N_P, 40 for Grocery in the paper).
     ``backbone`` names the feature extractor (``None``: the package default).
+    ``unseen``: ``first`` (unseen classes lead every statistic ranking) or ``extreme`` (the
+    published rule: an unseen class takes the extreme seen value — the smallest positive
+    value of the statistic — so it ties with the most wanted class under the ``low_*``
+    strategies and with the least wanted under ``high_cluster_variance``).
+    ``pseudo_exemplars``: ``weighted`` (N_P per old class shared by cluster weight, singletons
+    replicated) or ``published`` (each singleton once; N_P minus the singletons split equally
+    among the other clusters). ``variance_update``: ``welford`` (exact) or ``published`` (the
+    published code's update, which reuses the variance as the sum of squares and so shrinks
+    like 1/n: an ablation only).
     """
 
     learner: Literal["fiasco", "svm"] = "fiasco"
@@ -111,6 +156,9 @@ class LearnerConfig:
     n_pseudo: int = 40
     backbone: str | None = None
     allow_random_backbone: bool = False
+    unseen: Literal["first", "extreme"] = "first"
+    pseudo_exemplars: Literal["weighted", "published"] = "weighted"
+    variance_update: Literal["welford", "published"] = "welford"
 
     def validate(self, prefix: str = "learner") -> None:
         """Check value ranges and names; the error names the dotted key."""

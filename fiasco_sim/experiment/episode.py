@@ -82,10 +82,22 @@ class Episode:
 
     # --------------------------------------------------------------- learning
     def initial_training(self, log: EpisodeLog) -> None:
-        """Train on the small, uneven initial set (nothing if ``initial_classes`` is 0)."""
-        plan = initial_set(self.instances, self.rng("initial"), self.protocol.initial_classes,
-                           self.protocol.initial_examples)
+        """Train on the small, uneven initial set (nothing if it is empty); ``initial_set``
+        chooses ours (``classes``) or the published one (:mod:`~fiasco_sim.experiment.paper`)."""
+        proto = self.protocol
+        if proto.initial_set == "published":
+            from fiasco_sim.experiment.paper import published_initial_counts
+
+            classes = self.scene_classes
+            total = classes.size if proto.initial_total is None else proto.initial_total
+            counts = published_initial_counts(classes.size, total, self.rng("initial"), proto.initial_weights,
+                                              proto.initial_bonus)
+            plan = [(int(c), int(n)) for c, n in zip(classes, counts, strict=True) if n > 0]
+        else:
+            plan = initial_set(self.instances, self.rng("initial"), proto.initial_classes, proto.initial_examples)
         X = [self.instances.initial_examples(c, n) for c, n in plan]
+        log.extra["initial_examples"] = int(sum(x.shape[0] for x in X))
+        log.extra["initial_classes"] = int(sum(1 for x in X if x.shape[0] > 0))
         y = [np.full(x.shape[0], c, dtype=np.int64) for x, (c, _) in zip(X, plan, strict=True)]
         for x, (c, _) in zip(X, plan, strict=True):
             log.count_examples(self.class_name(c), x.shape[0])

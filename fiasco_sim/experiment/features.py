@@ -3,7 +3,8 @@
 Procedural tasks: the world's own class generator renders ``procedural_train_per_class``
 train-split and ``procedural_test_per_class`` test-split photos of each scene class (the
 same appearance as the items' textures). Grocery tasks: the official train split and the
-test (or validation) split of the scene's classes. Features are extracted once per
+test (or validation) split of the scene's classes. ``protocol.split = "pooled_90_10"`` pools
+the two and splits every class 90:10 per seed (the published protocol). Features are extracted once per
 (dataset, backbone) and cached on disk, so sweeps never recompute them.
 """
 
@@ -59,4 +60,11 @@ def dataset_instances(catalog: Any, protocol: ProtocolConfig, backbone: Any, rng
     X_train, y_train = feature_bank(train, backbone, progress=progress)
     X_test, y_test = feature_bank(test, backbone, progress=progress)
     ids = [c.fine_id for c in catalog.classes]
-    return FeatureInstances(X_train, y_train, X_test, y_test, ids, rng, protocol.test_per_class)
+    if protocol.split == "pooled_90_10":
+        from fiasco_sim.experiment.paper import pooled_split
+
+        keep_train, keep_test = np.isin(y_train, ids), np.isin(y_test, ids)
+        X_train, y_train, X_test, y_test = pooled_split(X_train[keep_train], y_train[keep_train],
+                                                        X_test[keep_test], y_test[keep_test], rng)
+    return FeatureInstances(X_train, y_train, X_test, y_test, ids, rng, protocol.test_per_class,
+                            reuse=protocol.reuse_photos)

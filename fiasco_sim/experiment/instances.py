@@ -2,8 +2,10 @@
 
 ``dataset`` source (the paper's simulation): an example of class ``c`` is the feature vector
 of one of ``c``'s train-split samples, drawn without replacement from a seeded per-class
-permutation (recycled only once a class's samples are exhausted). The test set is fixed for
-the episode and covers every class of the scene, so classes never collected count as wrong.
+permutation (recycled only once a class's samples are exhausted; with ``reuse=False`` never:
+an exhausted class then gives no more examples, :meth:`FeatureInstances.remaining` is 0). The
+test set is fixed for the episode and covers every class of the scene, so classes never
+collected count as wrong.
 
 The ``camera`` source feeds crops of the robot's own views through the same interface (see
 :mod:`fiasco_sim.experiment.camera`).
@@ -22,7 +24,8 @@ class FeatureInstances:
     """Labelled feature vectors per class with seeded draws, and a fixed test set."""
 
     def __init__(self, train_X: np.ndarray, train_y: np.ndarray, test_X: np.ndarray, test_y: np.ndarray,
-                 classes: Sequence[int], rng: np.random.Generator, test_per_class: int | None = None) -> None:
+                 classes: Sequence[int], rng: np.random.Generator, test_per_class: int | None = None,
+                 reuse: bool = True) -> None:
         train_X = np.asarray(train_X, dtype=np.float32)
         train_y = np.asarray(train_y, dtype=np.int64)
         test_X = np.asarray(test_X, dtype=np.float32)
@@ -31,6 +34,7 @@ class FeatureInstances:
             raise FiascoError(f"train/test features must be 2-D with one width, got {train_X.shape}, {test_X.shape}")
         self.classes = np.asarray(sorted(set(int(c) for c in classes)), dtype=np.int64)
         self.dim = int(train_X.shape[1])
+        self.reuse = bool(reuse)
         self._rng = rng
         self._train: dict[int, np.ndarray] = {}
         self._order: dict[int, np.ndarray] = {}
@@ -54,8 +58,16 @@ class FeatureInstances:
         self.test_X = np.concatenate(test_parts)
         self.test_y = np.concatenate(test_labels)
 
+    def remaining(self, class_id: int) -> int | None:
+        """Photos of ``class_id`` not yet handed out (``None`` when photos are reused)."""
+        if self.reuse:
+            return None
+        c = int(class_id)
+        return int(self._train[c].shape[0] - self._next[c])
+
     def draw(self, class_id: int, n: int) -> np.ndarray:
-        """``n`` examples of ``class_id`` (the next ones of its permutation; reshuffled when used up)."""
+        """``n`` examples of ``class_id`` (the next ones of its permutation; reshuffled when used
+        up, or — ``reuse=False`` — only the ones left)."""
         c = int(class_id)
         if c not in self._train:
             raise FiascoError(f"class {c} is not a class of this scene")
@@ -63,6 +75,8 @@ class FeatureInstances:
         out = []
         for _ in range(int(n)):
             if self._next[c] >= X.shape[0]:
+                if not self.reuse:
+                    break
                 self._order[c] = self._rng.permutation(X.shape[0])
                 self._next[c] = 0
             out.append(self._order[c][self._next[c]])

@@ -63,9 +63,10 @@ def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str, instances: 
 
     D, _ = distance_threshold(cfg, dataset_family, instances)
     if cfg.learner == "svm":
-        return BatchSVMClassifier(distance_threshold=D)
+        return BatchSVMClassifier(distance_threshold=D, variance_update=cfg.variance_update)
     rs = int(derive_rng(seed, "learner", "fiasco").integers(2**31))
-    return FIAScoClassifier(distance_threshold=D, n_pseudo=cfg.n_pseudo, random_state=rs)
+    return FIAScoClassifier(distance_threshold=D, n_pseudo=cfg.n_pseudo, random_state=rs,
+                            pseudo_exemplars=cfg.pseudo_exemplars, variance_update=cfg.variance_update)
 
 
 def make_ranker(cfg: LearnerConfig, seed: int) -> Any:
@@ -73,4 +74,6 @@ def make_ranker(cfg: LearnerConfig, seed: int) -> Any:
     from fiasco_sim.learning import make_strategy
 
     rs = int(derive_rng(seed, "acs", cfg.acs).integers(2**31))
+    if cfg.acs in ("low_class_weight", "low_cluster_weight", "low_cluster_variance", "high_cluster_variance"):
+        return make_strategy(cfg.acs, random_state=rs, unseen=cfg.unseen)
     return make_strategy(cfg.acs, random_state=rs)

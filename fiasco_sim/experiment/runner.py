@@ -179,6 +179,8 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
             log.extra["distance_threshold"], log.extra["distance_threshold_source"] = \
                 distance_threshold(run.learner, family, pool)
         log.extra["n_test"] = int(len(instances.test_y))
+        log.extra["split"] = run.protocol.split
+        log.extra.update(cluster_summary(learner))
         log.extra["backbone"] = backbone.name
         if recorder is not None:
             recorder.close()
@@ -194,6 +196,18 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
     record["timings"]["setup_s"] = setup_s
     record["timings"]["episode_s"] = record["timings"]["wall_time_s"] - setup_s
     return record
+
+
+def cluster_summary(learner: Any) -> dict[str, Any]:
+    """Mean cluster weight, singleton share and cluster count of a learner's cluster space (if any)."""
+    space = getattr(learner, "cluster_space_", None)
+    if space is None or space.n_clusters == 0:
+        return {}
+    import numpy as np
+
+    weights = np.concatenate([space.clusters_of(c)[1] for c in space.classes])
+    return {"n_clusters": int(weights.size), "mean_cluster_weight": float(weights.mean()),
+            "singleton_fraction": float(np.mean(weights == 1))}
 
 
 def _detector(run: ResolvedRun) -> Any:

@@ -11,7 +11,11 @@ Strategies (DESIGN.md §3.4):
   when the latest batch is added are wanted most (see :class:`RedistrictStrategy`).
 
 Every strategy ranks **all** classes it is given (the scene's classes). Classes the learner has
-not seen come first under every statistic-based strategy (in random order among themselves).
+not seen come first under every statistic-based strategy (in random order among themselves) —
+``unseen="first"``. With ``unseen="extreme"`` (the published code's rule) an unseen class takes
+the smallest positive value of the statistic among the seen classes (and so does a seen class
+whose variance is 0, as there): it ties with the most wanted class under the ``low_*``
+strategies and with the least wanted under ``high_cluster_variance``.
 Ties — equal statistics, or unseen classes — are broken by a random draw from the strategy's
 own generator ``derive_rng(random_state, "acs", name)``, never by class index; a fresh draw is
 made at each call, so the stream advances identically for a given seed and call sequence.
@@ -51,6 +55,7 @@ _STATISTIC_RULES: dict[str, tuple[str, float]] = {
     "low_cluster_variance": ("mean_cluster_variance", 1.0),
     "high_cluster_variance": ("mean_cluster_variance", -1.0),
 }
+UNSEEN_RULES = ("first", "extreme")
 
 
 def _check_classes(classes: object) -> list[object]:
@@ -96,10 +101,14 @@ class Strategy:
 
 
 class StatisticStrategy(Strategy):
-    """Order by one class statistic (low or high first); unseen classes first."""
+    """Order by one class statistic (low or high first); unseen classes first, or (``unseen="extreme"``)
+    valued like the extreme seen class."""
 
-    def __init__(self, name: str, random_state: int | None = 0) -> None:
+    def __init__(self, name: str, random_state: int | None = 0, unseen: str = "first") -> None:
+        if unseen not in UNSEEN_RULES:
+            raise FiascoError(f"unknown unseen rule {unseen!r}; choose one of {', '.join(UNSEEN_RULES)}")
         self.name = name
+        self.unseen = unseen
         self.statistic, self.sign = _STATISTIC_RULES[name]
         super().__init__(random_state)
 
@@ -116,8 +125,15 @@ class StatisticStrategy(Strategy):
         values = np.zeros(len(keys))
         for i, k in enumerate(keys):
             if seen[i]:
-                values[i] = self.sign * _statistic_value(table[k], self.statistic)
-        return self._order(keys, seen.astype(np.float64), np.where(seen, values, 0.0))
+                values[i] = _statistic_value(table[k], self.statistic)
+        if self.unseen == "extreme":
+            positive = values[seen & (values > 0)]
+            fix = float(positive.min()) if positive.size else 0.0
+            # the published code: an unseen class (and a zero-variance one) gets the smallest positive seen value
+            replace = ~seen | (values <= 0) if "variance" in self.statistic else ~seen
+            values = np.where(replace, fix, values)
+            return self._order(keys, np.zeros(len(keys)), self.sign * values)
+        return self._order(keys, seen.astype(np.float64), np.where(seen, self.sign * values, 0.0))
 
 
 def _statistic_value(entry: object, statistic: str) -> float:
@@ -248,9 +264,10 @@ def _fit_predict(learner: object, X: np.ndarray, y: np.ndarray, X_test: np.ndarr
 def make_strategy(name: str, random_state: int | None = 0, **kwargs: object) -> Strategy:
     """The ACS strategy called ``name`` (one of :data:`STRATEGIES`), seeded by ``random_state``."""
     if name in _STATISTIC_RULES:
+        unseen = kwargs.pop("unseen", "first")
         if kwargs:
-            raise FiascoError(f"strategy {name} takes no options, got {sorted(kwargs)}")
-        return StatisticStrategy(name, random_state)
+            raise FiascoError(f"strategy {name} takes only the option unseen, got {sorted(kwargs)}")
+        return StatisticStrategy(name, random_state, unseen=str(unseen))
     if name == "uniform":
         if kwargs:
             raise FiascoError(f"strategy uniform takes no options, got {sorted(kwargs)}")

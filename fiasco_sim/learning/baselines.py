@@ -21,10 +21,12 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
     ACS strategies can rank classes for the batch learner too.
     """
 
-    def __init__(self, C: float = 1.0, solver: str = "auto", distance_threshold: float | None = None) -> None:
+    def __init__(self, C: float = 1.0, solver: str = "auto", distance_threshold: float | None = None,
+                 variance_update: str = "welford") -> None:
         self.C = C
         self.solver = solver
         self.distance_threshold = distance_threshold
+        self.variance_update = variance_update
 
     def _check_params(self) -> None:
         check_positive(self.C, "C")
@@ -37,7 +39,7 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
         self.X_ = np.empty((0, self.n_features_in_ if hasattr(self, "n_features_in_") else 0), dtype=np.float32)
         self.y_ = np.empty(0)
         if self.distance_threshold is not None:
-            self.cluster_space_ = ClusterSpace(self.distance_threshold)
+            self.cluster_space_ = ClusterSpace(self.distance_threshold, variance_update=self.variance_update)
 
     def _update(self, X: np.ndarray, y_index: np.ndarray, old_classes: np.ndarray) -> None:
         labels = self.classes_[y_index]

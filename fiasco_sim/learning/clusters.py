@@ -13,6 +13,10 @@ statistics are accumulated in float64 relative to a per-cluster shift — the cl
 vector, so x − shift is exact for nearby x — which keeps the variance accurate to ~1e-15
 relative even for data like 1e8 + 1e-3·z where plain Welford loses 5 digits. The training
 vectors themselves are never kept: memory grows with the number of clusters only.
+
+``variance_update="published"`` reproduces the published code's update as an ablation: it
+keeps the *variance* vₙ and updates it as vₙ = (vₙ₋₁ + (x − x̄ₙ₋₁)(x − x̄ₙ)) / n, i.e. it
+reuses the variance where Welford keeps the sum of squares, so the variance shrinks like 1/n.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.validation import check_features, check_labels, check_positive, label_key
 
 _INITIAL_CAPACITY = 4
+VARIANCE_UPDATES = ("welford", "published")
 
 
 @dataclass(frozen=True)
@@ -58,9 +63,10 @@ class ClassStatistics:
 class _ClassClusters:
     """Growable float64 arrays of one class's clusters (shift, relative mean, M2, count)."""
 
-    __slots__ = ("shift", "rel_mean", "m2", "count", "n")
+    __slots__ = ("shift", "rel_mean", "m2", "count", "n", "published")
 
-    def __init__(self, dim: int) -> None:
+    def __init__(self, dim: int, published: bool = False) -> None:
+        self.published = published
         self.shift = np.empty((_INITIAL_CAPACITY, dim))
         self.rel_mean = np.empty((_INITIAL_CAPACITY, dim))
         self.m2 = np.empty((_INITIAL_CAPACITY, dim))
@@ -99,7 +105,11 @@ class _ClassClusters:
         rel = x - self.shift[k]
         delta = rel - self.rel_mean[k]
         self.rel_mean[k] += delta / n
-        self.m2[k] += delta * (rel - self.rel_mean[k])
+        if self.published:
+            # the published code stores v = m2/n and then adds to v as if it were m2
+            self.m2[k] = self.m2[k] / self.count[k] + delta * (rel - self.rel_mean[k])
+        else:
+            self.m2[k] += delta * (rel - self.rel_mean[k])
         self.count[k] = n
 
     @property
@@ -122,8 +132,12 @@ class ClusterSpace:
     2
     """
 
-    def __init__(self, distance_threshold: float, n_features: int | None = None) -> None:
+    def __init__(self, distance_threshold: float, n_features: int | None = None,
+                 variance_update: str = "welford") -> None:
         self.distance_threshold = check_positive(distance_threshold, "distance_threshold D")
+        if variance_update not in VARIANCE_UPDATES:
+            raise FiascoError(f"unknown variance_update {variance_update!r}; choose one of {', '.join(VARIANCE_UPDATES)}")
+        self.variance_update = variance_update
         self.n_features = n_features
         self._classes: dict[object, _ClassClusters] = {}
         self._label_kind: str | None = None
@@ -142,7 +156,7 @@ class ClusterSpace:
             key = label_key(label)
             clusters = self._classes.get(key)
             if clusters is None:
-                clusters = self._classes[key] = _ClassClusters(dim)
+                clusters = self._classes[key] = _ClassClusters(dim, self.variance_update == "published")
             if clusters.n == 0:
                 clusters.open(x)
                 continue

@@ -50,25 +50,51 @@ def allocate_pseudo_exemplars(weights: np.ndarray, n_pseudo: int) -> np.ndarray:
     return counts
 
 
+def allocate_published(weights: np.ndarray, n_pseudo: int) -> np.ndarray:
+    """The published code's split: each singleton cluster once, ``n_pseudo`` minus the singletons
+    shared *equally* (``round(rest / k)``, half to even) among the k clusters of weight > 1
+    (none when the singletons alone reach ``n_pseudo``). The counts need not sum to ``n_pseudo``."""
+    weights = np.asarray(weights)
+    if weights.ndim != 1 or weights.size == 0 or np.any(weights <= 0):
+        raise FiascoError("cluster weights must be a non-empty 1-D array of positive counts")
+    single = weights == 1
+    counts = single.astype(np.int64)
+    n_multi = int(np.count_nonzero(~single))
+    if n_multi:
+        rest = max(int(n_pseudo) - int(single.sum()), 0)
+        counts[~single] = int(np.rint(rest / n_multi))
+    return counts
+
+
+PSEUDO_RULES = ("weighted", "published")
+
+
 def draw_pseudo_exemplars(
-    space: ClusterSpace, labels: list[object], n_pseudo: int, rng: np.random.Generator
+    space: ClusterSpace, labels: list[object], n_pseudo: int, rng: np.random.Generator, rule: str = "weighted"
 ) -> tuple[np.ndarray, list[object], np.ndarray]:
     """Pseudo-exemplars of ``labels``: ``(X (n, d) float64, labels, counts per label)``.
 
-    Rows are grouped by label in the order given; ``counts[i]`` == ``n_pseudo`` for every label.
+    Rows are grouped by label in the order given; with ``rule="weighted"`` ``counts[i]`` ==
+    ``n_pseudo`` for every label (:func:`allocate_pseudo_exemplars`), with ``"published"`` the
+    count of :func:`allocate_published`.
     """
     if not labels:
         return np.empty((0, space.n_features or 0)), [], np.empty(0, dtype=np.int64)
-    centres, scales = [], []
+    if rule not in PSEUDO_RULES:
+        raise FiascoError(f"unknown pseudo-exemplar rule {rule!r}; choose one of {', '.join(PSEUDO_RULES)}")
+    allocate = allocate_pseudo_exemplars if rule == "weighted" else allocate_published
+    centres, scales, counts = [], [], []
     for label in labels:
         centroids, weights, variances = space.clusters_of(label)
-        rows = np.repeat(np.arange(weights.size), allocate_pseudo_exemplars(weights, n_pseudo))
+        per_cluster = allocate(weights, n_pseudo)
+        rows = np.repeat(np.arange(weights.size), per_cluster)
         centres.append(centroids[rows])
         scales.append(np.sqrt(variances[rows]))
+        counts.append(int(per_cluster.sum()))
     centre = np.concatenate(centres)
     # float32 standard normals: half the cost of float64, and far finer than the spread they scale
     X = centre + np.concatenate(scales) * rng.standard_normal(centre.shape, dtype=np.float32)
-    return X, list(labels), np.full(len(labels), n_pseudo, dtype=np.int64)
+    return X, list(labels), np.asarray(counts, dtype=np.int64)
 
 
 class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
@@ -84,6 +110,10 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
     solver : linear SVM solver, one of ``linear_svm.SOLVERS`` (``auto``: the exact libsvm OvO
         problem, through the precomputed Gram matrix up to ``GRAM_LIMIT`` examples).
     random_state : int seed of the pseudo-exemplar draws (None means 0).
+    pseudo_exemplars : ``weighted`` (N_P per old class by cluster weight) or ``published``
+        (:func:`allocate_published`, the published code's rule).
+    variance_update : ``welford`` (exact) or ``published`` (the published 1/n-shrinking update;
+        an ablation, see :mod:`fiasco_sim.learning.clusters`).
     """
 
     def __init__(
@@ -93,12 +123,16 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
         C: float = 1.0,
         solver: str = "auto",
         random_state: int | None = None,
+        pseudo_exemplars: str = "weighted",
+        variance_update: str = "welford",
     ) -> None:
         self.distance_threshold = distance_threshold
         self.n_pseudo = n_pseudo
         self.C = C
         self.solver = solver
         self.random_state = random_state
+        self.pseudo_exemplars = pseudo_exemplars
+        self.variance_update = variance_update
 
     def _check_params(self) -> None:
         check_positive(self.distance_threshold, "distance_threshold D")
@@ -106,6 +140,10 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
         check_positive(self.C, "C")
         if self.solver not in SOLVERS:
             raise FiascoError(f"unknown SVM solver {self.solver!r}; choose one of {', '.join(SOLVERS)}")
+        if self.pseudo_exemplars not in PSEUDO_RULES:
+            raise FiascoError(
+                f"unknown pseudo_exemplars {self.pseudo_exemplars!r}; choose one of {', '.join(PSEUDO_RULES)}"
+            )
         if self.random_state is not None and (
             isinstance(self.random_state, bool)
             or not isinstance(self.random_state, (int, np.integer))
@@ -117,7 +155,7 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
             raise FiascoError("distance_threshold changed after fitting; call fit() to start over")
 
     def _reset(self) -> None:
-        self.cluster_space_ = ClusterSpace(self.distance_threshold)
+        self.cluster_space_ = ClusterSpace(self.distance_threshold, variance_update=self.variance_update)
 
     def _update(self, X: np.ndarray, y_index: np.ndarray, old_classes: np.ndarray) -> None:
         t0 = time.perf_counter()
@@ -126,8 +164,9 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
         t1 = time.perf_counter()
         seed = 0 if self.random_state is None else int(self.random_state)
         rng = derive_rng(seed, "fiasco", "pseudo_exemplars", self.n_updates_)
-        P, _, _ = draw_pseudo_exemplars(self.cluster_space_, list(old_classes), self.n_pseudo, rng)
-        P_index = np.repeat(np.searchsorted(self.classes_, old_classes), self.n_pseudo)
+        P, _, counts = draw_pseudo_exemplars(self.cluster_space_, list(old_classes), self.n_pseudo, rng,
+                                             self.pseudo_exemplars)
+        P_index = np.repeat(np.searchsorted(self.classes_, old_classes), counts)
         t2 = time.perf_counter()
         self.svm_ = LinearSVM(C=self.C, solver=self.solver).fit(
             np.concatenate([P, X]), np.concatenate([P_index, y_index]), n_classes=self.classes_.size
