@@ -202,3 +202,31 @@ def test_paper_episode_hands_out_each_photo_once(tmp_path, monkeypatch) -> None:
     assert all(n <= 7 for n in record["examples_per_class"].values())
     assert record["extra"]["containers_stocked"] <= 6  # spares empty, used-up classes closed
     assert record["extra"]["container_collections"] <= 6  # each class at most once: 7 photos < 5..9 twice
+
+
+# ----------------------------------------------------------------- D in the episode regime
+def test_episode_regime_stream_and_choice() -> None:
+    from fiasco_sim.experiment.d_tradeoff import choose_threshold, episode_regime_tradeoff, episode_stream
+    from fiasco_sim.learning import FIAScoClassifier
+    from fiasco_sim.learning.synthetic import SyntheticFeatures
+
+    gen = SyntheticFeatures(n_classes=8, dim=32, seed=0)
+    y = np.repeat(np.arange(8), 120)  # enough photos that no class runs out in 6 intervals
+    X = gen.sample(y, np.random.default_rng(0)).astype(np.float32)
+    stream = episode_stream(X, y, seed=1, n_intervals=6)
+    first = stream.batches[0]
+    assert first[0].shape[0] == 8  # one example per class in all, spread unevenly
+    rows = np.concatenate([b[0] for b in stream.batches])
+    assert len({r.tobytes() for r in rows}) == rows.shape[0]  # photos used once
+    sizes = [np.unique(b[1], return_counts=True)[1] for b in stream.batches[1:]]
+    assert all(np.all(s >= 5) for s in sizes)  # collections of 5..9 (a class may come twice)
+    labels = np.concatenate([b[1] for b in stream.batches[1:]])
+    assert np.unique(labels).size < labels.size / 5  # classes come back
+    out = episode_regime_tradeoff(X, y, X, y, [0.5, 50.0, 500.0], seeds=[0], n_intervals=4,
+                                  make=lambda d: FIAScoClassifier(distance_threshold=d, n_pseudo=5))
+    by_d = {r["D"]: r for r in out}
+    assert by_d[0.5]["singleton_fraction"] == 1.0 and by_d[500.0]["n_clusters"] == 8
+    assert by_d[500.0]["mean_cluster_weight"] > by_d[0.5]["mean_cluster_weight"]
+    rows = [{"D": 1.0, "average_incremental_accuracy": 0.50}, {"D": 2.0, "average_incremental_accuracy": 0.495},
+            {"D": 3.0, "average_incremental_accuracy": 0.40}]
+    assert choose_threshold(rows, 0.01) == 2.0 and choose_threshold(rows, 0.0) == 1.0
