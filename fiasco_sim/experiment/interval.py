@@ -36,15 +36,15 @@ def run_interval(ep: Episode) -> EpisodeLog:
         from fiasco_sim.experiment.paper import spare_container_mask
 
         stocked &= ~spare_container_mask(classes, ep.rng("spare_containers"))
-    remaining = getattr(ep.instances, "remaining", lambda c: None)
-    for cls in np.unique(classes):
-        if remaining(int(cls)) == 0:
-            stocked[classes == cls] = False
+    remaining = getattr(ep.instances, "remaining", lambda c: None)  # None: photos are reused
     visited: set[int] = set()
     collections = 0
     examples_offered = 0
 
     ordering = ep.start(log, 0.0)
+    for cls in np.unique(classes):  # the initial set may have used a class up
+        if remaining(int(cls)) == 0:
+            stocked[classes == cls] = False
 
     for k in range(proto.n_intervals):
         stock = base_stock.copy() if base_stock is not None else rng.integers(lo, hi + 1, size=len(positions))

@@ -1,0 +1,85 @@
+"""Tables and figures of docs/reproduction.md from the records of scripts/reproduction_runs.sh.
+
+    .venv/bin/python scripts/reproduction_tables.py OUT [--figures docs/figures]
+
+Prints the paper-preset table (average incremental and final accuracy, mean ± 95 % CI over
+seeds, learner × strategy) and the ablation table: for each switch and strategy the paired
+(same seed) difference of average incremental accuracy, switched − paper preset, mean ± 95 %
+CI (t over seeds). Only switches with every seed of the preset finished are listed.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from fiasco_sim.experiment.aggregate import mean_std_ci
+from fiasco_sim.experiment.record import read_record
+
+
+def records(directory: Path) -> list[dict]:
+    out = []
+    for path in sorted(directory.glob("runs/*/record.json")):
+        r = read_record(path)
+        if r is not None:
+            out.append(r)
+    return out
+
+
+def pct(values: list[float]) -> str:
+    m, _, h = mean_std_ci(values)
+    return f"{100 * m:.1f} ± {100 * h:.1f}" if np.isfinite(h) else f"{100 * m:.1f}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--figures", type=Path, default=None)
+    args = parser.parse_args()
+    grid = records(args.out / "grid_fiasco") + records(args.out / "grid_svm")
+    base: dict[str, dict[int, dict]] = {}
+    print("| learner | ACS | seeds | avg. incr. acc. % (95% CI) | final acc. % (95% CI) | train s/update | "
+          "mean cluster weight | singleton share |")
+    print("|---|---|---|---|---|---|---|---|")
+    keys = sorted({(r["labels"]["learner"], r["labels"]["acs"]) for r in grid})
+    for learner, acs in keys:
+        rs = sorted([r for r in grid if (r["labels"]["learner"], r["labels"]["acs"]) == (learner, acs)],
+                    key=lambda r: r["seed"])
+        if learner == "fiasco":
+            base[acs] = {r["seed"]: r for r in rs}
+        print(f"| {learner} | {acs} | {len(rs)} | {pct([r['average_incremental_accuracy'] for r in rs])} | "
+              f"{pct([r['final_accuracy'] for r in rs])} | "
+              f"{np.mean([r['timings']['train_time_per_update_s'] for r in rs]):.3f} | "
+              f"{np.mean([r['extra'].get('mean_cluster_weight', np.nan) for r in rs]):.2f} | "
+              f"{np.mean([r['extra'].get('singleton_fraction', np.nan) for r in rs]):.2f} |")
+    print()
+    print("| switched back to | ACS | seeds | Δ avg. incr. acc. (points, 95% CI) | Δ final acc. (points, 95% CI) |")
+    print("|---|---|---|---|---|")
+    ablation = args.out / "ablation"
+    for acs_dir in sorted(ablation.glob("*")) if ablation.exists() else []:
+        acs = acs_dir.name
+        for sw in sorted(acs_dir.glob("*")):
+            rs = {r["seed"]: r for r in records(sw)}
+            seeds = sorted(set(rs) & set(base.get(acs, {})))
+            if not seeds or len(seeds) < len(base.get(acs, {})):
+                continue
+            d_avg = [rs[s]["average_incremental_accuracy"] - base[acs][s]["average_incremental_accuracy"] for s in seeds]
+            d_fin = [rs[s]["final_accuracy"] - base[acs][s]["final_accuracy"] for s in seeds]
+            print(f"| {sw.name} | {acs} | {len(seeds)} | {fmt_delta(d_avg)} | {fmt_delta(d_fin)} |")
+    if args.figures is not None:
+        from fiasco_sim.experiment.plots import accuracy_figure, cost_figure
+
+        args.figures.mkdir(parents=True, exist_ok=True)
+        accuracy_figure(grid, args.figures / "reproduction_accuracy.png", title="paper preset, store_grocery_paper")
+        cost_figure(grid, args.figures / "reproduction_cost.png")
+
+
+def fmt_delta(values: list[float]) -> str:
+    m, _, h = mean_std_ci(values)
+    return f"{100 * m:+.1f} ± {100 * h:.1f}"
+
+
+if __name__ == "__main__":
+    main()
