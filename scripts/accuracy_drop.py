@@ -1,10 +1,11 @@
 """Why accuracy falls after the first interval when 81 classes start one-shot (docs/reproduction.md).
 
 Offline, on the store_grocery feature bank (official split): train on one photo of each of the
-81 classes, then add 9 photos of each of 10 random classes (the first interval's 92 examples of
+81 classes, then add 9 photos of each of 10 random classes (about the first interval's 92 examples of
 10 classes), and compare test accuracy before and after — over all classes, over the 10
 collected classes and over the 71 others — for the batch SVM (C = 1 and 0.01, with and
-without class-balanced weights), FIASco and the nearest class mean, which has no SVM at all.
+without class-balanced weights), FIASco and the nearest class mean, which has no SVM at all;
+and, as a control, the batch SVM given as many new examples spread evenly over all classes.
 
     FIASCO_THREADS=1 nice -n 10 .venv/bin/python scripts/accuracy_drop.py
 """
@@ -51,6 +52,13 @@ def main() -> None:
         before = m.predict(Xt)
         m.partial_fit(X1, y1)
         line(name, before, m.predict(Xt))
+    # the control: as many new examples (90), spread evenly over the 81 classes (+9 at random)
+    spread = np.concatenate([inst.classes, rng.choice(inst.classes, 9, replace=False)])
+    Xs = np.concatenate([inst.draw(c, 1) for c in spread])
+    m = BatchSVMClassifier().fit(X0, y0)
+    before = m.predict(Xt)
+    m.partial_fit(Xs, spread)
+    line("batch SVM, the 90 new examples spread over all classes", before, m.predict(Xt))
     XA, yA = np.concatenate([X0, X1]), np.concatenate([y0, y1])
     for C in (1.0, 0.01):
         for cw in (None, "balanced"):
