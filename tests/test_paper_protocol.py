@@ -230,3 +230,22 @@ def test_episode_regime_stream_and_choice() -> None:
     rows = [{"D": 1.0, "average_incremental_accuracy": 0.50}, {"D": 2.0, "average_incremental_accuracy": 0.495},
             {"D": 3.0, "average_incremental_accuracy": 0.40}]
     assert choose_threshold(rows, 0.01) == 2.0 and choose_threshold(rows, 0.0) == 1.0
+
+
+@pytest.mark.parametrize("task", ["store_grocery_paper", "store_procedural_paper", "lab_grocery_paper"])
+def test_paper_tasks_set_every_published_choice(task: str) -> None:
+    from fiasco_sim.errors import MissingResourceError
+    from fiasco_sim.experiment.runner import resolve
+
+    try:
+        run = resolve(task)
+    except MissingResourceError:
+        pytest.skip("Grocery Store dataset not available")
+    p, lc = run.protocol, run.learner
+    assert (p.initial_set, p.split, p.reuse_photos) == ("published", "pooled_90_10", False)
+    assert (lc.unseen, lc.pseudo_exemplars, lc.variance_update, lc.n_pseudo) == ("extreme", "published", "welford", 40)
+    if task.startswith("store"):
+        assert (p.spare_containers, p.stock, run.navigation.force_table) == ("empty", "per_seed", "attract_ignore")
+        assert p.protocol == "interval"
+    else:
+        assert (p.protocol, p.initial_weights, p.initial_bonus) == ("request", (1, 9), 1)
