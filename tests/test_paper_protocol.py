@@ -249,3 +249,14 @@ def test_paper_tasks_set_every_published_choice(task: str) -> None:
         assert p.protocol == "interval"
     else:
         assert (p.protocol, p.initial_weights, p.initial_bonus) == ("request", (1, 9), 1)
+
+
+def test_episodes_on_grocery_use_the_episode_regime_d() -> None:
+    from fiasco_sim.experiment.learners import distance_threshold
+    from fiasco_sim.perception.backbones import DEFAULT_DISTANCE_THRESHOLD, EPISODE_DISTANCE_THRESHOLD
+
+    D, source = distance_threshold(LearnerConfig(), "grocery")
+    assert (D, source) == (EPISODE_DISTANCE_THRESHOLD["mobilenet_v2"], "calibrated default (episode regime)")
+    assert D > DEFAULT_DISTANCE_THRESHOLD["mobilenet_v2"]  # the episode regime tolerates a coarser D
+    assert distance_threshold(LearnerConfig(D=3.0), "grocery") == (3.0, "given")
+    assert distance_threshold(LearnerConfig(), "procedural")[1] == "calibrated default"

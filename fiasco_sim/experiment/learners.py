@@ -21,8 +21,10 @@ def distance_threshold(cfg: LearnerConfig, dataset_family: str, instances: Any =
     calibrated here on the scene's training pool (cached on disk, keyed by the features)."""
     if cfg.D is not None:
         return float(cfg.D), "given"
-    from fiasco_sim.perception.backbones import distance_threshold_for
+    from fiasco_sim.perception.backbones import EPISODE_DISTANCE_THRESHOLD, distance_threshold_for
 
+    if dataset_family == "grocery" and backbone_name(cfg) in EPISODE_DISTANCE_THRESHOLD:
+        return float(EPISODE_DISTANCE_THRESHOLD[backbone_name(cfg)]), "calibrated default (episode regime)"
     table = distance_threshold_for(backbone_name(cfg), dataset_family)
     if table is not None:
         return float(table), "calibrated default"

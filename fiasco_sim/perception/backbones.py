@@ -49,6 +49,14 @@ DEFAULT_DISTANCE_THRESHOLD: dict[str, float] = {
     "resnet34": 15.0,
 }
 
+#: D for *episodes* on Grocery features, calibrated in the episode regime (examples 5–9 at a
+#: time, classes revisited; ``scripts/d_tradeoff.py``, docs/reproduction.md): the largest D
+#: within 1 point of the best average incremental accuracy. The table above stays the value
+#: of the one-increment-per-class-group calibration (the offline FSCIL benchmark uses it).
+EPISODE_DISTANCE_THRESHOLD: dict[str, float] = {
+    "mobilenet_v2": 17.0,
+}
+
 #: The same for the procedural grocery classes (40 classes x 15 train images, seed 0), whose
 #: features are spread differently from real photos.
 PROCEDURAL_DISTANCE_THRESHOLD: dict[str, float] = {
