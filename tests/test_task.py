@@ -31,7 +31,7 @@ def _write(tmp_path: Path, text: str) -> Path:
 
 
 def test_task_files_exist():
-    assert sorted(p.stem for p in TASKS_DIR.glob("*.toml")) >= sorted(TASKS)
+    assert {p.stem for p in TASKS_DIR.glob("*.toml")} >= set(TASKS)  # a superset: more tasks may exist
 
 
 @pytest.mark.parametrize("name", ["store_procedural", "lab_procedural"])
