@@ -182,7 +182,8 @@ def test_linear_svm_predicts_like_linear_svc(n_classes: int) -> None:
 def test_sklearn_compatibility() -> None:
     model = FIAScoClassifier(distance_threshold=3.0, n_pseudo=5, C=0.5, random_state=2)
     params = model.get_params()
-    assert params == {"distance_threshold": 3.0, "n_pseudo": 5, "C": 0.5, "solver": "auto", "random_state": 2}
+    assert params == {"distance_threshold": 3.0, "n_pseudo": 5, "C": 0.5, "solver": "auto", "random_state": 2,
+                      "pseudo_exemplars": "weighted", "variance_update": "welford"}
     copy = clone(model)
     assert copy.get_params() == params and not hasattr(copy, "classes_")
     copy.set_params(n_pseudo=9)

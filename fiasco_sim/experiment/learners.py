@@ -21,8 +21,10 @@ def distance_threshold(cfg: LearnerConfig, dataset_family: str, instances: Any =
     calibrated here on the scene's training pool (cached on disk, keyed by the features)."""
     if cfg.D is not None:
         return float(cfg.D), "given"
-    from fiasco_sim.perception.backbones import distance_threshold_for
+    from fiasco_sim.perception.backbones import EPISODE_DISTANCE_THRESHOLD, distance_threshold_for
 
+    if dataset_family == "grocery" and backbone_name(cfg) in EPISODE_DISTANCE_THRESHOLD:
+        return float(EPISODE_DISTANCE_THRESHOLD[backbone_name(cfg)]), "calibrated default (episode regime)"
     table = distance_threshold_for(backbone_name(cfg), dataset_family)
     if table is not None:
         return float(table), "calibrated default"
@@ -74,9 +76,10 @@ def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str, instances: 
         return make_streaming_learner(cfg, seed, D)
     D, _ = distance_threshold(cfg, dataset_family, instances)
     if cfg.learner == "svm":
-        return BatchSVMClassifier(distance_threshold=D)
+        return BatchSVMClassifier(distance_threshold=D, variance_update=cfg.variance_update)
     rs = int(derive_rng(seed, "learner", "fiasco").integers(2**31))
-    return FIAScoClassifier(distance_threshold=D, n_pseudo=cfg.n_pseudo, random_state=rs)
+    return FIAScoClassifier(distance_threshold=D, n_pseudo=cfg.n_pseudo, random_state=rs,
+                            pseudo_exemplars=cfg.pseudo_exemplars, variance_update=cfg.variance_update)
 
 
 def make_streaming_learner(cfg: Any, seed: int, D: float | None = None) -> Any:
@@ -102,4 +105,6 @@ def make_ranker(cfg: LearnerConfig, seed: int) -> Any:
     from fiasco_sim.learning import make_strategy
 
     rs = int(derive_rng(seed, "acs", cfg.acs).integers(2**31))
+    if cfg.acs in ("low_class_weight", "low_cluster_weight", "low_cluster_variance", "high_cluster_variance"):
+        return make_strategy(cfg.acs, random_state=rs, unseen=cfg.unseen)
     return make_strategy(cfg.acs, random_state=rs)
