@@ -237,6 +237,10 @@ def test_paper_tasks_set_every_published_choice(task: str) -> None:
     from fiasco_sim.errors import MissingResourceError
     from fiasco_sim.experiment.runner import resolve
 
+    from fiasco_sim.settings import grocery_root
+
+    if "grocery" in task and grocery_root(required=False) is None:
+        pytest.skip("Grocery Store dataset not available (set FIASCO_GROCERY_ROOT)")
     try:
         run = resolve(task)
     except MissingResourceError:
