@@ -126,12 +126,6 @@ class GeodesicField:
         ok = (wi >= 0) & (wi < nx) & (wj >= 0) & (wj < ny)
         wi, wj = wi[ok], wj[ok]
         step = np.hypot(self._cx[wi, wj] - pos[0], self._cy[wi, wj] - pos[1])
-        # the straight segment to each nearby cell centre stays in free cells (sampled)
-        t = np.linspace(0.25, 1.0, 4)[:, None]
-        sx = np.floor((pos[0] + t * (self._cx[wi, wj] - pos[0]) - self.origin[0]) / self.cell).astype(np.int64)
-        sy = np.floor((pos[1] + t * (self._cy[wi, wj] - pos[1]) - self.origin[1]) / self.cell).astype(np.int64)
-        own = (sx == ci) & (sy == cj)  # the robot's own cell may be blocked (close to a shelf)
-        clear = (self.free[np.clip(sx, 0, nx - 1), np.clip(sy, 0, ny - 1)] | own).all(axis=0)
         for k, (iid, p) in enumerate(zip(np.asarray(item_ids).ravel(), pts, strict=True)):
             if euclid[k] <= self.reach:
                 continue
@@ -140,7 +134,6 @@ class GeodesicField:
             if here <= self.cell:
                 continue  # at the reach region's edge: the straight line finishes the approach
             cand = field[wi, wj] + step  # path length via each nearby cell
-            cand[~clear] = np.inf  # only cells the robot can drive straight to
             j = int(np.argmin(cand))
             best = float(cand[j])
             if not math.isfinite(best):
