@@ -90,6 +90,13 @@ def test_schema_rejects_broken_records(tmp_path) -> None:
     assert any("final_accuracy" in p for p in check_record(bad))
     bad = dict(record, curve=dict(record["curve"], accuracy=[0.1, 1.5, 0.2]))
     assert any("curve.accuracy" in p for p in check_record(bad))
+    good = dict(record, curve=dict(record["curve"], classes_collected=[0, 3, 3]))
+    assert check_record(good) == []
+    for collected in ([0, 3], [0, 3, 2], [0, -1, 2], [0, 1.5, 2]):  # length, decreasing, negative, not a count
+        bad = dict(record, curve=dict(record["curve"], classes_collected=collected))
+        assert any("curve.classes_collected" in p for p in check_record(bad)), collected
+    old = {("time_stuck_s" if k == "time_escaping_s" else k): v for k, v in record.items()}
+    assert "missing key time_escaping_s" in check_record(old)  # a schema-1 record is stale
     bad = {k: v for k, v in record.items() if k != "collisions"}
     assert check_record(bad) == ["missing key collisions"]
     with pytest.raises(FiascoError, match="invalid run record"):

@@ -40,8 +40,10 @@ def synthetic_runner(spec: RunSpec, run_dir: Path | None) -> dict:
     log = EpisodeLog(x_unit="s")
     for i, a in enumerate(acc):
         log.add_point(120.0 * i, float(a))
+        log.add_collected(120.0 * i, 2 * i + spec.seed)
         log.add_update(120.0 * i, 3, 3 * (i + 1), 0.001)
     log.sim_time_s = 600.0
+    log.time_escaping_s, log.time_exploring_s = 10.0 * (spec.seed + 1), 100.0
     return log.to_record(task=spec.task, seed=spec.seed,
                          labels={"protocol": "interval", **spec.labels()},
                          config={"mark": os.environ.get("FIASCO_TEST_MARK"), "threads": os.environ.get("LP_NUM_THREADS")},
@@ -75,8 +77,15 @@ def test_sweep_writes_records_summary_plot_and_resumes(tmp_path, monkeypatch) ->
     result = run_sweep(runs, tmp_path, workers=1, runner=RUNNER, progress=False)
     assert sorted(result.completed) == sorted(r.run_id for r in runs) and not result.failed
     assert (tmp_path / "summary.csv").is_file() and (tmp_path / "accuracy.png").stat().st_size > 1000
+    assert (tmp_path / "collected.png").stat().st_size > 1000
     summary = (tmp_path / "summary.csv").read_text()
     assert len(summary.splitlines()) == 1 + 3
+    import csv
+
+    row = next(csv.DictReader(summary.splitlines()))
+    # seeds 0-2 end with 8, 9, 10 classes; escaping 10, 20, 30 s
+    assert float(row["classes_collected_mean"]) == 9.0 and float(row["classes_collected_min"]) == 8.0
+    assert float(row["time_escaping_mean_s"]) == 20.0 and float(row["time_exploring_mean_s"]) == 100.0
     # a stale temp file and a truncated record (what a kill can leave) are cleaned / rerun
     victim = record_dir(tmp_path, runs[0]) / "record.json"
     victim.write_text(victim.read_text()[:100])
@@ -181,7 +190,8 @@ def test_report_cli_writes_table_and_figures(tmp_path, monkeypatch, capsys) -> N
     assert main(["report", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "| store_procedural | interval | dataset | svm | redistrict |" in out
-    for name in ("report.md", "summary.csv", "accuracy.png", "cost.png"):
+    assert "escaping s" in out and "classes collected (min)" in out
+    for name in ("report.md", "summary.csv", "accuracy.png", "collected.png", "cost.png"):
         assert (tmp_path / name).stat().st_size > 100, name
     assert main(["report", str(tmp_path / "nothing")]) == 2
     empty = tmp_path / "empty"

@@ -25,6 +25,7 @@ SUMMARY_FIELDS = (
     "aia_mean", "aia_std", "aia_ci95",
     "final_mean", "final_std", "final_ci95",
     "distance_mean_m", "collisions_mean", "escapes_mean",
+    "time_escaping_mean_s", "time_exploring_mean_s", "classes_collected_mean", "classes_collected_min",
 )
 
 
@@ -89,9 +90,20 @@ def summary_rows(records: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
             "distance_mean_m": float(np.mean([r["distance_driven_m"] for r in group])),
             "collisions_mean": float(np.mean([r["collisions"] for r in group])),
             "escapes_mean": float(np.mean([r["escapes"] for r in group])),
+            "time_escaping_mean_s": float(np.mean([r["time_escaping_s"] for r in group])),
+            "time_exploring_mean_s": float(np.mean([r["time_exploring_s"] for r in group])),
+            **_collected(group),
         })
         rows.append(row)
     return rows
+
+
+def _collected(group: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """Mean and minimum of the distinct classes collected by the end (NaN without the curve)."""
+    final = [r["curve"]["classes_collected"][-1] for r in group if r["curve"].get("classes_collected")]
+    if len(final) < len(group):
+        return {"classes_collected_mean": math.nan, "classes_collected_min": math.nan}
+    return {"classes_collected_mean": float(np.mean(final)), "classes_collected_min": float(min(final))}
 
 
 def cost_rows(records: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
@@ -133,12 +145,17 @@ def pct(mean: float, half: float) -> str:
     return f"{100 * mean:.1f} ± {100 * half:.1f}"
 
 
+def _collected_text(row: Mapping[str, Any]) -> str:
+    mean, low = row["classes_collected_mean"], row["classes_collected_min"]
+    return "–" if math.isnan(mean) else f"{mean:.1f} ({low:.0f})"
+
+
 def markdown_table(rows: Sequence[Mapping[str, Any]], costs: Sequence[Mapping[str, Any]] | None = None) -> str:
     """The summary as a markdown table: AIA and final accuracy (% ± 95 % CI) per configuration."""
     cost_by_key = {tuple(c[k] for k in CONFIG_KEYS): c for c in (costs or [])}
     header = ["task", "protocol", "source", "learner", "ACS", "nav", "runs",
               "avg. incr. acc. % (95% CI)", "final acc. % (95% CI)", "distance m", "collisions",
-              "train s/update"]
+              "escapes", "escaping s", "exploring s", "classes collected (min)", "train s/update"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
         cost = cost_by_key.get(tuple(r[k] for k in CONFIG_KEYS))
@@ -147,6 +164,7 @@ def markdown_table(rows: Sequence[Mapping[str, Any]], costs: Sequence[Mapping[st
             str(r["task"]), str(r["protocol"]), str(r["source"]), str(r["learner"]), str(r["acs"]),
             str(r["nav"]), str(r["n_runs"]), pct(r["aia_mean"], r["aia_ci95"]),
             pct(r["final_mean"], r["final_ci95"]), f"{r['distance_mean_m']:.0f}",
-            f"{r['collisions_mean']:.1f}", train,
+            f"{r['collisions_mean']:.1f}", f"{r['escapes_mean']:.1f}", f"{r['time_escaping_mean_s']:.0f}",
+            f"{r['time_exploring_mean_s']:.0f}", _collected_text(r), train,
         ]) + " |")
     return "\n".join(lines) + "\n"

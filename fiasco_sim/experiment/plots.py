@@ -17,6 +17,7 @@ from fiasco_sim.experiment.aggregate import (
     group_records,
     varying_positions,
 )
+from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.record import curve_arrays
 from fiasco_sim.storage import atomic_path
 
@@ -74,6 +75,20 @@ def _line_styles(keys: Sequence[tuple[str, ...]], varying: Sequence[int]) -> dic
 
 def accuracy_figure(records: Sequence[Mapping[str, Any]], path: str | Path, title: str | None = None) -> Path:
     """Accuracy vs simulated time (or requests): mean over seeds ±1 σ, one line per configuration."""
+    return _curve_figure(records, path, "accuracy", "test accuracy (%)", 100.0, title)
+
+
+def collected_figure(records: Sequence[Mapping[str, Any]], path: str | Path, title: str | None = None) -> Path:
+    """Distinct classes collected vs simulated time (or requests): mean ±1 σ per configuration
+    (records without the ``classes_collected`` curve, i.e. older than it, are left out)."""
+    with_curve = [r for r in records if "classes_collected" in r["curve"]]
+    if not with_curve:
+        raise FiascoError("no record has a classes_collected curve")
+    return _curve_figure(with_curve, path, "classes_collected", "classes collected", 1.0, title)
+
+
+def _curve_figure(records: Sequence[Mapping[str, Any]], path: str | Path, curve: str, ylabel: str,
+                  scale: float, title: str | None) -> Path:
     plt = _pyplot()
     groups = group_records(records)
     varying = varying_positions(list(groups))
@@ -81,16 +96,16 @@ def accuracy_figure(records: Sequence[Mapping[str, Any]], path: str | Path, titl
     with plt.rc_context(_STYLE):
         fig, ax = plt.subplots(figsize=(6.2, 3.4))
         for key, group in groups.items():
-            x, acc = curve_arrays(group)
+            x, values = curve_arrays(group, curve)
             xs, xlabel = _x_axis(group, x)
-            mean = 100 * acc.mean(axis=0)
-            std = 100 * acc.std(axis=0, ddof=1) if len(group) > 1 else np.zeros_like(mean)
+            mean = scale * values.mean(axis=0)
+            std = scale * values.std(axis=0, ddof=1) if len(group) > 1 else np.zeros_like(mean)
             color, dashes = styles[key]
             ax.plot(xs, mean, lw=1.4, color=color, linestyle=dashes,
                     label=f"{config_label(key, varying)} (n={len(group)})")
             ax.fill_between(xs, mean - std, mean + std, color=color, alpha=0.15, lw=0)
             ax.set_xlabel(xlabel)
-        ax.set_ylabel("test accuracy (%)")
+        ax.set_ylabel(ylabel)
         ax.set_ylim(bottom=0)
         if title:
             ax.set_title(title)

@@ -28,7 +28,7 @@ import numpy as np
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.storage import write_json
 
-SCHEMA = "fiasco-sim/run-record/1"
+SCHEMA = "fiasco-sim/run-record/2"  # 2: time_escaping_s / time_exploring_s replace time_stuck_s
 RECORD_NAME = "record.json"
 X_UNITS = ("s", "requests")
 PACKAGES = (
@@ -240,12 +240,16 @@ def without_timings(record: Mapping[str, Any]) -> dict[str, Any]:
     return json.loads(json.dumps(out))
 
 
-def curve_arrays(records: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
-    """Stack the curves of records that share their x grid: (x, accuracy[n_records, n_points])."""
+def curve_arrays(records: Sequence[Mapping[str, Any]], key: str = "accuracy") -> tuple[np.ndarray, np.ndarray]:
+    """Stack the curves of records that share their x grid: (x, values[n_records, n_points]);
+    ``key`` is ``accuracy`` or ``classes_collected`` (records without that curve are an error)."""
     if not records:
         raise FiascoError("no records to stack")
+    missing = [r["seed"] for r in records if key not in r["curve"]]
+    if missing:
+        raise FiascoError(f"records of seeds {missing} have no {key!r} curve")
     xs = [tuple(r["curve"]["x"]) for r in records]
     n = min(len(x) for x in xs)
     x = np.asarray(xs[0][:n], dtype=float)
-    acc = np.asarray([r["curve"]["accuracy"][:n] for r in records], dtype=float)
-    return x, acc
+    values = np.asarray([r["curve"][key][:n] for r in records], dtype=float)
+    return x, values

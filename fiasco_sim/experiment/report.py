@@ -34,7 +34,7 @@ class Report:
 
 def make_report(directory: str | Path) -> Report:
     """Write ``report.md``, ``summary.csv`` and the figures for the records under ``directory``."""
-    from fiasco_sim.experiment.plots import accuracy_figure, cost_figure
+    from fiasco_sim.experiment.plots import accuracy_figure, collected_figure, cost_figure
 
     directory = Path(directory)
     if not directory.is_dir():
@@ -52,6 +52,10 @@ def make_report(directory: str | Path) -> Report:
         name = "accuracy.png" if len(units) == 1 else f"accuracy_{'interval' if unit == 's' else 'request'}.png"
         paths.append(accuracy_figure(subset, directory / name, title=subset[0]["task"]))
         figures.append(name)
+        if any("classes_collected" in r["curve"] for r in subset):
+            name = "collected.png" if len(units) == 1 else f"collected_{'interval' if unit == 's' else 'request'}.png"
+            paths.append(collected_figure(subset, directory / name, title=subset[0]["task"]))
+            figures.append(name)
         cost_name = "cost.png" if len(units) == 1 else f"cost_{'interval' if unit == 's' else 'request'}.png"
         paths.append(cost_figure(subset, directory / cost_name))
         figures.append(cost_name)

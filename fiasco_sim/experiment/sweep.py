@@ -66,6 +66,7 @@ class SweepResult:
     failed: dict[str, str] = field(default_factory=dict)
     summary_csv: Path | None = None
     accuracy_png: Path | None = None
+    collected_png: Path | None = None
 
 
 def plan_runs(task: str, *, learners: Sequence[str], acs: Sequence[str], navs: Sequence[str],
@@ -279,8 +280,8 @@ def collect_records(out: Path, runs: Iterable[RunSpec] | None = None) -> list[di
 
 
 def summarise(out: Path, runs: Sequence[RunSpec] | None, result: SweepResult | None = None) -> SweepResult:
-    """Write ``summary.csv`` and ``accuracy.png`` for the finished runs of the grid."""
-    from fiasco_sim.experiment.plots import accuracy_figure
+    """Write ``summary.csv``, ``accuracy.png`` and ``collected.png`` for the finished runs of the grid."""
+    from fiasco_sim.experiment.plots import accuracy_figure, collected_figure
 
     result = result or SweepResult(out=Path(out))
     records = collect_records(out, runs)
@@ -290,6 +291,8 @@ def summarise(out: Path, runs: Sequence[RunSpec] | None, result: SweepResult | N
     units = {r["curve"]["x_unit"] for r in records}
     plotted = [r for r in records if r["curve"]["x_unit"] == sorted(units)[0]]
     result.accuracy_png = accuracy_figure(plotted, Path(out) / "accuracy.png", title=plotted[0]["task"])
+    if any("classes_collected" in r["curve"] for r in plotted):
+        result.collected_png = collected_figure(plotted, Path(out) / "collected.png", title=plotted[0]["task"])
     return result
 
 

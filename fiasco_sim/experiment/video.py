@@ -136,6 +136,10 @@ class VideoRecorder:
                  f"distance {log.distance_driven_m:.0f} m"]
         if diag is not None:
             lines.append(f"state {getattr(diag, 'state', '')}")
+        spent = ep.navigator.time_in_state
+        lines.append(f"escaping {spent.get('escape', 0.0):.0f} s  exploring {spent.get('explore', 0.0):.0f} s")
+        if log.curve_classes_collected:
+            lines.append(f"classes collected {log.curve_classes_collected[-1]}")
         if self._event is not None:
             t, n, cls, predicted = self._event
             lines.append(f"t={t:.0f}s: {n} x {ep.class_name(cls)}"[:40])
