@@ -48,6 +48,7 @@ class VideoRecorder:
         self._trail: list[np.ndarray] = []
         self._emptied: set[int] = set()
         self._event: tuple[float, int, int, int | None] | None = None
+        self._collected: set[int] = set()  # classes collected so far (shown live)
         self.n_frames = 0
         try:
             self._writer = imageio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264",
@@ -62,6 +63,7 @@ class VideoRecorder:
     # ----------------------------------------------------------------- events
     def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
         self._emptied.add(int(container))
+        self._collected.add(int(class_id))
         self._event = (self.env.time, int(n), int(class_id), predicted)
 
     def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
@@ -138,8 +140,7 @@ class VideoRecorder:
             lines.append(f"state {getattr(diag, 'state', '')}")
         spent = ep.navigator.time_in_state
         lines.append(f"escaping {spent.get('escape', 0.0):.0f} s  exploring {spent.get('explore', 0.0):.0f} s")
-        if log.curve_classes_collected:
-            lines.append(f"classes collected {log.curve_classes_collected[-1]}")
+        lines.append(f"classes collected {len(self._collected)}")
         if self._event is not None:
             t, n, cls, predicted = self._event
             lines.append(f"t={t:.0f}s: {n} x {ep.class_name(cls)}"[:40])
