@@ -35,7 +35,10 @@ def _inside(building, xy) -> bool:
     return abs(lx) < building.half[0] and abs(ly) < building.half[1]
 
 
-def _drive(nav, pose, seconds, items=np.zeros((0, 2)), classes=np.zeros(0, dtype=np.int64), dt=0.1, t0=0.0):
+NO_ITEMS, NO_CLASSES = np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+
+
+def _drive(nav, pose, seconds, items=NO_ITEMS, classes=NO_CLASSES, dt=0.1, t0=0.0):
     """Integrate the commands of ``nav`` on a kinematic holonomic robot (scan: far everywhere,
     the prior map's virtual scan supplies the walls). Returns poses, commands and states."""
     pose = np.asarray(pose, dtype=float).copy()

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from fiasco_sim.errors import FiascoError
-from fiasco_sim.navigation.geodesic import grid_graph
+from fiasco_sim.navigation.geodesic import cell_centers, free_cells, grid_graph
 
 #: Plans a world path (n, 2) from a start to (near) a goal, or returns None.
 PathPlanner = Callable[[np.ndarray, np.ndarray], "np.ndarray | None"]
@@ -61,10 +61,7 @@ class VisitMap:
         return int(c[0]), int(c[1])
 
     def cell_centers(self) -> tuple[np.ndarray, np.ndarray]:
-        nx, ny = self.shape
-        xs = self.origin[0] + (np.arange(nx) + 0.5) * self.cell
-        ys = self.origin[1] + (np.arange(ny) + 0.5) * self.cell
-        return np.meshgrid(xs, ys, indexing="ij")
+        return cell_centers(self.origin, self.shape, self.cell)
 
     def add(self, xy: Sequence[float], seconds: float) -> None:
         """Count ``seconds`` for every cell within ``radius`` of ``xy``."""
@@ -120,12 +117,8 @@ class Explorer:
     ) -> Explorer:
         """An explorer over ``bounds`` = (xmin, ymin, xmax, ymax); ``area_free`` maps world points
         (n, 2) to whether a robot centre may stand there (e.g. the prior map's planning grid)."""
-        xmin, ymin, xmax, ymax = (float(v) for v in bounds)
-        shape = (max(1, int(math.ceil((xmax - xmin) / cell))), max(1, int(math.ceil((ymax - ymin) / cell))))
-        visits = VisitMap((xmin, ymin), shape, cell, radius)
-        cx, cy = visits.cell_centers()
-        free = np.asarray(area_free(np.stack([cx.ravel(), cy.ravel()], axis=-1)), dtype=bool).reshape(shape)
-        return cls(visits, free, rng, distance_cost, **kw)
+        free = free_cells(area_free, bounds, cell)
+        return cls(VisitMap(bounds[:2], free.shape, cell, radius), free, rng, distance_cost, **kw)
 
     # ------------------------------------------------------------------ state
     def record(self, xy: Sequence[float], seconds: float) -> None:

@@ -29,6 +29,22 @@ from fiasco_sim.errors import FiascoError
 _SQRT2 = math.sqrt(2.0)
 
 
+def cell_centers(origin: Sequence[float], shape: Sequence[int], cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """World x and y of every cell centre of a grid ([ix, iy]) whose cell (0, 0) starts at ``origin``."""
+    xs = float(origin[0]) + (np.arange(int(shape[0])) + 0.5) * cell
+    ys = float(origin[1]) + (np.arange(int(shape[1])) + 0.5) * cell
+    return np.meshgrid(xs, ys, indexing="ij")
+
+
+def free_cells(area_free: Callable[[np.ndarray], np.ndarray], bounds: Sequence[float], cell: float) -> np.ndarray:
+    """A coarse grid over ``bounds`` (xmin, ymin, xmax, ymax): True where ``area_free`` (world
+    points (n, 2) → bool) says a robot centre may stand at the cell centre."""
+    xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+    shape = (max(1, int(math.ceil((xmax - xmin) / cell))), max(1, int(math.ceil((ymax - ymin) / cell))))
+    cx, cy = cell_centers((xmin, ymin), shape, cell)
+    return np.asarray(area_free(np.stack([cx.ravel(), cy.ravel()], axis=-1)), dtype=bool).reshape(shape)
+
+
 def grid_graph(free: np.ndarray) -> csr_matrix:
     """8-connected graph over the free cells of ``free`` ([ix, iy]); costs 1 and √2 (cell
     units); a diagonal edge only where both orthogonal neighbours are free (no corner cutting)."""
@@ -63,10 +79,7 @@ class GeodesicField:
         self.cell = float(cell)
         self.reach = float(reach)
         self._graph = grid_graph(self.free)
-        nx, ny = self.free.shape
-        xs = self.origin[0] + (np.arange(nx) + 0.5) * self.cell
-        ys = self.origin[1] + (np.arange(ny) + 0.5) * self.cell
-        self._cx, self._cy = np.meshgrid(xs, ys, indexing="ij")
+        self._cx, self._cy = cell_centers(self.origin, self.free.shape, self.cell)
         self._fields: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         r = 2
         di, dj = np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1), indexing="ij")
@@ -78,13 +91,7 @@ class GeodesicField:
                   reach: float) -> GeodesicField:
         """A field over ``bounds`` (xmin, ymin, xmax, ymax), free where ``area_free`` says so at
         the coarse cell centres."""
-        xmin, ymin, xmax, ymax = (float(v) for v in bounds)
-        shape = (max(1, int(math.ceil((xmax - xmin) / cell))), max(1, int(math.ceil((ymax - ymin) / cell))))
-        xs = xmin + (np.arange(shape[0]) + 0.5) * cell
-        ys = ymin + (np.arange(shape[1]) + 0.5) * cell
-        cx, cy = np.meshgrid(xs, ys, indexing="ij")
-        free = np.asarray(area_free(np.stack([cx.ravel(), cy.ravel()], axis=-1)), dtype=bool).reshape(shape)
-        return cls(free, (xmin, ymin), cell, reach)
+        return cls(free_cells(area_free, bounds, cell), bounds[:2], cell, reach)
 
     def _field(self, item_id: int, position: np.ndarray) -> np.ndarray:
         """Path distance (m) from every cell to the reach region of the item (inf: unreachable)."""

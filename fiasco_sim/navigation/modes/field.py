@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-from fiasco_sim.navigation.navigator import FIELD_SATURATION, NavCommand, Navigator, Observation, register_mode
+from fiasco_sim.navigation.navigator import (
+    FIELD_SATURATION,
+    NavCommand,
+    Navigator,
+    Observation,
+    register_mode,
+)
 
 
 @register_mode("potential_field")
