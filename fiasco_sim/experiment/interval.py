@@ -99,7 +99,7 @@ def run_interval(ep: Episode) -> EpisodeLog:
     ep.record_navigation(log)
     log.extra["containers_visited"] = len(visited)
     log.extra["container_collections"] = collections
-    log.extra["classes_collected"] = len({int(classes[c]) for c in visited})
+    log.extra["classes_collected"] = log.curve_classes_collected[-1]
     log.extra["examples_offered"] = examples_offered  # stock of the containers collected
     log.extra["containers_stocked"] = int(stocked.sum())  # at the end (spares and used-up classes excluded)
     return log

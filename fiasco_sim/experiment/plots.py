@@ -11,13 +11,13 @@ from typing import Any
 
 import numpy as np
 
+from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.aggregate import (
     CONFIG_KEYS,
     config_label,
     group_records,
     varying_positions,
 )
-from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.record import curve_arrays
 from fiasco_sim.storage import atomic_path
 

@@ -107,8 +107,6 @@ class Explorer:
         self.path: np.ndarray | None = None
         self._follower = None
         self._deadline = math.inf
-        self.goals_chosen = 0
-        self.goal_failures = 0
 
     @classmethod
     def over_area(
@@ -160,11 +158,9 @@ class Explorer:
             return None
         ties = np.flatnonzero(score.ravel() <= best + 1e-9)
         k = int(ties[0] if ties.size == 1 else self.rng.choice(ties))
-        self.goals_chosen += 1
         return np.array([cx.ravel()[k], cy.ravel()[k]])
 
     def _mark_failed(self, goal: np.ndarray) -> None:
-        self.goal_failures += 1
         ci, cj = self.visits.cell_of(goal)
         nx, ny = self.free.shape
         if 0 <= ci < nx and 0 <= cj < ny:
