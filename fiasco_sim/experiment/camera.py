@@ -51,6 +51,10 @@ class CameraInstances:
         test_ids = {it.id for it in scene.items if it.test}
         self._train_items = [[i for i in ids if i not in test_ids] for ids in env.container_item_ids]
 
+    def remaining(self, class_id: int) -> int | None:
+        """Always ``None``: rendered views never run out (the instance-source contract)."""
+        return None
+
     def initial_examples(self, class_id: int, n: int) -> np.ndarray:
         """Initial-set examples: crops along seeded approaches to the class's training items
         (perception's approach views; the robot is reset afterwards by the protocol)."""

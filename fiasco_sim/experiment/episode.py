@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,6 +18,12 @@ from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.experiment.instances import accuracy, initial_set
 from fiasco_sim.experiment.record import EpisodeLog
 from fiasco_sim.seeding import derive_rng
+
+if TYPE_CHECKING:
+    from fiasco_sim.contracts import Detector, InstanceSource, Learner, Navigator, Ranker
+    from fiasco_sim.experiment.environment import SimEnvironment
+    from fiasco_sim.experiment.video import VideoRecorder
+    from fiasco_sim.navigation.config import NavigationConfig
 
 
 @dataclass
@@ -27,16 +33,16 @@ class Episode:
     seed: int
     protocol: ProtocolConfig
     learner_config: LearnerConfig
-    navigation: Any  # NavigationConfig
-    env: Any
-    instances: Any
-    learner: Any
-    ranker: Any
+    navigation: NavigationConfig
+    env: SimEnvironment
+    instances: InstanceSource
+    learner: Learner
+    ranker: Ranker
     class_names: dict[int, str]
-    video: Any = None
-    detector: Any = None
+    video: VideoRecorder | None = None
+    detector: Detector = None  # type: ignore[assignment]  # None: the oracle (set in __post_init__)
     on_progress: Callable[[int, int, EpisodeLog], None] | None = None
-    navigator: Any = None
+    navigator: Navigator = None  # type: ignore[assignment]  # None: made from ``navigation``
     ordering: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     last_accuracy: float = 0.0
 
@@ -44,9 +50,8 @@ class Episode:
         from fiasco_sim.navigation.navigator import make_navigator
 
         if self.navigator is None:
-            prior = getattr(self.env, "prior_map", None)
             self.navigator = make_navigator(self.navigation, self.rng("navigation"),
-                                            prior_map=prior() if callable(prior) else None)
+                                            prior_map=self.env.prior_map())
         if self.detector is None:
             from fiasco_sim.perception.detection import make_detector
 

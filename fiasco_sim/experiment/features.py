@@ -10,7 +10,7 @@ the two and splits every class 90:10 per seed (the published protocol). Features
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,29 +18,35 @@ from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.experiment.instances import FeatureInstances
 from fiasco_sim.experiment.learners import backbone_name
 
+if TYPE_CHECKING:
+    from fiasco_sim.datasets.base import LabelledImages
+    from fiasco_sim.perception.backbones import Backbone
+    from fiasco_sim.world.catalog import Catalog
 
-def load_backbone_for(cfg: LearnerConfig) -> Any:
+
+def load_backbone_for(cfg: LearnerConfig) -> Backbone:
     """The episode's backbone (random weights only when ``learner.allow_random_backbone``)."""
     from fiasco_sim.perception.backbones import load_backbone
 
     return load_backbone(backbone_name(cfg), allow_random=cfg.allow_random_backbone)
 
 
-def dataset_family(catalog: Any) -> str:
+def dataset_family(catalog: Catalog) -> str:
     """``procedural`` or ``grocery``: the family the backbone's calibrated D belongs to."""
     return "procedural" if catalog.source == "procedural" else "grocery"
 
 
-def scene_datasets(catalog: Any, protocol: ProtocolConfig) -> tuple[Any, Any]:
+def scene_datasets(catalog: Catalog, protocol: ProtocolConfig) -> tuple[LabelledImages, LabelledImages]:
     """(train, test) labelled-image datasets covering the scene's classes."""
     ids = [c.fine_id for c in catalog.classes]
     if catalog.source == "procedural":
         from fiasco_sim.datasets.procedural import ProceduralGrocery
 
-        gen = getattr(catalog, "_procedural", None)
-        if not isinstance(gen, ProceduralGrocery):  # the catalog's own generator keeps ids aligned
-            families = ("fruit", "vegetable") if catalog.config.class_subset == "produce" else None
-            gen = ProceduralGrocery(max(ids) + 1, catalog.config.procedural_seed, families)
+        # a generator of exactly the classes up to the largest scene id (the catalog's own may
+        # hold more: its first n classes are the same under any n, but the feature cache key
+        # names n, so this keeps the cached features of earlier runs)
+        assert catalog.procedural is not None
+        gen = ProceduralGrocery(max(ids) + 1, catalog.procedural.seed, catalog.procedural.families)
         size = protocol.procedural_image_size
         train = gen.dataset("train", protocol.procedural_train_per_class, size, fine_ids=ids)
         test = gen.dataset("test", protocol.procedural_test_per_class, size, fine_ids=ids)
@@ -51,7 +57,7 @@ def scene_datasets(catalog: Any, protocol: ProtocolConfig) -> tuple[Any, Any]:
     return load_dataset("grocery", "train", root=root), load_dataset("grocery", protocol.test_split, root=root)
 
 
-def dataset_instances(catalog: Any, protocol: ProtocolConfig, backbone: Any, rng: np.random.Generator,
+def dataset_instances(catalog: Catalog, protocol: ProtocolConfig, backbone: Backbone, rng: np.random.Generator,
                       progress: bool = False) -> FeatureInstances:
     """The ``dataset`` instance source of a scene: cached train/test features of its classes."""
     from fiasco_sim.perception.feature_bank import feature_bank

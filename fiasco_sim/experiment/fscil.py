@@ -197,6 +197,13 @@ def make_learners(settings: FSCILSettings, D: float) -> dict[str, LearnerFactory
 class _AsLearner:
     """The hyper-parameters of FSCILSettings under LearnerConfig's names, for one learner."""
 
+    shrinkage: float
+    hidden_dim: int
+    epochs: int
+    lr: float
+    episodes: int
+    n_virtual: int
+
     def __init__(self, settings: FSCILSettings, learner: str) -> None:
         self.learner = learner
         for name in ("shrinkage", "hidden_dim", "epochs", "lr", "episodes", "n_virtual"):

@@ -36,7 +36,7 @@ def run_interval(ep: Episode) -> EpisodeLog:
         from fiasco_sim.experiment.paper import spare_container_mask
 
         stocked &= ~spare_container_mask(classes, ep.rng("spare_containers"))
-    remaining = getattr(ep.instances, "remaining", lambda c: None)  # None: photos are reused
+    remaining = ep.instances.remaining  # None: photos are reused
     visited: set[int] = set()
     collections = 0
     examples_offered = 0

@@ -2,11 +2,27 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Protocol
 
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.experiment.config import LearnerConfig
 from fiasco_sim.seeding import derive_rng
+
+if TYPE_CHECKING:
+    from fiasco_sim.contracts import Learner, Ranker
+    from fiasco_sim.experiment.instances import FeatureInstances
+
+
+class StreamingParams(Protocol):
+    """The hyper-parameters SLDA, CEC and FACT are built from (LearnerConfig's names)."""
+
+    learner: str
+    shrinkage: float
+    hidden_dim: int
+    epochs: int
+    lr: float
+    episodes: int
+    n_virtual: int
 
 
 def backbone_name(cfg: LearnerConfig) -> str:
@@ -16,7 +32,7 @@ def backbone_name(cfg: LearnerConfig) -> str:
     return cfg.backbone or DEFAULT_BACKBONE
 
 
-def distance_threshold(cfg: LearnerConfig, dataset_family: str, instances: Any = None) -> tuple[float, str]:
+def distance_threshold(cfg: LearnerConfig, dataset_family: str, instances: FeatureInstances | None = None) -> tuple[float, str]:
     """FIASco's D and where it came from: ``learner.D``, the backbone's calibrated table, or
     calibrated here on the scene's training pool (cached on disk, keyed by the features)."""
     if cfg.D is not None:
@@ -33,7 +49,7 @@ def distance_threshold(cfg: LearnerConfig, dataset_family: str, instances: Any =
     return _calibrated(cfg, instances), "calibrated on the scene's training pool"
 
 
-def _calibrated(cfg: LearnerConfig, instances: Any) -> float:
+def _calibrated(cfg: LearnerConfig, instances: FeatureInstances) -> float:
     import hashlib
     import json
 
@@ -60,7 +76,8 @@ def _calibrated(cfg: LearnerConfig, instances: Any) -> float:
 CLUSTER_STRATEGIES = ("low_cluster_weight", "low_cluster_variance", "high_cluster_variance")
 
 
-def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str, instances: Any = None) -> Any:
+def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str,
+                 instances: FeatureInstances | None = None) -> Learner:
     """A fresh learner of ``cfg.learner``; its random draws are seeded by ``seed``.
 
     The batch SVM keeps an Agg-Var cluster space with the same D beside its stored data (it
@@ -82,7 +99,7 @@ def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str, instances: 
                             pseudo_exemplars=cfg.pseudo_exemplars, variance_update=cfg.variance_update)
 
 
-def make_streaming_learner(cfg: Any, seed: int, D: float | None = None) -> Any:
+def make_streaming_learner(cfg: StreamingParams, seed: int, D: float | None = None) -> Learner:
     """SLDA, CEC or FACT with the hyper-parameters of ``cfg`` (a LearnerConfig or alike)."""
     from fiasco_sim.learning import CECClassifier, FACTClassifier, StreamingLDAClassifier
 
@@ -100,7 +117,7 @@ def make_streaming_learner(cfg: Any, seed: int, D: float | None = None) -> Any:
     raise ConfigError(f"learner.learner: unknown learner {cfg.learner!r}")
 
 
-def make_ranker(cfg: LearnerConfig, seed: int) -> Any:
+def make_ranker(cfg: LearnerConfig, seed: int) -> Ranker:
     """The ACS strategy with its own seeded stream (never the environment's)."""
     from fiasco_sim.learning import make_strategy
 

@@ -8,17 +8,23 @@ the protocol and returns the record; ``execute`` is the sweep's run function.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
-from fiasco_sim.config import to_dict
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.experiment.record import EpisodeLog, environment_info
+
+if TYPE_CHECKING:
+    from fiasco_sim.contracts import Detector, InstanceSource, Learner
+    from fiasco_sim.experiment.sweep import RunSpec
+    from fiasco_sim.navigation.config import NavigationConfig
+    from fiasco_sim.task import Task
+
+S = TypeVar("S")
 
 DEFAULT_TASK = "store_procedural"
 
@@ -36,12 +42,12 @@ FLAG_KEYS = {
 class ResolvedRun:
     """A validated run: the task (all sections) and the pieces this package reads."""
 
-    task: Any
+    task: Task
     task_name: str
     seed: int
     protocol: ProtocolConfig
     learner: LearnerConfig
-    navigation: Any
+    navigation: NavigationConfig
     overrides: tuple[str, ...]
 
     def labels(self) -> dict[str, Any]:
@@ -66,12 +72,9 @@ def _toml_value(value: Any) -> str:
     return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def _section(task: Any, name: str, cls: type) -> Any:
-    value = getattr(task, name, None)
-    if value is None and hasattr(task, "sections"):
-        value = task.sections.get(name)
-    if value is None:
-        return cls()
+def _section(task: Task, name: str, cls: type[S]) -> S:
+    """Section ``name`` of a validated task, checked to be a ``cls``."""
+    value = task.section(name)
     if not isinstance(value, cls):
         raise ConfigError(f"task section [{name}] is a {type(value).__name__}, expected {cls.__name__}")
     return value
@@ -88,23 +91,13 @@ def resolve(task: str | Path | None = None, overrides: Sequence[str] = ()) -> Re
     learner = _section(loaded, "learner", LearnerConfig)
     navigation = _section(loaded, "navigation", NavigationConfig)
     seed = protocol.seed
-    task_name = str(getattr(loaded, "name", None) or Path(name).stem)
+    task_name = loaded.name or Path(name).stem
     return ResolvedRun(loaded, task_name, seed, protocol, learner, navigation, tuple(overrides))
 
 
 def config_dict(run: ResolvedRun) -> dict[str, Any]:
     """The full resolved config of a run (every section, defaults filled in)."""
-    task = run.task
-    for attr in ("to_dict", "as_dict"):
-        fn = getattr(task, attr, None)
-        if callable(fn):
-            data = dict(fn())
-            break
-    else:
-        data = to_dict(task) if dataclasses.is_dataclass(task) else {}
-    data.setdefault("protocol", to_dict(run.protocol))
-    data.setdefault("learner", to_dict(run.learner))
-    data.setdefault("navigation", to_dict(run.navigation))
+    data = run.task.to_dict()  # name, description and every section (all sections are always set)
     data["seed"] = run.seed
     data["overrides"] = list(run.overrides)
     return data
@@ -128,6 +121,7 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
     from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.experiment.episode import Episode
     from fiasco_sim.experiment.features import dataset_family, dataset_instances, load_backbone_for
+    from fiasco_sim.experiment.instances import FeatureInstances
     from fiasco_sim.experiment.learners import distance_threshold, make_learner, make_ranker
     from fiasco_sim.seeding import derive_rng
     from fiasco_sim.sim import RobotSim
@@ -139,7 +133,7 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
     backbone = load_backbone_for(run.learner)
     family = dataset_family(catalog)
     rng = derive_rng(run.seed, "episode", "instances")
-    pool = None
+    pool: FeatureInstances | None = None
     if run.protocol.source == "dataset" or (run.learner.learner == "fiasco" and run.learner.D is None):
         # the dataset source, or (camera mode) the photos of the scene's classes to calibrate D on
         pool = dataset_instances(catalog, run.protocol, backbone, rng, progress=progress)
@@ -148,7 +142,9 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
     recorder = None
     try:
         env = SimEnvironment(sim, scene=scene)
+        instances: InstanceSource
         if run.protocol.source == "dataset":
+            assert pool is not None
             instances = pool
         else:
             from fiasco_sim.experiment.camera import CameraInstances, scene_key
@@ -198,7 +194,7 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
     return record
 
 
-def cluster_summary(learner: Any) -> dict[str, Any]:
+def cluster_summary(learner: Learner) -> dict[str, Any]:
     """Mean cluster weight, singleton share and cluster count of a learner's cluster space (if any)."""
     space = getattr(learner, "cluster_space_", None)
     if space is None or space.n_clusters == 0:
@@ -210,21 +206,21 @@ def cluster_summary(learner: Any) -> dict[str, Any]:
             "singleton_fraction": float(np.mean(weights == 1))}
 
 
-def _detector(run: ResolvedRun) -> Any:
+def _detector(run: ResolvedRun) -> Detector:
     from fiasco_sim.perception.detection import make_detector
 
     name = run.protocol.detector if run.protocol.source == "camera" else "oracle"
     return make_detector(name)
 
 
-def execute(spec: Any, run_dir: Path | None) -> dict[str, Any]:
+def execute(spec: RunSpec, run_dir: Path | None) -> dict[str, Any]:
     """The sweep's run function: a :class:`~fiasco_sim.experiment.sweep.RunSpec` -> record."""
     overrides = [*spec.overrides, *flag_overrides(learner=spec.learner, acs=spec.acs, nav=spec.nav,
                                                   source=spec.source, seed=spec.seed)]
     return run_episode(resolve(spec.task, overrides))
 
 
-def check_spec(spec: Any) -> None:
+def check_spec(spec: RunSpec) -> None:
     """Validate a sweep spec without running it (the sweep calls this before starting)."""
     overrides = [*spec.overrides, *flag_overrides(learner=spec.learner, acs=spec.acs, nav=spec.nav,
                                                   source=spec.source, seed=spec.seed)]

@@ -9,6 +9,7 @@ from fiasco_sim.learning.acs import (
     UniformStrategy,
     make_strategy,
 )
+from fiasco_sim.learning.base import IncrementalClassifier
 from fiasco_sim.learning.baselines import BatchSVMClassifier, NearestClassMeanClassifier
 from fiasco_sim.learning.calibration import ThresholdCalibration, calibrate_threshold
 from fiasco_sim.learning.cec import CECClassifier
@@ -24,7 +25,19 @@ from fiasco_sim.learning.slda import StreamingLDAClassifier
 from fiasco_sim.learning.synthetic import SyntheticFeatures
 from fiasco_sim.learning.validation import NotFittedFiascoError
 
+#: Every learner of the package, by its ``fscil --learners`` name (task files call the batch
+#: SVM ``svm``); the contract tests check each one (``tests/test_contracts.py``).
+LEARNER_CLASSES: dict[str, type[IncrementalClassifier]] = {
+    "fiasco": FIAScoClassifier,
+    "batch_svm": BatchSVMClassifier,
+    "ncm": NearestClassMeanClassifier,
+    "slda": StreamingLDAClassifier,
+    "cec": CECClassifier,
+    "fact": FACTClassifier,
+}
+
 __all__ = [
+    "LEARNER_CLASSES",
     "STRATEGIES",
     "SOLVERS",
     "BatchSVMClassifier",

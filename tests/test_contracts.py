@@ -1,0 +1,276 @@
+"""The contract checkers (fiasco_sim.checkers) over every registered implementation, and each
+checker catching a deliberately broken one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fiasco_sim.checkers import (
+    TORCH_DEPARTURES,
+    ContractError,
+    check_detector,
+    check_instance_source,
+    check_learner,
+    check_navigator,
+)
+from fiasco_sim.experiment.instances import FeatureInstances
+from fiasco_sim.learning import (
+    LEARNER_CLASSES,
+    BatchSVMClassifier,
+    CECClassifier,
+    FACTClassifier,
+    FIAScoClassifier,
+    NearestClassMeanClassifier,
+    StreamingLDAClassifier,
+)
+from fiasco_sim.navigation.config import NavigationConfig
+
+# ------------------------------------------------------------------------------------ learners
+
+#: name -> (a small instance, hyper-parameters that must each be rejected, extra sklearn departures)
+LEARNER_CASES = {
+    "fiasco": (FIAScoClassifier(distance_threshold=2.0, random_state=0),
+               {"distance_threshold": 0.0, "n_pseudo": 0}, {}),
+    "batch_svm": (BatchSVMClassifier(), {"C": -1.0, "solver": "nonsense"}, {}),
+    "ncm": (NearestClassMeanClassifier(), {}, {}),
+    "slda": (StreamingLDAClassifier(), {"shrinkage": 0.0}, {}),
+    "cec": (CECClassifier(hidden_dim=8, epochs=2, episodes=1, random_state=0), {"epochs": 0}, TORCH_DEPARTURES),
+    "fact": (FACTClassifier(hidden_dim=8, epochs=2, random_state=0), {"n_virtual": 0}, TORCH_DEPARTURES),
+}
+
+
+def test_every_registered_learner_has_a_case() -> None:
+    from fiasco_sim.experiment import config, fscil
+
+    assert set(LEARNER_CASES) == set(LEARNER_CLASSES) == set(fscil.LEARNERS)
+    episode_names = {"svm" if n == "batch_svm" else n for n in LEARNER_CLASSES}
+    assert set(config.LEARNERS) <= episode_names
+    for name, (learner, _, _) in LEARNER_CASES.items():
+        assert type(learner) is LEARNER_CLASSES[name]
+
+
+@pytest.mark.parametrize("name", sorted(LEARNER_CASES))
+def test_learner_keeps_the_contract(name: str) -> None:
+    learner, invalid, departures = LEARNER_CASES[name]
+    check_learner(learner, invalid_params=invalid, expected_failed_checks=departures)
+
+
+class _Unseeded(NearestClassMeanClassifier):
+    """Breaks determinism: scores get noise from an unseeded generator."""
+
+    def _class_scores(self, X: np.ndarray) -> np.ndarray:
+        return super()._class_scores(X) + np.random.default_rng().normal(0.0, 50.0, (X.shape[0], self.classes_.size))
+
+
+class _Forgetful(NearestClassMeanClassifier):
+    """Breaks classes_: only the labels of the latest increment are kept."""
+
+    def partial_fit(self, X: object, y: object, classes: object = None) -> _Forgetful:
+        super().partial_fit(X, y, classes)
+        self.classes_ = np.unique(np.asarray(y))
+        return self
+
+
+class _Lenient(FIAScoClassifier):
+    """Breaks the bad-parameter contract: never checks its hyper-parameters."""
+
+    def _check_params(self) -> None:
+        pass
+
+
+@pytest.mark.parametrize("broken, invalid, message", [
+    (_Unseeded(), {}, "not deterministic|score differently"),
+    (_Forgetful(), {}, "classes_ is"),
+    (_Lenient(distance_threshold=2.0, random_state=0), {"n_pseudo": 0}, "no error was raised"),
+])
+def test_check_learner_catches_broken_learners(broken, invalid, message) -> None:
+    with pytest.raises(ContractError, match=f"breaks the learner contract: .*({message})"):
+        check_learner(broken, invalid_params=invalid, sklearn=False)
+
+
+def test_check_learner_names_unexpected_sklearn_failures(monkeypatch) -> None:
+    from fiasco_sim import checkers
+
+    monkeypatch.setattr(checkers, "SKLEARN_DEPARTURES", {})  # no declared departures
+    with pytest.raises(ContractError, match=r"scikit-learn API\) contract: .*check_estimator_sparse_array"):
+        check_learner(NearestClassMeanClassifier())
+
+
+# ------------------------------------------------------------------------------ instance sources
+
+def _feature_source(seed: int = 0, reuse: bool = True) -> FeatureInstances:
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(40, 5)).astype(np.float32)
+    y = np.repeat([2, 5, 9, 11], 10)
+    return FeatureInstances(X, y, X[::2] + 1, y[::2], [2, 5, 9, 11], np.random.default_rng(seed), reuse=reuse)
+
+
+@pytest.mark.parametrize("reuse", [True, False])
+def test_feature_instances_keep_the_contract(reuse: bool) -> None:
+    check_instance_source(_feature_source(reuse=reuse), twin=_feature_source(reuse=reuse))
+
+
+class _Float64Source(FeatureInstances):
+    def examples(self, env: object, container: int, class_id: int, n: int) -> np.ndarray:
+        return super().examples(env, container, class_id, n).astype(np.float64)
+
+
+class _MiscountingSource(FeatureInstances):
+    def remaining(self, class_id: int) -> int | None:
+        return 10
+
+
+def test_check_instance_source_catches_broken_sources() -> None:
+    with pytest.raises(ContractError, match="instance source contract: examples"):
+        check_instance_source(_Float64Source(*_args()))
+    with pytest.raises(ContractError, match="remaining went from 10 to 10"):
+        check_instance_source(_MiscountingSource(*_args(), reuse=False))
+    with pytest.raises(ContractError, match="not deterministic"):
+        check_instance_source(_feature_source(seed=0), twin=_feature_source(seed=1))
+    with pytest.raises(ContractError, match="missing .*remaining"):
+        check_instance_source(object())  # type: ignore[arg-type]
+
+
+def _args() -> tuple:
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(20, 3)).astype(np.float32)
+    y = np.repeat([0, 1], 10)
+    return X, y, X, y, [0, 1], np.random.default_rng(0)
+
+
+@pytest.mark.slow
+def test_camera_instances_keep_the_contract() -> None:
+    """The camera source on a small procedural lab (random backbone weights: the contract is
+    about shapes, labels and seeds, not about the features' quality)."""
+    from fiasco_sim.experiment.camera import CameraInstances, scene_key
+    from fiasco_sim.experiment.environment import SimEnvironment
+    from fiasco_sim.experiment.runner import resolve
+    from fiasco_sim.perception.backbones import load_backbone
+    from fiasco_sim.seeding import derive_rng
+    from fiasco_sim.sim import RobotSim
+    from fiasco_sim.world.catalog import resolve_catalog
+    from fiasco_sim.world.scene import build_scene
+
+    run = resolve("lab_procedural", ["world.n_classes=3", "world.n_tables=3", "sim.timestep=0.02",
+                                     "sim.control_period=0.1", "protocol.test_per_class=2"])
+    scene = build_scene(run.task.world, catalog=resolve_catalog(run.task.world))
+    backbone = load_backbone("mobilenet_v2", allow_random=True)
+    sources = []
+    sims = []
+    try:
+        for _ in range(2):
+            sim = RobotSim(scene, run.task.sim, seed=0)
+            sims.append(sim)
+            env = SimEnvironment(sim, scene=scene)
+            sources.append((CameraInstances(scene, env, backbone, derive_rng(0, "contract"),
+                                            scene_key("contract-test", scene, run.task.sim), 2), env))
+        (source, env), (twin, _) = sources
+        c = int(source.classes[0])
+        container = int(np.flatnonzero(env.container_classes() == c)[0])
+        check_instance_source(source, env=env, container=container)
+        assert source.remaining(c) is None
+    finally:
+        for sim in sims:
+            sim.close()
+
+
+# ---------------------------------------------------------------------------------- detectors
+
+@pytest.mark.parametrize("name", ["oracle", "grid"])
+def test_detectors_keep_the_contract(name: str) -> None:
+    from fiasco_sim.perception.detection import make_detector
+
+    check_detector(make_detector(name))
+
+
+def test_every_detector_name_is_checked() -> None:
+    from fiasco_sim.perception.detection import DETECTOR_NAMES
+
+    # onnx needs a user's model file (make_detector("onnx") without one is a clear error)
+    assert set(DETECTOR_NAMES) == {"oracle", "grid", "onnx"}
+
+
+class _OutOfFrame:
+    name = "out_of_frame"
+
+    def detect(self, rgb: np.ndarray, seg: np.ndarray | None = None) -> list:
+        from fiasco_sim.perception.detection import Detection, check_rgb
+
+        check_rgb(rgb)
+        return [Detection((0.0, 0.0, rgb.shape[1] + 5.0, 10.0), 0.9)]
+
+
+class _Overconfident(_OutOfFrame):
+    name = "overconfident"
+
+    def detect(self, rgb: np.ndarray, seg: np.ndarray | None = None) -> list:
+        from fiasco_sim.perception.detection import Detection, check_rgb
+
+        check_rgb(rgb)
+        return [Detection((1.0, 1.0, 5.0, 5.0), 1.5)]
+
+
+class _Careless(_OutOfFrame):
+    """Accepts any frame (no check_rgb)."""
+
+    name = "careless"
+
+    def detect(self, rgb: np.ndarray, seg: np.ndarray | None = None) -> list:
+        return []
+
+
+class _Jittery(_OutOfFrame):
+    name = "jittery"
+
+    def detect(self, rgb: np.ndarray, seg: np.ndarray | None = None) -> list:
+        from fiasco_sim.perception.detection import Detection, check_rgb
+
+        check_rgb(rgb)
+        return [Detection((1.0, 1.0, 5.0, 5.0), float(np.random.default_rng().uniform()))]
+
+
+@pytest.mark.parametrize("broken, message", [
+    (_OutOfFrame(), "inside the 160x120 frame"),
+    (_Overconfident(), r"score 1.5 is not in \[0, 1\]"),
+    (_Careless(), "no error was raised"),
+    (_Jittery(), "not deterministic"),
+])
+def test_check_detector_catches_broken_detectors(broken, message: str) -> None:
+    with pytest.raises(ContractError, match=f"breaks the detector contract: .*{message}"):
+        check_detector(broken)
+
+
+# --------------------------------------------------------------------------------- navigators
+
+NAV = dict(planner_time=0.05, use_prior_map=False)
+
+
+@pytest.mark.parametrize("mode", ["potential_field", "astar", "ompl", "hybrid"])
+def test_navigators_keep_the_contract(mode: str) -> None:
+    from fiasco_sim.navigation.navigator import make_navigator
+
+    cfg = NavigationConfig(mode=mode, **NAV)  # type: ignore[arg-type]
+    check_navigator(make_navigator(cfg, np.random.default_rng(5)), max_linear_speed=cfg.max_linear_speed,
+                    max_angular_speed=cfg.max_angular_speed, twin=make_navigator(cfg, np.random.default_rng(5)))
+
+
+def test_every_navigation_mode_is_checked() -> None:
+    import fiasco_sim.navigation.modes  # noqa: F401  (registers the modes)
+    from fiasco_sim.navigation.navigator import MODES
+
+    assert set(MODES) == {"potential_field", "astar", "ompl", "hybrid"}
+
+
+def test_check_navigator_catches_broken_navigators() -> None:
+    from fiasco_sim.navigation.navigator import make_navigator
+
+    cfg = NavigationConfig(**NAV)  # type: ignore[arg-type]
+    nav = make_navigator(cfg, np.random.default_rng(5))
+    with pytest.raises(ContractError, match="exceeds the speed limits"):
+        check_navigator(nav, max_linear_speed=cfg.max_linear_speed / 10, max_angular_speed=cfg.max_angular_speed)
+    nav, twin = make_navigator(cfg, np.random.default_rng(5)), make_navigator(cfg, np.random.default_rng(6))
+    twin.set_ordering = lambda ordering, table=None: {int(c): 1.0 for c in ordering}  # type: ignore[method-assign]
+    with pytest.raises(ContractError, match="forces differ|not deterministic"):
+        check_navigator(nav, max_linear_speed=cfg.max_linear_speed, max_angular_speed=cfg.max_angular_speed,
+                        twin=twin)
