@@ -8,9 +8,11 @@ Defaults follow the paper's protocols (docs/design.md): 30 intervals of 120 s of
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, ClassVar, Literal
 
+from fiasco_sim.constraints import Interval, Options, Pair, check_constraints, check_values
 from fiasco_sim.errors import ConfigError
 
 PROTOCOLS = ("interval", "request")
@@ -22,6 +24,21 @@ DEEP_LEARNERS = ("cec", "fact")
 
 def _key(prefix: str, name: str) -> str:
     return f"{prefix}.{name}" if prefix else name
+
+
+_POSITIVE = Interval(float, 0, None, closed="neither")
+_AT_LEAST_0 = Interval(int, 0, None, closed="left")
+_AT_LEAST_1 = Interval(int, 1, None, closed="left")
+
+#: Ranges of the SLDA / CEC / FACT hyper-parameters (shared with ``fscil``'s settings).
+LEARNER_PARAMS: dict[str, list[Any]] = {
+    "shrinkage": [Interval(float, 0, 1, closed="right")],
+    "lr": [Interval(float, 0, None, closed="neither", text="a finite number > 0")],
+    "hidden_dim": [Interval(int, 1, None, closed="left", text="an integer >= 1")],
+    "epochs": [Interval(int, 1, None, closed="left", text="an integer >= 1")],
+    "episodes": [Interval(int, 0, None, closed="left", text="an integer >= 0")],
+    "n_virtual": [Interval(int, 1, None, closed="left", text="an integer >= 1")],
+}
 
 
 @dataclass(frozen=True)
@@ -87,15 +104,25 @@ class ProtocolConfig:
     spare_containers: Literal["duplicate", "empty"] = "duplicate"
     stock: Literal["per_interval", "per_seed"] = "per_interval"
 
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "seed": [_AT_LEAST_0],
+        "interval_s": [_POSITIVE],
+        "request_timeout_s": [_POSITIVE],
+        **{name: [_AT_LEAST_1] for name in ("n_intervals", "n_requests", "request_examples", "eval_every",
+                                           "procedural_train_per_class", "procedural_test_per_class")},
+        "container_examples": [Pair(0)],
+        "initial_classes": [_AT_LEAST_0],
+        "initial_examples": [Pair(1)],
+        "test_per_class": [_AT_LEAST_1, None],
+        "procedural_image_size": [Interval(int, 16, 512)],
+        "initial_total": [_AT_LEAST_0, None],
+        "initial_weights": [Pair(1)],
+        "initial_bonus": [_AT_LEAST_0],
+    }
+
     def validate(self, prefix: str = "protocol") -> None:
-        """Check value ranges; the error names the dotted key."""
-        wl, wh = self.initial_weights
-        if not 1 <= wl <= wh:
-            raise ConfigError(f"{_key(prefix, 'initial_weights')}: expected [lo, hi] with 1 <= lo <= hi, got [{wl}, {wh}]")
-        if self.initial_total is not None and self.initial_total < 0:
-            raise ConfigError(f"{_key(prefix, 'initial_total')}: must be >= 0, got {self.initial_total}")
-        if self.initial_bonus < 0:
-            raise ConfigError(f"{_key(prefix, 'initial_bonus')}: must be >= 0, got {self.initial_bonus}")
+        """Check the constraint table, then the rules between keys; the error names the dotted key."""
+        check_constraints(self, prefix)
         if self.source == "camera":
             for name, value, default in (("split", self.split, "official"),
                                          ("reuse_photos", self.reuse_photos, True)):
@@ -103,38 +130,6 @@ class ProtocolConfig:
                     raise ConfigError(
                         f"{_key(prefix, name)}: {value!r} needs protocol.source = \"dataset\" (camera examples are rendered views)"
                     )
-        positive = {
-            "interval_s": self.interval_s, "request_timeout_s": self.request_timeout_s,
-        }
-        for name, value in positive.items():
-            if not value > 0:
-                raise ConfigError(f"{_key(prefix, name)}: must be > 0, got {value!r}")
-        at_least_one = {
-            "n_intervals": self.n_intervals, "n_requests": self.n_requests,
-            "request_examples": self.request_examples, "eval_every": self.eval_every,
-            "procedural_train_per_class": self.procedural_train_per_class,
-            "procedural_test_per_class": self.procedural_test_per_class,
-        }
-        for name, value in at_least_one.items():
-            if value < 1:
-                raise ConfigError(f"{_key(prefix, name)}: must be >= 1, got {value!r}")
-        if not 16 <= self.procedural_image_size <= 512:
-            raise ConfigError(
-                f"{_key(prefix, 'procedural_image_size')}: must be in 16..512, got {self.procedural_image_size}"
-            )
-        if self.seed < 0:
-            raise ConfigError(f"{_key(prefix, 'seed')}: must be >= 0, got {self.seed}")
-        if self.initial_classes < 0:
-            raise ConfigError(f"{_key(prefix, 'initial_classes')}: must be >= 0, got {self.initial_classes}")
-        for name in ("container_examples", "initial_examples"):
-            lo, hi = getattr(self, name)
-            minimum = 1 if name == "initial_examples" else 0
-            if lo < minimum or hi < lo:
-                raise ConfigError(
-                    f"{_key(prefix, name)}: expected [lo, hi] with {minimum} <= lo <= hi, got [{lo}, {hi}]"
-                )
-        if self.test_per_class is not None and self.test_per_class < 1:
-            raise ConfigError(f"{_key(prefix, 'test_per_class')}: must be >= 1, got {self.test_per_class}")
 
 
 @dataclass(frozen=True)
@@ -174,46 +169,32 @@ class LearnerConfig:
     pseudo_exemplars: Literal["weighted", "published"] = "weighted"
     variance_update: Literal["welford", "published"] = "welford"
 
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        **LEARNER_PARAMS,
+        "D": [_POSITIVE, None],
+        "n_pseudo": [_AT_LEAST_1],
+        "acs": [Options(lambda: known_strategies(), "ACS strategy")],
+        "backbone": [Options(lambda: _backbone_names(), "backbone"), None],
+    }
+
     def validate(self, prefix: str = "learner") -> None:
-        """Check value ranges and names; the error names the dotted key."""
-        check_learner_params(self, prefix)
-        if self.D is not None and not self.D > 0:
-            raise ConfigError(f"{_key(prefix, 'D')}: must be > 0, got {self.D!r}")
-        if self.n_pseudo < 1:
-            raise ConfigError(f"{_key(prefix, 'n_pseudo')}: must be >= 1, got {self.n_pseudo}")
-        names = known_strategies()
-        if names is not None and self.acs not in names:
-            raise ConfigError(
-                f"{_key(prefix, 'acs')}: unknown ACS strategy {self.acs!r}; choose one of: {', '.join(names)}"
-            )
+        """Check the constraint table, then the learner / strategy pairing; the error names the dotted key."""
+        check_constraints(self, prefix)
         if not compatible(self.learner, self.acs):
             raise ConfigError(
                 f"{_key(prefix, 'acs')}: {self.acs!r} needs the batch learner (learner = \"svm\")"
             )
-        if self.backbone is not None:
-            from fiasco_sim.perception.backbones import BACKBONE_NAMES
-
-            if self.backbone not in BACKBONE_NAMES:
-                raise ConfigError(
-                    f"{_key(prefix, 'backbone')}: unknown backbone {self.backbone!r}; "
-                    f"choose one of: {', '.join(BACKBONE_NAMES)}"
-                )
 
 
 def check_learner_params(values: object, prefix: str = "learner") -> None:
     """Ranges of the SLDA / CEC / FACT hyper-parameters of ``values`` (attributes as in LearnerConfig)."""
-    import math
+    check_values(values, LEARNER_PARAMS, prefix)
 
-    shrinkage = values.shrinkage  # type: ignore[attr-defined]
-    if not (isinstance(shrinkage, (int, float)) and math.isfinite(shrinkage) and 0 < shrinkage <= 1):
-        raise ConfigError(f"{_key(prefix, 'shrinkage')}: must be in (0, 1], got {shrinkage!r}")
-    lr = values.lr  # type: ignore[attr-defined]
-    if not (isinstance(lr, (int, float)) and math.isfinite(lr) and lr > 0):
-        raise ConfigError(f"{_key(prefix, 'lr')}: must be a finite number > 0, got {lr!r}")
-    for name, minimum in (("hidden_dim", 1), ("epochs", 1), ("episodes", 0), ("n_virtual", 1)):
-        value = getattr(values, name)
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise ConfigError(f"{_key(prefix, name)}: must be an integer >= {minimum}, got {value!r}")
+
+def _backbone_names() -> Sequence[str]:
+    from fiasco_sim.perception.backbones import BACKBONE_NAMES
+
+    return BACKBONE_NAMES
 
 
 #: Strategies that need the stored data of the batch learner (SVM only). The cluster-statistic
@@ -228,16 +209,8 @@ def compatible(learner: str, acs: str) -> bool:
     return True
 
 
-def known_strategies() -> tuple[str, ...] | None:
-    """Names of the ACS strategies of :mod:`fiasco_sim.learning` (``None`` if it has none yet)."""
-    try:
-        from fiasco_sim.learning import acs  # type: ignore[attr-defined]
-    except ImportError:
-        try:
-            from fiasco_sim import learning as acs  # type: ignore[no-redef]
-        except ImportError:
-            return None
-    names = getattr(acs, "STRATEGIES", None)
-    if names is None:
-        return None
-    return tuple(names)
+def known_strategies() -> tuple[str, ...]:
+    """Names of the ACS strategies of :mod:`fiasco_sim.learning.acs`."""
+    from fiasco_sim.learning.acs import STRATEGIES
+
+    return tuple(STRATEGIES)

@@ -6,11 +6,22 @@ only thing a navigation ablation changes (``--set navigation.mode=astar``).
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, ClassVar, Literal
 
+from fiasco_sim.constraints import Interval, Options, check_constraints
 from fiasco_sim.errors import ConfigError
+
+_POSITIVE = Interval(float, 0, None, closed="neither", text="a positive number")
+_NON_NEGATIVE = Interval(float, 0, None, closed="left", text="a non-negative number")
+
+
+def _force_tables() -> Sequence[str]:
+    from fiasco_sim.navigation.potential_field import FORCE_TABLES
+
+    return tuple(FORCE_TABLES)
+
 
 NavigationMode = Literal["potential_field", "astar", "ompl", "hybrid"]
 PlannerName = Literal["rrtconnect", "rrtstar", "prmstar"]
@@ -74,33 +85,25 @@ class NavigationConfig:
     stuck_window: float = 4.0
     stuck_distance: float = 0.1
 
-    def validate(self, prefix: str = "") -> None:
-        """Check value ranges; errors name the dotted key."""
-        from fiasco_sim.navigation.potential_field import FORCE_TABLES
-
-        p = f"{prefix}." if prefix else ""
-        if self.force_table not in FORCE_TABLES:
-            raise ConfigError(
-                f"{p}force_table: unknown table {self.force_table!r} (known: {', '.join(FORCE_TABLES)})"
-            )
-        positive = (
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "force_table": [Options(_force_tables, "force table")],
+        **{name: [_POSITIVE] for name in (
             "d_far", "d_close", "repulsion_range", "escape_radius", "escape_time", "escape_out_time",
-            "cell_size", "scan_max_range", "planner_time", "max_linear_speed", "max_angular_speed",
+            "scan_max_range", "planner_time", "max_linear_speed", "max_angular_speed",
             "lookahead", "arrival_tolerance", "scan_turn_speed", "stuck_window", "stuck_distance",
             "explore_cell", "explore_radius", "field_cell",
-        )
-        for name in positive:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"{p}{name}: must be a positive number, got {value!r}")
-        for name in ("repulsion_gain", "robot_radius", "planning_margin", "safety_distance", "escape_out_distance", "escape_retreat",
-                     "explore_distance_cost"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ConfigError(f"{p}{name}: must be a non-negative number, got {value!r}")
+        )},
+        "cell_size": [Interval(float, 0, 1.0, closed="right", text="a positive number of at most 1 m")],
+        **{name: [_NON_NEGATIVE] for name in (
+            "repulsion_gain", "robot_radius", "planning_margin", "safety_distance", "escape_out_distance",
+            "escape_retreat", "explore_distance_cost",
+        )},
+        "escape_exclusion_deg": [Interval(float, 0, 180, closed="left")],
+    }
+
+    def validate(self, prefix: str = "") -> None:
+        """Check the constraint table, then the rules between keys; errors name the dotted key."""
+        check_constraints(self, prefix)
+        p = f"{prefix}." if prefix else ""
         if self.d_close >= self.d_far:
             raise ConfigError(f"{p}d_close: must be smaller than d_far ({self.d_far}), got {self.d_close}")
-        if not 0 <= self.escape_exclusion_deg < 180:
-            raise ConfigError(f"{p}escape_exclusion_deg: must be in [0, 180), got {self.escape_exclusion_deg}")
-        if self.cell_size > 1.0:
-            raise ConfigError(f"{p}cell_size: must be at most 1 m, got {self.cell_size}")

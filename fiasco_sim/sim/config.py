@@ -5,10 +5,15 @@ Importing this module does not import MuJoCo, so task files validate quickly.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
+from fiasco_sim.constraints import Interval, check_constraints
 from fiasco_sim.errors import ConfigError
+
+_POSITIVE = Interval(float, 0, None, closed="neither", text="a positive number")
+_NON_NEGATIVE = Interval(float, 0, None, closed="left")
+_PIXELS = Interval(int, 8, 4096, text="between 8 and 4096 pixels")
 
 
 @dataclass(frozen=True)
@@ -65,43 +70,28 @@ class SimConfig:
     """Compile the scene with static bodies fused into the world (same geometry and geom
     names, several times faster physics; body names of static items are gone)."""
 
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "timestep": [Interval(float, 0, 0.05, closed="right",
+                              text="a positive number of at most 0.05 s (coarser steps break contacts)")],
+        **{name: [_POSITIVE] for name in ("control_period", "max_linear_speed", "max_angular_speed",
+                                          "range_max", "znear")},
+        **{name: [_NON_NEGATIVE] for name in ("odometry_translation_noise", "odometry_heading_noise",
+                                              "odometry_rotation_noise", "range_noise")},
+        "head_fovy": [Interval(float, 1.0, 170.0, text="between 1 and 170 degrees")],
+        **{name: [_PIXELS] for name in ("camera_width", "camera_height", "top_size", "video_width",
+                                        "video_height")},
+        "video_fps": [Interval(int, 1, 120, text="between 1 and 120")],
+        "video_offsamples": [Interval(int, 0, 16, text="between 0 and 16")],
+    }
+
     def validate(self, prefix: str = "sim") -> None:
-        """Check value ranges; raise :class:`ConfigError` naming the key."""
-        def key(name: str) -> str:
-            return f"{prefix}.{name}" if prefix else name
-
-        def positive(name: str) -> None:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"{key(name)}: must be a positive number, got {value!r}")
-
-        def non_negative(name: str) -> None:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ConfigError(f"{key(name)}: must be >= 0, got {value!r}")
-
-        for name in ("timestep", "control_period", "max_linear_speed", "max_angular_speed",
-                     "range_max", "znear"):
-            positive(name)
-        for name in ("odometry_translation_noise", "odometry_heading_noise",
-                     "odometry_rotation_noise", "range_noise"):
-            non_negative(name)
-        if self.timestep > 0.05:
-            raise ConfigError(f"{key('timestep')}: {self.timestep} s is too coarse for contacts (at most 0.05)")
+        """Check the constraint table, then the rules between keys; raise :class:`ConfigError` naming the key."""
+        check_constraints(self, prefix)
         if self.control_period < self.timestep:
+            key = f"{prefix}.control_period" if prefix else "control_period"
             raise ConfigError(
-                f"{key('control_period')}: must be at least one physics step ({self.timestep} s), got {self.control_period}"
+                f"{key}: must be at least one physics step ({self.timestep} s), got {self.control_period}"
             )
-        if not 1.0 <= self.head_fovy <= 170.0:
-            raise ConfigError(f"{key('head_fovy')}: must be between 1 and 170 degrees, got {self.head_fovy}")
-        for name in ("camera_width", "camera_height", "top_size", "video_width", "video_height"):
-            value = getattr(self, name)
-            if not 8 <= value <= 4096:
-                raise ConfigError(f"{key(name)}: must be between 8 and 4096 pixels, got {value}")
-        if not 1 <= self.video_fps <= 120:
-            raise ConfigError(f"{key('video_fps')}: must be between 1 and 120, got {self.video_fps}")
-        if not 0 <= self.video_offsamples <= 16:
-            raise ConfigError(f"{key('video_offsamples')}: must be between 0 and 16, got {self.video_offsamples}")
 
     @property
     def steps_per_control(self) -> int:

@@ -5,10 +5,10 @@ Importing this module does not import MuJoCo, so task files validate quickly.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, ClassVar, Literal
 
+from fiasco_sim.constraints import Finite, Interval, Pair, check_constraints
 from fiasco_sim.errors import ConfigError
 
 N_BUILDINGS = 4
@@ -63,37 +63,30 @@ class WorldConfig:
     robot: bool = True
     """Include the robot (``models/robot/robot.xml``) in the scene."""
 
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "n_classes": [Interval(int, 2, None, closed="left"), None],
+        "procedural_seed": [Interval(int, 0, None, closed="left")],
+        "seed": [Interval(int, 0, None, closed="left")],
+        "items_per_container": [Pair(1, MAX_ITEMS_PER_CONTAINER)],
+        "test_fraction": [Interval(float, 0.0, 1.0, closed="left")],
+        "textures_per_class": [Interval(int, 1, 16)],
+        "texture_size": [Interval(int, 16, 512, unit="pixels")],
+        "size_jitter": [Interval(float, 0.0, 0.3)],
+        "start": [Finite(), None],
+        "n_tables": [Interval(int, 1, MAX_LAB_TABLES)],
+    }
+
     def validate(self, prefix: str = "world") -> None:
-        """Check value ranges and combinations; raise :class:`ConfigError` naming the key."""
+        """Check the constraint table, then the rules between keys; raise :class:`ConfigError` naming the key."""
         def key(name: str) -> str:
             return f"{prefix}.{name}" if prefix else name
 
-        if self.n_classes is not None and self.n_classes < 2:
-            raise ConfigError(f"{key('n_classes')}: need at least 2 classes, got {self.n_classes}")
+        check_constraints(self, prefix)
         if len(set(self.classes)) != len(self.classes):
             dup = next(c for c in self.classes if self.classes.count(c) > 1)
             raise ConfigError(f"{key('classes')}: class {dup!r} listed twice")
         if self.classes and len(self.classes) < 2:
             raise ConfigError(f"{key('classes')}: need at least 2 classes, got {len(self.classes)}")
-        if self.procedural_seed < 0:
-            raise ConfigError(f"{key('procedural_seed')}: must be >= 0, got {self.procedural_seed}")
-        if self.seed < 0:
-            raise ConfigError(f"{key('seed')}: must be >= 0, got {self.seed}")
-        lo, hi = self.items_per_container
-        if not 1 <= lo <= hi <= MAX_ITEMS_PER_CONTAINER:
-            raise ConfigError(
-                f"{key('items_per_container')}: need 1 <= min <= max <= {MAX_ITEMS_PER_CONTAINER}, got [{lo}, {hi}]"
-            )
-        if not (math.isfinite(self.test_fraction) and 0.0 <= self.test_fraction < 1.0):
-            raise ConfigError(f"{key('test_fraction')}: must be in [0, 1), got {self.test_fraction}")
-        if not 1 <= self.textures_per_class <= 16:
-            raise ConfigError(f"{key('textures_per_class')}: must be in 1..16, got {self.textures_per_class}")
-        if not 16 <= self.texture_size <= 512:
-            raise ConfigError(f"{key('texture_size')}: must be in 16..512 pixels, got {self.texture_size}")
-        if not (math.isfinite(self.size_jitter) and 0.0 <= self.size_jitter <= 0.3):
-            raise ConfigError(f"{key('size_jitter')}: must be in [0, 0.3], got {self.size_jitter}")
-        if self.start is not None and not all(math.isfinite(v) for v in self.start):
-            raise ConfigError(f"{key('start')}: must be finite numbers, got {self.start}")
         if self.layout == "store":
             most = N_BUILDINGS * MAX_CONTAINERS_PER_BUILDING
             if not N_BUILDINGS <= self.n_containers <= most:
@@ -105,7 +98,5 @@ class WorldConfig:
                     f"{key(which)}: {n} classes but only {self.n_containers} containers "
                     f"({key('n_containers')}); every class needs a container"
                 )
-        if not 1 <= self.n_tables <= MAX_LAB_TABLES:
-            raise ConfigError(f"{key('n_tables')}: must be in 1..{MAX_LAB_TABLES}, got {self.n_tables}")
         if self.texture_source == "procedural" and self.grocery_root is not None:
             raise ConfigError(f"{key('grocery_root')}: only used with texture_source = \"grocery\"")
