@@ -19,6 +19,7 @@ tests run every checker over every registered implementation (``tests/test_contr
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from collections.abc import Callable, Mapping
@@ -161,7 +162,7 @@ def check_learner(learner: Learner, *, invalid_params: Mapping[str, Any] | None 
     for name, value in (invalid_params or {}).items():
         bad: Any = clone(learner).set_params(**{name: value})
         _expect_error(learner, contract, f"partial_fit with {name}={value!r}",
-                      lambda bad=bad: bad.partial_fit(X[first], y[first]), mentions=name)
+                      functools.partial(bad.partial_fit, X[first], y[first]), mentions=name)
     if sklearn:
         _sklearn_checks(learner, {**SKLEARN_DEPARTURES, **(expected_failed_checks or {})})
 

@@ -138,7 +138,7 @@ def write_json(path: str | os.PathLike[str], obj: Any) -> None:
 def write_npz(path: str | os.PathLike[str], **arrays: np.ndarray) -> None:
     """Write arrays to an ``.npz`` file, atomically."""
     with atomic_open(path, "wb") as fh:
-        np.savez(fh, **arrays)
+        np.savez(fh, **arrays)  # type: ignore[arg-type]  # (numpy's stub types **kwds as its allow_pickle flag)
 
 
 def _json_default(o: Any) -> Any:

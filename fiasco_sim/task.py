@@ -99,7 +99,7 @@ def task_from_mapping(data: dict[str, Any], name: str = "task", path: Path | Non
     for key in TOP_LEVEL_KEYS:
         if key in data and not isinstance(data[key], str):
             raise ConfigError(f"{key}: expected a string, got {data[key]!r}")
-    sections = {}
+    sections: dict[str, Any] = {}
     for sec, cls in SECTIONS.items():
         raw = data.get(sec, {})
         if not isinstance(raw, dict):

@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from fiasco_sim.errors import FiascoError
+
+if TYPE_CHECKING:
+    from fiasco_sim.perception.detector_training import DetectorDataset
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -126,7 +131,7 @@ def run_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _calibrate_on_validation(det: Any, val: Sequence[Any], val_specs: Sequence[Any], threads: int) -> dict[str, Any]:
+def _calibrate_on_validation(det: Any, val: DetectorDataset, val_specs: Sequence[Any], threads: int) -> dict[str, Any]:
     """Turn on box voting, pick the score threshold on the validation frames and measure
     there; returns the weights-file metadata that records it (shared by train and calibrate)."""
     from fiasco_sim.perception.detector_training import choose_score_threshold, detector_metrics
@@ -192,9 +197,9 @@ def run_eval(args: argparse.Namespace) -> int:
     if det is None:
         from fiasco_sim.perception.detection import FrameTruth, evaluate_detections
 
-        m = evaluate_detections([(b, [1.0] * len(b)) for b in data.boxes],
+        m = evaluate_detections([(b, np.ones(len(b))) for b in data.boxes],
                                 [FrameTruth(b, g) for b, g in zip(data.boxes, data.ignore, strict=True)])
-        results = {"all": {**m.as_dict(), "frames": len(data)}}
+        results: dict[str, Any] = {"all": {**m.as_dict(), "frames": len(data)}}
     else:
         with torch_threads(threads):
             results = detector_metrics(det, data)

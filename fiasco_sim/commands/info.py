@@ -40,7 +40,7 @@ def collect_info() -> dict[str, Any]:
     try:
         usable = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
-        usable = os.cpu_count()
+        usable = os.cpu_count() or 1
     return {
         "versions": versions,
         "gl": gl,

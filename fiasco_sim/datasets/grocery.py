@@ -67,8 +67,8 @@ def read_class_table(root: Path) -> tuple[list[str], list[int], list[str], list[
     class_names = [table[i][0] for i in range(n)]
     coarse_of = [table[i][1] for i in range(n)]
     coarse_names = [coarse[i] for i in range(nc)]
-    iconic = [root / "dataset" / table[i][3].lstrip("/") for i in range(n)]
-    return class_names, coarse_of, coarse_names, iconic
+    iconic_paths = [root / "dataset" / table[i][3].lstrip("/") for i in range(n)]
+    return class_names, coarse_of, coarse_names, iconic_paths
 
 
 def load_grocery(root: str | os.PathLike[str] | None = None, split: str = "train",
@@ -79,6 +79,7 @@ def load_grocery(root: str | os.PathLike[str] | None = None, split: str = "train
     if split not in GROCERY_SPLITS:
         raise FiascoError(f"unknown Grocery Store split {split!r}; known: {', '.join(GROCERY_SPLITS)}")
     base = grocery_root(root)
+    assert base is not None  # required=True raises when there is none
     list_file = base / "dataset" / f"{split}.txt"
     if not list_file.is_file():
         raise MissingResourceError(f"Grocery Store list file not found: {list_file}")

@@ -325,7 +325,7 @@ def _contrasting(preferred: np.ndarray, ground: np.ndarray) -> np.ndarray:
     """``preferred`` if it stands out on ``ground``, else near-black or near-white."""
     if abs(_luma(preferred) - _luma(ground)) > 0.3:
         return np.asarray(preferred, np.float32)
-    return np.float32([0.07, 0.07, 0.09]) if _luma(ground) > 0.5 else np.float32([0.97, 0.97, 0.95])
+    return np.array([0.07, 0.07, 0.09], np.float32) if _luma(ground) > 0.5 else np.array([0.97, 0.97, 0.95], np.float32)
 
 
 def _label_face(look: _Look, rng: np.random.Generator, h: int, w: int, base: np.ndarray, second: np.ndarray) -> np.ndarray:
@@ -480,7 +480,7 @@ class ProceduralGrocery:
         look = self._look(fine_id)
         return derive_rng(self.seed, "procedural", _VERSION, stream, look.kind.name, look.variety, instance)
 
-    def palette(self, fine_id: int) -> dict[str, tuple[float, float, float]]:
+    def palette(self, fine_id: int) -> dict[str, tuple[float, ...]]:
         """Class colours (RGB in [0, 1]) for untextured item parts: ``base``, ``second``, ``accent``, ``cap``."""
         look = self._look(self._check_fine(fine_id))
         return {
@@ -580,7 +580,7 @@ class ProceduralGrocery:
 
         bg = _background(rng, s)
         shadow = cv2.GaussianBlur(alpha[..., 0], (0, 0), sigmaX=max(1.0, s * 0.03))
-        sh_m = np.float32([[1, 0, s * rng.uniform(0.01, 0.05)], [0, 1, s * rng.uniform(0.02, 0.06)]])
+        sh_m = np.array([[1, 0, s * rng.uniform(0.01, 0.05)], [0, 1, s * rng.uniform(0.02, 0.06)]], np.float32)
         shadow = cv2.warpAffine(shadow, sh_m, (s, s))
         bg = bg * (1.0 - 0.4 * shadow[..., None])
         out = bg * (1.0 - alpha) + warped[..., :3] * alpha
@@ -616,7 +616,7 @@ class ProceduralGrocery:
             for yc in (ry, ph - 1 - ry):
                 cv2.ellipse(mask, (int(pw / 2 * sc), int(yc * sc)), (int((pw / 2 - 0.5) * sc), int(ry * sc)), 0, 0, 360,
                             1.0, -1, **aa)
-            rim = np.float32([0.75, 0.75, 0.78])
+            rim = np.array([0.75, 0.75, 0.78], np.float32)
             obj[: int(2 * ry)] = obj[: int(2 * ry)] * 0.3 + rim * 0.7
             obj[ph - int(1.2 * ry):] = obj[ph - int(1.2 * ry):] * 0.5 + rim * 0.5 * 0.8
         elif shape == "bottle":

@@ -132,9 +132,9 @@ def _datasets(settings: FSCILSettings) -> tuple[Any, Any, str]:
                              f"{n_train} train / {settings.n_test_per_class} test images per class")
     from fiasco_sim.datasets import load_dataset
 
-    train = load_dataset("grocery", "train", root=settings.grocery_root)
-    test = load_dataset("grocery", "test", root=settings.grocery_root)
-    return train, test, f"Grocery Store, official train ({len(train)}) / test ({len(test)}) splits"
+    grocery_train = load_dataset("grocery", "train", root=settings.grocery_root)
+    grocery_test = load_dataset("grocery", "test", root=settings.grocery_root)
+    return grocery_train, grocery_test, f"Grocery Store, official train ({len(grocery_train)}) / test ({len(grocery_test)}) splits"
 
 
 def load_features(settings: FSCILSettings, backbone: Any = None, *, progress: bool = True) -> FeatureSplits:

@@ -14,10 +14,14 @@ The ``camera`` source feeds crops of the robot's own views through the same inte
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+
+if TYPE_CHECKING:
+    from fiasco_sim.contracts import InstanceSource
 
 
 class FeatureInstances:
@@ -114,7 +118,7 @@ class FeatureInstances:
         return X[int(self._rng.integers(X.shape[0]))][None, :]
 
 
-def initial_set(instances: FeatureInstances, rng: np.random.Generator, n_classes: int,
+def initial_set(instances: InstanceSource, rng: np.random.Generator, n_classes: int,
                 per_class: tuple[int, int]) -> list[tuple[int, int]]:
     """The small, uneven initial training set: ``n_classes`` random classes, (lo..hi) examples each."""
     n = min(int(n_classes), instances.classes.size)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.experiment.config import LearnerConfig
@@ -14,15 +14,22 @@ if TYPE_CHECKING:
 
 
 class StreamingParams(Protocol):
-    """The hyper-parameters SLDA, CEC and FACT are built from (LearnerConfig's names)."""
+    """The hyper-parameters SLDA, CEC and FACT are built from (LearnerConfig's names; read only)."""
 
-    learner: str
-    shrinkage: float
-    hidden_dim: int
-    epochs: int
-    lr: float
-    episodes: int
-    n_virtual: int
+    @property
+    def learner(self) -> str: ...
+    @property
+    def shrinkage(self) -> float: ...
+    @property
+    def hidden_dim(self) -> int: ...
+    @property
+    def epochs(self) -> int: ...
+    @property
+    def lr(self) -> float: ...
+    @property
+    def episodes(self) -> int: ...
+    @property
+    def n_virtual(self) -> int: ...
 
 
 def backbone_name(cfg: LearnerConfig) -> str:
@@ -108,7 +115,7 @@ def make_streaming_learner(cfg: StreamingParams, seed: int, D: float | None = No
     import torch  # noqa: F401  (imported here, so that the first update's time does not include it)
 
     rs = int(derive_rng(seed, "learner", cfg.learner).integers(2**31))
-    common = {"hidden_dim": cfg.hidden_dim, "epochs": cfg.epochs, "lr": cfg.lr, "random_state": rs,
+    common: dict[str, Any] = {"hidden_dim": cfg.hidden_dim, "epochs": cfg.epochs, "lr": cfg.lr, "random_state": rs,
               "distance_threshold": D}
     if cfg.learner == "cec":
         return CECClassifier(episodes=cfg.episodes, **common)

@@ -23,6 +23,7 @@ The learner is updated after every request and evaluated at the start and every
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 
@@ -143,7 +144,8 @@ def _search_and_choose(ep: Episode, log: EpisodeLog, ordering: np.ndarray, posit
         env.sim.set_head(pan, tilt, instant=True)
         frame = env.look(need_rgb=ep.instances.needs_rgb)
         shown = []
-        for det in ep.detector.detect(frame.rgb, frame.item_map):
+        # rgb is None only when the source needs no pixels (the oracle, which reads item_map)
+        for det in ep.detector.detect(cast(np.ndarray, frame.rgb), frame.item_map):
             container = env.container_of_item(det.item_id) if det.item_id is not None else None
             if container is None or container in seen or container == last_fetched:
                 continue

@@ -192,6 +192,7 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
         if error is not None:
             result.failed[spec.run_id] = f"{type(error).__name__}: {error}".splitlines()[0]
         else:
+            assert record is not None
             record = {**record, "run_spec": _spec_dict(spec)}
             write_record(record_dir(out, spec), record)
             result.completed.append(spec.run_id)
@@ -215,8 +216,8 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
                 futures = {pool.submit(_execute, runner, spec, str(record_dir(out, spec))): spec for spec in todo}
                 for fut in cf.as_completed(futures):
                     spec = futures[fut]
-                    exc = fut.exception()
-                    finish(spec, None if exc else fut.result(), exc)
+                    failure = fut.exception()
+                    finish(spec, None if failure else fut.result(), failure)
     finally:
         bar.close()
 

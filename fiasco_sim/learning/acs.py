@@ -30,6 +30,7 @@ Use :meth:`StatisticStrategy.rank_statistics` to rank a plain table of numbers.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -169,7 +170,7 @@ def learner_statistics(learner: object, statistic: str) -> dict[object, ClassSta
     )
 
 
-def _class_counts(learner: object) -> np.ndarray:
+def _class_counts(learner: Any) -> np.ndarray:
     if hasattr(learner, "counts_"):
         return np.asarray(learner.counts_)
     if hasattr(learner, "y_"):
@@ -219,7 +220,7 @@ class RedistrictStrategy(Strategy):
         values = np.array([-scores[k] if s else 0.0 for k, s in zip(keys, seen, strict=True)])
         return self._order(keys, seen.astype(np.float64), values)
 
-    def scores(self, learner: object) -> dict[object, float]:
+    def scores(self, learner: Any) -> dict[object, float]:
         """Redistricting score of every class the learner has seen."""
         if not hasattr(learner, "classes_"):
             return {}

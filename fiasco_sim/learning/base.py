@@ -7,6 +7,7 @@ Subclasses implement ``_reset()``, ``_update(X, y_index, old_classes)`` and
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
@@ -14,9 +15,15 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.validation import check_features, check_fitted, check_labels
 
+if TYPE_CHECKING:
+    from fiasco_sim.learning.linear_svm import LinearSVM
+
 
 class IncrementalClassifier(ClassifierMixin, BaseEstimator):
     """Base of the FIASco, batch-SVM and nearest-class-mean learners (scikit-learn API)."""
+
+    classes_: np.ndarray
+    n_features_in_: int
 
     def fit(self, X: object, y: object) -> IncrementalClassifier:
         """Forget everything, then learn from ``(X, y)`` as one increment."""
@@ -74,7 +81,7 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
     def _predict_index(self, X: np.ndarray) -> np.ndarray:
         return np.argmax(self._class_scores(X), axis=1)
 
-    def class_index(self, label: object) -> int:
+    def class_index(self, label: Any) -> int:
         """Index of ``label`` in ``classes_`` (FiascoError if the learner never saw it)."""
         check_fitted(self)
         pos = int(np.searchsorted(self.classes_, label))
@@ -99,10 +106,10 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
 class LinearSVMHead:
     """Scores and predictions from the fitted linear SVM ``svm_`` (FIASco and the batch SVM)."""
 
-    svm_: object
+    svm_: LinearSVM
 
     def _class_scores(self, X: np.ndarray) -> np.ndarray:
-        return self.svm_.decision_function(X)  # type: ignore[attr-defined]
+        return self.svm_.decision_function(X)
 
     def _predict_index(self, X: np.ndarray) -> np.ndarray:
-        return self.svm_.predict(X)  # type: ignore[attr-defined]
+        return self.svm_.predict(X)

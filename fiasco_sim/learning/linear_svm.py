@@ -51,7 +51,7 @@ class LinearSVM:
         self.n_classes_ = int(n_classes if n_classes is not None else y.max() + 1)
         present = np.unique(y)
         if present.size < 2:
-            self._single = int(present[0])
+            self._single: int | None = int(present[0])
             self.coef_ = np.zeros((0, X.shape[1]))
             self.intercept_ = np.zeros(0)
             return self
@@ -107,6 +107,7 @@ class LinearSVM:
             return X @ self.coef_.T + self.intercept_
         dec = self.pair_decisions(X)
         votes, conf = _pair_votes(dec, self.n_classes_)
+        assert conf is not None
         # Same transform as scikit-learn's _ovr_decision_function: confidences squashed into
         # (-1/3, 1/3) so they only break ties between equal vote counts.
         return votes + conf / (3 * (np.abs(conf) + 1))

@@ -29,6 +29,7 @@ from functools import lru_cache
 import numpy as np
 from scipy import ndimage
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 
 SQRT2 = math.sqrt(2.0)
@@ -127,8 +128,8 @@ def astar(blocked: np.ndarray, start: Sequence[int], goal: Sequence[int]) -> Gri
     if grid.ndim != 2 or grid.size == 0:
         raise FiascoError(f"A* needs a non-empty 2-D grid, got shape {grid.shape}")
     nx, ny = grid.shape
-    s = tuple(int(v) for v in start)
-    g = tuple(int(v) for v in goal)
+    s = (int(start[0]), int(start[1]))
+    g = (int(goal[0]), int(goal[1]))
     for x, y in (s, g):
         if not (0 <= x < nx and 0 <= y < ny):
             return None
@@ -198,7 +199,7 @@ def shortcut_path(points: np.ndarray, segment_free: Callable[[np.ndarray, np.nda
     return np.asarray(out)
 
 
-def plan_astar(grid, start: Sequence[float], goal: Sequence[float], shortcut: bool = True) -> np.ndarray | None:
+def plan_astar(grid, start: Vector, goal: Vector, shortcut: bool = True) -> np.ndarray | None:
     """World-coordinate A* path on an :class:`~fiasco_sim.navigation.occupancy.OccupancyGrid`.
 
     The path runs start → cell centres → goal; with ``shortcut`` the waypoints are thinned by

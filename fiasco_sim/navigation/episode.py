@@ -9,12 +9,12 @@ odometry frame (:func:`items_in_odometry_frame`). The true pose only scores the 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.navigation.navigator import (
     NavCommand,
     Navigator,
@@ -43,7 +43,7 @@ def navigate_to(
     sim: Any,
     nav: Navigator,
     target_id: int,
-    target_world: Sequence[float],
+    target_world: Vector,
     target_class: int,
     max_time: float = 120.0,
     on_step: Any = None,

@@ -22,12 +22,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.geodesic import cell_centers, free_cells, grid_graph
+
+if TYPE_CHECKING:
+    from fiasco_sim.navigation.path_following import PathFollower
 
 #: Plans a world path (n, 2) from a start to (near) a goal, or returns None.
 PathPlanner = Callable[[np.ndarray, np.ndarray], "np.ndarray | None"]
@@ -39,7 +44,7 @@ class VisitMap:
     :class:`~fiasco_sim.navigation.occupancy.OccupancyGrid`.
     """
 
-    def __init__(self, origin: Sequence[float], shape: Sequence[int], cell: float, radius: float) -> None:
+    def __init__(self, origin: Vector, shape: Sequence[int], cell: float, radius: float) -> None:
         if not (cell > 0 and radius >= 0):
             raise FiascoError(f"visit map needs cell > 0 and radius >= 0, got {cell}, {radius}")
         self.origin = np.asarray(origin, dtype=np.float64)[:2].copy()
@@ -55,7 +60,7 @@ class VisitMap:
     def shape(self) -> tuple[int, int]:
         return self.counts.shape  # type: ignore[return-value]
 
-    def cell_of(self, xy: Sequence[float]) -> tuple[int, int]:
+    def cell_of(self, xy: Vector) -> tuple[int, int]:
         """The (possibly out-of-bounds) cell holding world point ``xy``."""
         c = np.floor((np.asarray(xy, dtype=np.float64)[:2] - self.origin) / self.cell).astype(np.int64)
         return int(c[0]), int(c[1])
@@ -63,7 +68,7 @@ class VisitMap:
     def cell_centers(self) -> tuple[np.ndarray, np.ndarray]:
         return cell_centers(self.origin, self.shape, self.cell)
 
-    def add(self, xy: Sequence[float], seconds: float) -> None:
+    def add(self, xy: Vector, seconds: float) -> None:
         """Count ``seconds`` for every cell within ``radius`` of ``xy``."""
         ci, cj = self.cell_of(xy)
         i, j = self._stamp[0] + ci, self._stamp[1] + cj
@@ -105,7 +110,7 @@ class Explorer:
         self._failed = np.zeros(self.free.shape, dtype=bool)
         self.goal: np.ndarray | None = None
         self.path: np.ndarray | None = None
-        self._follower = None
+        self._follower: PathFollower | None = None
         self._deadline = math.inf
 
     @classmethod
@@ -119,7 +124,7 @@ class Explorer:
         return cls(VisitMap(bounds[:2], free.shape, cell, radius), free, rng, distance_cost, **kw)
 
     # ------------------------------------------------------------------ state
-    def record(self, xy: Sequence[float], seconds: float) -> None:
+    def record(self, xy: Vector, seconds: float) -> None:
         """The robot spent ``seconds`` at ``xy``."""
         if seconds > 0:
             self.visits.add(xy, seconds)
@@ -141,7 +146,7 @@ class Explorer:
         k = int(np.argmin(d))
         return int(ii[k]) * ny + int(jj[k]) if d[k] <= 2.0 * self.visits.cell + self.visits.radius else None
 
-    def choose_goal(self, position: Sequence[float]) -> np.ndarray | None:
+    def choose_goal(self, position: Vector) -> np.ndarray | None:
         """The least-visited reachable place (module docstring), or None if there is none."""
         pos = np.asarray(position, dtype=np.float64)[:2]
         src = self._nearest_free_cell(pos)
@@ -166,7 +171,7 @@ class Explorer:
         if 0 <= ci < nx and 0 <= cj < ny:
             self._failed[ci, cj] = True
 
-    def direction(self, position: Sequence[float], time: float, tries: int = 3) -> np.ndarray | None:
+    def direction(self, position: Vector, time: float, tries: int = 3) -> np.ndarray | None:
         """Unit direction to drive in towards the current goal (choosing one when needed)."""
         from fiasco_sim.navigation.path_following import PathFollower
 
@@ -188,6 +193,7 @@ class Explorer:
             self._deadline = time + 2.0 * self._follower.length / max(self.speed, 1e-6) + 10.0
         if self.goal is None:
             return None
+        assert self._follower is not None  # set with the goal
         fc = self._follower.command((pos[0], pos[1], 0.0))
         if fc.arrived:
             self.stop()

@@ -24,12 +24,13 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 
 _SQRT2 = math.sqrt(2.0)
 
 
-def cell_centers(origin: Sequence[float], shape: Sequence[int], cell: float) -> tuple[np.ndarray, np.ndarray]:
+def cell_centers(origin: Vector, shape: Sequence[int], cell: float) -> tuple[np.ndarray, np.ndarray]:
     """World x and y of every cell centre of a grid ([ix, iy]) whose cell (0, 0) starts at ``origin``."""
     xs = float(origin[0]) + (np.arange(int(shape[0])) + 0.5) * cell
     ys = float(origin[1]) + (np.arange(int(shape[1])) + 0.5) * cell
@@ -71,7 +72,7 @@ def grid_graph(free: np.ndarray) -> csr_matrix:
 class GeodesicField:
     """Path-distance fields to items over a coarse free-space grid (module docstring)."""
 
-    def __init__(self, free: np.ndarray, origin: Sequence[float], cell: float, reach: float) -> None:
+    def __init__(self, free: np.ndarray, origin: Vector, cell: float, reach: float) -> None:
         if free.ndim != 2 or free.size == 0:
             raise FiascoError(f"geodesic field needs a non-empty 2-D free mask, got shape {free.shape}")
         self.free = np.asarray(free, dtype=bool)
@@ -111,7 +112,7 @@ class GeodesicField:
         self._fields[item_id] = (position.copy(), dist)
         return dist
 
-    def directions(self, robot: Sequence[float], item_ids: np.ndarray, positions: np.ndarray
+    def directions(self, robot: Vector, item_ids: np.ndarray, positions: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
         """Per item: the unit direction (n, 2) of the first path step from ``robot`` and the
         path length to the item (path to its reach region + ``reach``; inf if unreachable).

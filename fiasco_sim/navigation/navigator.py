@@ -33,6 +33,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.astar import plan_astar
 from fiasco_sim.navigation.config import NavigationConfig
@@ -59,7 +60,7 @@ from fiasco_sim.navigation.prior_map import PriorMap, merge_scans
 FIELD_SATURATION = 1.0
 
 
-def items_in_odometry_frame(true_pose: Sequence[float], odom_pose: Sequence[float], world_points: np.ndarray) -> np.ndarray:
+def items_in_odometry_frame(true_pose: Vector, odom_pose: Vector, world_points: np.ndarray) -> np.ndarray:
     """Where the robot believes items are: sensed relative to its true pose, placed by odometry.
 
     The sensors measure items relative to the robot (true geometry); the robot can only
@@ -164,6 +165,10 @@ def make_navigator(
 class Navigator:
     """What every mode shares; a mode implements :meth:`_step` (module docstring)."""
 
+    # the path being followed and its target (the planning modes set them in _reset_mode)
+    _follower: PathFollower | None
+    _target: tuple[int | None, np.ndarray] | None
+
     def __init__(
         self,
         config: NavigationConfig,
@@ -226,7 +231,7 @@ class Navigator:
         self.forces = quartile_forces(ordering, table or self.config.force_table)
         return dict(self._forces)
 
-    def reset(self, pose: Sequence[float], time: float = 0.0) -> None:
+    def reset(self, pose: Vector, time: float = 0.0) -> None:
         """Start a leg or an episode at ``pose`` (odometry): the escape's start point, no plan.
 
         What the robot has learnt of the world stays: the exploration visit map (built at the
@@ -284,6 +289,7 @@ class Navigator:
         k = int(np.argmax(score))
         if not np.isfinite(score[k]):
             return None
+        assert obs.item_ids is not None  # Observation.checked() fills them in
         return int(obs.item_ids[k]), obs.item_positions[k].copy()
 
     def _target_or_choice(self, obs: Observation, target):
@@ -319,6 +325,7 @@ class Navigator:
         use = np.flatnonzero(pull & (euclid <= cfg.d_far))
         if use.size == 0:
             return force
+        assert self.geodesic is not None and obs.item_ids is not None
         unit, dist = self.geodesic.directions(obs.pose[:2], obs.item_ids[use], obs.item_positions[use])
         ok = np.isfinite(dist)
         pull = (-values[use][ok] / np.maximum(dist[ok], EPS_DISTANCE)) @ unit[ok]
@@ -485,7 +492,7 @@ class Navigator:
         return None, goal
 
     # ----------------------------------------------------------------- step
-    def step(self, obs: Observation, target: tuple[int | None, Sequence[float]] | None = None) -> NavCommand:
+    def step(self, obs: Observation, target: tuple[int | None, Vector] | None = None) -> NavCommand:
         """One control step. ``target`` = (item id, position) overrides the navigator's choice."""
         obs = obs.checked()
         if self.prior_map is not None and len(self.prior_map):

@@ -14,6 +14,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from scipy import ndimage
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 
 UNKNOWN, FREE, OCCUPIED = 0, 1, 2
@@ -24,7 +25,7 @@ class OccupancyGrid:
 
     def __init__(
         self,
-        origin: Sequence[float],
+        origin: Vector,
         shape: Sequence[int],
         cell_size: float,
         robot_radius: float = 0.0,
@@ -48,7 +49,7 @@ class OccupancyGrid:
     # ----------------------------------------------------------------- construction
     @classmethod
     def around(
-        cls, center: Sequence[float], half_extent: float, cell_size: float, robot_radius: float = 0.0,
+        cls, center: Vector, half_extent: float, cell_size: float, robot_radius: float = 0.0,
         unknown_is_free: bool = True,
     ) -> OccupancyGrid:
         """An empty (all unknown) square grid of half-side ``half_extent`` centred on ``center``."""
@@ -96,11 +97,11 @@ class OccupancyGrid:
     @classmethod
     def from_scans(
         cls,
-        scans: Iterable[tuple[Sequence[float], np.ndarray, np.ndarray]],
+        scans: Iterable[tuple[Vector, np.ndarray, np.ndarray]],
         cell_size: float,
         robot_radius: float,
         max_range: float,
-        center: Sequence[float] | None = None,
+        center: Vector | None = None,
         half_extent: float | None = None,
         unknown_is_free: bool = True,
     ) -> OccupancyGrid:
@@ -163,7 +164,7 @@ class OccupancyGrid:
                 float(self.origin[0] + nx * self.cell_size), float(self.origin[1] + ny * self.cell_size))
 
     # ----------------------------------------------------------------- scans
-    def integrate_scan(self, pose: Sequence[float], distances: np.ndarray, angles: np.ndarray, max_range: float) -> None:
+    def integrate_scan(self, pose: Vector, distances: np.ndarray, angles: np.ndarray, max_range: float) -> None:
         """Ray-mark one scan: cells along each beam become FREE, the hit cell OCCUPIED.
 
         Readings ≥ ``max_range``, non-finite or ≤ 0 count as "no hit": the beam is free up to
@@ -232,7 +233,7 @@ class OccupancyGrid:
         out[ok] = ~self.blocked[c[..., 0], c[..., 1]]
         return out
 
-    def nearest_free_cell(self, point: Sequence[float], max_distance: float) -> np.ndarray | None:
+    def nearest_free_cell(self, point: Vector, max_distance: float) -> np.ndarray | None:
         """The free cell whose centre is nearest ``point`` within ``max_distance``, or None."""
         cell = self.world_to_cell(np.asarray(point, dtype=np.float64))
         r = int(math.ceil(max_distance / self.cell_size)) + 1
@@ -250,7 +251,7 @@ class OccupancyGrid:
         k = int(np.argmin(dist))
         return cand[k] if dist[k] <= max_distance else None
 
-    def segment_free(self, a: Sequence[float], b: Sequence[float], step: float | None = None) -> bool:
+    def segment_free(self, a: Vector, b: Vector, step: float | None = None) -> bool:
         """Dense check of the straight segment a→b (world) at ``step`` (default cell/10)."""
         a = np.asarray(a, dtype=np.float64)[:2]
         b = np.asarray(b, dtype=np.float64)[:2]

@@ -25,12 +25,12 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.occupancy import OccupancyGrid
 
@@ -131,7 +131,7 @@ class OMPLPlanner:
             planner = og.PRMstar(self.si)
         return planner
 
-    def plan(self, start: Sequence[float], goal: Sequence[float], time_budget: float | None = None) -> PlanResult | None:
+    def plan(self, start: Vector, goal: Vector, time_budget: float | None = None) -> PlanResult | None:
         """Path from world point ``start`` to ``goal``; None if unsolved or not valid."""
         ob, og = self._ob, self._og
         start = np.asarray(start, dtype=np.float64)[:2]

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 
 
@@ -101,7 +101,7 @@ class PathFollower:
         k = int(np.argmin(np.where(window, dist, np.inf)))
         return max(self.progress, float(s[k]))
 
-    def command(self, pose: Sequence[float]) -> FollowCommand:
+    def command(self, pose: Vector) -> FollowCommand:
         """Velocity command for the robot at ``pose`` = (x, y, yaw) (odometry)."""
         x, y, yaw = (float(v) for v in pose[:3])
         p = np.array([x, y])
@@ -144,7 +144,7 @@ class StuckDetector:
     def reset(self) -> None:
         self._hist.clear()
 
-    def update(self, time: float, position: Sequence[float], commanded: bool) -> bool:
+    def update(self, time: float, position: Vector, commanded: bool) -> bool:
         """Record a sample; True if the robot is stuck now."""
         if not commanded:
             self._hist.clear()

@@ -13,10 +13,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+
+if TYPE_CHECKING:
+    from fiasco_sim.navigation.path_following import PathFollower
 
 #: Per-quartile force values (Q1 = most wanted classes). Exactly DESIGN.md §3.5; negative
 #: attracts, positive repels. The published code's 0/0/−10/−20 is a defect, not a table here.
@@ -218,7 +222,7 @@ class LocalMinimumEscape:
         self.start = np.zeros(2)
         self.state = EscapeState()
         self.path: np.ndarray | None = None
-        self._follower = None
+        self._follower: PathFollower | None = None
         self._deadline = math.inf
 
     def reset(self, start: np.ndarray, time: float = 0.0) -> None:
@@ -263,6 +267,7 @@ class LocalMinimumEscape:
 
     def _path_direction(self, pos: np.ndarray) -> np.ndarray | None:
         """Unit direction towards the lookahead point of the current path; None at its end."""
+        assert self._follower is not None  # only called while a path is followed
         fc = self._follower.command((pos[0], pos[1], 0.0))
         if fc.arrived:
             return None
@@ -277,6 +282,7 @@ class LocalMinimumEscape:
         if st.anchor is None:
             self.reset(pos, time)
             st = self.state
+        assert st.anchor is not None
         if st.phase == "idle":
             if self.retreat > 0 and np.hypot(*(pos - self._trail[-1])) >= 0.25:
                 self._trail.append(pos.copy())
@@ -317,6 +323,7 @@ class LocalMinimumEscape:
                 if direction is not None:
                     return direction
             elif time - st.phase_start < self.out_time:
+                assert st.heading is not None  # chosen when heading out began
                 return np.array([math.cos(st.heading), math.sin(st.heading)])
             st.phase = "idle"
             st.anchor, st.anchor_time = pos.copy(), float(time)

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 
 
@@ -77,7 +78,7 @@ class PriorMap:
                 self.boxes, (xmin - margin, ymin - margin, xmax + margin, ymax + margin), cell_size, robot_radius)
         return self._grids[key].copy()
 
-    def virtual_scan(self, pose: Sequence[float], angles: np.ndarray, max_range: float) -> np.ndarray:
+    def virtual_scan(self, pose: Vector, angles: np.ndarray, max_range: float) -> np.ndarray:
         """Distance along each robot-frame beam from ``pose`` to the nearest footprint.
 
         A beam that starts inside a footprint reads 0; no hit reads ``max_range``.

@@ -13,12 +13,13 @@ import hashlib
 import json
 import math
 import zipfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.settings import cache_dir
 from fiasco_sim.storage import write_npz
@@ -27,7 +28,7 @@ CACHE_VERSION = 1
 
 
 def pose_bucket(
-    pose: Sequence[float], head: Sequence[float] = (0.0, 0.0), *, metres: float = 0.1, degrees: float = 10.0
+    pose: Vector, head: Vector = (0.0, 0.0), *, metres: float = 0.1, degrees: float = 10.0
 ) -> tuple[int, ...]:
     """Quantise a robot pose ``(x, y, yaw)`` and head ``(pan, tilt)`` into integer buckets.
 

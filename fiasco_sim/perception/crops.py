@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.perception.detection import as_boxes, check_rgb
 
@@ -148,7 +149,7 @@ def item_target(sim: Any, item_id: int) -> np.ndarray:
 
 
 def view_item(
-    sim: Any, item_id: int, pose: Sequence[float], *, width: int = 320, height: int = 240,
+    sim: Any, item_id: int, pose: Vector, *, width: int = 320, height: int = 240,
     padding: float = DEFAULT_PADDING, min_pixels: int = 50, pan_offset: float = 0.0, tilt_offset: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, int] | None:
     """Put the robot at ``pose``, aim the head at the item, render; ``(crop, pose5, pixels)`` or None.
@@ -174,7 +175,7 @@ def view_item(
 
 def approach_crops(
     sim: Any, item_id: int, config: ApproachConfig | None = None, *, seed: int = 0,
-    start: Sequence[float] | None = None, scene: Any = None,
+    start: Vector | None = None, scene: Any = None,
 ) -> ItemViews:
     """Crops of one item seen from positions along the robot's approach to it (camera mode).
 

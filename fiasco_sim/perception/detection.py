@@ -49,6 +49,12 @@ class Detector(Protocol):
     def detect(self, rgb: np.ndarray, seg: np.ndarray | None = None) -> list[Detection]: ...
 
 
+def as_box(values: Any) -> Box:
+    """Four numbers as a :data:`Box` of floats."""
+    x0, y0, x1, y1 = (float(v) for v in values)
+    return x0, y0, x1, y1
+
+
 def check_rgb(rgb: Any) -> np.ndarray:
     """``rgb`` as a uint8 HxWx3 array, or a one-line error saying what it is instead."""
     arr = np.asarray(rgb)
@@ -152,7 +158,7 @@ def detections_from_arrays(
     out = []
     for box, score in zip(as_boxes(boxes), np.asarray(scores).reshape(-1), strict=True):
         item = item_in_box(seg, box, min_overlap) if seg is not None else None
-        out.append(Detection(tuple(float(v) for v in box), float(score), item))
+        out.append(Detection(as_box(box), float(score), item))
     return out
 
 

@@ -22,6 +22,7 @@ import torch
 from torch.nn import functional as F
 from tqdm.auto import tqdm
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.perception.detection import as_boxes
 from fiasco_sim.perception.grid_detector import (
@@ -284,9 +285,11 @@ def default_scene_specs(split: str, grocery_root: str | None = None) -> list[Sce
     # Procedural scenes get more training layouts, each with its own class appearance: the
     # held-out appearances are new, so the net must see many to generalise (dataset photos
     # already vary within a class).
-    seeds = {"train": {"procedural": (0, 1, 2, 3, 4), "grocery": (0, 1, 2)},
-             "val": {"procedural": (50, 51), "grocery": (50, 51)},
-             "eval": {"procedural": (100, 101), "grocery": (100, 101)}}[split]
+    by_split: dict[str, dict[str, tuple[int, ...]]] = {
+        "train": {"procedural": (0, 1, 2, 3, 4), "grocery": (0, 1, 2)},
+        "val": {"procedural": (50, 51), "grocery": (50, 51)},
+        "eval": {"procedural": (100, 101), "grocery": (100, 101)}}
+    seeds = by_split[split]
     proc = {"train": (0, 1, 2, 3, 4), "val": (5, 6), "eval": (7, 8)}[split]
     out = []
     for source in texture_sources(grocery_root):
@@ -325,7 +328,7 @@ def head_camera_pose(sim: Any) -> tuple[np.ndarray, np.ndarray, float]:
     return sim.data.cam_xpos[cam].copy(), sim.data.cam_xmat[cam].reshape(3, 3).copy(), float(sim.model.cam_fovy[cam])
 
 
-def aim_head(sim: Any, target: Sequence[float], pan_offset: float = 0.0, tilt_offset: float = 0.0) -> None:
+def aim_head(sim: Any, target: Vector, pan_offset: float = 0.0, tilt_offset: float = 0.0) -> None:
     """Point the head camera at world point ``target`` (two fixed-point passes), plus offsets."""
     target = np.asarray(target, dtype=np.float64)
     pan, tilt = 0.0, 0.0

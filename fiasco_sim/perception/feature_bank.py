@@ -39,7 +39,9 @@ class _Backbone(Protocol):
     dim: int
     input_size: int
     weights_hash: str
-    preprocessing: dict[str, Any]
+
+    @property
+    def preprocessing(self) -> dict[str, Any]: ...
 
     def extract(self, images: Any, batch_size: int = 32, progress: bool = False) -> np.ndarray: ...
 

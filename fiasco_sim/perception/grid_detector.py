@@ -94,6 +94,7 @@ class GridNet(nn.Module):
             nn.Conv2d(n, n, 3, 1, 1, bias=False), nn.BatchNorm2d(n), nn.ReLU(inplace=True)
         )
         self.head = nn.Conv2d(n, 5, 1)
+        assert self.head.bias is not None
         nn.init.constant_(self.head.bias, 0.0)
         with torch.no_grad():
             self.head.bias[0] = -4.0  # objectness prior ~2 %: most cells are background

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
-from fiasco_sim.perception.detection import Detection
+from fiasco_sim.perception.detection import Detection, as_box
 
 DEFAULT_MIN_PIXELS = 50
 
@@ -84,6 +84,6 @@ class OracleDetector:
             raise FiascoError(f"rgb frame {np.shape(rgb)[:2]} and segmentation {seg.shape} differ in size")
         found = item_boxes(seg, self.min_pixels)
         return [
-            Detection(tuple(float(v) for v in box), 1.0, int(i))
+            Detection(as_box(box), 1.0, int(i))
             for i, box in zip(found.ids, found.boxes, strict=True)
         ]

@@ -94,7 +94,9 @@ def item_views(scene: Any, sim: Any, item_ids: Sequence[int], config: TestViewCo
         item = by_id[int(item_id)]
         container = _container_of(scene, item)
         rng = derive_rng(seed, stream, int(item_id))
-        crops, poses, pixels = [], [], []
+        crops: list[np.ndarray] = []
+        poses: list[Any] = []
+        pixels: list[int] = []
         tries = 0
         while len(crops) < config.views_per_item and tries < config.max_tries * config.views_per_item:
             tries += 1

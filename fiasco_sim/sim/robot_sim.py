@@ -24,11 +24,12 @@ import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported
 import atexit
 import math
 import weakref
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from typing import Any, Literal
 
 import mujoco
 import numpy as np
+from fiasco_sim.arrays import Vector
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.seeding import derive_rng
@@ -392,7 +393,7 @@ class RobotSim:
             mujoco.mj_forward(model, data)
             self._kinematics_time = data.time
 
-    def point_at(self, xyz: Sequence[float], arm: Literal["auto", "left", "right"] = "auto",
+    def point_at(self, xyz: Vector, arm: Literal["auto", "left", "right"] = "auto",
                  instant: bool = False) -> str:
         """Point an arm (straight, elbow at zero) at the world point ``xyz``; returns the arm.
 
@@ -562,6 +563,7 @@ class RobotSim:
         if kind not in ("rgb", "depth", "segmentation"):
             raise FiascoError(f"render kind must be 'rgb', 'depth' or 'segmentation', got {kind!r}")
         self._refresh_kinematics()
+        assert self._pool is not None  # made in __init__
         renderer = self._pool.get(w, h, quality)
         model = self.model
         groups = model.geom_group
@@ -631,6 +633,7 @@ class RobotSim:
         side = self.config.top_size
         w, h = self._size(width, height, (side, side))
         self._refresh_kinematics()
+        assert self._pool is not None  # made in __init__
         renderer = self._pool.get(w, h, quality)
         center, span = self._top_frame(w, h, margin)
         cam = self._top_camera

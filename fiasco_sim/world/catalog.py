@@ -139,6 +139,7 @@ class Catalog:
         out = []
         for i in sorted(int(p) for p in picks):
             rel = photos[i]
+            assert self._root is not None  # a photo catalog has its dataset root
             image = _square(_read_photo(self._root / "dataset" / rel, size), size)
             out.append(_texture(image, rel))
         return out
@@ -255,12 +256,12 @@ def _resolve_catalog(config: WorldConfig, prefix: str) -> Catalog:
     produce = [i for i, p in enumerate(iconic) if "/Fruit/" in p.as_posix() or "/Vegetables/" in p.as_posix()]
     eligible = produce if config.class_subset == "produce" else list(range(len(class_names)))
     ids = _select(config, class_names, eligible, len(eligible), prefix)
-    classes = []
+    grocery_classes = []
     for i in ids:
         coarse = coarse_names[coarse_of[i]]
         shape, scale = GROCERY_SHAPES.get(coarse, ("box", 1.0))
-        classes.append(ItemClass(i, class_names[i], coarse_of[i], coarse, shape, scale, i in produce))
-    return Catalog(config, tuple(classes), "grocery", root=root)
+        grocery_classes.append(ItemClass(i, class_names[i], coarse_of[i], coarse, shape, scale, i in produce))
+    return Catalog(config, tuple(grocery_classes), "grocery", root=root)
 
 
 def _procedural_scale(shape: str, extent: tuple[float, float, float]) -> float:

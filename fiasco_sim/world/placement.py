@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -69,7 +70,7 @@ def store_assignment(catalog: Catalog, plan: FloorPlan, seed: int) -> list[int]:
         members = groups[b]
         if not members:
             members = [int(rng.choice([c.fine_id for c in catalog.classes]))]
-        extra = rng.choice(members, size=len(places) - len(members), replace=True) if len(places) > len(members) else []
+        extra: Any = rng.choice(members, size=len(places) - len(members), replace=True) if len(places) > len(members) else []
         labels = list(members) + [int(x) for x in extra]
         for place, fid in zip(rng.permutation(places), rng.permutation(labels), strict=True):
             assignment[int(place)] = int(fid)

@@ -13,13 +13,13 @@ from __future__ import annotations
 import fiasco_sim.gl  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
 
 import math
-from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
+from fiasco_sim.arrays import Vector
 from dm_control import mjcf
 
 from fiasco_sim.errors import ConfigError, FiascoError, MissingResourceError
@@ -153,7 +153,13 @@ class Scene:
 
 # --------------------------------------------------------------------------- MJCF
 
-def _fmt(values: Sequence[float]) -> list[float]:
+def _xyz(values: Vector, digits: int | None = None) -> tuple[float, float, float]:
+    """Three values as floats (rounded to ``digits`` when given)."""
+    x, y, z = (float(v) if digits is None else round(float(v), digits) for v in values)
+    return x, y, z
+
+
+def _fmt(values: Vector) -> list[float]:
     return [round(float(v), 6) for v in values]
 
 
@@ -334,24 +340,24 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
                 _add_geom(body, g, gname, scale, name_mat if g.name == "body" else None)
                 geom_names.append(gname)
             items.append(ItemInfo(item_id, fid, cls.name, cls.coarse_id, cls.coarse_name, cid, body_name,
-                                  tuple(geom_names), tuple(round(v, 6) for v in pos), round(yaw, 6), cls.shape,
+                                  tuple(geom_names), _xyz(pos, 6), round(yaw, 6), cls.shape,
                                   test, source))
             ids.append(item_id)
         containers.append(ContainerInfo(cid, f"container_{cid:03d}", fid, cls.name, cls.coarse_id,
-                                        tuple(round(v, 6) for v in place.center), round(place.yaw, 6),
-                                        tuple(round(v, 6) for v in place.approach), place.group, tuple(ids)))
+                                        _xyz(place.center, 6), round(place.yaw, 6),
+                                        _xyz(place.approach, 6), place.group, tuple(ids)))
 
     prefix = None
     if config.robot:
         prefix = _attach_robot(root, robot if robot is not None else ROBOT_MODEL, start)
     proc = None
     if catalog.procedural is not None:
-        g = catalog.procedural
-        proc = {"n_classes": g.n_classes, "seed": g.seed, "families": list(g.families)}
+        gen = catalog.procedural
+        proc = {"n_classes": gen.n_classes, "seed": gen.seed, "families": list(gen.families)}
     return Scene(
         mjcf_model=root, config=config, seed=seed, layout=config.layout,
         classes=tuple(sorted(catalog.classes, key=lambda c: c.fine_id)), items=tuple(items),
         containers=tuple(containers), buildings=tuple(plan.buildings), walls=tuple(plan.walls),
-        furniture=tuple(plan.furniture), bounds=bounds, start_pose=tuple(float(v) for v in start),
+        furniture=tuple(plan.furniture), bounds=bounds, start_pose=_xyz(start),
         robot_prefix=prefix, texture_source=catalog.source, procedural=proc,
     )

@@ -116,7 +116,7 @@ def load_template(kind: str, name: str, body: str) -> Template:
             pos=_floats(g.get("pos"), (0.0, 0.0, 0.0)),  # type: ignore[arg-type]
             euler=_floats(g.get("euler")),  # type: ignore[arg-type]
             rgba=_floats(g.get("rgba"), (0.5, 0.5, 0.5, 1.0)),  # type: ignore[arg-type]
-            mass=float(g.get("mass")) if g.get("mass") is not None else None,
+            mass=float(mass) if (mass := g.get("mass")) is not None else None,
         ))
     return Template(name=name, path=path, geoms=tuple(geoms))
 
