@@ -184,10 +184,39 @@ def test_detectors_keep_the_contract(name: str) -> None:
     check_detector(make_detector(name))
 
 
+def _tiny_yolo(path) -> None:
+    """A 64x64-input ONNX model in the ultralytics layout: two fixed candidates (1, 4+1, 2)."""
+    onnx = pytest.importorskip("onnx")
+    from onnx import TensorProto, helper, numpy_helper
+
+    out = np.array([[[20, 44], [20, 40], [16, 20], [12, 16], [0.9, 0.6]]], np.float32)
+    nodes = [helper.make_node("ReduceMean", ["images"], ["m"], keepdims=1),  # (the input reaches the output)
+             helper.make_node("Mul", ["m", "zero"], ["z"]),
+             helper.make_node("Reshape", ["z", "shape"], ["z3"]),
+             helper.make_node("Add", ["const", "z3"], ["output0"])]
+    inits = [numpy_helper.from_array(out, "const"), numpy_helper.from_array(np.zeros((), np.float32), "zero"),
+             numpy_helper.from_array(np.array([1, 1, 1], np.int64), "shape")]
+    graph = helper.make_graph(nodes, "tiny", [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, 64, 64])],
+                              [helper.make_tensor_value_info("output0", TensorProto.FLOAT, [1, 5, 2])], inits)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
+    model.ir_version = 8
+    onnx.save(model, str(path))
+
+
+def test_onnx_detector_keeps_the_contract(tmp_path) -> None:
+    pytest.importorskip("onnxruntime")
+    from fiasco_sim.perception.detection import make_detector
+
+    _tiny_yolo(tmp_path / "tiny.onnx")
+    detector = make_detector("onnx", model=str(tmp_path / "tiny.onnx"))
+    assert len(detector.detect(np.zeros((120, 160, 3), np.uint8))) == 2
+    check_detector(detector)
+
+
 def test_every_detector_name_is_checked() -> None:
     from fiasco_sim.perception.detection import DETECTOR_NAMES
 
-    # onnx needs a user's model file (make_detector("onnx") without one is a clear error)
+    # oracle and grid above; onnx on a tiny model (the user supplies the real one)
     assert set(DETECTOR_NAMES) == {"oracle", "grid", "onnx"}
 
 
