@@ -13,11 +13,17 @@ from __future__ import annotations
 
 import hashlib
 import json
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+
+if TYPE_CHECKING:
+    from fiasco_sim.experiment.environment import SimEnvironment
+    from fiasco_sim.perception.backbones import Backbone
+    from fiasco_sim.sim.config import SimConfig
+    from fiasco_sim.world.scene import Scene
 
 MIN_PIXELS = 60
 HEAD_JITTER = 0.06
@@ -28,7 +34,7 @@ class CameraInstances:
 
     needs_rgb = True
 
-    def __init__(self, scene: Any, env: Any, backbone: Any, rng: np.random.Generator, scene_key: str,
+    def __init__(self, scene: Scene, env: SimEnvironment, backbone: Backbone, rng: np.random.Generator, scene_key: str,
                  test_per_class: int | None = None, progress: bool = False) -> None:
         from fiasco_sim.perception.test_views import cached_view_features
 
@@ -80,7 +86,7 @@ class CameraInstances:
             return np.zeros((0, self.dim), np.float32)
         return np.asarray(self.backbone.extract(crops), np.float32)
 
-    def examples(self, env: Any, container: int, class_id: int, n: int) -> np.ndarray:
+    def examples(self, env: SimEnvironment, container: int, class_id: int, n: int) -> np.ndarray:
         """Up to ``n`` crops of the container's training items seen from the robot's pose."""
         from fiasco_sim.perception.crops import extract_crops, item_target
         from fiasco_sim.perception.detector_training import aim_head
@@ -104,7 +110,7 @@ class CameraInstances:
             return np.zeros((0, self.dim), np.float32)
         return np.asarray(self.backbone.extract(crops), np.float32)
 
-    def detection_features(self, env: Any, container: int, class_id: int, rgb: np.ndarray,
+    def detection_features(self, env: SimEnvironment, container: int, class_id: int, rgb: np.ndarray,
                            box: Any) -> np.ndarray:
         """The feature of a detection: its padded crop in the search frame."""
         from fiasco_sim.perception.crops import extract_crops
@@ -115,7 +121,7 @@ class CameraInstances:
         return np.asarray(self.backbone.extract(crops), np.float32)
 
 
-def scene_key(task_name: str, scene: Any, sim_config: Any) -> str:
+def scene_key(task_name: str, scene: Scene, sim_config: SimConfig) -> str:
     """What identifies a scene's camera views for the crop cache: the task name plus a digest
     of the world config, the compiled scene's MJCF (so a change to the layout code invalidates
     the cache, not only a change of settings) and the sim config (camera, resolution)."""

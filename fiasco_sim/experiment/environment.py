@@ -10,11 +10,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+
+if TYPE_CHECKING:
+    from fiasco_sim.navigation.prior_map import PriorMap
+    from fiasco_sim.sim import RobotSim
+    from fiasco_sim.world.scene import Scene
 
 
 @dataclass
@@ -28,7 +33,7 @@ class Frame:
 class SimEnvironment:
     """Wraps a :class:`~fiasco_sim.sim.RobotSim` for the protocols (drive, sense, containers)."""
 
-    def __init__(self, sim: Any, scene: Any = None) -> None:
+    def __init__(self, sim: RobotSim, scene: Scene | None = None) -> None:
         """``scene`` (the world scene ``sim`` was built from) gives the navigator its prior
         map of walls and furniture; without it the navigator has only its range scans."""
         self.sim = sim
@@ -52,7 +57,7 @@ class SimEnvironment:
         self._timestep = float(sim.model.opt.timestep)
         self._occlusion: Any = None
 
-    def prior_map(self) -> Any:
+    def prior_map(self) -> PriorMap | None:
         """The scene's walls and furniture as a navigation ``PriorMap`` (None without a scene)."""
         if self.scene is None:
             return None

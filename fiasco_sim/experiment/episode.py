@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.experiment.video import VideoRecorder
     from fiasco_sim.navigation.config import NavigationConfig
+    from fiasco_sim.navigation.navigator import NavCommand
 
 
 @dataclass
@@ -142,7 +143,7 @@ class Episode:
 
     def navigate(self, now: float, pose: np.ndarray, scan: tuple[np.ndarray, np.ndarray],
                  positions: np.ndarray, classes: np.ndarray, ids: np.ndarray | None = None,
-                 target: tuple[int | None, np.ndarray] | None = None) -> tuple[tuple[float, float, float], Any]:
+                 target: tuple[int | None, np.ndarray] | None = None) -> tuple[tuple[float, float, float], NavCommand]:
         """One navigator step: the velocity command (robot frame) and its diagnostics."""
         from fiasco_sim.navigation.navigator import Observation
 
@@ -168,7 +169,7 @@ class Episode:
         if self.video is not None:
             self.video.new_interval()
 
-    def frame(self, log: EpisodeLog, ordering: np.ndarray, diag: Any = None, force: bool = False,
+    def frame(self, log: EpisodeLog, ordering: np.ndarray, diag: NavCommand | None = None, force: bool = False,
               detections: Any = None) -> None:
         if self.video is not None:
             self.video.maybe_frame(self, log, ordering, diag, force=force, detections=detections)
