@@ -261,6 +261,7 @@ def test_episodes_on_grocery_use_the_episode_regime_d() -> None:
 
     D, source = distance_threshold(LearnerConfig(), "grocery")
     assert (D, source) == (EPISODE_DISTANCE_THRESHOLD["mobilenet_v2"], "calibrated default (episode regime)")
-    assert D > DEFAULT_DISTANCE_THRESHOLD["mobilenet_v2"]  # the episode regime tolerates a coarser D
+    # chosen in paired episodes (docs/reproduction.md): the one-increment calibration held up
+    assert D == DEFAULT_DISTANCE_THRESHOLD["mobilenet_v2"] == 10.19
     assert distance_threshold(LearnerConfig(D=3.0), "grocery") == (3.0, "given")
     assert distance_threshold(LearnerConfig(), "procedural")[1] == "calibrated default"

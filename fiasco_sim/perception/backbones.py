@@ -49,12 +49,15 @@ DEFAULT_DISTANCE_THRESHOLD: dict[str, float] = {
     "resnet34": 15.0,
 }
 
-#: D for *episodes* on Grocery features, calibrated in the episode regime (examples 5–9 at a
-#: time, classes revisited; ``scripts/d_tradeoff.py``, docs/reproduction.md): the largest D
-#: within 1 point of the best average incremental accuracy. The table above stays the value
-#: of the one-increment-per-class-group calibration (the offline FSCIL benchmark uses it).
+#: D for *episodes* on Grocery features, chosen in real episodes by the rule "the largest D
+#: within 1 point of the best average incremental accuracy": paired ``store_grocery`` runs
+#: (seeds 0-2, low class weight; the robot's path is the same for every D) gave 66.1 % at
+#: 10.19, 65.2 % at 12, 64.0 % at 14, 62.3 % at 17 and 66.5 % for the batch SVM (the small-D
+#: limit), so 10.19 is kept: there episodes already compress (mean cluster weight 3.3, a quarter
+#: singletons). The offline replay of the episode regime (``scripts/d_tradeoff.py``) had
+#: suggested 17; docs/reproduction.md has both.
 EPISODE_DISTANCE_THRESHOLD: dict[str, float] = {
-    "mobilenet_v2": 17.0,
+    "mobilenet_v2": 10.19,
 }
 
 #: The same for the procedural grocery classes (40 classes x 15 train images, seed 0), whose
