@@ -16,11 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
-
-
-def wrap_angle(angle: float) -> float:
-    """Angle wrapped to [−π, π)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+from fiasco_sim.geometry import wrap_angle
 
 
 def world_to_robot(v_world: np.ndarray, yaw: float) -> tuple[float, float]:

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.geometry import wrap_angle
 
 #: Per-quartile force values (Q1 = most wanted classes). Exactly DESIGN.md §3.5; negative
 #: attracts, positive repels. The published code's 0/0/−10/−20 is a defect, not a table here.
@@ -247,7 +248,7 @@ class LocalMinimumEscape:
         if came_from is None:
             return float(self.rng.uniform(-math.pi, math.pi))
         width = 2.0 * math.pi - 2.0 * self.exclusion
-        return float(_wrap(came_from + self.exclusion + self.rng.uniform(0.0, width)))
+        return float(wrap_angle(came_from + self.exclusion + self.rng.uniform(0.0, width)))
 
     def _plan_leg(self, pos: np.ndarray, goal: np.ndarray, time: float, min_time: float) -> None:
         """Plan pos → goal with the planner (if any); the leg ends after its timeout."""
@@ -325,5 +326,3 @@ class LocalMinimumEscape:
         return None
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi

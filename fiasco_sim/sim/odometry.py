@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+from fiasco_sim.geometry import wrap_angle
+
 
 class Odometry:
     """Dead-reckoned pose ``(x, y, yaw)`` from robot-frame velocities.
@@ -53,9 +55,3 @@ class Odometry:
     def pose(self) -> np.ndarray:
         """``np.array([x, y, yaw])`` with yaw wrapped to (-pi, pi]."""
         return np.array([self.x, self.y, wrap_angle(self.yaw)])
-
-
-def wrap_angle(angle: float) -> float:
-    """``angle`` wrapped to (-pi, pi]."""
-    wrapped = math.remainder(angle, 2 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped

@@ -31,10 +31,11 @@ import mujoco
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.geometry import wrap_angle
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.sim.config import SimConfig
 from fiasco_sim.sim.items import SimItem, geom_lookup, resolve_items
-from fiasco_sim.sim.odometry import Odometry, wrap_angle
+from fiasco_sim.sim.odometry import Odometry
 from fiasco_sim.sim.portals import PortalCuller, rooms_from_scene
 from fiasco_sim.sim.rendering import RendererPool, scene_option
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fiasco_sim.geometry import wrap_angle
 from fiasco_sim.world.templates import load_template, wall_dims
 
 STORE_ROOM_SIDE = 12.0
@@ -95,10 +96,6 @@ def _to_world(origin: tuple[float, float], yaw: float, x: float, y: float) -> tu
     return origin[0] + c * x - s * y, origin[1] + s * x + c * y
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
 def _room_walls(name: str, center: tuple[float, float], yaw: float, half: tuple[float, float],
                 door: bool) -> list[Box]:
     """Four walls around a room (inside half size ``half``); a doorway in the local -y wall."""
@@ -166,7 +163,7 @@ def store_plan(n_containers: int) -> FloorPlan:
         plan.walls += _room_walls(f"building{b}", center, yaw, (side, side), door=True)
         mid = STORE_PLAZA_RADIUS + path_len / 2
         plan.decor.append(Box(f"path{b}", "path", (mid * math.cos(theta), mid * math.sin(theta), 0.001),
-                              (path_len / 2 + 0.2, wall_dims().door_width / 2, 0.001), _wrap(theta)))
+                              (path_len / 2 + 0.2, wall_dims().door_width / 2, 0.001), wrap_angle(theta)))
         n = per[b]
         rows = math.ceil(n / STORE_COLUMNS)
         k = 0
@@ -179,9 +176,9 @@ def store_plan(n_containers: int) -> FloorPlan:
                 ax, ay = _to_world(center, yaw, lx, ly - cab_half[1] - APPROACH_CLEARANCE)
                 name = f"container_{sum(per[:b]) + k:03d}"
                 plan.furniture.append(Box(name, "container", (wx, wy, top / 2), (cab_half[0], cab_half[1], top / 2),
-                                          _wrap(yaw)))
-                plan.places.append(Place((wx, wy, top), _wrap(yaw), (cab_half[0] - 0.02, cab_half[1] - 0.02),
-                                         (ax, ay, _wrap(yaw + math.pi / 2)), b))
+                                          wrap_angle(yaw)))
+                plan.places.append(Place((wx, wy, top), wrap_angle(yaw), (cab_half[0] - 0.02, cab_half[1] - 0.02),
+                                         (ax, ay, wrap_angle(yaw + math.pi / 2)), b))
                 k += 1
     plan.walls += _plaza_corner_walls(plan.buildings, side, t)
     reach = STORE_BUILDING_DISTANCE + side + t
@@ -220,7 +217,7 @@ def lab_plan(n_tables: int, cloth: bool) -> FloorPlan:
     plan.walls = _room_walls("lab", (0.0, 0.0), 0.0, (LAB_ROOM[0] / 2, LAB_ROOM[1] / 2), door=False)
     for i, (xy, yaw) in enumerate(lab_table_slots()[:n_tables]):
         plan.tables.append((xy, yaw))
-        plan.furniture.append(Box(f"table_{i}", "table", (xy[0], xy[1], half[2]), half, _wrap(yaw)))
+        plan.furniture.append(Box(f"table_{i}", "table", (xy[0], xy[1], half[2]), half, wrap_angle(yaw)))
     t = wall_dims().thickness
     plan.bounds = (-LAB_ROOM[0] / 2 - t, LAB_ROOM[0] / 2 + t, -LAB_ROOM[1] / 2 - t, LAB_ROOM[1] / 2 + t)
     plan.start = (0.0, 0.0, 0.0)

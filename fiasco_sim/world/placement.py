@@ -12,6 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from fiasco_sim.errors import ConfigError
+from fiasco_sim.geometry import wrap_angle
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.world.catalog import Catalog, ItemClass
 from fiasco_sim.world.config import N_BUILDINGS, WorldConfig
@@ -191,15 +192,11 @@ def lab_places(catalog: Catalog, plan: FloorPlan, counts: dict[int, int], cloth:
         lx = cursor[table] + width / 2
         center = (tx + c * lx, ty + s * lx, height)
         ay = -cloth_half_y - APPROACH_CLEARANCE
-        approach = (tx + c * lx - s * ay, ty + s * lx + c * ay, wrap(yaw + math.pi / 2))
-        places.append(Place(center, wrap(yaw), (width / 2, hy), approach, table))
+        approach = (tx + c * lx - s * ay, ty + s * lx + c * ay, wrap_angle(yaw + math.pi / 2))
+        places.append(Place(center, wrap_angle(yaw), (width / 2, hy), approach, table))
         labels.append(cls.fine_id)
         cursor[table] += width
     return places, labels
-
-
-def wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def check_fits(config: WorldConfig, catalog: Catalog) -> None:

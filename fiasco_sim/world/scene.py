@@ -23,13 +23,14 @@ import numpy as np
 from dm_control import mjcf
 
 from fiasco_sim.errors import ConfigError, FiascoError, MissingResourceError
+from fiasco_sim.geometry import wrap_angle
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.settings import MODELS_DIR
 from fiasco_sim.storage import atomic_path
 from fiasco_sim.world.catalog import Catalog, ItemClass, resolve_catalog
 from fiasco_sim.world.config import WorldConfig
 from fiasco_sim.world.layouts import Box, Building, lab_plan, store_plan
-from fiasco_sim.world.placement import YAW_JITTER, footprint, grid, lab_grid, lab_places, store_assignment, wrap
+from fiasco_sim.world.placement import YAW_JITTER, footprint, grid, lab_grid, lab_places, store_assignment
 from fiasco_sim.world.templates import GeomSpec, item_template, load_template, wall_dims
 
 ROBOT_MODEL = MODELS_DIR / "robot" / "robot.xml"
@@ -324,7 +325,7 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
             options = variants(fid, "test" if test else "train")
             name_mat, source = options[int(item_rng.integers(len(options)))]
             scale = cls.scale * (1.0 + float(item_rng.uniform(-config.size_jitter, config.size_jitter)))
-            yaw = wrap(place.yaw + (math.pi / 2 if turned else 0.0) + float(item_rng.uniform(-yaw_jitter, yaw_jitter)))
+            yaw = wrap_angle(place.yaw + (math.pi / 2 if turned else 0.0) + float(item_rng.uniform(-yaw_jitter, yaw_jitter)))
             pos = (place.center[0] + c * lx - s * ly, place.center[1] + s * lx + c * ly, place.center[2] + 0.0005)
             body_name = f"item_{item_id:04d}"
             body = wb.add("body", name=body_name, pos=_fmt(pos), euler=[0, 0, round(yaw, 6)])
