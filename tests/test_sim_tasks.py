@@ -197,7 +197,7 @@ def test_culling_skips_geoms_but_no_pixels(store, pose) -> None:
     x, y, yaw, tilt = pose
     sim.set_pose(x, y, yaw)
     sim.set_head(0.0, tilt, instant=True)
-    assert sim._outside_head_view(160, 120).sum() > 0.3 * sim.model.ngeom
+    assert sim.head_camera.hidden_geoms(sim.data, 160, 120).sum() > 0.3 * sim.model.ngeom
     images = {}
     for culling in (True, False):
         sim.frustum_culling = culling

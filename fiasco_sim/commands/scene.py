@@ -155,7 +155,7 @@ def look_down_tilt(sim: Any, target: Any) -> float:
     import numpy as np
 
     x, y, _ = sim.true_pose()
-    head_z = float(sim.data.xpos[sim.model.body(sim._prefix + "head").id][2])
+    head_z = float(sim.body_position("head")[2])
     distance = float(np.hypot(target[0] - x, target[1] - y))
     return math.atan2(head_z - float(target[2]), max(distance, 1e-6))
 

@@ -90,3 +90,26 @@ def scene_option(**flags: Any) -> mujoco.MjvOption:
         else:
             option.flags[getattr(mujoco.mjtVisFlag, name)] = int(value)
     return option
+
+
+def read_pixels(renderer: mujoco.Renderer, kind: str) -> Any:
+    """Render the scene last updated into ``renderer``: ``rgb`` uint8 (h, w, 3), ``depth``
+    float32 metres (h, w), or ``segmentation`` int32 geom ids (h, w), -1 where no geom is seen."""
+    import numpy as np
+
+    if kind == "rgb":
+        return renderer.render()
+    if kind == "depth":
+        renderer.enable_depth_rendering()
+        try:
+            return renderer.render().astype(np.float32, copy=False)
+        finally:
+            renderer.disable_depth_rendering()
+    renderer.enable_segmentation_rendering()
+    try:
+        seg = renderer.render()
+    finally:
+        renderer.disable_segmentation_rendering()
+    ids = seg[..., 0].astype(np.int32)
+    ids[seg[..., 1] != int(mujoco.mjtObj.mjOBJ_GEOM)] = -1
+    return ids

@@ -1,8 +1,19 @@
-"""``RobotSim``: the robot in a MuJoCo scene — physics stepping, sensors and cameras.
+"""``RobotSim``: the robot in a MuJoCo scene — physics stepping, actuation and odometry.
 
 The robot is ``models/robot/robot.xml`` (its header documents the joint, actuator, site and
 camera names); in a composed scene its names carry a prefix such as ``robot/``, which is
-found automatically. Conventions:
+found automatically (:class:`~fiasco_sim.sim.references.RobotReferences`). ``RobotSim``
+steps the physics, drives the base, head and arms and integrates odometry; its sensors are
+components with public handles, each built from the references once:
+
+- :attr:`RobotSim.range_scanner` (:class:`~fiasco_sim.sim.range_scanner.RangeScanner`),
+- :attr:`RobotSim.head_camera` (:class:`~fiasco_sim.sim.head_camera.HeadCamera`, frustum
+  and doorway culling),
+- :attr:`RobotSim.segmentation` (:class:`~fiasco_sim.sim.segmentation.SegmentationIndex`),
+- :attr:`RobotSim.top_view` (:class:`~fiasco_sim.sim.top_view.TopView`).
+
+``RobotSim``'s own sensing and rendering methods keep the state current (kinematics after a
+step) and delegate to them. Conventions:
 
 - poses are ``(x, y, yaw)`` in the world frame, yaw counter-clockwise from +x;
 - base velocity commands ``(vx, vy, wz)`` are in the robot frame (vx forward, vy left);
@@ -34,17 +45,17 @@ from fiasco_sim.errors import FiascoError
 from fiasco_sim.geometry import wrap_angle
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.sim.config import SimConfig
-from fiasco_sim.sim.items import SimItem, geom_lookup, resolve_items
+from fiasco_sim.sim.head_camera import HeadCamera
+from fiasco_sim.sim.items import SimItem
 from fiasco_sim.sim.odometry import Odometry
-from fiasco_sim.sim.portals import PortalCuller, rooms_from_scene
-from fiasco_sim.sim.rendering import RendererPool, scene_option
+from fiasco_sim.sim.portals import rooms_from_scene
+from fiasco_sim.sim.range_scanner import RangeScanner
+from fiasco_sim.sim.references import RobotReferences
+from fiasco_sim.sim.rendering import RendererPool, read_pixels, scene_option
+from fiasco_sim.sim.segmentation import SegmentationIndex
+from fiasco_sim.sim.top_view import TopView, layout_bounds
 
 RenderKind = Literal["rgb", "depth", "segmentation"]
-ARM_JOINTS = ("shoulder_pitch", "shoulder_roll", "elbow")
-N_RANGE_BEAMS = 60
-TOP_VIEW_AMBIENT = 0.45  # headlight of the top-down map view (see render_top)
-TOP_VIEW_DIFFUSE = 0.15
-CULLED_GROUP = 5  # a geom group no view shows; geoms outside the head camera's frustum go here
 
 _LIVE_SIMS: weakref.WeakSet[RobotSim] = weakref.WeakSet()
 
@@ -141,40 +152,50 @@ class RobotSim:
             raise FiascoError(f"seed must be a non-negative integer, got {seed!r}")
         self.seed = int(seed)
         self.model, self._keep_alive, records, bounds, start, buildings = _unpack_scene(scene, self.config.fuse_static)
-        self._rooms = rooms_from_scene(buildings)
-        self._portals: PortalCuller | None = None
         if items is not None:
             records = list(items)
         model = self.model
         model.opt.timestep = self.config.timestep
         model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         # MuJoCo's sensor stage (60 rangefinder rays against every geom) never runs:
-        # range_scan casts the same rays itself when asked.
+        # the range scanner casts the same rays itself when asked.
         model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.data = mujoco.MjData(model)
-        self._resolve_robot()
-        self._camera_id = self._id(mujoco.mjtObj.mjOBJ_CAMERA, "head_camera")
-        model.cam_fovy[self._camera_id] = self.config.head_fovy
-        extent = max(float(model.stat.extent), 1e-6)
-        model.vis.map.znear = self.config.znear / extent
-        self.items: list[SimItem] = resolve_items(model, records)
-        self._item_of_geom, self._class_of_geom = geom_lookup(model.ngeom, self.items)
-        self._obstacle_geom &= self._item_of_geom[:-1] < 0  # bumping an item is not a collision
-        self._item_index = {item.id: i for i, item in enumerate(self.items)}
-        self._item_geom = np.array([item.geom_ids[0] for item in self.items], dtype=np.int64)
-        self._bounds = self._layout_bounds(bounds)
+        self._setup_references()
+        self._setup_components(records, bounds, buildings)
         self._start = _as_pose(start)
         self._pool = RendererPool(model, video_offsamples=self.config.video_offsamples,
                                   video_shadows=self.config.video_shadows,
                                   video_reflections=self.config.video_reflections)
         self._closed = False
-        self._top_camera = mujoco.MjvCamera()
-        self.frustum_culling = True
-        """Skip geoms outside the head camera's view when rendering it (same pixels, faster)."""
         # Sensor rays and other debug drawings stay out of every image.
         self._scene_option = scene_option(mjVIS_RANGEFINDER=0)
         _LIVE_SIMS.add(self)
         self.reset()
+
+    def _setup_references(self) -> None:
+        """Resolve the robot's ids once (:class:`RobotReferences`); the hot loops read copies."""
+        refs = RobotReferences.resolve(self.model)
+        self.references = refs
+        """Ids and addresses of the robot's joints, actuators, bodies and geoms (named readers)."""
+        self._base_qpos = list(refs.base_qpos)
+        self._base_dof = list(refs.base_dof)
+        self._base_act = list(refs.base_act)
+        self._robot_geom = refs.robot_geom
+
+    def _setup_components(self, records: list[Any], bounds: Any, buildings: list[Any]) -> None:
+        """Build the sensors from the references: range scanner, head camera, segmentation
+        index (items), top view."""
+        refs, model = self.references, self.model
+        self.range_scanner = RangeScanner(refs, self.config)
+        """The 60-beam range scanner (:meth:`range_scan` reads it with current kinematics)."""
+        self.head_camera = HeadCamera(refs, self.config, rooms_from_scene(buildings))
+        """The head camera with frustum / doorway culling (:meth:`render_head` renders it)."""
+        self.segmentation = SegmentationIndex(model, records)
+        """Items and the geom -> item / class tables that decode segmentation renders."""
+        self.top_view = TopView(model, layout_bounds(model, bounds))
+        """The orthographic map view of the layout (:meth:`render_top` renders it)."""
+        self._obstacle_geom = refs.obstacle_geom & ~self.segmentation.item_geom  # bumping an item is not a collision
 
     @classmethod
     def from_task(cls, task: Any, seed: int | None = None) -> RobotSim:
@@ -188,100 +209,31 @@ class RobotSim:
         sim_config = getattr(task, "sim", None) or SimConfig()
         return cls(scene, sim_config, seed=int(scene.seed if seed is None else seed))
 
-    # ------------------------------------------------------------------ model lookups
-    def _id(self, kind: mujoco.mjtObj, name: str) -> int:
-        index = mujoco.mj_name2id(self.model, kind, self._prefix + name)
-        if index < 0:
-            raise FiascoError(f"the scene has no robot {kind.name[6:].lower()} named {self._prefix + name!r}")
-        return index
+    # ------------------------------------------------------------------ handles
+    @property
+    def prefix(self) -> str:
+        """The robot's name prefix in the model (``robot/`` in a composed scene)."""
+        return self.references.prefix
 
-    def _resolve_robot(self) -> None:
-        model = self.model
-        joint_names = [model.joint(i).name for i in range(model.njnt)]
-        prefixes = [n[: -len("base_x")] for n in joint_names if n.endswith("base_x")]
-        if len(prefixes) != 1:
-            raise FiascoError("the scene must contain exactly one robot (a joint named '<prefix>base_x')")
-        self._prefix = prefixes[0]
-        J, A = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR
-        base_joints = [self._id(J, n) for n in ("base_x", "base_y", "base_yaw")]
-        self._base_qpos = [int(model.jnt_qposadr[j]) for j in base_joints]
-        self._base_dof = [int(model.jnt_dofadr[j]) for j in base_joints]
-        self._base_act = [self._id(A, n) for n in ("base_vx", "base_vy", "base_wz")]
-        self._joint_qpos: dict[str, int] = {}
-        self._joint_dof: dict[str, int] = {}
-        self._act: dict[str, int] = {}
-        names = ["head_pan", "head_tilt"] + [f"{side}_{j}" for side in ("left", "right") for j in ARM_JOINTS]
-        for name in names:
-            joint = self._id(J, name)
-            self._joint_qpos[name] = int(model.jnt_qposadr[joint])
-            self._joint_dof[name] = int(model.jnt_dofadr[joint])
-            self._act[name] = self._id(A, name)
-        self._base_body = self._id(mujoco.mjtObj.mjOBJ_BODY, "base")
-        # Bodies of the robot: the base's subtree.
-        in_robot = np.zeros(model.nbody, dtype=bool)
-        in_robot[self._base_body] = True
-        for b in range(self._base_body + 1, model.nbody):
-            in_robot[b] = in_robot[model.body_parentid[b]]
-        self._robot_bodies = in_robot
-        self._robot_geom = in_robot[model.geom_bodyid] & ((model.geom_contype != 0) | (model.geom_conaffinity != 0))
-        static = model.body_weldid[model.geom_bodyid] == 0
-        collides = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
-        self._obstacle_geom = static & collides & (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE)
-        self._cullable = (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE) & (model.geom_rbound > 0)
-        # Range sensors: the rangefinders on the robot's range_NN sites.
-        S = mujoco.mjtObj.mjOBJ_SENSOR
-        sensors = [self._id(S, f"range_{i:02d}") for i in range(N_RANGE_BEAMS)]
-        if any(model.sensor_type[s] != mujoco.mjtSensor.mjSENS_RANGEFINDER for s in sensors):
-            raise FiascoError("robot sensors range_00..range_59 must be rangefinders")
-        angles = []
-        for s in sensors:
-            site = model.sensor_objid[s]
-            mat = np.zeros(9)
-            mujoco.mju_quat2Mat(mat, model.site_quat[site])
-            zaxis = mat.reshape(3, 3)[:, 2]
-            angles.append(math.atan2(zaxis[1], zaxis[0]))
-        self._range_angles = np.array(angles)
-        # The scan is cast with one mj_multiRay from the shared beam origin, with geoms beyond
-        # range_max culled: the rangefinders' readings (same exclusions: the site's body) at a
-        # fraction of their cost in a large scene (they test every geom, one ray at a time).
-        self._range_sites = np.array([model.sensor_objid[s] for s in sensors])
-        bodies = set(model.site_bodyid[self._range_sites].tolist())
-        if len(bodies) != 1 or np.ptp(model.site_pos[self._range_sites], axis=0).max() > 1e-9:
-            raise FiascoError("robot range sites range_00..range_59 must share one body and one origin")
-        self._range_body = bodies.pop()
-        self._ray_geomid = np.zeros(N_RANGE_BEAMS, dtype=np.int32)
-        self._ray_dist = np.zeros(N_RANGE_BEAMS)
-        # World pose of the base frame when its planar joints are zero.
-        scratch = mujoco.MjData(model)
-        scratch.qpos[:] = model.qpos0
-        scratch.qpos[self._base_qpos] = 0.0
-        mujoco.mj_kinematics(model, scratch)
-        xmat = scratch.xmat[self._base_body].reshape(3, 3)
-        self._frame_xy = scratch.xpos[self._base_body][:2].copy()
-        self._frame_yaw = math.atan2(xmat[1, 0], xmat[0, 0])
-        self._shoulder_offset = {
-            side: model.body_pos[self._id(mujoco.mjtObj.mjOBJ_BODY, f"{side}_upper_arm")].copy()
-            for side in ("left", "right")
-        }
-        base_z = scratch.xpos[self._base_body][2]
-        self._shoulder_height = {s: base_z + off[2] for s, off in self._shoulder_offset.items()}
+    @property
+    def items(self) -> list[SimItem]:
+        """The scene's items (id, class, container, body and geoms), in metadata order."""
+        return self.segmentation.items
 
-    def _layout_bounds(self, bounds: Any) -> np.ndarray:
-        """``[xmin, ymin, xmax, ymax]`` of the layout (metadata, else static geoms' extent)."""
-        if bounds is not None:
-            b = np.asarray(bounds, dtype=float).ravel()
-            if b.size == 4 and np.all(np.isfinite(b)) and b[2] > b[0] and b[3] > b[1]:
-                return b
-            raise FiascoError(f"scene layout bounds must be [xmin, ymin, xmax, ymax], got {bounds!r}")
-        model, data = self.model, mujoco.MjData(self.model)
-        mujoco.mj_kinematics(model, data)
-        solid = np.nonzero(model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE)[0]
-        if solid.size == 0:
-            return np.array([-5.0, -5.0, 5.0, 5.0])
-        centers = data.geom_xpos[solid, :2]
-        radius = model.geom_rbound[solid][:, None]
-        lo, hi = (centers - radius).min(0), (centers + radius).max(0)
-        return np.array([lo[0], lo[1], hi[0], hi[1]])
+    @property
+    def frustum_culling(self) -> bool:
+        """Skip geoms outside the head camera's view when rendering it (same pixels, faster)."""
+        return self.head_camera.frustum_culling
+
+    @frustum_culling.setter
+    def frustum_culling(self, value: bool) -> None:
+        self.head_camera.frustum_culling = bool(value)
+
+    def body_position(self, name: str) -> np.ndarray:
+        """World position of the robot body ``name`` (without the prefix, e.g. ``"head"``)."""
+        self._check_open()
+        self._refresh_kinematics()
+        return self.data.xpos[self.references.body_id(name)].copy()
 
     # ------------------------------------------------------------------ state
     def reset(self, seed: int | None = None) -> None:
@@ -298,7 +250,7 @@ class RobotSim:
         cfg = self.config
         self._odometry = Odometry(cfg.odometry_translation_noise, cfg.odometry_heading_noise,
                                   cfg.odometry_rotation_noise, derive_rng(self.seed, "sim", "odometry"))
-        self._range_rng = derive_rng(self.seed, "sim", "range")
+        self.range_scanner.reseed(derive_rng(self.seed, "sim", "range"))
         self._contacts: set[tuple[int, int]] = set()
         self.collision_events = 0
         self.contact_steps = 0
@@ -311,11 +263,11 @@ class RobotSim:
         self._check_open()
         x, y, yaw = _finite("set_pose", x, y, yaw)
         data = self.data
-        c, s = math.cos(self._frame_yaw), math.sin(self._frame_yaw)
-        dx, dy = x - self._frame_xy[0], y - self._frame_xy[1]
+        c, s = math.cos(self.references.frame_yaw), math.sin(self.references.frame_yaw)
+        dx, dy = x - self.references.frame_xy[0], y - self.references.frame_xy[1]
         data.qpos[self._base_qpos[0]] = c * dx + s * dy
         data.qpos[self._base_qpos[1]] = -s * dx + c * dy
-        data.qpos[self._base_qpos[2]] = wrap_angle(yaw - self._frame_yaw)
+        data.qpos[self._base_qpos[2]] = wrap_angle(yaw - self.references.frame_yaw)
         data.qvel[self._base_dof] = 0.0
         data.ctrl[self._base_act] = 0.0
         mujoco.mj_forward(self.model, data)
@@ -331,9 +283,9 @@ class RobotSim:
     def _pose_from_qpos(self) -> tuple[float, float, float]:
         q = self.data.qpos
         qx, qy, qyaw = q[self._base_qpos[0]], q[self._base_qpos[1]], q[self._base_qpos[2]]
-        c, s = math.cos(self._frame_yaw), math.sin(self._frame_yaw)
-        return (self._frame_xy[0] + c * qx - s * qy, self._frame_xy[1] + s * qx + c * qy,
-                wrap_angle(self._frame_yaw + qyaw))
+        c, s = math.cos(self.references.frame_yaw), math.sin(self.references.frame_yaw)
+        return (self.references.frame_xy[0] + c * qx - s * qy, self.references.frame_xy[1] + s * qx + c * qy,
+                wrap_angle(self.references.frame_yaw + qyaw))
 
     def true_pose(self) -> np.ndarray:
         """The robot's true ``np.array([x, y, yaw])`` (for scoring; navigation gets odometry)."""
@@ -375,20 +327,20 @@ class RobotSim:
 
     def head(self) -> np.ndarray:
         """Current ``(pan, tilt)`` of the head."""
-        q = self.data.qpos
-        return np.array([q[self._joint_qpos["head_pan"]], q[self._joint_qpos["head_tilt"]]])
+        q, qpos = self.data.qpos, self.references.joint_qpos
+        return np.array([q[qpos["head_pan"]], q[qpos["head_tilt"]]])
 
     def _set_joints(self, targets: dict[str, float], instant: bool) -> None:
         self._check_open()
-        model, data = self.model, self.data
+        model, data, refs = self.model, self.data, self.references
         for name, value in targets.items():
-            act = self._act[name]
+            act = refs.actuator[name]
             lo, hi = model.actuator_ctrlrange[act]
             value = min(max(value, lo), hi)
             data.ctrl[act] = value
             if instant:
-                data.qpos[self._joint_qpos[name]] = value
-                data.qvel[self._joint_dof[name]] = 0.0
+                data.qpos[refs.joint_qpos[name]] = value
+                data.qvel[refs.joint_dof[name]] = 0.0
         if instant:
             mujoco.mj_forward(model, data)
             self._kinematics_time = data.time
@@ -410,8 +362,8 @@ class RobotSim:
         rel = target[:2] - (x, y)
         local = np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])
         side = arm if arm != "auto" else ("left" if local[1] >= 0 else "right")
-        offset = self._shoulder_offset[side]
-        d = np.array([local[0] - offset[0], local[1] - offset[1], target[2] - self._shoulder_height[side]])
+        offset = self.references.shoulder_offset[side]
+        d = np.array([local[0] - offset[0], local[1] - offset[1], target[2] - self.references.shoulder_height[side]])
         norm = np.linalg.norm(d)
         if norm < 1e-9:
             raise FiascoError("point_at: the target is at the shoulder")
@@ -428,7 +380,7 @@ class RobotSim:
         if side not in ("left", "right"):
             raise FiascoError(f"hand_position: side must be 'left' or 'right', got {side!r}")
         self._refresh_kinematics()
-        return self.data.site_xpos[self._id(mujoco.mjtObj.mjOBJ_SITE, f"{side}_hand")].copy()
+        return self.data.site_xpos[self.references.site_id(f"{side}_hand")].copy()
 
     # ------------------------------------------------------------------ stepping
     def step(self, n: int = 1) -> None:
@@ -515,18 +467,7 @@ class RobotSim:
         """
         self._check_open()
         self._refresh_kinematics()
-        rmax = self.config.range_max
-        origin = self.data.site_xpos[self._range_sites[0]].copy()
-        beams = self.data.site_xmat[self._range_sites][:, 2::3].ravel()  # each site's z axis
-        mujoco.mj_multiRay(self.model, self.data, origin, beams, None, 1, self._range_body,
-                           self._ray_geomid, self._ray_dist, None, N_RANGE_BEAMS, rmax)
-        raw = self._ray_dist.copy()
-        hit = raw >= 0
-        distances = np.where(hit, raw, rmax)
-        if self.config.range_noise > 0:
-            noise = self._range_rng.standard_normal(distances.size) * self.config.range_noise
-            distances = np.where(hit & (raw < rmax), distances + noise, distances)
-        return np.clip(distances, 0.0, rmax), self._range_angles.copy()
+        return self.range_scanner.scan(self.data)
 
     def item_poses(self) -> np.ndarray:
         """``(n_items, 7)``: centre and orientation quaternion (w, x, y, z) of each item's
@@ -534,8 +475,8 @@ class RobotSim:
         self._check_open()
         self._refresh_kinematics()
         out = np.zeros((len(self.items), 7))
-        out[:, :3] = self.data.geom_xpos[self._item_geom]
-        for row, geom in zip(out, self._item_geom, strict=True):
+        out[:, :3] = self.data.geom_xpos[self.segmentation.main_geoms]
+        for row, geom in zip(out, self.segmentation.main_geoms, strict=True):
             mujoco.mju_mat2Quat(row[3:], self.data.geom_xmat[geom])
         return out
 
@@ -543,7 +484,7 @@ class RobotSim:
         """``(n_items, 3)``: centre of each item's main (first) geom, in ``items`` order."""
         self._check_open()
         self._refresh_kinematics()
-        return self.data.geom_xpos[self._item_geom].copy()
+        return self.data.geom_xpos[self.segmentation.main_geoms].copy()
 
     # ------------------------------------------------------------------ rendering
     def _size(self, width: int | None, height: int | None, default: tuple[int, int]) -> tuple[int, int]:
@@ -564,62 +505,8 @@ class RobotSim:
             raise FiascoError(f"render kind must be 'rgb', 'depth' or 'segmentation', got {kind!r}")
         self._refresh_kinematics()
         renderer = self._pool.get(w, h, quality)
-        model = self.model
-        groups = model.geom_group
-        saved = groups.copy()
-        if self.frustum_culling:
-            groups[self._outside_head_view(w, h)] = CULLED_GROUP
-        try:
-            renderer.update_scene(self.data, camera=self._camera_id, scene_option=self._scene_option)
-        finally:
-            groups[:] = saved
-        return self._render(renderer, kind)
-
-    def _outside_head_view(self, width: int, height: int) -> np.ndarray:
-        """Geoms whose bounding sphere lies wholly outside the head camera's view frustum, or
-        inside a room the camera sees only through its doorway and outside that view
-        (:mod:`fiasco_sim.sim.portals`).
-
-        Software GL pays for every geom drawn, seen or not; skipping these (by moving them to a
-        hidden geom group for one update) makes head views several times faster and changes
-        no pixel: the tests are conservative (bounding spheres, planes never skipped).
-        """
-        model, data = self.model, self.data
-        cam = self._camera_id
-        local = (data.geom_xpos - data.cam_xpos[cam]) @ data.cam_xmat[cam].reshape(3, 3)
-        forward = -local[:, 2]
-        radius = model.geom_rbound
-        half_v = math.radians(float(model.cam_fovy[cam])) / 2
-        half_h = math.atan(math.tan(half_v) * width / height)
-        outside = (forward < -radius) | (
-            np.abs(local[:, 0]) * math.cos(half_h) - forward * math.sin(half_h) > radius) | (
-            np.abs(local[:, 1]) * math.cos(half_v) - forward * math.sin(half_v) > radius)
-        if self._rooms:
-            if self._portals is None:
-                static = (model.body_weldid[model.geom_bodyid] == 0) & self._cullable
-                self._portals = PortalCuller(self._rooms, data.geom_xpos, radius, static)
-            outside |= self._portals.hidden(data.cam_xpos[cam], model.ngeom)
-        outside &= self._cullable
-        return outside
-
-    @staticmethod
-    def _render(renderer: mujoco.Renderer, kind: str) -> np.ndarray:
-        if kind == "rgb":
-            return renderer.render()
-        if kind == "depth":
-            renderer.enable_depth_rendering()
-            try:
-                return renderer.render().astype(np.float32, copy=False)
-            finally:
-                renderer.disable_depth_rendering()
-        renderer.enable_segmentation_rendering()
-        try:
-            seg = renderer.render()
-        finally:
-            renderer.disable_segmentation_rendering()
-        ids = seg[..., 0].astype(np.int32)
-        ids[seg[..., 1] != int(mujoco.mjtObj.mjOBJ_GEOM)] = -1
-        return ids
+        self.head_camera.update_scene(renderer, self.data, w, h, self._scene_option)
+        return read_pixels(renderer, kind)
 
     def render_top(self, width: int | None = None, height: int | None = None,
                    kind: RenderKind = "rgb", quality: Literal["fast", "video"] = "fast",
@@ -633,36 +520,8 @@ class RobotSim:
         w, h = self._size(width, height, (side, side))
         self._refresh_kinematics()
         renderer = self._pool.get(w, h, quality)
-        center, span = self._top_frame(w, h, margin)
-        cam = self._top_camera
-        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        cam.orthographic = 1
-        cam.lookat[:] = (center[0], center[1], 0.0)
-        cam.distance = 30.0
-        cam.elevation = -90.0
-        cam.azimuth = 90.0
-        glob, headlight = self.model.vis.global_, self.model.vis.headlight
-        saved = (float(glob.fovy), int(headlight.active), headlight.ambient.copy(),
-                 headlight.diffuse.copy(), headlight.specular.copy())
-        glob.fovy = span  # an orthographic free camera's fovy is the view height in metres
-        # A headlight straight overhead adds to the scene's lights on every horizontal
-        # surface: light the map mostly by flat ambient light so it neither washes out nor darkens.
-        headlight.active = 1
-        headlight.ambient[:] = TOP_VIEW_AMBIENT
-        headlight.diffuse[:] = TOP_VIEW_DIFFUSE
-        headlight.specular[:] = 0.0
-        try:
-            renderer.update_scene(self.data, camera=cam, scene_option=self._scene_option)
-        finally:
-            glob.fovy, headlight.active = saved[0], saved[1]
-            headlight.ambient[:], headlight.diffuse[:], headlight.specular[:] = saved[2:]
-        return self._render(renderer, kind)
-
-    def _top_frame(self, w: int, h: int, margin: float) -> tuple[np.ndarray, float]:
-        xmin, ymin, xmax, ymax = self._bounds
-        center = np.array([(xmin + xmax) / 2, (ymin + ymax) / 2])
-        span = max(ymax - ymin, (xmax - xmin) * h / w) + 2 * margin
-        return center, float(span)
+        self.top_view.update_scene(renderer, self.data, w, h, margin, self._scene_option)
+        return read_pixels(renderer, kind)
 
     def top_view_transform(self, width: int | None = None, height: int | None = None,
                            margin: float = 0.5) -> tuple[np.ndarray, float]:
@@ -670,53 +529,28 @@ class RobotSim:
         ``(x, y)`` is ``(u0 + s * x, v0 - s * y)`` with ``origin_xy = (u0, v0)``."""
         side = self.config.top_size
         w, h = self._size(width, height, (side, side))
-        center, span = self._top_frame(w, h, margin)
-        scale = h / span
-        return np.array([w / 2 - scale * center[0], h / 2 + scale * center[1]]), scale
+        return self.top_view.transform(w, h, margin)
 
     # ------------------------------------------------------------------ segmentation
     def item_mask(self, seg: np.ndarray) -> np.ndarray:
         """Item ids (int64, -1 for no item) of a segmentation render."""
-        seg = self._check_seg(seg)
-        return self._item_of_geom[np.where(seg < 0, self.model.ngeom, seg)]
+        return self.segmentation.item_mask(seg)
 
     def class_mask(self, seg: np.ndarray) -> np.ndarray:
         """Class ids (int64, -1 for no item) of a segmentation render."""
-        seg = self._check_seg(seg)
-        return self._class_of_geom[np.where(seg < 0, self.model.ngeom, seg)]
+        return self.segmentation.class_mask(seg)
 
     def item_at_pixel(self, seg: np.ndarray, u: int, v: int) -> tuple[int, int] | None:
         """``(item id, class id)`` seen at column ``u``, row ``v`` of a segmentation, or None."""
-        seg = self._check_seg(seg)
-        h, w = seg.shape
-        if not (0 <= int(u) < w and 0 <= int(v) < h):
-            raise FiascoError(f"pixel ({u}, {v}) is outside the {w}x{h} image")
-        geom = int(seg[int(v), int(u)])
-        if geom < 0:
-            return None
-        item = int(self._item_of_geom[geom])
-        return None if item < 0 else (item, int(self._class_of_geom[geom]))
+        return self.segmentation.item_at_pixel(seg, u, v)
 
     def visible_items(self, seg: np.ndarray, min_pixels: int = 1) -> dict[int, int]:
         """``{item id: pixel count}`` of items with at least ``min_pixels`` pixels in ``seg``."""
-        ids = self.item_mask(seg)
-        values, counts = np.unique(ids[ids >= 0], return_counts=True)
-        return {int(i): int(c) for i, c in zip(values, counts, strict=True) if c >= min_pixels}
+        return self.segmentation.visible_items(seg, min_pixels)
 
     def item(self, item_id: int) -> SimItem:
         """The item with id ``item_id``."""
-        try:
-            return self.items[self._item_index[int(item_id)]]
-        except KeyError as exc:
-            raise FiascoError(f"no item with id {item_id} in the scene") from exc
-
-    def _check_seg(self, seg: np.ndarray) -> np.ndarray:
-        seg = np.asarray(seg)
-        if seg.ndim != 2 or not np.issubdtype(seg.dtype, np.integer):
-            raise FiascoError(f"expected a (h, w) integer segmentation render, got {seg.dtype} {seg.shape}")
-        if seg.size and seg.max() >= self.model.ngeom:
-            raise FiascoError("segmentation holds geom ids this scene does not have")
-        return seg
+        return self.segmentation.item(item_id)
 
     # ------------------------------------------------------------------ lifetime
     def _check_open(self) -> None:
