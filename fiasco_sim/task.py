@@ -106,8 +106,8 @@ def task_from_mapping(data: dict[str, Any], name: str = "task", path: Path | Non
             raise ConfigError(f"{sec}: expected a table [{sec}], got {type(raw).__name__}")
         sections[sec] = from_mapping(cls, raw, prefix=sec)
     if check_resources:
+        from fiasco_sim.world.arenas import check_fits
         from fiasco_sim.world.catalog import resolve_catalog
-        from fiasco_sim.world.placement import check_fits
 
         catalog = resolve_catalog(sections["world"], prefix="world")  # class names, dataset folder
         check_fits(sections["world"], catalog)  # the most items per container fit, for any seed

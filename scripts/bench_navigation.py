@@ -170,7 +170,7 @@ def lab_grid(cell: float = 0.05, radius: float = 0.4) -> tuple[OccupancyGrid, li
 
     plan = lab_plan(8, cloth=True)
     boxes = [(b.center[0], b.center[1], b.half[0], b.half[1], b.yaw) for b in plan.walls + plan.furniture]
-    xmin, xmax, ymin, ymax = plan.bounds
+    xmin, ymin, xmax, ymax = plan.bounds
     grid = OccupancyGrid.from_boxes(boxes, (xmin, ymin, xmax, ymax), cell, robot_radius=radius)
     rng = np.random.default_rng(1)
     cx, cy = grid.cell_centers()
@@ -229,7 +229,7 @@ def bench_field(reps: int) -> None:
     from fiasco_sim.world.layouts import lab_plan
 
     plan = lab_plan(8, cloth=True)
-    xmin, xmax, ymin, ymax = plan.bounds
+    xmin, ymin, xmax, ymax = plan.bounds
     for prior in (None, PriorMap(plan.walls + plan.furniture, bounds=(xmin, ymin, xmax, ymax))):
         nav = make_navigator(NavigationConfig(), np.random.default_rng(0), prior_map=prior)
         nav.set_ordering(list(range(81)))

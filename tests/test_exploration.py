@@ -23,7 +23,7 @@ ANGLES = np.linspace(-math.pi, math.pi, 60, endpoint=False)
 @pytest.fixture(scope="module")
 def store():
     plan = store_plan(120)
-    xmin, xmax, ymin, ymax = plan.bounds
+    xmin, ymin, xmax, ymax = plan.bounds
     prior = PriorMap(list(plan.walls) + list(plan.furniture), bounds=(xmin, ymin, xmax, ymax))
     return plan, prior
 

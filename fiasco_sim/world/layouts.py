@@ -16,7 +16,9 @@ tables (1.6 m x 0.8 m, top at 0.75 m) along the walls: three on the north wall, 
 the south, one east and one west, filled in that order so that neighbouring class patches
 sit on the same or the next table. The robot starts in the middle.
 
-Frames: x east, y north, yaw counter-clockwise from +x, metres and radians.
+Frames: x east, y north, yaw counter-clockwise from +x, metres and radians. Bounds are
+``(xmin, ymin, xmax, ymax)`` here, in the arenas, the scene and the navigation prior map.
+Each layout is built by its arena (:mod:`fiasco_sim.world.arenas`).
 """
 
 from __future__ import annotations
@@ -87,7 +89,7 @@ class FloorPlan:
     decor: list[Box] = field(default_factory=list)  # floor paths (visual only)
     tables: list[tuple[tuple[float, float], float]] = field(default_factory=list)  # lab: (xy, yaw)
     places: list[Place] = field(default_factory=list)  # store containers (lab: filled later)
-    bounds: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # xmin, xmax, ymin, ymax
+    bounds: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # xmin, ymin, xmax, ymax
     start: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
@@ -182,7 +184,7 @@ def store_plan(n_containers: int) -> FloorPlan:
                 k += 1
     plan.walls += _plaza_corner_walls(plan.buildings, side, t)
     reach = STORE_BUILDING_DISTANCE + side + t
-    plan.bounds = (-reach, reach, -reach, reach)
+    plan.bounds = (-reach, -reach, reach, reach)
     plan.start = (0.0, 0.0, 0.0)
     return plan
 
@@ -219,7 +221,7 @@ def lab_plan(n_tables: int, cloth: bool) -> FloorPlan:
         plan.tables.append((xy, yaw))
         plan.furniture.append(Box(f"table_{i}", "table", (xy[0], xy[1], half[2]), half, wrap_angle(yaw)))
     t = wall_dims().thickness
-    plan.bounds = (-LAB_ROOM[0] / 2 - t, LAB_ROOM[0] / 2 + t, -LAB_ROOM[1] / 2 - t, LAB_ROOM[1] / 2 + t)
+    plan.bounds = (-LAB_ROOM[0] / 2 - t, -LAB_ROOM[1] / 2 - t, LAB_ROOM[0] / 2 + t, LAB_ROOM[1] / 2 + t)
     plan.start = (0.0, 0.0, 0.0)
     return plan
 

@@ -1,7 +1,7 @@
 """Where classes and items go: buildings by coarse category, containers at random, item grids.
 
 Pure geometry and seeded choices (no MuJoCo), so task validation can check that the items
-fit (:func:`check_fits`) without building a scene.
+fit (:func:`fiasco_sim.world.arenas.check_fits`) without building a scene.
 """
 
 from __future__ import annotations
@@ -15,13 +15,11 @@ from fiasco_sim.errors import ConfigError
 from fiasco_sim.geometry import wrap_angle
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.world.catalog import Catalog, ItemClass
-from fiasco_sim.world.config import N_BUILDINGS, WorldConfig
+from fiasco_sim.world.config import N_BUILDINGS
 from fiasco_sim.world.layouts import (
     APPROACH_CLEARANCE,
     FloorPlan,
     Place,
-    lab_plan,
-    store_plan,
     table_surface,
 )
 from fiasco_sim.world.templates import item_template
@@ -197,20 +195,3 @@ def lab_places(catalog: Catalog, plan: FloorPlan, counts: dict[int, int], cloth:
         labels.append(cls.fine_id)
         cursor[table] += width
     return places, labels
-
-
-def check_fits(config: WorldConfig, catalog: Catalog) -> None:
-    """Raise :class:`ConfigError` (naming the key) unless the most items per container fit.
-
-    Uses the upper end of ``items_per_container`` for every container, so any seed fits.
-    """
-    most = config.items_per_container[1]
-    if config.layout == "store":
-        shelf_half = store_plan(N_BUILDINGS).places[0].half
-        for cls in catalog.classes:
-            grid(most, shelf_half, footprint(cls, config.size_jitter), cls.name)
-    else:
-        plan = lab_plan(config.n_tables, config.cloth)
-        places, _ = lab_places(catalog, plan, {c.fine_id: most for c in catalog.classes}, config.cloth,
-                               config.size_jitter)
-        del places  # lab_places raised if the patches do not fit

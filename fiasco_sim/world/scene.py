@@ -1,6 +1,10 @@
 """Scene builder: a task's world (layout, classes, textures, items, robot) composed with ``dm_control.mjcf``.
 
 :func:`build_scene` is seeded: the same config and seed give the identical XML and assets.
+The layout comes from its arena (:mod:`fiasco_sim.world.arenas`, looked up by
+``world.layout``): floor plan, furniture, which class each container holds and how many
+items; the builder adds what every layout shares (floor, lights, walls, paths, textures,
+items, robot).
 Items are static bodies (no joints) named ``item_NNNN`` with geoms ``item_NNNN_<part>``; the
 scene metadata (:class:`ItemInfo`) lists each item's geom names, so segmentation maps a geom
 to (item id, class). World geoms (floor, walls, furniture, items) are in geom group 0; the
@@ -13,7 +17,6 @@ from __future__ import annotations
 import fiasco_sim.gl  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
 
 import math
-from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,15 +30,16 @@ from fiasco_sim.geometry import wrap_angle
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.settings import MODELS_DIR
 from fiasco_sim.storage import atomic_path
+from fiasco_sim.world.arenas import make_arena
 from fiasco_sim.world.catalog import Catalog, ItemClass, resolve_catalog
 from fiasco_sim.world.config import WorldConfig
-from fiasco_sim.world.layouts import Box, Building, lab_plan, store_plan
-from fiasco_sim.world.placement import YAW_JITTER, footprint, grid, lab_grid, lab_places, store_assignment
-from fiasco_sim.world.templates import GeomSpec, item_template, load_template, wall_dims
+from fiasco_sim.world.layouts import Box, Building
+from fiasco_sim.world.parts import WORLD_GROUP, add_box, add_geom, fmt
+from fiasco_sim.world.placement import YAW_JITTER, footprint
+from fiasco_sim.world.templates import item_template, load_template, wall_dims
 
 ROBOT_MODEL = MODELS_DIR / "robot" / "robot.xml"
 ROBOT_PREFIX = "robot/"
-WORLD_GROUP = 0
 
 
 @dataclass(frozen=True)
@@ -154,15 +158,6 @@ class Scene:
 
 # --------------------------------------------------------------------------- MJCF
 
-def _fmt(values: Sequence[float]) -> list[float]:
-    return [round(float(v), 6) for v in values]
-
-
-def _add_box(parent: Any, box: Box, material: str, **kw: Any) -> None:
-    parent.add("geom", name=box.name, type="box", size=_fmt(box.half), pos=_fmt(box.center),
-               euler=[0, 0, round(box.yaw, 6)], material=material, group=WORLD_GROUP, **kw)
-
-
 def _new_root(layout: str, bounds: tuple[float, float, float, float]) -> mjcf.RootElement:
     root = mjcf.RootElement(model=f"fiasco_{layout}")
     root.compiler.angle = "radian"
@@ -198,28 +193,6 @@ def _new_root(layout: str, bounds: tuple[float, float, float, float]) -> mjcf.Ro
     return root
 
 
-def _add_geom(body: Any, spec: GeomSpec, name: str, scale: float, material: str | None) -> None:
-    kw: dict[str, Any] = {}
-    if spec.euler is not None:
-        kw["euler"] = _fmt(np.radians(spec.euler))
-    if material is not None:
-        kw["material"] = material
-    else:
-        kw["rgba"] = list(spec.rgba)
-    body.add("geom", name=name, type=spec.type, size=_fmt(np.array(spec.size) * scale),
-             pos=_fmt(np.array(spec.pos) * scale), group=WORLD_GROUP, **kw)
-
-
-def _add_table(root: mjcf.RootElement, name: str, xy: tuple[float, float], yaw: float, cloth: bool) -> None:
-    table = load_template("furniture", "table", "table")
-    body = root.worldbody.add("body", name=name, pos=[round(xy[0], 6), round(xy[1], 6), 0],
-                              euler=[0, 0, round(yaw, 6)])
-    for g in table.geoms:
-        if g.name == "cloth" and not cloth:
-            continue
-        _add_geom(body, g, f"{name}_{g.name}", 1.0, None)
-
-
 def _attach_robot(root: mjcf.RootElement, robot: str | Path | mjcf.RootElement, start: tuple[float, float, float]) -> str:
     """Attach the robot at the origin (its planar joints are world x / y / yaw) and add a
     ``start`` keyframe with the base at the start pose."""
@@ -239,7 +212,7 @@ def _attach_robot(root: mjcf.RootElement, robot: str | Path | mjcf.RootElement, 
         if joint not in names:
             raise MissingResourceError(f"robot model has no joint {joint!r} (its planar base)")
         qpos[names.index(joint)] = float(value)
-    root.keyframe.add("key", name="start", qpos=_fmt(qpos))
+    root.keyframe.add("key", name="start", qpos=fmt(qpos))
     return ROBOT_PREFIX
 
 
@@ -254,37 +227,17 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
     if seed < 0:
         raise ConfigError(f"world.seed: must be >= 0, got {seed}")
     catalog = catalog or resolve_catalog(config)
-    lo, hi = config.items_per_container
-    count_rng = derive_rng(seed, "world", "counts")
-    if config.layout == "store":
-        if len(catalog) > config.n_containers:
-            raise ConfigError(f"world.n_classes: {len(catalog)} classes but only {config.n_containers} containers")
-        plan = store_plan(config.n_containers)
-        labels = store_assignment(catalog, plan, seed)
-        places = plan.places
-        counts = [int(count_rng.integers(lo, hi + 1)) for _ in places]
-    else:
-        plan = lab_plan(config.n_tables, config.cloth)
-        drawn = {c.fine_id: int(count_rng.integers(lo, hi + 1)) for c in catalog.classes}
-        places, labels = lab_places(catalog, plan, drawn, config.cloth, config.size_jitter)
-        counts = [drawn[f] for f in labels]
-    start = config.start if config.start is not None else plan.start
-    bounds = (plan.bounds[0], plan.bounds[2], plan.bounds[1], plan.bounds[3])
+    arena = make_arena(config, catalog)
+    arena.regenerate(seed)
+    start, bounds = arena.start, arena.bounds
 
-    root = _new_root(config.layout, bounds)
+    root = _new_root(arena.name, bounds)
     wb = root.worldbody
-    for wall in plan.walls:
-        _add_box(wb, wall, "wall")
-    for box in plan.decor:
-        _add_box(wb, box, "path", contype=0, conaffinity=0)
-    if config.layout == "store":
-        wb.add("geom", name="plaza", type="cylinder", size=[3.0, 0.001], pos=[0, 0, 0.001], material="path",
-               contype=0, conaffinity=0, group=WORLD_GROUP)
-        for box in plan.furniture:
-            _add_box(wb, box, "container")
-    else:
-        for i, (xy, yaw) in enumerate(plan.tables):
-            _add_table(root, f"table_{i}", xy, yaw, config.cloth)
+    for wall in arena.walls:
+        add_box(wb, wall, "wall")
+    for box in arena.decor:
+        add_box(wb, box, "path", contype=0, conaffinity=0)
+    arena.add_fixtures(root)
 
     # Textures: a few variants per class and split, only for classes present.
     classes = catalog.by_id()
@@ -305,14 +258,11 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
     item_rng = derive_rng(seed, "world", "items")
     items: list[ItemInfo] = []
     containers: list[ContainerInfo] = []
-    for cid, (place, fid, n) in enumerate(zip(places, labels, counts, strict=True)):
+    for cid, (place, fid, n) in enumerate(zip(arena.places, arena.labels, arena.counts, strict=True)):
         cls = classes[fid]
         template = item_template(cls.shape)
         cell = footprint(cls, config.size_jitter)
-        if config.layout == "lab":
-            cells, turned = lab_grid(n, place.half, cell)
-        else:
-            cells, turned = grid(n, place.half, cell, cls.name)
+        cells, turned = arena.item_cells(n, place, cell, cls)
         n_test = int(math.floor(n * config.test_fraction + 0.5))  # round half up
         test_set = set(int(i) for i in item_rng.choice(n, size=n_test, replace=False)) if n_test else set()
         c, s = math.cos(place.yaw), math.sin(place.yaw)
@@ -328,11 +278,11 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
             yaw = wrap_angle(place.yaw + (math.pi / 2 if turned else 0.0) + float(item_rng.uniform(-yaw_jitter, yaw_jitter)))
             pos = (place.center[0] + c * lx - s * ly, place.center[1] + s * lx + c * ly, place.center[2] + 0.0005)
             body_name = f"item_{item_id:04d}"
-            body = wb.add("body", name=body_name, pos=_fmt(pos), euler=[0, 0, round(yaw, 6)])
+            body = wb.add("body", name=body_name, pos=fmt(pos), euler=[0, 0, round(yaw, 6)])
             geom_names = []
             for g in template.geoms:
                 gname = f"{body_name}_{g.name}"
-                _add_geom(body, g, gname, scale, name_mat if g.name == "body" else None)
+                add_geom(body, g, gname, scale, name_mat if g.name == "body" else None)
                 geom_names.append(gname)
             items.append(ItemInfo(item_id, fid, cls.name, cls.coarse_id, cls.coarse_name, cid, body_name,
                                   tuple(geom_names), tuple(round(v, 6) for v in pos), round(yaw, 6), cls.shape,
@@ -350,9 +300,9 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
         g = catalog.procedural
         proc = {"n_classes": g.n_classes, "seed": g.seed, "families": list(g.families)}
     return Scene(
-        mjcf_model=root, config=config, seed=seed, layout=config.layout,
+        mjcf_model=root, config=config, seed=seed, layout=arena.name,
         classes=tuple(sorted(catalog.classes, key=lambda c: c.fine_id)), items=tuple(items),
-        containers=tuple(containers), buildings=tuple(plan.buildings), walls=tuple(plan.walls),
-        furniture=tuple(plan.furniture), bounds=bounds, start_pose=tuple(float(v) for v in start),
+        containers=tuple(containers), buildings=tuple(arena.buildings), walls=tuple(arena.walls),
+        furniture=tuple(arena.furniture), bounds=bounds, start_pose=start,
         robot_prefix=prefix, texture_source=catalog.source, procedural=proc,
     )
