@@ -9,7 +9,14 @@ import pytest
 
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.world import WorldConfig, build_scene
-from fiasco_sim.world.arenas import ARENAS, LabArena, StoreArena, arena_class, make_arena, register_arena
+from fiasco_sim.world.arenas import (
+    ARENAS,
+    LabArena,
+    StoreArena,
+    arena_class,
+    make_arena,
+    register_arena,
+)
 from fiasco_sim.world.catalog import resolve_catalog
 from fiasco_sim.world.layouts import FloorPlan, lab_plan
 
