@@ -4,10 +4,11 @@ and the check commands make on an output location before they start."""
 from __future__ import annotations
 
 import contextlib
+import csv
 import json
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -133,6 +134,23 @@ def write_json(path: str | os.PathLike[str], obj: Any) -> None:
     with atomic_open(path, "w", encoding="utf-8") as fh:
         json.dump(obj, fh, indent=2, sort_keys=False, default=_json_default)
         fh.write("\n")
+
+
+def write_csv(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> Path:
+    """Write ``rows`` as CSV with the header ``columns``, atomically.
+
+    Floats get 6 decimals (``nan`` as ``nan``), so reruns compare byte for byte; a column a
+    row lacks is left empty and keys outside ``columns`` are ignored.
+    """
+    def cell(value: Any) -> Any:
+        return f"{value:.6f}" if isinstance(value, float) else value
+
+    with atomic_open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(columns), extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: cell(row.get(k)) for k in columns})
+    return Path(path)
 
 
 def write_npz(path: str | os.PathLike[str], **arrays: np.ndarray) -> None:

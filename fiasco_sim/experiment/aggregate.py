@@ -9,7 +9,6 @@ an uninterrupted one.
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -17,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from fiasco_sim.storage import atomic_open
+from fiasco_sim.storage import write_csv
 
 CONFIG_KEYS = ("task", "protocol", "source", "learner", "acs", "nav")
 SUMMARY_FIELDS = (
@@ -118,22 +117,10 @@ def cost_rows(records: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def _fmt(v: Any) -> Any:
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else f"{v:.6f}"
-    return v
-
-
 def write_summary_csv(path: str | Path, rows: Sequence[Mapping[str, Any]],
                       fields: Sequence[str] = SUMMARY_FIELDS) -> Path:
     """Write rows as CSV atomically (floats with 6 decimals, so reruns compare byte for byte)."""
-    path = Path(path)
-    with atomic_open(path, "w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(fields), extrasaction="ignore")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: _fmt(row.get(k)) for k in fields})
-    return path
+    return write_csv(path, rows, fields)
 
 
 def pct(mean: float, half: float) -> str:

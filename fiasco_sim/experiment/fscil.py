@@ -13,7 +13,6 @@ same class order, the same shots and the same learners' draws.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -25,7 +24,7 @@ import numpy as np
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.seeding import derive_rng
-from fiasco_sim.storage import atomic_open, atomic_path, write_json
+from fiasco_sim.storage import atomic_path, write_csv, write_json
 
 DATASETS = ("procedural", "grocery")
 LEARNERS = ("fiasco", "batch_svm", "ncm", "slda", "cec", "fact")
@@ -303,14 +302,6 @@ def summarise(rows: Sequence[Mapping[str, Any]],
     return out
 
 
-def _write_csv(path: Path, rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> None:
-    with atomic_open(path, "w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(columns))
-        writer.writeheader()
-        for r in rows:
-            writer.writerow({k: (f"{r[k]:.6f}" if isinstance(r[k], float) else r[k]) for k in columns})
-
-
 def plot_curves(path: Path, rows: Sequence[Mapping[str, Any]], title: str) -> None:
     """Accuracy after each increment, mean over seeds with a ±1σ band, one line per learner."""
     import matplotlib
@@ -344,8 +335,8 @@ def write_outputs(out_dir: Path, rows: Sequence[Mapping[str, Any]], summary: Seq
                   title: str) -> dict[str, Path]:
     """``fscil.csv``, ``summary.csv`` and ``fscil.png`` under ``out_dir``, each written atomically."""
     paths = {"curves": out_dir / "fscil.csv", "summary": out_dir / "summary.csv", "plot": out_dir / "fscil.png"}
-    _write_csv(paths["curves"], rows, ("learner", "seed", "increment", "n_classes_seen", "accuracy"))
-    _write_csv(paths["summary"], summary, ("learner", "mean", "std", "n_seeds", "distance_threshold", "ci95", "last",
+    write_csv(paths["curves"], rows, ("learner", "seed", "increment", "n_classes_seen", "accuracy"))
+    write_csv(paths["summary"], summary, ("learner", "mean", "std", "n_seeds", "distance_threshold", "ci95", "last",
                                           "first_update_s", "later_update_s", "first_update_cpu_s",
                                           "later_update_cpu_s"))
     plot_curves(paths["plot"], rows, title)

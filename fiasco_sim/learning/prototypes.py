@@ -31,6 +31,7 @@ from fiasco_sim.learning.base import IncrementalClassifier
 from fiasco_sim.learning.clusters import ClusterSpace
 from fiasco_sim.learning.validation import check_positive
 from fiasco_sim.seeding import derive_rng
+from fiasco_sim.threads import torch_threads
 
 
 @contextmanager
@@ -38,17 +39,15 @@ def torch_session(seed: int) -> Iterator[Any]:
     """One CPU thread, deterministic algorithms, global RNG seeded with ``seed``; all restored after."""
     import torch
 
-    threads = torch.get_num_threads()
     deterministic = torch.are_deterministic_algorithms_enabled()
-    torch.set_num_threads(1)
-    torch.use_deterministic_algorithms(True)
-    try:
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(int(seed))
-            yield torch
-    finally:
-        torch.use_deterministic_algorithms(deterministic)
-        torch.set_num_threads(threads)
+    with torch_threads(1):
+        torch.use_deterministic_algorithms(True)
+        try:
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(int(seed))
+                yield torch
+        finally:
+            torch.use_deterministic_algorithms(deterministic)
 
 
 def make_head(n_features: int, hidden_dim: int) -> Any:

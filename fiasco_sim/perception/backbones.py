@@ -16,7 +16,6 @@ file; a random network only with ``allow_random=True`` (tests, timing).
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import importlib.util
 import os
@@ -28,6 +27,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from fiasco_sim.errors import FiascoError, MissingResourceError
+from fiasco_sim.threads import torch_threads
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -250,18 +250,6 @@ def _load_state_dict(path: Path, name: str) -> dict[str, Any]:
     return state
 
 
-@contextlib.contextmanager
-def _torch_threads(n: int) -> Iterator[None]:
-    import torch
-
-    old = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(old)
-
-
 class Backbone:
     """A loaded feature extractor. Build with :func:`load_backbone`.
 
@@ -345,7 +333,7 @@ class Backbone:
         out = np.empty((n, out_dim), dtype=np.float32)
         bar = tqdm(total=n, desc=f"features {self.name}", unit="img", disable=not progress or n == 0)
         done = 0
-        with _torch_threads(self.threads), torch.inference_mode(), bar:
+        with torch_threads(self.threads), torch.inference_mode(), bar:
             for count, tensors in self._batches(images, int(batch_size)):
                 feats = self._features(torch.stack(tensors))
                 if head:

@@ -16,9 +16,7 @@ Weights files are ``torch.save`` dicts ``{"format", "version", "config", "state_
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
-from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -36,6 +34,7 @@ from fiasco_sim.perception.detection import (
     nms,
     weighted_nms,
 )
+from fiasco_sim.threads import torch_threads  # also imported from here by the detector command
 
 WEIGHTS_FORMAT = "fiasco-grid-detector"
 WEIGHTS_VERSION = 1
@@ -175,20 +174,6 @@ def preprocess(frames: list[np.ndarray] | np.ndarray, config: GridConfig) -> tor
     if x.shape[-2:] != (config.input_height, config.input_width):
         x = F.interpolate(x, size=(config.input_height, config.input_width), mode="bilinear", align_corners=False, antialias=True)
     return x
-
-
-@contextlib.contextmanager
-def torch_threads(n: int | None) -> Iterator[None]:
-    """Run a block with ``n`` torch intra-op threads (unchanged when None)."""
-    if n is None:
-        yield
-        return
-    old = torch.get_num_threads()
-    torch.set_num_threads(int(n))
-    try:
-        yield
-    finally:
-        torch.set_num_threads(old)
 
 
 class GridDetector:
