@@ -18,7 +18,7 @@ from fiasco_sim.world.templates import GeomSpec, load_template
 WORLD_GROUP = 0  # geom group of floor, walls, furniture and items (the robot uses 1-2)
 
 
-def fmt(values: Sequence[float]) -> list[float]:
+def fmt(values: Sequence[float] | np.ndarray) -> list[float]:
     """``values`` rounded to 6 decimals, as a list (MJCF attribute)."""
     return [round(float(v), 6) for v in values]
 
