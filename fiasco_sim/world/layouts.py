@@ -16,7 +16,9 @@ tables (1.6 m x 0.8 m, top at 0.75 m) along the walls: three on the north wall, 
 the south, one east and one west, filled in that order so that neighbouring class patches
 sit on the same or the next table. The robot starts in the middle.
 
-Frames: x east, y north, yaw counter-clockwise from +x, metres and radians.
+Frames: x east, y north, yaw counter-clockwise from +x, metres and radians. Bounds are
+``(xmin, ymin, xmax, ymax)`` here, in the arenas, the scene and the navigation prior map.
+Each layout is built by its arena (:mod:`fiasco_sim.world.arenas`).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fiasco_sim.geometry import wrap_angle
 from fiasco_sim.world.templates import load_template, wall_dims
 
 STORE_ROOM_SIDE = 12.0
@@ -86,17 +89,13 @@ class FloorPlan:
     decor: list[Box] = field(default_factory=list)  # floor paths (visual only)
     tables: list[tuple[tuple[float, float], float]] = field(default_factory=list)  # lab: (xy, yaw)
     places: list[Place] = field(default_factory=list)  # store containers (lab: filled later)
-    bounds: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # xmin, xmax, ymin, ymax
+    bounds: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # xmin, ymin, xmax, ymax
     start: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 def _to_world(origin: tuple[float, float], yaw: float, x: float, y: float) -> tuple[float, float]:
     c, s = math.cos(yaw), math.sin(yaw)
     return origin[0] + c * x - s * y, origin[1] + s * x + c * y
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def _room_walls(name: str, center: tuple[float, float], yaw: float, half: tuple[float, float],
@@ -166,7 +165,7 @@ def store_plan(n_containers: int) -> FloorPlan:
         plan.walls += _room_walls(f"building{b}", center, yaw, (side, side), door=True)
         mid = STORE_PLAZA_RADIUS + path_len / 2
         plan.decor.append(Box(f"path{b}", "path", (mid * math.cos(theta), mid * math.sin(theta), 0.001),
-                              (path_len / 2 + 0.2, wall_dims().door_width / 2, 0.001), _wrap(theta)))
+                              (path_len / 2 + 0.2, wall_dims().door_width / 2, 0.001), wrap_angle(theta)))
         n = per[b]
         rows = math.ceil(n / STORE_COLUMNS)
         k = 0
@@ -179,13 +178,13 @@ def store_plan(n_containers: int) -> FloorPlan:
                 ax, ay = _to_world(center, yaw, lx, ly - cab_half[1] - APPROACH_CLEARANCE)
                 name = f"container_{sum(per[:b]) + k:03d}"
                 plan.furniture.append(Box(name, "container", (wx, wy, top / 2), (cab_half[0], cab_half[1], top / 2),
-                                          _wrap(yaw)))
-                plan.places.append(Place((wx, wy, top), _wrap(yaw), (cab_half[0] - 0.02, cab_half[1] - 0.02),
-                                         (ax, ay, _wrap(yaw + math.pi / 2)), b))
+                                          wrap_angle(yaw)))
+                plan.places.append(Place((wx, wy, top), wrap_angle(yaw), (cab_half[0] - 0.02, cab_half[1] - 0.02),
+                                         (ax, ay, wrap_angle(yaw + math.pi / 2)), b))
                 k += 1
     plan.walls += _plaza_corner_walls(plan.buildings, side, t)
     reach = STORE_BUILDING_DISTANCE + side + t
-    plan.bounds = (-reach, reach, -reach, reach)
+    plan.bounds = (-reach, -reach, reach, reach)
     plan.start = (0.0, 0.0, 0.0)
     return plan
 
@@ -220,9 +219,9 @@ def lab_plan(n_tables: int, cloth: bool) -> FloorPlan:
     plan.walls = _room_walls("lab", (0.0, 0.0), 0.0, (LAB_ROOM[0] / 2, LAB_ROOM[1] / 2), door=False)
     for i, (xy, yaw) in enumerate(lab_table_slots()[:n_tables]):
         plan.tables.append((xy, yaw))
-        plan.furniture.append(Box(f"table_{i}", "table", (xy[0], xy[1], half[2]), half, _wrap(yaw)))
+        plan.furniture.append(Box(f"table_{i}", "table", (xy[0], xy[1], half[2]), half, wrap_angle(yaw)))
     t = wall_dims().thickness
-    plan.bounds = (-LAB_ROOM[0] / 2 - t, LAB_ROOM[0] / 2 + t, -LAB_ROOM[1] / 2 - t, LAB_ROOM[1] / 2 + t)
+    plan.bounds = (-LAB_ROOM[0] / 2 - t, -LAB_ROOM[1] / 2 - t, LAB_ROOM[0] / 2 + t, LAB_ROOM[1] / 2 + t)
     plan.start = (0.0, 0.0, 0.0)
     return plan
 
