@@ -17,6 +17,7 @@ from fiasco_sim.config import apply_overrides, from_mapping, load_toml, to_dict
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.navigation.config import NavigationConfig
+from fiasco_sim.perception.config import DetectorConfig
 from fiasco_sim.settings import TASKS_DIR
 from fiasco_sim.sim.config import SimConfig
 from fiasco_sim.world.config import WorldConfig
@@ -27,6 +28,7 @@ SECTIONS: dict[str, type] = {
     "navigation": NavigationConfig,
     "protocol": ProtocolConfig,
     "learner": LearnerConfig,
+    "detector": DetectorConfig,
 }
 """Task file sections and their config dataclasses (each with defaults for every key)."""
 

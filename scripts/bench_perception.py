@@ -2,8 +2,11 @@
 
 Prints one table of medians over ``--repeats`` runs. End to end = render RGB + segmentation
 of a head-camera frame, detect (grid detector), crop the detections, extract backbone
-features of every crop (one batch per frame). Torch and llvmpipe run on ``--threads``
-threads (default 2: the target machine has 2 cores). Usage::
+features of every crop (one batch per frame). Torch, onnxruntime and llvmpipe run on
+``--threads`` threads (default 2: the target machine has 2 cores). The grid detector is also
+timed as its ONNX export run by onnxruntime (the ``onnx`` detector) on the same frames: the
+shipped weights exported into a temporary folder, or ``--onnx FILE``; ``--no-onnx`` skips it
+(it needs the ``onnx`` extra). Usage::
 
     .venv/bin/python scripts/bench_perception.py [--threads 2] [--repeats 5] [--frames 30]
 """
@@ -25,6 +28,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--backbone", default=None, help="default: the project's default backbone")
     parser.add_argument("--weights", default=None, help="grid detector weights (default: shipped)")
     parser.add_argument("--task", default="lab_procedural", help="scene for the end-to-end runs")
+    parser.add_argument("--onnx", default=None, help="ONNX model to time (default: export --weights to a temp dir)")
+    parser.add_argument("--no-onnx", action="store_true", help="do not time the onnx detector")
     args = parser.parse_args(argv)
     os.environ.setdefault("LP_NUM_THREADS", str(args.threads))
     os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
@@ -45,14 +50,25 @@ def main(argv: list[str] | None = None) -> int:
     data = render_frames(SceneSpec(layout, source, 11, 11), args.frames, 0)
     frames = list(data.frames)
     boxes_per_frame = [len(detector.detect(f)) for f in frames]
+    onnx_det = None if args.no_onnx else _onnx_detector(args)
+    onnx_diff = None
+    if onnx_det is not None:  # same boxes as torch (the tests hold this on 400 held-out frames)
+        diffs = []
+        for f in frames:
+            a, b = detector.detect(f), onnx_det.detect(f)
+            if len(a) != len(b):
+                diffs.append(float("inf"))
+            elif a:
+                diffs.append(float(np.abs(np.array([d.box for d in a]) - np.array([d.box for d in b])).max()))
+        onnx_diff = max(diffs, default=0.0)
 
-    cpu: dict[str, list[float]] = {"detector": [], "backbone": []}
+    cpu: dict[str, list[float]] = {"detector": [], "backbone": [], "onnx": []}
 
-    def time_detector() -> float:
+    def time_detector(det=detector, key="detector") -> float:
         t, c = time.perf_counter(), time.process_time()
         for f in frames:
-            detector.detect(f)
-        cpu["detector"].append((time.process_time() - c) / len(frames) * 1000)
+            det.detect(f)
+        cpu[key].append((time.process_time() - c) / len(frames) * 1000)
         return (time.perf_counter() - t) / len(frames) * 1000
 
     crops_pool = []
@@ -101,9 +117,12 @@ def main(argv: list[str] | None = None) -> int:
         return (time.perf_counter() - t) / len(views) * 1000
 
     time_detector(), time_backbone()  # warm-up
-    cpu["detector"].clear()
-    cpu["backbone"].clear()
+    if onnx_det is not None:
+        time_detector(onnx_det, "onnx")
+    for v in cpu.values():
+        v.clear()
     det_ms = [time_detector() for _ in range(args.repeats)]
+    onnx_ms = [time_detector(onnx_det, "onnx") for _ in range(args.repeats)] if onnx_det is not None else []
     bb_ms = [time_backbone() for _ in range(args.repeats)]
     render_ms = [time_render() for _ in range(args.repeats)]
     e2e = [time_end_to_end() for _ in range(args.repeats)]
@@ -115,6 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = [
         ("grid detector ms/frame (320x240)", det_ms),
         ("  detector CPU ms/frame (all threads)", cpu["detector"]),
+        ("onnx detector ms/frame (onnxruntime)", onnx_ms),
+        ("  onnx detector CPU ms/frame", cpu["onnx"]),
         (f"backbone ms/crop (batch 32, {backbone.input_size}px)", bb_ms),
         ("  backbone CPU ms/crop (all threads)", cpu["backbone"]),
         ("render rgb ms/frame (320x240)", render_ms),
@@ -122,10 +143,33 @@ def main(argv: list[str] | None = None) -> int:
         ("end to end frames/s", [f for _, f in e2e]),
     ]
     for name, vals in rows:
-        print(f"{name:<36} {med(vals):>10.2f} {min(vals):>10.2f} {max(vals):>10.2f}")
+        if vals:
+            print(f"{name:<36} {med(vals):>10.2f} {min(vals):>10.2f} {max(vals):>10.2f}")
     print(f"detections per frame: mean {np.mean(boxes_per_frame):.1f}")
+    if onnx_det is not None:
+        import onnxruntime
+
+        print(f"onnx detector: {onnx_det.path} (onnxruntime {onnxruntime.__version__}, {onnx_det.threads} intra-op "
+              f"threads); largest box difference to torch on these frames {onnx_diff:.2g} px")
     print(f"load average at the end: {os.getloadavg()[0]:.1f} (machine shared: figures are noisy)")
     return 0
+
+
+def _onnx_detector(args: argparse.Namespace):
+    """The onnx detector on ``--onnx``, or on the grid weights exported to a temporary folder."""
+    import tempfile
+    from pathlib import Path
+
+    from fiasco_sim.perception.onnx_detector import OnnxDetector
+
+    if args.onnx is not None:
+        return OnnxDetector(args.onnx, threads=args.threads)
+    from fiasco_sim.perception.onnx_export import export_grid_onnx
+
+    with tempfile.TemporaryDirectory(prefix="bench-onnx-") as tmp:  # the session holds the model
+        path = Path(tmp) / "grid_detector.onnx"
+        export_grid_onnx(path, args.weights)
+        return OnnxDetector(path, threads=args.threads)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
             "train: render frames of randomised store and lab scenes (both texture sources when the "
             "Grocery dataset is present), label them from segmentation, train the grid detector and "
             "write its weights. eval: precision, recall and mAP@0.5 on frames of held-out scenes "
-            "(other layout seeds and class appearances), for items covering >= 400 pixels at 320x240."
+            "(other layout seeds and class appearances), for items covering >= 400 pixels at 320x240. "
+            "export: write the grid detector as an ONNX file for the onnx detector (onnxruntime)."
         ),
     )
     sub = p.add_subparsers(dest="detector_command", metavar="ACTION")
@@ -42,8 +43,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     _common(k)
     k.set_defaults(func=run_calibrate)
     e = sub.add_parser("eval", help="precision / recall / mAP@0.5 on held-out frames")
-    e.add_argument("--detector", default="grid", help="grid (default) or oracle (sanity check)")
+    e.add_argument("--detector", default="grid",
+                   help="grid (default), onnx (an ONNX file, --onnx) or oracle (sanity check)")
     e.add_argument("--weights", default=None, help="grid weights file (default: the shipped one)")
+    e.add_argument("--onnx", default=None, metavar="FILE.onnx",
+                   help="ONNX model for --detector onnx (e.g. one written by `detector export`)")
     e.add_argument("--frames", type=int, default=400, help="evaluation frames over all held-out scenes (default 400)")
     e.add_argument("--seed", type=int, default=1, help="seed of the evaluation views (default 1)")
     e.add_argument("--score-threshold", type=float, default=None,
@@ -51,6 +55,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     _common(e)
     e.set_defaults(func=run_eval)
+    x = sub.add_parser("export", help="export the grid detector to ONNX (run it with --detector onnx)")
+    x.add_argument("--out", required=True, metavar="FILE.onnx", help="ONNX file to write")
+    x.add_argument("--weights", default=None, help="grid weights file (default: the shipped one)")
+    x.set_defaults(func=run_export)
     c = sub.add_parser("camera-svm", help="linear-SVM upper bound on camera-mode test views of a task")
     c.add_argument("--task", action="append", default=None,
                    help="task name or file (repeatable; default: lab_grocery and store_procedural)")
@@ -181,12 +189,20 @@ def run_eval(args: argparse.Namespace) -> int:
         check_output_file(args.json, "--json")
     threads = _threads(args)
     specs = default_scene_specs("eval", args.grocery_root)
+    if args.onnx is not None and args.detector != "onnx":
+        raise FiascoError(f"--onnx needs --detector onnx, got --detector {args.detector}")
     if args.detector == "grid":
         det = GridDetector.load(args.weights, score_threshold=args.score_threshold, threads=threads)
+    elif args.detector == "onnx":
+        from fiasco_sim.perception.onnx_detector import OnnxDetector
+
+        if args.onnx is None:
+            raise FiascoError("--detector onnx needs --onnx FILE.onnx (write one with `fiasco-sim detector export`)")
+        det = OnnxDetector(args.onnx, score_threshold=args.score_threshold, threads=threads)
     elif args.detector == "oracle":
         det = None
     else:
-        raise FiascoError(f"--detector must be grid or oracle, got {args.detector!r}")
+        raise FiascoError(f"--detector must be grid, onnx or oracle, got {args.detector!r}")
     data = render_dataset(specs, args.frames, args.seed, grocery_root=args.grocery_root,
                           progress=not args.no_progress, min_label_pixels=1)
     if det is None:
@@ -203,8 +219,28 @@ def run_eval(args: argparse.Namespace) -> int:
     for name, m in results.items():
         print(f"{name:<22} {m['frames']:>5} {m['n_truth']:>6} {m['precision']:>9.3f} {m['recall']:>7.3f} {m['ap']:>8.3f}")
     if args.json:
-        write_json(args.json, {"detector": args.detector, "weights": args.weights, "scenes": [s.tag for s in specs],
+        write_json(args.json, {"detector": args.detector, "weights": args.weights, "onnx": args.onnx, "scenes": [s.tag for s in specs],
                                "frames": args.frames, "seed": args.seed, "metrics": results})
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    """Export the grid detector (shipped or --weights) to an ONNX file, checked and atomic."""
+    from pathlib import Path
+
+    from fiasco_sim.perception.grid_detector import load_weights
+    from fiasco_sim.perception.onnx_export import export_grid_onnx
+    from fiasco_sim.storage import check_output_file
+
+    out = check_output_file(args.out, "--out")
+    if out.suffix.lower() != ".onnx":
+        raise FiascoError(f"--out {str(out)!r} must end in .onnx")
+    if args.weights is not None:
+        load_weights(Path(args.weights))  # a bad weights file fails before the export starts
+    info = export_grid_onnx(out, args.weights)
+    check = "" if info["max_abs_diff"] is None else f"; onnxruntime vs torch max |diff| {info['max_abs_diff']:.2g}"
+    print(f"wrote {info['path']} ({info['bytes'] / 1e6:.2f} MB, sha256 {info['sha256'][:12]}; opset {info['opset']}, "
+          f"input {tuple(info['input'])}, output {tuple(info['output'])}; from weights {info['weights_sha256'][:12]}{check})")
     return 0
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from fiasco_sim.config import to_dict
-from fiasco_sim.errors import ConfigError
+from fiasco_sim.errors import ConfigError, MissingResourceError
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.experiment.record import EpisodeLog, environment_info
 
@@ -88,6 +88,7 @@ def resolve(task: str | Path | None = None, overrides: Sequence[str] = ()) -> Re
     learner = _section(loaded, "learner", LearnerConfig)
     navigation = _section(loaded, "navigation", NavigationConfig)
     seed = protocol.seed
+    _check_detector(protocol, getattr(loaded, "sections", {}).get("detector"))
     task_name = str(getattr(loaded, "name", None) or Path(name).stem)
     return ResolvedRun(loaded, task_name, seed, protocol, learner, navigation, tuple(overrides))
 
@@ -135,6 +136,7 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
     from fiasco_sim.world.scene import build_scene
 
     start = time.perf_counter()
+    detector = _detector(run)  # first: a bad model file fails before the scene is built
     catalog = resolve_catalog(run.task.world)
     backbone = load_backbone_for(run.learner)
     family = dataset_family(catalog)
@@ -164,7 +166,7 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
         names = {c.fine_id: c.name for c in catalog.classes}
         ep = Episode(seed=run.seed, protocol=run.protocol, learner_config=run.learner,
                      navigation=run.navigation, env=env, instances=instances, learner=learner,
-                     ranker=ranker, class_names=names, video=recorder, detector=_detector(run),
+                     ranker=ranker, class_names=names, video=recorder, detector=detector,
                      on_progress=on_progress)
         setup_s = time.perf_counter() - start
         if run.protocol.protocol == "interval":
@@ -210,10 +212,24 @@ def cluster_summary(learner: Any) -> dict[str, Any]:
             "singleton_fraction": float(np.mean(weights == 1))}
 
 
+def _check_detector(protocol: ProtocolConfig, detector: Any) -> None:
+    """The onnx detector (camera mode) needs ``detector.onnx_path``, naming a file that exists."""
+    if protocol.source != "camera" or protocol.detector != "onnx":
+        return
+    path = getattr(detector, "onnx_path", None)
+    if path is None:
+        raise ConfigError('detector.onnx_path: protocol.detector = "onnx" needs a model file '
+                          "(write one with `fiasco-sim detector export --out FILE.onnx`)")
+    if not Path(path).is_file():
+        raise MissingResourceError(f"detector.onnx_path: ONNX model not found: {path}")
+
+
 def _detector(run: ResolvedRun) -> Any:
     from fiasco_sim.perception.detection import make_detector
 
     name = run.protocol.detector if run.protocol.source == "camera" else "oracle"
+    if name == "onnx":
+        return make_detector(name, model=run.task.detector.onnx_path)
     return make_detector(name)
 
 

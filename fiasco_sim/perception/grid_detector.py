@@ -168,12 +168,18 @@ def assign_targets(boxes: np.ndarray, config: GridConfig) -> tuple[np.ndarray, n
 
 def preprocess(frames: list[np.ndarray] | np.ndarray, config: GridConfig) -> torch.Tensor:
     """uint8 (B,)HxWx3 frames -> float (B, 3, H_in, W_in) in [0, 1], resized when needed."""
+    return resize_frames(frames, config.input_height, config.input_width)
+
+
+def resize_frames(frames: list[np.ndarray] | np.ndarray, height: int, width: int) -> torch.Tensor:
+    """uint8 (B,)HxWx3 frames -> float (B, 3, height, width) in [0, 1]: the grid detector's
+    input (antialiased bilinear resize when the size differs; shared with its ONNX export)."""
     arr = np.asarray(frames) if not isinstance(frames, np.ndarray) else frames
     if arr.ndim == 3:
         arr = arr[None]
     x = torch.from_numpy(np.ascontiguousarray(arr)).permute(0, 3, 1, 2).float().div_(255.0)
-    if x.shape[-2:] != (config.input_height, config.input_width):
-        x = F.interpolate(x, size=(config.input_height, config.input_width), mode="bilinear", align_corners=False, antialias=True)
+    if x.shape[-2:] != (height, width):
+        x = F.interpolate(x, size=(height, width), mode="bilinear", align_corners=False, antialias=True)
     return x
 
 
@@ -189,6 +195,30 @@ def torch_threads(n: int | None) -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(old)
+
+
+def finish_boxes(
+    boxes: np.ndarray, scores: np.ndarray, scale_xy: tuple[float, float], frame_hw: tuple[int, int],
+    score_threshold: float, iou_threshold: float, box_voting: bool, max_detections: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One frame's candidate boxes (cells, 4) in network-input pixels and scores (cells,) ->
+    the kept boxes in frame pixels and their scores: threshold, scale, clip to the frame, drop
+    boxes under 1 px, then NMS (with box voting when ``box_voting``), best ``max_detections``.
+    Shared by the torch detector and its ONNX export, so both decode the same way."""
+    sx, sy = scale_xy
+    h, w = frame_hw
+    keep = scores >= score_threshold
+    b, s = boxes[keep].astype(np.float64), scores[keep].astype(np.float64)
+    b *= (sx, sy, sx, sy)
+    b[:, [0, 2]] = np.clip(b[:, [0, 2]], 0, w)
+    b[:, [1, 3]] = np.clip(b[:, [1, 3]], 0, h)
+    ok = (b[:, 2] - b[:, 0] >= 1) & (b[:, 3] - b[:, 1] >= 1)
+    b, s = b[ok], s[ok]
+    if box_voting:
+        b, s = weighted_nms(b, s, iou_threshold)
+        return b[:max_detections], s[:max_detections]
+    idx = nms(b, s, iou_threshold)[:max_detections]
+    return b[idx], s[idx]
 
 
 class GridDetector:
@@ -255,22 +285,8 @@ class GridDetector:
         sx, sy = w / self.config.input_width, h / self.config.input_height
         with torch_threads(self.threads), torch.inference_mode():
             boxes, scores = decode(self.net(preprocess(arr, self.config)), self.config)
-        out = []
-        for b, s in zip(boxes.numpy(), scores.numpy(), strict=True):
-            keep = s >= thr
-            b, s = b[keep].astype(np.float64), s[keep].astype(np.float64)
-            b *= (sx, sy, sx, sy)
-            b[:, [0, 2]] = np.clip(b[:, [0, 2]], 0, w)
-            b[:, [1, 3]] = np.clip(b[:, [1, 3]], 0, h)
-            ok = (b[:, 2] - b[:, 0] >= 1) & (b[:, 3] - b[:, 1] >= 1)
-            b, s = b[ok], s[ok]
-            if self.box_voting:
-                b, s = weighted_nms(b, s, self.iou_threshold)
-                out.append((b[: self.max_detections], s[: self.max_detections]))
-            else:
-                idx = nms(b, s, self.iou_threshold)[: self.max_detections]
-                out.append((b[idx], s[idx]))
-        return out
+        return [finish_boxes(b, s, (sx, sy), (h, w), thr, self.iou_threshold, self.box_voting, self.max_detections)
+                for b, s in zip(boxes.numpy(), scores.numpy(), strict=True)]
 
     def detect(self, rgb: np.ndarray, seg: np.ndarray | None = None) -> list[Detection]:
         """Class-agnostic detections in ``rgb``; with ``seg`` (item-id map) each names its item."""
