@@ -21,6 +21,7 @@ import torch
 
 from fiasco_sim.cli import main
 from fiasco_sim.errors import FiascoError, MissingResourceError
+from fiasco_sim.perception.detector_training import DetectorDataset
 from fiasco_sim.perception.grid_detector import (
     DEFAULT_WEIGHTS,
     GridDetector,
@@ -42,7 +43,7 @@ def exported(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
-def held_out_400() -> object:
+def held_out_400() -> DetectorDataset:
     """The 400 held-out frames of `fiasco-sim detector eval` (seed 1), rendered once."""
     from fiasco_sim.perception.detector_training import default_scene_specs, render_dataset
 
@@ -76,6 +77,11 @@ def test_export_is_deterministic(exported: Path, tmp_path: Path, capsys: pytest.
     assert main(["detector", "export", "--out", str(again)]) == 0
     assert "max |diff|" in capsys.readouterr().out
     assert again.read_bytes() == exported.read_bytes()
+    # Nothing that depends on the checkout or the source text (the exporter's stack traces):
+    # the same weights give the same file anywhere.
+    data = exported.read_bytes()
+    assert b"pkg.torch.onnx" not in data and b"stack_trace" not in data
+    assert str(Path(__file__).resolve().parents[1]).encode() not in data
 
 
 def test_threads_follow_the_project_setting(exported: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -86,7 +92,7 @@ def test_threads_follow_the_project_setting(exported: Path, monkeypatch: pytest.
     assert OnnxDetector(exported, threads=1).session.get_session_options().intra_op_num_threads == 1
 
 
-def _compare_on(frames_data: object, onnx_path: Path) -> None:
+def _compare_on(frames_data: DetectorDataset, onnx_path: Path) -> None:
     from fiasco_sim.perception.detector_training import detector_metrics
 
     grid = GridDetector.load(threads=1)
@@ -120,7 +126,7 @@ def test_onnx_boxes_equal_torch_on_held_out_subset(exported: Path) -> None:
 
 
 @pytest.mark.slow
-def test_onnx_boxes_and_metrics_equal_torch_on_400_held_out_frames(exported: Path, held_out_400: object) -> None:
+def test_onnx_boxes_and_metrics_equal_torch_on_400_held_out_frames(exported: Path, held_out_400: DetectorDataset) -> None:
     assert len(held_out_400) == 400
     _compare_on(held_out_400, exported)
 
@@ -276,3 +282,14 @@ def test_export_refuses_bad_weights(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert main(["detector", "export", "--weights", str(bad), "--out", str(tmp_path / "x.onnx")]) == 2
     assert "not a grid detector weights file" in _one_line_error(capsys)
     assert not (tmp_path / "x.onnx").exists()
+
+
+def test_export_that_does_not_reproduce_torch_is_not_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    import fiasco_sim.perception.onnx_export as onnx_export
+
+    monkeypatch.setattr(onnx_export, "MAX_SELF_CHECK_DIFF", -1.0)  # any difference fails the check
+    out = tmp_path / "x.onnx"
+    assert main(["detector", "export", "--out", str(out)]) == 2
+    assert "does not reproduce torch" in _one_line_error(capsys)
+    assert list(tmp_path.iterdir()) == []  # nothing written, no temporary file left

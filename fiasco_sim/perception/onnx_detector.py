@@ -141,7 +141,8 @@ class OnnxDetector:
                 or (fixed(oshape[1]) and oshape[1] < 5)):
             raise MissingResourceError(f"ONNX model {path} must output (1, 4+nc, N) boxes and scores, got {oshape}")
         self.meta = dict(self.session.get_modelmeta().custom_metadata_map)
-        defaults = self._meta_defaults(path)
+        defaults = _meta_defaults(self.meta, path)
+        self.preprocess: str = defaults["preprocess"]
         self.input_name = inputs[0].name
         self.input_height, self.input_width = int(shape[2]), int(shape[3])
         self.path = path
@@ -153,29 +154,6 @@ class OnnxDetector:
             raise FiascoError(f"score and IoU thresholds must be in [0, 1], got {self.score_threshold}, {self.iou_threshold}")
         self.max_detections = int(max_detections)
         self.threads = int(threads)
-
-    def _meta_defaults(self, path: Path) -> dict[str, Any]:
-        """Resize mode and decoding defaults from the file's ``fiasco.*`` metadata."""
-        meta = self.meta
-        if "fiasco.format" not in meta:
-            self.preprocess = "letterbox"
-            return {"score_threshold": 0.25, "iou_threshold": 0.45, "box_voting": False}
-        from fiasco_sim.perception.onnx_export import ONNX_FORMAT, ONNX_FORMAT_VERSION
-
-        if meta.get("fiasco.format") != ONNX_FORMAT or meta.get("fiasco.version") != str(ONNX_FORMAT_VERSION):
-            raise MissingResourceError(
-                f"ONNX model {path} has fiasco metadata {meta.get('fiasco.format')!r} version "
-                f"{meta.get('fiasco.version')!r}, expected {ONNX_FORMAT!r} version {ONNX_FORMAT_VERSION}; "
-                "re-export it with `fiasco-sim detector export`"
-            )
-        try:
-            self.preprocess = {"stretch": "stretch", "letterbox": "letterbox"}[meta["fiasco.preprocess"]]
-            return {"score_threshold": float(meta["fiasco.score_threshold"]),
-                    "iou_threshold": float(meta["fiasco.nms_iou"]),
-                    "box_voting": {"true": True, "false": False}[meta["fiasco.box_voting"]]}
-        except (KeyError, ValueError) as exc:
-            raise MissingResourceError(f"ONNX model {path} has bad fiasco metadata ({exc}); "
-                                       "re-export it with `fiasco-sim detector export`") from None
 
     def _run(self, x: np.ndarray) -> np.ndarray:
         output: Any = self.session.run(None, {self.input_name: x})[0]
@@ -225,3 +203,26 @@ class OnnxDetector:
         rgb = check_rgb(rgb)
         boxes, scores = self._predict(rgb, self.score_threshold)
         return detections_from_arrays(boxes, scores, seg)
+
+
+def _meta_defaults(meta: dict[str, str], path: Path) -> dict[str, Any]:
+    """Resize mode and decoding defaults from a model's ``fiasco.*`` metadata (ultralytics
+    defaults when it has none)."""
+    if "fiasco.format" not in meta:
+        return {"preprocess": "letterbox", "score_threshold": 0.25, "iou_threshold": 0.45, "box_voting": False}
+    from fiasco_sim.perception.onnx_export import ONNX_FORMAT, ONNX_FORMAT_VERSION
+
+    if meta.get("fiasco.format") != ONNX_FORMAT or meta.get("fiasco.version") != str(ONNX_FORMAT_VERSION):
+        raise MissingResourceError(
+            f"ONNX model {path} has fiasco metadata {meta.get('fiasco.format')!r} version "
+            f"{meta.get('fiasco.version')!r}, expected {ONNX_FORMAT!r} version {ONNX_FORMAT_VERSION}; "
+            "re-export it with `fiasco-sim detector export`"
+        )
+    try:
+        return {"preprocess": {"stretch": "stretch", "letterbox": "letterbox"}[meta["fiasco.preprocess"]],
+                "score_threshold": float(meta["fiasco.score_threshold"]),
+                "iou_threshold": float(meta["fiasco.nms_iou"]),
+                "box_voting": {"true": True, "false": False}[meta["fiasco.box_voting"]]}
+    except (KeyError, ValueError) as exc:
+        raise MissingResourceError(f"ONNX model {path} has bad fiasco metadata ({exc}); "
+                                   "re-export it with `fiasco-sim detector export`") from None

@@ -9,8 +9,9 @@ not letterboxed), the score threshold, the NMS IoU and box voting of the weights
 sha256 of the weights it came from, so ``OnnxDetector`` decodes exactly as ``GridDetector``.
 
 The exporter is torch's ``torch.export``-based one (``dynamo=True``, via onnxscript): offline,
-and byte-for-byte deterministic for the same weights and torch version (the legacy TorchScript
-exporter is deprecated). Weights are embedded (no external-data file). The file is checked with
+and byte-for-byte deterministic for the same weights and torch/onnxscript versions once its
+per-node debug metadata (stack traces naming this checkout's paths) is stripped (the legacy
+TorchScript exporter is deprecated). Weights are embedded (no external-data file). The file is checked with
 ``onnx.checker`` and written atomically. Needs the ``onnx`` extra (onnx, onnxscript;
 onnxruntime to run it): ``pip install 'fiasco-sim[onnx]'``.
 """
@@ -42,6 +43,7 @@ OPSET = 18
 INPUT_NAME = "images"
 OUTPUT_NAME = "output0"
 EXTRA_HINT = "pip install 'fiasco-sim[onnx]'"
+MAX_SELF_CHECK_DIFF = 1e-2  # pixels / score units; float rounding gives ~1e-4 on 320x240
 
 
 class GridExport(nn.Module):
@@ -77,7 +79,7 @@ def export_grid_onnx(out: str | Path, weights: str | Path | None = None) -> dict
 
     Returns what was written: path, sha256, size, weights hash, opset and (when onnxruntime is
     installed) the largest difference between onnxruntime's and torch's raw outputs on a seeded
-    random input, a self-check of the export.
+    random input, a self-check of the export (over ``MAX_SELF_CHECK_DIFF``: nothing written).
     """
     onnx = _require("onnx")
     _require("onnxscript")
@@ -92,6 +94,7 @@ def export_grid_onnx(out: str | Path, weights: str | Path | None = None) -> dict
             input_names=[INPUT_NAME], output_names=[OUTPUT_NAME], optimize=True, verbose=False,
         )
     model = program.model_proto
+    _strip_export_traces(model)
     props = {
         "fiasco.format": ONNX_FORMAT,
         "fiasco.version": str(ONNX_FORMAT_VERSION),
@@ -108,27 +111,58 @@ def export_grid_onnx(out: str | Path, weights: str | Path | None = None) -> dict
     except Exception as exc:  # pragma: no cover - an exporter bug, not a user error
         raise FiascoError(f"the exported ONNX model fails onnx.checker: {str(exc).splitlines()[0][:200]}") from None
     data = model.SerializeToString()
+    diff = _self_check(data, module, example.shape)
     from fiasco_sim.storage import atomic_path
 
     path = Path(out)
     with atomic_path(path) as tmp:
         Path(tmp).write_bytes(data)
-    info: dict[str, Any] = {
+    return {
         "path": str(path), "sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data),
         "weights": str(wpath), "weights_sha256": digest, "opset": OPSET,
-        "input": [1, 3, config.input_height, config.input_width], "output": [1, 5, config.grid_size[0] * config.grid_size[1]],
-        "max_abs_diff": None,
+        "input": [1, 3, config.input_height, config.input_width],
+        "output": [1, 5, config.grid_size[0] * config.grid_size[1]], "max_abs_diff": diff,
     }
+
+
+def _strip_export_traces(model: Any) -> None:
+    """Drop the exporter's per-node debug metadata (``pkg.torch.onnx.*``: source stack traces
+    with absolute paths and source lines, FX node text, module names): with it, the same
+    weights gave different files from different checkouts or after an unrelated code edit."""
+    def clean(items: Any) -> None:
+        for item in items:
+            if hasattr(item, "metadata_props"):
+                keep = [p for p in item.metadata_props if not p.key.startswith("pkg.torch.onnx.")]
+                del item.metadata_props[:]
+                item.metadata_props.extend(keep)
+
+    graphs = [model.graph]
+    while graphs:
+        g = graphs.pop()
+        for items in (g.node, g.input, g.output, g.value_info, g.initializer):
+            clean(items)
+        graphs += [a.g for n in g.node for a in n.attribute if a.HasField("g")]
+        graphs += [sub for n in g.node for a in n.attribute for sub in a.graphs]
+    for f in model.functions:
+        clean(f.node)
+
+
+def _self_check(data: bytes, module: GridExport, shape: torch.Size) -> float | None:
+    """Largest |onnxruntime - torch| of the raw outputs on a seeded random input (None without
+    onnxruntime); an export that does not reproduce torch is refused, not written."""
     try:
         import onnxruntime as ort
     except ImportError:
-        return info
-    x = np.random.default_rng(0).random(tuple(example.shape), dtype=np.float32)
+        return None
+    x = np.random.default_rng(0).random(tuple(shape), dtype=np.float32)
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
     session = ort.InferenceSession(data, opts, providers=["CPUExecutionProvider"])
     got = session.run(None, {INPUT_NAME: x})[0]
     with torch.inference_mode():
         want = module(torch.from_numpy(x)).numpy()
-    info["max_abs_diff"] = float(np.max(np.abs(got - want)))
-    return info
+    diff = float(np.max(np.abs(got - want))) if got.shape == want.shape else float("inf")
+    if not diff <= MAX_SELF_CHECK_DIFF:
+        raise FiascoError(f"the exported ONNX model does not reproduce torch (max |diff| {diff:.3g} > "
+                          f"{MAX_SELF_CHECK_DIFF}); not written")
+    return diff
