@@ -10,7 +10,7 @@ import pytest
 from fiasco_sim.config import from_mapping
 from fiasco_sim.errors import ConfigError, FiascoError
 from fiasco_sim.navigation.config import NavigationConfig
-from fiasco_sim.navigation.navigator import make_navigator, Observation, items_in_odometry_frame
+from fiasco_sim.navigation.navigator import Observation, items_in_odometry_frame, make_navigator
 from fiasco_sim.navigation.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from fiasco_sim.navigation.path_following import PathFollower, StuckDetector
 

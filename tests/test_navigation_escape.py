@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from fiasco_sim.navigation.config import NavigationConfig
-from fiasco_sim.navigation.navigator import make_navigator, Observation
+from fiasco_sim.navigation.navigator import Observation, make_navigator
 from fiasco_sim.navigation.prior_map import PriorMap
 
 # An L: a wall along x = 2 (y in [-1, 3]) and one along y = 3 (x in [2, 6]); the pocket they

@@ -10,7 +10,7 @@ import pytest
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.experiment.instances import FeatureInstances
-from fiasco_sim.experiment.paper import published_initial_counts, pooled_split, spare_container_mask
+from fiasco_sim.experiment.paper import pooled_split, published_initial_counts, spare_container_mask
 from fiasco_sim.learning import ClusterSpace, make_strategy
 from fiasco_sim.learning.clusters import ClassStatistics
 from fiasco_sim.learning.fiasco import allocate_published, draw_pseudo_exemplars
@@ -206,7 +206,11 @@ def test_paper_episode_hands_out_each_photo_once(tmp_path, monkeypatch) -> None:
 
 # ----------------------------------------------------------------- D in the episode regime
 def test_episode_regime_stream_and_choice() -> None:
-    from fiasco_sim.experiment.d_tradeoff import choose_threshold, episode_regime_tradeoff, episode_stream
+    from fiasco_sim.experiment.d_tradeoff import (
+        choose_threshold,
+        episode_regime_tradeoff,
+        episode_stream,
+    )
     from fiasco_sim.learning import FIAScoClassifier
     from fiasco_sim.learning.synthetic import SyntheticFeatures
 
@@ -236,7 +240,6 @@ def test_episode_regime_stream_and_choice() -> None:
 def test_paper_tasks_set_every_published_choice(task: str) -> None:
     from fiasco_sim.errors import MissingResourceError
     from fiasco_sim.experiment.runner import resolve
-
     from fiasco_sim.settings import grocery_root
 
     if "grocery" in task and grocery_root(required=False) is None:
@@ -257,7 +260,10 @@ def test_paper_tasks_set_every_published_choice(task: str) -> None:
 
 def test_episodes_on_grocery_use_the_episode_regime_d() -> None:
     from fiasco_sim.experiment.learners import distance_threshold
-    from fiasco_sim.perception.backbones import DEFAULT_DISTANCE_THRESHOLD, EPISODE_DISTANCE_THRESHOLD
+    from fiasco_sim.perception.backbones import (
+        DEFAULT_DISTANCE_THRESHOLD,
+        EPISODE_DISTANCE_THRESHOLD,
+    )
 
     D, source = distance_threshold(LearnerConfig(), "grocery")
     assert (D, source) == (EPISODE_DISTANCE_THRESHOLD["mobilenet_v2"], "calibrated default (episode regime)")

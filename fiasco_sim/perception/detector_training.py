@@ -15,7 +15,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -35,6 +35,9 @@ from fiasco_sim.perception.grid_detector import (
     torch_threads,
 )
 from fiasco_sim.seeding import derive_rng
+
+if TYPE_CHECKING:
+    from fiasco_sim.perception.onnx_detector import OnnxDetector
 
 
 @dataclass
@@ -441,7 +444,7 @@ def render_dataset(
     return DetectorDataset.concat(parts)
 
 
-def detector_metrics(detector: GridDetector, dataset: DetectorDataset, *, batch_size: int = 16,
+def detector_metrics(detector: GridDetector | OnnxDetector, dataset: DetectorDataset, *, batch_size: int = 16,
                      iou_threshold: float = 0.5, score_threshold: float | None = None) -> dict[str, Any]:
     """Precision/recall at the detector's threshold and AP (mAP@0.5, one class) on ``dataset``,
     overall and per texture source (frames' ``sources``)."""
