@@ -10,96 +10,217 @@ once per seed and restocked to them; spare containers never stocked; a class who
 are used up no longer offered (its containers count as empty). After the
 interval the learner is updated with the examples collected, evaluated on the fixed test set
 of all scene classes, and the classes are re-ranked for the navigator.
+
+:class:`IntervalRun` is the protocol as a steppable object: :meth:`~IntervalRun.begin`, then
+per control step :meth:`~IntervalRun.observe` (what the navigator sees) and
+:meth:`~IntervalRun.advance` (hold a velocity command for one control step, collect, and at
+an interval's end update, evaluate and re-rank), then :meth:`~IntervalRun.end`.
+:func:`run_interval` drives it with the episode's navigator; the Gymnasium environment
+(:mod:`fiasco_sim.envs`) drives it with the agent's action in place of the navigator's command.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from typing import Any
+
 import numpy as np
 
+from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.episode import Episode
 from fiasco_sim.experiment.record import EpisodeLog
 
 
+@dataclass
+class ControlView:
+    """What the robot senses at one control step (the navigator's input).
+
+    ``visible`` are the observed containers' indices (ascending), ``positions`` their (x, y)
+    in the odometry frame, ``classes`` their fine class ids; ``pose`` is the odometry pose and
+    ``scan`` the range scan ``(distances, angles)``."""
+
+    time: float
+    pose: np.ndarray
+    scan: tuple[np.ndarray, np.ndarray]
+    visible: np.ndarray
+    positions: np.ndarray
+    classes: np.ndarray
+
+
+@dataclass
+class Collection:
+    """One container collected during a control step: ``n`` examples of ``class_id``."""
+
+    container: int
+    class_id: int
+    n: int
+
+
+@dataclass
+class StepOutcome:
+    """What one :meth:`IntervalRun.advance` did: distance moved, collections, and whether an
+    interval ended in it (then ``accuracy`` is the new evaluation)."""
+
+    moved: float
+    collections: list[Collection] = field(default_factory=list)
+    interval_ended: bool = False
+    accuracy: float | None = None
+
+
+class IntervalRun:
+    """The interval protocol on ``ep``, one control step at a time (module docstring)."""
+
+    def __init__(self, ep: Episode) -> None:
+        self.ep = ep
+        proto = ep.protocol
+        self.log = EpisodeLog(x_unit="s")
+        env = ep.env
+        self._rng = ep.rng("containers")
+        self.positions = env.container_positions()
+        self.classes = env.container_classes()
+        self.d_far, self.d_close = ep.navigation.d_far, ep.navigation.d_close
+        lo, hi = proto.container_examples
+        self._base_stock = (self._rng.integers(lo, hi + 1, size=len(self.positions))
+                            if proto.stock == "per_seed" else None)
+        self.stocked = np.ones(len(self.positions), dtype=bool)  # False: a spare container or an exhausted class
+        if proto.spare_containers == "empty":
+            from fiasco_sim.experiment.paper import spare_container_mask
+
+            self.stocked &= ~spare_container_mask(self.classes, ep.rng("spare_containers"))
+        self._remaining = getattr(ep.instances, "remaining", lambda c: None)  # None: photos are reused
+        self.visited: set[int] = set()
+        self.collections = 0
+        self.examples_offered = 0
+        self.stock = np.zeros(len(self.positions), dtype=np.int64)
+        self.ordering = np.zeros(0, dtype=np.int64)
+        #: the current interval (0-based); equals ``n_intervals`` once the protocol is done
+        self.interval = 0
+        self.t_end = 0.0
+        self._batch_X: list[np.ndarray] = []
+        self._batch_y: list[np.ndarray] = []
+        self._begun = False
+
+    @property
+    def n_intervals(self) -> int:
+        return int(self.ep.protocol.n_intervals)
+
+    @property
+    def done(self) -> bool:
+        """True once the last interval has ended."""
+        return self._begun and self.interval >= self.n_intervals
+
+    def begin(self) -> None:
+        """Initial training, reset, first evaluation and ranking; the first interval starts."""
+        if self._begun:
+            raise FiascoError("an interval run can begin only once")
+        self._begun = True
+        self.ordering = self.ep.start(self.log, 0.0)
+        self.log.add_collected(0.0, 0)
+        for cls in np.unique(self.classes):  # the initial set may have used a class up
+            if self._remaining(int(cls)) == 0:
+                self.stocked[self.classes == cls] = False
+        self._start_interval()
+
+    def _start_interval(self) -> None:
+        proto = self.ep.protocol
+        lo, hi = proto.container_examples
+        if self._base_stock is not None:
+            self.stock = self._base_stock.copy()
+        else:
+            self.stock = self._rng.integers(lo, hi + 1, size=len(self.positions))
+        self.stock[~self.stocked] = 0
+        self.ep.new_interval()
+        self.t_end = (self.interval + 1) * proto.interval_s
+        self._batch_X, self._batch_y = [], []
+
+    def observe(self) -> ControlView:
+        """The sensing of the current control step (draws the range scan's noise: call it
+        once per step)."""
+        env = self.ep.env
+        pose = env.odometry_pose()
+        distance = np.hypot(*(self.positions - env.true_pose()[:2]).T)  # what the sensors measure
+        visible = np.flatnonzero((distance <= self.d_far) & (self.stock > 0))
+        if self.ep.protocol.line_of_sight:
+            visible = visible[env.in_sight(visible)]
+        scan = env.range_scan()
+        return ControlView(env.time, pose, scan, visible, env.observed_positions(visible), self.classes[visible])
+
+    def advance(self, command: tuple[float, float, float], diag: Any = None) -> StepOutcome:
+        """Hold ``command`` (robot frame) for one control step (shorter at an interval's end),
+        collect every stocked container within ``d_close``; at the interval's end update the
+        learner, evaluate, re-rank and start the next interval."""
+        if not self._begun or self.done:
+            raise FiascoError("advance() needs a begun interval run that is not done")
+        ep, env, log = self.ep, self.ep.env, self.log
+        classes, stock, remaining = self.classes, self.stock, self._remaining
+        moved = env.act(command, min(ep.control_dt, self.t_end - env.time))
+        log.distance_driven_m += moved
+        out = StepOutcome(moved)
+        true_xy = env.true_pose()[:2]
+        reached = np.flatnonzero((np.hypot(*(self.positions - true_xy).T) <= self.d_close) & (stock > 0))
+        for c in reached:
+            cls = int(classes[c])
+            left = remaining(cls)
+            offered = int(stock[c]) if left is None else min(int(stock[c]), left)
+            stock[c] = 0
+            if offered == 0:  # the class ran out at another container this step
+                continue
+            self.visited.add(int(c))
+            self.collections += 1
+            # the camera source returns fewer examples when an item is out of view
+            X = ep.instances.examples(env, int(c), cls, offered)
+            n = int(X.shape[0])
+            self.examples_offered += offered
+            self._batch_X.append(X)
+            self._batch_y.append(np.full(n, cls, dtype=np.int64))
+            log.count_examples(ep.class_name(cls), n)
+            ep.note_collection(int(c), cls, n)
+            out.collections.append(Collection(int(c), cls, n))
+            if remaining(cls) == 0:  # used up: no longer offered
+                self.stocked[classes == cls] = False
+                stock[classes == cls] = 0
+        ep.frame(log, self.ordering, diag=diag)
+        while not self.done and env.time >= self.t_end - 1e-9:
+            out.interval_ended = True
+            out.accuracy = self._end_interval()
+        return out
+
+    def _end_interval(self) -> float:
+        ep, env, log = self.ep, self.ep.env, self.log
+        ep.update(log, env.time, self._batch_X, self._batch_y)
+        acc = ep.evaluate()
+        log.add_point(env.time, acc)
+        log.add_collected(env.time, len({int(self.classes[c]) for c in self.visited}))
+        self.ordering = ep.rank()
+        ep.set_ordering(self.ordering)
+        self.interval += 1
+        ep.progress(self.interval, self.n_intervals, log)
+        if self.interval < self.n_intervals:
+            self._start_interval()
+        return acc
+
+    def end(self) -> EpisodeLog:
+        """The filled log (after the last interval)."""
+        if not self.done:
+            raise FiascoError(f"the interval run is not done ({self.interval} of {self.n_intervals} intervals)")
+        ep, env, log = self.ep, self.ep.env, self.log
+        log.sim_time_s = env.time
+        log.collisions = env.collision_count()
+        ep.record_navigation(log)
+        log.extra["containers_visited"] = len(self.visited)
+        log.extra["container_collections"] = self.collections
+        log.extra["classes_collected"] = log.curve_classes_collected[-1]
+        log.extra["examples_offered"] = self.examples_offered  # stock of the containers collected
+        log.extra["containers_stocked"] = int(self.stocked.sum())  # at the end (spares and used-up classes excluded)
+        return log
+
+
 def run_interval(ep: Episode) -> EpisodeLog:
-    """Run the interval protocol on ``ep``; returns the filled log."""
-    proto = ep.protocol
-    log = EpisodeLog(x_unit="s")
-    env = ep.env
-    rng = ep.rng("containers")
-    positions = env.container_positions()
-    classes = env.container_classes()
-    d_far, d_close = ep.navigation.d_far, ep.navigation.d_close
-    lo, hi = proto.container_examples
-    base_stock = rng.integers(lo, hi + 1, size=len(positions)) if proto.stock == "per_seed" else None
-    stocked = np.ones(len(positions), dtype=bool)  # False: a spare container or an exhausted class
-    if proto.spare_containers == "empty":
-        from fiasco_sim.experiment.paper import spare_container_mask
-
-        stocked &= ~spare_container_mask(classes, ep.rng("spare_containers"))
-    remaining = getattr(ep.instances, "remaining", lambda c: None)  # None: photos are reused
-    visited: set[int] = set()
-    collections = 0
-    examples_offered = 0
-
-    ordering = ep.start(log, 0.0)
-    log.add_collected(0.0, 0)
-    for cls in np.unique(classes):  # the initial set may have used a class up
-        if remaining(int(cls)) == 0:
-            stocked[classes == cls] = False
-
-    for k in range(proto.n_intervals):
-        stock = base_stock.copy() if base_stock is not None else rng.integers(lo, hi + 1, size=len(positions))
-        stock[~stocked] = 0
-        ep.new_interval()
-        t_end = (k + 1) * proto.interval_s
-        batch_X: list[np.ndarray] = []
-        batch_y: list[np.ndarray] = []
-        while env.time < t_end - 1e-9:
-            pose = env.odometry_pose()
-            distance = np.hypot(*(positions - env.true_pose()[:2]).T)  # what the sensors measure
-            visible = np.flatnonzero((distance <= d_far) & (stock > 0))
-            if proto.line_of_sight:
-                visible = visible[env.in_sight(visible)]
-            scan = env.range_scan()
-            command, diag = ep.navigate(env.time, pose, scan, env.observed_positions(visible),
-                                        classes[visible], visible)
-            moved = env.act(command, min(ep.control_dt, t_end - env.time))
-            log.distance_driven_m += moved
-            true_xy = env.true_pose()[:2]
-            reached = np.flatnonzero((np.hypot(*(positions - true_xy).T) <= d_close) & (stock > 0))
-            for c in reached:
-                cls = int(classes[c])
-                left = remaining(cls)
-                offered = int(stock[c]) if left is None else min(int(stock[c]), left)
-                stock[c] = 0
-                if offered == 0:  # the class ran out at another container this step
-                    continue
-                visited.add(int(c))
-                collections += 1
-                # the camera source returns fewer examples when an item is out of view
-                X = ep.instances.examples(env, int(c), cls, offered)
-                n = int(X.shape[0])
-                examples_offered += offered
-                batch_X.append(X)
-                batch_y.append(np.full(n, cls, dtype=np.int64))
-                log.count_examples(ep.class_name(cls), n)
-                ep.note_collection(int(c), cls, n)
-                if remaining(cls) == 0:  # used up: no longer offered
-                    stocked[classes == cls] = False
-                    stock[classes == cls] = 0
-            ep.frame(log, ordering, diag=diag)
-        ep.update(log, env.time, batch_X, batch_y)
-        log.add_point(env.time, ep.evaluate())
-        log.add_collected(env.time, len({int(classes[c]) for c in visited}))
-        ordering = ep.rank()
-        ep.set_ordering(ordering)
-        ep.progress(k + 1, proto.n_intervals, log)
-    log.sim_time_s = env.time
-    log.collisions = env.collision_count()
-    ep.record_navigation(log)
-    log.extra["containers_visited"] = len(visited)
-    log.extra["container_collections"] = collections
-    log.extra["classes_collected"] = log.curve_classes_collected[-1]
-    log.extra["examples_offered"] = examples_offered  # stock of the containers collected
-    log.extra["containers_stocked"] = int(stocked.sum())  # at the end (spares and used-up classes excluded)
-    return log
+    """Run the interval protocol on ``ep`` with its navigator; returns the filled log."""
+    run = IntervalRun(ep)
+    run.begin()
+    while not run.done:
+        view = run.observe()
+        command, diag = ep.navigate(view.time, view.pose, view.scan, view.positions, view.classes, view.visible)
+        run.advance(command, diag)
+    return run.end()
