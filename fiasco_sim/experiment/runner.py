@@ -122,66 +122,122 @@ def _gl_info() -> dict[str, Any]:
     return _GL_INFO
 
 
-def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: bool = False,
-                on_progress: Callable[[int, int, EpisodeLog], None] | None = None) -> dict[str, Any]:
-    """Build and run the episode of ``run``; returns its record (not yet written)."""
-    from fiasco_sim.experiment.environment import SimEnvironment
-    from fiasco_sim.experiment.episode import Episode
-    from fiasco_sim.experiment.features import dataset_family, dataset_instances, load_backbone_for
-    from fiasco_sim.experiment.learners import distance_threshold, make_learner, make_ranker
-    from fiasco_sim.seeding import derive_rng
-    from fiasco_sim.sim import RobotSim
+@dataclass
+class EpisodeWorld:
+    """What a run builds whatever its seed: the classes, the backbone and the scene."""
+
+    catalog: Any
+    backbone: Any
+    family: str
+    scene: Any
+
+
+def build_world(run: ResolvedRun) -> EpisodeWorld:
+    """The catalog, backbone and scene of ``run`` (the layout is ``world.seed``'s, not the run's)."""
+    from fiasco_sim.experiment.features import dataset_family, load_backbone_for
     from fiasco_sim.world.catalog import resolve_catalog
     from fiasco_sim.world.scene import build_scene
 
-    start = time.perf_counter()
     catalog = resolve_catalog(run.task.world)
     backbone = load_backbone_for(run.learner)
-    family = dataset_family(catalog)
+    scene = build_scene(run.task.world, catalog=catalog)
+    return EpisodeWorld(catalog, backbone, dataset_family(catalog), scene)
+
+
+@dataclass
+class EpisodeParts:
+    """A built episode of a run and the pieces its record reads."""
+
+    ep: Any  # Episode
+    instances: Any
+    pool: Any  # the dataset instances (dataset source, or camera mode's D calibration), or None
+
+
+def build_episode(run: ResolvedRun, world: EpisodeWorld, sim: Any, *, video: Any = None, progress: bool = False,
+                  on_progress: Callable[[int, int, EpisodeLog], None] | None = None,
+                  navigator: Any = None) -> EpisodeParts:
+    """The :class:`~fiasco_sim.experiment.episode.Episode` of ``run`` on ``sim`` (a ``RobotSim``
+    of ``world.scene`` seeded with ``run.seed``): instance source, learner, ACS strategy and
+    navigator (``navigator``: one to use instead of the configured one), all from ``run.seed``.
+    ``video`` is a :class:`~fiasco_sim.experiment.video.VideoRecorder` factory ``env -> recorder``."""
+    from fiasco_sim.experiment.environment import SimEnvironment
+    from fiasco_sim.experiment.episode import Episode
+    from fiasco_sim.experiment.features import dataset_instances
+    from fiasco_sim.experiment.learners import make_learner, make_ranker
+    from fiasco_sim.seeding import derive_rng
+
     rng = derive_rng(run.seed, "episode", "instances")
     pool = None
     if run.protocol.source == "dataset" or (run.learner.learner == "fiasco" and run.learner.D is None):
         # the dataset source, or (camera mode) the photos of the scene's classes to calibrate D on
-        pool = dataset_instances(catalog, run.protocol, backbone, rng, progress=progress)
-    scene = build_scene(run.task.world, catalog=catalog)  # the layout is world.seed's
-    sim = RobotSim(scene, run.task.sim, seed=run.seed)
-    recorder = None
+        pool = dataset_instances(world.catalog, run.protocol, world.backbone, rng, progress=progress)
+    env = SimEnvironment(sim, scene=world.scene)
+    if run.protocol.source == "dataset":
+        instances = pool
+    else:
+        from fiasco_sim.experiment.camera import CameraInstances, scene_key
+
+        instances = CameraInstances(world.scene, env, world.backbone, rng,
+                                    scene_key(run.task_name, world.scene, run.task.sim),
+                                    run.protocol.test_per_class, progress=progress)
+    learner = make_learner(run.learner, run.seed, world.family, pool)
+    ranker = make_ranker(run.learner, run.seed)
+    recorder = video(env) if video is not None else None
+    names = {c.fine_id: c.name for c in world.catalog.classes}
     try:
-        env = SimEnvironment(sim, scene=scene)
-        if run.protocol.source == "dataset":
-            instances = pool
-        else:
-            from fiasco_sim.experiment.camera import CameraInstances, scene_key
-
-            instances = CameraInstances(scene, env, backbone, rng, scene_key(run.task_name, scene, run.task.sim),
-                                        run.protocol.test_per_class, progress=progress)
-        learner = make_learner(run.learner, run.seed, family, pool)
-        ranker = make_ranker(run.learner, run.seed)
-        if video is not None:
-            from fiasco_sim.experiment.video import VideoRecorder
-
-            recorder = VideoRecorder(video, env, fps=run.task.sim.video_fps)
-        names = {c.fine_id: c.name for c in catalog.classes}
         ep = Episode(seed=run.seed, protocol=run.protocol, learner_config=run.learner,
                      navigation=run.navigation, env=env, instances=instances, learner=learner,
                      ranker=ranker, class_names=names, video=recorder, detector=_detector(run),
-                     on_progress=on_progress)
+                     on_progress=on_progress, navigator=navigator)
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+        raise
+    return EpisodeParts(ep, instances, pool)
+
+
+def finish_log(run: ResolvedRun, world: EpisodeWorld, parts: EpisodeParts, log: EpisodeLog) -> None:
+    """Add what the record keeps beside the protocol's own log (D, test size, clusters, backbone)."""
+    from fiasco_sim.experiment.learners import distance_threshold
+
+    if run.learner.learner == "fiasco":
+        log.extra["distance_threshold"], log.extra["distance_threshold_source"] = \
+            distance_threshold(run.learner, world.family, parts.pool)
+    log.extra["n_test"] = int(len(parts.instances.test_y))
+    log.extra["split"] = run.protocol.split
+    log.extra.update(cluster_summary(parts.ep.learner))
+    log.extra["backbone"] = world.backbone.name
+
+
+def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: bool = False,
+                on_progress: Callable[[int, int, EpisodeLog], None] | None = None) -> dict[str, Any]:
+    """Build and run the episode of ``run``; returns its record (not yet written)."""
+    from fiasco_sim.sim import RobotSim
+
+    start = time.perf_counter()
+    world = build_world(run)
+    sim = RobotSim(world.scene, run.task.sim, seed=run.seed)
+    recorder = None
+    try:
+        make_video = None
+        if video is not None:
+            from fiasco_sim.experiment.video import VideoRecorder
+
+            def make_video(env: Any) -> Any:
+                return VideoRecorder(video, env, fps=run.task.sim.video_fps)
+
+        parts = build_episode(run, world, sim, video=make_video, progress=progress, on_progress=on_progress)
+        recorder = parts.ep.video
         setup_s = time.perf_counter() - start
         if run.protocol.protocol == "interval":
             from fiasco_sim.experiment.interval import run_interval
 
-            log = run_interval(ep)
+            log = run_interval(parts.ep)
         else:
             from fiasco_sim.experiment.request import run_request
 
-            log = run_request(ep)
-        if run.learner.learner == "fiasco":
-            log.extra["distance_threshold"], log.extra["distance_threshold_source"] = \
-                distance_threshold(run.learner, family, pool)
-        log.extra["n_test"] = int(len(instances.test_y))
-        log.extra["split"] = run.protocol.split
-        log.extra.update(cluster_summary(learner))
-        log.extra["backbone"] = backbone.name
+            log = run_request(parts.ep)
+        finish_log(run, world, parts, log)
         if recorder is not None:
             recorder.close()
             log.extra["video"] = str(video)

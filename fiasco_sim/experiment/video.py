@@ -29,7 +29,49 @@ HEAD_SIZE = (320, 240)
 MAP_SIZE = 480
 
 
-class VideoRecorder:
+class FrameComposer:
+    """Draws an episode's frames (head view beside the top-down map) without writing them;
+    :class:`VideoRecorder` writes them to a file, the Gymnasium environment's ``render`` returns
+    them (:mod:`fiasco_sim.envs`)."""
+
+    def __init__(self, env: Any) -> None:
+        self.env = env
+        sim = env.sim
+        self._map = np.ascontiguousarray(sim.render_top(MAP_SIZE, MAP_SIZE, quality="fast"))
+        self._origin, self._scale = sim.top_view_transform(MAP_SIZE, MAP_SIZE)
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget the trail, the emptied containers and the events (a new episode)."""
+        self._trail: list[np.ndarray] = []
+        self._emptied: set[int] = set()
+        self._event: tuple[float, int, int, int | None] | None = None
+        self._collected: set[int] = set()  # classes collected so far (shown live)
+        self._diag: Any = None
+
+    # ----------------------------------------------------------------- events
+    def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
+        self._emptied.add(int(container))
+        self._collected.add(int(class_id))
+        self._event = (self.env.time, int(n), int(class_id), predicted)
+
+    def track(self, diag: Any = None) -> None:
+        """Extend the trail with the robot's true position; keep ``diag`` (a navigator command,
+        drawn as force arrows or path) unless it is None."""
+        self._trail.append(self.env.true_pose()[:2].copy())
+        if diag is not None:
+            self._diag = diag
+
+    def new_interval(self) -> None:
+        """Containers are restocked: draw them in colour again."""
+        self._emptied.clear()
+
+    def compose(self, ep: Any, log: Any, ordering: np.ndarray, detections: Any = None) -> np.ndarray:
+        """The current frame, uint8 (MAP_SIZE, HEAD_SIZE[0] + MAP_SIZE, 3)."""
+        return self._compose(ep, log, ordering, self._diag, detections)
+
+
+class VideoRecorder(FrameComposer):
     """Collects frames of an episode and writes them to ``path`` (mp4) on :meth:`close`."""
 
     def __init__(self, path: str | os.PathLike[str], env: Any, fps: float = 10.0) -> None:
@@ -42,47 +84,29 @@ class VideoRecorder:
             raise FiascoError(f"video fps must be > 0, got {fps}")
         self._file = AtomicFile(self.path)
         self._tmp = self._file.tmp
-        self.env = env
         self.fps = float(fps)
         self._next = 0.0
-        self._trail: list[np.ndarray] = []
-        self._emptied: set[int] = set()
-        self._event: tuple[float, int, int, int | None] | None = None
-        self._collected: set[int] = set()  # classes collected so far (shown live)
         self.n_frames = 0
         try:
             self._writer = imageio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264",
                                               quality=7, macro_block_size=8, pixelformat="yuv420p")
-            sim = env.sim
-            self._map = np.ascontiguousarray(sim.render_top(MAP_SIZE, MAP_SIZE, quality="fast"))
-            self._origin, self._scale = sim.top_view_transform(MAP_SIZE, MAP_SIZE)
+            super().__init__(env)
         except BaseException:
             self.abort()
             raise
-
-    # ----------------------------------------------------------------- events
-    def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
-        self._emptied.add(int(container))
-        self._collected.add(int(class_id))
-        self._event = (self.env.time, int(n), int(class_id), predicted)
 
     def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
                     detections: Any = None) -> None:
         """Add a frame if one is due (every 1/fps simulated seconds) or ``force``."""
         now = self.env.time
-        self._trail.append(self.env.true_pose()[:2].copy())
+        self.track()
         if not force and now + 1e-9 < self._next:
             return
         self._next = now + 1.0 / self.fps
         if diag is not None:
             self._diag = diag
-        frame = self._compose(ep, log, ordering, getattr(self, "_diag", None), detections)
-        self._writer.append_data(frame)
+        self._writer.append_data(self.compose(ep, log, ordering, detections))
         self.n_frames += 1
-
-    def new_interval(self) -> None:
-        """Containers are restocked: draw them in colour again."""
-        self._emptied.clear()
 
     # ----------------------------------------------------------------- drawing
     def _px(self, xy: np.ndarray) -> tuple[int, int]:
