@@ -1,5 +1,8 @@
 """The study's potential-field navigator as a policy of the Gymnasium environment.
 
+The navigator is the task's ``navigation.mode`` (the potential field unless a ``--set
+navigation.mode=astar|ompl|hybrid`` says otherwise); every mode reproduces its run.
+
 The policy sees only what the environment publishes: the observation (odometry pose, range
 scan, the observed containers' positions and ACS desire), ``info["time"]`` and
 ``info["episode_seed"]``, and the documented attributes ``navigation_config``,
