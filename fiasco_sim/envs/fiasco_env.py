@@ -94,10 +94,7 @@ class AgentNavigator:
     observation and the reward can read them, and never commands anything."""
 
     def __init__(self, config: Any) -> None:
-        from fiasco_sim.navigation.potential_field import force_table
-
         self.config = config
-        self.table = force_table(config.force_table)
         self.forces: dict[int, float] = {}
         self.counters: dict[str, int] = {}
         self.time_in_state: dict[str, float] = {}

@@ -71,43 +71,6 @@ class FrameComposer:
         return self._compose(ep, log, ordering, self._diag, detections)
 
 
-class VideoRecorder(FrameComposer):
-    """Collects frames of an episode and writes them to ``path`` (mp4) on :meth:`close`."""
-
-    def __init__(self, path: str | os.PathLike[str], env: Any, fps: float = 10.0) -> None:
-        import imageio.v2 as imageio
-
-        self.path = Path(path)
-        if self.path.suffix.lower() != ".mp4":
-            raise FiascoError(f"video file must end in .mp4, got {self.path}")
-        if not fps > 0:
-            raise FiascoError(f"video fps must be > 0, got {fps}")
-        self._file = AtomicFile(self.path)
-        self._tmp = self._file.tmp
-        self.fps = float(fps)
-        self._next = 0.0
-        self.n_frames = 0
-        try:
-            self._writer = imageio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264",
-                                              quality=7, macro_block_size=8, pixelformat="yuv420p")
-            super().__init__(env)
-        except BaseException:
-            self.abort()
-            raise
-
-    def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
-                    detections: Any = None) -> None:
-        """Add a frame if one is due (every 1/fps simulated seconds) or ``force``."""
-        now = self.env.time
-        self.track()
-        if not force and now + 1e-9 < self._next:
-            return
-        self._next = now + 1.0 / self.fps
-        if diag is not None:
-            self._diag = diag
-        self._writer.append_data(self.compose(ep, log, ordering, detections))
-        self.n_frames += 1
-
     # ----------------------------------------------------------------- drawing
     def _px(self, xy: np.ndarray) -> tuple[int, int]:
         return int(round(self._origin[0] + self._scale * xy[0])), int(round(self._origin[1] - self._scale * xy[1]))
@@ -174,6 +137,44 @@ class VideoRecorder(FrameComposer):
             cv2.putText(canvas, text, (8, HEAD_SIZE[1] + 24 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
                         (230, 230, 230), 1, cv2.LINE_AA)
         return canvas
+
+
+class VideoRecorder(FrameComposer):
+    """Collects frames of an episode and writes them to ``path`` (mp4) on :meth:`close`."""
+
+    def __init__(self, path: str | os.PathLike[str], env: Any, fps: float = 10.0) -> None:
+        import imageio.v2 as imageio
+
+        self.path = Path(path)
+        if self.path.suffix.lower() != ".mp4":
+            raise FiascoError(f"video file must end in .mp4, got {self.path}")
+        if not fps > 0:
+            raise FiascoError(f"video fps must be > 0, got {fps}")
+        self._file = AtomicFile(self.path)
+        self._tmp = self._file.tmp
+        self.fps = float(fps)
+        self._next = 0.0
+        self.n_frames = 0
+        try:
+            self._writer = imageio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264",
+                                              quality=7, macro_block_size=8, pixelformat="yuv420p")
+            super().__init__(env)
+        except BaseException:
+            self.abort()
+            raise
+
+    def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
+                    detections: Any = None) -> None:
+        """Add a frame if one is due (every 1/fps simulated seconds) or ``force``."""
+        now = self.env.time
+        self.track()
+        if not force and now + 1e-9 < self._next:
+            return
+        self._next = now + 1.0 / self.fps
+        if diag is not None:
+            self._diag = diag
+        self._writer.append_data(self.compose(ep, log, ordering, detections))
+        self.n_frames += 1
 
     # ----------------------------------------------------------------- lifetime
     def close(self) -> Path:
