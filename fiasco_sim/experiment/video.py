@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -23,46 +23,31 @@ from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.potential_field import quartile_of_rank
 from fiasco_sim.storage import AtomicFile
 
-if TYPE_CHECKING:
-    from fiasco_sim.navigation.navigator import NavCommand
-
 QUARTILE_COLOURS = ((220, 40, 40), (240, 150, 30), (60, 160, 230), (40, 70, 200))  # RGB, Q1..Q4
 EMPTY_COLOUR = (150, 150, 150)
 HEAD_SIZE = (320, 240)
 MAP_SIZE = 480
 
 
-class VideoRecorder:
-    """Collects frames of an episode and writes them to ``path`` (mp4) on :meth:`close`."""
+class FrameComposer:
+    """Draws an episode's frames (head view beside the top-down map) without writing them;
+    :class:`VideoRecorder` writes them to a file, the Gymnasium environment's ``render`` returns
+    them (:mod:`fiasco_sim.envs`)."""
 
-    def __init__(self, path: str | os.PathLike[str], env: Any, fps: float = 10.0) -> None:
-        import imageio.v2 as imageio
-
-        self.path = Path(path)
-        if self.path.suffix.lower() != ".mp4":
-            raise FiascoError(f"video file must end in .mp4, got {self.path}")
-        if not fps > 0:
-            raise FiascoError(f"video fps must be > 0, got {fps}")
-        self._file = AtomicFile(self.path)
-        self._tmp = self._file.tmp
+    def __init__(self, env: Any) -> None:
         self.env = env
-        self.fps = float(fps)
-        self._next = 0.0
-        self._diag: NavCommand | None = None  # the latest navigator command (drawn on the map)
+        sim = env.sim
+        self._map = np.ascontiguousarray(sim.render_top(MAP_SIZE, MAP_SIZE, quality="fast"))
+        self._origin, self._scale = sim.top_view_transform(MAP_SIZE, MAP_SIZE)
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget the trail, the emptied containers and the events (a new episode)."""
         self._trail: list[np.ndarray] = []
         self._emptied: set[int] = set()
         self._event: tuple[float, int, int, int | None] | None = None
         self._collected: set[int] = set()  # classes collected so far (shown live)
-        self.n_frames = 0
-        try:
-            self._writer = imageio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264",
-                                              quality=7, macro_block_size=8, pixelformat="yuv420p")
-            sim = env.sim
-            self._map = np.ascontiguousarray(sim.render_top(MAP_SIZE, MAP_SIZE, quality="fast"))
-            self._origin, self._scale = sim.top_view_transform(MAP_SIZE, MAP_SIZE)
-        except BaseException:
-            self.abort()
-            raise
+        self._diag: Any = None
 
     # ----------------------------------------------------------------- events
     def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
@@ -70,29 +55,27 @@ class VideoRecorder:
         self._collected.add(int(class_id))
         self._event = (self.env.time, int(n), int(class_id), predicted)
 
-    def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: NavCommand | None = None, force: bool = False,
-                    detections: Any = None) -> None:
-        """Add a frame if one is due (every 1/fps simulated seconds) or ``force``."""
-        now = self.env.time
+    def track(self, diag: Any = None) -> None:
+        """Extend the trail with the robot's true position; keep ``diag`` (a navigator command,
+        drawn as force arrows or path) unless it is None."""
         self._trail.append(self.env.true_pose()[:2].copy())
-        if not force and now + 1e-9 < self._next:
-            return
-        self._next = now + 1.0 / self.fps
         if diag is not None:
             self._diag = diag
-        frame = self._compose(ep, log, ordering, self._diag, detections)
-        self._writer.append_data(frame)
-        self.n_frames += 1
 
     def new_interval(self) -> None:
         """Containers are restocked: draw them in colour again."""
         self._emptied.clear()
 
+    def compose(self, ep: Any, log: Any, ordering: np.ndarray, detections: Any = None) -> np.ndarray:
+        """The current frame, uint8 (MAP_SIZE, HEAD_SIZE[0] + MAP_SIZE, 3)."""
+        return self._compose(ep, log, ordering, self._diag, detections)
+
+
     # ----------------------------------------------------------------- drawing
     def _px(self, xy: np.ndarray) -> tuple[int, int]:
         return int(round(self._origin[0] + self._scale * xy[0])), int(round(self._origin[1] - self._scale * xy[1]))
 
-    def _compose(self, ep: Any, log: Any, ordering: np.ndarray, diag: NavCommand | None, detections: Any) -> np.ndarray:
+    def _compose(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any, detections: Any) -> np.ndarray:
         import cv2
 
         sim = self.env.sim
@@ -118,17 +101,18 @@ class VideoRecorder:
         tip = self._px(pose[:2] + 0.6 * np.array([np.cos(pose[2]), np.sin(pose[2])]))
         cv2.line(top, centre, tip, (255, 255, 255), 2)
         if diag is not None:
-            path = diag.path
+            path = getattr(diag, "path", None)
             if path is not None and len(path) > 1:
                 world = _odom_to_world(np.asarray(path), self.env.odometry_pose(), pose)
                 cv2.polylines(top, [np.array([self._px(p) for p in world], np.int32)], False, (0, 255, 0), 2)
             else:
-                for force, colour in ((diag.item_force, (255, 0, 255)), (diag.obstacle_force, (0, 255, 255))):
+                for force, colour in ((getattr(diag, "item_force", None), (255, 0, 255)),
+                                      (getattr(diag, "obstacle_force", None), (0, 255, 255))):
                     if force is not None and np.hypot(*force) > 1e-6:
                         f = np.asarray(force, dtype=float)
                         f = f / max(np.hypot(*f), 1e-9) * min(2.0, 0.5 + np.hypot(*f))
                         cv2.arrowedLine(top, centre, self._px(pose[:2] + f), colour, 2, tipLength=0.3)
-            target = diag.target_position
+            target = getattr(diag, "target_position", None)
             if target is not None:
                 world = _odom_to_world(np.asarray(target)[None, :], self.env.odometry_pose(), pose)[0]
                 cv2.drawMarker(top, self._px(world), (0, 255, 0), cv2.MARKER_CROSS, 12, 2)
@@ -140,7 +124,7 @@ class VideoRecorder:
                  f"nav {ep.navigation.mode}", f"accuracy {100 * ep.last_accuracy:.1f} %",
                  f"distance {log.distance_driven_m:.0f} m"]
         if diag is not None:
-            lines.append(f"state {diag.state}")
+            lines.append(f"state {getattr(diag, 'state', '')}")
         spent = ep.navigator.time_in_state
         lines.append(f"escaping {spent.get('escape', 0.0):.0f} s  exploring {spent.get('explore', 0.0):.0f} s")
         lines.append(f"classes collected {len(self._collected)}")
@@ -153,6 +137,44 @@ class VideoRecorder:
             cv2.putText(canvas, text, (8, HEAD_SIZE[1] + 24 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
                         (230, 230, 230), 1, cv2.LINE_AA)
         return canvas
+
+
+class VideoRecorder(FrameComposer):
+    """Collects frames of an episode and writes them to ``path`` (mp4) on :meth:`close`."""
+
+    def __init__(self, path: str | os.PathLike[str], env: Any, fps: float = 10.0) -> None:
+        import imageio.v2 as imageio
+
+        self.path = Path(path)
+        if self.path.suffix.lower() != ".mp4":
+            raise FiascoError(f"video file must end in .mp4, got {self.path}")
+        if not fps > 0:
+            raise FiascoError(f"video fps must be > 0, got {fps}")
+        self._file = AtomicFile(self.path)
+        self._tmp = self._file.tmp
+        self.fps = float(fps)
+        self._next = 0.0
+        self.n_frames = 0
+        try:
+            self._writer = imageio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264",
+                                              quality=7, macro_block_size=8, pixelformat="yuv420p")
+            super().__init__(env)
+        except BaseException:
+            self.abort()
+            raise
+
+    def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
+                    detections: Any = None) -> None:
+        """Add a frame if one is due (every 1/fps simulated seconds) or ``force``."""
+        now = self.env.time
+        self.track()
+        if not force and now + 1e-9 < self._next:
+            return
+        self._next = now + 1.0 / self.fps
+        if diag is not None:
+            self._diag = diag
+        self._writer.append_data(self.compose(ep, log, ordering, detections))
+        self.n_frames += 1
 
     # ----------------------------------------------------------------- lifetime
     def close(self) -> Path:
