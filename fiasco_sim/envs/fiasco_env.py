@@ -267,7 +267,9 @@ class FiascoEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (3,) or not np.isfinite(a).all():
             raise FiascoError(f"action must be 3 finite numbers (vx, vy, wz), got {action!r}")
-        a = np.clip(a, self.action_space.low.astype(np.float64), self.action_space.high.astype(np.float64))
+        box = self.action_space
+        assert isinstance(box, spaces.Box)
+        a = np.clip(a, box.low.astype(np.float64), box.high.astype(np.float64))
         assert self._agent_nav is not None
         weights = dict(self._agent_nav.forces)  # the ordering the collections happen under
         outcome = run.advance((float(a[0]), float(a[1]), float(a[2])))

@@ -158,6 +158,7 @@ def build_episode(run: ResolvedRun, world: EpisodeWorld, sim: Any, *, video: Any
     from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.experiment.episode import Episode
     from fiasco_sim.experiment.features import dataset_instances
+    from fiasco_sim.experiment.instances import FeatureInstances
     from fiasco_sim.experiment.learners import make_learner, make_ranker
     from fiasco_sim.seeding import derive_rng
 
@@ -167,7 +168,9 @@ def build_episode(run: ResolvedRun, world: EpisodeWorld, sim: Any, *, video: Any
         # the dataset source, or (camera mode) the photos of the scene's classes to calibrate D on
         pool = dataset_instances(world.catalog, run.protocol, world.backbone, rng, progress=progress)
     env = SimEnvironment(sim, scene=world.scene)
+    instances: InstanceSource
     if run.protocol.source == "dataset":
+        assert pool is not None
         instances = pool
     else:
         from fiasco_sim.experiment.camera import CameraInstances, scene_key

@@ -15,13 +15,16 @@ from __future__ import annotations
 import contextlib
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.potential_field import quartile_of_rank
 from fiasco_sim.storage import AtomicFile
+
+if TYPE_CHECKING:
+    from fiasco_sim.navigation.navigator import NavCommand
 
 QUARTILE_COLOURS = ((220, 40, 40), (240, 150, 30), (60, 160, 230), (40, 70, 200))  # RGB, Q1..Q4
 EMPTY_COLOUR = (150, 150, 150)
@@ -47,7 +50,7 @@ class FrameComposer:
         self._emptied: set[int] = set()
         self._event: tuple[float, int, int, int | None] | None = None
         self._collected: set[int] = set()  # classes collected so far (shown live)
-        self._diag: Any = None
+        self._diag: NavCommand | None = None
 
     # ----------------------------------------------------------------- events
     def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
@@ -55,7 +58,7 @@ class FrameComposer:
         self._collected.add(int(class_id))
         self._event = (self.env.time, int(n), int(class_id), predicted)
 
-    def track(self, diag: Any = None) -> None:
+    def track(self, diag: NavCommand | None = None) -> None:
         """Extend the trail with the robot's true position; keep ``diag`` (a navigator command,
         drawn as force arrows or path) unless it is None."""
         self._trail.append(self.env.true_pose()[:2].copy())
@@ -75,7 +78,7 @@ class FrameComposer:
     def _px(self, xy: np.ndarray) -> tuple[int, int]:
         return int(round(self._origin[0] + self._scale * xy[0])), int(round(self._origin[1] - self._scale * xy[1]))
 
-    def _compose(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any, detections: Any) -> np.ndarray:
+    def _compose(self, ep: Any, log: Any, ordering: np.ndarray, diag: NavCommand | None, detections: Any) -> np.ndarray:
         import cv2
 
         sim = self.env.sim
@@ -101,18 +104,17 @@ class FrameComposer:
         tip = self._px(pose[:2] + 0.6 * np.array([np.cos(pose[2]), np.sin(pose[2])]))
         cv2.line(top, centre, tip, (255, 255, 255), 2)
         if diag is not None:
-            path = getattr(diag, "path", None)
+            path = diag.path
             if path is not None and len(path) > 1:
                 world = _odom_to_world(np.asarray(path), self.env.odometry_pose(), pose)
                 cv2.polylines(top, [np.array([self._px(p) for p in world], np.int32)], False, (0, 255, 0), 2)
             else:
-                for force, colour in ((getattr(diag, "item_force", None), (255, 0, 255)),
-                                      (getattr(diag, "obstacle_force", None), (0, 255, 255))):
+                for force, colour in ((diag.item_force, (255, 0, 255)), (diag.obstacle_force, (0, 255, 255))):
                     if force is not None and np.hypot(*force) > 1e-6:
                         f = np.asarray(force, dtype=float)
                         f = f / max(np.hypot(*f), 1e-9) * min(2.0, 0.5 + np.hypot(*f))
                         cv2.arrowedLine(top, centre, self._px(pose[:2] + f), colour, 2, tipLength=0.3)
-            target = getattr(diag, "target_position", None)
+            target = diag.target_position
             if target is not None:
                 world = _odom_to_world(np.asarray(target)[None, :], self.env.odometry_pose(), pose)[0]
                 cv2.drawMarker(top, self._px(world), (0, 255, 0), cv2.MARKER_CROSS, 12, 2)
@@ -124,7 +126,7 @@ class FrameComposer:
                  f"nav {ep.navigation.mode}", f"accuracy {100 * ep.last_accuracy:.1f} %",
                  f"distance {log.distance_driven_m:.0f} m"]
         if diag is not None:
-            lines.append(f"state {getattr(diag, 'state', '')}")
+            lines.append(f"state {diag.state}")
         spent = ep.navigator.time_in_state
         lines.append(f"escaping {spent.get('escape', 0.0):.0f} s  exploring {spent.get('explore', 0.0):.0f} s")
         lines.append(f"classes collected {len(self._collected)}")
@@ -163,7 +165,7 @@ class VideoRecorder(FrameComposer):
             self.abort()
             raise
 
-    def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
+    def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: NavCommand | None = None, force: bool = False,
                     detections: Any = None) -> None:
         """Add a frame if one is due (every 1/fps simulated seconds) or ``force``."""
         now = self.env.time
