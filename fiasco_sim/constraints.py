@@ -119,6 +119,18 @@ class Finite:
 
 
 @dataclass(frozen=True)
+class FilePath:
+    """A file path: a string that is not empty or blank (whether the file exists is checked
+    where it is used)."""
+
+    def holds(self, value: Any) -> bool:
+        return isinstance(value, str) and bool(value.strip())
+
+    def describe(self, value: Any) -> str:
+        return "a file path"
+
+
+@dataclass(frozen=True)
 class Options:
     """One of the names ``names()`` returns (a registry read when checked: force tables, ACS
     strategies, backbones), spelled ``what`` in the error."""

@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 import pytest
 
 from fiasco_sim.config import from_mapping
-from fiasco_sim.constraints import Finite, Interval, Options, Pair, check_constraints
+from fiasco_sim.constraints import FilePath, Finite, Interval, Options, Pair, check_constraints
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.task import SECTIONS
 
@@ -25,6 +25,8 @@ def _bad_value(constraint: Any, default: Any) -> Any:
         return [constraint.low + 1, constraint.low]  # hi < lo
     if isinstance(constraint, Options):
         return "no_such_name"
+    if isinstance(constraint, FilePath):
+        return "  "
     if isinstance(constraint, Finite):
         return [0.0, math.nan, 0.0] if default is None else [math.nan] * len(default)
     raise AssertionError(f"no bad value for {constraint!r}")

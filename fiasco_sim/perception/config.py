@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
-from fiasco_sim.errors import ConfigError
+from fiasco_sim.constraints import FilePath, check_constraints
 
 
 @dataclass(frozen=True)
@@ -18,7 +19,10 @@ class DetectorConfig:
 
     onnx_path: str | None = None
 
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "onnx_path": [FilePath(), None],
+    }
+
     def validate(self, prefix: str = "detector") -> None:
-        """Check value ranges; the error names the dotted key."""
-        if self.onnx_path is not None and not self.onnx_path.strip():
-            raise ConfigError(f"{prefix}.onnx_path: must be a file path, got an empty string")
+        """Check the constraint table; the error names the dotted key."""
+        check_constraints(self, prefix)
