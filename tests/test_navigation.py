@@ -10,7 +10,7 @@ import pytest
 from fiasco_sim.config import from_mapping
 from fiasco_sim.errors import ConfigError, FiascoError
 from fiasco_sim.navigation.config import NavigationConfig
-from fiasco_sim.navigation.navigator import make_navigator, Observation, items_in_odometry_frame
+from fiasco_sim.navigation.navigator import Observation, items_in_odometry_frame, make_navigator
 from fiasco_sim.navigation.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from fiasco_sim.navigation.path_following import PathFollower, StuckDetector
 
@@ -249,3 +249,121 @@ def test_prior_map_skips_boxes_above_the_robot_and_builds_a_grid():
     assert prior.grid(0.1, 0.2).is_free_world(np.array([[0.0, 0.0]]))[0]
     with pytest.raises(FiascoError, match="bounds"):
         PriorMap([], bounds=(1, 1, 0, 0))
+
+
+# ------------------------------------------------------------------ closed loop (navigation.episode)
+
+
+class DiscRobot:
+    """A :class:`DiscWorld` behind navigation's ``LegRobot`` interface (odometry = truth + ``offset``)."""
+
+    def __init__(self, world, pose, offset=(0.0, 0.0)):
+        self.world, self.pose, self.offset = world, np.array(pose, dtype=float), np.array(offset, dtype=float)
+        self.time, self.command, self.scans = 0.0, (0.0, 0.0, 0.0), 0
+
+    def true_pose(self):
+        return self.pose.copy()
+
+    def odometry_pose(self):
+        return self.pose + [self.offset[0], self.offset[1], 0.0]
+
+    def range_scan(self):
+        self.scans += 1
+        return self.world.scan(self.pose), self.world.angles.copy()
+
+    def set_base_velocity(self, vx, vy, wz):
+        self.command = (vx, vy, wz)
+
+    def step_control(self):
+        from types import SimpleNamespace
+
+        self.pose = self.world.move(self.pose, SimpleNamespace(vx=self.command[0], vy=self.command[1],
+                                                               wz=self.command[2]))
+        self.time += self.world.dt
+
+    def collision_count(self):
+        return self.world.collisions
+
+
+def test_scan_turn_sweeps_once_in_place_and_the_planned_modes_use_it():
+    from fiasco_sim.navigation.episode import scan_turn
+    from fiasco_sim.navigation.path_following import ScanTurn
+
+    robot = DiscRobot(DiscWorld(ROOM, (-3.2, -3.2, 3.2, 3.2)), (0.5, -0.5, 0.3))
+    moved = []
+    turn = scan_turn(robot, 1.2, on_step=lambda obs, cmd, m: moved.append((obs, cmd, m)))
+    assert turn.done and 2 * math.pi <= turn.turned < 2 * math.pi + 1.2 * robot.world.dt + 1e-9
+    # one scan per control step, the last one recorded before the final step
+    assert len(turn.scans) == len(moved) == robot.scans == math.ceil(2 * math.pi / (1.2 * robot.world.dt)) + 1
+    assert all(obs is None and cmd is None and m == 0.0 for obs, cmd, m in moved)
+    assert np.allclose(robot.pose[:2], (0.5, -0.5)) and robot.command == (0.0, 0.0, 0.0)
+    # a pinned base gives up after 2.5 turns' worth of time
+    pinned = DiscRobot(DiscWorld(ROOM, (-3.2, -3.2, 3.2, 3.2)), (0.0, 0.0, 0.0))
+    pinned.step_control = lambda: setattr(pinned, "time", pinned.time + pinned.world.dt)
+    turn = scan_turn(pinned, 1.2)
+    assert not turn.done and turn.turned == 0.0
+    assert pinned.time == pytest.approx(ScanTurn(1.2).time_limit, abs=pinned.world.dt)
+    with pytest.raises(FiascoError, match="scan turn speed"):
+        ScanTurn(0.0)
+    # the planned navigator scans with the same ScanTurn: "scan" until 2π is swept
+    nav = make_navigator(NavigationConfig(mode="astar"), np.random.default_rng(0))
+    nav.set_ordering([0])
+    states, yaw = [], 0.0
+    while True:
+        obs = Observation(len(states) * 0.1, np.array([0.0, 0.0, yaw]), np.full(8, 5.0),
+                          np.linspace(-math.pi, math.pi, 8, endpoint=False), np.array([[3.0, 0.0]]), np.array([0]))
+        cmd = nav.step(obs)
+        states.append(cmd.state)
+        if cmd.state != "scan":
+            break
+        yaw += cmd.wz * 0.1
+    assert states.count("scan") == math.ceil(2 * math.pi / (1.2 * 0.1))
+
+
+def test_relocation_goal_is_seeded_known_free_and_in_the_ring():
+    from fiasco_sim.navigation.episode import RELOCATION_RANGE, relocation_goal, scan_turn
+
+    cfg = NavigationConfig(robot_radius=0.25)
+    robot = DiscRobot(DiscWorld(ROOM + TABLE, (-3.2, -3.2, 3.2, 3.2)), (-1.5, 0.0, 0.0))
+    turn = scan_turn(robot, cfg.scan_turn_speed)
+    here = robot.odometry_pose()
+    goals = [relocation_goal(turn.scans, here, cfg, np.random.default_rng(s)) for s in range(12)]
+    again = relocation_goal(turn.scans, here, cfg, np.random.default_rng(3))
+    assert np.array_equal(goals[3], again)
+    assert len({tuple(g) for g in goals}) > 6  # drawn, not one fixed point
+    lo, hi = RELOCATION_RANGE
+    for g in goals:
+        d = float(np.hypot(*(g - here[:2])))
+        assert lo - 1e-9 <= d <= hi + 1e-9
+        assert robot.world.footprint_clear(g)  # scan-known free space, clear of walls and table
+    # a 2 m room holds nothing 1.5 m away: the fallback ring (>= 0.5 m)
+    small = [(0.0, 1.0, 1.0, 0.05), (0.0, -1.0, 1.0, 0.05), (1.0, 0.0, 0.05, 1.0), (-1.0, 0.0, 0.05, 1.0)]
+    robot = DiscRobot(DiscWorld(small, (-1.2, -1.2, 1.2, 1.2)), (0.0, 0.0, 0.0))
+    turn = scan_turn(robot, cfg.scan_turn_speed)
+    g = relocation_goal(turn.scans, robot.odometry_pose(), cfg, np.random.default_rng(0))
+    assert g is not None and 0.5 <= np.hypot(*g) < 1.5
+
+
+@pytest.mark.parametrize("mode", ["potential_field", "astar"])
+def test_relocate_and_navigate_to_stop_within_reach(mode):
+    from fiasco_sim.navigation.episode import navigate_to, relocate
+
+    cfg = NavigationConfig(mode=mode, robot_radius=0.25, d_far=12.0, cell_size=0.05)
+    # odometry is off by a fixed 0.3 m: an odometry goal is reached by odometry, a world target by truth
+    robot = DiscRobot(DiscWorld(ROOM, (-3.2, -3.2, 3.2, 3.2)), (-1.0, 0.0, 0.0), offset=(0.3, 0.0))
+    nav = make_navigator(cfg, np.random.default_rng(0))
+    nav.set_ordering([0, 1])
+    driven = []
+    start = robot.odometry_pose()[:2]
+    leg = relocate(robot, nav, np.random.default_rng(1), 0, 60.0, on_step=lambda o, c, m: driven.append(m))
+    assert leg is not None and leg.believed_arrival and leg.collisions == 0
+    assert sum(driven) == pytest.approx(leg.distance_driven)  # the turn in place drove nothing
+    reach = max(cfg.arrival_tolerance, 0.3)
+    moved = float(np.hypot(*(robot.odometry_pose()[:2] - start)))
+    assert 1.5 - reach <= moved <= 4.0 + reach  # it went to a spot in the relocation ring
+    nav.reset(robot.odometry_pose(), robot.time)
+    target = np.array([2.0, 1.5])
+    leg = navigate_to(robot, nav, 7, target, 0, 60.0, reach=cfg.d_close)
+    assert leg.believed_arrival and leg.reached and leg.target_id == 7
+    assert leg.true_distance <= cfg.d_close and robot.command == (0.0, 0.0, 0.0)
+    assert leg.odometry_error == pytest.approx(0.3)

@@ -132,6 +132,14 @@ class SimEnvironment:
         after = self.sim.true_pose()
         return float(math.hypot(after[0] - before[0], after[1] - before[1]))
 
+    def set_base_velocity(self, vx: float, vy: float, wz: float) -> None:
+        """Command the base (robot frame); held until changed (navigation's ``LegRobot``)."""
+        self.sim.set_base_velocity(vx, vy, wz)
+
+    def step_control(self) -> None:
+        """Advance one control period (navigation's ``LegRobot``)."""
+        self.sim.step_control()
+
     def stop(self) -> None:
         self.sim.set_base_velocity(0.0, 0.0, 0.0)
 

@@ -3,7 +3,8 @@
 One request:
 
 1. **relocate** — turn once in place recording range scans, build the occupancy grid, pick a
-   random known-free end location 1.5–4 m away (seeded) and drive there with the navigator;
+   random known-free end location 1.5–4 m away (seeded) and drive there with the navigator
+   (all of it :func:`fiasco_sim.navigation.episode.relocate`);
 2. **search** — sweep the head camera (``SEARCH_PANS`` x ``SEARCH_TILTS``), render, detect items
    (the oracle detector on the segmentation render in ``dataset`` mode; the configured
    detector on the RGB frame in ``camera`` mode);
@@ -11,7 +12,8 @@ One request:
 4. **choose** the most wanted predicted class weighted by distance: maximise
    ``wanted(pred) / max(distance, d_close)`` with ``wanted = 1 - rank / n_classes`` (1 for the
    top of the ACS ordering) — containers already fetched in the last request are skipped;
-5. **drive** there (only the chosen container is given to the navigator, as the target),
+5. **drive** there (:func:`~fiasco_sim.navigation.episode.navigate_to`; only the chosen
+   container is given to the navigator, as the target),
    **point** at it (then lower the arm), receive its **true label and**
    ``request_examples`` examples.
 
@@ -90,48 +92,12 @@ def run_request(ep: Episode) -> EpisodeLog:
     return log
 
 
-def _scan_turn(ep: Episode, log: EpisodeLog) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Turn once in place, recording (odometry pose, distances, angles) every control step."""
-    env = ep.env
-    speed = ep.navigation.scan_turn_speed
-    scans = []
-    turned, last = 0.0, None
-    limit = env.time + 2.5 * 2 * math.pi / speed
-    while turned < 2 * math.pi and env.time < limit:
-        pose = env.odometry_pose()
-        d, a = env.range_scan()
-        scans.append((pose.copy(), d, a))
-        if last is not None:
-            turned += abs(math.remainder(pose[2] - last, 2 * math.pi))
-        last = float(pose[2])
-        log.distance_driven_m += env.act((0.0, 0.0, speed), ep.control_dt)
-        ep.frame(log, ep.ordering)
-    env.stop()
-    return scans
-
-
 def _relocate(ep: Episode, log: EpisodeLog, rng: np.random.Generator, ordering: np.ndarray) -> None:
-    """Scan, choose a free end location 1.5–4 m away, drive there."""
-    from fiasco_sim.navigation.occupancy import OccupancyGrid
+    """Scan turn, then drive to a random known-free spot 1.5–4 m away (navigation's :func:`relocate`)."""
+    from fiasco_sim.navigation.episode import relocate
 
-    nav = ep.navigation
-    env = ep.env
-    scans = _scan_turn(ep, log)
-    pose = env.odometry_pose()
-    grid = OccupancyGrid.from_scans(scans, nav.cell_size, nav.robot_radius, nav.scan_max_range,
-                                    center=pose[:2], half_extent=nav.scan_max_range + 1.0,
-                                    unknown_is_free=False)
-    cx, cy = grid.cell_centers()
-    free = (grid.state == 1) & ~grid.blocked
-    dist = np.hypot(cx - pose[0], cy - pose[1])
-    cand = np.flatnonzero(free & (dist >= 1.5) & (dist <= 4.0))
-    if cand.size == 0:
-        cand = np.flatnonzero(free & (dist >= 0.5))
-    if cand.size == 0:
-        return
-    k = int(rng.choice(cand))
-    goal = np.array([cx.ravel()[k], cy.ravel()[k]])
-    _drive_to(ep, log, ordering, None, goal, odometry_goal=True)
+    relocate(ep.env, ep.navigator, rng, _pull_class(ordering), ep.protocol.request_timeout_s,
+             on_step=_step_hook(ep, log, ordering))
 
 
 def _search_and_choose(ep: Episode, log: EpisodeLog, ordering: np.ndarray, positions: np.ndarray,
@@ -172,34 +138,29 @@ def _search_and_choose(ep: Episode, log: EpisodeLog, ordering: np.ndarray, posit
     return best, seen[best][0]
 
 
-def _drive_to(ep: Episode, log: EpisodeLog, ordering: np.ndarray, container: int | None,
-              goal: np.ndarray, odometry_goal: bool = False) -> bool:
-    """Drive to container ``container`` (or the free point ``goal``) until within reach or timeout.
+def _pull_class(ordering: np.ndarray) -> int:
+    """The class the target is labelled with: the most wanted, so every mode (the reactive
+    field included) is pulled towards it."""
+    return int(ordering[0]) if len(ordering) else 0
 
-    The navigator sees only the target, labelled with the most wanted class (so every mode,
-    the reactive field included, is pulled towards it). Returns whether it arrived.
-    """
+
+def _step_hook(ep: Episode, log: EpisodeLog, ordering: np.ndarray):
+    """After every control step of a leg: count the distance driven, offer a video frame."""
+
+    def hook(obs, cmd, moved: float) -> None:
+        log.distance_driven_m += moved
+        ep.frame(log, ordering, diag=cmd)
+
+    return hook
+
+
+def _drive_to(ep: Episode, log: EpisodeLog, ordering: np.ndarray, container: int, goal: np.ndarray) -> bool:
+    """Drive to container ``container`` at world ``goal`` until truly within ``d_close`` or the
+    request timeout (navigation's :func:`navigate_to`). Returns whether it arrived."""
+    from fiasco_sim.navigation.episode import navigate_to
+
     env = ep.env
-    nav = ep.navigation
-    reach = nav.d_close if container is not None else max(nav.arrival_tolerance, 0.3)
-    deadline = env.time + ep.protocol.request_timeout_s
-    pull = np.array([int(ordering[0]) if len(ordering) else 0], dtype=np.int64)
-    target_id = -1 if container is None else int(container)
     ep.navigator.reset(env.odometry_pose(), env.time)
-    while env.time < deadline:
-        true_xy = env.true_pose()[:2]
-        if odometry_goal:
-            believed = goal[None, :]
-            reached = float(np.hypot(*(env.odometry_pose()[:2] - goal))) <= reach
-        else:
-            believed = env.observed_positions(np.array([container]))
-            reached = float(np.hypot(*(true_xy - goal))) <= reach
-        if reached:
-            env.stop()
-            return True
-        command, diag = ep.navigate(env.time, env.odometry_pose(), env.range_scan(), believed, pull,
-                                    np.array([target_id]), target=(target_id, believed[0]))
-        log.distance_driven_m += env.act(command, ep.control_dt)
-        ep.frame(log, ordering, diag=diag)
-    env.stop()
-    return False
+    leg = navigate_to(env, ep.navigator, int(container), goal, _pull_class(ordering), ep.protocol.request_timeout_s,
+                      _step_hook(ep, log, ordering), reach=ep.navigation.d_close)
+    return leg.believed_arrival

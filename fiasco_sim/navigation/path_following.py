@@ -1,4 +1,5 @@
-"""Turning a world path into holonomic base velocity commands, plus a stuck detector.
+"""Turning a world path into holonomic base velocity commands, plus a stuck detector and the
+scan turn in place (:class:`ScanTurn`).
 
 Pure-pursuit-like: the robot heads for the point ``lookahead`` metres further along the path
 than its own projection on it (progress never goes backwards), slows down linearly within
@@ -158,3 +159,39 @@ class StuckDetector:
         pts = np.array([[h[1], h[2]] for h in self._hist])
         moved = float(np.max(np.hypot(*(pts - pts[-1]).T)))
         return moved < self.min_distance
+
+
+class ScanTurn:
+    """One full turn in place, recording every range scan with its odometry pose.
+
+    The caller turns the base at ``speed`` (rad/s) and adds one scan per control step; the
+    turn is :attr:`done` once the odometry yaw has swept 2π. ``time_limit`` (simulated
+    seconds: 2.5 turns' worth) bounds a turn that cannot complete (e.g. the base is pinned).
+    The planned modes scan like this before every plan; the request protocol before every
+    relocation. :attr:`scans` feeds :meth:`OccupancyGrid.from_scans`.
+    """
+
+    def __init__(self, speed: float) -> None:
+        if not (math.isfinite(speed) and speed > 0):
+            raise FiascoError(f"scan turn speed must be > 0 rad/s, got {speed!r}")
+        self.speed = float(speed)
+        self.scans: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.turned = 0.0
+        self._last_yaw: float | None = None
+
+    @property
+    def time_limit(self) -> float:
+        """Seconds after which a turn is given up (2.5 full turns at ``speed``)."""
+        return 2.5 * 2.0 * math.pi / self.speed
+
+    @property
+    def done(self) -> bool:
+        return self.turned >= 2.0 * math.pi
+
+    def add(self, pose: Sequence[float], distances: np.ndarray, angles: np.ndarray) -> None:
+        """Record one scan (copies) taken at odometry ``pose`` and count the yaw swept since the last."""
+        pose = np.array(pose, dtype=np.float64)
+        self.scans.append((pose, np.array(distances, dtype=np.float64), np.array(angles, dtype=np.float64)))
+        if self._last_yaw is not None:
+            self.turned += abs(math.remainder(pose[2] - self._last_yaw, 2.0 * math.pi))
+        self._last_yaw = float(pose[2])

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
 from fiasco_sim.navigation.navigator import NavCommand, Navigator, Observation, register_mode
+from fiasco_sim.navigation.path_following import ScanTurn
 
 
 @register_mode("astar", "ompl")
@@ -25,9 +22,7 @@ class PlannedNavigator(Navigator):
 
     def _reset_mode(self) -> None:
         self._following = False
-        self._scans: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        self._turned = 0.0
-        self._last_yaw: float | None = None
+        self._turn = ScanTurn(self.config.scan_turn_speed)
         self._follower = None
         self._target = None
 
@@ -41,20 +36,17 @@ class PlannedNavigator(Navigator):
                 if cmd.arrived:
                     cmd.vx = cmd.vy = cmd.wz = 0.0
             return cmd
-        if not self._scans:
+        if not self._turn.scans:
             # a new leg: already there?
             here = self._target_or_choice(obs, target)
             if self._arrived(obs, here):
                 self._last_reached = here[0]
                 return NavCommand(0.0, 0.0, 0.0, "arrived", here[0], here[1], True, escape_phase="idle")
         # scanning: turn once in place, recording every scan with its odometry pose
-        self._scans.append((obs.pose.copy(), obs.scan_distances.copy(), obs.scan_angles.copy()))
-        if self._last_yaw is not None:
-            self._turned += abs(math.remainder(obs.pose[2] - self._last_yaw, 2.0 * math.pi))
-        self._last_yaw = float(obs.pose[2])
-        if self._turned < 2.0 * math.pi:
-            return NavCommand(0.0, 0.0, cfg.scan_turn_speed, "scan", escape_phase="idle")
-        grid = self._grid_from(self._scans, obs.pose[:2])
+        self._turn.add(obs.pose, obs.scan_distances, obs.scan_angles)
+        if not self._turn.done:
+            return NavCommand(0.0, 0.0, self._turn.speed, "scan", escape_phase="idle")
+        grid = self._grid_from(self._turn.scans, obs.pose[:2])
         self._reset_mode()
         self.grid = grid
         chosen = self._target_or_choice(obs, target)
