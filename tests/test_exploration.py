@@ -109,6 +109,80 @@ def test_geodesic_source_pulls_around_a_wall_towards_the_door():
     assert unit2[0, 1] < -0.9 and dist2[0] == pytest.approx(2.0, abs=0.3)  # open line: straight
 
 
+def test_visit_map_window_add_equals_the_per_cell_stamp():
+    vm = VisitMap((-2.0, -1.0), (30, 20), 0.25, 1.1)
+    ref = np.zeros(vm.shape)
+    di, dj = np.meshgrid(np.arange(-5, 6), np.arange(-5, 6), indexing="ij")
+    inside = np.hypot(di, dj) * 0.25 <= 1.1 + 1e-9
+    rng = np.random.default_rng(1)
+    for _ in range(300):  # near and past every edge
+        xy, sec = rng.uniform([-4.0, -3.0], [8.5, 6.0]), float(rng.uniform(0.01, 0.3))
+        vm.add(xy, sec)
+        ci, cj = vm.cell_of(xy)
+        i, j = di[inside] + ci, dj[inside] + cj
+        ok = (i >= 0) & (i < 30) & (j >= 0) & (j < 20)
+        ref[i[ok], j[ok]] += sec
+    np.testing.assert_array_equal(vm.counts, ref)
+    assert (ref > 0).mean() > 0.5
+
+
+def _directions_one_by_one(field, robot, item_ids, positions):
+    """The per-item loop :meth:`GeodesicField.directions` replaced (reference for exactness)."""
+    pos = np.asarray(robot, dtype=np.float64)[:2]
+    pts = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    delta = pts - pos
+    euclid = np.hypot(delta[:, 0], delta[:, 1])
+    unit, dist = delta / np.maximum(euclid, 1e-9)[:, None], euclid.copy()
+    nx, ny = field.free.shape
+    ci = int(math.floor((pos[0] - field.origin[0]) / field.cell))
+    cj = int(math.floor((pos[1] - field.origin[1]) / field.cell))
+    if not (0 <= ci < nx and 0 <= cj < ny):
+        return unit, dist
+    wi, wj = field._win[0] + ci, field._win[1] + cj
+    ok = (wi >= 0) & (wi < nx) & (wj >= 0) & (wj < ny)
+    wi, wj = wi[ok], wj[ok]
+    step = np.hypot(field._cx[wi, wj] - pos[0], field._cy[wi, wj] - pos[1])
+    for k, (iid, p) in enumerate(zip(item_ids, pts, strict=True)):
+        if euclid[k] <= field.reach:
+            continue
+        f = field._field(int(iid), p)
+        here = float(f[ci, cj])
+        if here <= field.cell:
+            continue
+        cand = f[wi, wj] + step
+        j = int(np.argmin(cand))
+        best = float(cand[j])
+        if not math.isfinite(best):
+            dist[k] = math.inf if not math.isfinite(here) else here + field.reach
+            continue
+        to = np.array([field._cx[wi[j], wj[j]] - pos[0], field._cy[wi[j], wj[j]] - pos[1]])
+        unit[k] = to / max(float(np.hypot(*to)), 1e-9)
+        dist[k] = min(best, here if math.isfinite(here) else best) + field.reach
+    return unit, dist
+
+
+def test_geodesic_directions_of_many_items_equal_the_one_by_one_computation(store):
+    plan, prior = store
+    fine = prior.grid(0.1, 0.4)
+    field = GeodesicField.over_area(fine.is_free_world, fine.extent, 0.25, 1.0)
+    rng = np.random.default_rng(0)
+    items = np.array([p.center[:2] for p in plan.places])
+    xmin, xmax, ymin, ymax = plan.bounds
+    unreachable = 0
+    for _ in range(40):
+        robot = rng.uniform([xmin, ymin], [xmax, ymax])
+        pick = rng.choice(len(items), size=12, replace=False)
+        pts = items[pick] + rng.normal(0.0, 0.1, (12, 2))  # believed positions move: fields rebuilt
+        got = field.directions(robot, pick, pts)
+        want = _directions_one_by_one(field, robot, pick, pts)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+        unreachable += int(np.isinf(got[1]).sum())
+    assert unreachable > 0  # robots inside shelves/walls were part of the test
+    with pytest.raises(FiascoError, match="unique"):
+        field.directions((0.0, 0.0), np.array([3, 3]), items[[3, 3]])
+
+
 def test_line_of_sight_blocked_by_walls_not_by_lintels():
     from types import SimpleNamespace
 

@@ -266,3 +266,19 @@ def test_pseudo_exemplar_stream_per_seed_and_update() -> None:
     np.testing.assert_array_equal(draws(1, 2), draws(1, 2))
     assert not np.allclose(draws(1, 2), draws(2, 2))
     assert not np.allclose(draws(1, 2), draws(1, 3))
+
+
+def test_pair_weights_equal_the_pair_by_pair_sum() -> None:
+    """The pair weights are assembled one slice per first class; the numbers equal the
+    pair-by-pair sums of libsvm's blocks (as scikit-learn's SVC.coef_)."""
+    from fiasco_sim.learning.linear_svm import _one_vs_one_coef
+
+    rng = np.random.default_rng(5)
+    for n_class in (2, 3, 9):
+        n_support = rng.integers(1, 6, n_class)
+        sv = rng.normal(size=(int(n_support.sum()), 7))
+        dual = rng.normal(size=(n_class - 1, sv.shape[0]))
+        locs = np.concatenate([[0], np.cumsum(n_support)])
+        blocks = [dual[:, locs[c]:locs[c + 1]] @ sv[locs[c]:locs[c + 1]] for c in range(n_class)]
+        want = np.array([blocks[c1][c2 - 1] + blocks[c2][c1] for c1 in range(n_class) for c2 in range(c1 + 1, n_class)])
+        np.testing.assert_array_equal(_one_vs_one_coef(dual, n_support, sv), want)

@@ -367,3 +367,79 @@ def test_relocate_and_navigate_to_stop_within_reach(mode):
     assert leg.believed_arrival and leg.reached and leg.target_id == 7
     assert leg.true_distance <= cfg.d_close and robot.command == (0.0, 0.0, 0.0)
     assert leg.odometry_error == pytest.approx(0.3)
+
+
+def _from_boxes_whole_grid(boxes, bounds, cell):
+    """The per-box test on every cell of the grid (reference for the windowed one)."""
+    grid = OccupancyGrid.from_boxes([], bounds, cell)
+    cx, cy = grid.cell_centers()
+    for b in boxes:
+        yaw = b[4] if len(b) == 5 else 0.0
+        c, s = math.cos(yaw), math.sin(yaw)
+        lx = (cx - b[0]) * c + (cy - b[1]) * s
+        ly = -(cx - b[0]) * s + (cy - b[1]) * c
+        grow = 0.5 * cell * (abs(c) + abs(s))
+        grid.state[(np.abs(lx) <= b[2] + grow) & (np.abs(ly) <= b[3] + grow)] = OCCUPIED
+    return grid.state
+
+
+def test_from_boxes_windows_equal_the_whole_grid_test():
+    rng = np.random.default_rng(4)
+    bounds = (-3.0, -2.0, 4.0, 5.0)
+    for cell in (0.05, 0.1, 0.25):
+        boxes = [(*rng.uniform(-4.0, 6.0, 2), *rng.uniform(0.0, 0.8, 2), float(rng.uniform(-3.2, 3.2)))
+                 for _ in range(40)]
+        boxes += [(0.0, 0.0, 0.01, 2.0), (1.0, 1.0, 0.3, 0.2)]  # thinner than a cell; no yaw
+        got = OccupancyGrid.from_boxes(boxes, bounds, cell).state
+        np.testing.assert_array_equal(got, _from_boxes_whole_grid(boxes, bounds, cell))
+        assert (got == OCCUPIED).any() and (got == FREE).any()
+
+
+def test_goal_near_is_the_nearest_free_cell_of_the_whole_grid():
+    nav = make_navigator(NavigationConfig(mode="astar"), np.random.default_rng(0))
+    rng = np.random.default_rng(2)
+    for trial in range(30):
+        grid = OccupancyGrid((-2.0, -1.0), (60, 45), 0.1, robot_radius=0.0)
+        grid.state[:] = OCCUPIED
+        if trial % 3:  # a few free cells, far apart (the search has to grow), ties on a lattice
+            grid.state[rng.integers(0, 60, 6), rng.integers(0, 45, 6)] = FREE
+        target = rng.uniform([-5.0, -4.0], [7.0, 6.0])  # also outside the grid
+        robot = np.array([100.0, 100.0])
+        got = nav._goal_near(grid, target, robot)
+        cx, cy = grid.cell_centers()
+        dist = np.hypot(cx - target[0], cy - target[1]).ravel()
+        idx = np.flatnonzero(~grid.blocked.ravel())
+        if idx.size == 0:
+            assert got is None
+            continue
+        k = idx[int(np.argmin(dist[idx]))]
+        np.testing.assert_array_equal(got, [cx.ravel()[k], cy.ravel()[k]])
+
+
+def test_path_follower_projection_on_a_window_equals_the_whole_path():
+    """The follower projects onto the segments near its progress only; the progress it finds
+    equals the projection onto every segment with the forward window mask (long A* paths)."""
+
+    def whole(f, p):
+        a, d = f.path[:-1], f.path[1:] - f.path[:-1]
+        t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.maximum(f.seg_len**2, 1e-18), 0.0, 1.0)
+        dist = np.hypot(*(a + t[:, None] * d - p).T)
+        s = f.cum[:-1] + t * f.seg_len
+        window = (s >= f.progress - 1e-9) & (s <= f.progress + 2.0 * f.lookahead + 1.0)
+        return f.progress if not window.any() else max(f.progress, float(s[int(np.argmin(np.where(window, dist, np.inf)))]))
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        path = np.cumsum(rng.normal(0.0, 0.08, (400, 2)), axis=0)  # a long wiggly path, doubling back
+        f = PathFollower(path, 0.5, 1.0, 0.35, 0.1)
+        pose = np.array([*path[0], 0.0])
+        for _ in range(150):
+            p = pose[:2] + rng.normal(0.0, 0.05, 2)
+            want = whole(f, p)
+            assert f._project(p) == want
+            cmd = f.command((p[0], p[1], pose[2]))
+            assert f.progress == want
+            if cmd.arrived:
+                break
+            pose = np.array([*(p + 0.1 * np.array([cmd.vx, cmd.vy])), pose[2]])
+        assert f.progress > 0.5

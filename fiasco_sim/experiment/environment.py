@@ -83,9 +83,10 @@ class SimEnvironment:
         rgb = self.sim.render_head(kind="rgb") if need_rgb else None
         return Frame(rgb, self.sim.item_mask(seg))
 
-    def in_sight(self, index: np.ndarray) -> np.ndarray:
-        """For containers ``index``: whether the robot (true position) sees them past the
-        walls (:mod:`fiasco_sim.world.sight`); all True without a scene."""
+    def in_sight(self, index: np.ndarray, true_pose: np.ndarray | None = None) -> np.ndarray:
+        """For containers ``index``: whether the robot (true position; ``true_pose`` if the
+        caller has read it this step) sees them past the walls (:mod:`fiasco_sim.world.sight`);
+        all True without a scene."""
         index = np.asarray(index, dtype=np.int64)
         if self.scene is None:
             return np.ones(index.shape, dtype=bool)
@@ -93,15 +94,20 @@ class SimEnvironment:
             from fiasco_sim.world.sight import WallOcclusion
 
             self._occlusion = WallOcclusion(self.scene.walls)
-        return self._occlusion.visible(self.true_pose()[:2], self._positions[index])
+        origin = (self.true_pose() if true_pose is None else true_pose)[:2]
+        return self._occlusion.visible(origin, self._positions[index])
 
-    def observed_positions(self, index: np.ndarray) -> np.ndarray:
-        """Positions of containers ``index`` as the robot believes them (odometry frame)."""
+    def observed_positions(self, index: np.ndarray, true_pose: np.ndarray | None = None,
+                           odometry_pose: np.ndarray | None = None) -> np.ndarray:
+        """Positions of containers ``index`` as the robot believes them (odometry frame); the
+        poses default to reading them now (pass them if the caller has this step)."""
         from fiasco_sim.navigation.navigator import items_in_odometry_frame
 
         if len(index) == 0:
             return np.zeros((0, 2))
-        return items_in_odometry_frame(self.true_pose(), self.odometry_pose(), self._positions[index])
+        return items_in_odometry_frame(self.true_pose() if true_pose is None else true_pose,
+                                       self.odometry_pose() if odometry_pose is None else odometry_pose,
+                                       self._positions[index])
 
     # ---------------------------------------------------------------- robot
     @property

@@ -56,12 +56,13 @@ def run_interval(ep: Episode) -> EpisodeLog:
         batch_y: list[np.ndarray] = []
         while env.time < t_end - 1e-9:
             pose = env.odometry_pose()
-            distance = np.hypot(*(positions - env.true_pose()[:2]).T)  # what the sensors measure
+            true = env.true_pose()  # the robot does not move until env.act below
+            distance = np.hypot(*(positions - true[:2]).T)  # what the sensors measure
             visible = np.flatnonzero((distance <= d_far) & (stock > 0))
             if proto.line_of_sight:
-                visible = visible[env.in_sight(visible)]
+                visible = visible[env.in_sight(visible, true)]
             scan = env.range_scan()
-            command, diag = ep.navigate(env.time, pose, scan, env.observed_positions(visible),
+            command, diag = ep.navigate(env.time, pose, scan, env.observed_positions(visible, true, pose),
                                         classes[visible], visible)
             moved = env.act(command, min(ep.control_dt, t_end - env.time))
             log.distance_driven_m += moved

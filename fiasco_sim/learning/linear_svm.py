@@ -146,14 +146,16 @@ def _one_vs_one_coef(dual_coef: np.ndarray, n_support: np.ndarray, support_vecto
     # block[c] = dual_coef[:, SVs of c] @ SVs of c : (n_class - 1, d)
     # Many small products: multi-threaded BLAS only adds hand-off latency here (10x slower on
     # a busy 2-core machine), so run them on one thread.
+    d = support_vectors.shape[1]
+    blocks = np.empty((n_class, n_class - 1, d))
     with threadpool_limits(1, user_api="blas"):
-        blocks = [
-            dual_coef[:, locs[c] : locs[c + 1]] @ support_vectors[locs[c] : locs[c + 1]] for c in range(n_class)
-        ]
-    coef = np.empty((n_class * (n_class - 1) // 2, support_vectors.shape[1]))
+        for c in range(n_class):
+            np.matmul(dual_coef[:, locs[c] : locs[c + 1]], support_vectors[locs[c] : locs[c + 1]], out=blocks[c])
+    # pair (c1, c2), c1 < c2, in libsvm's order: blocks[c1][c2 - 1] + blocks[c2][c1], one slice per c1
+    coef = np.empty((n_class * (n_class - 1) // 2, d))
     p = 0
-    for c1 in range(n_class):
-        for c2 in range(c1 + 1, n_class):
-            coef[p] = blocks[c1][c2 - 1] + blocks[c2][c1]
-            p += 1
+    for c1 in range(n_class - 1):
+        k = n_class - 1 - c1
+        np.add(blocks[c1, c1:], blocks[c1 + 1:, c1], out=coef[p : p + k])
+        p += k
     return coef

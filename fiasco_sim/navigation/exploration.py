@@ -49,7 +49,8 @@ class VisitMap:
         r = int(math.ceil(radius / cell))
         di, dj = np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1), indexing="ij")
         inside = np.hypot(di, dj) * cell <= radius + 1e-9
-        self._stamp = (di[inside], dj[inside])
+        self._r = r
+        self._disc = inside.astype(np.float64)  # 1 inside the radius, 0 outside
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -66,10 +67,13 @@ class VisitMap:
     def add(self, xy: Sequence[float], seconds: float) -> None:
         """Count ``seconds`` for every cell within ``radius`` of ``xy``."""
         ci, cj = self.cell_of(xy)
-        i, j = self._stamp[0] + ci, self._stamp[1] + cj
-        nx, ny = self.shape
-        ok = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
-        self.counts[i[ok], j[ok]] += float(seconds)
+        r, (nx, ny) = self._r, self.shape
+        i0, i1, j0, j1 = max(ci - r, 0), min(ci + r + 1, nx), max(cj - r, 0), min(cj + r + 1, ny)
+        if i0 >= i1 or j0 >= j1:
+            return
+        # one window add: cells outside the disc get + 0.0, which leaves them unchanged
+        disc = self._disc[i0 - (ci - r):i1 - (ci - r), j0 - (cj - r):j1 - (cj - r)]
+        self.counts[i0:i1, j0:j1] += disc * float(seconds)
 
 
 class Explorer:

@@ -80,7 +80,11 @@ class GeodesicField:
         self.reach = float(reach)
         self._graph = grid_graph(self.free)
         self._cx, self._cy = cell_centers(self.origin, self.free.shape, self.cell)
-        self._fields: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # the items' fields, stacked so that one step looks all of them up at once: item id →
+        # slot in ``_stack`` (float32 distances) and the item position the field was built for
+        self._slot: dict[int, int] = {}
+        self._stack = np.empty((0, *self.free.shape), dtype=np.float32)
+        self._stack_pos = np.empty((0, 2))
         r = 2
         di, dj = np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1), indexing="ij")
         keep = (di != 0) | (dj != 0)
@@ -93,23 +97,49 @@ class GeodesicField:
         the coarse cell centres."""
         return cls(free_cells(area_free, bounds, cell), bounds[:2], cell, reach)
 
-    def _field(self, item_id: int, position: np.ndarray) -> np.ndarray:
-        """Path distance (m) from every cell to the reach region of the item (inf: unreachable)."""
-        cached = self._fields.get(item_id)
-        if cached is not None and np.hypot(*(cached[0] - position)) <= 0.5 * self.cell:
-            return cached[1]
+    def _compute(self, position: np.ndarray) -> np.ndarray:
+        """Path distance (m, float32) from every cell to the reach region around ``position``."""
         around = np.hypot(self._cx - position[0], self._cy - position[1])
         sources = np.flatnonzero((self.free & (around <= self.reach)).ravel())
         if sources.size == 0:  # the coarse grid shows no free cell within reach: the nearest ones
             free_d = np.where(self.free, around, np.inf).ravel()
             sources = np.flatnonzero(free_d <= min(float(free_d.min()) + self.cell, 3.0 * self.reach))
         if sources.size == 0:
-            dist = np.full(self.free.shape, np.inf, dtype=np.float32)
-        else:
-            dist = dijkstra(self._graph, indices=sources, min_only=True).reshape(self.free.shape)
-            dist = (dist * self.cell).astype(np.float32)
-        self._fields[item_id] = (position.copy(), dist)
-        return dist
+            return np.full(self.free.shape, np.inf, dtype=np.float32)
+        dist = dijkstra(self._graph, indices=sources, min_only=True).reshape(self.free.shape)
+        return (dist * self.cell).astype(np.float32)
+
+    def _store(self, item_id: int, position: np.ndarray) -> int:
+        """Compute and keep the item's field for ``position``; its slot."""
+        slot = self._slot.get(item_id)
+        if slot is None:
+            slot = len(self._slot)
+            if slot == self._stack.shape[0]:  # grow by doubling
+                grow = max(8, slot)
+                self._stack = np.concatenate([self._stack, np.empty((grow, *self.free.shape), np.float32)])
+                self._stack_pos = np.concatenate([self._stack_pos, np.zeros((grow, 2))])
+            self._slot[item_id] = slot
+        self._stack[slot] = self._compute(position)
+        self._stack_pos[slot] = position
+        return slot
+
+    def _slots(self, item_ids: np.ndarray, positions: np.ndarray) -> np.ndarray:
+        """The slots of the items' fields, computing those never seen or seen more than half a
+        cell away from where their field was built (odometry drift moves what the robot believes)."""
+        get = self._slot.get
+        slots = np.array([get(i, -1) for i in item_ids.tolist()], dtype=np.int64)
+        known = slots >= 0
+        fresh = np.zeros(slots.shape, dtype=bool)
+        if known.any():
+            fresh[known] = np.hypot(*(self._stack_pos[slots[known]] - positions[known]).T) <= 0.5 * self.cell
+        for k in np.flatnonzero(~fresh):
+            slots[k] = self._store(int(item_ids[k]), positions[k])
+        return slots
+
+    def _field(self, item_id: int, position: np.ndarray) -> np.ndarray:
+        """Path distance (m) from every cell to the reach region of the item (inf: unreachable)."""
+        slot = self._slots(np.array([int(item_id)]), np.asarray(position, dtype=np.float64).reshape(1, 2))[0]
+        return self._stack[slot]
 
     def directions(self, robot: Sequence[float], item_ids: np.ndarray, positions: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
@@ -117,9 +147,12 @@ class GeodesicField:
         path length to the item (path to its reach region + ``reach``; inf if unreachable).
 
         Within the reach region (or off the grid) the direction is the straight line and the
-        distance Euclidean, as in the paper's field."""
+        distance Euclidean, as in the paper's field. Item ids must be unique."""
         pos = np.asarray(robot, dtype=np.float64)[:2]
         pts = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+        ids = np.asarray(item_ids).ravel()
+        if ids.size != pts.shape[0]:
+            raise FiascoError(f"{ids.size} item ids but {pts.shape[0]} positions")
         delta = pts - pos
         euclid = np.hypot(delta[:, 0], delta[:, 1])
         unit = delta / np.maximum(euclid, 1e-9)[:, None]
@@ -129,24 +162,30 @@ class GeodesicField:
         cj = int(math.floor((pos[1] - self.origin[1]) / self.cell))
         if not (0 <= ci < nx and 0 <= cj < ny):
             return unit, dist
+        far = np.flatnonzero(euclid > self.reach)
+        if far.size == 0:
+            return unit, dist
+        if far.size > 1 and len(set(ids[far].tolist())) < far.size:
+            raise FiascoError("geodesic field: item ids must be unique")
         wi, wj = self._win[0] + ci, self._win[1] + cj
         ok = (wi >= 0) & (wi < nx) & (wj >= 0) & (wj < ny)
         wi, wj = wi[ok], wj[ok]
         step = np.hypot(self._cx[wi, wj] - pos[0], self._cy[wi, wj] - pos[1])
-        for k, (iid, p) in enumerate(zip(np.asarray(item_ids).ravel(), pts, strict=True)):
-            if euclid[k] <= self.reach:
-                continue
-            field = self._field(int(iid), p)
-            here = float(field[ci, cj])
-            if here <= self.cell:
-                continue  # at the reach region's edge: the straight line finishes the approach
-            cand = field[wi, wj] + step  # path length via each nearby cell
-            j = int(np.argmin(cand))
-            best = float(cand[j])
-            if not math.isfinite(best):
-                dist[k] = math.inf if not math.isfinite(here) else here + self.reach
-                continue
-            to = np.array([self._cx[wi[j], wj[j]] - pos[0], self._cy[wi[j], wj[j]] - pos[1]])
-            unit[k] = to / max(float(np.hypot(*to)), 1e-9)
-            dist[k] = min(best, here if math.isfinite(here) else best) + self.reach
+        slots = self._slots(ids[far], pts[far])
+        here = self._stack[slots, ci, cj].astype(np.float64)
+        keep = here > self.cell  # at the reach region's edge the straight line finishes the approach
+        far, slots, here = far[keep], slots[keep], here[keep]
+        if far.size == 0:
+            return unit, dist
+        cand = self._stack[slots[:, None], wi[None, :], wj[None, :]] + step  # path length via each nearby cell
+        j = np.argmin(cand, axis=1)
+        best = cand[np.arange(far.size), j]
+        finite_here = np.isfinite(here)
+        lost = ~np.isfinite(best)
+        dist[far[lost]] = np.where(finite_here[lost], here[lost] + self.reach, math.inf)
+        go = ~lost
+        k, jg = far[go], j[go]
+        to = np.stack([self._cx[wi[jg], wj[jg]] - pos[0], self._cy[wi[jg], wj[jg]] - pos[1]], axis=-1)
+        unit[k] = to / np.maximum(np.hypot(to[:, 0], to[:, 1]), 1e-9)[:, None]
+        dist[k] = np.minimum(best[go], np.where(finite_here[go], here[go], best[go])) + self.reach
         return unit, dist

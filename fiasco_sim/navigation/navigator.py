@@ -220,6 +220,14 @@ class Navigator:
     def forces(self, forces: Mapping[int, float]) -> None:
         self._forces = {int(c): float(v) for c, v in forces.items()}
         self._force_values = ForceLookup(self._forces)
+        self._values_of: Observation | None = None  # the observation _values belongs to
+        self._values = np.zeros(0)
+
+    def _item_values(self, obs: Observation) -> np.ndarray:
+        """Force value of each observed item (looked up once per observation)."""
+        if self._values_of is not obs:
+            self._values_of, self._values = obs, self._force_values(obs.item_classes)
+        return self._values
 
     def set_ordering(self, ordering: Sequence[int] | np.ndarray, table: str | None = None) -> dict[int, float]:
         """Set the class forces from an ACS ordering (most wanted first) and a named table."""
@@ -276,7 +284,7 @@ class Navigator:
         """The observed item that pulls hardest (largest −fᵢ/dᵢ with fᵢ < 0, within d_far)."""
         if obs.item_positions.shape[0] == 0:
             return None
-        values = self._force_values(obs.item_classes)
+        values = self._item_values(obs)
         dist = np.hypot(*(obs.item_positions - obs.pose[:2]).T)
         score = np.where((values < 0) & (dist <= self.config.d_far), -values / np.maximum(dist, EPS_DISTANCE), -np.inf)
         if self._last_reached is not None:
@@ -297,7 +305,7 @@ class Navigator:
 
     def _field_forces(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         cfg = self.config
-        values = self._force_values(obs.item_classes)
+        values = self._item_values(obs)
         if self.geodesic is None:
             f_items = item_force(obs.pose, obs.item_positions, values, cfg.d_far)
         else:
@@ -417,13 +425,21 @@ class Navigator:
         goal; otherwise (the target lies in unobserved space) it is an intermediate goal from
         which the robot scans again. None when that would not bring it closer.
         """
-        cx, cy = grid.cell_centers()
-        dist = np.hypot(cx - target[0], cy - target[1]).ravel()
-        idx = np.flatnonzero(~grid.blocked.ravel())
-        if idx.size == 0:
+        # nearest_free_cell searches a window around the target and answers only within
+        # ``reach``, where the window holds every closer cell: growing the reach until it
+        # answers gives the nearest free cell of the whole grid (first in cell order on ties)
+        xmin, ymin, xmax, ymax = grid.extent
+        tx, ty = float(target[0]), float(target[1])
+        whole = math.hypot(max(abs(tx - xmin), abs(tx - xmax)), max(abs(ty - ymin), abs(ty - ymax))) + grid.cell_size
+        reach = 1.0
+        while True:
+            cell = grid.nearest_free_cell(target, min(reach, whole))
+            if cell is not None or reach >= whole:
+                break
+            reach *= 2.0
+        if cell is None:
             return None
-        k = idx[int(np.argmin(dist[idx]))]
-        goal = np.array([cx.ravel()[k], cy.ravel()[k]])
+        goal = grid.cell_to_world(cell)
         if np.hypot(*(goal - robot)) < 2.0 * self.config.arrival_tolerance:
             return None
         return goal

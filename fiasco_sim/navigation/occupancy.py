@@ -78,18 +78,34 @@ class OccupancyGrid:
         grid.state[:] = FREE
         cx, cy = grid.cell_centers()
         half = 0.5 * cell_size
+        nx, ny = shape
         for box in boxes:
             b = [float(v) for v in box]
             if len(b) not in (4, 5):
                 raise FiascoError(f"a box is (cx, cy, half_x, half_y[, yaw]), got {len(b)} values")
             yaw = b[4] if len(b) == 5 else 0.0
             c, s = math.cos(yaw), math.sin(yaw)
-            lx = (cx - b[0]) * c + (cy - b[1]) * s
-            ly = -(cx - b[0]) * s + (cy - b[1]) * c
             # grow by the half-cell extent of a cell square in the box frame
             grow_x = half * (abs(c) + abs(s))
-            inside = (np.abs(lx) <= b[2] + grow_x) & (np.abs(ly) <= b[3] + grow_x)
-            grid.state[inside] = OCCUPIED
+            hx, hy = b[2] + grow_x, b[3] + grow_x
+            # only the cells around the box's world bounding box (plus a cell) can be inside it:
+            # the test below runs on that window, on the same cell centres as on the whole grid
+            ex = abs(c) * hx + abs(s) * hy + cell_size
+            ey = abs(s) * hx + abs(c) * hy + cell_size
+            if all(math.isfinite(v) for v in (b[0], b[1], ex, ey)):
+                i0 = min(max(math.floor((b[0] - ex - xmin) / cell_size), 0), nx)
+                i1 = min(max(math.ceil((b[0] + ex - xmin) / cell_size) + 1, 0), nx)
+                j0 = min(max(math.floor((b[1] - ey - ymin) / cell_size), 0), ny)
+                j1 = min(max(math.ceil((b[1] + ey - ymin) / cell_size) + 1, 0), ny)
+            else:
+                i0, i1, j0, j1 = 0, nx, 0, ny
+            if i0 >= i1 or j0 >= j1:
+                continue
+            wx, wy = cx[i0:i1, j0:j1], cy[i0:i1, j0:j1]
+            lx = (wx - b[0]) * c + (wy - b[1]) * s
+            ly = -(wx - b[0]) * s + (wy - b[1]) * c
+            inside = (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
+            grid.state[i0:i1, j0:j1][inside] = OCCUPIED
         grid._invalidate()
         return grid
 

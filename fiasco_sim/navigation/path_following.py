@@ -32,7 +32,7 @@ def world_to_robot(v_world: np.ndarray, yaw: float) -> tuple[float, float]:
 
 def heading_rate(desired: float, yaw: float, max_rate: float, gain: float = 2.0) -> float:
     """Proportional yaw-rate command towards ``desired``, clipped to ±max_rate."""
-    return float(np.clip(gain * wrap_angle(desired - yaw), -max_rate, max_rate))
+    return float(min(max(gain * wrap_angle(desired - yaw), -max_rate), max_rate))  # np.clip, without its overhead
 
 
 @dataclass
@@ -81,7 +81,7 @@ class PathFollower:
         if self.length == 0.0:
             return self.path[-1].copy()
         s = min(max(s, 0.0), self.length)
-        k = int(np.clip(np.searchsorted(self.cum, s, side="right") - 1, 0, len(self.seg_len) - 1))
+        k = min(max(int(np.searchsorted(self.cum, s, side="right")) - 1, 0), len(self.seg_len) - 1)
         t = (s - self.cum[k]) / self.seg_len[k]
         return self.path[k] + t * (self.path[k + 1] - self.path[k])
 
@@ -89,14 +89,22 @@ class PathFollower:
         """Arc length of the closest path point at or after the current progress."""
         if self.length == 0.0:
             return 0.0
-        a = self.path[:-1]
-        d = self.path[1:] - a
-        t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.maximum(self.seg_len**2, 1e-18), 0.0, 1.0)
+        # only look forward, within a window, so a path doubling back is not skipped
+        lo, hi = self.progress - 1e-9, self.progress + 2.0 * self.lookahead + 1.0
+        # a segment's projections lie in [cum[k], cum[k + 1]]: only segments overlapping the
+        # window can hold one (the rest would be masked out below; skipping them is exact)
+        k0 = int(np.searchsorted(self.cum[1:], lo, side="left"))
+        k1 = int(np.searchsorted(self.cum[:-1], hi, side="right"))
+        if k1 <= k0:
+            return self.progress
+        a = self.path[k0:k1]
+        d = self.path[k0 + 1:k1 + 1] - a
+        seg_len = self.seg_len[k0:k1]
+        t = np.minimum(np.maximum(np.einsum("ij,ij->i", p - a, d) / np.maximum(seg_len**2, 1e-18), 0.0), 1.0)
         closest = a + t[:, None] * d
         dist = np.hypot(*(closest - p).T)
-        s = self.cum[:-1] + t * self.seg_len
-        # only look forward, within a window, so a path doubling back is not skipped
-        window = (s >= self.progress - 1e-9) & (s <= self.progress + 2.0 * self.lookahead + 1.0)
+        s = self.cum[k0:k1] + t * seg_len
+        window = (s >= lo) & (s <= hi)
         if not window.any():
             return self.progress
         k = int(np.argmin(np.where(window, dist, np.inf)))

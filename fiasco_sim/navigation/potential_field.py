@@ -86,7 +86,7 @@ class ForceLookup:
         out = np.full(classes.shape, float(default))
         if self._keys.size == 0 or classes.size == 0:
             return out
-        pos = np.clip(np.searchsorted(self._keys, classes), 0, self._keys.size - 1)
+        pos = np.minimum(np.searchsorted(self._keys, classes), self._keys.size - 1)
         found = self._keys[pos] == classes
         out[found] = self._vals[pos[found]]
         return out
