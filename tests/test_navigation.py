@@ -443,3 +443,25 @@ def test_path_follower_projection_on_a_window_equals_the_whole_path():
                 break
             pose = np.array([*(p + 0.1 * np.array([cmd.vx, cmd.vy])), pose[2]])
         assert f.progress > 0.5
+
+
+def test_blocked_after_scans_on_a_known_grid_equals_the_distance_transform():
+    """A known grid (the prior map's) keeps its inflated mask while scans only add obstacle
+    cells; the cells they add are stamped in. The mask equals a fresh distance transform."""
+    rng = np.random.default_rng(6)
+    for cell, radius in ((0.05, 0.42), (0.1, 0.35), (0.25, 0.0)):
+        boxes = [(*rng.uniform(-3.0, 3.0, 2), *rng.uniform(0.05, 0.5, 2), float(rng.uniform(-3, 3))) for _ in range(12)]
+        base = OccupancyGrid.from_boxes(boxes, (-4.0, -4.0, 4.0, 4.0), cell, robot_radius=radius)
+        base.blocked  # noqa: B018  (cached, as PriorMap.grid does)
+        grid = base.copy()
+        for k in range(6):
+            pose = (*rng.uniform(-3.0, 3.0, 2), float(rng.uniform(-3, 3)))
+            d = rng.uniform(0.2, 9.0, 60)
+            grid.integrate_scan(pose, d, np.linspace(-math.pi, math.pi, 60, endpoint=False), 8.0)
+            if k % 2:
+                fresh = OccupancyGrid(grid.origin, grid.shape, cell, radius)
+                fresh.state[:] = grid.state
+                np.testing.assert_array_equal(grid.blocked, fresh.blocked)
+                np.testing.assert_array_equal(grid.clearance, fresh.clearance)
+        assert (grid.state == OCCUPIED).sum() > (base.state == OCCUPIED).sum()
+        assert not base._pending and base.blocked.sum() < grid.blocked.sum()  # the base is untouched

@@ -44,6 +44,7 @@ class OccupancyGrid:
         self.state = np.zeros((nx, ny), dtype=np.uint8)
         self._blocked: np.ndarray | None = None
         self._clearance: np.ndarray | None = None
+        self._pending: list[np.ndarray] = []  # cells made OCCUPIED since ``_blocked`` was computed
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -142,7 +143,8 @@ class OccupancyGrid:
         out = OccupancyGrid(self.origin, self.shape, self.cell_size, self.robot_radius, self.unknown_is_free)
         out.state[:] = self.state
         out._clearance = self._clearance
-        out._blocked = self._blocked
+        out._blocked = self._blocked  # shared: ``blocked`` never writes into it
+        out._pending = list(self._pending)
         return out
 
     # ----------------------------------------------------------------- geometry
@@ -204,17 +206,33 @@ class OccupancyGrid:
         cells = cells[self.in_bounds(cells)]
         free_cells = self.state[cells[:, 0], cells[:, 1]]
         self.state[cells[:, 0], cells[:, 1]] = np.where(free_cells == OCCUPIED, OCCUPIED, FREE)
+        if not (self.unknown_is_free and self._blocked is not None):
+            if hit.any():
+                self._mark_hits(x, y, world, d, hit)
+            self._invalidate()
+            return
+        # With unknown space free, ``blocked`` depends on the occupied cells only, and a scan
+        # only adds some: the cached mask stays, the new cells are stamped in when it is read.
         if hit.any():
-            ends = np.stack([x + np.cos(world[hit]) * d[hit], y + np.sin(world[hit]) * d[hit]], axis=-1)
-            ec = self.world_to_cell(ends)
-            ec = ec[self.in_bounds(ec)]
-            self.state[ec[:, 0], ec[:, 1]] = OCCUPIED
-        self._invalidate()
+            fresh = self._mark_hits(x, y, world, d, hit)
+            if fresh.size:
+                self._pending.append(fresh)
+                self._clearance = None
+
+    def _mark_hits(self, x: float, y: float, world: np.ndarray, d: np.ndarray, hit: np.ndarray) -> np.ndarray:
+        """Mark the beams' hit cells OCCUPIED; the cells that were not before."""
+        ends = np.stack([x + np.cos(world[hit]) * d[hit], y + np.sin(world[hit]) * d[hit]], axis=-1)
+        ec = self.world_to_cell(ends)
+        ec = ec[self.in_bounds(ec)]
+        fresh = ec[self.state[ec[:, 0], ec[:, 1]] != OCCUPIED]
+        self.state[ec[:, 0], ec[:, 1]] = OCCUPIED
+        return fresh
 
     # ----------------------------------------------------------------- planning view
     def _invalidate(self) -> None:
         self._blocked = None
         self._clearance = None
+        self._pending = []
 
     @property
     def clearance(self) -> np.ndarray:
@@ -230,13 +248,28 @@ class OccupancyGrid:
     @property
     def blocked(self) -> np.ndarray:
         """Cells a robot centre may not occupy: within ``robot_radius`` of an obstacle cell."""
+        # an obstacle cell extends half a cell beyond its centre
+        limit = self.robot_radius + 0.5 * self.cell_size
         if self._blocked is None:
-            # an obstacle cell extends half a cell beyond its centre
-            blocked = self.clearance < self.robot_radius + 0.5 * self.cell_size
+            blocked = self.clearance < limit
             blocked |= self.state == OCCUPIED
             if not self.unknown_is_free:
                 blocked |= self.state == UNKNOWN
-            self._blocked = blocked
+            self._blocked, self._pending = blocked, []
+        elif self._pending:
+            # cells made occupied since: block every cell whose clearance to one of them is
+            # below the limit, computed as the distance transform computes it (√(di² + dj²)·cell)
+            r = int(math.ceil(limit / self.cell_size)) + 1
+            di, dj = np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1), indexing="ij")
+            disc = np.sqrt((di * di + dj * dj).astype(np.float64)) * self.cell_size < limit
+            cells = np.concatenate(self._pending)
+            i = (cells[:, :1] + di[disc][None, :]).ravel()
+            j = (cells[:, 1:] + dj[disc][None, :]).ravel()
+            nx, ny = self.shape
+            ok = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+            blocked = self._blocked.copy()
+            blocked[i[ok], j[ok]] = True
+            self._blocked, self._pending = blocked, []
         return self._blocked
 
     def is_free_world(self, points: np.ndarray) -> np.ndarray:

@@ -73,8 +73,10 @@ class PriorMap:
         if key not in self._grids:
             margin = 2.0 * cell_size
             xmin, ymin, xmax, ymax = self.bounds
-            self._grids[key] = OccupancyGrid.from_boxes(
+            grid = OccupancyGrid.from_boxes(
                 self.boxes, (xmin - margin, ymin - margin, xmax + margin, ymax + margin), cell_size, robot_radius)
+            grid.blocked  # noqa: B018  (computed once here; the copies share it and add their scans' cells)
+            self._grids[key] = grid
         return self._grids[key].copy()
 
     def virtual_scan(self, pose: Sequence[float], angles: np.ndarray, max_range: float) -> np.ndarray:
@@ -107,8 +109,8 @@ class PriorMap:
         t1y, t2y = (-hy - oy) / ly, (hy - oy) / ly
         tmin = np.maximum(np.minimum(t1x, t2x), np.minimum(t1y, t2y))
         tmax = np.minimum(np.maximum(t1x, t2x), np.maximum(t1y, t2y))
-        hit = tmax >= np.maximum(tmin, 0.0)
-        dist = np.where(hit, np.maximum(tmin, 0.0), np.inf).min(axis=1)
+        entry = np.maximum(tmin, 0.0)
+        dist = np.where(tmax >= entry, entry, np.inf).min(axis=1)
         return np.minimum(out, dist)
 
 
