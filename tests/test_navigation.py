@@ -249,3 +249,219 @@ def test_prior_map_skips_boxes_above_the_robot_and_builds_a_grid():
     assert prior.grid(0.1, 0.2).is_free_world(np.array([[0.0, 0.0]]))[0]
     with pytest.raises(FiascoError, match="bounds"):
         PriorMap([], bounds=(1, 1, 0, 0))
+
+
+# ------------------------------------------------------------------ closed loop (navigation.episode)
+
+
+class DiscRobot:
+    """A :class:`DiscWorld` behind navigation's ``LegRobot`` interface (odometry = truth + ``offset``)."""
+
+    def __init__(self, world, pose, offset=(0.0, 0.0)):
+        self.world, self.pose, self.offset = world, np.array(pose, dtype=float), np.array(offset, dtype=float)
+        self.time, self.command, self.scans = 0.0, (0.0, 0.0, 0.0), 0
+
+    def true_pose(self):
+        return self.pose.copy()
+
+    def odometry_pose(self):
+        return self.pose + [self.offset[0], self.offset[1], 0.0]
+
+    def range_scan(self):
+        self.scans += 1
+        return self.world.scan(self.pose), self.world.angles.copy()
+
+    def set_base_velocity(self, vx, vy, wz):
+        self.command = (vx, vy, wz)
+
+    def step_control(self):
+        from types import SimpleNamespace
+
+        self.pose = self.world.move(self.pose, SimpleNamespace(vx=self.command[0], vy=self.command[1],
+                                                               wz=self.command[2]))
+        self.time += self.world.dt
+
+    def collision_count(self):
+        return self.world.collisions
+
+
+def test_scan_turn_sweeps_once_in_place_and_the_planned_modes_use_it():
+    from fiasco_sim.navigation.episode import scan_turn
+    from fiasco_sim.navigation.path_following import ScanTurn
+
+    robot = DiscRobot(DiscWorld(ROOM, (-3.2, -3.2, 3.2, 3.2)), (0.5, -0.5, 0.3))
+    moved = []
+    turn = scan_turn(robot, 1.2, on_step=lambda obs, cmd, m: moved.append((obs, cmd, m)))
+    assert turn.done and 2 * math.pi <= turn.turned < 2 * math.pi + 1.2 * robot.world.dt + 1e-9
+    # one scan per control step, the last one recorded before the final step
+    assert len(turn.scans) == len(moved) == robot.scans == math.ceil(2 * math.pi / (1.2 * robot.world.dt)) + 1
+    assert all(obs is None and cmd is None and m == 0.0 for obs, cmd, m in moved)
+    assert np.allclose(robot.pose[:2], (0.5, -0.5)) and robot.command == (0.0, 0.0, 0.0)
+    # a pinned base gives up after 2.5 turns' worth of time
+    pinned = DiscRobot(DiscWorld(ROOM, (-3.2, -3.2, 3.2, 3.2)), (0.0, 0.0, 0.0))
+    pinned.step_control = lambda: setattr(pinned, "time", pinned.time + pinned.world.dt)
+    turn = scan_turn(pinned, 1.2)
+    assert not turn.done and turn.turned == 0.0
+    assert pinned.time == pytest.approx(ScanTurn(1.2).time_limit, abs=pinned.world.dt)
+    with pytest.raises(FiascoError, match="scan turn speed"):
+        ScanTurn(0.0)
+    # the planned navigator scans with the same ScanTurn: "scan" until 2π is swept
+    nav = make_navigator(NavigationConfig(mode="astar"), np.random.default_rng(0))
+    nav.set_ordering([0])
+    states, yaw = [], 0.0
+    while True:
+        obs = Observation(len(states) * 0.1, np.array([0.0, 0.0, yaw]), np.full(8, 5.0),
+                          np.linspace(-math.pi, math.pi, 8, endpoint=False), np.array([[3.0, 0.0]]), np.array([0]))
+        cmd = nav.step(obs)
+        states.append(cmd.state)
+        if cmd.state != "scan":
+            break
+        yaw += cmd.wz * 0.1
+    assert states.count("scan") == math.ceil(2 * math.pi / (1.2 * 0.1))
+
+
+def test_relocation_goal_is_seeded_known_free_and_in_the_ring():
+    from fiasco_sim.navigation.episode import RELOCATION_RANGE, relocation_goal, scan_turn
+
+    cfg = NavigationConfig(robot_radius=0.25)
+    robot = DiscRobot(DiscWorld(ROOM + TABLE, (-3.2, -3.2, 3.2, 3.2)), (-1.5, 0.0, 0.0))
+    turn = scan_turn(robot, cfg.scan_turn_speed)
+    here = robot.odometry_pose()
+    goals = [relocation_goal(turn.scans, here, cfg, np.random.default_rng(s)) for s in range(12)]
+    again = relocation_goal(turn.scans, here, cfg, np.random.default_rng(3))
+    assert np.array_equal(goals[3], again)
+    assert len({tuple(g) for g in goals}) > 6  # drawn, not one fixed point
+    lo, hi = RELOCATION_RANGE
+    for g in goals:
+        d = float(np.hypot(*(g - here[:2])))
+        assert lo - 1e-9 <= d <= hi + 1e-9
+        assert robot.world.footprint_clear(g)  # scan-known free space, clear of walls and table
+    # a 2 m room holds nothing 1.5 m away: the fallback ring (>= 0.5 m)
+    small = [(0.0, 1.0, 1.0, 0.05), (0.0, -1.0, 1.0, 0.05), (1.0, 0.0, 0.05, 1.0), (-1.0, 0.0, 0.05, 1.0)]
+    robot = DiscRobot(DiscWorld(small, (-1.2, -1.2, 1.2, 1.2)), (0.0, 0.0, 0.0))
+    turn = scan_turn(robot, cfg.scan_turn_speed)
+    g = relocation_goal(turn.scans, robot.odometry_pose(), cfg, np.random.default_rng(0))
+    assert g is not None and 0.5 <= np.hypot(*g) < 1.5
+
+
+@pytest.mark.parametrize("mode", ["potential_field", "astar"])
+def test_relocate_and_navigate_to_stop_within_reach(mode):
+    from fiasco_sim.navigation.episode import navigate_to, relocate
+
+    cfg = NavigationConfig(mode=mode, robot_radius=0.25, d_far=12.0, cell_size=0.05)
+    # odometry is off by a fixed 0.3 m: an odometry goal is reached by odometry, a world target by truth
+    robot = DiscRobot(DiscWorld(ROOM, (-3.2, -3.2, 3.2, 3.2)), (-1.0, 0.0, 0.0), offset=(0.3, 0.0))
+    nav = make_navigator(cfg, np.random.default_rng(0))
+    nav.set_ordering([0, 1])
+    driven = []
+    start = robot.odometry_pose()[:2]
+    leg = relocate(robot, nav, np.random.default_rng(1), 0, 60.0, on_step=lambda o, c, m: driven.append(m))
+    assert leg is not None and leg.believed_arrival and leg.collisions == 0
+    assert sum(driven) == pytest.approx(leg.distance_driven)  # the turn in place drove nothing
+    reach = max(cfg.arrival_tolerance, 0.3)
+    moved = float(np.hypot(*(robot.odometry_pose()[:2] - start)))
+    assert 1.5 - reach <= moved <= 4.0 + reach  # it went to a spot in the relocation ring
+    nav.reset(robot.odometry_pose(), robot.time)
+    target = np.array([2.0, 1.5])
+    leg = navigate_to(robot, nav, 7, target, 0, 60.0, reach=cfg.d_close)
+    assert leg.believed_arrival and leg.reached and leg.target_id == 7
+    assert leg.true_distance <= cfg.d_close and robot.command == (0.0, 0.0, 0.0)
+    assert leg.odometry_error == pytest.approx(0.3)
+
+
+def _from_boxes_whole_grid(boxes, bounds, cell):
+    """The per-box test on every cell of the grid (reference for the windowed one)."""
+    grid = OccupancyGrid.from_boxes([], bounds, cell)
+    cx, cy = grid.cell_centers()
+    for b in boxes:
+        yaw = b[4] if len(b) == 5 else 0.0
+        c, s = math.cos(yaw), math.sin(yaw)
+        lx = (cx - b[0]) * c + (cy - b[1]) * s
+        ly = -(cx - b[0]) * s + (cy - b[1]) * c
+        grow = 0.5 * cell * (abs(c) + abs(s))
+        grid.state[(np.abs(lx) <= b[2] + grow) & (np.abs(ly) <= b[3] + grow)] = OCCUPIED
+    return grid.state
+
+
+def test_from_boxes_windows_equal_the_whole_grid_test():
+    rng = np.random.default_rng(4)
+    bounds = (-3.0, -2.0, 4.0, 5.0)
+    for cell in (0.05, 0.1, 0.25):
+        boxes = [(*rng.uniform(-4.0, 6.0, 2), *rng.uniform(0.0, 0.8, 2), float(rng.uniform(-3.2, 3.2)))
+                 for _ in range(40)]
+        boxes += [(0.0, 0.0, 0.01, 2.0), (1.0, 1.0, 0.3, 0.2)]  # thinner than a cell; no yaw
+        got = OccupancyGrid.from_boxes(boxes, bounds, cell).state
+        np.testing.assert_array_equal(got, _from_boxes_whole_grid(boxes, bounds, cell))
+        assert (got == OCCUPIED).any() and (got == FREE).any()
+
+
+def test_goal_near_is_the_nearest_free_cell_of_the_whole_grid():
+    nav = make_navigator(NavigationConfig(mode="astar"), np.random.default_rng(0))
+    rng = np.random.default_rng(2)
+    for trial in range(30):
+        grid = OccupancyGrid((-2.0, -1.0), (60, 45), 0.1, robot_radius=0.0)
+        grid.state[:] = OCCUPIED
+        if trial % 3:  # a few free cells, far apart (the search has to grow), ties on a lattice
+            grid.state[rng.integers(0, 60, 6), rng.integers(0, 45, 6)] = FREE
+        target = rng.uniform([-5.0, -4.0], [7.0, 6.0])  # also outside the grid
+        robot = np.array([100.0, 100.0])
+        got = nav._goal_near(grid, target, robot)
+        cx, cy = grid.cell_centers()
+        dist = np.hypot(cx - target[0], cy - target[1]).ravel()
+        idx = np.flatnonzero(~grid.blocked.ravel())
+        if idx.size == 0:
+            assert got is None
+            continue
+        k = idx[int(np.argmin(dist[idx]))]
+        np.testing.assert_array_equal(got, [cx.ravel()[k], cy.ravel()[k]])
+
+
+def test_path_follower_projection_on_a_window_equals_the_whole_path():
+    """The follower projects onto the segments near its progress only; the progress it finds
+    equals the projection onto every segment with the forward window mask (long A* paths)."""
+
+    def whole(f, p):
+        a, d = f.path[:-1], f.path[1:] - f.path[:-1]
+        t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.maximum(f.seg_len**2, 1e-18), 0.0, 1.0)
+        dist = np.hypot(*(a + t[:, None] * d - p).T)
+        s = f.cum[:-1] + t * f.seg_len
+        window = (s >= f.progress - 1e-9) & (s <= f.progress + 2.0 * f.lookahead + 1.0)
+        return f.progress if not window.any() else max(f.progress, float(s[int(np.argmin(np.where(window, dist, np.inf)))]))
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        path = np.cumsum(rng.normal(0.0, 0.08, (400, 2)), axis=0)  # a long wiggly path, doubling back
+        f = PathFollower(path, 0.5, 1.0, 0.35, 0.1)
+        pose = np.array([*path[0], 0.0])
+        for _ in range(150):
+            p = pose[:2] + rng.normal(0.0, 0.05, 2)
+            want = whole(f, p)
+            assert f._project(p) == want
+            cmd = f.command((p[0], p[1], pose[2]))
+            assert f.progress == want
+            if cmd.arrived:
+                break
+            pose = np.array([*(p + 0.1 * np.array([cmd.vx, cmd.vy])), pose[2]])
+        assert f.progress > 0.5
+
+
+def test_blocked_after_scans_on_a_known_grid_equals_the_distance_transform():
+    """A known grid (the prior map's) keeps its inflated mask while scans only add obstacle
+    cells; the cells they add are stamped in. The mask equals a fresh distance transform."""
+    rng = np.random.default_rng(6)
+    for cell, radius in ((0.05, 0.42), (0.1, 0.35), (0.25, 0.0)):
+        boxes = [(*rng.uniform(-3.0, 3.0, 2), *rng.uniform(0.05, 0.5, 2), float(rng.uniform(-3, 3))) for _ in range(12)]
+        base = OccupancyGrid.from_boxes(boxes, (-4.0, -4.0, 4.0, 4.0), cell, robot_radius=radius)
+        base.blocked  # noqa: B018  (cached, as PriorMap.grid does)
+        grid = base.copy()
+        for k in range(6):
+            pose = (*rng.uniform(-3.0, 3.0, 2), float(rng.uniform(-3, 3)))
+            d = rng.uniform(0.2, 9.0, 60)
+            grid.integrate_scan(pose, d, np.linspace(-math.pi, math.pi, 60, endpoint=False), 8.0)
+            if k % 2:
+                fresh = OccupancyGrid(grid.origin, grid.shape, cell, radius)
+                fresh.state[:] = grid.state
+                np.testing.assert_array_equal(grid.blocked, fresh.blocked)
+                np.testing.assert_array_equal(grid.clearance, fresh.clearance)
+        assert (grid.state == OCCUPIED).sum() > (base.state == OCCUPIED).sum()
+        assert not base._pending and base.blocked.sum() < grid.blocked.sum()  # the base is untouched

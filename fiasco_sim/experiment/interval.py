@@ -138,12 +138,14 @@ class IntervalRun:
         once per step)."""
         env = self.ep.env
         pose = env.odometry_pose()
-        distance = np.hypot(*(self.positions - env.true_pose()[:2]).T)  # what the sensors measure
+        true = env.true_pose()  # the robot does not move until advance()
+        distance = np.hypot(*(self.positions - true[:2]).T)  # what the sensors measure
         visible = np.flatnonzero((distance <= self.d_far) & (self.stock > 0))
         if self.ep.protocol.line_of_sight:
-            visible = visible[env.in_sight(visible)]
+            visible = visible[env.in_sight(visible, true)]
         scan = env.range_scan()
-        return ControlView(env.time, pose, scan, visible, env.observed_positions(visible), self.classes[visible])
+        return ControlView(env.time, pose, scan, visible, env.observed_positions(visible, true, pose),
+                           self.classes[visible])
 
     def advance(self, command: tuple[float, float, float], diag: Any = None) -> StepOutcome:
         """Hold ``command`` (robot frame) for one control step (shorter at an interval's end),

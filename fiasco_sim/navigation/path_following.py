@@ -1,4 +1,5 @@
-"""Turning a world path into holonomic base velocity commands, plus a stuck detector.
+"""Turning a world path into holonomic base velocity commands, plus a stuck detector and the
+scan turn in place (:class:`ScanTurn`).
 
 Pure-pursuit-like: the robot heads for the point ``lookahead`` metres further along the path
 than its own projection on it (progress never goes backwards), slows down linearly within
@@ -27,7 +28,7 @@ def world_to_robot(v_world: np.ndarray, yaw: float) -> tuple[float, float]:
 
 def heading_rate(desired: float, yaw: float, max_rate: float, gain: float = 2.0) -> float:
     """Proportional yaw-rate command towards ``desired``, clipped to ±max_rate."""
-    return float(np.clip(gain * wrap_angle(desired - yaw), -max_rate, max_rate))
+    return float(min(max(gain * wrap_angle(desired - yaw), -max_rate), max_rate))  # np.clip, without its overhead
 
 
 @dataclass
@@ -76,7 +77,7 @@ class PathFollower:
         if self.length == 0.0:
             return self.path[-1].copy()
         s = min(max(s, 0.0), self.length)
-        k = int(np.clip(np.searchsorted(self.cum, s, side="right") - 1, 0, len(self.seg_len) - 1))
+        k = min(max(int(np.searchsorted(self.cum, s, side="right")) - 1, 0), len(self.seg_len) - 1)
         t = (s - self.cum[k]) / self.seg_len[k]
         return self.path[k] + t * (self.path[k + 1] - self.path[k])
 
@@ -84,14 +85,22 @@ class PathFollower:
         """Arc length of the closest path point at or after the current progress."""
         if self.length == 0.0:
             return 0.0
-        a = self.path[:-1]
-        d = self.path[1:] - a
-        t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.maximum(self.seg_len**2, 1e-18), 0.0, 1.0)
+        # only look forward, within a window, so a path doubling back is not skipped
+        lo, hi = self.progress - 1e-9, self.progress + 2.0 * self.lookahead + 1.0
+        # a segment's projections lie in [cum[k], cum[k + 1]]: only segments overlapping the
+        # window can hold one (the rest would be masked out below; skipping them is exact)
+        k0 = int(np.searchsorted(self.cum[1:], lo, side="left"))
+        k1 = int(np.searchsorted(self.cum[:-1], hi, side="right"))
+        if k1 <= k0:
+            return self.progress
+        a = self.path[k0:k1]
+        d = self.path[k0 + 1:k1 + 1] - a
+        seg_len = self.seg_len[k0:k1]
+        t = np.minimum(np.maximum(np.einsum("ij,ij->i", p - a, d) / np.maximum(seg_len**2, 1e-18), 0.0), 1.0)
         closest = a + t[:, None] * d
         dist = np.hypot(*(closest - p).T)
-        s = self.cum[:-1] + t * self.seg_len
-        # only look forward, within a window, so a path doubling back is not skipped
-        window = (s >= self.progress - 1e-9) & (s <= self.progress + 2.0 * self.lookahead + 1.0)
+        s = self.cum[k0:k1] + t * seg_len
+        window = (s >= lo) & (s <= hi)
         if not window.any():
             return self.progress
         k = int(np.argmin(np.where(window, dist, np.inf)))
@@ -154,3 +163,39 @@ class StuckDetector:
         pts = np.array([[h[1], h[2]] for h in self._hist])
         moved = float(np.max(np.hypot(*(pts - pts[-1]).T)))
         return moved < self.min_distance
+
+
+class ScanTurn:
+    """One full turn in place, recording every range scan with its odometry pose.
+
+    The caller turns the base at ``speed`` (rad/s) and adds one scan per control step; the
+    turn is :attr:`done` once the odometry yaw has swept 2π. ``time_limit`` (simulated
+    seconds: 2.5 turns' worth) bounds a turn that cannot complete (e.g. the base is pinned).
+    The planned modes scan like this before every plan; the request protocol before every
+    relocation. :attr:`scans` feeds :meth:`OccupancyGrid.from_scans`.
+    """
+
+    def __init__(self, speed: float) -> None:
+        if not (math.isfinite(speed) and speed > 0):
+            raise FiascoError(f"scan turn speed must be > 0 rad/s, got {speed!r}")
+        self.speed = float(speed)
+        self.scans: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.turned = 0.0
+        self._last_yaw: float | None = None
+
+    @property
+    def time_limit(self) -> float:
+        """Seconds after which a turn is given up (2.5 full turns at ``speed``)."""
+        return 2.5 * 2.0 * math.pi / self.speed
+
+    @property
+    def done(self) -> bool:
+        return self.turned >= 2.0 * math.pi
+
+    def add(self, pose: Sequence[float], distances: np.ndarray, angles: np.ndarray) -> None:
+        """Record one scan (copies) taken at odometry ``pose`` and count the yaw swept since the last."""
+        pose = np.array(pose, dtype=np.float64)
+        self.scans.append((pose, np.array(distances, dtype=np.float64), np.array(angles, dtype=np.float64)))
+        if self._last_yaw is not None:
+            self.turned += abs(math.remainder(pose[2] - self._last_yaw, 2.0 * math.pi))
+        self._last_yaw = float(pose[2])
