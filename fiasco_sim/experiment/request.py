@@ -25,12 +25,16 @@ The learner is updated after every request and evaluated at the start and every
 from __future__ import annotations
 
 import math
-from typing import cast
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
+from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.episode import Episode
 from fiasco_sim.experiment.record import EpisodeLog
+
+if TYPE_CHECKING:
+    from fiasco_sim.navigation.navigator import Navigator
 
 SEARCH_PANS = (-1.2, -0.6, 0.0, 0.6, 1.2)
 SEARCH_TILTS = (0.3, 0.6)  # items on tables 1.5-4 m away sit 0.2-0.6 rad below the horizon
@@ -93,11 +97,20 @@ def run_request(ep: Episode) -> EpisodeLog:
     return log
 
 
+def _navigator(ep: Episode) -> Navigator:
+    """The episode's navigator as the navigation package's class (the legs drive its modes)."""
+    from fiasco_sim.navigation.navigator import Navigator
+
+    if not isinstance(ep.navigator, Navigator):
+        raise FiascoError(f"the request protocol needs a navigation mode, got {type(ep.navigator).__name__}")
+    return ep.navigator
+
+
 def _relocate(ep: Episode, log: EpisodeLog, rng: np.random.Generator, ordering: np.ndarray) -> None:
     """Scan turn, then drive to a random known-free spot 1.5–4 m away (navigation's :func:`relocate`)."""
     from fiasco_sim.navigation.episode import relocate
 
-    relocate(ep.env, ep.navigator, rng, _pull_class(ordering), ep.protocol.request_timeout_s,
+    relocate(ep.env, _navigator(ep), rng, _pull_class(ordering), ep.protocol.request_timeout_s,
              on_step=_step_hook(ep, log, ordering))
 
 
@@ -162,7 +175,8 @@ def _drive_to(ep: Episode, log: EpisodeLog, ordering: np.ndarray, container: int
     from fiasco_sim.navigation.episode import navigate_to
 
     env = ep.env
-    ep.navigator.reset(env.odometry_pose(), env.time)
-    leg = navigate_to(env, ep.navigator, int(container), goal, _pull_class(ordering), ep.protocol.request_timeout_s,
+    nav = _navigator(ep)
+    nav.reset(env.odometry_pose(), env.time)
+    leg = navigate_to(env, nav, int(container), goal, _pull_class(ordering), ep.protocol.request_timeout_s,
                       _step_hook(ep, log, ordering), reach=ep.navigation.d_close)
     return leg.believed_arrival

@@ -178,7 +178,7 @@ def scan_turn(robot: LegRobot, speed: float, on_step: StepHook | None = None) ->
 
 def relocation_goal(
     scans: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
-    position: Sequence[float],
+    position: Vector,
     config: NavigationConfig,
     rng: np.random.Generator,
     distance: tuple[float, float] = RELOCATION_RANGE,
