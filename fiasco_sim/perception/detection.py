@@ -65,6 +65,17 @@ def check_rgb(rgb: Any) -> np.ndarray:
     return arr
 
 
+def check_frames(frames: Any) -> np.ndarray:
+    """A batch of uint8 RGB frames ``(B, H, W, 3)`` (one frame ``(H, W, 3)`` becomes a batch of
+    one); anything else is a one-line :class:`FiascoError`."""
+    arr = frames if isinstance(frames, np.ndarray) else np.asarray(frames)
+    if arr.ndim == 3:
+        arr = arr[None]
+    if arr.ndim != 4 or arr.shape[-1] != 3 or arr.dtype != np.uint8:
+        raise FiascoError(f"expected uint8 frames of shape (B, H, W, 3), got {arr.shape} {arr.dtype}")
+    return arr
+
+
 def as_boxes(boxes: Any) -> np.ndarray:
     """Boxes as a float64 (n, 4) array; rejects other shapes and x1 < x0 / y1 < y0."""
     arr = np.asarray(boxes, dtype=np.float64)

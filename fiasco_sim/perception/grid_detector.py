@@ -29,6 +29,7 @@ from torch.nn import functional as F
 from fiasco_sim.errors import FiascoError, MissingResourceError
 from fiasco_sim.perception.detection import (
     Detection,
+    check_frames,
     check_rgb,
     detections_from_arrays,
     nms,
@@ -262,11 +263,7 @@ class GridDetector:
     def predict_arrays(self, frames: list[np.ndarray] | np.ndarray, score_threshold: float | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
         """Boxes (n, 4) in frame pixels and scores (n,) per frame, after thresholding and NMS."""
         thr = self.score_threshold if score_threshold is None else float(score_threshold)
-        arr = np.asarray(frames) if not isinstance(frames, np.ndarray) else frames
-        if arr.ndim == 3:
-            arr = arr[None]
-        if arr.ndim != 4 or arr.shape[-1] != 3 or arr.dtype != np.uint8:
-            raise FiascoError(f"expected uint8 frames of shape (B, H, W, 3), got {arr.shape} {arr.dtype}")
+        arr = check_frames(frames)
         h, w = arr.shape[1:3]
         sx, sy = w / self.config.input_width, h / self.config.input_height
         with torch_threads(self.threads), torch.inference_mode():

@@ -29,6 +29,7 @@ import numpy as np
 from fiasco_sim.errors import FiascoError, MissingResourceError
 from fiasco_sim.perception.detection import (
     Detection,
+    check_frames,
     check_rgb,
     detections_from_arrays,
     nms,
@@ -166,11 +167,7 @@ class OnnxDetector:
                        score_threshold: float | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
         """Boxes (n, 4) in frame pixels and scores (n,) per frame (as ``GridDetector.predict_arrays``)."""
         thr = self.score_threshold if score_threshold is None else float(score_threshold)
-        arr = np.asarray(frames) if not isinstance(frames, np.ndarray) else frames
-        if arr.ndim == 3:
-            arr = arr[None]
-        if arr.ndim != 4 or arr.shape[-1] != 3 or arr.dtype != np.uint8:
-            raise FiascoError(f"expected uint8 frames of shape (B, H, W, 3), got {arr.shape} {arr.dtype}")
+        arr = check_frames(frames)
         return [self._predict(frame, thr) for frame in arr]
 
     def _predict(self, rgb: np.ndarray, thr: float) -> tuple[np.ndarray, np.ndarray]:
