@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from fiasco_sim.errors import FiascoError
+from fiasco_sim.errors import ConfigError, FiascoError
 from fiasco_sim.navigation.config import NavigationConfig
 from fiasco_sim.navigation.exploration import Explorer, VisitMap
 from fiasco_sim.navigation.geodesic import GeodesicField
@@ -226,3 +226,56 @@ def test_unknown_mode_is_a_clear_error():
     object.__setattr__(cfg, "mode", "teleport")
     with pytest.raises(FiascoError, match="unknown navigation mode 'teleport'"):
         make_navigator(cfg, np.random.default_rng(0))
+
+
+def _collect(nav, pose, seconds, items, classes, dt=0.1):
+    """Drive ``nav`` kinematically (as :func:`_drive`) among attracting ``items``; an item within
+    d_close is collected and leaves the observation, as in the interval protocol. Returns the
+    number collected and the seconds spent escaping."""
+    pose = np.asarray(pose, dtype=float).copy()
+    left = np.ones(len(items), dtype=bool)
+    far = np.full(ANGLES.shape, nav.config.scan_max_range)
+    t, escaping = 0.0, 0.0
+    while t < seconds and left.any():
+        ids = np.flatnonzero(left)
+        cmd = nav.step(Observation(t, pose.copy(), far, ANGLES, items[ids], classes[ids], ids))
+        escaping += dt if cmd.state == "escape" else 0.0
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        pose += np.array([(c * cmd.vx - s * cmd.vy) * dt, (s * cmd.vx + c * cmd.vy) * dt, cmd.wz * dt])
+        t += dt
+        left &= np.hypot(*(items - pose[:2]).T) > nav.config.d_close
+    return int((~left).sum()), escaping
+
+
+def test_geodesic_field_following_the_strongest_source_collects_without_the_stalls_of_the_summed_pulls(store):
+    # from a container's approach point, six other containers of its building attract; summed,
+    # their path pulls can point into a cabinet and balance the scan's repulsion (a local
+    # minimum the escape must break); the strongest source's free path has no minimum
+    plan, prior = store
+    centers = np.array([p.center[:2] for p in plan.places])
+    approach = np.array([p.approach[:2] for p in plan.places])
+    building = np.arange(len(plan.places)) * 4 // len(plan.places)
+    rng = np.random.default_rng(0)
+    escaping: dict[str, list[float]] = {"sum": [], "strongest": []}
+    for _ in range(8):
+        members = np.flatnonzero(building == rng.integers(4))
+        here = members[rng.integers(len(members))]
+        pick = rng.choice(np.setdiff1d(members, [here]), size=6, replace=False)
+        values = rng.choice([-20.0, -10.0], size=6)
+        collected = {}
+        for attraction in escaping:
+            cfg = NavigationConfig(field_attraction=attraction, d_far=12.0)
+            nav = make_navigator(cfg, np.random.default_rng(0), prior_map=prior,
+                                 forces={int(c): v for c, v in zip(pick, values, strict=True)})
+            collected[attraction], esc = _collect(nav, (*approach[here], 0.0), 90.0, centers[pick], pick)
+            escaping[attraction].append(esc)
+        assert collected["strongest"] >= 5 and collected["strongest"] >= collected["sum"] - 1
+    assert max(escaping["strongest"]) == 0.0
+    assert sum(e > 0 for e in escaping["sum"]) >= 1  # the stalls this setting removes
+
+
+def test_field_attraction_is_validated():
+    from fiasco_sim.experiment.runner import resolve
+
+    with pytest.raises(ConfigError, match="navigation.field_attraction: must be one of 'strongest', 'sum'"):
+        resolve("store_procedural", ["navigation.field_attraction=mean"])

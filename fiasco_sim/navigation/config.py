@@ -41,6 +41,12 @@ class NavigationConfig:
     # paper's field; without a prior map the field is always euclidean)
     field_distance: Literal["geodesic", "euclidean"] = "geodesic"
     field_cell: float = 0.25
+    # how the geodesic field combines its attracting sources: "strongest" follows the free
+    # path of the one source that pulls hardest (|fᵢ| / pathᵢ), so the pull is a navigation
+    # function with no local minimum; "sum" adds every source's path pull, which can balance
+    # into a wall between sources on either side of a shelf (the straight-line field always
+    # sums, as in the paper)
+    field_attraction: Literal["strongest", "sum"] = "strongest"
     repulsion_gain: float = 4.0
     repulsion_range: float = 0.45
     # local-minimum escape

@@ -321,7 +321,8 @@ class Navigator:
         return f_items, f_obs
 
     def _geodesic_item_force(self, obs: Observation, values: np.ndarray) -> np.ndarray:
-        """Attractive sources (fᵢ < 0) pull |fᵢ|/pathᵢ along their first path step; repulsive
+        """Attractive sources (fᵢ < 0) pull |fᵢ|/pathᵢ along their first path step (only the
+        strongest of them with ``field_attraction = "strongest"``); repulsive
         ones push along the straight line as in the paper (away from the item: backwards along
         a path would push into the walls behind the robot). Sources beyond d_far (straight
         line: the observation radius) or unreachable add nothing."""
@@ -336,7 +337,12 @@ class Navigator:
         assert self.geodesic is not None and obs.item_ids is not None
         unit, dist = self.geodesic.directions(obs.pose[:2], obs.item_ids[use], obs.item_positions[use])
         ok = np.isfinite(dist)
-        pull = (-values[use][ok] / np.maximum(dist[ok], EPS_DISTANCE)) @ unit[ok]
+        strength = -values[use][ok] / np.maximum(dist[ok], EPS_DISTANCE)
+        if strength.size and cfg.field_attraction == "strongest":
+            k = int(np.argmax(strength))
+            pull = strength[k] * unit[ok][k]
+        else:
+            pull = strength @ unit[ok]
         # the path direction is known to be free: a weak (far) pull still drives at full
         # speed, so the scan's repulsion near a corner cannot balance it into a standstill
         norm = float(np.hypot(*pull))
