@@ -8,8 +8,9 @@ escape fires (most of an episode's time before this module). With ``navigation.f
 robot to the place from which it can be collected (free cells within ``reach`` of it), with
 magnitude |fᵢ| / (path length + reach): the same sources, quartile table and 1/d fall-off,
 measured along the floor the robot can drive on. A single source then has no local minimum
-(path distance decreases along the path); the sum of several can still balance, which the
-local-minimum escape handles as before.
+(path distance decreases along the path); the sum of several can still balance (their paths
+leave around different ends of a cabinet), so by default the navigator follows only the
+strongest source's path (``navigation.field_attraction``, docs/navigation.md).
 
 The distances come from Dijkstra on a coarse grid (``cell``) of the prior map's free space
 (8-connected, no corner cutting), computed once per item the first time it is seen.
