@@ -60,6 +60,27 @@ def test_short_episode_writes_valid_record(tmp_path, task: str, protocol: str) -
 
 
 @pytest.mark.slow
+def test_store_run_counts_its_time_escaping_and_keeps_it_short(tmp_path) -> None:
+    # the whole store (120 containers), 10 simulated minutes: the navigator's time per state
+    # covers the episode, the record's escaping and exploring times are its states', and the
+    # default (geodesic, strongest-source) field escapes at most 10 % of the time (issue 11)
+    out = tmp_path / "store"
+    args = ["run", "store_procedural", "--out", str(out), "--quiet"]
+    for item in SMALL + ["protocol.n_intervals=5"]:
+        args += ["--set", item]
+    assert main(args) == 0
+    record = read_record(out)
+    states = record["extra"]["navigation_time_in_state_s"]
+    assert sum(states.values()) == pytest.approx(record["sim_time_s"], abs=0.5)
+    assert record["time_escaping_s"] == pytest.approx(states.get("escape", 0.0), abs=1e-6)
+    assert record["time_exploring_s"] == pytest.approx(states.get("explore", 0.0), abs=1e-6)
+    assert record["time_exploring_s"] > 0.0
+    assert record["sim_time_s"] == pytest.approx(600.0)
+    assert record["time_escaping_s"] <= 0.10 * record["sim_time_s"]
+    assert record["extra"]["container_collections"] >= 30
+
+
+@pytest.mark.slow
 def test_same_seed_same_record(tmp_path) -> None:
     rc1, a = run_cli(tmp_path, "lab_procedural", INTERVAL, "a", "--seed", "3", "--acs", "uniform")
     rc2, b = run_cli(tmp_path, "lab_procedural", INTERVAL, "b", "--seed", "3", "--acs", "uniform")
