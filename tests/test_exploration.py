@@ -38,6 +38,12 @@ def _inside(building, xy) -> bool:
 NO_ITEMS, NO_CLASSES = np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
 
 
+def _move(pose, cmd, dt):
+    """Hold the robot-frame command ``cmd`` for ``dt`` on a kinematic holonomic base (in place)."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    pose += np.array([(c * cmd.vx - s * cmd.vy) * dt, (s * cmd.vx + c * cmd.vy) * dt, cmd.wz * dt])
+
+
 def _drive(nav, pose, seconds, items=NO_ITEMS, classes=NO_CLASSES, dt=0.1, t0=0.0):
     """Integrate the commands of ``nav`` on a kinematic holonomic robot (scan: far everywhere,
     the prior map's virtual scan supplies the walls). Returns poses, commands and states."""
@@ -48,8 +54,7 @@ def _drive(nav, pose, seconds, items=NO_ITEMS, classes=NO_CLASSES, dt=0.1, t0=0.
     while t < t0 + seconds:
         cmd = nav.step(Observation(t, pose.copy(), far, ANGLES, items, classes))
         cmds.append(cmd)
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        pose += np.array([(c * cmd.vx - s * cmd.vy) * dt, (s * cmd.vx + c * cmd.vy) * dt, cmd.wz * dt])
+        _move(pose, cmd, dt)
         t += dt
         poses.append(pose.copy())
     return np.array(poses), cmds
@@ -240,8 +245,7 @@ def _collect(nav, pose, seconds, items, classes, dt=0.1):
         ids = np.flatnonzero(left)
         cmd = nav.step(Observation(t, pose.copy(), far, ANGLES, items[ids], classes[ids], ids))
         escaping += dt if cmd.state == "escape" else 0.0
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        pose += np.array([(c * cmd.vx - s * cmd.vy) * dt, (s * cmd.vx + c * cmd.vy) * dt, cmd.wz * dt])
+        _move(pose, cmd, dt)
         t += dt
         left &= np.hypot(*(items - pose[:2]).T) > nav.config.d_close
     return int((~left).sum()), escaping

@@ -27,10 +27,11 @@ REQUEST = ["protocol.protocol=\"request\"", "protocol.n_requests=2", "protocol.e
            "protocol.request_timeout_s=40"]
 
 
-def run_cli(tmp_path, task: str, extra: list[str], name: str, *flags: str) -> tuple[int, dict | None]:
+def run_cli(tmp_path, task: str, extra: list[str], name: str, *flags: str,
+            store: list[str] = STORE) -> tuple[int, dict | None]:
     out = tmp_path / name
     args = ["run", task, "--out", str(out), "--quiet", *flags]
-    for item in SMALL + (STORE if task.startswith("store") else []) + extra:
+    for item in SMALL + (store if task.startswith("store") else []) + extra:
         args += ["--set", item]
     rc = main(args)
     return rc, read_record(out) if rc == 0 else None
@@ -64,12 +65,8 @@ def test_store_run_counts_its_time_escaping_and_keeps_it_short(tmp_path) -> None
     # the whole store (120 containers), 10 simulated minutes: the navigator's time per state
     # covers the episode, the record's escaping and exploring times are its states', and the
     # default (geodesic, strongest-source) field escapes at most 10 % of the time (issue 11)
-    out = tmp_path / "store"
-    args = ["run", "store_procedural", "--out", str(out), "--quiet"]
-    for item in SMALL + ["protocol.n_intervals=5"]:
-        args += ["--set", item]
-    assert main(args) == 0
-    record = read_record(out)
+    rc, record = run_cli(tmp_path, "store_procedural", ["protocol.n_intervals=5"], "store", store=[])
+    assert rc == 0 and record is not None
     states = record["extra"]["navigation_time_in_state_s"]
     assert sum(states.values()) == pytest.approx(record["sim_time_s"], abs=0.5)
     assert record["time_escaping_s"] == pytest.approx(states.get("escape", 0.0), abs=1e-6)
