@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -177,6 +179,18 @@ def test_linear_svm_predicts_like_linear_svc(n_classes: int) -> None:
             np.testing.assert_allclose(model.pair_decisions(X_test)[:, 0], -svc.decision_function(X_test), atol=1e-6)
         else:
             np.testing.assert_allclose(model.decision_function(X_test), svc.decision_function(X_test), atol=1e-6)
+
+
+@pytest.mark.parametrize("solver", ["gram", "svc", "liblinear"])
+def test_one_shot_data_fits_without_scikit_learns_regression_warning(solver: str) -> None:
+    # 1-2 examples per class (the paper preset's initial set): scikit-learn's "more unique
+    # classes than half of > 20 samples" guess would print a warning at every update
+    y = np.concatenate([np.arange(30), np.arange(5)])
+    X = np.eye(30)[y] + 0.1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = LinearSVM(solver=solver).fit(X, y)
+    np.testing.assert_array_equal(model.predict(X), y)
 
 
 def test_sklearn_compatibility() -> None:

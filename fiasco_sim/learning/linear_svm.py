@@ -12,6 +12,8 @@ needs no training data. ``svc`` (scikit-learn's SVC with the linear kernel) and 
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from sklearn.svm import SVC, LinearSVC
 from threadpoolctl import threadpool_limits
@@ -62,6 +64,13 @@ class LinearSVM:
         if solver == "auto":
             solver = "gram" if X.shape[0] <= GRAM_LIMIT else "svc"
         self.fitted_solver_ = solver
+        with warnings.catch_warnings():
+            # y holds class indices by construction; few-shot data (more classes than half the
+            # examples) makes scikit-learn guess "regression" and warn on every update.
+            warnings.filterwarnings("ignore", message="The number of unique classes is greater than 50%")
+            return self._fit(X, y, solver)
+
+    def _fit(self, X: np.ndarray, y: np.ndarray, solver: str) -> LinearSVM:
         if solver == "liblinear":
             model = LinearSVC(C=self.C, tol=self.tol * 1e-1, max_iter=max(self.max_iter, 1000), dual="auto")
             model.fit(X, y)
