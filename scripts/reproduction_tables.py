@@ -3,9 +3,11 @@
     .venv/bin/python scripts/reproduction_tables.py OUT [--figures docs/figures]
 
 Prints the paper-preset table (average incremental and final accuracy, mean ± 95 % CI over
-seeds, learner × strategy) and the ablation table: for each switch and strategy the paired
-(same seed) difference of average incremental accuracy, switched − paper preset, mean ± 95 %
-CI (t over seeds). Only switches with every seed of the preset finished are listed.
+seeds, learner × strategy; every ``grid*`` folder under OUT), the paired comparisons of the
+grid (each FIASco strategy − FIASco uniform, each learner − FIASco under the same strategy;
+same seed = same split, initial set, stocks and layout) and the ablation table: for each switch
+and strategy the paired difference of average incremental accuracy, switched − paper preset,
+mean ± 95 % CI (t over seeds). Only switches with every seed of the preset finished are listed.
 """
 
 from __future__ import annotations
@@ -38,11 +40,11 @@ def main() -> None:
     parser.add_argument("out", type=Path)
     parser.add_argument("--figures", type=Path, default=None)
     args = parser.parse_args()
-    grid = records(args.out / "grid_fiasco") + records(args.out / "grid_svm")
+    grid = [r for d in sorted(args.out.glob("grid*")) for r in records(d)]
     base: dict[str, dict[int, dict]] = {}
     print("| learner | ACS | seeds | avg. incr. acc. % (95% CI) | final acc. % (95% CI) | train s/update | "
-          "mean cluster weight | singleton share |")
-    print("|---|---|---|---|---|---|---|---|")
+          "mean cluster weight | singleton share | classes collected (min–max) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     keys = sorted({(r["labels"]["learner"], r["labels"]["acs"]) for r in grid})
     for learner, acs in keys:
         rs = sorted([r for r in grid if (r["labels"]["learner"], r["labels"]["acs"]) == (learner, acs)],
@@ -53,7 +55,18 @@ def main() -> None:
               f"{pct([r['final_accuracy'] for r in rs])} | "
               f"{np.mean([r['timings']['train_time_per_update_s'] for r in rs]):.3f} | "
               f"{np.mean([r['extra'].get('mean_cluster_weight', np.nan) for r in rs]):.2f} | "
-              f"{np.mean([r['extra'].get('singleton_fraction', np.nan) for r in rs]):.2f} |")
+              f"{np.mean([r['extra'].get('singleton_fraction', np.nan) for r in rs]):.2f} | "
+              f"{collected_range(rs)} |")
+    print()
+    by_key = {key: {r["seed"]: r for r in grid if (r["labels"]["learner"], r["labels"]["acs"]) == key} for key in keys}
+    print("| comparison (paired by seed) | seeds | Δ avg. incr. acc. (points, 95% CI) | Δ final acc. (points, 95% CI) |")
+    print("|---|---|---|---|")
+    for (learner, acs), rs in sorted(by_key.items()):
+        if learner == "fiasco" and acs != "uniform":
+            paired_row(f"fiasco {acs} − fiasco uniform", rs, by_key.get(("fiasco", "uniform"), {}))
+    for (learner, acs), rs in sorted(by_key.items()):
+        if learner != "fiasco" and ("fiasco", acs) in by_key:
+            paired_row(f"{learner} − fiasco ({acs})", rs, by_key[("fiasco", acs)])
     print()
     print("| switched back to | ACS | seeds | Δ avg. incr. acc. (points, 95% CI) | Δ final acc. (points, 95% CI) |")
     print("|---|---|---|---|---|")
@@ -69,11 +82,26 @@ def main() -> None:
             d_fin = [rs[s]["final_accuracy"] - base[acs][s]["final_accuracy"] for s in seeds]
             print(f"| {sw.name} | {acs} | {len(seeds)} | {fmt_delta(d_avg)} | {fmt_delta(d_fin)} |")
     if args.figures is not None:
-        from fiasco_sim.experiment.plots import accuracy_figure, cost_figure
+        from fiasco_sim.experiment.plots import accuracy_figure, collected_figure, cost_figure
 
         args.figures.mkdir(parents=True, exist_ok=True)
         accuracy_figure(grid, args.figures / "reproduction_accuracy.png", title="paper preset, store_grocery_paper")
         cost_figure(grid, args.figures / "reproduction_cost.png")
+        collected_figure(grid, args.figures / "reproduction_collected.png", title="paper preset, store_grocery_paper")
+
+
+def collected_range(rs: list[dict]) -> str:
+    n = [r["extra"]["classes_collected"] for r in rs if "classes_collected" in r.get("extra", {})]
+    return f"{min(n)}–{max(n)}" if n else "–"
+
+
+def paired_row(name: str, rs: dict[int, dict], base: dict[int, dict]) -> None:
+    seeds = sorted(set(rs) & set(base))
+    if len(seeds) < 2:
+        return
+    d_avg = [rs[s]["average_incremental_accuracy"] - base[s]["average_incremental_accuracy"] for s in seeds]
+    d_fin = [rs[s]["final_accuracy"] - base[s]["final_accuracy"] for s in seeds]
+    print(f"| {name} | {len(seeds)} | {fmt_delta(d_avg)} | {fmt_delta(d_fin)} |")
 
 
 def fmt_delta(values: list[float]) -> str:
