@@ -7,7 +7,7 @@ seeds, learner × strategy; every ``grid*`` folder under OUT), the paired compar
 grid (each FIASco strategy − FIASco uniform, each learner − FIASco under the same strategy;
 same seed = same split, initial set, stocks and layout) and the ablation table: for each switch
 and strategy the paired difference of average incremental accuracy, switched − paper preset,
-mean ± 95 % CI (t over seeds). Only switches with every seed of the preset finished are listed.
+mean ± 95 % CI (t over the seeds both have; a switch may run fewer seeds than the grid).
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def main() -> None:
         for sw in sorted(acs_dir.glob("*")):
             rs = {r["seed"]: r for r in records(sw)}
             seeds = sorted(set(rs) & set(base.get(acs, {})))
-            if not seeds or len(seeds) < len(base.get(acs, {})):
+            if len(seeds) < 2:
                 continue
             d_avg = [rs[s]["average_incremental_accuracy"] - base[acs][s]["average_incremental_accuracy"] for s in seeds]
             d_fin = [rs[s]["final_accuracy"] - base[acs][s]["final_accuracy"] for s in seeds]
