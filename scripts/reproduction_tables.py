@@ -85,9 +85,10 @@ def main() -> None:
         from fiasco_sim.experiment.plots import accuracy_figure, collected_figure, cost_figure
 
         args.figures.mkdir(parents=True, exist_ok=True)
-        accuracy_figure(grid, args.figures / "reproduction_accuracy.png", title="paper preset, store_grocery_paper")
-        cost_figure(grid, args.figures / "reproduction_cost.png")
-        collected_figure(grid, args.figures / "reproduction_collected.png", title="paper preset, store_grocery_paper")
+        paper_grid = [r for r in grid if r["labels"]["learner"] in ("fiasco", "svm")]  # the paper's grid
+        accuracy_figure(paper_grid, args.figures / "reproduction_accuracy.png", title="paper preset, store_grocery_paper")
+        cost_figure(paper_grid, args.figures / "reproduction_cost.png")
+        collected_figure(paper_grid, args.figures / "reproduction_collected.png", title="paper preset, store_grocery_paper")
 
 
 def collected_range(rs: list[dict]) -> str:
