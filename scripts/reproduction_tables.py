@@ -41,7 +41,6 @@ def main() -> None:
     parser.add_argument("--figures", type=Path, default=None)
     args = parser.parse_args()
     grid = [r for d in sorted(args.out.glob("grid*")) for r in records(d)]
-    base: dict[str, dict[int, dict]] = {}
     print("| learner | ACS | seeds | avg. incr. acc. % (95% CI) | final acc. % (95% CI) | train s/update | "
           "mean cluster weight | singleton share | classes collected (min–max) |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -49,8 +48,6 @@ def main() -> None:
     for learner, acs in keys:
         rs = sorted([r for r in grid if (r["labels"]["learner"], r["labels"]["acs"]) == (learner, acs)],
                     key=lambda r: r["seed"])
-        if learner == "fiasco":
-            base[acs] = {r["seed"]: r for r in rs}
         print(f"| {learner} | {acs} | {len(rs)} | {pct([r['average_incremental_accuracy'] for r in rs])} | "
               f"{pct([r['final_accuracy'] for r in rs])} | "
               f"{np.mean([r['timings']['train_time_per_update_s'] for r in rs]):.3f} | "
@@ -63,10 +60,10 @@ def main() -> None:
     print("|---|---|---|---|")
     for (learner, acs), rs in sorted(by_key.items()):
         if learner == "fiasco" and acs != "uniform":
-            paired_row(f"fiasco {acs} − fiasco uniform", rs, by_key.get(("fiasco", "uniform"), {}))
+            paired_row([f"fiasco {acs} − fiasco uniform"], rs, by_key.get(("fiasco", "uniform"), {}))
     for (learner, acs), rs in sorted(by_key.items()):
         if learner != "fiasco" and ("fiasco", acs) in by_key:
-            paired_row(f"{learner} − fiasco ({acs})", rs, by_key[("fiasco", acs)])
+            paired_row([f"{learner} − fiasco ({acs})"], rs, by_key[("fiasco", acs)])
     print()
     print("| switched back to | ACS | seeds | Δ avg. incr. acc. (points, 95% CI) | Δ final acc. (points, 95% CI) |")
     print("|---|---|---|---|---|")
@@ -74,13 +71,7 @@ def main() -> None:
     for acs_dir in sorted(ablation.glob("*")) if ablation.exists() else []:
         acs = acs_dir.name
         for sw in sorted(acs_dir.glob("*")):
-            rs = {r["seed"]: r for r in records(sw)}
-            seeds = sorted(set(rs) & set(base.get(acs, {})))
-            if len(seeds) < 2:
-                continue
-            d_avg = [rs[s]["average_incremental_accuracy"] - base[acs][s]["average_incremental_accuracy"] for s in seeds]
-            d_fin = [rs[s]["final_accuracy"] - base[acs][s]["final_accuracy"] for s in seeds]
-            print(f"| {sw.name} | {acs} | {len(seeds)} | {fmt_delta(d_avg)} | {fmt_delta(d_fin)} |")
+            paired_row([sw.name, acs], {r["seed"]: r for r in records(sw)}, by_key.get(("fiasco", acs), {}))
     if args.figures is not None:
         from fiasco_sim.experiment.plots import accuracy_figure, collected_figure, cost_figure
 
@@ -96,13 +87,14 @@ def collected_range(rs: list[dict]) -> str:
     return f"{min(n)}–{max(n)}" if n else "–"
 
 
-def paired_row(name: str, rs: dict[int, dict], base: dict[int, dict]) -> None:
+def paired_row(cells: list[str], rs: dict[int, dict], base: dict[int, dict]) -> None:
+    """One table row: ``cells``, then the seeds and the paired (same seed) Δs of rs − base."""
     seeds = sorted(set(rs) & set(base))
     if len(seeds) < 2:
         return
     d_avg = [rs[s]["average_incremental_accuracy"] - base[s]["average_incremental_accuracy"] for s in seeds]
     d_fin = [rs[s]["final_accuracy"] - base[s]["final_accuracy"] for s in seeds]
-    print(f"| {name} | {len(seeds)} | {fmt_delta(d_avg)} | {fmt_delta(d_fin)} |")
+    print(f"| {' | '.join(cells)} | {len(seeds)} | {fmt_delta(d_avg)} | {fmt_delta(d_fin)} |")
 
 
 def fmt_delta(values: list[float]) -> str:
