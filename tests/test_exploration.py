@@ -278,6 +278,25 @@ def test_geodesic_field_following_the_strongest_source_collects_without_the_stal
     assert sum(e > 0 for e in escaping["sum"]) >= 1  # the stalls this setting removes
 
 
+def test_strongest_source_field_weighs_repulsion_against_the_summed_attraction():
+    # six wanted containers 5 m ahead, five repelling ones (mod1's +5) 4 m ahead in an open
+    # room: the summed pull (6 × 20/5) beats the repulsion (5 × 5/4), the one strongest pull
+    # (20/5) alone would not; following the strongest source must keep the table's balance
+    prior = PriorMap([], bounds=(-12.0, -12.0, 12.0, 12.0))
+    wanted = np.array([[5.0, y] for y in np.linspace(-1.0, 1.0, 6)])
+    unwanted = np.array([[4.0, y] for y in np.linspace(-0.8, 0.8, 5)])
+    items = np.vstack([wanted, unwanted])
+    ids = np.arange(len(items))
+    forces = {int(i): (-20.0 if i < len(wanted) else 5.0) for i in ids}
+    far = np.full(ANGLES.shape, 10.0)
+    obs = Observation(0.0, np.zeros(3), far, ANGLES, items, ids, ids)
+    for attraction in ("strongest", "sum"):
+        nav = make_navigator(NavigationConfig(force_table="mod1", field_attraction=attraction),
+                             np.random.default_rng(0), prior_map=prior, forces=forces)
+        cmd = nav.step(obs)
+        assert cmd.state == "field" and cmd.item_force[0] > 0.0 and cmd.vx > 0.0, attraction
+
+
 def test_field_attraction_is_validated():
     from fiasco_sim.experiment.runner import resolve
 

@@ -325,7 +325,13 @@ class Navigator:
         strongest of them with ``field_attraction = "strongest"``); repulsive
         ones push along the straight line as in the paper (away from the item: backwards along
         a path would push into the walls behind the robot). Sources beyond d_far (straight
-        line: the observation radius) or unreachable add nothing."""
+        line: the observation radius) or unreachable add nothing.
+
+        Following only the strongest source changes the pull's direction, not the balance of
+        the table: the repulsion is weighed against the summed attraction Σ|fᵢ|/pathᵢ (scaled by
+        the pull's magnitude over that sum), as in the paper's summed field. Otherwise a few
+        repelling containers near a doorway outweigh the one followed source and hold the robot
+        in front of a building full of wanted ones (``mod1`` in the store)."""
         assert self.geodesic is not None
         cfg = self.config
         pull = values < 0.0
@@ -348,6 +354,8 @@ class Navigator:
         norm = float(np.hypot(*pull))
         if 1e-9 < norm < FIELD_SATURATION:
             pull *= FIELD_SATURATION / norm
+        if cfg.field_attraction == "strongest" and strength.size and np.any(force):
+            force = force * (max(norm, FIELD_SATURATION) / float(strength.sum()))
         return force + pull
 
     def _drive(self, force_world: np.ndarray, yaw: float) -> tuple[float, float, float]:
