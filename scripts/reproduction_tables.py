@@ -7,7 +7,9 @@ seeds, learner × strategy; every ``grid*`` folder under OUT), the paired compar
 grid (each FIASco strategy − FIASco uniform, each learner − FIASco under the same strategy;
 same seed = same split, initial set, stocks and layout) and the ablation table: for each switch
 and strategy the paired difference of average incremental accuracy, switched − paper preset,
-mean ± 95 % CI (t over the seeds both have; a switch may run fewer seeds than the grid).
+mean ± 95 % CI (t over the seeds both have; a switch may run fewer seeds than the grid), and
+the paper's answers under each switch: low class weight − uniform and high cluster variance −
+uniform, both runs switched, paired by seed.
 """
 
 from __future__ import annotations
@@ -68,10 +70,28 @@ def main() -> None:
     print("| switched back to | ACS | seeds | Δ avg. incr. acc. (points, 95% CI) | Δ final acc. (points, 95% CI) |")
     print("|---|---|---|---|---|")
     ablation = args.out / "ablation"
+    switched: dict[tuple[str, str], dict[int, dict]] = {}  # (switch, acs) → seed → record
     for acs_dir in sorted(ablation.glob("*")) if ablation.exists() else []:
         acs = acs_dir.name
         for sw in sorted(acs_dir.glob("*")):
-            paired_row([sw.name, acs], {r["seed"]: r for r in records(sw)}, by_key.get(("fiasco", acs), {}))
+            switched[(sw.name, acs)] = {r["seed"]: r for r in records(sw)}
+            paired_row([sw.name, acs], switched[(sw.name, acs)], by_key.get(("fiasco", acs), {}))
+    print()
+    # the paper's answers under each switch: each strategy − uniform, both runs switched
+    print("| under | comparison (paired by seed) | seeds | Δ avg. incr. acc. (points, 95% CI) | "
+          "Δ final acc. (points, 95% CI) |")
+    print("|---|---|---|---|---|")
+    uniform = by_key.get(("fiasco", "uniform"), {})
+    ablation_seeds = set().union(*switched.values()) if switched else set(uniform)
+    for acs in ("low_class_weight", "high_cluster_variance"):  # the preset on the ablation's seeds
+        preset = {s: r for s, r in by_key.get(("fiasco", acs), {}).items() if s in ablation_seeds}
+        paired_row(["paper preset", f"{acs} − uniform"], preset, uniform)
+    for name in sorted({k[0] for k in switched}):
+        # uniform reads no statistic: under the unseen rule its preset runs are its switched runs
+        base = switched.get((name, "uniform"), uniform if name == "unseen" else {})
+        for acs in ("low_class_weight", "high_cluster_variance"):
+            if (name, acs) in switched:
+                paired_row([name, f"{acs} − uniform"], switched[(name, acs)], base)
     if args.figures is not None:
         from fiasco_sim.experiment.plots import accuracy_figure, collected_figure, cost_figure
 
