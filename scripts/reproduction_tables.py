@@ -1,6 +1,6 @@
 """Tables and figures of docs/reproduction.md from the records of scripts/reproduction_runs.sh.
 
-    .venv/bin/python scripts/reproduction_tables.py OUT [--figures docs/figures]
+    .venv/bin/python scripts/reproduction_tables.py OUT [--figures docs/figures] [--name NAME --title TITLE]
 
 Prints the paper-preset table (average incremental and final accuracy, mean ± 95 % CI over
 seeds, learner × strategy; every ``grid*`` folder under OUT), the paired comparisons of the
@@ -41,6 +41,8 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("out", type=Path)
     parser.add_argument("--figures", type=Path, default=None)
+    parser.add_argument("--name", default="reproduction", help="figure file prefix (NAME_accuracy.png, ...)")
+    parser.add_argument("--title", default="paper preset, store_grocery_paper", help="figure title")
     args = parser.parse_args()
     grid = [r for d in sorted(args.out.glob("grid*")) for r in records(d)]
     print("| learner | ACS | seeds | avg. incr. acc. % (95% CI) | final acc. % (95% CI) | train s/update | "
@@ -97,9 +99,9 @@ def main() -> None:
 
         args.figures.mkdir(parents=True, exist_ok=True)
         paper_grid = [r for r in grid if r["labels"]["learner"] in ("fiasco", "svm")]  # the paper's grid
-        accuracy_figure(paper_grid, args.figures / "reproduction_accuracy.png", title="paper preset, store_grocery_paper")
-        cost_figure(paper_grid, args.figures / "reproduction_cost.png")
-        collected_figure(paper_grid, args.figures / "reproduction_collected.png", title="paper preset, store_grocery_paper")
+        accuracy_figure(paper_grid, args.figures / f"{args.name}_accuracy.png", title=args.title)
+        cost_figure(paper_grid, args.figures / f"{args.name}_cost.png")
+        collected_figure(paper_grid, args.figures / f"{args.name}_collected.png", title=args.title)
 
 
 def collected_range(rs: list[dict]) -> str:
