@@ -296,3 +296,39 @@ def test_pair_weights_equal_the_pair_by_pair_sum() -> None:
         blocks = [dual[:, locs[c]:locs[c + 1]] @ sv[locs[c]:locs[c + 1]] for c in range(n_class)]
         want = np.array([blocks[c1][c2 - 1] + blocks[c2][c1] for c1 in range(n_class) for c2 in range(c1 + 1, n_class)])
         np.testing.assert_array_equal(_one_vs_one_coef(dual, n_support, sv), want)
+
+
+
+@pytest.mark.parametrize("d", [7, 513, 1280])
+def test_float32_pair_signs_equal_the_float64_signs(d: int) -> None:
+    """``positive_products`` decides every sign as float64 does, also for decisions placed at
+    float32's rounding of zero, where the plain float32 product gets signs wrong."""
+    from fiasco_sim.learning.linear_svm import positive_products
+
+    rng = np.random.default_rng(d)
+    n, m = 400, 300
+    X = np.abs(rng.normal(size=(n, d))) * 20.0
+    W = rng.normal(size=(m, d))
+    exact = X @ W.T
+    # each pair's intercept puts one row's decision within a few float32 roundings of zero
+    row = rng.integers(0, n, m)
+    ulp = np.abs(exact[row, np.arange(m)]) * 2.0**-24 + 1e-30
+    b = -exact[row, np.arange(m)] + rng.uniform(-4.0, 4.0, m) * ulp * np.sqrt(d)
+    want = exact + b > 0
+    plain = (X.astype(np.float32) @ W.astype(np.float32).T).astype(np.float64) + b > 0
+    assert np.any(plain != want)  # the case is hard: float32 alone is wrong somewhere
+    np.testing.assert_array_equal(positive_products(X, W, b), want)
+    model = LinearSVM()
+    model.coef_, model.intercept_, model._coef32 = W, b, None
+    np.testing.assert_array_equal(model.pair_wins(X), want)
+
+
+def test_predict_from_float32_signs_equals_the_float64_votes() -> None:
+    """``LinearSVM.predict`` (float32 signs, checked) equals the vote of float64 decisions."""
+    from fiasco_sim.learning.linear_svm import _pair_votes
+
+    X, y = GEN.dataset(10, np.random.default_rng(3))
+    Xt, _ = held_out()
+    model = LinearSVM().fit(X, y)
+    want = np.argmax(_pair_votes(model.pair_decisions(Xt), model.n_classes_, confidences=False)[0], axis=1)
+    np.testing.assert_array_equal(model.predict(Xt), want)

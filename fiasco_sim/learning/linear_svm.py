@@ -50,6 +50,7 @@ class LinearSVM:
 
     def fit(self, X: np.ndarray, y: np.ndarray, n_classes: int | None = None) -> LinearSVM:
         y = np.asarray(y, dtype=np.int64)
+        self._coef32: np.ndarray | None = None  # float32 copy of coef_ for pair_wins, made on first use
         self.n_classes_ = int(n_classes if n_classes is not None else y.max() + 1)
         present = np.unique(y)
         if present.size < 2:
@@ -105,6 +106,13 @@ class LinearSVM:
         """One-vs-one decision values (n, n_pairs); positive favours the first class of a pair."""
         return X @ self.coef_.T + self.intercept_
 
+    def pair_wins(self, X: np.ndarray) -> np.ndarray:
+        """``pair_decisions(X) > 0`` (n, n_pairs) at float32 cost: see :func:`positive_products`."""
+        if getattr(self, "_coef32", None) is None:
+            self._coef32 = self.coef_.astype(np.float32)
+            self._coef_norm = np.linalg.norm(self.coef_, axis=1)
+        return positive_products(X, self.coef_, self.intercept_, self._coef32, self._coef_norm)
+
     def decision_function(self, X: np.ndarray) -> np.ndarray:
         """Per-class scores (n, n_classes): OvO votes plus scaled confidences (like SVC's "ovr")."""
         X = np.asarray(X, dtype=np.float64)
@@ -128,25 +136,74 @@ class LinearSVM:
             return np.full(X.shape[0], self._single, dtype=np.int64)
         if not self.ovo:
             return np.argmax(X @ self.coef_.T + self.intercept_, axis=1)
-        return np.argmax(_pair_votes(self.pair_decisions(X), self.n_classes_, confidences=False)[0], axis=1)
+        return np.argmax(_votes(self.pair_wins(X), self.n_classes_), axis=1)
 
     @property
     def nbytes(self) -> int:
         return int(self.coef_.nbytes + self.intercept_.nbytes) if hasattr(self, "coef_") else 0
 
 
+def _signed_pairs(n_classes: int, dtype: type[np.floating] = np.float64) -> tuple[np.ndarray, np.ndarray]:
+    """(n_pairs, n_classes) matrix with +1 at each pair's first class and −1 at its second, and
+    the votes every class gets when it always wins as the second class of its pairs."""
+    first, second = np.triu_indices(n_classes, k=1)
+    pairs = np.arange(first.size)
+    signed: np.ndarray = np.zeros((first.size, n_classes), dtype=dtype)
+    signed[pairs, first] = 1.0
+    signed[pairs, second] = -1.0
+    return signed, np.bincount(second, minlength=n_classes).astype(dtype)
+
+
+def _votes(wins: np.ndarray, n_classes: int) -> np.ndarray:
+    """OvO votes per class (n, n_classes) from pair wins (n, n_pairs, bool: first class wins).
+
+    Sums of at most n_pairs ±1 terms: exact in float32 (integers below 2²⁴)."""
+    signed, as_second = _signed_pairs(n_classes, np.float32)
+    return (wins.astype(np.float32) @ signed + as_second).astype(np.float64)
+
+
 def _pair_votes(dec: np.ndarray, n_classes: int, confidences: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """OvO votes and (optionally) summed signed confidences per class from pair decisions
     (n, n_pairs). A pair's vote goes to its first class where dec > 0, else to its second:
     votes = wins @ (first − second) + (votes every class gets when it always wins as second)."""
-    first, second = np.triu_indices(n_classes, k=1)
-    pairs = np.arange(first.size)
-    signed = np.zeros((first.size, n_classes))
-    signed[pairs, first] = 1.0
-    signed[pairs, second] = -1.0
-    as_second = np.bincount(second, minlength=n_classes).astype(np.float64)
+    signed, as_second = _signed_pairs(n_classes)
     votes = (dec > 0).astype(np.float64) @ signed + as_second
     return votes, (dec @ signed if confidences else None)
+
+
+# Rows of exact float64 products recomputed at once for the uncertain signs (bounds memory).
+_RECHECK_CHUNK = 4096
+
+
+def positive_products(X: np.ndarray, W: np.ndarray, b: np.ndarray, W32: np.ndarray | None = None,
+                      W_norm: np.ndarray | None = None) -> np.ndarray:
+    """The signs of ``X @ W.T + b > 0`` as float64 gives them, at about the cost of a float32 product.
+
+    Evaluating a fitted SVM on the test set multiplies thousands of test features with
+    thousands of pair weights; only the signs decide the votes. The float32 value differs from
+    the exact one by at most γ·Σ|xₖwₖ| + 4u·|b| (u = 2⁻²⁴, γ = (d+8)u/(1−(d+8)u): rounding X, W
+    and b to float32, any order of the d-term sums, adding b), and Σ|xₖwₖ| ≤ ‖x‖·‖w‖. Only
+    entries within that bound of zero (typically < 1 %) can have the wrong sign; they (and any
+    that overflowed float32) are recomputed in float64.
+    """
+    X64 = np.asarray(X, dtype=np.float64)
+    W32 = W.astype(np.float32) if W32 is None else W32
+    W_norm = np.linalg.norm(W, axis=1) if W_norm is None else W_norm
+    u = 2.0**-24
+    n_terms = X64.shape[1] + 8
+    gamma = n_terms * u / (1.0 - n_terms * u) * 1.001  # 0.1 %: the bound's own float32 rounding
+    with np.errstate(over="ignore", invalid="ignore"):  # overflowing entries are rechecked below
+        approx = X64.astype(np.float32) @ W32.T
+        approx += b.astype(np.float32)
+    margin = np.multiply.outer((gamma * np.linalg.norm(X64, axis=1)).astype(np.float32), W_norm.astype(np.float32))
+    margin += (4.0 * u * np.abs(b)).astype(np.float32)
+    wins = approx > 0
+    np.abs(approx, out=approx)
+    rows, cols = np.nonzero(~(approx > margin))  # NaN (float32 overflow) is rechecked too
+    for k in range(0, rows.size, _RECHECK_CHUNK):
+        r, c = rows[k : k + _RECHECK_CHUNK], cols[k : k + _RECHECK_CHUNK]
+        wins[r, c] = np.einsum("ij,ij->i", X64[r], W[c]) + b[c] > 0
+    return wins
 
 
 def _one_vs_one_coef(dual_coef: np.ndarray, n_support: np.ndarray, support_vectors: np.ndarray) -> np.ndarray:
