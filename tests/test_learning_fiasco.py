@@ -298,7 +298,6 @@ def test_pair_weights_equal_the_pair_by_pair_sum() -> None:
         np.testing.assert_array_equal(_one_vs_one_coef(dual, n_support, sv), want)
 
 
-
 @pytest.mark.parametrize("d", [7, 513, 1280])
 def test_float32_pair_signs_equal_the_float64_signs(d: int) -> None:
     """``positive_products`` decides every sign as float64 does, also for decisions placed at
