@@ -329,5 +329,5 @@ def test_predict_from_float32_signs_equals_the_float64_votes() -> None:
     X, y = GEN.dataset(10, np.random.default_rng(3))
     Xt, _ = held_out()
     model = LinearSVM().fit(X, y)
-    want = np.argmax(_pair_votes(model.pair_decisions(Xt), model.n_classes_, confidences=False)[0], axis=1)
+    want = np.argmax(_pair_votes(model.pair_decisions(Xt), model.n_classes_)[0], axis=1)
     np.testing.assert_array_equal(model.predict(Xt), want)

@@ -124,7 +124,6 @@ class LinearSVM:
             return X @ self.coef_.T + self.intercept_
         dec = self.pair_decisions(X)
         votes, conf = _pair_votes(dec, self.n_classes_)
-        assert conf is not None
         # Same transform as scikit-learn's _ovr_decision_function: confidences squashed into
         # (-1/3, 1/3) so they only break ties between equal vote counts.
         return votes + conf / (3 * (np.abs(conf) + 1))
@@ -155,20 +154,19 @@ def _signed_pairs(n_classes: int, dtype: type[np.floating] = np.float64) -> tupl
 
 
 def _votes(wins: np.ndarray, n_classes: int) -> np.ndarray:
-    """OvO votes per class (n, n_classes) from pair wins (n, n_pairs, bool: first class wins).
+    """OvO votes per class (n, n_classes) from pair wins (n, n_pairs, bool: first class wins):
+    wins @ (first − second) + (votes every class gets when it always wins as second).
 
     Sums of at most n_pairs ±1 terms: exact in float32 (integers below 2²⁴)."""
     signed, as_second = _signed_pairs(n_classes, np.float32)
     return (wins.astype(np.float32) @ signed + as_second).astype(np.float64)
 
 
-def _pair_votes(dec: np.ndarray, n_classes: int, confidences: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
-    """OvO votes and (optionally) summed signed confidences per class from pair decisions
-    (n, n_pairs). A pair's vote goes to its first class where dec > 0, else to its second:
-    votes = wins @ (first − second) + (votes every class gets when it always wins as second)."""
-    signed, as_second = _signed_pairs(n_classes)
-    votes = (dec > 0).astype(np.float64) @ signed + as_second
-    return votes, (dec @ signed if confidences else None)
+def _pair_votes(dec: np.ndarray, n_classes: int) -> tuple[np.ndarray, np.ndarray]:
+    """OvO votes and summed signed confidences per class from pair decisions (n, n_pairs).
+    A pair's vote goes to its first class where dec > 0, else to its second."""
+    signed, _ = _signed_pairs(n_classes)
+    return _votes(dec > 0, n_classes), dec @ signed
 
 
 # Rows of exact float64 products recomputed at once for the uncertain signs (bounds memory).
