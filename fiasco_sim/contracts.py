@@ -8,23 +8,51 @@ holds the experiment layer to them; :mod:`fiasco_sim.checkers` tests an implemen
 against them at run time (``check_learner``, ``check_instance_source``, ``check_detector``,
 ``check_navigator``), as Gymnasium's ``check_env`` tests an environment.
 
-This module imports numpy only (the types it names are imported for the type checker alone),
-so every layer may import it; learning and navigation stay free of MuJoCo.
+This module imports numpy only (the navigation types it names are imported for the type
+checker alone), so every layer may import it; learning and navigation stay free of MuJoCo. The
+detector's data type, :class:`Detection`, lives here with its contract (perception's detectors
+and ``perception/detection.py`` import it from here).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from fiasco_sim.perception.detection import Detection, Detector
-
 if TYPE_CHECKING:
     from fiasco_sim.navigation.navigator import NavCommand, Observation
 
-__all__ = ["Detection", "Detector", "InstanceSource", "Learner", "Navigator", "Ranker"]
+__all__ = ["Box", "Detection", "Detector", "InstanceSource", "Learner", "Navigator", "Ranker"]
+
+Box = tuple[float, float, float, float]
+"""A pixel box ``(x0, y0, x1, y1)``, ``x1``/``y1`` exclusive."""
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One detected object: pixel box ``(x0, y0, x1, y1)``, score in [0, 1], item hit (or None)."""
+
+    box: Box
+    score: float
+    item_id: int | None = None
+
+    @property
+    def area(self) -> float:
+        x0, y0, x1, y1 = self.box
+        return max(0.0, x1 - x0) * max(0.0, y1 - y0)
+
+
+@runtime_checkable
+class Detector(Protocol):
+    """Frame in, class-agnostic detections out (``perception/detectors.py::DETECTORS``).
+    ``seg`` (item ids per pixel) is optional."""
+
+    name: str
+
+    def detect(self, rgb: np.ndarray, seg: np.ndarray | None = None) -> list[Detection]: ...
 
 
 class Learner(Protocol):
@@ -89,7 +117,7 @@ class InstanceSource(Protocol):
 
 @runtime_checkable
 class Navigator(Protocol):
-    """A navigation mode (``navigation/navigator.py::MODES``): observation in, velocity command out.
+    """A navigation mode (``navigation/registry.py::MODES``): observation in, velocity command out.
 
     ``reset`` starts a leg at an odometry pose; ``set_ordering`` turns an ACS ordering into
     per-class forces (returned); ``step`` returns a :class:`NavCommand` (robot-frame velocities

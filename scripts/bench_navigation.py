@@ -252,8 +252,8 @@ def bench_episodes(task_name: str, n_targets: int, drift: float) -> None:
     from tqdm import tqdm
 
     from fiasco_sim.navigation.episode import navigate_to
-    from fiasco_sim.navigation.navigator import make_navigator
     from fiasco_sim.navigation.prior_map import PriorMap
+    from fiasco_sim.navigation.registry import make_navigator
     from fiasco_sim.sim.robot_sim import RobotSim
     from fiasco_sim.task import load_task
     from fiasco_sim.world import build_scene

@@ -41,7 +41,7 @@ class FieldPolicy:
         self.nav: Any = None
 
     def reset(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
-        from fiasco_sim.navigation.navigator import make_navigator
+        from fiasco_sim.navigation.registry import make_navigator
         from fiasco_sim.seeding import derive_rng
 
         u = self.env

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from fiasco_sim.navigation.episode import navigate_to
-from fiasco_sim.navigation.navigator import make_navigator
 from fiasco_sim.navigation.prior_map import PriorMap
+from fiasco_sim.navigation.registry import make_navigator
 
 MODES = ("potential_field", "astar", "ompl", "hybrid")
 TASKS = ("lab_procedural", "store_procedural")

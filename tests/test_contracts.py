@@ -179,7 +179,7 @@ def test_camera_instances_keep_the_contract() -> None:
 
 @pytest.mark.parametrize("name", ["oracle", "grid"])
 def test_detectors_keep_the_contract(name: str) -> None:
-    from fiasco_sim.perception.detection import make_detector
+    from fiasco_sim.perception.detectors import make_detector
 
     check_detector(make_detector(name))
 
@@ -205,7 +205,7 @@ def _tiny_yolo(path) -> None:
 
 def test_onnx_detector_keeps_the_contract(tmp_path) -> None:
     pytest.importorskip("onnxruntime")
-    from fiasco_sim.perception.detection import make_detector
+    from fiasco_sim.perception.detectors import make_detector
 
     _tiny_yolo(tmp_path / "tiny.onnx")
     detector = make_detector("onnx", model=str(tmp_path / "tiny.onnx"))
@@ -214,10 +214,10 @@ def test_onnx_detector_keeps_the_contract(tmp_path) -> None:
 
 
 def test_every_detector_name_is_checked() -> None:
-    from fiasco_sim.perception.detection import DETECTOR_NAMES
+    from fiasco_sim.perception.detectors import DETECTORS
 
     # oracle and grid above; onnx on a tiny model (the user supplies the real one)
-    assert set(DETECTOR_NAMES) == {"oracle", "grid", "onnx"}
+    assert set(DETECTORS) == {"oracle", "grid", "onnx"}
 
 
 class _OutOfFrame:
@@ -277,7 +277,7 @@ NAV = dict(planner_time=0.05, use_prior_map=False)
 
 @pytest.mark.parametrize("mode", ["potential_field", "astar", "ompl", "hybrid"])
 def test_navigators_keep_the_contract(mode: str) -> None:
-    from fiasco_sim.navigation.navigator import make_navigator
+    from fiasco_sim.navigation.registry import make_navigator
 
     cfg = NavigationConfig(mode=mode, **NAV)  # type: ignore[arg-type]
     check_navigator(make_navigator(cfg, np.random.default_rng(5)), max_linear_speed=cfg.max_linear_speed,
@@ -286,13 +286,13 @@ def test_navigators_keep_the_contract(mode: str) -> None:
 
 def test_every_navigation_mode_is_checked() -> None:
     import fiasco_sim.navigation.modes  # noqa: F401  (registers the modes)
-    from fiasco_sim.navigation.navigator import MODES
+    from fiasco_sim.navigation.registry import MODES
 
     assert set(MODES) == {"potential_field", "astar", "ompl", "hybrid"}
 
 
 def test_check_navigator_catches_broken_navigators() -> None:
-    from fiasco_sim.navigation.navigator import make_navigator
+    from fiasco_sim.navigation.registry import make_navigator
 
     cfg = NavigationConfig(**NAV)  # type: ignore[arg-type]
     nav = make_navigator(cfg, np.random.default_rng(5))

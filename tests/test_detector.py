@@ -14,10 +14,10 @@ from fiasco_sim.perception.detection import (
     box_iou,
     evaluate_detections,
     item_in_box,
-    make_detector,
     nms,
     weighted_nms,
 )
+from fiasco_sim.perception.detectors import make_detector
 from fiasco_sim.perception.grid_detector import (
     DEFAULT_WEIGHTS,
     GridConfig,

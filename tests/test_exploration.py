@@ -12,8 +12,9 @@ from fiasco_sim.errors import ConfigError, FiascoError
 from fiasco_sim.navigation.config import NavigationConfig
 from fiasco_sim.navigation.exploration import Explorer, VisitMap
 from fiasco_sim.navigation.geodesic import GeodesicField
-from fiasco_sim.navigation.navigator import MODES, Observation, make_navigator
+from fiasco_sim.navigation.navigator import Observation
 from fiasco_sim.navigation.prior_map import PriorMap
+from fiasco_sim.navigation.registry import MODES, make_navigator
 from fiasco_sim.world.layouts import store_plan
 from fiasco_sim.world.sight import WallOcclusion
 

@@ -10,9 +10,10 @@ import pytest
 from fiasco_sim.config import from_mapping
 from fiasco_sim.errors import ConfigError, FiascoError
 from fiasco_sim.navigation.config import NavigationConfig
-from fiasco_sim.navigation.navigator import Observation, items_in_odometry_frame, make_navigator
+from fiasco_sim.navigation.navigator import Observation, items_in_odometry_frame
 from fiasco_sim.navigation.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from fiasco_sim.navigation.path_following import PathFollower, StuckDetector
+from fiasco_sim.navigation.registry import make_navigator
 
 # ------------------------------------------------------------------ config
 

@@ -8,8 +8,9 @@ import math
 import numpy as np
 
 from fiasco_sim.navigation.config import NavigationConfig
-from fiasco_sim.navigation.navigator import Observation, make_navigator
+from fiasco_sim.navigation.navigator import Observation
 from fiasco_sim.navigation.prior_map import PriorMap
+from fiasco_sim.navigation.registry import make_navigator
 
 # An L: a wall along x = 2 (y in [-1, 3]) and one along y = 3 (x in [2, 6]); the pocket they
 # form opens to the south-east. The straight line from the pocket to the start (0, 0)

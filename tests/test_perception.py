@@ -10,8 +10,9 @@ import pytest
 import torch
 
 from fiasco_sim.perception.crops import ApproachConfig, approach_crops, crop_features
-from fiasco_sim.perception.detection import box_iou, make_detector
+from fiasco_sim.perception.detection import box_iou
 from fiasco_sim.perception.detector_training import SceneSpec, aim_head, head_camera_pose
+from fiasco_sim.perception.detectors import make_detector
 from fiasco_sim.perception.oracle_detector import OracleDetector
 
 torch.set_num_threads(1)

@@ -252,10 +252,10 @@ def run_export(args: argparse.Namespace) -> int:
 
 
 def run_camera_svm(args: argparse.Namespace) -> int:
+    from fiasco_sim.experiment.task import load_task
     from fiasco_sim.perception.backbones import DEFAULT_BACKBONE, load_backbone
     from fiasco_sim.perception.test_views import camera_svm_upper_bound
     from fiasco_sim.storage import check_output_file, write_json
-    from fiasco_sim.task import load_task
 
     if args.json:
         check_output_file(args.json, "--json")

@@ -74,7 +74,7 @@ def _floats(text: str, n: int, option: str) -> list[float]:
 
 
 def _build(args: argparse.Namespace) -> tuple[Any, Any]:
-    from fiasco_sim.task import load_task
+    from fiasco_sim.experiment.task import load_task
     from fiasco_sim.world import build_scene
 
     if args.seed is not None and args.seed < 0:

@@ -48,13 +48,13 @@ class Episode:
     last_accuracy: float = 0.0
 
     def __post_init__(self) -> None:
-        from fiasco_sim.navigation.navigator import make_navigator
+        from fiasco_sim.navigation.registry import make_navigator
 
         if self.navigator is None:
             self.navigator = make_navigator(self.navigation, self.rng("navigation"),
                                             prior_map=self.env.prior_map())
         if self.detector is None:
-            from fiasco_sim.perception.detection import make_detector
+            from fiasco_sim.perception.detectors import make_detector
 
             self.detector = make_detector("oracle")
 

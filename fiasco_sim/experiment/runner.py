@@ -21,8 +21,8 @@ from fiasco_sim.experiment.record import EpisodeLog, environment_info
 if TYPE_CHECKING:
     from fiasco_sim.contracts import Detector, InstanceSource, Learner
     from fiasco_sim.experiment.sweep import RunSpec
+    from fiasco_sim.experiment.task import Task
     from fiasco_sim.navigation.config import NavigationConfig
-    from fiasco_sim.task import Task
 
 S = TypeVar("S")
 
@@ -82,8 +82,8 @@ def _section(task: Task, name: str, cls: type[S]) -> S:
 
 def resolve(task: str | Path | None = None, overrides: Sequence[str] = ()) -> ResolvedRun:
     """Load and validate ``task`` (a name in ``tasks/`` or a path) with ``--set`` overrides."""
+    from fiasco_sim.experiment.task import load_task
     from fiasco_sim.navigation.config import NavigationConfig
-    from fiasco_sim.task import load_task
 
     name = str(task) if task is not None else DEFAULT_TASK
     loaded = load_task(name, list(overrides))
@@ -280,7 +280,7 @@ def _check_detector(protocol: ProtocolConfig, detector: Any) -> None:
 
 
 def _detector(run: ResolvedRun) -> Detector:
-    from fiasco_sim.perception.detection import make_detector
+    from fiasco_sim.perception.detectors import make_detector
 
     name = run.protocol.detector if run.protocol.source == "camera" else "oracle"
     if name == "onnx":

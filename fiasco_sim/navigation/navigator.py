@@ -1,7 +1,8 @@
 """The navigator: observations in, a base velocity command (robot frame) out, every step.
 
-One class per mode, registered by name (``NavigationConfig.mode``; nothing else changes
-between modes, so they can be ablated); :func:`make_navigator` builds the configured one:
+One class per mode, registered by name in :data:`fiasco_sim.navigation.registry.MODES`
+(``NavigationConfig.mode``; nothing else changes between modes, so they can be ablated);
+:func:`~fiasco_sim.navigation.registry.make_navigator` builds the configured one:
 
 - ``potential_field`` (:class:`~fiasco_sim.navigation.modes.field.FieldNavigator`) —
   reactive: item forces (ACS quartile table) + obstacle repulsion, recomputed every control
@@ -27,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -125,41 +126,6 @@ class NavCommand:
     obstacle_force: np.ndarray = field(default_factory=lambda: np.zeros(2))
     path: np.ndarray | None = None
     escape_phase: str = "idle"
-
-
-#: Mode name → navigator class; filled by :func:`register_mode` (see ``navigation/modes``).
-MODES: dict[str, type[Navigator]] = {}
-
-
-def register_mode(*names: str) -> Callable[[type[Navigator]], type[Navigator]]:
-    """Class decorator: make a :class:`Navigator` subclass the implementation of ``names``."""
-
-    def add(cls: type[Navigator]) -> type[Navigator]:
-        for name in names:
-            if name in MODES and MODES[name] is not cls:
-                raise FiascoError(f"navigation mode {name!r} is registered twice")
-            MODES[name] = cls
-        return cls
-
-    return add
-
-
-def make_navigator(
-    config: NavigationConfig,
-    rng: np.random.Generator,
-    forces: Mapping[int, float] | None = None,
-    prior_map: PriorMap | None = None,
-) -> Navigator:
-    """The navigator for ``config.mode`` (the registered class), ready for :meth:`Navigator.reset`."""
-    import fiasco_sim.navigation.modes  # noqa: F401  (registers the modes)
-
-    if not isinstance(config, NavigationConfig):
-        raise FiascoError(f"a navigator needs a NavigationConfig, got {type(config).__name__}")
-    try:
-        cls = MODES[config.mode]
-    except KeyError:
-        raise FiascoError(f"unknown navigation mode {config.mode!r} (known: {', '.join(sorted(MODES))})") from None
-    return cls(config, rng, forces=forces, prior_map=prior_map)
 
 
 class Navigator:

@@ -1,4 +1,6 @@
-"""Detector interface, box geometry, non-maximum suppression and detection metrics.
+"""Box geometry, non-maximum suppression and detection metrics (the detector contract,
+``Detection`` and ``Detector``, is in :mod:`fiasco_sim.contracts`; the registry of detectors in
+:mod:`fiasco_sim.perception.detectors`).
 
 A detector turns one RGB camera frame into class-agnostic boxes with scores (the learner
 classifies the crops). Boxes are ``(x0, y0, x1, y1)`` in pixels, ``x1``/``y1`` exclusive, so a
@@ -15,38 +17,15 @@ range). AP is the area under the all-point interpolated precision/recall curve.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
+# the detector contract's types (defined in fiasco_sim.contracts), re-exported for perception
+from fiasco_sim.contracts import Box, Detection, Detector  # noqa: F401
 from fiasco_sim.errors import FiascoError
-
-Box = tuple[float, float, float, float]
-
-
-@dataclass(frozen=True)
-class Detection:
-    """One detected object: pixel box ``(x0, y0, x1, y1)``, score in [0, 1], item hit (or None)."""
-
-    box: Box
-    score: float
-    item_id: int | None = None
-
-    @property
-    def area(self) -> float:
-        x0, y0, x1, y1 = self.box
-        return max(0.0, x1 - x0) * max(0.0, y1 - y0)
-
-
-@runtime_checkable
-class Detector(Protocol):
-    """Frame in, class-agnostic detections out. ``seg`` (item ids per pixel) is optional."""
-
-    name: str
-
-    def detect(self, rgb: np.ndarray, seg: np.ndarray | None = None) -> list[Detection]: ...
 
 
 def as_box(values: Any) -> Box:
@@ -320,33 +299,3 @@ def evaluate_detections(
         iou_threshold=iou_threshold,
         score_threshold=score_threshold,
     )
-
-
-DETECTOR_NAMES = ("oracle", "grid", "onnx")
-
-
-def make_detector(name: str, **kwargs: Any) -> Detector:
-    """A detector by name: ``oracle`` (segmentation), ``grid`` (shipped torch model), ``onnx``."""
-    factories: dict[str, Callable[..., Detector]] = {}
-    if name == "oracle":
-        from fiasco_sim.perception.oracle_detector import OracleDetector
-
-        factories[name] = OracleDetector
-    elif name == "grid":
-        from fiasco_sim.perception.grid_detector import GridDetector
-
-        factories[name] = GridDetector.load
-    elif name == "onnx":
-        from fiasco_sim.perception.onnx_detector import OnnxDetector
-
-        factories[name] = OnnxDetector
-    else:
-        raise FiascoError(f"unknown detector {name!r}; choose one of: {', '.join(DETECTOR_NAMES)}")
-    import inspect
-
-    factory = factories[name]
-    try:
-        inspect.signature(factory).bind(**kwargs)
-    except TypeError as exc:
-        raise FiascoError(f"bad options for detector {name!r}: {exc}") from None
-    return factory(**kwargs)

@@ -201,7 +201,7 @@ def camera_svm_upper_bound(
     every (non-test) item of every class at once: the upper bound of an incremental learner
     that sees the same crops.
 
-    ``task`` is a loaded :class:`~fiasco_sim.task.Task`. Features go through the crop cache.
+    ``task`` is a loaded :class:`~fiasco_sim.experiment.task.Task`. Features go through the crop cache.
     """
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler

@@ -7,8 +7,8 @@ from fiasco_sim.navigation.navigator import (
     NavCommand,
     Navigator,
     Observation,
-    register_mode,
 )
+from fiasco_sim.navigation.registry import register_mode
 
 
 @register_mode("potential_field")

@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from fiasco_sim.navigation.modes.field import FieldNavigator
-from fiasco_sim.navigation.navigator import NavCommand, Observation, register_mode
+from fiasco_sim.navigation.navigator import NavCommand, Observation
+from fiasco_sim.navigation.registry import register_mode
 
 
 @register_mode("hybrid")

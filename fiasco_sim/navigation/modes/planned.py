@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from fiasco_sim.navigation.navigator import NavCommand, Navigator, Observation, register_mode
+from fiasco_sim.navigation.navigator import NavCommand, Navigator, Observation
 from fiasco_sim.navigation.path_following import ScanTurn
+from fiasco_sim.navigation.registry import register_mode
 
 
 @register_mode("astar", "ompl")
