@@ -108,6 +108,11 @@ class AgentNavigator:
         self.forces = quartile_forces(ordering, table or self.config.force_table)
         return dict(self.forces)
 
+    def step(self, obs: Any, target: Any = None) -> Any:
+        """Never called: the agent's action drives the robot (the environment calls
+        ``IntervalRun.advance`` with it), so there is no navigator command."""
+        raise FiascoError("AgentNavigator never commands: the agent's action drives the robot")
+
     def force_of(self, classes: np.ndarray) -> np.ndarray:
         """Force value of each class id (0 for a class without one)."""
         return np.array([self.forces.get(int(c), 0.0) for c in np.asarray(classes).ravel()], dtype=np.float64)
@@ -130,6 +135,9 @@ class _LiveFrames:
     def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
                     detections: Any = None) -> None:
         self.composer.track(diag)
+
+    def abort(self) -> None:
+        """Nothing to discard (no file is written)."""
 
 
 class FiascoEnv(gym.Env):

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.experiment.assembly import SourceInputs, register_source
 
 if TYPE_CHECKING:
     from fiasco_sim.experiment.environment import SimEnvironment
@@ -131,3 +132,13 @@ def scene_key(task_name: str, scene: Scene, sim_config: SimConfig) -> str:
     h.update(scene.to_xml().encode())
     h.update(json.dumps(to_dict(sim_config), sort_keys=True).encode())
     return f"{task_name}/{h.hexdigest()[:16]}"
+
+
+@register_source("camera", uses_detector=True)
+def camera_source(inputs: SourceInputs) -> CameraInstances:
+    """The ``camera`` source of a run: crops of the robot's own views, test views cached by
+    :func:`scene_key` (the task name, scene and sim config)."""
+    run, world = inputs.run, inputs.world
+    return CameraInstances(world.scene, inputs.env, world.backbone, inputs.rng,
+                           scene_key(run.task_name, world.scene, run.task.sim),
+                           run.protocol.test_per_class, progress=inputs.progress)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -22,9 +22,23 @@ from fiasco_sim.seeding import derive_rng
 if TYPE_CHECKING:
     from fiasco_sim.contracts import Detector, InstanceSource, Learner, Navigator, Ranker
     from fiasco_sim.experiment.environment import SimEnvironment
-    from fiasco_sim.experiment.video import VideoRecorder
     from fiasco_sim.navigation.config import NavigationConfig
     from fiasco_sim.navigation.navigator import NavCommand
+
+
+class FrameSink(Protocol):
+    """What the episode tells a video (:class:`~fiasco_sim.experiment.video.VideoRecorder`, or
+    the Gymnasium environment's live frames): collections, interval starts, frames; ``abort``
+    when the episode could not be built."""
+
+    def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None: ...
+
+    def new_interval(self) -> None: ...
+
+    def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
+                    detections: Any = None) -> None: ...
+
+    def abort(self) -> None: ...
 
 
 @dataclass
@@ -40,7 +54,7 @@ class Episode:
     learner: Learner
     ranker: Ranker
     class_names: dict[int, str]
-    video: VideoRecorder | None = None
+    video: FrameSink | None = None
     detector: Detector = None  # type: ignore[assignment]  # None: the oracle (set in __post_init__)
     on_progress: Callable[[int, int, EpisodeLog], None] | None = None
     navigator: Navigator = None  # type: ignore[assignment]  # None: made from ``navigation``

@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fiasco_sim.errors import FiascoError
+from fiasco_sim.experiment.assembly import SourceInputs, register_source
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.experiment.instances import FeatureInstances
 from fiasco_sim.experiment.learners import backbone_name
@@ -74,3 +76,12 @@ def dataset_instances(catalog: Catalog, protocol: ProtocolConfig, backbone: Back
                                                         X_test[keep_test], y_test[keep_test], rng)
     return FeatureInstances(X_train, y_train, X_test, y_test, ids, rng, protocol.test_per_class,
                             reuse=protocol.reuse_photos)
+
+
+@register_source("dataset", uses_pool=True)
+def dataset_source(inputs: SourceInputs) -> FeatureInstances:
+    """The ``dataset`` source is the dataset pool itself (:func:`dataset_instances`, built by
+    the run before the source)."""
+    if inputs.pool is None:
+        raise FiascoError("the dataset source needs the dataset pool (built when uses_pool)")
+    return inputs.pool

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.experiment.assembly import register_protocol
 from fiasco_sim.experiment.episode import Episode
 from fiasco_sim.experiment.record import EpisodeLog
 
@@ -217,6 +218,7 @@ class IntervalRun:
         return log
 
 
+@register_protocol("interval")
 def run_interval(ep: Episode) -> EpisodeLog:
     """Run the interval protocol on ``ep`` with its navigator; returns the filled log."""
     run = IntervalRun(ep)

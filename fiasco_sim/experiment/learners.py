@@ -56,6 +56,19 @@ def distance_threshold(cfg: LearnerConfig, dataset_family: str, instances: Featu
     return _calibrated(cfg, instances), "calibrated on the scene's training pool"
 
 
+def records_distance_threshold(cfg: LearnerConfig) -> bool:
+    """Whether a run's record reports D and its origin (``distance_threshold``): FIASco's, whose
+    model is its cluster space (the other learners' D only shapes the ACS statistics)."""
+    return cfg.learner == "fiasco"
+
+
+def calibrates_on_pool(cfg: LearnerConfig) -> bool:
+    """Whether the run builds the dataset pool for the learner even when the instance source
+    does not use it: FIASco without a given D, whose D may be calibrated on the scene's photos
+    (:func:`distance_threshold`)."""
+    return cfg.learner == "fiasco" and cfg.D is None
+
+
 def _calibrated(cfg: LearnerConfig, instances: FeatureInstances) -> float:
     import hashlib
     import json

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, cast
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.experiment.assembly import register_protocol
 from fiasco_sim.experiment.episode import Episode
 from fiasco_sim.experiment.record import EpisodeLog
 
@@ -41,6 +42,7 @@ SEARCH_TILTS = (0.3, 0.6)  # items on tables 1.5-4 m away sit 0.2-0.6 rad below 
 MAX_SEARCHES = 3
 
 
+@register_protocol("request")
 def run_request(ep: Episode) -> EpisodeLog:
     """Run the request protocol on ``ep``; returns the filled log."""
     proto = ep.protocol

@@ -10,19 +10,29 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
 from fiasco_sim.errors import ConfigError, MissingResourceError
+from fiasco_sim.experiment.assembly import (
+    EpisodeParts,
+    EpisodeWorld,
+    ResolvedRun,
+    SourceInputs,
+    protocol_runner,
+    source_entry,
+)
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.experiment.record import EpisodeLog, environment_info
 
 if TYPE_CHECKING:
-    from fiasco_sim.contracts import Detector, InstanceSource, Learner
+    from fiasco_sim.contracts import Detector, Learner, Navigator
+    from fiasco_sim.experiment.environment import SimEnvironment
+    from fiasco_sim.experiment.episode import FrameSink
     from fiasco_sim.experiment.sweep import RunSpec
     from fiasco_sim.experiment.task import Task
-    from fiasco_sim.navigation.config import NavigationConfig
+    from fiasco_sim.experiment.video import VideoRecorder
+    from fiasco_sim.sim import RobotSim
 
 S = TypeVar("S")
 
@@ -36,23 +46,6 @@ FLAG_KEYS = {
     "source": "protocol.source",
     "seed": "protocol.seed",
 }
-
-
-@dataclass(frozen=True)
-class ResolvedRun:
-    """A validated run: the task (all sections) and the pieces this package reads."""
-
-    task: Task
-    task_name: str
-    seed: int
-    protocol: ProtocolConfig
-    learner: LearnerConfig
-    navigation: NavigationConfig
-    overrides: tuple[str, ...]
-
-    def labels(self) -> dict[str, Any]:
-        return {"protocol": self.protocol.protocol, "learner": self.learner.learner,
-                "acs": self.learner.acs, "nav": self.navigation.mode, "source": self.protocol.source}
 
 
 def flag_overrides(**flags: Any) -> list[str]:
@@ -116,16 +109,6 @@ def _gl_info() -> dict[str, Any]:
     return _GL_INFO
 
 
-@dataclass
-class EpisodeWorld:
-    """What a run builds whatever its seed: the classes, the backbone and the scene."""
-
-    catalog: Any
-    backbone: Any
-    family: str
-    scene: Any
-
-
 def build_world(run: ResolvedRun) -> EpisodeWorld:
     """The catalog, backbone and scene of ``run`` (the layout is ``world.seed``'s, not the run's)."""
     from fiasco_sim.experiment.features import dataset_family, load_backbone_for
@@ -138,46 +121,31 @@ def build_world(run: ResolvedRun) -> EpisodeWorld:
     return EpisodeWorld(catalog, backbone, dataset_family(catalog), scene)
 
 
-@dataclass
-class EpisodeParts:
-    """A built episode of a run and the pieces its record reads."""
-
-    ep: Any  # Episode
-    instances: Any
-    pool: Any  # the dataset instances (dataset source, or camera mode's D calibration), or None
-
-
-def build_episode(run: ResolvedRun, world: EpisodeWorld, sim: Any, *, video: Any = None, progress: bool = False,
+def build_episode(run: ResolvedRun, world: EpisodeWorld, sim: RobotSim, *,
+                  video: Callable[[SimEnvironment], FrameSink] | None = None, progress: bool = False,
                   on_progress: Callable[[int, int, EpisodeLog], None] | None = None,
-                  navigator: Any = None, detector: Detector | None = None) -> EpisodeParts:
+                  navigator: Navigator | None = None, detector: Detector | None = None) -> EpisodeParts:
     """The :class:`~fiasco_sim.experiment.episode.Episode` of ``run`` on ``sim`` (a ``RobotSim``
-    of ``world.scene`` seeded with ``run.seed``): instance source, learner, ACS strategy and
-    navigator (``navigator``: one to use instead of the configured one), all from ``run.seed``;
-    ``detector``: one already built (default: the run's, built here).
-    ``video`` is a :class:`~fiasco_sim.experiment.video.VideoRecorder` factory ``env -> recorder``."""
+    of ``world.scene`` seeded with ``run.seed``): instance source (the registered
+    ``protocol.source``), learner, ACS strategy and navigator (``navigator``: one to use instead
+    of the configured one), all from ``run.seed``; ``detector``: one already built (default:
+    the run's, built here). ``video`` is a factory ``env -> recorder`` (a
+    :class:`~fiasco_sim.experiment.video.VideoRecorder` or any other
+    :class:`~fiasco_sim.experiment.episode.FrameSink`)."""
     from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.experiment.episode import Episode
     from fiasco_sim.experiment.features import dataset_instances
-    from fiasco_sim.experiment.instances import FeatureInstances
-    from fiasco_sim.experiment.learners import make_learner, make_ranker
+    from fiasco_sim.experiment.learners import calibrates_on_pool, make_learner, make_ranker
     from fiasco_sim.seeding import derive_rng
 
+    source = source_entry(run.protocol.source)
     rng = derive_rng(run.seed, "episode", "instances")
-    pool: FeatureInstances | None = None
-    if run.protocol.source == "dataset" or (run.learner.learner == "fiasco" and run.learner.D is None):
+    pool = None
+    if source.uses_pool or calibrates_on_pool(run.learner):
         # the dataset source, or (camera mode) the photos of the scene's classes to calibrate D on
         pool = dataset_instances(world.catalog, run.protocol, world.backbone, rng, progress=progress)
     env = SimEnvironment(sim, scene=world.scene)
-    instances: InstanceSource
-    if run.protocol.source == "dataset":
-        assert pool is not None
-        instances = pool
-    else:
-        from fiasco_sim.experiment.camera import CameraInstances, scene_key
-
-        instances = CameraInstances(world.scene, env, world.backbone, rng,
-                                    scene_key(run.task_name, world.scene, run.task.sim),
-                                    run.protocol.test_per_class, progress=progress)
+    instances = source.factory(SourceInputs(run, world, env, rng, progress, pool))
     learner = make_learner(run.learner, run.seed, world.family, pool)
     ranker = make_ranker(run.learner, run.seed)
     recorder = video(env) if video is not None else None
@@ -187,7 +155,8 @@ def build_episode(run: ResolvedRun, world: EpisodeWorld, sim: Any, *, video: Any
                      navigation=run.navigation, env=env, instances=instances, learner=learner,
                      ranker=ranker, class_names=names, video=recorder,
                      detector=detector if detector is not None else _detector(run),
-                     on_progress=on_progress, navigator=navigator)
+                     on_progress=on_progress,
+                     navigator=navigator)  # type: ignore[arg-type]  # None: Episode makes the configured one
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -197,9 +166,9 @@ def build_episode(run: ResolvedRun, world: EpisodeWorld, sim: Any, *, video: Any
 
 def finish_log(run: ResolvedRun, world: EpisodeWorld, parts: EpisodeParts, log: EpisodeLog) -> None:
     """Add what the record keeps beside the protocol's own log (D, test size, clusters, backbone)."""
-    from fiasco_sim.experiment.learners import distance_threshold
+    from fiasco_sim.experiment.learners import distance_threshold, records_distance_threshold
 
-    if run.learner.learner == "fiasco":
+    if records_distance_threshold(run.learner):
         log.extra["distance_threshold"], log.extra["distance_threshold_source"] = \
             distance_threshold(run.learner, world.family, parts.pool)
     log.extra["n_test"] = int(len(parts.instances.test_y))
@@ -217,27 +186,22 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
     detector = _detector(run)  # first: a bad model file fails before the scene is built
     world = build_world(run)
     sim = RobotSim(world.scene, run.task.sim, seed=run.seed)
-    recorder = None
+    recorder: VideoRecorder | None = None
     try:
+        made: list[VideoRecorder] = []  # the recorder build_episode makes (it aborts it if it fails)
         make_video = None
         if video is not None:
             from fiasco_sim.experiment.video import VideoRecorder
 
-            def make_video(env: Any) -> Any:
-                return VideoRecorder(video, env, fps=run.task.sim.video_fps)
+            def make_video(env: SimEnvironment) -> VideoRecorder:
+                made.append(VideoRecorder(video, env, fps=run.task.sim.video_fps))
+                return made[-1]
 
         parts = build_episode(run, world, sim, video=make_video, progress=progress, on_progress=on_progress,
                               detector=detector)
-        recorder = parts.ep.video
+        recorder = made[0] if made else None
         setup_s = time.perf_counter() - start
-        if run.protocol.protocol == "interval":
-            from fiasco_sim.experiment.interval import run_interval
-
-            log = run_interval(parts.ep)
-        else:
-            from fiasco_sim.experiment.request import run_request
-
-            log = run_request(parts.ep)
+        log = protocol_runner(run.protocol.protocol)(parts.ep)
         finish_log(run, world, parts, log)
         if recorder is not None:
             recorder.close()
@@ -268,8 +232,9 @@ def cluster_summary(learner: Learner) -> dict[str, Any]:
 
 
 def _check_detector(protocol: ProtocolConfig, detector: Any) -> None:
-    """The onnx detector (camera mode) needs ``detector.onnx_path``, naming a file that exists."""
-    if protocol.source != "camera" or protocol.detector != "onnx":
+    """The onnx detector (a source that uses ``protocol.detector``: camera mode) needs
+    ``detector.onnx_path``, naming a file that exists."""
+    if not source_entry(protocol.source).uses_detector or protocol.detector != "onnx":
         return
     path = getattr(detector, "onnx_path", None)
     if path is None:
@@ -282,7 +247,7 @@ def _check_detector(protocol: ProtocolConfig, detector: Any) -> None:
 def _detector(run: ResolvedRun) -> Detector:
     from fiasco_sim.perception.detectors import make_detector
 
-    name = run.protocol.detector if run.protocol.source == "camera" else "oracle"
+    name = run.protocol.detector if source_entry(run.protocol.source).uses_detector else "oracle"
     if name == "onnx":
         return make_detector(name, model=run.task.detector.onnx_path)
     return make_detector(name)
