@@ -12,9 +12,12 @@ import dataclasses
 import tomllib
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
+
+import numpy as np
 
 from fiasco_sim.errors import ConfigError, MissingResourceError
 
@@ -151,36 +154,101 @@ def to_dict(obj: Any) -> dict[str, Any]:
     return plain(obj)
 
 
-def parse_override(text: str) -> tuple[list[str], Any]:
-    """Parse one ``--set section.key=value`` override; the value is read as a TOML value.
+@dataclass(frozen=True)
+class Override:
+    """One task override: the dotted ``path`` of a key (``("protocol", "n_intervals")``), its
+    ``value`` (plain TOML data: bool, int, float, str or a list of them) and ``text``, the
+    ``section.key=value`` form a record keeps (as typed after ``--set``, or rendered by
+    :func:`toml_value`). Overrides travel as these, not as text: the CLI's ``--set`` strings are
+    parsed once, at the edge (:meth:`parse`); code and mappings build them from values (:meth:`of`)."""
 
-    Bare words that are not valid TOML values are taken as strings (``--set nav.mode=astar``).
-    """
-    if "=" not in text:
-        raise ConfigError(f"--set {text!r}: expected KEY=VALUE")
-    key, raw = text.split("=", 1)
-    key = key.strip()
-    if not key or any(not part for part in key.split(".")):
-        raise ConfigError(f"--set {text!r}: empty key")
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw
-    return key.split("."), value
+    path: tuple[str, ...]
+    value: Any
+    text: str
+
+    @property
+    def key(self) -> str:
+        """The dotted key (``protocol.n_intervals``)."""
+        return ".".join(self.path)
+
+    @classmethod
+    def parse(cls, text: str) -> Override:
+        """Parse one ``--set section.key=value``; the value is read as a TOML value, and bare
+        words that are not valid TOML values are taken as strings (``--set nav.mode=astar``)."""
+        if "=" not in text:
+            raise ConfigError(f"--set {text!r}: expected KEY=VALUE")
+        key, raw = text.split("=", 1)
+        key = key.strip()
+        if not key or any(not part for part in key.split(".")):
+            raise ConfigError(f"--set {text!r}: empty key")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        return cls(tuple(key.split(".")), value, text)
+
+    @classmethod
+    def of(cls, key: str, value: Any) -> Override:
+        """The override ``key = value`` from a Python value (numpy scalars and tuples become
+        plain TOML data, as they would through their text); ``None`` is an error."""
+        if not key or any(not part for part in key.split(".")):
+            raise ConfigError(f"task override {key!r}: empty key")
+        plain = _plain(value)
+        return cls(tuple(key.split(".")), plain, f"{key}={toml_value(plain)}")
 
 
-def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
-    """Return a copy of nested ``data`` with each ``a.b=value`` override set."""
+def _plain(value: Any) -> Any:
+    """``value`` as the TOML data its :func:`toml_value` text reads back as."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value)
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if value is None:
+        raise ConfigError("a task override cannot be None (leave the key out to keep its default)")
+    return value if isinstance(value, str) else str(value)
+
+
+def toml_value(value: Any) -> str:
+    """A plain value (bool, int, float, str, list) as TOML text (the one writer of override text)."""
+    value = _plain(value)
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def as_overrides(items: Iterable[str | Override]) -> tuple[Override, ...]:
+    """Overrides from what a public entry point accepts: :class:`Override` objects, or
+    ``section.key=value`` strings (parsed here, at the edge)."""
+    out = []
+    for item in items:
+        if isinstance(item, Override):
+            out.append(item)
+        elif isinstance(item, str):
+            out.append(Override.parse(item))
+        else:
+            raise ConfigError(f"task override {item!r}: expected a 'section.key=value' string")
+    return tuple(out)
+
+
+def apply_overrides(data: dict[str, Any], overrides: Iterable[Override]) -> dict[str, Any]:
+    """Return a copy of nested ``data`` with each override's key set to its value."""
     import copy
 
     out = copy.deepcopy(data)
-    for text in overrides:
-        parts, value = parse_override(text)
+    for override in overrides:
         node = out
-        for part in parts[:-1]:
+        for part in override.path[:-1]:
             child = node.setdefault(part, {})
             if not isinstance(child, dict):
-                raise ConfigError(f"--set {text!r}: {part} is not a table")
+                raise ConfigError(f"--set {override.text!r}: {part} is not a table")
             node = child
-        node[parts[-1]] = value
+        node[override.path[-1]] = override.value
     return out

@@ -139,10 +139,39 @@ def test_unknown_task_name_and_bad_files(tmp_path: Path):
 
 
 def test_task_module_has_no_mujoco_import():
-    """Validating a task must not pay for MuJoCo: the scene builder is imported lazily."""
-    import ast
+    """Validating a task must not pay for MuJoCo (nor torch): the scene builder is imported lazily.
+    A fresh interpreter loads and validates the main job's task, resources included."""
+    import subprocess
+    import sys
 
-    tree = ast.parse(Path(task_module.__file__).read_text())
-    top = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
-    names = {a.name for n in top for a in n.names} | {getattr(n, "module", "") or "" for n in top}
-    assert not any("mujoco" in n or "dm_control" in n for n in names)
+    code = ("import sys; from fiasco_sim.task import load_task; load_task('store_procedural'); "
+            "print([m for m in ('mujoco', 'dm_control', 'torch') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    assert out.stdout.strip() == "[]"
+    assert task_module.load_task is load_task  # fiasco_sim.task re-exports experiment/task.py
+
+
+def test_overrides_are_data_parsed_once_and_rendered_once() -> None:
+    """--set text is parsed at the edge (Override.parse); values from code become the same data
+    and the same record text (Override.of, the one toml_value)."""
+    import numpy as np
+
+    from fiasco_sim.config import Override, apply_overrides, as_overrides, toml_value
+
+    parsed = Override.parse("navigation.mode=astar")  # a bare word is a string
+    assert (parsed.path, parsed.value, parsed.text) == (("navigation", "mode"), "astar", "navigation.mode=astar")
+    for text, value in (("protocol.n_intervals=2", np.int64(2)), ("sim.timestep=0.02", np.float64(0.02)),
+                        ("protocol.line_of_sight=false", np.bool_(False)), ('world.start=[1, 2.5, 0]', (1, 2.5, 0)),
+                        ('learner.acs="uniform"', "uniform")):
+        made = Override.of(text.split("=")[0], value)
+        assert made.text == text and made.value == Override.parse(text).value, text
+        assert type(made.value) is type(Override.parse(text).value)
+    assert toml_value('say "hi"') == '"say \\"hi\\""'
+    assert as_overrides(["a.b=1", parsed]) == (Override(("a", "b"), 1, "a.b=1"), parsed)
+    assert apply_overrides({"a": {"c": 0}}, as_overrides(["a.b=1"])) == {"a": {"c": 0, "b": 1}}
+    with pytest.raises(ConfigError, match="cannot be None"):
+        Override.of("a.b", None)
+    with pytest.raises(ConfigError, match="expected KEY=VALUE"):
+        as_overrides(["a.b"])
+    with pytest.raises(ConfigError, match="a is not a table"):
+        apply_overrides({"a": 3}, as_overrides(["a.b=1"]))

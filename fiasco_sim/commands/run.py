@@ -41,6 +41,7 @@ def add_parser(subparsers: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from fiasco_sim.config import as_overrides
     from fiasco_sim.experiment.record import write_record
     from fiasco_sim.experiment.runner import flag_overrides, resolve, run_episode
     from fiasco_sim.storage import check_output_dir, check_output_file
@@ -53,8 +54,9 @@ def _run(args: argparse.Namespace) -> int:
         check_output_dir(args.out, "--out")
     if args.video is not None:
         check_output_file(args.video, "--video")
-    overrides = [*args.overrides, *flag_overrides(learner=args.learner, acs=args.acs, nav=args.nav,
-                                                  source=args.source, seed=args.seed)]
+    # the edge: --set strings are parsed once here; the flags are overrides of their keys
+    overrides = [*as_overrides(args.overrides), *flag_overrides(learner=args.learner, acs=args.acs, nav=args.nav,
+                                                                source=args.source, seed=args.seed)]
     run = resolve(args.task, overrides)
     labels = run.labels()
     run_id = f"{run.task_name}-{labels['source']}-{labels['learner']}-{labels['acs']}-{labels['nav']}-s{run.seed}"

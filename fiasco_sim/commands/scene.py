@@ -74,12 +74,13 @@ def _floats(text: str, n: int, option: str) -> list[float]:
 
 
 def _build(args: argparse.Namespace) -> tuple[Any, Any]:
+    from fiasco_sim.config import as_overrides
     from fiasco_sim.experiment.task import load_task
     from fiasco_sim.world import build_scene
 
     if args.seed is not None and args.seed < 0:
         raise FiascoError(f"--seed must be >= 0, got {args.seed}")
-    task = load_task(args.task, args.overrides)
+    task = load_task(args.task, as_overrides(args.overrides))  # --set parsed once, here
     return task, build_scene(task.world, seed=args.seed)
 
 

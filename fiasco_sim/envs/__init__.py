@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from fiasco_sim.envs.fiasco_env import AgentNavigator, FiascoEnv, override_strings
+from fiasco_sim.envs.fiasco_env import AgentNavigator, FiascoEnv, override_strings, task_overrides
 from fiasco_sim.envs.wrappers import DISCRETE_ACTIONS, DiscreteActions
 
 #: Registered id -> task file (``tasks/<name>.toml``).
@@ -26,4 +26,5 @@ for _id, _task in ENV_TASKS.items():
         gym.register(id=_id, entry_point="fiasco_sim.envs.fiasco_env:FiascoEnv", kwargs={"task": _task},
                      disable_env_checker=False)
 
-__all__ = ["AgentNavigator", "DISCRETE_ACTIONS", "DiscreteActions", "ENV_TASKS", "FiascoEnv", "override_strings"]
+__all__ = ["AgentNavigator", "DISCRETE_ACTIONS", "DiscreteActions", "ENV_TASKS", "FiascoEnv", "override_strings",
+           "task_overrides"]

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before MuJoCo is imported)
+from fiasco_sim.config import Override, as_overrides
 from fiasco_sim.errors import ConfigError, FiascoError
 
 try:
@@ -33,25 +34,23 @@ COORD_BOUND = 1.0e6
 OBS_KEYS = ("pose", "scan", "observed", "container_xy", "desire", "clock")
 
 
-def override_strings(overrides: Any = None, **dotted: Any) -> list[str]:
-    """Task overrides in every accepted form as ``--set`` strings ``section.key=value``.
+def task_overrides(overrides: Any = None, **dotted: Any) -> list[Override]:
+    """Task overrides in every accepted form as :class:`~fiasco_sim.config.Override` objects.
 
     ``overrides`` is a sequence of ``"section.key=value"`` strings (as ``fiasco-sim run --set``)
-    or a nested mapping ``{"protocol": {"n_intervals": 2}}`` (or a flat ``{"protocol.n_intervals": 2}``);
-    keyword arguments are ``section.key`` (``**{"protocol.n_intervals": 2}``) or
-    ``section__key`` (``protocol__n_intervals=2``)."""
-    out: list[str] = []
+    or :class:`~fiasco_sim.config.Override` objects, or a nested mapping
+    ``{"protocol": {"n_intervals": 2}}`` (or a flat ``{"protocol.n_intervals": 2}``); keyword
+    arguments are ``section.key`` (``**{"protocol.n_intervals": 2}``) or ``section__key``
+    (``protocol__n_intervals=2``). Values from mappings and keywords are kept as values."""
+    out: list[Override] = []
     if overrides is None:
         pass
     elif isinstance(overrides, str):
-        out.append(overrides)
+        out.append(Override.parse(overrides))
     elif isinstance(overrides, Mapping):
-        out += [f"{key}={_toml_value(value)}" for key, value in _flatten(overrides)]
+        out += [Override.of(key, value) for key, value in _flatten(overrides)]
     elif isinstance(overrides, Sequence):
-        for item in overrides:
-            if not isinstance(item, str):
-                raise ConfigError(f"task override {item!r}: expected a 'section.key=value' string")
-            out.append(item)
+        out += as_overrides(overrides)
     else:
         raise ConfigError(f"overrides must be 'section.key=value' strings or a mapping, got {type(overrides).__name__}")
     for key, value in dotted.items():
@@ -59,8 +58,14 @@ def override_strings(overrides: Any = None, **dotted: Any) -> list[str]:
         if "." not in name:
             raise ConfigError(f"unknown FiascoEnv argument {key!r}: task overrides are 'section.key' "
                               f"(**{{'protocol.n_intervals': 2}}) or section__key (protocol__n_intervals=2)")
-        out.append(f"{name}={_toml_value(value)}")
+        out.append(Override.of(name, value))
     return out
+
+
+def override_strings(overrides: Any = None, **dotted: Any) -> list[str]:
+    """The overrides of :func:`task_overrides` as ``--set`` strings ``section.key=value`` (what
+    a record keeps under ``config.overrides``)."""
+    return [o.text for o in task_overrides(overrides, **dotted)]
 
 
 def _flatten(data: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
@@ -72,20 +77,6 @@ def _flatten(data: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]
         else:
             items.append((name, value))
     return items
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    if isinstance(value, (float, np.floating)):
-        return repr(float(value))
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if value is None:
-        raise ConfigError("a task override cannot be None (leave the key out to keep its default)")
-    return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 class AgentNavigator:
@@ -143,7 +134,7 @@ class _LiveFrames:
 class FiascoEnv(gym.Env):
     """One episode of the interval protocol of a task, driven by the agent's base velocity.
 
-    ``task``: a task name in ``tasks/`` or a path; task overrides as in :func:`override_strings`
+    ``task``: a task name in ``tasks/`` or a path; task overrides as in :func:`task_overrides`
     (``overrides=`` or ``section.key`` / ``section__key`` keywords). ``camera_size=(w, h)`` adds
     the head camera's RGB image to the observation (``None``: no image). ``render_mode``:
     ``None`` or ``"rgb_array"`` (the episode video's frame). Details: ``docs/gym.md``.
@@ -153,7 +144,7 @@ class FiascoEnv(gym.Env):
 
     def __init__(self, task: str = "store_procedural", *, overrides: Any = None,
                  camera_size: tuple[int, int] | None = None, render_mode: str | None = None,
-                 **task_overrides: Any) -> None:
+                 **overrides_by_key: Any) -> None:
         from fiasco_sim.experiment.runner import build_world, resolve
         from fiasco_sim.sim import RobotSim
 
@@ -161,7 +152,7 @@ class FiascoEnv(gym.Env):
             raise ConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
         self.camera_size = _camera_size(camera_size)
-        self.run = resolve(task, override_strings(overrides, **task_overrides))
+        self.run = resolve(task, task_overrides(overrides, **overrides_by_key))
         if self.run.protocol.protocol != "interval":
             raise ConfigError(f"protocol.protocol: the Gymnasium environment runs the interval protocol, "
                               f"got {self.run.protocol.protocol!r}")

@@ -36,6 +36,7 @@ import numpy as np
 from fiasco_sim.errors import FiascoError
 
 if TYPE_CHECKING:
+    from fiasco_sim.config import Override
     from fiasco_sim.contracts import InstanceSource
     from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
     from fiasco_sim.experiment.environment import SimEnvironment
@@ -59,7 +60,7 @@ class ResolvedRun:
     protocol: ProtocolConfig
     learner: LearnerConfig
     navigation: NavigationConfig
-    overrides: tuple[str, ...]
+    overrides: tuple[Override, ...]  # as given (the record keeps their text)
 
     def labels(self) -> dict[str, Any]:
         return {"protocol": self.protocol.protocol, "learner": self.learner.learner,

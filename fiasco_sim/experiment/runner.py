@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
+from fiasco_sim.config import Override, as_overrides
 from fiasco_sim.errors import ConfigError, MissingResourceError
 from fiasco_sim.experiment.assembly import (
     EpisodeParts,
@@ -48,21 +49,10 @@ FLAG_KEYS = {
 }
 
 
-def flag_overrides(**flags: Any) -> list[str]:
-    """``--learner svm --nav astar`` as ``--set`` overrides (flags that are None are skipped)."""
-    out = []
-    for name, value in flags.items():
-        if value is not None:
-            out.append(f"{FLAG_KEYS[name]}={_toml_value(value)}")
-    return out
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(value)
-    return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
+def flag_overrides(**flags: Any) -> list[Override]:
+    """``--learner svm --nav astar`` as overrides of the keys they stand for (``FLAG_KEYS``;
+    flags that are None are skipped)."""
+    return [Override.of(FLAG_KEYS[name], value) for name, value in flags.items() if value is not None]
 
 
 def _section(task: Task, name: str, cls: type[S]) -> S:
@@ -73,27 +63,29 @@ def _section(task: Task, name: str, cls: type[S]) -> S:
     return value
 
 
-def resolve(task: str | Path | None = None, overrides: Sequence[str] = ()) -> ResolvedRun:
-    """Load and validate ``task`` (a name in ``tasks/`` or a path) with ``--set`` overrides."""
+def resolve(task: str | Path | None = None, overrides: Sequence[str | Override] = ()) -> ResolvedRun:
+    """Load and validate ``task`` (a name in ``tasks/`` or a path) with overrides
+    (:class:`~fiasco_sim.config.Override`, or ``--set`` strings, parsed here)."""
     from fiasco_sim.experiment.task import load_task
     from fiasco_sim.navigation.config import NavigationConfig
 
     name = str(task) if task is not None else DEFAULT_TASK
-    loaded = load_task(name, list(overrides))
+    parsed = as_overrides(overrides)
+    loaded = load_task(name, parsed)
     protocol = _section(loaded, "protocol", ProtocolConfig)
     learner = _section(loaded, "learner", LearnerConfig)
     navigation = _section(loaded, "navigation", NavigationConfig)
     seed = protocol.seed
     _check_detector(protocol, loaded.section("detector"))
     task_name = loaded.name or Path(name).stem
-    return ResolvedRun(loaded, task_name, seed, protocol, learner, navigation, tuple(overrides))
+    return ResolvedRun(loaded, task_name, seed, protocol, learner, navigation, parsed)
 
 
 def config_dict(run: ResolvedRun) -> dict[str, Any]:
     """The full resolved config of a run (every section, defaults filled in)."""
     data = run.task.to_dict()  # name, description and every section (all sections are always set)
     data["seed"] = run.seed
-    data["overrides"] = list(run.overrides)
+    data["overrides"] = [o.text for o in run.overrides]
     return data
 
 
@@ -255,13 +247,16 @@ def _detector(run: ResolvedRun) -> Detector:
 
 def execute(spec: RunSpec, run_dir: Path | None) -> dict[str, Any]:
     """The sweep's run function: a :class:`~fiasco_sim.experiment.sweep.RunSpec` -> record."""
-    overrides = [*spec.overrides, *flag_overrides(learner=spec.learner, acs=spec.acs, nav=spec.nav,
-                                                  source=spec.source, seed=spec.seed)]
-    return run_episode(resolve(spec.task, overrides))
+    return run_episode(resolve(spec.task, _spec_overrides(spec)))
 
 
 def check_spec(spec: RunSpec) -> None:
     """Validate a sweep spec without running it (the sweep calls this before starting)."""
-    overrides = [*spec.overrides, *flag_overrides(learner=spec.learner, acs=spec.acs, nav=spec.nav,
-                                                  source=spec.source, seed=spec.seed)]
-    resolve(spec.task, overrides)
+    resolve(spec.task, _spec_overrides(spec))
+
+
+def _spec_overrides(spec: RunSpec) -> list[Override]:
+    """A sweep spec's overrides: its ``--set`` strings (kept as text in the sweep file, parsed
+    here) and its labels as overrides of their keys."""
+    return [*as_overrides(spec.overrides), *flag_overrides(learner=spec.learner, acs=spec.acs, nav=spec.nav,
+                                                           source=spec.source, seed=spec.seed)]

@@ -15,11 +15,19 @@ users and commands.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fiasco_sim.config import apply_overrides, from_mapping, load_toml, to_dict
+from fiasco_sim.config import (
+    Override,
+    apply_overrides,
+    as_overrides,
+    from_mapping,
+    load_toml,
+    to_dict,
+)
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.navigation.config import NavigationConfig
@@ -133,9 +141,10 @@ def check_sets_something(data: dict[str, Any], path: Path) -> None:
                           f"in tasks/ (e.g. store_procedural)")
 
 
-def load_task(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = (),
+def load_task(name_or_path: str | Path, overrides: Iterable[str | Override] = (),
               check_resources: bool = True) -> Task:
-    """Load and validate a task by name (``tasks/<name>.toml``) or path, with ``--set`` overrides.
+    """Load and validate a task by name (``tasks/<name>.toml``) or path, with overrides
+    (:class:`~fiasco_sim.config.Override`, or ``--set`` strings, parsed here).
 
     A file that sets nothing is an error (:func:`check_sets_something`).
 
@@ -147,6 +156,7 @@ def load_task(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] =
     path = task_path(name_or_path)
     data = load_toml(path)
     check_sets_something(data, path)
-    if overrides:
-        data = apply_overrides(data, list(overrides))
+    parsed = as_overrides(overrides)
+    if parsed:
+        data = apply_overrides(data, parsed)
     return task_from_mapping(data, name=path.stem, path=path, check_resources=check_resources)
