@@ -11,7 +11,7 @@ from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.assembly import (
     INSTANCE_SOURCES,
     PROTOCOLS,
-    protocol_runner,
+    protocol_entry,
     register_protocol,
     register_source,
     source_entry,
@@ -32,7 +32,11 @@ def test_the_shipped_entries() -> None:
     from fiasco_sim.experiment.interval import run_interval
     from fiasco_sim.experiment.request import run_request
 
-    assert protocol_runner("interval") is run_interval and protocol_runner("request") is run_request
+    interval, request = protocol_entry("interval"), protocol_entry("request")
+    assert interval.run is run_interval and request.run is run_request
+    protocol = ProtocolConfig(n_intervals=7, n_requests=11)
+    assert (interval.unit, interval.length(protocol)) == ("interval", 7)
+    assert (request.unit, request.length(protocol)) == ("request", 11)
     dataset, camera = source_entry("dataset"), source_entry("camera")
     assert (dataset.uses_pool, dataset.uses_detector) == (True, False)  # the pool is the source; the oracle
     assert (camera.uses_pool, camera.uses_detector) == (False, True)  # rendered crops; protocol.detector
@@ -40,11 +44,11 @@ def test_the_shipped_entries() -> None:
 
 def test_unknown_names_and_double_registration_are_one_line_errors() -> None:
     with pytest.raises(FiascoError, match=r"unknown protocol 'survey' \(known: interval, request\)"):
-        protocol_runner("survey")
+        protocol_entry("survey")
     with pytest.raises(FiascoError, match=r"unknown instance source 'lidar' \(known: camera, dataset\)"):
         source_entry("lidar")
     with pytest.raises(FiascoError, match="protocol 'interval' is registered twice"):
-        register_protocol("interval")(lambda ep: ep)
+        register_protocol("interval", unit="interval", length=len)(lambda ep: ep)
     with pytest.raises(FiascoError, match="instance source 'camera' is registered twice"):
         register_source("camera")(lambda inputs: inputs)
     assert set(PROTOCOLS) == {"interval", "request"} and set(INSTANCE_SOURCES) == {"dataset", "camera"}

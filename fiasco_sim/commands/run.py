@@ -42,6 +42,7 @@ def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from fiasco_sim.config import as_overrides
+    from fiasco_sim.experiment.assembly import protocol_entry
     from fiasco_sim.experiment.record import write_record
     from fiasco_sim.experiment.runner import flag_overrides, resolve, run_episode
     from fiasco_sim.storage import check_output_dir, check_output_file
@@ -61,19 +62,23 @@ def _run(args: argparse.Namespace) -> int:
     labels = run.labels()
     run_id = f"{run.task_name}-{labels['source']}-{labels['learner']}-{labels['acs']}-{labels['nav']}-s{run.seed}"
     out = check_output_dir(args.out if args.out is not None else Path("runs") / run_id, "--out")
-    total = run.protocol.n_intervals if run.protocol.protocol == "interval" else run.protocol.n_requests
-    unit = "interval" if run.protocol.protocol == "interval" else "request"
-    bar = tqdm(total=total, desc=run_id, unit=unit, disable=args.quiet)
+    entry = protocol_entry(run.protocol.protocol)
+    bars: list[Any] = []  # the episode's bar, started once the setup (with its own bars) is done
+
+    def start() -> None:
+        bars.append(tqdm(total=entry.length(run.protocol), desc=run_id, unit=entry.unit, disable=args.quiet))
 
     def progress(done: int, _total: int, log: Any) -> None:
+        bar = bars[0]
         bar.update(done - bar.n)
         if log.curve_accuracy:
             bar.set_postfix(acc=f"{log.curve_accuracy[-1]:.3f}")
 
     try:
-        record = run_episode(run, video=args.video, progress=not args.quiet, on_progress=progress)
+        record = run_episode(run, video=args.video, progress=not args.quiet, on_progress=progress, on_start=start)
     finally:
-        bar.close()
+        for bar in bars:
+            bar.close()
     path = write_record(out, record)
     print(f"{run_id}: average incremental accuracy {record['average_incremental_accuracy']:.3f}, "
           f"final {record['final_accuracy']:.3f} ({record['sim_time_s']:.0f} s simulated in "

@@ -5,9 +5,10 @@ seed) and :class:`EpisodeParts` (a built episode) are the types
 :mod:`~fiasco_sim.experiment.runner` passes between its steps. The registries name the
 pieces a task chooses by string, as navigation's ``MODES`` and the world's ``ARENAS`` do:
 
-- :data:`PROTOCOLS` (``protocol.protocol``): name -> a function that runs an
-  :class:`~fiasco_sim.experiment.episode.Episode` and returns its
-  :class:`~fiasco_sim.experiment.record.EpisodeLog`. ``@register_protocol("interval")`` on
+- :data:`PROTOCOLS` (``protocol.protocol``): name -> a :class:`ProtocolEntry`, a function
+  that runs an :class:`~fiasco_sim.experiment.episode.Episode` and returns its
+  :class:`~fiasco_sim.experiment.record.EpisodeLog`, plus its progress unit and length.
+  ``@register_protocol("interval", unit="interval", length=...)`` on
   :func:`~fiasco_sim.experiment.interval.run_interval`, ``"request"`` on
   :func:`~fiasco_sim.experiment.request.run_request`.
 - :data:`INSTANCE_SOURCES` (``protocol.source``): name -> a :class:`SourceEntry`, a factory
@@ -90,24 +91,38 @@ class EpisodeParts:
 #: Runs an episode under a protocol; returns the filled log.
 ProtocolRunner = Callable[["Episode"], "EpisodeLog"]
 
-#: Protocol name (``protocol.protocol``) -> its runner; filled by :func:`register_protocol`.
-PROTOCOLS: dict[str, ProtocolRunner] = {}
+
+@dataclass(frozen=True)
+class ProtocolEntry:
+    """A registered protocol: its runner, and how a progress bar counts it (``length(protocol)``
+    steps of ``unit``, e.g. ``n_intervals`` intervals; the runner reports each through
+    :meth:`~fiasco_sim.experiment.episode.Episode.progress`)."""
+
+    run: ProtocolRunner
+    unit: str
+    length: Callable[[ProtocolConfig], int]
 
 
-def register_protocol(name: str) -> Callable[[ProtocolRunner], ProtocolRunner]:
-    """Function decorator: make ``run(ep) -> EpisodeLog`` the protocol ``name``."""
+#: Protocol name (``protocol.protocol``) -> its entry; filled by :func:`register_protocol`.
+PROTOCOLS: dict[str, ProtocolEntry] = {}
+
+
+def register_protocol(name: str, *, unit: str,
+                      length: Callable[[ProtocolConfig], int]) -> Callable[[ProtocolRunner], ProtocolRunner]:
+    """Function decorator: make ``run(ep) -> EpisodeLog`` the protocol ``name``, whose progress
+    is ``length(protocol_config)`` steps of ``unit``."""
 
     def add(run: ProtocolRunner) -> ProtocolRunner:
-        if name in PROTOCOLS and PROTOCOLS[name] is not run:
+        if name in PROTOCOLS and PROTOCOLS[name].run is not run:
             raise FiascoError(f"protocol {name!r} is registered twice")
-        PROTOCOLS[name] = run
+        PROTOCOLS[name] = ProtocolEntry(run, unit, length)
         return run
 
     return add
 
 
-def protocol_runner(name: str) -> ProtocolRunner:
-    """The registered runner of protocol ``name`` (a one-line error naming the known ones)."""
+def protocol_entry(name: str) -> ProtocolEntry:
+    """The registered entry of protocol ``name`` (a one-line error naming the known ones)."""
     try:
         return PROTOCOLS[name]
     except KeyError:

@@ -15,8 +15,6 @@ from typing import Any, ClassVar, Literal
 from fiasco_sim.constraints import Interval, Options, Pair, check_constraints, check_values
 from fiasco_sim.errors import ConfigError
 
-PROTOCOLS = ("interval", "request")
-SOURCES = ("dataset", "camera")
 LEARNERS = ("fiasco", "svm", "slda", "cec", "fact")
 #: the learners of fiasco_sim.learning.prototypes (a torch head trained in the first session)
 DEEP_LEARNERS = ("cec", "fact")

@@ -218,7 +218,7 @@ class IntervalRun:
         return log
 
 
-@register_protocol("interval")
+@register_protocol("interval", unit="interval", length=lambda protocol: protocol.n_intervals)
 def run_interval(ep: Episode) -> EpisodeLog:
     """Run the interval protocol on ``ep`` with its navigator; returns the filled log."""
     run = IntervalRun(ep)

@@ -42,7 +42,7 @@ SEARCH_TILTS = (0.3, 0.6)  # items on tables 1.5-4 m away sit 0.2-0.6 rad below 
 MAX_SEARCHES = 3
 
 
-@register_protocol("request")
+@register_protocol("request", unit="request", length=lambda protocol: protocol.n_requests)
 def run_request(ep: Episode) -> EpisodeLog:
     """Run the request protocol on ``ep``; returns the filled log."""
     proto = ep.protocol

@@ -20,7 +20,7 @@ from fiasco_sim.experiment.assembly import (
     EpisodeWorld,
     ResolvedRun,
     SourceInputs,
-    protocol_runner,
+    protocol_entry,
     source_entry,
 )
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
@@ -170,8 +170,14 @@ def finish_log(run: ResolvedRun, world: EpisodeWorld, parts: EpisodeParts, log: 
 
 
 def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: bool = False,
-                on_progress: Callable[[int, int, EpisodeLog], None] | None = None) -> dict[str, Any]:
-    """Build and run the episode of ``run``; returns its record (not yet written)."""
+                on_progress: Callable[[int, int, EpisodeLog], None] | None = None,
+                on_start: Callable[[], None] | None = None) -> dict[str, Any]:
+    """Build and run the episode of ``run``; returns its record (not yet written).
+
+    ``progress``: show the setup's own bars (feature bank, test views). ``on_start`` is called
+    once the episode is built (scene, simulation, instance source with its feature bank or test
+    set, learner), right before the protocol runs, so that an episode progress bar started there
+    times the episode alone; ``on_progress(done, total, log)`` then follows each interval or request."""
     from fiasco_sim.sim import RobotSim
 
     start = time.perf_counter()
@@ -193,7 +199,9 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
                               detector=detector)
         recorder = made[0] if made else None
         setup_s = time.perf_counter() - start
-        log = protocol_runner(run.protocol.protocol)(parts.ep)
+        if on_start is not None:
+            on_start()
+        log = protocol_entry(run.protocol.protocol).run(parts.ep)
         finish_log(run, world, parts, log)
         if recorder is not None:
             recorder.close()
