@@ -79,7 +79,7 @@ def label_key(label: object) -> object:
 try:  # scikit-learn's NotFittedError, so its tools recognise an unfitted learner
     from sklearn.exceptions import NotFittedError as _SkNotFitted
 except ImportError:  # pragma: no cover
-    _SkNotFitted = AttributeError  # type: ignore[assignment,misc]
+    _SkNotFitted = AttributeError
 
 
 class NotFittedFiascoError(FiascoError, _SkNotFitted):

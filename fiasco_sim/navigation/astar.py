@@ -25,12 +25,16 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy import ndimage
 
 from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
+
+if TYPE_CHECKING:
+    from fiasco_sim.navigation.occupancy import OccupancyGrid
 
 SQRT2 = math.sqrt(2.0)
 _INT32_MAX = 2**31 - 1
@@ -80,7 +84,7 @@ def _certified(k: int, r: int, cost: float) -> bool:
     return bool(np.all(k * gap > delta * n * (1.0 + 1e-6) + 1e-9))
 
 
-def _graph(free: np.ndarray, k: int, r: int):
+def _graph(free: np.ndarray, k: int, r: int) -> Any:  # a tcod.path.CustomGraph (tcod is untyped here)
     """tcod graph: orthogonal steps cost K into free cells, diagonals R where no corner is cut."""
     import tcod.path
 
@@ -100,7 +104,8 @@ def _graph(free: np.ndarray, k: int, r: int):
     return graph
 
 
-def _search(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int], k: int, r: int):
+def _search(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int], k: int,
+            r: int) -> tuple[np.ndarray, int, int, int] | None:
     """One tcod A*: (cells, orthogonal steps, diagonal steps, reached cells), or None."""
     import tcod.path
 
@@ -160,6 +165,7 @@ def astar(blocked: np.ndarray, start: Sequence[int], goal: Sequence[int]) -> Gri
             raise FiascoError(f"A* path of cost {cost:.1f} cells is too long for exact 32-bit search")
         scale = finer
         found = _search(free, s, g, *scale)
+        assert found is not None  # the goal is reachable: the first search reached it
         cost = found[1] + found[2] * SQRT2
         if not _certified(*scale, cost):
             raise FiascoError(f"A* path of cost {cost:.1f} cells is too long for exact 32-bit search")
@@ -199,7 +205,7 @@ def shortcut_path(points: np.ndarray, segment_free: Callable[[np.ndarray, np.nda
     return np.asarray(out)
 
 
-def plan_astar(grid, start: Vector, goal: Vector, shortcut: bool = True) -> np.ndarray | None:
+def plan_astar(grid: OccupancyGrid, start: Vector, goal: Vector, shortcut: bool = True) -> np.ndarray | None:
     """World-coordinate A* path on an :class:`~fiasco_sim.navigation.occupancy.OccupancyGrid`.
 
     The path runs start → cell centres → goal; with ``shortcut`` the waypoints are thinned by

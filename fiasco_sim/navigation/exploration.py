@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
@@ -120,7 +120,7 @@ class Explorer:
     @classmethod
     def over_area(
         cls, area_free: Callable[[np.ndarray], np.ndarray], bounds: Sequence[float], cell: float, radius: float,
-        rng: np.random.Generator, distance_cost: float, **kw,
+        rng: np.random.Generator, distance_cost: float, **kw: Any,
     ) -> Explorer:
         """An explorer over ``bounds`` = (xmin, ymin, xmax, ymax); ``area_free`` maps world points
         (n, 2) to whether a robot centre may stand there (e.g. the prior map's planning grid)."""

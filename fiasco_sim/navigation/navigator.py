@@ -111,6 +111,10 @@ class Observation:
         return Observation(float(self.time), pose[:3], d, a, pos, classes, ids)
 
 
+#: A navigation target: (item id, or None for a place such as an exploration goal; (x, y)).
+Target = tuple[int | None, np.ndarray]
+
+
 @dataclass
 class NavCommand:
     """A base velocity command (robot frame) plus diagnostics for videos and records."""
@@ -266,10 +270,10 @@ class Navigator:
         assert obs.item_ids is not None  # Observation.checked() fills them in
         return int(obs.item_ids[k]), obs.item_positions[k].copy()
 
-    def _target_or_choice(self, obs: Observation, target):
+    def _target_or_choice(self, obs: Observation, target: Target | None) -> Target | None:
         return target if target is not None else self.choose_target(obs)
 
-    def _arrived(self, obs: Observation, target) -> bool:
+    def _arrived(self, obs: Observation, target: Target | None) -> bool:
         return target is not None and float(np.hypot(*(target[1] - obs.pose[:2]))) <= self.config.d_close
 
     def _remember(self, obs: Observation) -> None:

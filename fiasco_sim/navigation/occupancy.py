@@ -151,7 +151,8 @@ class OccupancyGrid:
     # ----------------------------------------------------------------- geometry
     @property
     def shape(self) -> tuple[int, int]:
-        return self.state.shape  # type: ignore[return-value]
+        nx, ny = self.state.shape
+        return nx, ny
 
     def cell_centers(self) -> tuple[np.ndarray, np.ndarray]:
         """World x and y of every cell centre, each of shape ``self.shape``."""

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -38,7 +39,7 @@ PLANNERS = ("rrtconnect", "rrtstar", "prmstar")
 _seeded = False
 
 
-def _ompl():
+def _ompl() -> tuple[Any, Any, Any]:  # OMPL's base, geometric and util modules (untyped)
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -108,7 +109,7 @@ class OMPLPlanner:
         ox, oy = float(grid.origin[0]), float(grid.origin[1])
         inv = 1.0 / grid.cell_size
 
-        def valid(state) -> bool:
+        def valid(state: Any) -> bool:
             ix = int((state[0] - ox) * inv)
             iy = int((state[1] - oy) * inv)
             return 0 <= ix < nx and 0 <= iy < ny and free[ix * ny + iy]
@@ -121,7 +122,7 @@ class OMPLPlanner:
         self._ob, self._og = ob, og
         self.space, self.si = space, si
 
-    def _make_planner(self):
+    def _make_planner(self) -> Any:  # an OMPL planner (untyped)
         og = self._og
         if self.planner_name == "rrtconnect":
             planner = og.RRTConnect(self.si)

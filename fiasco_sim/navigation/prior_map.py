@@ -17,6 +17,7 @@ import numpy as np
 
 from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.navigation.occupancy import OccupancyGrid
 
 
 def _box_tuple(box: Any, robot_height: float) -> tuple[float, float, float, float, float] | None:
@@ -63,11 +64,9 @@ class PriorMap:
     def __len__(self) -> int:
         return self.boxes.shape[0]
 
-    def grid(self, cell_size: float, robot_radius: float):
+    def grid(self, cell_size: float, robot_radius: float) -> OccupancyGrid:
         """The mapped area as a known :class:`OccupancyGrid` (cached per cell size and radius);
         callers get a copy they may integrate scans into."""
-        from fiasco_sim.navigation.occupancy import OccupancyGrid
-
         if self.bounds is None:
             raise FiascoError("this prior map has no bounds, so it cannot be turned into a grid")
         key = (float(cell_size), float(robot_radius))

@@ -312,7 +312,7 @@ class Backbone:
     def _batches(self, images: ImageSource | Sequence[np.ndarray], batch_size: int
                  ) -> Iterator[tuple[int, list[Any]]]:
         load: Callable[[int], Any] = (
-            images.load if hasattr(images, "load") else images.__getitem__  # type: ignore[union-attr]
+            images.load if hasattr(images, "load") else images.__getitem__
         )
         n = len(images)
         for start in range(0, n, batch_size):

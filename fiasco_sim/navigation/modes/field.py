@@ -7,6 +7,7 @@ from fiasco_sim.navigation.navigator import (
     NavCommand,
     Navigator,
     Observation,
+    Target,
 )
 from fiasco_sim.navigation.registry import register_mode
 
@@ -21,7 +22,7 @@ class FieldNavigator(Navigator):
     (``explore``) — the robot never idles waiting for the escape timer.
     """
 
-    def _field_command(self, obs: Observation, target) -> NavCommand:
+    def _field_command(self, obs: Observation, target: Target | None) -> NavCommand:
         cfg = self.config
         self._remember(obs)
         f_items, f_obs = self._field_forces(obs)
@@ -50,6 +51,6 @@ class FieldNavigator(Navigator):
                           None if chosen is None else chosen[1], self._arrived(obs, chosen), f_items, f_obs,
                           path, self.escape.state.phase)
 
-    def _step(self, obs: Observation, target) -> NavCommand:
+    def _step(self, obs: Observation, target: Target | None) -> NavCommand:
         return self._field_command(obs, target)
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from fiasco_sim.navigation.modes.field import FieldNavigator
-from fiasco_sim.navigation.navigator import NavCommand, Observation
+from fiasco_sim.navigation.navigator import NavCommand, Observation, Target
 from fiasco_sim.navigation.registry import register_mode
 
 
@@ -28,7 +28,7 @@ class HybridNavigator(FieldNavigator):
         self._target = None
         self._cooldown_until = -math.inf
 
-    def _target_blocked(self, obs: Observation, target) -> bool:
+    def _target_blocked(self, obs: Observation, target: Target | None) -> bool:
         """True if the range beam towards the target hits something well short of it."""
         if target is None or obs.scan_distances.size == 0:
             return False
@@ -51,7 +51,7 @@ class HybridNavigator(FieldNavigator):
         self.escape.reset(self.escape.start, obs.time)
         self.escape.state.anchor = obs.pose[:2].copy()
 
-    def _step(self, obs: Observation, target) -> NavCommand:
+    def _step(self, obs: Observation, target: Target | None) -> NavCommand:
         cfg = self.config
         if self._following:
             self._remember(obs)
@@ -66,7 +66,7 @@ class HybridNavigator(FieldNavigator):
             obs.time - st.anchor_time >= cfg.escape_time
         trigger = chosen is not None and not self._arrived(obs, chosen) and obs.time >= self._cooldown_until and (
             in_minimum or self._target_blocked(obs, chosen))
-        if trigger:
+        if trigger and chosen is not None:  # (a trigger needs a chosen target)
             self._remember(obs)
             grid = self._grid_from(list(self._memory), obs.pose[:2])
             self.grid = grid

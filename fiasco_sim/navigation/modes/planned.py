@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fiasco_sim.navigation.navigator import NavCommand, Navigator, Observation
+from fiasco_sim.navigation.navigator import NavCommand, Navigator, Observation, Target
 from fiasco_sim.navigation.path_following import ScanTurn
 from fiasco_sim.navigation.registry import register_mode
 
@@ -27,7 +27,7 @@ class PlannedNavigator(Navigator):
         self._follower = None
         self._target = None
 
-    def _step(self, obs: Observation, target) -> NavCommand:
+    def _step(self, obs: Observation, target: Target | None) -> NavCommand:
         cfg = self.config
         if self._following:
             state = "follow" if self._target is not None and self._target[0] is not None else "explore"
@@ -40,7 +40,7 @@ class PlannedNavigator(Navigator):
         if not self._turn.scans:
             # a new leg: already there?
             here = self._target_or_choice(obs, target)
-            if self._arrived(obs, here):
+            if here is not None and self._arrived(obs, here):
                 self._last_reached = here[0]
                 return NavCommand(0.0, 0.0, 0.0, "arrived", here[0], here[1], True, escape_phase="idle")
         # scanning: turn once in place, recording every scan with its odometry pose
@@ -62,6 +62,7 @@ class PlannedNavigator(Navigator):
                 path = self._plan(grid, obs.pose[:2], chosen[1], cfg.mode)
         if path is None:
             return NavCommand(0.0, 0.0, cfg.scan_turn_speed, "no_path", escape_phase="idle")
+        assert chosen is not None  # a path is planned only to a target or an exploration goal
         self._start_following(path, chosen, obs.time)
         self._following = True
         return self._step(obs, target)
