@@ -29,7 +29,8 @@ sys.path.insert(0, str(ROOT))
 def _single(env_id: str, overrides: list[str], steps: int, repeats: int, camera, policy: str) -> dict[str, float]:
     import gymnasium as gym
 
-    env = gym.make(env_id, overrides=overrides, camera_size=camera)
+    env = gym.make(env_id, overrides=overrides, camera_size=camera,
+                   action_scale="physical" if policy == "field" else "normalized")
     field = None
     if policy == "field":
         sys.path.insert(0, str(ROOT / "scripts"))

@@ -34,10 +34,13 @@ COMPARED_EXTRA = ("container_collections", "containers_visited", "classes_collec
 
 
 class FieldPolicy:
-    """``policy(obs, info) -> action``; call :meth:`reset` after every ``env.reset``."""
+    """``policy(obs, info) -> action``; call :meth:`reset` after every ``env.reset``. The actions
+    are the navigator's commands in m/s and rad/s: the env needs ``action_scale="physical"``."""
 
     def __init__(self, env: Any) -> None:
         self.env = env.unwrapped
+        if self.env.action_scale != "physical":
+            raise ValueError("FieldPolicy drives an env made with action_scale='physical'")
         self.nav: Any = None
 
     def reset(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
@@ -102,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--compare", action="store_true", help="also run fiasco-sim run and compare")
     args = p.parse_args(argv)
-    env = gym.make(args.env_id, overrides=args.overrides)
+    env = gym.make(args.env_id, overrides=args.overrides, action_scale="physical")
     try:
         start = time.perf_counter()
         total, steps, log = run_policy_episode(env, args.seed)

@@ -73,7 +73,9 @@ def test_check_env_passes() -> None:
 def test_spaces_and_first_observation(store_env) -> None:
     u = store_env.unwrapped
     assert isinstance(store_env.action_space, gym.spaces.Box)
-    np.testing.assert_allclose(store_env.action_space.high, [1.0, 1.0, 1.5])  # [sim] speed limits
+    np.testing.assert_allclose(store_env.action_space.high, [1.0, 1.0, 1.0])  # normalized
+    np.testing.assert_allclose(store_env.action_space.low, [-1.0, -1.0, -1.0])
+    np.testing.assert_allclose(u.action_units, [1.0, 1.0, 1.5])  # times the [sim] speed limits
     obs, info = store_env.reset(seed=0)
     assert obs in store_env.observation_space
     assert set(obs) == {"pose", "scan", "observed", "container_xy", "desire", "clock"}
@@ -151,6 +153,25 @@ def test_episode_is_the_interval_protocol(store_env) -> None:
         store_env.step(np.zeros(3))
 
 
+def test_normalized_actions_are_the_physical_ones_over_the_speed_limits(store_env) -> None:
+    """The default [-1, 1] box is scaled in the env: 0.5 of the turn limit (1.5 rad/s) moves the
+    robot as 0.75 rad/s does in the physical box (the navigator's units, action_scale="physical")."""
+    physical = FiascoEnv("store_procedural", action_scale="physical", **STORE)
+    try:
+        np.testing.assert_allclose(physical.action_space.high, [1.0, 1.0, 1.5])
+        a, _ = store_env.reset(seed=0)
+        b, _ = physical.reset(seed=0)
+        for _ in range(5):
+            a, *_ = store_env.step(np.array([0.4, -0.2, 0.5]))
+            b, *_ = physical.step(np.array([0.4, -0.2, 0.75]))
+        np.testing.assert_array_equal(a["pose"], b["pose"])
+        a, *_ = store_env.step(np.array([0.0, 0.0, 7.0]))  # clipped to 1, i.e. 1.5 rad/s
+        b, *_ = physical.step(np.array([0.0, 0.0, 1.5]))
+        np.testing.assert_array_equal(a["pose"], b["pose"])
+    finally:
+        physical.close()
+
+
 def test_discrete_wrapper_moves_and_turns(store_env) -> None:
     env = DiscreteActions(store_env, speed=0.5)
     assert env.action_space == gym.spaces.Discrete(7) and env.names[1] == "forward"
@@ -186,6 +207,7 @@ def test_override_forms() -> None:
     ({"protocol.protocol": "request"}, "interval protocol"),
     ({"camera_size": (4, 4)}, "camera_size"),
     ({"render_mode": "ansi"}, "render_mode"),
+    ({"action_scale": "metric"}, "action_scale"),
 ])
 def test_bad_arguments_are_one_line_errors(kwargs, pattern) -> None:
     with pytest.raises(ConfigError, match=pattern) as err:
@@ -210,7 +232,7 @@ def test_field_policy_reproduces_fiasco_sim_run() -> None:
     """The study's navigator driving the env through its public API gives fiasco-sim run's
     collections, curve and examples for the same seed, on a fresh env and after a reset."""
     over = {**STORE, "protocol.interval_s": 40.0}
-    env = gym.make("fiasco/StoreProcedural-v0", **over)
+    env = gym.make("fiasco/StoreProcedural-v0", action_scale="physical", **over)  # the navigator's m/s, rad/s
     try:
         _compare_with_run(env, 3, "store_procedural", over)
         _compare_with_run(env, 4, "store_procedural", over)  # the same env, reset to another seed

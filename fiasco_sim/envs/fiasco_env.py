@@ -131,25 +131,36 @@ class _LiveFrames:
         """Nothing to discard (no file is written)."""
 
 
-class FiascoEnv(gym.Env):
+#: ``action_scale`` choices: ``normalized`` (Box [-1, 1]^3, scaled by the speed limits in the
+#: env) or ``physical`` (Box in m/s and rad/s: the navigator's commands as they are).
+ACTION_SCALES = ("normalized", "physical")
+
+
+class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
     """One episode of the interval protocol of a task, driven by the agent's base velocity.
 
     ``task``: a task name in ``tasks/`` or a path; task overrides as in :func:`task_overrides`
     (``overrides=`` or ``section.key`` / ``section__key`` keywords). ``camera_size=(w, h)`` adds
     the head camera's RGB image to the observation (``None``: no image). ``render_mode``:
-    ``None`` or ``"rgb_array"`` (the episode video's frame). Details: ``docs/gym.md``.
+    ``None`` or ``"rgb_array"`` (the episode video's frame). ``action_scale``: ``normalized``
+    (the default: actions in [-1, 1], times ``[sim] max_linear_speed, max_linear_speed,
+    max_angular_speed`` in the env) or ``physical`` (actions in m/s and rad/s, e.g. a
+    navigator's commands, passed on unchanged). Details: ``docs/gym.md``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, task: str = "store_procedural", *, overrides: Any = None,
                  camera_size: tuple[int, int] | None = None, render_mode: str | None = None,
-                 **overrides_by_key: Any) -> None:
+                 action_scale: str = "normalized", **overrides_by_key: Any) -> None:
         from fiasco_sim.experiment.runner import build_world, resolve
         from fiasco_sim.sim import RobotSim
 
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if action_scale not in ACTION_SCALES:
+            raise ConfigError(f"action_scale must be 'normalized' or 'physical', got {action_scale!r}")
+        self.action_scale = action_scale
         self.render_mode = render_mode
         self.camera_size = _camera_size(camera_size)
         self.run = resolve(task, task_overrides(overrides, **overrides_by_key))
@@ -176,8 +187,10 @@ class FiascoEnv(gym.Env):
     def _spaces(self) -> tuple[spaces.Box, spaces.Dict]:
         sim_cfg, proto = self.run.task.sim, self.run.protocol
         v, w = float(sim_cfg.max_linear_speed), float(sim_cfg.max_angular_speed)
-        action = spaces.Box(np.array([-v, -v, -w], dtype=np.float32), np.array([v, v, w], dtype=np.float32),
-                            dtype=np.float32)
+        #: what one unit of the action is in m/s, m/s, rad/s (the speed limits when normalized)
+        self.action_units = np.array([v, v, w] if self.action_scale == "normalized" else [1.0, 1.0, 1.0])
+        bound = np.ones(3) if self.action_scale == "normalized" else np.array([v, v, w])
+        action = spaces.Box(-bound.astype(np.float32), bound.astype(np.float32), dtype=np.float32)
         from fiasco_sim.navigation.potential_field import force_table
 
         table = force_table(self.run.navigation.force_table)
@@ -256,8 +269,9 @@ class FiascoEnv(gym.Env):
         return self._observation(), info
 
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
-        """Hold ``action`` = (vx, vy, wz) (robot frame, m/s and rad/s; clipped to the action
-        space, then by the robot to its speed limits) for one control step."""
+        """Hold ``action`` = (vx, vy, wz) (robot frame; clipped to the action space, then times
+        :attr:`action_units` (the speed limits when normalized) in m/s and rad/s, then clipped by
+        the robot to its speed limits) for one control step."""
         run = self.interval_run
         if run is None:
             raise FiascoError("call reset() before step()")
@@ -269,6 +283,8 @@ class FiascoEnv(gym.Env):
         box = self.action_space
         assert isinstance(box, spaces.Box)
         a = np.clip(a, box.low.astype(np.float64), box.high.astype(np.float64))
+        if self.action_scale == "normalized":
+            a = a * self.action_units
         assert self._agent_nav is not None
         weights = dict(self._agent_nav.forces)  # the ordering the collections happen under
         outcome = run.advance((float(a[0]), float(a[1]), float(a[2])))
