@@ -215,3 +215,17 @@ def test_item_poses_and_metadata(sim: RobotSim) -> None:
     assert sim.item(2).container == "table"
     with pytest.raises(FiascoError, match="no item with id 99"):
         sim.item(99)
+
+
+def test_robot_sim_takes_a_typed_scene(scene) -> None:
+    """RobotSim reads a SimScene (no attribute probing): the calibration scene and a world scene
+    are ones, and their metadata reaches the sim's components."""
+    from fiasco_sim.sim.robot_sim import SimScene
+    from fiasco_sim.world import WorldConfig, build_scene
+
+    world = build_scene(WorldConfig(layout="lab", n_classes=4))
+    assert isinstance(scene, SimScene) and isinstance(world, SimScene)
+    assert not isinstance("not a scene", SimScene)
+    with RobotSim(world) as sim:
+        assert len(sim.items) == len(world.items) > 0
+        np.testing.assert_allclose(sim.top_view.bounds, world.bounds)

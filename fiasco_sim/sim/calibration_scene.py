@@ -40,6 +40,7 @@ class CalibrationScene:
     bounds: tuple[float, float, float, float] = (-ROOM_HALF - WALL_THICKNESS, -ROOM_HALF - WALL_THICKNESS,
                                                  ROOM_HALF + WALL_THICKNESS, ROOM_HALF + WALL_THICKNESS)
     start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    buildings: tuple[Any, ...] = ()  # one room, no doorways to cull behind
 
     def to_xml(self) -> str:
         """The scene's MJCF text."""

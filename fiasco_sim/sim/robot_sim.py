@@ -35,8 +35,9 @@ import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported
 import atexit
 import math
 import weakref
-from collections.abc import Iterable
-from typing import Any, Literal
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import mujoco
 import numpy as np
@@ -68,7 +69,7 @@ def _close_live_sims() -> None:
         sim.close()
 
 
-def _compile_fused(scene: Any) -> mujoco.MjModel:
+def _compile_fused(scene: SimScene) -> mujoco.MjModel:
     """Compile a scene's MJCF with static bodies fused into the world body.
 
     The world's items and furniture are bodies without joints; fused, MuJoCo's collision
@@ -83,37 +84,55 @@ def _compile_fused(scene: Any) -> mujoco.MjModel:
         raise FiascoError(f"scene does not compile: {exc}") from exc
 
 
-def _unpack_scene(scene: Any, fuse_static: bool) -> tuple[mujoco.MjModel, Any, list[Any], Any, Any, list[Any]]:
-    """``(model, keep_alive, item records, layout bounds, start pose, buildings)`` of a scene.
+@runtime_checkable
+class SimScene(Protocol):
+    """What :class:`RobotSim` reads of a scene (``world.Scene``, ``sim.CalibrationScene``): its
+    MJCF (``to_xml`` / ``assets``, compiled with static bodies fused, or ``compile()``) and its
+    metadata: ``items`` (item records for the segmentation index), ``bounds`` (xmin, ymin, xmax,
+    ymax of the layout, for the top view), ``start_pose`` and ``buildings`` (rooms with doorways,
+    used to skip geoms hidden behind walls when rendering)."""
 
-    ``scene`` is a compiled ``mujoco.MjModel`` or a world scene with ``compile()`` (returning
-    an ``MjModel`` or a ``dm_control.mjcf.Physics``; a scene with ``to_xml()`` and
-    ``assets()`` is compiled here, with static bodies fused when ``fuse_static``) and metadata
-    attributes ``items``, ``bounds``, ``start_pose`` and ``buildings`` (rooms with doorways,
-    used to skip geoms hidden behind walls when rendering).
-    """
+    @property
+    def items(self) -> Sequence[Any]: ...
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float] | None: ...
+
+    @property
+    def start_pose(self) -> tuple[float, float, float] | None: ...
+
+    @property
+    def buildings(self) -> Sequence[Any]: ...
+
+    def to_xml(self) -> str: ...
+
+    def assets(self) -> dict[str, bytes]: ...
+
+    def compile(self) -> mujoco.MjModel: ...
+
+
+@dataclass(frozen=True)
+class _SceneParts:
+    """A scene as :class:`RobotSim` uses it: the compiled model and the metadata it reads."""
+
+    model: mujoco.MjModel
+    items: list[Any]
+    bounds: tuple[float, float, float, float] | None
+    start_pose: tuple[float, float, float] | None
+    buildings: list[Any]
+
+
+def _unpack_scene(scene: mujoco.MjModel | SimScene, fuse_static: bool) -> _SceneParts:
+    """The model and metadata of ``scene``: a compiled ``mujoco.MjModel`` (no metadata) or a
+    :class:`SimScene` (compiled here, with static bodies fused when ``fuse_static``)."""
     if isinstance(scene, mujoco.MjModel):
-        return scene, None, [], None, None, []
-    compile_fn = getattr(scene, "compile", None)
-    if not callable(compile_fn):
+        return _SceneParts(scene, [], None, None, [])
+    if not isinstance(scene, SimScene):
         raise FiascoError(f"RobotSim needs a mujoco.MjModel or a scene with compile(), got {type(scene).__name__}")
-    if fuse_static and callable(getattr(scene, "to_xml", None)) and callable(getattr(scene, "assets", None)):
-        compiled = _compile_fused(scene)
-    else:
-        compiled = compile_fn()
-    keep = compiled
-    if isinstance(compiled, mujoco.MjModel):
-        model = compiled
-    elif hasattr(compiled, "model") and hasattr(compiled.model, "ptr"):
-        model = compiled.model.ptr
-    else:
-        raise FiascoError(f"scene.compile() returned {type(compiled).__name__}, not a MuJoCo model")
-    records = list(getattr(scene, "items", None) or [])
-    bounds = getattr(scene, "bounds", None)
-    if bounds is None:
-        bounds = getattr(scene, "layout_bounds", None)
-    start = getattr(scene, "start_pose", None)
-    return model, keep, records, bounds, start, list(getattr(scene, "buildings", None) or [])
+    model = _compile_fused(scene) if fuse_static else scene.compile()
+    if not isinstance(model, mujoco.MjModel):
+        raise FiascoError(f"scene.compile() returned {type(model).__name__}, not a MuJoCo model")
+    return _SceneParts(model, list(scene.items or []), scene.bounds, scene.start_pose, list(scene.buildings or []))
 
 
 def _as_pose(pose: Any) -> tuple[float, float, float] | None:
@@ -143,7 +162,7 @@ def _finite(name: str, *values: float) -> list[float]:
 class RobotSim:
     """The robot in a scene: ``reset``, drive, step, sense, render. Close it (or use ``with``)."""
 
-    def __init__(self, scene: Any, config: SimConfig | None = None, seed: int = 0,
+    def __init__(self, scene: mujoco.MjModel | SimScene, config: SimConfig | None = None, seed: int = 0,
                  items: Iterable[Any] | None = None) -> None:
         self._closed = True  # until the renderers exist: close() / __del__ have nothing to free
         self._pool: RendererPool | None = None
@@ -152,9 +171,9 @@ class RobotSim:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise FiascoError(f"seed must be a non-negative integer, got {seed!r}")
         self.seed = int(seed)
-        self.model, self._keep_alive, records, bounds, start, buildings = _unpack_scene(scene, self.config.fuse_static)
-        if items is not None:
-            records = list(items)
+        parts = _unpack_scene(scene, self.config.fuse_static)
+        self.model = parts.model
+        records = parts.items if items is None else list(items)
         model = self.model
         model.opt.timestep = self.config.timestep
         model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -163,8 +182,8 @@ class RobotSim:
         model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.data = mujoco.MjData(model)
         self._setup_references()
-        self._setup_components(records, bounds, buildings)
-        self._start = _as_pose(start)
+        self._setup_components(records, parts.bounds, parts.buildings)
+        self._start = _as_pose(parts.start_pose)
         self._pool = RendererPool(model, video_offsamples=self.config.video_offsamples,
                                   video_shadows=self.config.video_shadows,
                                   video_reflections=self.config.video_reflections)
