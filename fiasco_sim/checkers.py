@@ -357,7 +357,7 @@ def check_navigator(navigator: Navigator, *, max_linear_speed: float, max_angula
                                                  f"({max_linear_speed} m/s, {max_angular_speed} rad/s)")
             if not isinstance(cmd.state, str) or not cmd.state:
                 raise _fail(navigator, contract, f"step {k}: state must be a non-empty string, got {cmd.state!r}")
-            out.append((*v, cmd.state))
+            out.append((*v, str(cmd.state)))
             c, s = math.cos(pose[2]), math.sin(pose[2])
             pose = pose + dt * np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
         return out

@@ -30,6 +30,7 @@ import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from enum import StrEnum
 from types import MappingProxyType
 
 import numpy as np
@@ -49,6 +50,7 @@ from fiasco_sim.navigation.path_following import (
 )
 from fiasco_sim.navigation.potential_field import (
     EPS_DISTANCE,
+    EscapePhase,
     ForceLookup,
     LocalMinimumEscape,
     item_force,
@@ -115,6 +117,20 @@ class Observation:
 Target = tuple[int | None, np.ndarray]
 
 
+class CommandState(StrEnum):
+    """What a command does (``NavCommand.state``; the keys of ``time_in_state``). A ``str``, so
+    records and videos show its value (``CommandState.ESCAPE == "escape"``)."""
+
+    FIELD = "field"  # the potential field drives
+    EXPLORE = "explore"  # towards the explorer's least-visited place
+    ESCAPE = "escape"  # a local-minimum escape leg
+    SCAN = "scan"  # the planned modes' turn in place
+    FOLLOW = "follow"  # a planned path to an item
+    HYBRID_FOLLOW = "hybrid_follow"  # the hybrid mode's planned path
+    ARRIVED = "arrived"  # already within reach of the target
+    NO_PATH = "no_path"  # the planner found no path: keep turning
+
+
 @dataclass
 class NavCommand:
     """A base velocity command (robot frame) plus diagnostics for videos and records."""
@@ -122,14 +138,14 @@ class NavCommand:
     vx: float
     vy: float
     wz: float
-    state: str
+    state: CommandState
     target_id: int | None = None
     target_position: np.ndarray | None = None
     arrived: bool = False
     item_force: np.ndarray = field(default_factory=lambda: np.zeros(2))
     obstacle_force: np.ndarray = field(default_factory=lambda: np.zeros(2))
     path: np.ndarray | None = None
-    escape_phase: str = "idle"
+    escape_phase: EscapePhase = EscapePhase.IDLE
 
 
 class Navigator:
@@ -170,7 +186,7 @@ class Navigator:
         self.explorer: Explorer | None = None
         self.geodesic: GeodesicField | None = None
         self._started = False
-        self._last_step: tuple[float, str] | None = None
+        self._last_step: tuple[float, CommandState] | None = None
         self._memory: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=40)
         self.grid: OccupancyGrid | None = None
         self._last_reached: int | None = None
@@ -446,7 +462,7 @@ class Navigator:
         self._follow_deadline = now + 3.0 * length / cfg.max_linear_speed + 10.0
         self.stuck.reset()
 
-    def _follow(self, obs: Observation, state: str) -> tuple[NavCommand, bool]:
+    def _follow(self, obs: Observation, state: CommandState) -> tuple[NavCommand, bool]:
         """Follow the current path; returns the command and whether following has ended."""
         assert self._follower is not None and self._target is not None
         fc = self._follower.command(obs.pose)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -156,11 +157,19 @@ def obstacle_force(
     return -np.array([magnitude @ np.cos(world), magnitude @ np.sin(world)])
 
 
+class EscapePhase(StrEnum):
+    """What the local-minimum escape is doing (a ``str``: ``EscapePhase.IDLE == "idle"``)."""
+
+    IDLE = "idle"
+    RETURNING = "returning"  # back to the anchor (the start point)
+    HEADING_OUT = "heading_out"  # out in a new direction
+
+
 @dataclass
 class EscapeState:
-    """What the local-minimum escape is doing: ``idle``, ``returning`` or ``heading_out``."""
+    """What the local-minimum escape is doing (:class:`EscapePhase`) and where it started."""
 
-    phase: str = "idle"
+    phase: EscapePhase = EscapePhase.IDLE
     anchor: np.ndarray | None = None
     anchor_time: float = 0.0
     stuck_at: np.ndarray | None = None
@@ -284,7 +293,7 @@ class LocalMinimumEscape:
             self.reset(pos, time)
             st = self.state
         assert st.anchor is not None
-        if st.phase == "idle":
+        if st.phase == EscapePhase.IDLE:
             if self.retreat > 0 and np.hypot(*(pos - self._trail[-1])) >= 0.25:
                 self._trail.append(pos.copy())
                 if len(self._trail) > 4096:
@@ -298,11 +307,11 @@ class LocalMinimumEscape:
             self.home = self._trail_point(pos) if self.retreat > 0 else self.start.copy()
             offset = pos - self.home
             st.came_from = float(math.atan2(offset[1], offset[0])) if np.hypot(*offset) > self.radius else st.heading
-            st.phase, st.phase_start, st.count = "returning", float(time), st.count + 1
+            st.phase, st.phase_start, st.count = EscapePhase.RETURNING, float(time), st.count + 1
             if np.hypot(*offset) > self.radius:
                 # back along the trail: a short leg, so a short timeout (to the start: generous)
                 self._plan_leg(pos, self.home, time, 0.0 if self.retreat > 0 else self.return_timeout)
-        if st.phase == "returning":
+        if st.phase == EscapePhase.RETURNING:
             offset = self.home - pos
             dist = float(np.hypot(*offset))
             if self._follower is not None:
@@ -313,12 +322,12 @@ class LocalMinimumEscape:
             elif dist > self.radius and time - st.phase_start < self.return_timeout:
                 return offset / dist
             st.heading = self._new_heading(st.came_from)
-            st.phase, st.phase_start = "heading_out", float(time)
+            st.phase, st.phase_start = EscapePhase.HEADING_OUT, float(time)
             self._clear_path()
             if self.out_distance > 0:
                 goal = self.home + self.out_distance * np.array([math.cos(st.heading), math.sin(st.heading)])
                 self._plan_leg(pos, goal, time, self.out_time)
-        if st.phase == "heading_out":
+        if st.phase == EscapePhase.HEADING_OUT:
             if self._follower is not None:
                 direction = self._path_direction(pos) if time < self._deadline else None
                 if direction is not None:
@@ -326,7 +335,7 @@ class LocalMinimumEscape:
             elif time - st.phase_start < self.out_time:
                 assert st.heading is not None  # chosen when heading out began
                 return np.array([math.cos(st.heading), math.sin(st.heading)])
-            st.phase = "idle"
+            st.phase = EscapePhase.IDLE
             st.anchor, st.anchor_time = pos.copy(), float(time)
             self._trail.append(pos.copy())
             self._clear_path()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fiasco_sim.navigation.navigator import (
     FIELD_SATURATION,
+    CommandState,
     NavCommand,
     Navigator,
     Observation,
@@ -32,10 +33,10 @@ class FieldNavigator(Navigator):
         path = None
         assert self.explorer is not None
         if direction is not None:
-            state, force, path = "escape", FIELD_SATURATION * direction + f_obs, self.escape.path
+            state, force, path = CommandState.ESCAPE, FIELD_SATURATION * direction + f_obs, self.escape.path
             self.explorer.stop()
         elif chosen is not None or not cfg.explore:
-            state, force = "field", f_items + f_obs
+            state, force = CommandState.FIELD, f_items + f_obs
             self.explorer.stop()
         else:
             had_goal = self.explorer.goal is not None
@@ -43,9 +44,9 @@ class FieldNavigator(Navigator):
             if self.explorer.goal is not None and not had_goal:
                 self.counters["explore_goals"] += 1
             if heading is None:
-                state, force = "field", f_items + f_obs
+                state, force = CommandState.FIELD, f_items + f_obs
             else:
-                state, force, path = "explore", FIELD_SATURATION * heading + f_obs, self.explorer.path
+                state, force, path = CommandState.EXPLORE, FIELD_SATURATION * heading + f_obs, self.explorer.path
         vx, vy, wz = self._drive(force, obs.pose[2])
         return NavCommand(vx, vy, wz, state, None if chosen is None else chosen[0],
                           None if chosen is None else chosen[1], self._arrived(obs, chosen), f_items, f_obs,

@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from fiasco_sim.navigation.modes.field import FieldNavigator
-from fiasco_sim.navigation.navigator import NavCommand, Observation, Target
+from fiasco_sim.navigation.navigator import CommandState, NavCommand, Observation, Target
+from fiasco_sim.navigation.potential_field import EscapePhase
 from fiasco_sim.navigation.registry import register_mode
 
 
@@ -55,13 +56,13 @@ class HybridNavigator(FieldNavigator):
         cfg = self.config
         if self._following:
             self._remember(obs)
-            cmd, ended = self._follow(obs, "hybrid_follow")
+            cmd, ended = self._follow(obs, CommandState.HYBRID_FOLLOW)
             if ended:
                 self._end_following(obs)
             return cmd
         chosen = self._target_or_choice(obs, target)
         st = self.escape.state
-        in_minimum = st.phase == "idle" and st.anchor is not None and \
+        in_minimum = st.phase == EscapePhase.IDLE and st.anchor is not None and \
             float(np.hypot(*(obs.pose[:2] - st.anchor))) <= cfg.escape_radius and \
             obs.time - st.anchor_time >= cfg.escape_time
         trigger = chosen is not None and not self._arrived(obs, chosen) and obs.time >= self._cooldown_until and (
@@ -75,7 +76,7 @@ class HybridNavigator(FieldNavigator):
             if path is not None:
                 self._start_following(path, chosen, obs.time)
                 self._following = True
-                cmd, ended = self._follow(obs, "hybrid_follow")
+                cmd, ended = self._follow(obs, CommandState.HYBRID_FOLLOW)
                 if ended:
                     self._following = False
                 return cmd

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fiasco_sim.navigation.navigator import NavCommand, Navigator, Observation, Target
+from fiasco_sim.navigation.navigator import CommandState, NavCommand, Navigator, Observation, Target
 from fiasco_sim.navigation.path_following import ScanTurn
 from fiasco_sim.navigation.registry import register_mode
 
@@ -30,7 +30,8 @@ class PlannedNavigator(Navigator):
     def _step(self, obs: Observation, target: Target | None) -> NavCommand:
         cfg = self.config
         if self._following:
-            state = "follow" if self._target is not None and self._target[0] is not None else "explore"
+            state = (CommandState.FOLLOW if self._target is not None and self._target[0] is not None
+                     else CommandState.EXPLORE)
             cmd, ended = self._follow(obs, state)
             if ended:
                 self._reset_mode()
@@ -42,11 +43,11 @@ class PlannedNavigator(Navigator):
             here = self._target_or_choice(obs, target)
             if here is not None and self._arrived(obs, here):
                 self._last_reached = here[0]
-                return NavCommand(0.0, 0.0, 0.0, "arrived", here[0], here[1], True, escape_phase="idle")
+                return NavCommand(0.0, 0.0, 0.0, CommandState.ARRIVED, here[0], here[1], True)
         # scanning: turn once in place, recording every scan with its odometry pose
         self._turn.add(obs.pose, obs.scan_distances, obs.scan_angles)
         if not self._turn.done:
-            return NavCommand(0.0, 0.0, self._turn.speed, "scan", escape_phase="idle")
+            return NavCommand(0.0, 0.0, self._turn.speed, CommandState.SCAN)
         grid = self._grid_from(self._turn.scans, obs.pose[:2])
         self._reset_mode()
         self.grid = grid
@@ -61,7 +62,7 @@ class PlannedNavigator(Navigator):
             if chosen is not None:
                 path = self._plan(grid, obs.pose[:2], chosen[1], cfg.mode)
         if path is None:
-            return NavCommand(0.0, 0.0, cfg.scan_turn_speed, "no_path", escape_phase="idle")
+            return NavCommand(0.0, 0.0, cfg.scan_turn_speed, CommandState.NO_PATH)
         assert chosen is not None  # a path is planned only to a target or an exploration goal
         self._start_following(path, chosen, obs.time)
         self._following = True
