@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before MuJoCo is imported)
+from fiasco_sim.config import Override, as_overrides
 from fiasco_sim.errors import ConfigError, FiascoError
 
 try:
@@ -33,25 +34,23 @@ COORD_BOUND = 1.0e6
 OBS_KEYS = ("pose", "scan", "observed", "container_xy", "desire", "clock")
 
 
-def override_strings(overrides: Any = None, **dotted: Any) -> list[str]:
-    """Task overrides in every accepted form as ``--set`` strings ``section.key=value``.
+def task_overrides(overrides: Any = None, **dotted: Any) -> list[Override]:
+    """Task overrides in every accepted form as :class:`~fiasco_sim.config.Override` objects.
 
     ``overrides`` is a sequence of ``"section.key=value"`` strings (as ``fiasco-sim run --set``)
-    or a nested mapping ``{"protocol": {"n_intervals": 2}}`` (or a flat ``{"protocol.n_intervals": 2}``);
-    keyword arguments are ``section.key`` (``**{"protocol.n_intervals": 2}``) or
-    ``section__key`` (``protocol__n_intervals=2``)."""
-    out: list[str] = []
+    or :class:`~fiasco_sim.config.Override` objects, or a nested mapping
+    ``{"protocol": {"n_intervals": 2}}`` (or a flat ``{"protocol.n_intervals": 2}``); keyword
+    arguments are ``section.key`` (``**{"protocol.n_intervals": 2}``) or ``section__key``
+    (``protocol__n_intervals=2``). Values from mappings and keywords are kept as values."""
+    out: list[Override] = []
     if overrides is None:
         pass
     elif isinstance(overrides, str):
-        out.append(overrides)
+        out.append(Override.parse(overrides))
     elif isinstance(overrides, Mapping):
-        out += [f"{key}={_toml_value(value)}" for key, value in _flatten(overrides)]
+        out += [Override.of(key, value) for key, value in _flatten(overrides)]
     elif isinstance(overrides, Sequence):
-        for item in overrides:
-            if not isinstance(item, str):
-                raise ConfigError(f"task override {item!r}: expected a 'section.key=value' string")
-            out.append(item)
+        out += as_overrides(overrides)
     else:
         raise ConfigError(f"overrides must be 'section.key=value' strings or a mapping, got {type(overrides).__name__}")
     for key, value in dotted.items():
@@ -59,8 +58,14 @@ def override_strings(overrides: Any = None, **dotted: Any) -> list[str]:
         if "." not in name:
             raise ConfigError(f"unknown FiascoEnv argument {key!r}: task overrides are 'section.key' "
                               f"(**{{'protocol.n_intervals': 2}}) or section__key (protocol__n_intervals=2)")
-        out.append(f"{name}={_toml_value(value)}")
+        out.append(Override.of(name, value))
     return out
+
+
+def override_strings(overrides: Any = None, **dotted: Any) -> list[str]:
+    """The overrides of :func:`task_overrides` as ``--set`` strings ``section.key=value`` (what
+    a record keeps under ``config.overrides``)."""
+    return [o.text for o in task_overrides(overrides, **dotted)]
 
 
 def _flatten(data: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
@@ -72,20 +77,6 @@ def _flatten(data: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]
         else:
             items.append((name, value))
     return items
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    if isinstance(value, (float, np.floating)):
-        return repr(float(value))
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if value is None:
-        raise ConfigError("a task override cannot be None (leave the key out to keep its default)")
-    return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 class AgentNavigator:
@@ -107,6 +98,11 @@ class AgentNavigator:
 
         self.forces = quartile_forces(ordering, table or self.config.force_table)
         return dict(self.forces)
+
+    def step(self, obs: Any, target: Any = None) -> Any:
+        """Never called: the agent's action drives the robot (the environment calls
+        ``IntervalRun.advance`` with it), so there is no navigator command."""
+        raise FiascoError("AgentNavigator never commands: the agent's action drives the robot")
 
     def force_of(self, classes: np.ndarray) -> np.ndarray:
         """Force value of each class id (0 for a class without one)."""
@@ -131,29 +127,43 @@ class _LiveFrames:
                     detections: Any = None) -> None:
         self.composer.track(diag)
 
+    def abort(self) -> None:
+        """Nothing to discard (no file is written)."""
 
-class FiascoEnv(gym.Env):
+
+#: ``action_scale`` choices: ``normalized`` (Box [-1, 1]^3, scaled by the speed limits in the
+#: env) or ``physical`` (Box in m/s and rad/s: the navigator's commands as they are).
+ACTION_SCALES = ("normalized", "physical")
+
+
+class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
     """One episode of the interval protocol of a task, driven by the agent's base velocity.
 
-    ``task``: a task name in ``tasks/`` or a path; task overrides as in :func:`override_strings`
+    ``task``: a task name in ``tasks/`` or a path; task overrides as in :func:`task_overrides`
     (``overrides=`` or ``section.key`` / ``section__key`` keywords). ``camera_size=(w, h)`` adds
     the head camera's RGB image to the observation (``None``: no image). ``render_mode``:
-    ``None`` or ``"rgb_array"`` (the episode video's frame). Details: ``docs/gym.md``.
+    ``None`` or ``"rgb_array"`` (the episode video's frame). ``action_scale``: ``normalized``
+    (the default: actions in [-1, 1], times ``[sim] max_linear_speed, max_linear_speed,
+    max_angular_speed`` in the env) or ``physical`` (actions in m/s and rad/s, e.g. a
+    navigator's commands, passed on unchanged). Details: ``docs/gym.md``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, task: str = "store_procedural", *, overrides: Any = None,
                  camera_size: tuple[int, int] | None = None, render_mode: str | None = None,
-                 **task_overrides: Any) -> None:
+                 action_scale: str = "normalized", **overrides_by_key: Any) -> None:
         from fiasco_sim.experiment.runner import build_world, resolve
         from fiasco_sim.sim import RobotSim
 
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if action_scale not in ACTION_SCALES:
+            raise ConfigError(f"action_scale must be 'normalized' or 'physical', got {action_scale!r}")
+        self.action_scale = action_scale
         self.render_mode = render_mode
         self.camera_size = _camera_size(camera_size)
-        self.run = resolve(task, override_strings(overrides, **task_overrides))
+        self.run = resolve(task, task_overrides(overrides, **overrides_by_key))
         if self.run.protocol.protocol != "interval":
             raise ConfigError(f"protocol.protocol: the Gymnasium environment runs the interval protocol, "
                               f"got {self.run.protocol.protocol!r}")
@@ -177,8 +187,10 @@ class FiascoEnv(gym.Env):
     def _spaces(self) -> tuple[spaces.Box, spaces.Dict]:
         sim_cfg, proto = self.run.task.sim, self.run.protocol
         v, w = float(sim_cfg.max_linear_speed), float(sim_cfg.max_angular_speed)
-        action = spaces.Box(np.array([-v, -v, -w], dtype=np.float32), np.array([v, v, w], dtype=np.float32),
-                            dtype=np.float32)
+        #: what one unit of the action is in m/s, m/s, rad/s (the speed limits when normalized)
+        self.action_units = np.array([v, v, w] if self.action_scale == "normalized" else [1.0, 1.0, 1.0])
+        bound = np.ones(3) if self.action_scale == "normalized" else np.array([v, v, w])
+        action = spaces.Box(-bound.astype(np.float32), bound.astype(np.float32), dtype=np.float32)
         from fiasco_sim.navigation.potential_field import force_table
 
         table = force_table(self.run.navigation.force_table)
@@ -257,8 +269,9 @@ class FiascoEnv(gym.Env):
         return self._observation(), info
 
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
-        """Hold ``action`` = (vx, vy, wz) (robot frame, m/s and rad/s; clipped to the action
-        space, then by the robot to its speed limits) for one control step."""
+        """Hold ``action`` = (vx, vy, wz) (robot frame; clipped to the action space, then times
+        :attr:`action_units` (the speed limits when normalized) in m/s and rad/s, then clipped by
+        the robot to its speed limits) for one control step."""
         run = self.interval_run
         if run is None:
             raise FiascoError("call reset() before step()")
@@ -270,6 +283,8 @@ class FiascoEnv(gym.Env):
         box = self.action_space
         assert isinstance(box, spaces.Box)
         a = np.clip(a, box.low.astype(np.float64), box.high.astype(np.float64))
+        if self.action_scale == "normalized":
+            a = a * self.action_units
         assert self._agent_nav is not None
         weights = dict(self._agent_nav.forces)  # the ordering the collections happen under
         outcome = run.advance((float(a[0]), float(a[1]), float(a[2])))

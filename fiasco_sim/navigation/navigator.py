@@ -1,7 +1,8 @@
 """The navigator: observations in, a base velocity command (robot frame) out, every step.
 
-One class per mode, registered by name (``NavigationConfig.mode``; nothing else changes
-between modes, so they can be ablated); :func:`make_navigator` builds the configured one:
+One class per mode, registered by name in :data:`fiasco_sim.navigation.registry.MODES`
+(``NavigationConfig.mode``; nothing else changes between modes, so they can be ablated);
+:func:`~fiasco_sim.navigation.registry.make_navigator` builds the configured one:
 
 - ``potential_field`` (:class:`~fiasco_sim.navigation.modes.field.FieldNavigator`) —
   reactive: item forces (ACS quartile table) + obstacle repulsion, recomputed every control
@@ -27,8 +28,9 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from enum import StrEnum
 from types import MappingProxyType
 
 import numpy as np
@@ -48,6 +50,7 @@ from fiasco_sim.navigation.path_following import (
 )
 from fiasco_sim.navigation.potential_field import (
     EPS_DISTANCE,
+    EscapePhase,
     ForceLookup,
     LocalMinimumEscape,
     item_force,
@@ -110,6 +113,24 @@ class Observation:
         return Observation(float(self.time), pose[:3], d, a, pos, classes, ids)
 
 
+#: A navigation target: (item id, or None for a place such as an exploration goal; (x, y)).
+Target = tuple[int | None, np.ndarray]
+
+
+class CommandState(StrEnum):
+    """What a command does (``NavCommand.state``; the keys of ``time_in_state``). A ``str``, so
+    records and videos show its value (``CommandState.ESCAPE == "escape"``)."""
+
+    FIELD = "field"  # the potential field drives
+    EXPLORE = "explore"  # towards the explorer's least-visited place
+    ESCAPE = "escape"  # a local-minimum escape leg
+    SCAN = "scan"  # the planned modes' turn in place
+    FOLLOW = "follow"  # a planned path to an item
+    HYBRID_FOLLOW = "hybrid_follow"  # the hybrid mode's planned path
+    ARRIVED = "arrived"  # already within reach of the target
+    NO_PATH = "no_path"  # the planner found no path: keep turning
+
+
 @dataclass
 class NavCommand:
     """A base velocity command (robot frame) plus diagnostics for videos and records."""
@@ -117,49 +138,14 @@ class NavCommand:
     vx: float
     vy: float
     wz: float
-    state: str
+    state: CommandState
     target_id: int | None = None
     target_position: np.ndarray | None = None
     arrived: bool = False
     item_force: np.ndarray = field(default_factory=lambda: np.zeros(2))
     obstacle_force: np.ndarray = field(default_factory=lambda: np.zeros(2))
     path: np.ndarray | None = None
-    escape_phase: str = "idle"
-
-
-#: Mode name → navigator class; filled by :func:`register_mode` (see ``navigation/modes``).
-MODES: dict[str, type[Navigator]] = {}
-
-
-def register_mode(*names: str) -> Callable[[type[Navigator]], type[Navigator]]:
-    """Class decorator: make a :class:`Navigator` subclass the implementation of ``names``."""
-
-    def add(cls: type[Navigator]) -> type[Navigator]:
-        for name in names:
-            if name in MODES and MODES[name] is not cls:
-                raise FiascoError(f"navigation mode {name!r} is registered twice")
-            MODES[name] = cls
-        return cls
-
-    return add
-
-
-def make_navigator(
-    config: NavigationConfig,
-    rng: np.random.Generator,
-    forces: Mapping[int, float] | None = None,
-    prior_map: PriorMap | None = None,
-) -> Navigator:
-    """The navigator for ``config.mode`` (the registered class), ready for :meth:`Navigator.reset`."""
-    import fiasco_sim.navigation.modes  # noqa: F401  (registers the modes)
-
-    if not isinstance(config, NavigationConfig):
-        raise FiascoError(f"a navigator needs a NavigationConfig, got {type(config).__name__}")
-    try:
-        cls = MODES[config.mode]
-    except KeyError:
-        raise FiascoError(f"unknown navigation mode {config.mode!r} (known: {', '.join(sorted(MODES))})") from None
-    return cls(config, rng, forces=forces, prior_map=prior_map)
+    escape_phase: EscapePhase = EscapePhase.IDLE
 
 
 class Navigator:
@@ -200,7 +186,7 @@ class Navigator:
         self.explorer: Explorer | None = None
         self.geodesic: GeodesicField | None = None
         self._started = False
-        self._last_step: tuple[float, str] | None = None
+        self._last_step: tuple[float, CommandState] | None = None
         self._memory: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=40)
         self.grid: OccupancyGrid | None = None
         self._last_reached: int | None = None
@@ -300,10 +286,10 @@ class Navigator:
         assert obs.item_ids is not None  # Observation.checked() fills them in
         return int(obs.item_ids[k]), obs.item_positions[k].copy()
 
-    def _target_or_choice(self, obs: Observation, target):
+    def _target_or_choice(self, obs: Observation, target: Target | None) -> Target | None:
         return target if target is not None else self.choose_target(obs)
 
-    def _arrived(self, obs: Observation, target) -> bool:
+    def _arrived(self, obs: Observation, target: Target | None) -> bool:
         return target is not None and float(np.hypot(*(target[1] - obs.pose[:2]))) <= self.config.d_close
 
     def _remember(self, obs: Observation) -> None:
@@ -476,7 +462,7 @@ class Navigator:
         self._follow_deadline = now + 3.0 * length / cfg.max_linear_speed + 10.0
         self.stuck.reset()
 
-    def _follow(self, obs: Observation, state: str) -> tuple[NavCommand, bool]:
+    def _follow(self, obs: Observation, state: CommandState) -> tuple[NavCommand, bool]:
         """Follow the current path; returns the command and whether following has ended."""
         assert self._follower is not None and self._target is not None
         fc = self._follower.command(obs.pose)

@@ -7,7 +7,9 @@ import math
 import numpy as np
 
 from fiasco_sim.navigation.modes.field import FieldNavigator
-from fiasco_sim.navigation.navigator import NavCommand, Observation, register_mode
+from fiasco_sim.navigation.navigator import CommandState, NavCommand, Observation, Target
+from fiasco_sim.navigation.potential_field import EscapePhase
+from fiasco_sim.navigation.registry import register_mode
 
 
 @register_mode("hybrid")
@@ -27,7 +29,7 @@ class HybridNavigator(FieldNavigator):
         self._target = None
         self._cooldown_until = -math.inf
 
-    def _target_blocked(self, obs: Observation, target) -> bool:
+    def _target_blocked(self, obs: Observation, target: Target | None) -> bool:
         """True if the range beam towards the target hits something well short of it."""
         if target is None or obs.scan_distances.size == 0:
             return False
@@ -50,22 +52,22 @@ class HybridNavigator(FieldNavigator):
         self.escape.reset(self.escape.start, obs.time)
         self.escape.state.anchor = obs.pose[:2].copy()
 
-    def _step(self, obs: Observation, target) -> NavCommand:
+    def _step(self, obs: Observation, target: Target | None) -> NavCommand:
         cfg = self.config
         if self._following:
             self._remember(obs)
-            cmd, ended = self._follow(obs, "hybrid_follow")
+            cmd, ended = self._follow(obs, CommandState.HYBRID_FOLLOW)
             if ended:
                 self._end_following(obs)
             return cmd
         chosen = self._target_or_choice(obs, target)
         st = self.escape.state
-        in_minimum = st.phase == "idle" and st.anchor is not None and \
+        in_minimum = st.phase == EscapePhase.IDLE and st.anchor is not None and \
             float(np.hypot(*(obs.pose[:2] - st.anchor))) <= cfg.escape_radius and \
             obs.time - st.anchor_time >= cfg.escape_time
         trigger = chosen is not None and not self._arrived(obs, chosen) and obs.time >= self._cooldown_until and (
             in_minimum or self._target_blocked(obs, chosen))
-        if trigger:
+        if trigger and chosen is not None:  # (a trigger needs a chosen target)
             self._remember(obs)
             grid = self._grid_from(list(self._memory), obs.pose[:2])
             self.grid = grid
@@ -74,7 +76,7 @@ class HybridNavigator(FieldNavigator):
             if path is not None:
                 self._start_following(path, chosen, obs.time)
                 self._following = True
-                cmd, ended = self._follow(obs, "hybrid_follow")
+                cmd, ended = self._follow(obs, CommandState.HYBRID_FOLLOW)
                 if ended:
                     self._following = False
                 return cmd
