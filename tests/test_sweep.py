@@ -139,6 +139,32 @@ def test_ray_backend_on_a_local_instance_matches_the_process_backend(tmp_path, m
     assert not again.completed and len(again.skipped) == len(runs)
 
 
+def test_ray_failures_are_said_plainly(tmp_path) -> None:
+    """A run's own exception comes out of Ray's wrapper; a run lost with its worker or node is
+    named as lost, with the retries spent and what to do; a negative retry count is refused."""
+    ray_exceptions = pytest.importorskip("ray.exceptions")
+    from fiasco_sim.experiment.sweep import RunLost, _ray_failure
+
+    own = FiascoError("learner.acs: unknown")
+    assert _ray_failure(ray_exceptions.RayTaskError("_execute", "traceback", own), 3) is own
+    lost = _ray_failure(ray_exceptions.NodeDiedError("node 127.0.0.2 died"), 3)
+    assert isinstance(lost, RunLost)
+    assert str(lost) == ("lost with its Ray worker or node (NodeDiedError) after 4 tries; "
+                         "rerun the sweep to run it again")
+    assert "after 1 try (no retries)" in str(_ray_failure(ray_exceptions.WorkerCrashedError(), 0))
+    with pytest.raises(FiascoError, match="--ray-retries must be an integer >= 0"):
+        run_sweep(grid(1), tmp_path / "out", backend="ray", runner=RUNNER, progress=False, ray_retries=-1)
+    assert not (tmp_path / "out").exists()
+
+
+def test_ray_retries_needs_the_ray_backend(capsys) -> None:
+    from fiasco_sim.cli import main
+
+    assert main(["sweep", "lab_procedural", "--quiet", "--ray-retries", "2"]) == 2
+    assert "--ray-retries is only used with --backend ray" in capsys.readouterr().err
+    assert main(["sweep", "lab_procedural", "--quiet", "--backend", "ray", "--ray-retries", "-1"]) == 2
+    assert "--ray-retries must be >= 0" in capsys.readouterr().err
+
 
 _SCRIPT = textwrap.dedent("""
     import sys

@@ -28,6 +28,8 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: runs/sweeps/<task>)")
     p.add_argument("--backend", choices=("process", "ray"), default="process")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    p.add_argument("--ray-retries", type=int, default=None, metavar="N",
+                   help="with --backend ray: reruns of a run whose worker or node died (default 3)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
 
@@ -48,7 +50,7 @@ def _run(args: argparse.Namespace) -> int:
     import os
 
     from fiasco_sim.experiment.runner import check_spec, resolve
-    from fiasco_sim.experiment.sweep import parse_list, plan_runs, run_sweep
+    from fiasco_sim.experiment.sweep import DEFAULT_RAY_RETRIES, parse_list, plan_runs, run_sweep
     from fiasco_sim.storage import check_output_dir
 
     if args.seeds < 1:
@@ -59,6 +61,10 @@ def _run(args: argparse.Namespace) -> int:
         raise FiascoError(f"--workers must be >= 1, got {args.workers}")
     if args.address is not None and args.backend != "ray":
         raise FiascoError("--address is only used with --backend ray")
+    if args.ray_retries is not None and args.backend != "ray":
+        raise FiascoError("--ray-retries is only used with --backend ray")
+    if args.ray_retries is not None and args.ray_retries < 0:
+        raise FiascoError(f"--ray-retries must be >= 0, got {args.ray_retries}")
     if args.out is not None:
         check_output_dir(args.out, "--out")
     base = resolve(args.task, args.overrides)
@@ -76,11 +82,14 @@ def _run(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out if args.out is not None else Path("runs") / "sweeps" / base.task_name, "--out")
     workers = args.workers if args.workers is not None else max(1, os.cpu_count() or 1)
     result = run_sweep(runs, out, workers=workers, backend=args.backend, address=args.address,
-                       progress=not args.quiet, check=check_spec)
+                       progress=not args.quiet, check=check_spec,
+                       ray_retries=DEFAULT_RAY_RETRIES if args.ray_retries is None else args.ray_retries)
     print(f"{len(result.completed)} runs done, {len(result.skipped)} already finished, "
           f"{len(result.failed)} failed; output in {out}")
     for run_id, message in sorted(result.failed.items()):
         print(f"  failed {run_id}: {message}")
+    if result.failed:
+        print("the finished records are kept: run the same command again to rerun only the failed runs")
     if result.summary_csv is not None:
         print(f"summary: {result.summary_csv}\nplot: {result.accuracy_png}")
     return 1 if result.failed else 0

@@ -7,7 +7,10 @@ kill left behind). After the grid, ``OUT/summary.csv`` (mean, std and 95 % CI of
 incremental and final accuracy per configuration) and ``OUT/accuracy.png`` are written.
 
 Backends: ``process`` (``concurrent.futures.ProcessPoolExecutor`` with the ``spawn`` start
-method, one thread per worker) and ``ray`` (an optional extra; ``--address`` of a cluster).
+method, one thread per worker) and ``ray`` (an optional extra; ``--address`` of a cluster). On
+Ray a run whose worker or node dies is retried on another node (``ray_retries`` times); a run
+that still cannot finish is reported as lost and the next sweep over the same ``OUT`` runs it
+again.
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from fiasco_sim.storage import write_json
 
 DEFAULT_RUNNER = "fiasco_sim.experiment.runner:execute"
 BACKENDS = ("process", "ray")
+#: How often Ray reruns a run whose worker process or node died (Ray's own default for tasks).
+DEFAULT_RAY_RETRIES = 3
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
@@ -152,11 +157,14 @@ def _execute(runner: str, spec: RunSpec, run_dir: str | None) -> dict[str, Any]:
 
 def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, backend: str = "process",
               address: str | None = None, runner: str = DEFAULT_RUNNER, progress: bool = True,
-              check: Callable[[RunSpec], Any] | None = None) -> SweepResult:
+              check: Callable[[RunSpec], Any] | None = None,
+              ray_retries: int = DEFAULT_RAY_RETRIES) -> SweepResult:
     """Run every spec of ``runs`` not already finished in ``out``, then summarise all of them.
 
     ``check`` (e.g. the runner's config resolution) is applied to every spec before anything is
     started or written, so a bad grid fails with one error and leaves ``out`` untouched.
+    ``ray_retries``: how often the ray backend reruns a run whose worker or node died (an
+    exception raised by the run itself is never retried: it would fail the same way).
     """
     from tqdm import tqdm
 
@@ -164,6 +172,8 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
         raise FiascoError(f"unknown sweep backend {backend!r}; choose one of: {', '.join(BACKENDS)}")
     if not isinstance(workers, int) or workers < 1:
         raise FiascoError(f"--workers must be a positive integer, got {workers!r}")
+    if isinstance(ray_retries, bool) or not isinstance(ray_retries, int) or ray_retries < 0:
+        raise FiascoError(f"--ray-retries must be an integer >= 0, got {ray_retries!r}")
     if backend == "ray" and importlib.util.find_spec("ray") is None:
         raise FiascoError("the ray backend needs Ray: pip install 'fiasco-sim[ray]' (an optional extra)")
     ids = [s.run_id for s in runs]
@@ -200,7 +210,7 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
 
     try:
         if todo and backend == "ray":
-            _run_ray(todo, out, runner, address, workers, finish)
+            _run_ray(todo, runner, address, workers, ray_retries, finish)
         elif workers == 1 or not todo:
             for spec in todo:
                 try:
@@ -236,11 +246,16 @@ def _ray_env_vars() -> dict[str, str]:
     return env
 
 
-def _run_ray(todo: Sequence[RunSpec], out: Path, runner: str, address: str | None, workers: int,
+def _run_ray(todo: Sequence[RunSpec], runner: str, address: str | None, workers: int, retries: int,
              finish: Callable[[RunSpec, dict[str, Any] | None, BaseException | None], None]) -> None:
     """Run ``todo`` as Ray tasks (one CPU each). Without ``address`` this starts a local Ray
     instance with ``workers`` CPUs and shuts it down afterwards; records come back to this
-    process, which writes them, so resuming works exactly as with the process backend."""
+    process, which writes them, so resuming works exactly as with the process backend.
+
+    A task whose worker or node dies is resubmitted by Ray up to ``retries`` times, on any node
+    with a free CPU; the results are taken as they finish (``ray.wait``), so a lost node delays
+    only its own runs. A run that fails anyway is handed to ``finish`` with its cause.
+    """
     import ray
 
     if ray.is_initialized():
@@ -254,7 +269,7 @@ def _run_ray(todo: Sequence[RunSpec], out: Path, runner: str, address: str | Non
         where = f"the Ray cluster at {address!r}" if address else "a local Ray instance"
         raise FiascoError(f"could not start or reach {where}: {str(exc).splitlines()[0]}") from exc
     try:
-        remote = ray.remote(num_cpus=1)(_execute)
+        remote = ray.remote(num_cpus=1, max_retries=retries, retry_exceptions=False)(_execute)
         pending = {remote.remote(runner, spec, None): spec for spec in todo}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
@@ -263,11 +278,32 @@ def _run_ray(todo: Sequence[RunSpec], out: Path, runner: str, address: str | Non
             try:
                 record = ray.get(ref)
             except Exception as exc:  # one failed run must not lose the others
-                finish(spec, None, exc)
+                finish(spec, None, _ray_failure(exc, retries))
             else:
                 finish(spec, record, None)
     finally:
         ray.shutdown()
+
+
+class RunLost(FiascoError):
+    """A run that Ray could not finish because its worker or node kept dying."""
+
+
+def _ray_failure(exc: BaseException, retries: int) -> BaseException:
+    """What went wrong with a Ray task, said plainly: the run's own exception (not Ray's
+    wrapper around it), or that the run was lost with its worker or node."""
+    import ray.exceptions
+
+    if isinstance(exc, ray.exceptions.RayTaskError):
+        cause = exc.cause
+        return cause if isinstance(cause, BaseException) else exc
+    if isinstance(exc, (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
+                        ray.exceptions.LocalRayletDiedError, ray.exceptions.ObjectLostError,
+                        ray.exceptions.OutOfMemoryError)):
+        tries = f"{retries + 1} tries" if retries else "1 try (no retries)"
+        return RunLost(f"lost with its Ray worker or node ({type(exc).__name__}) after {tries}; "
+                       "rerun the sweep to run it again")
+    return exc
 
 
 def collect_records(out: Path, runs: Iterable[RunSpec] | None = None) -> list[dict[str, Any]]:
