@@ -83,6 +83,20 @@ def _compile_fused(scene: Any) -> mujoco.MjModel:
         raise FiascoError(f"scene does not compile: {exc}") from exc
 
 
+def _static_geoms_once(model: mujoco.MjModel) -> None:
+    """Let MuJoCo compute the poses of static geoms once instead of at every step.
+
+    Walls, furniture and items are welded to the world (no joints): their poses never
+    change, yet ``mj_kinematics`` recomputes all of them at every step (in the store ~930
+    item geoms, about half the physics time). With MuJoCo's sleeping enabled the static
+    world counts as asleep and is skipped. No moving body may sleep, so every kinematic tree
+    (the robot, a calibration scene's free items) gets the ``never`` policy: the dynamics are
+    the same, bit for bit, as without sleeping.
+    """
+    model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    model.tree_sleep_policy[:] = int(mujoco.mjtSleepPolicy.mjSLEEP_NEVER)
+
+
 def _unpack_scene(scene: Any, fuse_static: bool) -> tuple[mujoco.MjModel, Any, list[Any], Any, Any, list[Any]]:
     """``(model, keep_alive, item records, layout bounds, start pose, buildings)`` of a scene.
 
@@ -161,6 +175,7 @@ class RobotSim:
         # MuJoCo's sensor stage (60 rangefinder rays against every geom) never runs:
         # the range scanner casts the same rays itself when asked.
         model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        _static_geoms_once(model)
         self.data = mujoco.MjData(model)
         self._setup_references()
         self._setup_components(records, bounds, buildings)

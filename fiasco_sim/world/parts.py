@@ -29,9 +29,16 @@ def add_box(parent: Any, box: Box, material: str, **kw: Any) -> None:
                euler=[0, 0, round(box.yaw, 6)], material=material, group=WORLD_GROUP, **kw)
 
 
-def add_geom(body: Any, spec: GeomSpec, name: str, scale: float, material: str | None) -> None:
-    """One template geom, scaled, under ``body``; ``material`` or else the template's colour."""
+def add_geom(body: Any, spec: GeomSpec, name: str, scale: float, material: str | None,
+             contacts: bool = True) -> None:
+    """One template geom, scaled, under ``body``; ``material`` or else the template's colour.
+
+    ``contacts=False`` makes it a visual and ray-cast geom only (``contype = conaffinity =
+    0``): MuJoCo's collision detection never pairs it with anything.
+    """
     kw: dict[str, Any] = {}
+    if not contacts:
+        kw.update(contype=0, conaffinity=0)
     if spec.euler is not None:
         kw["euler"] = fmt(np.radians(spec.euler))
     if material is not None:

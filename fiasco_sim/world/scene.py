@@ -7,7 +7,10 @@ items; the builder adds what every layout shares (floor, lights, walls, paths, t
 items, robot).
 Items are static bodies (no joints) named ``item_NNNN`` with geoms ``item_NNNN_<part>``; the
 scene metadata (:class:`ItemInfo`) lists each item's geom names, so segmentation maps a geom
-to (item id, class). World geoms (floor, walls, furniture, items) are in geom group 0; the
+to (item id, class). Items stand on or in furniture and never touch the robot, so their geoms
+take part in no contact (``contype = conaffinity = 0``): they are drawn and seen by the range
+scanner's rays (which ignore contact bits) exactly as before, but collision detection skips
+them. World geoms (floor, walls, furniture, items) are in geom group 0; the
 robot (``models/robot/robot.xml``, attached with the prefix ``robot/``) uses groups 1-2.
 """
 
@@ -289,7 +292,7 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
             geom_names = []
             for g in template.geoms:
                 gname = f"{body_name}_{g.name}"
-                add_geom(body, g, gname, scale, name_mat if g.name == "body" else None)
+                add_geom(body, g, gname, scale, name_mat if g.name == "body" else None, contacts=False)
                 geom_names.append(gname)
             items.append(ItemInfo(item_id, fid, cls.name, cls.coarse_id, cls.coarse_name, cid, body_name,
                                   tuple(geom_names), _xyz(pos, 6), round(yaw, 6), cls.shape,
