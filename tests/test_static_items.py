@@ -9,6 +9,7 @@ renders (colour and segmentation), bit for bit.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -78,3 +79,39 @@ def test_the_static_world_computed_once_reads_the_same_as_every_step(task_scene)
         assert len(fast[key]) == len(slow[key])
         for a, b in zip(fast[key], slow[key], strict=True):
             np.testing.assert_array_equal(a, b, err_msg=key)
+
+
+def test_the_scan_skips_only_geoms_its_plane_never_meets(task_scene) -> None:
+    """Geoms set apart for the scanner lie off the beams' plane, the views still draw them,
+    and the scan reads what a cast against every geom reads, wherever the robot stands."""
+    from fiasco_sim.sim.range_scanner import N_RANGE_BEAMS, OFF_SCAN_GROUP
+
+    task, scene = task_scene
+    with RobotSim(scene, dataclasses.replace(task.sim, range_noise=0.0)) as sim:
+        scanner, m, d = sim.range_scanner, sim.model, sim.data
+        items = np.zeros(m.ngeom, dtype=bool)
+        items[[m.geom(g).id for item in scene.items for g in item.geom_names]] = True
+        moved = scanner.off_plane
+        assert moved.sum() > items.sum() // 2  # most items stand above the beams
+        assert (m.geom_group[moved] == OFF_SCAN_GROUP).all()
+        assert not moved[m.geom_type == mujoco.mjtGeom.mjGEOM_PLANE].any()  # the floor is always scanned
+        geomid = np.zeros(N_RANGE_BEAMS, dtype=np.int32)
+        dist = np.zeros(N_RANGE_BEAMS)
+        rng = np.random.default_rng(0)
+        x0, y0, x1, y1 = scene.bounds
+        poses = [c.approach for c in scene.containers] + [
+            (rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-np.pi, np.pi)) for _ in range(20)]
+        for pose in poses:
+            sim.set_pose(*pose)
+            scan, _ = sim.range_scan()
+            origin = d.site_xpos[scanner.site_ids[0]].copy()
+            beams = d.site_xmat[scanner.site_ids][:, 2::3].ravel()
+            mujoco.mj_multiRay(m, d, origin, beams, None, 1, scanner.body_id, geomid, dist, None,
+                               N_RANGE_BEAMS, task.sim.range_max)
+            every = np.clip(np.where(dist >= 0, dist, task.sim.range_max), 0.0, task.sim.range_max)
+            np.testing.assert_array_equal(scan, every)
+        # the renders draw the set-apart geoms: a segmentation view of a container shows items
+        sim.set_pose(*scene.containers[3].approach)
+        sim.set_head(0.0, 0.5, instant=True)
+        seg = sim.render_head(96, 72, kind="segmentation")
+        assert np.isin(seg, np.flatnonzero(moved & items)).any()

@@ -6,6 +6,12 @@ every geom, one ray at a time; :class:`RangeScanner` casts the same rays with on
 ``mj_multiRay`` from the shared origin, with geoms beyond ``range_max`` culled and the same
 exclusion (the sites' body), so it reads what the rangefinders would at a fraction of their
 cost in a large scene.
+
+The beams are horizontal at one height that never changes (the base moves in x, y and yaw
+only), so a static geom lying wholly above or below that plane can never be hit: most items
+on shelves, shelf boards, lintels. The scanner moves such geoms to geom group
+:data:`OFF_SCAN_GROUP` and leaves that group out of its rays, which reads exactly what casting
+against every geom reads, for fewer ray-geom tests. Every view of the sim shows that group.
 """
 
 # ruff: noqa: I001  (fiasco_sim.gl must be imported before mujoco)
@@ -23,6 +29,11 @@ from fiasco_sim.sim.config import SimConfig
 from fiasco_sim.sim.references import RobotReferences
 
 N_RANGE_BEAMS = 60
+#: Geom group of static world geoms that the scan plane never meets (the rays skip it; the
+#: sim's renders show it like group 0).
+OFF_SCAN_GROUP = 3
+#: The groups the rays test: all but :data:`OFF_SCAN_GROUP`.
+SCANNED_GROUPS = np.array([int(g != OFF_SCAN_GROUP) for g in range(mujoco.mjNGROUP)], dtype=np.uint8)
 
 
 class RangeScanner:
@@ -54,9 +65,42 @@ class RangeScanner:
         if len(bodies) != 1 or np.ptp(model.site_pos[self.site_ids], axis=0).max() > 1e-9:
             raise FiascoError("robot range sites range_00..range_59 must share one body and one origin")
         self.body_id = int(bodies.pop())
+        self.off_plane = self._group_off_plane_geoms(refs)
+        """Mask over geoms: static geoms moved to :data:`OFF_SCAN_GROUP` (the rays skip them)."""
         self._geomid = np.zeros(N_RANGE_BEAMS, dtype=np.int32)
         self._dist = np.zeros(N_RANGE_BEAMS)
         self._rng: np.random.Generator | None = None
+
+    def _group_off_plane_geoms(self, refs: RobotReferences) -> np.ndarray:
+        """Move static group-0 geoms that lie wholly above or below the beams' plane to
+        :data:`OFF_SCAN_GROUP`; the mask of those moved. Nothing moves unless the scan plane
+        provably stays put: the sites' body hangs from the world through the planar base
+        joints only, and the beams are horizontal."""
+        model = self.model
+        moved = np.zeros(model.ngeom, dtype=bool)
+        planar = {int(model.jnt_dofadr[j]) for j in range(model.njnt)} & set(refs.base_dof)
+        body = self.body_id
+        while body != 0:
+            joints = range(int(model.body_jntadr[body]), int(model.body_jntadr[body]) + int(model.body_jntnum[body]))
+            if any(int(model.jnt_dofadr[j]) not in planar for j in joints):
+                return moved
+            body = int(model.body_parentid[body])
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        beams = data.site_xmat[self.site_ids][:, 2::3]  # each site's z axis
+        tilt = float(np.abs(beams[:, 2]).max())
+        if tilt > 1e-9:
+            return moved
+        height = float(data.site_xpos[self.site_ids[0], 2])
+        band = tilt * self.config.range_max + 1e-6  # how far a beam's height can stray, plus a margin
+        rot = data.geom_xmat.reshape(-1, 3, 3)
+        centre_z = data.geom_xpos[:, 2] + np.einsum("gj,gj->g", rot[:, 2, :], model.geom_aabb[:, :3])
+        half_z = np.einsum("gj,gj->g", np.abs(rot[:, 2, :]), model.geom_aabb[:, 3:])
+        static = model.body_weldid[model.geom_bodyid] == 0
+        moved = (static & (model.geom_group == 0) & (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE)
+                 & ((centre_z - half_z > height + band) | (centre_z + half_z < height - band)))
+        model.geom_group[moved] = OFF_SCAN_GROUP
+        return moved
 
     @property
     def angles(self) -> np.ndarray:
@@ -81,7 +125,7 @@ class RangeScanner:
         rmax = self.config.range_max
         origin = data.site_xpos[self.site_ids[0]].copy()
         beams = data.site_xmat[self.site_ids][:, 2::3].ravel()  # each site's z axis
-        mujoco.mj_multiRay(self.model, data, origin, beams, None, 1, self.body_id,
+        mujoco.mj_multiRay(self.model, data, origin, beams, SCANNED_GROUPS, 1, self.body_id,
                            self._geomid, self._dist, None, N_RANGE_BEAMS, rmax)
         raw = self._dist.copy()
         hit = raw >= 0

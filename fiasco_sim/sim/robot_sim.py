@@ -50,7 +50,7 @@ from fiasco_sim.sim.head_camera import HeadCamera
 from fiasco_sim.sim.items import SimItem
 from fiasco_sim.sim.odometry import Odometry
 from fiasco_sim.sim.portals import rooms_from_scene
-from fiasco_sim.sim.range_scanner import RangeScanner
+from fiasco_sim.sim.range_scanner import OFF_SCAN_GROUP, RangeScanner
 from fiasco_sim.sim.references import RobotReferences
 from fiasco_sim.sim.rendering import RendererPool, read_pixels, scene_option
 from fiasco_sim.sim.segmentation import SegmentationIndex
@@ -185,7 +185,10 @@ class RobotSim:
                                   video_reflections=self.config.video_reflections)
         self._closed = False
         # Sensor rays and other debug drawings stay out of every image.
-        self._scene_option = scene_option(mjVIS_RANGEFINDER=0)
+        # Groups 0-2 as MuJoCo shows them, and the static geoms the range scanner set apart.
+        shown = [1, 1, 1, 0, 0, 0]
+        shown[OFF_SCAN_GROUP] = 1
+        self._scene_option = scene_option(mjVIS_RANGEFINDER=0, geomgroup=shown)
         _LIVE_SIMS.add(self)
         self.reset()
 
