@@ -51,7 +51,7 @@ from fiasco_sim.sim.head_camera import HeadCamera
 from fiasco_sim.sim.items import SimItem
 from fiasco_sim.sim.odometry import Odometry
 from fiasco_sim.sim.portals import rooms_from_scene
-from fiasco_sim.sim.range_scanner import RangeScanner
+from fiasco_sim.sim.range_scanner import OFF_SCAN_GROUP, RangeScanner
 from fiasco_sim.sim.references import RobotReferences
 from fiasco_sim.sim.rendering import RendererPool, read_pixels, scene_option
 from fiasco_sim.sim.segmentation import SegmentationIndex
@@ -82,6 +82,20 @@ def _compile_fused(scene: SimScene) -> mujoco.MjModel:
         return spec.compile()
     except ValueError as exc:
         raise FiascoError(f"scene does not compile: {exc}") from exc
+
+
+def _static_geoms_once(model: mujoco.MjModel) -> None:
+    """Let MuJoCo compute the poses of static geoms once instead of at every step.
+
+    Walls, furniture and items are welded to the world (no joints): their poses never
+    change, yet ``mj_kinematics`` recomputes all of them at every step (in the store ~930
+    item geoms, about half the physics time). With MuJoCo's sleeping enabled the static
+    world counts as asleep and is skipped. No moving body may sleep, so every kinematic tree
+    (the robot, a calibration scene's free items) gets the ``never`` policy: the dynamics are
+    the same, bit for bit, as without sleeping.
+    """
+    model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    model.tree_sleep_policy[:] = int(mujoco.mjtSleepPolicy.mjSLEEP_NEVER)
 
 
 @runtime_checkable
@@ -180,6 +194,7 @@ class RobotSim:
         # MuJoCo's sensor stage (60 rangefinder rays against every geom) never runs:
         # the range scanner casts the same rays itself when asked.
         model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        _static_geoms_once(model)
         self.data = mujoco.MjData(model)
         self._setup_references()
         self._setup_components(records, parts.bounds, parts.buildings)
@@ -189,7 +204,10 @@ class RobotSim:
                                   video_reflections=self.config.video_reflections)
         self._closed = False
         # Sensor rays and other debug drawings stay out of every image.
-        self._scene_option = scene_option(mjVIS_RANGEFINDER=0)
+        # Groups 0-2 as MuJoCo shows them, and the static geoms the range scanner set apart.
+        shown = [1, 1, 1, 0, 0, 0]
+        shown[OFF_SCAN_GROUP] = 1
+        self._scene_option = scene_option(mjVIS_RANGEFINDER=0, geomgroup=shown)
         _LIVE_SIMS.add(self)
         self.reset()
 
