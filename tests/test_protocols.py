@@ -78,14 +78,20 @@ def test_store_run_counts_its_time_escaping_and_keeps_it_short(tmp_path) -> None
 
 
 @pytest.mark.slow
-def test_same_seed_same_record(tmp_path) -> None:
-    rc1, a = run_cli(tmp_path, "lab_procedural", INTERVAL, "a", "--seed", "3", "--acs", "uniform")
-    rc2, b = run_cli(tmp_path, "lab_procedural", INTERVAL, "b", "--seed", "3", "--acs", "uniform")
-    rc3, c = run_cli(tmp_path, "lab_procedural", INTERVAL, "c", "--seed", "4", "--acs", "uniform")
+@pytest.mark.parametrize("perception", ["oracle", "detected"])
+def test_same_seed_same_record(tmp_path, perception: str) -> None:
+    extra = [*INTERVAL, f'protocol.perception="{perception}"']
+    rc1, a = run_cli(tmp_path, "lab_procedural", extra, "a", "--seed", "3", "--acs", "uniform")
+    rc2, b = run_cli(tmp_path, "lab_procedural", extra, "b", "--seed", "3", "--acs", "uniform")
+    rc3, c = run_cli(tmp_path, "lab_procedural", extra, "c", "--seed", "4", "--acs", "uniform")
     assert rc1 == rc2 == rc3 == 0
     assert a["timings"]["wall_time_s"] != b["timings"]["wall_time_s"]
     assert without_timings(a) == without_timings(b)
     assert without_timings(a) != without_timings(c)
+    # the detected field records what it perceived; the oracle adds nothing to the record
+    assert ("perception" in a["extra"]) == (perception == "detected")
+    if perception == "detected":
+        assert a["extra"]["perception"]["total"]["frames"] > 0
 
 
 @pytest.mark.parametrize("flags", [

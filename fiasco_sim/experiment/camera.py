@@ -110,6 +110,16 @@ class CameraInstances:
             return np.zeros((0, self.dim), np.float32)
         return np.asarray(self.backbone.extract(crops), np.float32)
 
+    def crop_features(self, rgb: np.ndarray, boxes: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Features of the padded crops of ``boxes`` in ``rgb``, in one backbone batch, and the
+        indices of the boxes that gave a crop (the perceived field's detections)."""
+        from fiasco_sim.perception.crops import extract_crops
+
+        crops, kept = extract_crops(rgb, boxes)
+        if not crops:
+            return np.zeros((0, self.dim), np.float32), kept
+        return np.asarray(self.backbone.extract(crops), np.float32), kept
+
     def detection_features(self, env: SimEnvironment, container: int, class_id: int, rgb: np.ndarray,
                            box: Any) -> np.ndarray:
         """The feature of a detection: its padded crop in the search frame."""

@@ -74,6 +74,13 @@ class ProtocolConfig:
     container per class is stocked; the others stay empty, as the published map's spare
     slots). ``stock``: ``per_interval`` (a fresh 5–9 count per container every interval) or
     ``per_seed`` (drawn once per seed, restocked to it every interval).
+
+    ``perception`` — what the interval protocol's field knows (docs/perception.md, "The
+    perceived field"): ``oracle`` (the paper's simulation: the true class and stock of every
+    container in view) or ``detected`` (``perception_hz`` head-camera frames per simulated
+    second go through the detector, the backbone and the current learner into a per-container
+    belief; the forces follow the believed classes). The request protocol always classifies
+    its own detections, so ``detected`` is an interval-protocol setting.
     """
 
     protocol: Literal["interval", "request"] = "interval"
@@ -103,10 +110,13 @@ class ProtocolConfig:
     reuse_photos: bool = True
     spare_containers: Literal["duplicate", "empty"] = "duplicate"
     stock: Literal["per_interval", "per_seed"] = "per_interval"
+    perception: Literal["oracle", "detected"] = "oracle"
+    perception_hz: float = 2.0
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
         "seed": [_AT_LEAST_0],
         "interval_s": [_POSITIVE],
+        "perception_hz": [_POSITIVE],
         "request_timeout_s": [_POSITIVE],
         **{name: [_AT_LEAST_1] for name in ("n_intervals", "n_requests", "request_examples", "eval_every",
                                            "procedural_train_per_class", "procedural_test_per_class")},
@@ -123,6 +133,11 @@ class ProtocolConfig:
     def validate(self, prefix: str = "protocol") -> None:
         """Check the constraint table, then the rules between keys; the error names the dotted key."""
         check_constraints(self, prefix)
+        if self.perception == "detected" and self.protocol != "interval":
+            raise ConfigError(
+                f"{_key(prefix, 'perception')}: \"detected\" needs protocol.protocol = \"interval\" "
+                "(the request protocol always classifies its own detections)"
+            )
         if self.source == "camera":
             for name, value, default in (("split", self.split, "official"),
                                          ("reuse_photos", self.reuse_photos, True)):

@@ -30,6 +30,20 @@ class Frame:
     item_map: np.ndarray
 
 
+@dataclass
+class HeadView:
+    """One head-camera look for the perceived field: RGB and the item-id map when asked for,
+    the depth image (z-depth, metres), and the camera's world pose and vertical field of view
+    (the columns of ``rotation`` are the camera's axes)."""
+
+    rgb: np.ndarray | None
+    item_map: np.ndarray | None
+    depth: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+    fovy: float
+
+
 class SimEnvironment:
     """Wraps a :class:`~fiasco_sim.sim.RobotSim` for the protocols (drive, sense, containers)."""
 
@@ -87,6 +101,23 @@ class SimEnvironment:
         seg = self.sim.render_head(kind="segmentation")
         rgb = self.sim.render_head(kind="rgb") if need_rgb else None
         return Frame(rgb, self.sim.item_mask(seg))
+
+    def head_view(self, need_rgb: bool, need_item_map: bool) -> HeadView:
+        """Render the head camera for the perceived field: depth always, RGB and the item-id
+        map when asked for, with the camera pose the renders were made from."""
+        sim = self.sim
+        depth = sim.render_head(kind="depth")
+        rgb = sim.render_head(kind="rgb") if need_rgb else None
+        item_map = sim.item_mask(sim.render_head(kind="segmentation")) if need_item_map else None
+        cam = sim.head_camera.camera_id
+        return HeadView(rgb, item_map, np.asarray(depth), sim.data.cam_xpos[cam].copy(),
+                        sim.data.cam_xmat[cam].reshape(3, 3).copy(), float(sim.model.cam_fovy[cam]))
+
+    def item_slots(self) -> tuple[np.ndarray, np.ndarray]:
+        """The map's item places: world (x, y, z) of every item and the container it belongs to."""
+        points = self.sim.item_positions()
+        owner = np.array([self._container_of_item[int(item.id)] for item in self.sim.items], dtype=np.int64)
+        return points, owner
 
     def in_sight(self, index: np.ndarray, true_pose: np.ndarray | None = None) -> np.ndarray:
         """For containers ``index``: whether the robot (true position; ``true_pose`` if the

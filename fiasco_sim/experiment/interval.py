@@ -22,13 +22,16 @@ an interval's end update, evaluate and re-rank), then :meth:`~IntervalRun.end`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.episode import Episode
 from fiasco_sim.experiment.record import EpisodeLog
+
+if TYPE_CHECKING:
+    from fiasco_sim.experiment.perceived import PerceivedField
 
 
 @dataclass
@@ -99,6 +102,12 @@ class IntervalRun:
         self._batch_X: list[np.ndarray] = []
         self._batch_y: list[np.ndarray] = []
         self._begun = False
+        #: the belief of the detected field (``protocol.perception = "detected"``), else None
+        self.perception: PerceivedField | None = None
+        if proto.perception == "detected":
+            from fiasco_sim.experiment.perceived import PerceivedField
+
+            self.perception = PerceivedField(ep)
 
     @property
     def n_intervals(self) -> int:
@@ -132,6 +141,8 @@ class IntervalRun:
         self.ep.new_interval()
         self.t_end = (self.interval + 1) * proto.interval_s
         self._batch_X, self._batch_y = [], []
+        if self.perception is not None:
+            self.perception.start_interval(self.ordering, self.stocked)
 
     def observe(self) -> ControlView:
         """The sensing of the current control step (draws the range scan's noise: call it
@@ -140,12 +151,22 @@ class IntervalRun:
         pose = env.odometry_pose()
         true = env.true_pose()  # the robot does not move until advance()
         distance = np.hypot(*(self.positions - true[:2]).T)  # what the sensors measure
-        visible = np.flatnonzero((distance <= self.d_far) & (self.stock > 0))
+        perception = self.perception
+        if perception is None:  # the oracle: true class and stock of every container in view
+            visible = np.flatnonzero((distance <= self.d_far) & (self.stock > 0))
+            classes = self.classes
+        else:  # the belief: what the camera saw, classified by the learner
+            perception.maybe_look(self.stock, env.time)
+            belief = perception.belief
+            visible = np.flatnonzero((distance <= self.d_far) & belief.known & belief.stocked)
+            classes = belief.believed
         if self.ep.protocol.line_of_sight:
             visible = visible[env.in_sight(visible, true)]
+        if perception is not None:
+            perception.note_sources(visible)
         scan = env.range_scan()
         return ControlView(env.time, pose, scan, visible, env.observed_positions(visible, true, pose),
-                           self.classes[visible])
+                           classes[visible])
 
     def advance(self, command: tuple[float, float, float], diag: Any = None) -> StepOutcome:
         """Hold ``command`` (robot frame) for one control step (shorter at an interval's end),
@@ -155,7 +176,10 @@ class IntervalRun:
             raise FiascoError("advance() needs a begun interval run that is not done")
         ep, env, log = self.ep, self.ep.env, self.log
         classes, stock, remaining = self.classes, self.stock, self._remaining
-        moved = env.act(command, min(ep.control_dt, self.t_end - env.time))
+        dt = min(ep.control_dt, self.t_end - env.time)
+        if self.perception is not None:
+            self.perception.note_step(diag, dt)
+        moved = env.act(command, dt)
         log.distance_driven_m += moved
         out = StepOutcome(moved)
         true_xy = env.true_pose()[:2]
@@ -165,6 +189,8 @@ class IntervalRun:
             left = remaining(cls)
             offered = int(stock[c]) if left is None else min(int(stock[c]), left)
             stock[c] = 0
+            if self.perception is not None:
+                self.perception.collected(int(c))
             if offered == 0:  # the class ran out at another container this step
                 continue
             self.visited.add(int(c))
@@ -190,6 +216,8 @@ class IntervalRun:
     def _end_interval(self) -> float:
         ep, env, log = self.ep, self.ep.env, self.log
         ep.update(log, env.time, self._batch_X, self._batch_y)
+        if self.perception is not None:  # the interval's counts, then the belief follows the new learner
+            self.perception.end_interval()
         acc = ep.evaluate()
         log.add_point(env.time, acc)
         log.add_collected(env.time, len({int(self.classes[c]) for c in self.visited}))
@@ -214,6 +242,8 @@ class IntervalRun:
         log.extra["classes_collected"] = log.curve_classes_collected[-1]
         log.extra["examples_offered"] = self.examples_offered  # stock of the containers collected
         log.extra["containers_stocked"] = int(self.stocked.sum())  # at the end (spares and used-up classes excluded)
+        if self.perception is not None:
+            log.extra["perception"] = self.perception.summary()
         return log
 
 

@@ -1,0 +1,219 @@
+"""The perceived field (``protocol.perception = "detected"``): the interval protocol's navigator
+sees what the head camera sees.
+
+At ``protocol.perception_hz`` looks per simulated second (a fixed grid of times: look k at
+``k / perception_hz`` s), the head turns to the next angle of a scan pattern (:data:`SCAN_PANS`
+at tilt :data:`SCAN_TILT`, relative to the base: the robot keeps sweeping the shelves on both
+sides of its way, as a robot searching a store would) and the frame goes through the episode's
+detector (the configured one in ``camera`` mode, the oracle on the segmentation render in
+``dataset`` mode, as in the request protocol). Each detection is placed in the world from the
+depth image and the camera pose (:mod:`fiasco_sim.perception.placement`), moved into the
+robot's odometry frame (drift shifts it as it shifts everything the robot senses) and
+associated to a container through the map's item places
+(:mod:`fiasco_sim.perception.belief`). The detections a container's belief still wants
+(:meth:`~fiasco_sim.perception.belief.ContainerBelief.wants_view`) are described in one batch
+(``camera``: their crops through the backbone; ``dataset``: a photo of the container's class,
+the source's ``detection_features``) and classified in one batch by the *current* learner; the
+belief re-predicts its stored views after every learner update.
+
+The field's sources are the containers with a believed class that are believed stocked, within
+``d_far`` and not hidden by a wall (the oracle's rule, applied to the belief), at their map
+place, each with its *believed* class. Collection at ``d_close`` is the protocol's: true label,
+true stock.
+
+Counted per interval and in total (``record.extra["perception"]``): frames, detections,
+detections associated to a container, views classified, field sources per control step and the
+share of them whose believed class is the true one, the wanted containers (stocked, true class
+in the first quartile of the interval's ACS ordering) and the share of them never perceived by
+the interval's end, and the simulated seconds the field drove to a target whose believed class
+was wrong.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from fiasco_sim.perception.belief import ContainerBelief, associate
+from fiasco_sim.perception.placement import back_project
+
+if TYPE_CHECKING:
+    from fiasco_sim.experiment.environment import HeadView
+    from fiasco_sim.experiment.episode import Episode
+
+#: head pan angles (rad, + left of the base's heading) of the scan, one per look, repeated
+SCAN_PANS = (0.0, 0.5, 1.0, 0.5, 0.0, -0.5, -1.0, -0.5)
+#: head tilt (rad, + down) of the scan: container tops 2-8 m away lie 0.05-0.25 rad below the camera
+SCAN_TILT = 0.15
+#: a detection belongs to a container when it lies within this many metres of one of its item places
+ASSOCIATION_GATE = 0.3
+#: views (classified detections) kept per container
+MAX_VIEWS = 6
+#: a container with MAX_VIEWS views is classified again only from a place this far (m) from its views
+NEW_VIEW_DISTANCE = 1.0
+#: depths beyond this (m) are no surface (the far plane)
+MAX_DEPTH = 30.0
+
+_COUNTS = ("frames", "detections", "associated", "classified", "reclassified", "sources", "sources_right",
+           "wanted", "wanted_never_perceived")
+
+
+def _shares(row: dict[str, Any]) -> dict[str, Any]:
+    row["share_sources_right"] = row["sources_right"] / row["sources"] if row["sources"] else None
+    row["share_wanted_never_perceived"] = row["wanted_never_perceived"] / row["wanted"] if row["wanted"] else None
+    return row
+
+
+class PerceivedField:
+    """The belief the detected field reads, filled from head-camera looks (module docstring).
+
+    ``classifier`` (``X -> labels``) replaces the episode's learner for classifying views (tests
+    give an exact or a wrong-on-purpose one); default: the current learner."""
+
+    def __init__(self, ep: Episode, classifier: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+        self.ep = ep
+        env = ep.env
+        self.period = 1.0 / float(ep.protocol.perception_hz)
+        self.classes = env.container_classes()
+        slots, owner = env.item_slots()
+        self._slots, self._owner = slots[:, :2], owner
+        self.belief = ContainerBelief(len(self.classes), MAX_VIEWS, NEW_VIEW_DISTANCE)
+        self.classifier = classifier
+        self._looks = 0
+        self._scan = 0
+        self._need_item_map = getattr(ep.detector, "name", "") == "oracle"
+        self._need_rgb = not self._need_item_map or bool(ep.instances.needs_rgb)
+        self.intervals: list[dict[str, Any]] = []
+        self._row: dict[str, Any] = {}
+        self._wanted = np.zeros(0, dtype=np.int64)
+
+    # ------------------------------------------------------------------ looks
+    def due(self, now: float) -> bool:
+        """Whether the next look of the fixed-rate grid is due at simulated time ``now``."""
+        return now >= self._looks * self.period - 1e-9
+
+    def maybe_look(self, stock: np.ndarray, now: float) -> None:
+        """Look once when a look is due (the grid's missed looks are skipped, not made up)."""
+        if self.due(now):
+            self._looks = int(np.floor(now / self.period + 1e-9)) + 1
+            self.look(stock, now)
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """Class labels of feature rows: the classifier's, else the current learner's (-1 untrained)."""
+        if self.classifier is not None:
+            return np.asarray(self.classifier(X), dtype=np.int64)
+        learner = self.ep.learner
+        if not hasattr(learner, "classes_"):
+            return np.full(X.shape[0], -1, dtype=np.int64)
+        return np.asarray(learner.predict(X), dtype=np.int64)
+
+    def look(self, stock: np.ndarray, now: float, pan: float | None = None, tilt: float = SCAN_TILT) -> None:
+        """Turn the head to the scan's next angle (or ``pan``, ``tilt``), render, detect, place,
+        associate, classify what the belief wants and fuse it."""
+        env = self.ep.env
+        if pan is None:
+            pan = SCAN_PANS[self._scan % len(SCAN_PANS)]
+            self._scan += 1
+        env.sim.set_head(float(pan), float(tilt), instant=True)
+        view = env.head_view(self._need_rgb, self._need_item_map)
+        detections = self.ep.detector.detect(view.rgb, view.item_map)  # type: ignore[arg-type]
+        self._count("frames")
+        self._count("detections", len(detections))
+        if not detections:
+            return
+        boxes = np.array([d.box for d in detections], dtype=np.float64)
+        points, ok = back_project(boxes, view.depth, view.fovy, view.position, view.rotation, MAX_DEPTH)
+        true, odom = env.true_pose(), env.odometry_pose()
+        from fiasco_sim.navigation.navigator import items_in_odometry_frame
+
+        believed = np.full((len(boxes), 2), np.nan)
+        if ok.any():
+            believed[ok] = items_in_odometry_frame(true, odom, points[ok, :2])
+        containers = associate(believed, self._slots, self._owner, ASSOCIATION_GATE)
+        here = odom[:2]
+        wanted: list[tuple[int, int]] = []
+        for k, c in enumerate(containers):
+            if c < 0:
+                continue
+            self._count("associated")
+            self.belief.seen(int(c), bool(stock[c] > 0), now)
+            if all(c != w for _, w in wanted) and self.belief.wants_view(int(c), here):
+                wanted.append((k, int(c)))
+        if not wanted:
+            return
+        X, kept = self._features(view, boxes, wanted)
+        if X.shape[0] == 0:
+            return
+        labels = self.predict(X)
+        for j, (row, label) in enumerate(zip(kept, labels, strict=True)):
+            self.belief.add_view(wanted[row][1], X[j], here, int(label))
+        self._count("classified", X.shape[0])
+
+    def _features(self, view: HeadView, boxes: np.ndarray, wanted: list[tuple[int, int]]) -> tuple[np.ndarray, list[int]]:
+        """Features of the wanted detections in one batch, and which of them (indices into
+        ``wanted``) gave one (a crop may be too small)."""
+        instances = self.ep.instances
+        batch = getattr(instances, "crop_features", None)
+        if instances.needs_rgb and callable(batch) and view.rgb is not None:
+            X, kept = batch(view.rgb, boxes[[k for k, _ in wanted]])
+            return np.asarray(X, np.float32), [int(i) for i in kept]
+        rows, kept = [], []
+        for i, (k, c) in enumerate(wanted):
+            x = instances.detection_features(self.ep.env, c, int(self.classes[c]), view.rgb, tuple(boxes[k]))
+            if x.shape[0]:
+                rows.append(x[0])
+                kept.append(i)
+        return (np.stack(rows).astype(np.float32) if rows else np.zeros((0, 1), np.float32)), kept
+
+    # ------------------------------------------------------------------ protocol hooks
+    def start_interval(self, ordering: np.ndarray, stocked: np.ndarray) -> None:
+        """A new interval: its wanted containers (stocked, true class in the ordering's Q1)."""
+        from fiasco_sim.navigation.potential_field import quartile_of_rank
+
+        order = np.asarray(ordering, dtype=np.int64)
+        first = set(order[quartile_of_rank(len(order)) == 0].tolist()) if len(order) else set()
+        self._wanted = np.flatnonzero(stocked & np.isin(self.classes, sorted(first)))
+        self._row = {name: 0 for name in _COUNTS}
+        self._row["wrong_target_s"] = 0.0
+
+    def note_sources(self, sources: np.ndarray) -> None:
+        """The field's sources of one control step."""
+        self._count("sources", len(sources))
+        self._count("sources_right", int(np.sum(self.belief.believed[sources] == self.classes[sources])))
+
+    def note_step(self, diag: Any, dt: float) -> None:
+        """One control step of ``dt`` s: count it if the field drove to a wrongly believed target."""
+        target = getattr(diag, "target_id", None)
+        if target is None or getattr(diag, "state", None) != "field":
+            return
+        t = int(target)
+        if 0 <= t < len(self.classes) and self.belief.believed[t] != self.classes[t]:
+            self._row["wrong_target_s"] += float(dt)
+
+    def collected(self, container: int) -> None:
+        """The robot emptied ``container`` (it knows it is empty now)."""
+        self.belief.emptied(container)
+
+    def end_interval(self) -> None:
+        """Close the interval's counts, then re-predict the stored views with the updated learner."""
+        row = self._row
+        row["wanted"] = int(len(self._wanted))
+        row["wanted_never_perceived"] = int(np.sum(~self.belief.known[self._wanted]))
+        row["wrong_target_s"] = round(float(row["wrong_target_s"]), 6)
+        row["known_containers"] = int(self.belief.known.sum())
+        row["known_right"] = int(np.sum(self.belief.known & (self.belief.believed == self.classes)))
+        row["reclassified"] = self.belief.reclassify(self.predict)
+        self.intervals.append(_shares(row))
+
+    def summary(self) -> dict[str, Any]:
+        """Per interval and total counts (``record.extra["perception"]``)."""
+        total: dict[str, Any] = {name: int(sum(r[name] for r in self.intervals)) for name in _COUNTS}
+        total["wrong_target_s"] = round(float(sum(r["wrong_target_s"] for r in self.intervals)), 6)
+        return {"mode": "detected", "hz": float(self.ep.protocol.perception_hz),
+                "detector": getattr(self.ep.detector, "name", "?"), "scan_pans": list(SCAN_PANS),
+                "scan_tilt": SCAN_TILT, "per_interval": self.intervals, "total": _shares(total)}
+
+    def _count(self, name: str, n: int = 1) -> None:
+        self._row[name] = self._row.get(name, 0) + int(n)

@@ -1,0 +1,158 @@
+"""The detected field (``protocol.perception = "detected"``) against the oracle field, in the lab.
+
+The lab is one room whose items are all in view from the start point, so a head sweep there
+fills the belief of every container. With the oracle detector (segmentation boxes) and an
+exact classifier the belief is exact only if placement (depth + camera pose) and association
+(item places) put every detection on its own container: then the detected field equals the
+oracle field at that pose. A classifier wrong on purpose makes the robot drive to what it
+believes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+torch.set_num_threads(1)
+
+from fiasco_sim.cli import main  # noqa: E402
+
+SMALL = [
+    "world.n_classes=8", "protocol.procedural_train_per_class=6", "protocol.procedural_test_per_class=2",
+    "protocol.procedural_image_size=64", "protocol.initial_classes=3", "navigation.d_far=12.0",
+]
+
+
+@pytest.fixture()
+def lab_run():
+    """A begun detected-mode interval run of a small lab (dataset source: the oracle detector)."""
+    from fiasco_sim.experiment.interval import IntervalRun
+    from fiasco_sim.experiment.runner import build_episode, build_world, resolve
+    from fiasco_sim.sim import RobotSim
+
+    # 640 x 480: the lab's small fruit 2.4-3.7 m away cover too few pixels at 320 x 240 for the
+    # oracle detector's 50-pixel minimum
+    run = resolve("lab_procedural", [*SMALL, 'protocol.perception="detected"', "protocol.interval_s=30",
+                                     "protocol.n_intervals=1", "sim.camera_width=640", "sim.camera_height=480"])
+    world = build_world(run)
+    sim = RobotSim(world.scene, run.task.sim, seed=run.seed)
+    parts = build_episode(run, world, sim)
+    interval = IntervalRun(parts.ep)
+    interval.begin()
+    yield interval, parts
+    sim.close()
+
+
+def _exact_classifier(instances):
+    """The true class of a dataset-source detection feature (a train-split row of its class)."""
+    X, y = instances.training_pool()
+    table = {row.tobytes(): int(c) for row, c in zip(np.asarray(X, np.float32), y, strict=True)}
+    return lambda F: np.array([table[np.asarray(f, np.float32).tobytes()] for f in F])
+
+
+def _sweep(interval) -> None:
+    """Look around from where the robot stands (no time passes)."""
+    for tilt in (0.15, 0.35):
+        for pan in np.linspace(-2.0, 2.0, 17):
+            interval.perception.look(interval.stock, interval.ep.env.time, pan=float(pan), tilt=tilt)
+
+
+def _oracle_view(interval):
+    """What the oracle field sees at the current pose (the protocol's oracle rule)."""
+    env = interval.ep.env
+    true = env.true_pose()
+    distance = np.hypot(*(interval.positions - true[:2]).T)
+    visible = np.flatnonzero((distance <= interval.d_far) & (interval.stock > 0))
+    visible = visible[env.in_sight(visible, true)]
+    return visible, env.observed_positions(visible, true, env.odometry_pose()), interval.classes[visible]
+
+
+@pytest.mark.slow
+def test_detected_field_with_oracle_boxes_and_exact_classes_equals_the_oracle_field(lab_run) -> None:
+    interval, parts = lab_run
+    perception = interval.perception
+    assert perception is not None and parts.ep.detector.name == "oracle"
+    perception.classifier = _exact_classifier(parts.instances)
+    _sweep(interval)
+    belief = perception.belief
+    # every container seen, each believed as what it is (placement and association are right)
+    assert belief.known.all()
+    assert (belief.believed == interval.classes).all()
+    view = interval.observe()
+    visible, positions, classes = _oracle_view(interval)
+    assert view.visible.tolist() == visible.tolist() and len(visible) > 0
+    assert np.array_equal(view.positions, positions)
+    assert view.classes.tolist() == classes.tolist()
+    # the same input, so the same field: the same command from two fresh navigators
+    from fiasco_sim.navigation.navigator import make_navigator
+    from fiasco_sim.seeding import derive_rng
+
+    commands = []
+    for classes_ in (view.classes, classes):
+        nav = make_navigator(parts.ep.navigation, derive_rng(0, "t"), prior_map=parts.ep.env.prior_map())
+        nav.reset(view.pose, view.time)
+        nav.set_ordering([int(c) for c in interval.ordering])
+        from fiasco_sim.navigation.navigator import Observation
+
+        cmd = nav.step(Observation(view.time, view.pose, view.scan[0], view.scan[1], positions, classes_, visible))
+        commands.append((cmd.vx, cmd.vy, cmd.wz, cmd.target_id))
+    assert commands[0] == commands[1]
+    # a container the robot has emptied is believed empty; restocked, it stays so until seen again
+    c = int(visible[0])
+    interval.stock[c] = 0
+    perception.collected(c)
+    assert c not in interval.observe().visible.tolist()
+    interval.stock[c] = 5
+    assert c not in interval.observe().visible.tolist()
+    _sweep(interval)
+    assert c in interval.observe().visible.tolist()
+
+
+@pytest.mark.slow
+def test_a_wrong_classifier_makes_the_robot_drive_to_the_believed_class(lab_run) -> None:
+    interval, parts = lab_run
+    perception = interval.perception
+    exact = _exact_classifier(parts.instances)
+    ordering = [int(c) for c in interval.ordering]
+    least, most = ordering[-1], ordering[0]
+    # everything looks like the least wanted class, except one far container: the most wanted
+    env = parts.ep.env
+    distance = np.hypot(*(interval.positions - env.true_pose()[:2]).T)
+    decoy = int(np.argmax(np.where(interval.classes != most, distance, -1)))
+    decoy_class = int(interval.classes[decoy])
+    assert decoy_class != most
+    perception.classifier = lambda F: np.where(exact(F) == decoy_class, most, least)
+    _sweep(interval)
+    assert perception.belief.believed[decoy] == most
+    targets = set()
+    for _ in range(150):
+        view = interval.observe()
+        command, diag = parts.ep.navigate(view.time, view.pose, view.scan, view.positions, view.classes, view.visible)
+        if diag.state == "field" and diag.target_id is not None:
+            targets.add(int(diag.target_id))
+        interval.advance(command, diag)
+        if interval.done:
+            break
+    # the field pulls to the containers believed to be the most wanted class (every one of
+    # them truly decoy_class, which is not that class), and the robot drove there and collected it
+    assert targets == {decoy}
+    assert decoy in interval.visited
+    assert perception._row["wrong_target_s"] > 0
+    assert not perception.belief.stocked[decoy]  # it knows it emptied it
+
+
+@pytest.mark.parametrize("flags", [
+    ["--set", 'protocol.perception="telepathy"'],
+    ["--set", "protocol.perception_hz=0"],
+    ["--set", "protocol.perception_hz=-2"],
+    ["--set", 'protocol.perception="detected"', "--set", 'protocol.protocol="request"'],
+])
+def test_bad_perception_settings_are_one_line_errors_and_write_nothing(tmp_path, capsys, flags) -> None:
+    out = tmp_path / "out"
+    rc = main(["run", "lab_procedural", "--out", str(out), "--quiet", *flags])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1 and err[0].startswith("fiasco-sim: error:"), err
+    assert "protocol.perception" in err[0]
+    assert not out.exists()
