@@ -145,7 +145,11 @@ def _render(args: argparse.Namespace) -> int:
         image = _false_colour(image, args.kind)
     with atomic_path(out) as tmp:
         iio.imwrite(tmp, image, extension=".png")
-    print(f"wrote {out} ({size[0]}x{size[1]}, {args.view} view, {args.kind})")
+    clutter = ""
+    if scene.clutter is not None:
+        clutter = (f"; clutter: {scene.clutter['misplaced_items']} misplaced items, "
+                   f"{scene.clutter['mixed_containers']} mixed containers, {scene.clutter['occluders']} occluders")
+    print(f"wrote {out} ({size[0]}x{size[1]}, {args.view} view, {args.kind}){clutter}")
     return 0
 
 

@@ -137,7 +137,10 @@ def scene_key(task_name: str, scene: Scene, sim_config: SimConfig) -> str:
     the cache, not only a change of settings) and the sim config (camera, resolution)."""
     from fiasco_sim.config import to_dict
 
-    h = hashlib.sha256(json.dumps(to_dict(scene.config), sort_keys=True).encode())
+    config = to_dict(scene.config)
+    if not scene.config.clutter.active:  # no clutter: the key of before the setting existed (caches stay valid)
+        config.pop("clutter", None)
+    h = hashlib.sha256(json.dumps(config, sort_keys=True).encode())
     h.update(scene.to_xml().encode())
     h.update(json.dumps(to_dict(sim_config), sort_keys=True).encode())
     return f"{task_name}/{h.hexdigest()[:16]}"

@@ -21,6 +21,44 @@ MAX_LAB_TABLES = 8
 """Table places along the walls of the lab room."""
 
 
+_FRACTION = Interval(float, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class ClutterConfig:
+    """``[world.clutter]``: a less tidy world (docs/world.md, "Clutter"); all zero: none.
+
+    ``misplaced``: the share of all items that stand in a container of another class (each
+    takes the class of a randomly drawn other container). ``mixed``: the share of containers
+    holding ``mixed_classes`` = (lo, hi) classes (their own and lo..hi - 1 others, drawn at
+    random), the items split as evenly as the count allows. ``occluders``: the share of
+    containers with a board along the front edge of their top (``occluder_height`` m high,
+    covering 40-80 % of the edge at a random place) that hides part of their items.
+    """
+
+    misplaced: float = 0.0
+    mixed: float = 0.0
+    mixed_classes: tuple[int, int] = (2, 3)
+    occluders: float = 0.0
+    occluder_height: float = 0.1
+
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "misplaced": [_FRACTION],
+        "mixed": [_FRACTION],
+        "occluders": [_FRACTION],
+        "mixed_classes": [Pair(2, 3)],
+        "occluder_height": [Interval(float, 0.0, 0.5, closed="right")],
+    }
+
+    def validate(self, prefix: str = "world.clutter") -> None:
+        check_constraints(self, prefix)
+
+    @property
+    def active(self) -> bool:
+        """Whether any clutter is asked for."""
+        return self.misplaced > 0 or self.mixed > 0 or self.occluders > 0
+
+
 @dataclass(frozen=True)
 class WorldConfig:
     """What the world contains; the scene builder turns it (and a seed) into MJCF."""
@@ -62,6 +100,8 @@ class WorldConfig:
     """Layout seed (class-to-container assignment, item counts, textures picked, jitter)."""
     robot: bool = True
     """Include the robot (``models/robot/robot.xml``) in the scene."""
+    clutter: ClutterConfig = ClutterConfig()
+    """Misplaced items, mixed containers and shelf occluders (default: none)."""
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
         "n_classes": [Interval(int, 2, None, closed="left"), None],

@@ -97,6 +97,7 @@ class Scene:
     robot_prefix: str | None
     texture_source: str
     procedural: dict[str, Any] | None = None  # generator args (n_classes, seed, families)
+    clutter: dict[str, Any] | None = None  # what world.clutter did (None: no clutter)
     _xml: str | None = field(default=None, repr=False)
 
     def to_xml(self) -> str:
@@ -263,25 +264,39 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
         return materials[key]
 
     item_rng = derive_rng(seed, "world", "items")
+    plan = None
+    if config.clutter.active:  # its own stream: without clutter every other draw is as before
+        from fiasco_sim.world.clutter import plan_clutter
+
+        plan = plan_clutter(config.clutter, arena.labels, arena.counts, derive_rng(seed, "world", "clutter"))
     items: list[ItemInfo] = []
     containers: list[ContainerInfo] = []
     for cid, (place, fid, n) in enumerate(zip(arena.places, arena.labels, arena.counts, strict=True)):
         cls = classes[fid]
-        template = item_template(cls.shape)
+        item_fids = plan.item_classes[cid] if plan is not None else [fid] * n
         cell = footprint(cls, config.size_jitter)
-        cells, turned = arena.item_cells(n, place, cell, cls)
+        if plan is not None and len(set(item_fids)) > 1:  # the largest footprint of the classes it holds
+            cells_of = [footprint(classes[f], config.size_jitter) for f in sorted(set(item_fids))]
+            cell = (max(x for x, _ in cells_of), max(y for _, y in cells_of))
+        try:
+            cells, turned = arena.item_cells(n, place, cell, cls)
+        except ConfigError:  # the largest cell does not fit n times: the container's own class's cell
+            cells, turned = arena.item_cells(n, place, footprint(cls, config.size_jitter), cls)
         n_test = int(math.floor(n * config.test_fraction + 0.5))  # round half up
         test_set = set(int(i) for i in item_rng.choice(n, size=n_test, replace=False)) if n_test else set()
         c, s = math.cos(place.yaw), math.sin(place.yaw)
-        ext = template.extent()
-        yaw_jitter = YAW_JITTER * float(min(ext[0], ext[1]) / max(ext[0], ext[1])) ** 2
         ids = []
         for k, (lx, ly) in enumerate(cells):
+            item_fid = item_fids[k]
+            item_cls = classes[item_fid]
+            template = item_template(item_cls.shape)
+            ext = template.extent()
+            yaw_jitter = YAW_JITTER * float(min(ext[0], ext[1]) / max(ext[0], ext[1])) ** 2
             item_id = len(items)
             test = k in test_set
-            options = variants(fid, "test" if test else "train")
+            options = variants(item_fid, "test" if test else "train")
             name_mat, source = options[int(item_rng.integers(len(options)))]
-            scale = cls.scale * (1.0 + float(item_rng.uniform(-config.size_jitter, config.size_jitter)))
+            scale = item_cls.scale * (1.0 + float(item_rng.uniform(-config.size_jitter, config.size_jitter)))
             yaw = wrap_angle(place.yaw + (math.pi / 2 if turned else 0.0) + float(item_rng.uniform(-yaw_jitter, yaw_jitter)))
             pos = (place.center[0] + c * lx - s * ly, place.center[1] + s * lx + c * ly, place.center[2] + 0.0005)
             body_name = f"item_{item_id:04d}"
@@ -291,10 +306,19 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
                 gname = f"{body_name}_{g.name}"
                 add_geom(body, g, gname, scale, name_mat if g.name == "body" else None)
                 geom_names.append(gname)
-            items.append(ItemInfo(item_id, fid, cls.name, cls.coarse_id, cls.coarse_name, cid, body_name,
-                                  tuple(geom_names), _xyz(pos, 6), round(yaw, 6), cls.shape,
+            items.append(ItemInfo(item_id, item_fid, item_cls.name, item_cls.coarse_id, item_cls.coarse_name, cid,
+                                  body_name, tuple(geom_names), _xyz(pos, 6), round(yaw, 6), item_cls.shape,
                                   test, source))
             ids.append(item_id)
+        occluder = plan.occluders[cid] if plan is not None else None
+        if occluder is not None:  # a board along the front edge (local -y), hiding part of the items
+            lx, ly = occluder.offset * place.half[0], -place.half[1] - 0.006
+            wb.add("geom", name=f"occluder_{cid:03d}", type="box",
+                   size=fmt([occluder.half_length * place.half[0], 0.005, occluder.height / 2]),
+                   pos=fmt([place.center[0] + c * lx - s * ly, place.center[1] + s * lx + c * ly,
+                            place.center[2] + occluder.height / 2]),
+                   euler=[0, 0, round(place.yaw, 6)], rgba=[0.55, 0.4, 0.25, 1], contype=0, conaffinity=0,
+                   group=WORLD_GROUP)
         containers.append(ContainerInfo(cid, f"container_{cid:03d}", fid, cls.name, cls.coarse_id,
                                         _xyz(place.center, 6), round(place.yaw, 6),
                                         _xyz(place.approach, 6), place.group, tuple(ids)))
@@ -312,4 +336,5 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
         containers=tuple(containers), buildings=tuple(arena.buildings), walls=tuple(arena.walls),
         furniture=tuple(arena.furniture), bounds=bounds, start_pose=_xyz(start),
         robot_prefix=prefix, texture_source=catalog.source, procedural=proc,
+        clutter=plan.summary() if plan is not None else None,
     )
