@@ -43,6 +43,15 @@ PARTS = (
     ("physics (mj_step, 5 per control step)", "fiasco_sim.sim.robot_sim", "RobotSim.step", None),
     ("range scan (mj_multiRay)", "fiasco_sim.sim.robot_sim", "RobotSim.range_scan", None),
     ("line of sight", "fiasco_sim.experiment.environment", "SimEnvironment.in_sight", None),
+    ("camera examples at collection", "fiasco_sim.experiment.camera", "CameraInstances.examples", None),
+    ("perceived field: looks", "fiasco_sim.experiment.perceived", "PerceivedField.look", None),
+    ("  head renders (depth, rgb, seg)", "fiasco_sim.experiment.environment", "SimEnvironment.head_view",
+     "perceived field: looks"),
+    ("  grid detector", "fiasco_sim.perception.grid_detector", "GridDetector.detect", "perceived field: looks"),
+    ("  crops through the backbone", "fiasco_sim.experiment.camera", "CameraInstances.crop_features",
+     "perceived field: looks"),
+    ("perceived field: interval end (re-predict views)", "fiasco_sim.experiment.perceived",
+     "PerceivedField.end_interval", None),
 )
 
 
