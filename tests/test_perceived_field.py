@@ -156,3 +156,23 @@ def test_bad_perception_settings_are_one_line_errors_and_write_nothing(tmp_path,
     assert len(err) == 1 and err[0].startswith("fiasco-sim: error:"), err
     assert "protocol.perception" in err[0]
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_camera_source_detected_field_classifies_crops_of_the_grid_detectors_boxes(tmp_path) -> None:
+    """Camera source: the grid detector's boxes on the RGB frame, their crops through the backbone
+    in one batch per look, the learner's labels into the belief."""
+    from fiasco_sim.experiment.record import read_record
+
+    out = tmp_path / "cam"
+    args = ["run", "lab_procedural", "--source", "camera", "--out", str(out), "--quiet"]
+    for item in [*SMALL, 'protocol.perception="detected"', 'protocol.detector="grid"', "protocol.interval_s=20",
+                 "protocol.n_intervals=1", "sim.timestep=0.02", "sim.control_period=0.1"]:
+        args += ["--set", item]
+    assert main(args) == 0
+    record = read_record(out)
+    total = record["extra"]["perception"]["total"]
+    assert record["extra"]["perception"]["detector"] == "grid"
+    assert total["frames"] == 40  # 2 looks per simulated second for 20 s
+    assert total["detections"] >= total["associated"] > 0
+    assert 0 < total["classified"] <= total["associated"]
