@@ -14,7 +14,10 @@ of all scene classes, and the classes are re-ranked for the navigator.
 :class:`IntervalRun` is the protocol as a steppable object: :meth:`~IntervalRun.begin`, then
 per control step :meth:`~IntervalRun.observe` (what the navigator sees) and
 :meth:`~IntervalRun.advance` (hold a velocity command for one control step, collect, and at
-an interval's end update, evaluate and re-rank), then :meth:`~IntervalRun.end`.
+an interval's end update, evaluate and re-rank), then :meth:`~IntervalRun.end`. With
+``protocol.perception = "detected"`` what the navigator observes is the belief of a
+:class:`~fiasco_sim.experiment.perceived.PerceivedField` instead (the head camera looks at a
+fixed rate inside :meth:`~IntervalRun.observe`; collections tell it what the robot emptied).
 :func:`run_interval` drives it with the episode's navigator; the Gymnasium environment
 (:mod:`fiasco_sim.envs`) drives it with the agent's action in place of the navigator's command.
 """
@@ -39,7 +42,8 @@ class ControlView:
     """What the robot senses at one control step (the navigator's input).
 
     ``visible`` are the observed containers' indices (ascending), ``positions`` their (x, y)
-    in the odometry frame, ``classes`` their fine class ids; ``pose`` is the odometry pose and
+    in the odometry frame, ``classes`` their fine class ids (with ``protocol.perception =
+    "detected"``: the believed ones, :mod:`~fiasco_sim.experiment.perceived`); ``pose`` is the odometry pose and
     ``scan`` the range scan ``(distances, angles)``."""
 
     time: float
