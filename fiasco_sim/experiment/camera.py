@@ -111,6 +111,16 @@ class CameraInstances:
             return np.zeros((0, self.dim), np.float32)
         return np.asarray(self.backbone.extract(crops), np.float32)
 
+    def crop_features(self, rgb: np.ndarray, boxes: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Features of the padded crops of ``boxes`` in ``rgb``, in one backbone batch, and the
+        indices of the boxes that gave a crop (the perceived field's detections)."""
+        from fiasco_sim.perception.crops import extract_crops
+
+        crops, kept = extract_crops(rgb, boxes)
+        if not crops:
+            return np.zeros((0, self.dim), np.float32), kept
+        return np.asarray(self.backbone.extract(crops), np.float32), kept
+
     def detection_features(self, env: SimEnvironment, container: int, class_id: int, rgb: np.ndarray,
                            box: Any) -> np.ndarray:
         """The feature of a detection: its padded crop in the search frame."""
@@ -128,7 +138,10 @@ def scene_key(task_name: str, scene: Scene, sim_config: SimConfig) -> str:
     the cache, not only a change of settings) and the sim config (camera, resolution)."""
     from fiasco_sim.config import to_dict
 
-    h = hashlib.sha256(json.dumps(to_dict(scene.config), sort_keys=True).encode())
+    config = to_dict(scene.config)
+    if not scene.config.clutter.active:  # no clutter: the key of before the setting existed (caches stay valid)
+        config.pop("clutter", None)
+    h = hashlib.sha256(json.dumps(config, sort_keys=True).encode())
     h.update(scene.to_xml().encode())
     h.update(json.dumps(to_dict(sim_config), sort_keys=True).encode())
     return f"{task_name}/{h.hexdigest()[:16]}"
