@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from fiasco_sim.errors import FiascoError
-from fiasco_sim.perception.belief import ContainerBelief, associate
+from fiasco_sim.perception.belief import UNKNOWN, UNSEEN, ContainerBelief, associate
+from fiasco_sim.perception.novelty import nearest_centroid_distance
 from fiasco_sim.perception.placement import back_project, box_depths, focal_length
 
 
@@ -41,6 +42,39 @@ def test_belief_votes_over_its_views_and_follows_the_learner() -> None:
     assert n == 3 and b.believed[1] == 107
     with pytest.raises(FiascoError):
         b.reclassify(lambda X: np.zeros(1, int))
+
+
+def test_a_container_whose_views_are_mostly_novel_is_believed_unseen() -> None:
+    here = np.zeros(2)
+    b = ContainerBelief(3, max_views=3)
+    for novel in (True, True, False):  # 2 of 3 novel: some class not learned
+        b.add_view(0, np.zeros(2), here, 4, novel=novel)
+    assert b.believed[0] == UNSEEN and b.confidence[0] == pytest.approx(2 / 3)
+    assert b.known[0] and b.unseen.tolist() == [True, False, False]
+    for label, novel in ((4, False), (4, False), (9, True)):  # 1 of 3 novel: the vote of the known views
+        b.add_view(1, np.zeros(2), here, label, novel=novel)
+    assert b.believed[1] == 4 and not b.unseen[1] and b.confidence[1] == 1.0
+    b.add_view(2, np.zeros(2), here, 4, novel=False)  # half novel is not "mostly"
+    b.add_view(2, np.zeros(2), here, 7, novel=True)
+    assert b.believed[2] == 4
+    # the novelty is re-tested with the learner: learned now, the container is believed its class
+    assert b.reclassify(lambda X: np.full(len(X), 4), lambda X: np.zeros(len(X), bool)) == 8
+    assert b.believed.tolist() == [4, 4, 4]
+    assert b.reclassify(lambda X: np.full(len(X), 4), lambda X: np.ones(len(X), bool)) == 8
+    assert b.believed.tolist() == [UNSEEN] * 3
+    with pytest.raises(FiascoError):
+        b.reclassify(lambda X: np.full(len(X), 4), lambda X: np.ones(1, bool))
+    assert ContainerBelief(1).believed[0] == UNKNOWN
+
+
+def test_nearest_centroid_distance() -> None:
+    C = np.array([[0.0, 0.0], [10.0, 0.0]])
+    X = np.array([[3.0, 4.0], [10.0, 1.0], [100.0, 0.0]])
+    assert nearest_centroid_distance(X, C) == pytest.approx([5.0, 1.0, 90.0])
+    assert np.isinf(nearest_centroid_distance(X, np.zeros((0, 2)))).all()
+    assert nearest_centroid_distance(np.zeros((0, 2)), C).shape == (0,)
+    with pytest.raises(FiascoError):
+        nearest_centroid_distance(np.zeros((1, 3)), C)
 
 
 def test_belief_wants_views_until_full_then_only_from_new_places() -> None:

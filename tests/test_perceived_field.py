@@ -142,6 +142,104 @@ def test_a_wrong_classifier_makes_the_robot_drive_to_the_believed_class(lab_run)
     assert not perception.belief.stocked[decoy]  # it knows it emptied it
 
 
+@pytest.mark.slow
+def test_a_novel_container_is_believed_unseen_and_pulls_under_unseen_first(lab_run) -> None:
+    """Open set: the views of one far container of a class the learner has not learned are
+    novel; it is believed unseen, reads as the most wanted unseen class (under unseen="first"
+    the ordering's first class), the field targets it and the robot collects it."""
+    from fiasco_sim.perception.belief import UNSEEN
+
+    interval, parts = lab_run
+    perception = interval.perception
+    assert parts.ep.learner_config.unseen == "first"
+    exact = _exact_classifier(parts.instances)
+    ordering = [int(c) for c in interval.ordering]
+    learned = set(perception.learned.tolist())
+    assert ordering[0] not in learned and ordering[-1] in learned  # unseen classes lead the ordering
+    env = parts.ep.env
+    distance = np.hypot(*(interval.positions - env.true_pose()[:2]).T)
+    unseen_far = np.where(~np.isin(interval.classes, sorted(learned)), distance, -1)
+    decoy = int(np.argmax(unseen_far))
+    decoy_class = int(interval.classes[decoy])
+    assert decoy_class not in learned and (interval.classes == decoy_class).sum() == 1
+    # every view reads as the least wanted (learned) class; only the decoy's views are novel
+    perception.classifier = lambda F: np.full(len(F), ordering[-1])
+    perception.novelty_test = lambda F: exact(F) == decoy_class
+    _sweep(interval)
+    assert perception.belief.believed[decoy] == UNSEEN
+    assert perception.belief.unseen.sum() == 1
+    assert perception.stand_in == ordering[0]
+    view = interval.observe()
+    assert decoy in view.visible.tolist()
+    assert view.classes[view.visible.tolist().index(decoy)] == ordering[0]
+    targets = set()
+    for _ in range(150):
+        view = interval.observe()
+        command, diag = parts.ep.navigate(view.time, view.pose, view.scan, view.positions, view.classes, view.visible)
+        if diag.state == "field" and diag.target_id is not None:
+            targets.add(int(diag.target_id))
+        interval.advance(command, diag)
+        if interval.done:
+            break
+    assert targets == {decoy}
+    assert decoy in interval.visited
+    row = perception._row
+    assert row["wrong_target_s"] == 0  # believed unseen, and truly a class not learned: right
+    assert row["unseen_sources"] > 0 and row["unseen_sources_right"] == row["unseen_sources"]
+    assert row["novel_views"] > 0 and row["novel_views_right"] == row["novel_views"]
+
+
+@pytest.mark.slow
+def test_the_distance_test_finds_learned_centroids_known_and_far_features_novel(lab_run) -> None:
+    """The real test on the fitted learner's cluster space (D = its distance_threshold)."""
+    from fiasco_sim.experiment.perceived import cluster_space
+
+    interval, parts = lab_run
+    perception = interval.perception
+    space = cluster_space(parts.ep.learner)
+    centroids = np.concatenate([space.clusters_of(c)[0] for c in space.classes])
+    D = space.distance_threshold
+    assert perception.novelty == "distance" and perception._D == D
+    assert not perception.novel(centroids).any()  # what it learned is not novel
+    assert not perception.novel(centroids + 0.9 * D / np.sqrt(centroids.shape[1])).any()  # within D
+    far = centroids[:3] + 1000.0 * D
+    assert perception.novel(far).all()
+    # a known-class view in the belief is believed its predicted class, not unseen
+    perception.belief.add_view(0, centroids[0], np.zeros(2), 7, bool(perception.novel(centroids[:1])[0]))
+    assert perception.belief.believed[0] == 7
+    perception.novelty = "none"
+    assert not perception.novel(far).any()
+
+
+@pytest.mark.parametrize("flags", [
+    ["--set", 'protocol.novelty="maybe"'],
+    ["--set", "protocol.novelty_scale=0"],
+    ["--set", "protocol.novelty_scale=-1.5"],
+])
+def test_bad_novelty_settings_are_one_line_errors_and_write_nothing(tmp_path, capsys, flags) -> None:
+    out = tmp_path / "out"
+    rc = main(["run", "lab_procedural", "--out", str(out), "--quiet", *flags])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1 and err[0].startswith("fiasco-sim: error:"), err
+    assert "protocol.novelty" in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_distance_novelty_with_a_learner_without_clusters_is_a_one_line_error(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    args = ["run", "lab_procedural", "--out", str(out), "--quiet"]
+    for item in [*SMALL, 'protocol.perception="detected"', "protocol.interval_s=5", "protocol.n_intervals=1",
+                 'learner.learner="slda"', 'learner.acs="uniform"']:
+        args += ["--set", item]
+    rc = main(args)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1 and err[0].startswith("fiasco-sim: error: protocol.novelty"), err
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("flags", [
     ["--set", 'protocol.perception="telepathy"'],
     ["--set", "protocol.perception_hz=0"],

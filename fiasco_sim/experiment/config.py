@@ -79,6 +79,11 @@ class ProtocolConfig:
     second go through the detector, the backbone and the current learner into a per-container
     belief; the forces follow the believed classes). The request protocol always classifies
     its own detections, so ``detected`` is an interval-protocol setting.
+    ``novelty`` — the detected belief's open-set test (docs/perception.md, "Open set"): ``none``
+    (a view is always one of the learned classes) or ``distance`` (a view farther than
+    ``novelty_scale`` × D from every centroid of the learner's cluster space is novel; a
+    container whose views are mostly novel is believed to hold an unseen class and gets the
+    force of the most wanted unseen class). Read only with ``perception = "detected"``.
     """
 
     protocol: Literal["interval", "request"] = "interval"
@@ -110,11 +115,14 @@ class ProtocolConfig:
     stock: Literal["per_interval", "per_seed"] = "per_interval"
     perception: Literal["oracle", "detected"] = "oracle"
     perception_hz: float = 2.0
+    novelty: Literal["none", "distance"] = "distance"
+    novelty_scale: float = 1.0
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
         "seed": [_AT_LEAST_0],
         "interval_s": [_POSITIVE],
         "perception_hz": [_POSITIVE],
+        "novelty_scale": [_POSITIVE],
         "request_timeout_s": [_POSITIVE],
         **{name: [_AT_LEAST_1] for name in ("n_intervals", "n_requests", "request_examples", "eval_every",
                                            "procedural_train_per_class", "procedural_test_per_class")},

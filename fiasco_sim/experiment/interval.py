@@ -164,7 +164,7 @@ class IntervalRun:
             perception.maybe_look(self.stock, env.time)
             belief = perception.belief
             visible = np.flatnonzero((distance <= self.d_far) & belief.known & belief.stocked)
-            classes = belief.believed
+            classes = perception.field_classes()  # believed unseen: the most wanted unseen class
         if self.ep.protocol.line_of_sight:
             visible = visible[env.in_sight(visible, true)]
         if perception is not None:

@@ -27,6 +27,20 @@ share of them whose believed class is the true one, the wanted containers (stock
 in the first quartile of the interval's ACS ordering) and the share of them never perceived by
 the interval's end, and the simulated seconds the field drove to a target whose believed class
 was wrong.
+
+**Open set** (``protocol.novelty = "distance"``): a classified view whose feature lies farther
+than ``protocol.novelty_scale`` × D from every centroid of the learner's cluster space (D: the
+space's ``distance_threshold``) is *novel*; a container whose views are mostly novel is believed
+to hold a class the learner has not learned (:data:`~fiasco_sim.perception.belief.UNSEEN`), and
+the field gives it the force of the *most wanted unseen class* of the interval's ACS ordering
+(the first class of the ordering that the learner has not learned: under ``learner.unseen =
+"first"`` the ordering's first class, so the first quartile's force; under ``"extreme"`` that
+class's place, where the published rule's tie put it). When every scene class is learned no view
+is novel. Counted beside the rest: views found novel and how many of them were right (the
+container's true class not learned at that time), source-steps believed unseen and right, and
+the distance ratio (nearest centroid / D) of every classified view against whether its true
+class was learned (``novelty_scan``: the share found novel at several scales), which is what the
+default scale was chosen from (docs/perception.md).
 """
 
 from __future__ import annotations
@@ -36,7 +50,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from fiasco_sim.perception.belief import ContainerBelief, associate
+from fiasco_sim.errors import ConfigError
+from fiasco_sim.perception.belief import UNSEEN, ContainerBelief, associate
+from fiasco_sim.perception.novelty import nearest_centroid_distance
 from fiasco_sim.perception.placement import back_project
 
 if TYPE_CHECKING:
@@ -57,12 +73,24 @@ NEW_VIEW_DISTANCE = 1.0
 MAX_DEPTH = 30.0
 
 _COUNTS = ("frames", "detections", "associated", "classified", "reclassified", "sources", "sources_right",
-           "wanted", "wanted_never_perceived")
+           "wanted", "wanted_never_perceived", "novel_views", "novel_views_right", "views_class_unseen",
+           "unseen_sources", "unseen_sources_right")
+#: novelty scales (multiples of D) at which the record's ``novelty_scan`` counts the views found novel
+NOVELTY_SCAN = (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0)
+
+
+def cluster_space(learner: object) -> Any:
+    """The learner's Agg-Var cluster space, or None (a learner without one, or not fitted yet).
+
+    The one place the perceived field reads it (with the learner capability protocols of
+    ``contracts.py`` this becomes ``isinstance(learner, HasClusterSpace)``)."""
+    return getattr(learner, "cluster_space_", None)
 
 
 def _shares(row: dict[str, Any]) -> dict[str, Any]:
     row["share_sources_right"] = row["sources_right"] / row["sources"] if row["sources"] else None
     row["share_wanted_never_perceived"] = row["wanted_never_perceived"] / row["wanted"] if row["wanted"] else None
+    row["share_novel_views_right"] = row["novel_views_right"] / row["novel_views"] if row["novel_views"] else None
     return row
 
 
@@ -70,9 +98,11 @@ class PerceivedField:
     """The belief the detected field reads, filled from head-camera looks (module docstring).
 
     ``classifier`` (``X -> labels``) replaces the episode's learner for classifying views (tests
-    give an exact or a wrong-on-purpose one); default: the current learner."""
+    give an exact or a wrong-on-purpose one); default: the current learner. ``novelty_test``
+    (``X -> bool``) likewise replaces the distance test of ``protocol.novelty``."""
 
-    def __init__(self, ep: Episode, classifier: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+    def __init__(self, ep: Episode, classifier: Callable[[np.ndarray], np.ndarray] | None = None,
+                 novelty_test: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.ep = ep
         env = ep.env
         self.period = 1.0 / float(ep.protocol.perception_hz)
@@ -88,6 +118,16 @@ class PerceivedField:
         self.intervals: list[dict[str, Any]] = []
         self._row: dict[str, Any] = {}
         self._wanted = np.zeros(0, dtype=np.int64)
+        self.novelty_test = novelty_test
+        self.novelty = str(ep.protocol.novelty)
+        self.novelty_scale = float(ep.protocol.novelty_scale)
+        #: class ids the learner has learned (refreshed after every update)
+        self.learned = np.zeros(0, dtype=np.int64)
+        #: the class whose force a container believed unseen gets (None: no unseen class left)
+        self.stand_in: int | None = None
+        self._centroids: np.ndarray | None = None  # None: no cluster space (or not fitted)
+        self._D = float("nan")
+        self._ratios: list[tuple[float, bool]] = []  # (nearest centroid / D, true class learned) per view
 
     # ------------------------------------------------------------------ looks
     def due(self, now: float) -> bool:
@@ -147,9 +187,64 @@ class PerceivedField:
         if X.shape[0] == 0:
             return
         labels = self.predict(X)
+        novel = self.novel(X)
+        containers_kept = np.array([wanted[row][1] for row in kept], dtype=np.int64)
+        class_unseen = ~np.isin(self.classes[containers_kept], self.learned)
+        if self._centroids is not None and self._centroids.size:
+            ratios = nearest_centroid_distance(X, self._centroids) / self._D
+            self._ratios.extend(zip(ratios.tolist(), (~class_unseen).tolist(), strict=True))
         for j, (row, label) in enumerate(zip(kept, labels, strict=True)):
-            self.belief.add_view(wanted[row][1], X[j], here, int(label))
+            self.belief.add_view(wanted[row][1], X[j], here, int(label), bool(novel[j]))
         self._count("classified", X.shape[0])
+        self._count("novel_views", int(novel.sum()))
+        self._count("novel_views_right", int(np.sum(novel & class_unseen)))
+        self._count("views_class_unseen", int(class_unseen.sum()))
+
+    # ------------------------------------------------------------------ open set
+    def refresh_learned(self) -> None:
+        """Read what the learner has learned now: its classes and its cluster space's centroids and D."""
+        learner = self.ep.learner
+        fitted = hasattr(learner, "classes_")
+        self.learned = (np.asarray(learner.classes_, dtype=np.int64) if fitted
+                        else np.zeros(0, dtype=np.int64))
+        space = cluster_space(learner) if fitted else None
+        if fitted and space is None and self.novelty == "distance" and self.novelty_test is None:
+            raise ConfigError(
+                f"protocol.novelty: \"distance\" needs a learner that keeps a cluster space "
+                f"({type(learner).__name__} does not; SLDA, CEC and FACT keep one only with a cluster-statistic "
+                f"learner.acs), or protocol.novelty = \"none\""
+            )
+        if space is None or space.n_clusters == 0:
+            self._centroids, self._D = None, float("nan")
+            return
+        self._centroids = np.concatenate([space.clusters_of(c)[0] for c in space.classes])
+        self._D = float(space.distance_threshold)
+
+    def novel(self, X: np.ndarray) -> np.ndarray:
+        """Which feature rows are novel (``protocol.novelty``; none while no unseen class is left)."""
+        n = np.asarray(X).shape[0]
+        if self.novelty_test is not None:
+            return np.asarray(self.novelty_test(X), dtype=bool).reshape(n)
+        if self.novelty != "distance" or not np.isin(self.classes, self.learned, invert=True).any():
+            return np.zeros(n, dtype=bool)
+        if self._centroids is None:  # nothing learned yet: everything is new
+            return np.ones(n, dtype=bool)
+        return nearest_centroid_distance(X, self._centroids) > self.novelty_scale * self._D
+
+    def field_classes(self) -> np.ndarray:
+        """Per container the class id the field reads: the believed class, and for a container
+        believed unseen the most wanted unseen class of the ordering (:attr:`stand_in`)."""
+        believed = self.belief.believed
+        if self.stand_in is None or not (believed == UNSEEN).any():
+            return believed
+        return np.where(believed == UNSEEN, self.stand_in, believed)
+
+    def right(self, containers: np.ndarray) -> np.ndarray:
+        """Whether each container's belief is right: the believed class is its true class, or it is
+        believed unseen and its true class is not learned."""
+        c = np.asarray(containers, dtype=np.int64)
+        believed, true = self.belief.believed[c], self.classes[c]
+        return (believed == true) | ((believed == UNSEEN) & ~np.isin(true, self.learned))
 
     def _features(self, view: HeadView, boxes: np.ndarray, wanted: list[tuple[int, int]]) -> tuple[np.ndarray, list[int]]:
         """Features of the wanted detections in one batch, and which of them (indices into
@@ -174,6 +269,9 @@ class PerceivedField:
 
         order = np.asarray(ordering, dtype=np.int64)
         first = set(order[quartile_of_rank(len(order)) == 0].tolist()) if len(order) else set()
+        self.refresh_learned()
+        unseen = order[~np.isin(order, self.learned)]
+        self.stand_in = int(unseen[0]) if unseen.size else None
         self._wanted = np.flatnonzero(stocked & np.isin(self.classes, sorted(first)))
         self._row = {name: 0 for name in _COUNTS}
         self._row["wrong_target_s"] = 0.0
@@ -181,7 +279,10 @@ class PerceivedField:
     def note_sources(self, sources: np.ndarray) -> None:
         """The field's sources of one control step."""
         self._count("sources", len(sources))
-        self._count("sources_right", int(np.sum(self.belief.believed[sources] == self.classes[sources])))
+        self._count("sources_right", int(self.right(sources).sum()))
+        unseen = self.belief.believed[sources] == UNSEEN
+        self._count("unseen_sources", int(unseen.sum()))
+        self._count("unseen_sources_right", int(np.sum(unseen & self.right(sources))))
 
     def note_step(self, diag: Any, dt: float) -> None:
         """One control step of ``dt`` s: count it if the field drove to a wrongly believed target."""
@@ -189,7 +290,7 @@ class PerceivedField:
         if target is None or getattr(diag, "state", None) != "field":
             return
         t = int(target)
-        if 0 <= t < len(self.classes) and self.belief.believed[t] != self.classes[t]:
+        if 0 <= t < len(self.classes) and not self.right(np.array([t]))[0]:
             self._row["wrong_target_s"] += float(dt)
 
     def collected(self, container: int) -> None:
@@ -203,8 +304,12 @@ class PerceivedField:
         row["wanted_never_perceived"] = int(np.sum(~self.belief.known[self._wanted]))
         row["wrong_target_s"] = round(float(row["wrong_target_s"]), 6)
         row["known_containers"] = int(self.belief.known.sum())
-        row["known_right"] = int(np.sum(self.belief.known & (self.belief.believed == self.classes)))
-        row["reclassified"] = self.belief.reclassify(self.predict)
+        everyone = np.arange(len(self.classes))
+        row["known_right"] = int(np.sum(self.belief.known & self.right(everyone)))
+        row["believed_unseen"] = int(self.belief.unseen.sum())
+        row["believed_unseen_right"] = int(np.sum(self.belief.unseen & self.right(everyone)))
+        self.refresh_learned()  # the learner was updated: novelty is tested against what it knows now
+        row["reclassified"] = self.belief.reclassify(self.predict, self.novel)
         self.intervals.append(_shares(row))
 
     def summary(self) -> dict[str, Any]:
@@ -213,7 +318,20 @@ class PerceivedField:
         total["wrong_target_s"] = round(float(sum(r["wrong_target_s"] for r in self.intervals)), 6)
         return {"mode": "detected", "hz": float(self.ep.protocol.perception_hz),
                 "detector": getattr(self.ep.detector, "name", "?"), "scan_pans": list(SCAN_PANS),
-                "scan_tilt": SCAN_TILT, "per_interval": self.intervals, "total": _shares(total)}
+                "scan_tilt": SCAN_TILT, "novelty": self.novelty, "novelty_scale": self.novelty_scale,
+                "novelty_scan": self._novelty_scan(), "per_interval": self.intervals, "total": _shares(total)}
+
+    def _novelty_scan(self) -> dict[str, Any]:
+        """Per scale of :data:`NOVELTY_SCAN`, how many classified views (tested when classified)
+        would be novel, split by whether their container's true class was learned."""
+        r = np.array([x for x, _ in self._ratios])
+        learned = np.array([k for _, k in self._ratios], dtype=bool)
+        return {"scales": list(NOVELTY_SCAN),
+                "known_class_views": int(learned.sum()), "unseen_class_views": int((~learned).sum()),
+                "known_novel": [int(np.sum(r[learned] > s)) for s in NOVELTY_SCAN],
+                "unseen_novel": [int(np.sum(r[~learned] > s)) for s in NOVELTY_SCAN],
+                "median_ratio_known": float(np.median(r[learned])) if learned.any() else None,
+                "median_ratio_unseen": float(np.median(r[~learned])) if (~learned).any() else None}
 
     def _count(self, name: str, n: int = 1) -> None:
         self._row[name] = self._row.get(name, 0) + int(n)

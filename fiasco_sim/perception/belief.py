@@ -16,6 +16,13 @@ A view of a container is worth classifying (:meth:`ContainerBelief.wants_view`) 
 ``max_views`` views, or when the robot stands at least ``new_view_distance`` m from every
 place it saw it from (a new place); other detections only refresh "when last seen" and the
 stock state, so the backbone runs on what changes the belief.
+
+**Open set.** A view may also be marked *novel* (the caller's novelty test: its feature lies
+far from everything the learner has learned, ``fiasco_sim.experiment.perceived``). A container
+whose views are mostly novel (more than half) is believed to hold a class the learner has not
+learned: ``believed`` is :data:`UNSEEN` and ``confidence`` the novel share. Otherwise the vote
+runs over the predictions of its non-novel views (a novel view is no evidence for a known
+class), and ``confidence`` is the winning class's share of all its views.
 """
 
 from __future__ import annotations
@@ -25,6 +32,11 @@ from collections.abc import Callable
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+
+#: ``believed`` of a container that was never classified
+UNKNOWN = -1
+#: ``believed`` of a container whose views are mostly novel: some class the learner has not learned
+UNSEEN = -2
 
 
 def associate(points: np.ndarray, slots: np.ndarray, slot_container: np.ndarray, gate: float) -> np.ndarray:
@@ -56,8 +68,9 @@ class ContainerBelief:
         self._features: list[list[np.ndarray]] = [[] for _ in range(n)]
         self._places: list[list[np.ndarray]] = [[] for _ in range(n)]
         self._predicted: list[list[int]] = [[] for _ in range(n)]
-        #: believed class per container (-1: never classified)
-        self.believed = np.full(n, -1, dtype=np.int64)
+        self._novel: list[list[bool]] = [[] for _ in range(n)]
+        #: believed class per container (UNKNOWN: never classified; UNSEEN: a class not learned)
+        self.believed = np.full(n, UNKNOWN, dtype=np.int64)
         #: share of the container's views that voted for the believed class
         self.confidence = np.zeros(n)
         #: simulated time the container was last seen (-inf: never)
@@ -71,8 +84,13 @@ class ContainerBelief:
 
     @property
     def known(self) -> np.ndarray:
-        """Containers with a believed class."""
-        return self.believed >= 0
+        """Containers with a belief (a learned class or :data:`UNSEEN`)."""
+        return self.believed != UNKNOWN
+
+    @property
+    def unseen(self) -> np.ndarray:
+        """Containers believed to hold a class the learner has not learned."""
+        return self.believed == UNSEEN
 
     def n_views(self, container: int) -> int:
         return len(self._features[int(container)])
@@ -85,14 +103,17 @@ class ContainerBelief:
         here = np.asarray(place, dtype=np.float64)[:2]
         return bool(min(float(np.hypot(*(p - here))) for p in places) >= self.new_view_distance)
 
-    def add_view(self, container: int, feature: np.ndarray, place: np.ndarray, predicted: int) -> None:
-        """Store one classified view (the oldest goes once ``max_views`` are kept) and re-vote."""
+    def add_view(self, container: int, feature: np.ndarray, place: np.ndarray, predicted: int,
+                 novel: bool = False) -> None:
+        """Store one classified view (the oldest goes once ``max_views`` are kept) and re-vote;
+        ``novel``: the novelty test found the view unlike anything learned."""
         c = int(container)
         self._features[c].append(np.asarray(feature, dtype=np.float32).reshape(-1))
         self._places[c].append(np.asarray(place, dtype=np.float64)[:2].copy())
         self._predicted[c].append(int(predicted))
+        self._novel[c].append(bool(novel))
         if len(self._features[c]) > self.max_views:
-            del self._features[c][0], self._places[c][0], self._predicted[c][0]
+            del self._features[c][0], self._places[c][0], self._predicted[c][0], self._novel[c][0]
         self._vote(c)
 
     def seen(self, container: int, stocked: bool, time: float) -> None:
@@ -105,8 +126,10 @@ class ContainerBelief:
         """The robot took everything from ``container``: it knows it is empty."""
         self.stocked[int(container)] = False
 
-    def reclassify(self, predict: Callable[[np.ndarray], np.ndarray]) -> int:
-        """Re-predict every stored view with ``predict`` (one batch) and re-vote; returns the
+    def reclassify(self, predict: Callable[[np.ndarray], np.ndarray],
+                   novel: Callable[[np.ndarray], np.ndarray] | None = None) -> int:
+        """Re-predict every stored view with ``predict`` (one batch) and, with ``novel``
+        (``X -> bool``), re-test its novelty (none: no view is novel); re-vote; returns the
         number of views predicted."""
         rows = [(c, k) for c, feats in enumerate(self._features) for k in range(len(feats))]
         if not rows:
@@ -115,16 +138,25 @@ class ContainerBelief:
         labels = np.asarray(predict(X), dtype=np.int64).reshape(-1)
         if labels.shape[0] != len(rows):
             raise FiascoError(f"predict returned {labels.shape[0]} labels for {len(rows)} views")
-        for (c, k), label in zip(rows, labels, strict=True):
+        flags = (np.zeros(len(rows), dtype=bool) if novel is None
+                 else np.asarray(novel(X), dtype=bool).reshape(-1))
+        if flags.shape[0] != len(rows):
+            raise FiascoError(f"novelty test returned {flags.shape[0]} flags for {len(rows)} views")
+        for (c, k), label, flag in zip(rows, labels, flags, strict=True):
             self._predicted[c][k] = int(label)
+            self._novel[c][k] = bool(flag)
         for c in {c for c, _ in rows}:
             self._vote(c)
         return len(rows)
 
     def _vote(self, c: int) -> None:
-        preds = [p for p in self._predicted[c] if p >= 0]
+        n_views, n_novel = len(self._novel[c]), sum(self._novel[c])
+        if n_views and 2 * n_novel > n_views:  # mostly novel: a class the learner has not learned
+            self.believed[c], self.confidence[c] = UNSEEN, n_novel / n_views
+            return
+        preds = [p for p, new in zip(self._predicted[c], self._novel[c], strict=True) if p >= 0 and not new]
         if not preds:
-            self.believed[c], self.confidence[c] = -1, 0.0
+            self.believed[c], self.confidence[c] = UNKNOWN, 0.0
             return
         labels, counts = np.unique(np.asarray(preds), return_counts=True)
         best = labels[counts == counts.max()]
