@@ -92,6 +92,10 @@ def test_same_seed_same_record(tmp_path, perception: str) -> None:
     assert ("perception" in a["extra"]) == (perception == "detected")
     if perception == "detected":
         assert a["extra"]["perception"]["total"]["frames"] > 0
+        # the open-set belief is on by default, and its counts and scan are in the record
+        assert a["extra"]["perception"]["novelty"] == "distance"
+        scan = a["extra"]["perception"]["novelty_scan"]
+        assert scan["known_class_views"] + scan["unseen_class_views"] == a["extra"]["perception"]["total"]["classified"]
 
 
 @pytest.mark.parametrize("flags", [

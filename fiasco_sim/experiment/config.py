@@ -80,8 +80,9 @@ class ProtocolConfig:
     belief; the forces follow the believed classes). The request protocol always classifies
     its own detections, so ``detected`` is an interval-protocol setting.
     ``novelty`` — the detected belief's open-set test (docs/perception.md, "Open set"): ``none``
-    (a view is always one of the learned classes) or ``distance`` (a view farther than
-    ``novelty_scale`` × D from every centroid of the learner's cluster space is novel; a
+    (a view is always one of the learned classes) or ``distance`` (the default: a view farther
+    than ``novelty_scale`` × D — default 1.5, chosen from the store measurement there — from
+    every centroid of the learner's cluster space is novel; a
     container whose views are mostly novel is believed to hold an unseen class and gets the
     force of the most wanted unseen class). Read only with ``perception = "detected"``.
     """
@@ -116,7 +117,7 @@ class ProtocolConfig:
     perception: Literal["oracle", "detected"] = "oracle"
     perception_hz: float = 2.0
     novelty: Literal["none", "distance"] = "distance"
-    novelty_scale: float = 1.0
+    novelty_scale: float = 1.5
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
         "seed": [_AT_LEAST_0],

@@ -210,9 +210,9 @@ class PerceivedField:
         space = cluster_space(learner) if fitted else None
         if fitted and space is None and self.novelty == "distance" and self.novelty_test is None:
             raise ConfigError(
-                f"protocol.novelty: \"distance\" needs a learner that keeps a cluster space "
-                f"({type(learner).__name__} does not; SLDA, CEC and FACT keep one only with a cluster-statistic "
-                f"learner.acs), or protocol.novelty = \"none\""
+                f"protocol.novelty: \"distance\" needs a learner that keeps a cluster space, which "
+                f"{type(learner).__name__} does not (SLDA, CEC and FACT keep one only with a cluster-statistic "
+                f"learner.acs); use FIASco or the batch SVM, or set protocol.novelty = \"none\""
             )
         if space is None or space.n_clusters == 0:
             self._centroids, self._D = None, float("nan")
