@@ -51,6 +51,11 @@ def _exact_classifier(instances):
     return lambda F: np.array([table[np.asarray(f, np.float32).tobytes()] for f in F])
 
 
+def _never_novel(F):
+    """A novelty test that finds nothing novel (the belief is the classifier's alone)."""
+    return np.zeros(len(F), dtype=bool)
+
+
 def _sweep(interval) -> None:
     """Look around from where the robot stands (no time passes)."""
     for tilt in (0.15, 0.35):
@@ -74,6 +79,7 @@ def test_detected_field_with_oracle_boxes_and_exact_classes_equals_the_oracle_fi
     perception = interval.perception
     assert perception is not None and parts.ep.detector.name == "oracle"
     perception.classifier = _exact_classifier(parts.instances)
+    perception.novelty_test = _never_novel  # the exact classes, learned or not
     _sweep(interval)
     belief = perception.belief
     # every container seen, each believed as what it is (placement and association are right)
@@ -85,7 +91,7 @@ def test_detected_field_with_oracle_boxes_and_exact_classes_equals_the_oracle_fi
     assert np.array_equal(view.positions, positions)
     assert view.classes.tolist() == classes.tolist()
     # the same input, so the same field: the same command from two fresh navigators
-    from fiasco_sim.navigation.navigator import make_navigator
+    from fiasco_sim.navigation.registry import make_navigator
     from fiasco_sim.seeding import derive_rng
 
     commands = []
@@ -123,6 +129,7 @@ def test_a_wrong_classifier_makes_the_robot_drive_to_the_believed_class(lab_run)
     decoy_class = int(interval.classes[decoy])
     assert decoy_class != most
     perception.classifier = lambda F: np.where(exact(F) == decoy_class, most, least)
+    perception.novelty_test = _never_novel
     _sweep(interval)
     assert perception.belief.believed[decoy] == most
     targets = set()
