@@ -187,12 +187,13 @@ class PerceivedField:
         if X.shape[0] == 0:
             return
         labels = self.predict(X)
-        novel = self.novel(X)
         containers_kept = np.array([wanted[row][1] for row in kept], dtype=np.int64)
         class_unseen = ~np.isin(self.classes[containers_kept], self.learned)
+        distance = None
         if self._centroids is not None and self._centroids.size:
-            ratios = nearest_centroid_distance(X, self._centroids) / self._D
-            self._ratios.extend(zip(ratios.tolist(), (~class_unseen).tolist(), strict=True))
+            distance = nearest_centroid_distance(X, self._centroids)
+            self._ratios.extend(zip((distance / self._D).tolist(), (~class_unseen).tolist(), strict=True))
+        novel = self.novel(X, distance)
         for j, (row, label) in enumerate(zip(kept, labels, strict=True)):
             self.belief.add_view(wanted[row][1], X[j], here, int(label), bool(novel[j]))
         self._count("classified", X.shape[0])
@@ -220,8 +221,9 @@ class PerceivedField:
         self._centroids = np.concatenate([space.clusters_of(c)[0] for c in space.classes])
         self._D = float(space.distance_threshold)
 
-    def novel(self, X: np.ndarray) -> np.ndarray:
-        """Which feature rows are novel (``protocol.novelty``; none while no unseen class is left)."""
+    def novel(self, X: np.ndarray, distance: np.ndarray | None = None) -> np.ndarray:
+        """Which feature rows are novel (``protocol.novelty``; none while no unseen class is left);
+        ``distance``: their nearest-centroid distances when already computed."""
         n = np.asarray(X).shape[0]
         if self.novelty_test is not None:
             return np.asarray(self.novelty_test(X), dtype=bool).reshape(n)
@@ -229,7 +231,9 @@ class PerceivedField:
             return np.zeros(n, dtype=bool)
         if self._centroids is None:  # nothing learned yet: everything is new
             return np.ones(n, dtype=bool)
-        return nearest_centroid_distance(X, self._centroids) > self.novelty_scale * self._D
+        if distance is None:
+            distance = nearest_centroid_distance(X, self._centroids)
+        return np.asarray(distance) > self.novelty_scale * self._D
 
     def field_classes(self) -> np.ndarray:
         """Per container the class id the field reads: the believed class, and for a container
