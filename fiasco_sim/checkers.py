@@ -22,7 +22,7 @@ from __future__ import annotations
 import functools
 import math
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -106,14 +106,22 @@ def _blobs(seed: int = 0, n_per_class: int = 20, n_classes: int = 3, dim: int = 
 
 def check_learner(learner: Learner, *, invalid_params: Mapping[str, Any] | None = None,
                   sklearn: bool = True, expected_failed_checks: Mapping[str, str] | None = None,
-                  min_train_accuracy: float = 0.8) -> None:
+                  min_train_accuracy: float = 0.8, capabilities: Sequence[str] = ()) -> None:
     """Check ``learner`` (unfitted; it is cloned, never changed) against the learner contract.
 
     ``invalid_params``: hyper-parameters each of which alone must make the first
     ``partial_fit`` raise a one-line FiascoError naming it. ``sklearn``: also run
     scikit-learn's ``check_estimator``; its checks named in :data:`SKLEARN_DEPARTURES` and
     ``expected_failed_checks`` may fail, any other failure breaks the contract.
+    ``capabilities``: names of :data:`fiasco_sim.contracts.CAPABILITIES` the learner declares;
+    each must hold once it is fitted, and every capability it has (declared or not) must keep
+    its promise (cluster space and counts cover ``classes_``, stored data and timings add up).
     """
+    from fiasco_sim.contracts import CAPABILITIES
+
+    unknown = [c for c in capabilities if c not in CAPABILITIES]
+    if unknown:
+        raise FiascoError(f"unknown learner capability {unknown[0]!r}; choose from {', '.join(CAPABILITIES)}")
     from sklearn.base import clone
 
     from fiasco_sim.learning.validation import NotFittedFiascoError
@@ -138,9 +146,15 @@ def check_learner(learner: Learner, *, invalid_params: Mapping[str, Any] | None 
         raise _fail(learner, contract, "partial_fit does not return the learner")
     _check_classes(learner, est, [0, 1], "after the first increment")
     _check_predictions(learner, est, X)
+    for name in capabilities:
+        if not isinstance(est, CAPABILITIES[name]):
+            raise _fail(learner, contract, f"declares the capability {name} "
+                                           f"({CAPABILITIES[name].__name__}) but lacks it once fitted")
+    _check_capabilities(learner, est, int(first.sum()), 0)
     est.partial_fit(X[second], y[second])  # class 1 returns, class 2 is new
     _check_classes(learner, est, [0, 1, 2], "after an increment with a new and a returning class")
     pred = _check_predictions(learner, est, X)
+    _check_capabilities(learner, est, int(first.sum() + second.sum()), int(first.sum()))
     accuracy = float(np.mean(pred == y))
     if accuracy < min_train_accuracy:
         raise _fail(learner, contract, f"training accuracy {accuracy:.2f} on separable blobs is below "
@@ -165,6 +179,37 @@ def check_learner(learner: Learner, *, invalid_params: Mapping[str, Any] | None 
                       functools.partial(bad.partial_fit, X[first], y[first]), mentions=name)
     if sklearn:
         _sklearn_checks(learner, {**SKLEARN_DEPARTURES, **(expected_failed_checks or {})})
+
+
+def _check_capabilities(learner: object, est: Any, n_learned: int, n_before: int) -> None:
+    """Every capability ``est`` has keeps its promise, ``n_learned`` examples in (``n_before``
+    of them before the latest increment)."""
+    from fiasco_sim.contracts import (
+        HasClassCounts,
+        HasClusterSpace,
+        StoresTrainingData,
+        TimedUpdate,
+    )
+
+    contract = "learner"
+    classes = np.asarray(est.classes_)
+    if isinstance(est, HasClusterSpace):
+        space = np.sort(np.asarray(list(est.cluster_space_.classes)))
+        if not np.array_equal(space, classes):
+            raise _fail(learner, contract, f"cluster_space_ holds classes {space.tolist()}, classes_ is {classes.tolist()}")
+    if isinstance(est, HasClassCounts):
+        counts = np.asarray(est.counts_)
+        if counts.shape != classes.shape or int(counts.sum()) != n_learned:
+            raise _fail(learner, contract, f"counts_ {counts.tolist()} do not count the {n_learned} examples "
+                                           f"learned per class of classes_")
+    if isinstance(est, StoresTrainingData):
+        if est.X_.shape[0] != n_learned or est.y_.shape != (n_learned,) or int(est.n_before_update_) != n_before:
+            raise _fail(learner, contract, f"stores {est.X_.shape[0]} examples ({int(est.n_before_update_)} before "
+                                           f"the latest increment), expected {n_learned} ({n_before})")
+    if isinstance(est, TimedUpdate):
+        times = (est.last_update_seconds_, est.last_update_cpu_seconds_)
+        if not all(isinstance(t, float) and math.isfinite(t) and t >= 0 for t in times):
+            raise _fail(learner, contract, f"update timings {times} are not finite seconds >= 0")
 
 
 def _check_classes(learner: object, est: Any, expected: list[int], when: str) -> None:

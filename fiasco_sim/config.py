@@ -140,7 +140,10 @@ def to_dict(obj: Any) -> dict[str, Any]:
     """A dataclass config as a plain, JSON-friendly dict (tuples become lists)."""
     def plain(v: Any) -> Any:
         if dataclasses.is_dataclass(v) and not isinstance(v, type):
-            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+            # a field marked omit_if_empty is left out while empty (a setting added later keeps
+            # earlier records' configs unchanged)
+            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)
+                    if not (f.metadata.get("omit_if_empty") and not getattr(v, f.name))}
         if isinstance(v, (list, tuple)):
             return [plain(x) for x in v]
         if isinstance(v, dict):

@@ -15,6 +15,7 @@ so every layer may import it; learning and navigation stay free of MuJoCo.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -22,9 +23,27 @@ import numpy as np
 from fiasco_sim.perception.detection import Detection, Detector
 
 if TYPE_CHECKING:
+    from fiasco_sim.learning.clusters import ClusterSpace
     from fiasco_sim.navigation.navigator import NavCommand, Observation
 
-__all__ = ["Detection", "Detector", "InstanceSource", "Learner", "Navigator", "Ranker"]
+__all__ = [
+    "CAPABILITIES",
+    "NO_PREDICTION",
+    "Detection",
+    "Detector",
+    "Feedback",
+    "HasClassCounts",
+    "HasClusterSpace",
+    "HasDecisionFunction",
+    "InstanceSource",
+    "Learner",
+    "Navigator",
+    "Ranker",
+    "StoresTrainingData",
+    "Strategy",
+    "StrategyContext",
+    "TimedUpdate",
+]
 
 
 class Learner(Protocol):
@@ -51,11 +70,124 @@ class Learner(Protocol):
     def set_params(self, **params: Any) -> Learner: ...
 
 
-@runtime_checkable
-class Ranker(Protocol):
-    """An ACS strategy: every class of ``classes`` ordered most wanted first (``fiasco_sim.learning.acs``)."""
+# ------------------------------------------------------------------ learner capabilities
+# What a learner may offer beyond the Learner contract. Each is runtime-checkable, so callers
+# ask ``isinstance(learner, HasClusterSpace)`` instead of probing attributes; a fitted learner
+# that satisfies one must keep its promise (``checkers.check_learner`` checks every capability
+# a learner satisfies or declares).
 
-    def rank(self, learner: Any, classes: Sequence[Any] | np.ndarray) -> np.ndarray: ...
+
+@runtime_checkable
+class HasClusterSpace(Protocol):
+    """Keeps an Agg-Var cluster space (``cluster_space_``) of the classes it learned: FIASco,
+    the batch SVM, and SLDA / CEC / FACT built with a ``distance_threshold``. The cluster
+    statistics ACS strategies read it; it covers exactly the classes of ``classes_``."""
+
+    cluster_space_: ClusterSpace
+
+
+@runtime_checkable
+class HasClassCounts(Protocol):
+    """Keeps the number of examples learned per class (``counts_``, aligned with ``classes_``)."""
+
+    counts_: np.ndarray
+
+
+@runtime_checkable
+class StoresTrainingData(Protocol):
+    """Keeps every example learned (``X_``, ``y_``) and how many were stored before the latest
+    increment (``n_before_update_``): the batch SVM (what ``redistrict`` needs)."""
+
+    X_: np.ndarray
+    y_: np.ndarray
+    n_before_update_: int
+
+
+@runtime_checkable
+class HasDecisionFunction(Protocol):
+    """Scores every class: ``decision_function(X)`` is ``(n, len(classes_))``, higher likelier."""
+
+    def decision_function(self, X: Any) -> np.ndarray: ...
+
+
+@runtime_checkable
+class TimedUpdate(Protocol):
+    """Times its own updates: ``last_update_seconds_`` (wall) and ``last_update_cpu_seconds_``
+    (process CPU) of the latest ``partial_fit``."""
+
+    last_update_seconds_: float
+    last_update_cpu_seconds_: float
+
+
+#: every learner capability, by the name a strategy or checker states it with
+CAPABILITIES: dict[str, type] = {
+    "cluster_space": HasClusterSpace,
+    "class_counts": HasClassCounts,
+    "training_data": StoresTrainingData,
+    "decision_function": HasDecisionFunction,
+    "timed_update": TimedUpdate,
+}
+
+
+# ------------------------------------------------------------------------- ACS strategies
+
+
+@dataclass(frozen=True)
+class Feedback:
+    """One labelled batch the robot collected, predicted by the learner *before* it learned it
+    (test-then-train, "prequential" feedback). ``step``: the update it fed (1 = the first batch
+    after the initial set); ``x``: the protocol's x (simulated seconds or request number);
+    ``labels``: the true labels; ``predictions``: the learner's labels for them
+    (:data:`NO_PREDICTION` where the learner had learned nothing yet)."""
+
+    step: int
+    x: float
+    labels: np.ndarray
+    predictions: np.ndarray
+
+
+#: the prediction of a learner that has learned nothing yet (integer labels)
+NO_PREDICTION = -1
+
+
+@dataclass(frozen=True)
+class StrategyContext:
+    """Everything a strategy may read besides the learner (docs/learning.md, "What a strategy
+    may read"): the classes to rank, the robot's own prequential ``feedback`` (oldest first) and
+    the strategy's own earlier orderings (``history``, oldest first).
+
+    ``test_X`` / ``test_y`` are the episode's test set. The episode fills them in only for a
+    strategy that declares ``reads_test_set`` (an analysis ceiling, kept out of ``--acs all``);
+    :func:`fiasco_sim.checkers.check_strategy` hands them to every strategy, with the labels
+    permuted, to catch one that reads them without saying so.
+    """
+
+    classes: np.ndarray
+    feedback: tuple[Feedback, ...] = ()
+    history: tuple[np.ndarray, ...] = ()
+    test_X: np.ndarray | None = None
+    test_y: np.ndarray | None = None
+
+
+@runtime_checkable
+class Strategy(Protocol):
+    """An ACS strategy (``fiasco_sim.learning.strategy_registry``): ``rank`` orders every class
+    of ``classes`` exactly once, most wanted first, from the learner (through the capabilities
+    above only) and ``context``; ``None`` means an empty context (no feedback, no history).
+    Random draws come from the strategy's own seeded stream, so equal seeds and equal call
+    sequences give equal orderings. ``uses_feedback``: the episode must collect prequential
+    feedback for it; ``reads_test_set``: it reads the test set (an analysis ceiling only)."""
+
+    name: str
+    uses_feedback: bool
+    reads_test_set: bool
+
+    def rank(self, learner: Any, classes: Sequence[Any] | np.ndarray,
+             context: StrategyContext | None = None) -> np.ndarray: ...
+
+
+#: the name the experiment layer used before strategies had a context
+Ranker = Strategy
 
 
 @runtime_checkable

@@ -14,6 +14,7 @@ from fiasco_sim.checkers import (
     check_learner,
     check_navigator,
 )
+from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.instances import FeatureInstances
 from fiasco_sim.learning import (
     LEARNER_CLASSES,
@@ -50,10 +51,47 @@ def test_every_registered_learner_has_a_case() -> None:
         assert type(learner) is LEARNER_CLASSES[name]
 
 
+#: the capabilities (contracts.CAPABILITIES) each learner case declares
+LEARNER_CAPABILITIES = {
+    "fiasco": ("cluster_space", "decision_function", "timed_update"),
+    "batch_svm": ("training_data", "decision_function", "timed_update"),
+    "ncm": ("class_counts", "decision_function", "timed_update"),
+    "slda": ("class_counts", "decision_function", "timed_update"),
+    "cec": ("class_counts", "decision_function", "timed_update"),
+    "fact": ("class_counts", "decision_function", "timed_update"),
+}
+
+
 @pytest.mark.parametrize("name", sorted(LEARNER_CASES))
 def test_learner_keeps_the_contract(name: str) -> None:
     learner, invalid, departures = LEARNER_CASES[name]
-    check_learner(learner, invalid_params=invalid, expected_failed_checks=departures)
+    check_learner(learner, invalid_params=invalid, expected_failed_checks=departures,
+                  capabilities=LEARNER_CAPABILITIES[name])
+
+
+def test_learners_with_a_distance_threshold_have_a_cluster_space() -> None:
+    check_learner(StreamingLDAClassifier(distance_threshold=2.0), sklearn=False,
+                  capabilities=("cluster_space", "class_counts"))
+    check_learner(BatchSVMClassifier(distance_threshold=2.0), sklearn=False,
+                  capabilities=("cluster_space", "training_data"))
+
+
+class _Miscounting(NearestClassMeanClassifier):
+    """Breaks the class-counts capability: counts_ counts one example too many."""
+
+    def partial_fit(self, X: object, y: object, classes: object = None) -> _Miscounting:
+        super().partial_fit(X, y, classes)
+        self.counts_ = self.counts_ + np.eye(self.counts_.size, dtype=self.counts_.dtype)[0]
+        return self
+
+
+def test_check_learner_catches_broken_capabilities() -> None:
+    with pytest.raises(ContractError, match="counts_ .* do not count"):
+        check_learner(_Miscounting(), sklearn=False)
+    with pytest.raises(ContractError, match="declares the capability cluster_space"):
+        check_learner(NearestClassMeanClassifier(), sklearn=False, capabilities=("cluster_space",))
+    with pytest.raises(FiascoError, match="unknown learner capability"):
+        check_learner(NearestClassMeanClassifier(), sklearn=False, capabilities=("telepathy",))
 
 
 class _Unseeded(NearestClassMeanClassifier):

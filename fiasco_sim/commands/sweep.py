@@ -32,10 +32,11 @@ def add_parser(subparsers: Any) -> None:
     p.set_defaults(func=_run)
 
 
-def _strategies() -> list[str]:
-    from fiasco_sim.learning import STRATEGIES
+def _strategies() -> tuple[list[str], list[str]]:
+    """(the strategies of ``--acs all``, every registered one: the test-set ceiling may be named)."""
+    from fiasco_sim.learning.strategy_registry import strategy_names
 
-    return list(STRATEGIES)
+    return list(strategy_names()), list(strategy_names(every=True))
 
 
 def _modes() -> list[str]:
@@ -66,7 +67,9 @@ def _run(args: argparse.Namespace) -> int:
     from fiasco_sim.experiment.config import LEARNERS
 
     learners = parse_list(args.learner, list(LEARNERS), "learner") if args.learner else [labels["learner"]]
-    acs = parse_list(args.acs, _strategies(), "ACS strategy") if args.acs else [labels["acs"]]
+    in_all, every = _strategies()
+    acs = (in_all if args.acs.strip() == "all" else parse_list(args.acs, every, "ACS strategy")) \
+        if args.acs else [labels["acs"]]
     navs = parse_list(args.nav, _modes(), "navigation mode") if args.nav else [labels["nav"]]
     sources = parse_list(args.source, ["dataset", "camera"], "source") if args.source else [labels["source"]]
     task = args.task if args.task is not None else base.task_name

@@ -9,7 +9,7 @@ Defaults follow the paper's protocols (docs/design.md): 30 intervals of 120 s of
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
 from fiasco_sim.constraints import Interval, Options, Pair, check_constraints, check_values
@@ -142,6 +142,8 @@ class LearnerConfig:
     ``shrinkage``: SLDA's covariance shrinkage ε. ``hidden_dim``, ``epochs``, ``lr``: the
     first-session head of CEC and FACT; ``episodes``: CEC's pseudo-incremental episodes;
     ``n_virtual``: FACT's virtual classes (defaults and sources: docs/learning.md).
+    ``acs_options``: settings of the ACS strategy (its registered options, docs/learning.md;
+    empty: its defaults; left out of the record's config when empty).
     ``unseen``: ``first`` (unseen classes lead every statistic ranking) or ``extreme`` (the
     published rule: an unseen class takes the extreme seen value — the smallest positive
     value of the statistic — so it ties with the most wanted class under the ``low_*``
@@ -155,6 +157,7 @@ class LearnerConfig:
 
     learner: Literal["fiasco", "svm", "slda", "cec", "fact"] = "fiasco"
     acs: str = "low_class_weight"
+    acs_options: dict[str, Any] = field(default_factory=dict, metadata={"omit_if_empty": True})
     D: float | None = None
     n_pseudo: int = 40
     backbone: str | None = None
@@ -180,6 +183,9 @@ class LearnerConfig:
     def validate(self, prefix: str = "learner") -> None:
         """Check the constraint table, then the learner / strategy pairing; the error names the dotted key."""
         check_constraints(self, prefix)
+        from fiasco_sim.learning.strategy_registry import strategy_spec
+
+        strategy_spec(self.acs).settings(self.acs_options, _key(prefix, "acs_options"))
         if not compatible(self.learner, self.acs):
             raise ConfigError(
                 f"{_key(prefix, 'acs')}: {self.acs!r} needs the batch learner (learner = \"svm\")"
@@ -210,7 +216,8 @@ def compatible(learner: str, acs: str) -> bool:
 
 
 def known_strategies() -> tuple[str, ...]:
-    """Names of the ACS strategies of :mod:`fiasco_sim.learning.acs`."""
-    from fiasco_sim.learning.acs import STRATEGIES
+    """Names of every registered ACS strategy (:mod:`fiasco_sim.learning.strategy_registry`),
+    the test-set ceiling included."""
+    from fiasco_sim.learning.strategy_registry import strategy_names
 
-    return tuple(STRATEGIES)
+    return strategy_names(every=True)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fiasco_sim.contracts import HasClusterSpace
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.validation import check_features, check_labels
 from fiasco_sim.seeding import derive_rng
@@ -77,7 +78,7 @@ def replay(learner: object, stream: EpisodeStream, X_val: np.ndarray, y_val: np.
     row = {"average_incremental_accuracy": float(np.mean(acc)), "final_accuracy": acc[-1],
            "train_time_per_update_s": float(np.mean(times[1:] if len(times) > 1 else times)),
            "nbytes": float(getattr(learner, "nbytes", 0))}
-    space = getattr(learner, "cluster_space_", None)
+    space = learner.cluster_space_ if isinstance(learner, HasClusterSpace) else None
     if space is not None and space.n_clusters:
         weights = np.concatenate([space.clusters_of(c)[1] for c in space.classes])
         row.update(n_clusters=float(weights.size), mean_cluster_weight=float(weights.mean()),

@@ -20,7 +20,14 @@ from fiasco_sim.experiment.record import EpisodeLog
 from fiasco_sim.seeding import derive_rng
 
 if TYPE_CHECKING:
-    from fiasco_sim.contracts import Detector, InstanceSource, Learner, Navigator, Ranker
+    from fiasco_sim.contracts import (
+        Detector,
+        Feedback,
+        InstanceSource,
+        Learner,
+        Navigator,
+        Strategy,
+    )
     from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.experiment.video import VideoRecorder
     from fiasco_sim.navigation.config import NavigationConfig
@@ -38,7 +45,7 @@ class Episode:
     env: SimEnvironment
     instances: InstanceSource
     learner: Learner
-    ranker: Ranker
+    ranker: Strategy
     class_names: dict[int, str]
     video: VideoRecorder | None = None
     detector: Detector = None  # type: ignore[assignment]  # None: the oracle (set in __post_init__)
@@ -46,6 +53,10 @@ class Episode:
     navigator: Navigator = None  # type: ignore[assignment]  # None: made from ``navigation``
     ordering: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     last_accuracy: float = 0.0
+    #: the prequential feedback of the collected batches (only for a strategy that uses it)
+    feedback: list[Feedback] = field(default_factory=list)
+    #: every ordering the strategy gave, oldest first
+    orderings: list[np.ndarray] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         from fiasco_sim.navigation.navigator import make_navigator
@@ -108,14 +119,21 @@ class Episode:
             log.count_examples(self.class_name(c), x.shape[0])
         self.update(log, 0.0, X, y)
 
-    def update(self, log: EpisodeLog, x: float, batch_X: Sequence[np.ndarray], batch_y: Sequence[np.ndarray]) -> None:
-        """One learner update with the examples of a block (skipped when the block is empty)."""
+    def update(self, log: EpisodeLog, x: float, batch_X: Sequence[np.ndarray], batch_y: Sequence[np.ndarray],
+               collected: bool = False) -> None:
+        """One learner update with the examples of a block (skipped when the block is empty).
+
+        ``collected``: the block is a batch the robot collected (not the initial set); for a
+        strategy that uses feedback it is first predicted by the current learner (test, then
+        train) and the (labels, predictions) are kept for the strategy and the record."""
         if not batch_X:
             return
         X = np.concatenate(batch_X)
         y = np.concatenate(batch_y)
         if X.shape[0] == 0:
             return
+        if collected and self.ranker.uses_feedback:
+            self._prequential(log, x, X, y)
         start = time.perf_counter()
         self.learner.partial_fit(X, y)
         elapsed = time.perf_counter() - start
@@ -123,14 +141,36 @@ class Episode:
         log.add_update(x, int(X.shape[0]), n_total, elapsed, n_classes=int(np.unique(y).size),
                        n_classes_known=int(len(self.learner.classes_)))
 
+    def _prequential(self, log: EpisodeLog, x: float, X: np.ndarray, y: np.ndarray) -> None:
+        """Predict the collected batch before the learner learns it; keep and record the result."""
+        from fiasco_sim.contracts import NO_PREDICTION, Feedback
+
+        if hasattr(self.learner, "classes_"):  # the Learner contract: fitted once classes_ exists
+            pred = np.asarray(self.learner.predict(X))
+        else:
+            pred = np.full(y.shape, NO_PREDICTION, dtype=y.dtype)
+        self.feedback.append(Feedback(len(self.feedback) + 1, float(x), y.copy(), pred))
+        entry = log.extra.setdefault("prequential", {"x": [], "n": [], "accuracy": []})
+        entry["x"].append(float(x))
+        entry["n"].append(int(y.size))
+        entry["accuracy"].append(float(np.mean(pred == y)))
+
     def evaluate(self) -> float:
         """Accuracy on the fixed test set of all scene classes (unseen classes count as wrong)."""
         self.last_accuracy = accuracy(self.learner, self.instances.test_X, self.instances.test_y)
         return self.last_accuracy
 
     def rank(self) -> np.ndarray:
-        """The ACS ordering of every scene class, most wanted first."""
-        self.ordering = np.asarray(self.ranker.rank(self.learner, self.scene_classes))
+        """The ACS ordering of every scene class, most wanted first, from the learner and the
+        strategy's context (its feedback and earlier orderings; the test set only for a strategy
+        that declares it reads it, an analysis ceiling)."""
+        from fiasco_sim.contracts import StrategyContext
+
+        test = self.ranker.reads_test_set
+        context = StrategyContext(self.scene_classes, tuple(self.feedback), tuple(self.orderings),
+                                  self.instances.test_X if test else None, self.instances.test_y if test else None)
+        self.ordering = np.asarray(self.ranker.rank(self.learner, self.scene_classes, context))
+        self.orderings.append(self.ordering)
         return self.ordering
 
     # --------------------------------------------------------------- navigation

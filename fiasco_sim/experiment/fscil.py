@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from fiasco_sim.contracts import TimedUpdate
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.storage import atomic_path, write_csv, write_json
@@ -270,10 +271,11 @@ def run_fscil(features: FeatureSplits, learners: Mapping[str, LearnerFactory], *
                         "accuracy": float(np.mean(pred == features.y_test[test])),
                     })
                     if timings is not None:
+                        timed = isinstance(learner, TimedUpdate)
                         timings.append({
                             "learner": name, "seed": int(seed), "increment": t + 1,
-                            "update_s": float(getattr(learner, "last_update_seconds_", float("nan"))),
-                            "update_cpu_s": float(getattr(learner, "last_update_cpu_seconds_", float("nan"))),
+                            "update_s": float(learner.last_update_seconds_) if timed else float("nan"),
+                            "update_cpu_s": float(learner.last_update_cpu_seconds_) if timed else float("nan"),
                         })
                     bar.update(1)
     return rows

@@ -189,7 +189,7 @@ class IntervalRun:
 
     def _end_interval(self) -> float:
         ep, env, log = self.ep, self.ep.env, self.log
-        ep.update(log, env.time, self._batch_X, self._batch_y)
+        ep.update(log, env.time, self._batch_X, self._batch_y, collected=True)
         acc = ep.evaluate()
         log.add_point(env.time, acc)
         log.add_collected(env.time, len({int(self.classes[c]) for c in self.visited}))

@@ -78,9 +78,23 @@ def _calibrated(cfg: LearnerConfig, instances: FeatureInstances) -> float:
     return float(cal.threshold)
 
 
-#: ACS strategies that read cluster statistics (a learner without its own clusters keeps a
-#: ClusterSpace beside its model for them, as the batch SVM does)
+#: the paper's ACS strategies that read cluster statistics (a learner without its own clusters
+#: keeps a ClusterSpace beside its model for them, as the batch SVM does); any registered
+#: strategy that needs only the cluster space gets one too (:func:`needs_cluster_space`)
 CLUSTER_STRATEGIES = ("low_cluster_weight", "low_cluster_variance", "high_cluster_variance")
+
+
+#: what SLDA, CEC and FACT offer without a cluster space
+_STREAMING_CAPABILITIES = frozenset({"class_counts", "decision_function", "timed_update"})
+
+
+def needs_cluster_space(cfg: LearnerConfig) -> bool:
+    """Whether the strategy of ``cfg`` needs a cluster space of SLDA / CEC / FACT (a capability
+    group that only the cluster space meets for them)."""
+    from fiasco_sim.learning.strategy_registry import strategy_spec
+
+    needs, _ = strategy_spec(cfg.acs).requirements(cfg.acs_options)
+    return any("cluster_space" in group and not set(group) & _STREAMING_CAPABILITIES for group in needs)
 
 
 def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str,
@@ -96,7 +110,7 @@ def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str,
     from fiasco_sim.learning import BatchSVMClassifier, FIAScoClassifier
 
     if cfg.learner in ("slda", "cec", "fact"):
-        D = distance_threshold(cfg, dataset_family, instances)[0] if cfg.acs in CLUSTER_STRATEGIES else None
+        D = distance_threshold(cfg, dataset_family, instances)[0] if needs_cluster_space(cfg) else None
         return make_streaming_learner(cfg, seed, D)
     D, _ = distance_threshold(cfg, dataset_family, instances)
     if cfg.learner == "svm":
@@ -126,9 +140,10 @@ def make_streaming_learner(cfg: StreamingParams, seed: int, D: float | None = No
 
 def make_ranker(cfg: LearnerConfig, seed: int) -> Ranker:
     """The ACS strategy with its own seeded stream (never the environment's)."""
-    from fiasco_sim.learning import make_strategy
+    from fiasco_sim.learning.strategy_registry import make_strategy, strategy_spec
 
     rs = int(derive_rng(seed, "acs", cfg.acs).integers(2**31))
-    if cfg.acs in ("low_class_weight", "low_cluster_weight", "low_cluster_variance", "high_cluster_variance"):
-        return make_strategy(cfg.acs, random_state=rs, unseen=cfg.unseen)
-    return make_strategy(cfg.acs, random_state=rs)
+    options = dict(cfg.acs_options)
+    if "unseen" in strategy_spec(cfg.acs).options:
+        options.setdefault("unseen", cfg.unseen)
+    return make_strategy(cfg.acs, random_state=rs, **options)

@@ -80,7 +80,7 @@ def run_request(ep: Episode) -> EpisodeLog:
                 X = ep.instances.examples(env, container, cls, proto.request_examples)
                 log.count_examples(ep.class_name(cls), X.shape[0])
                 ep.note_collection(container, cls, X.shape[0], predicted=predicted)
-                ep.update(log, r, [X], [np.full(X.shape[0], cls, dtype=np.int64)])
+                ep.update(log, r, [X], [np.full(X.shape[0], cls, dtype=np.int64)], collected=True)
                 last_fetched = container
                 fetched_classes.add(cls)
                 ordering = ep.rank()

@@ -257,9 +257,11 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
 
 def cluster_summary(learner: Learner) -> dict[str, Any]:
     """Mean cluster weight, singleton share and cluster count of a learner's cluster space (if any)."""
-    space = getattr(learner, "cluster_space_", None)
-    if space is None or space.n_clusters == 0:
+    from fiasco_sim.contracts import HasClusterSpace
+
+    if not isinstance(learner, HasClusterSpace) or learner.cluster_space_.n_clusters == 0:
         return {}
+    space = learner.cluster_space_
     import numpy as np
 
     weights = np.concatenate([space.clusters_of(c)[1] for c in space.classes])

@@ -3,11 +3,11 @@ FACT), ACS strategies. No MuJoCo; torch is imported only when CEC or FACT trains
 
 from fiasco_sim.learning.acs import (
     STRATEGIES,
+    BaseStrategy,
     RedistrictStrategy,
     StatisticStrategy,
     Strategy,
     UniformStrategy,
-    make_strategy,
 )
 from fiasco_sim.learning.base import IncrementalClassifier
 from fiasco_sim.learning.baselines import BatchSVMClassifier, NearestClassMeanClassifier
@@ -22,6 +22,12 @@ from fiasco_sim.learning.fiasco import (
 )
 from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
 from fiasco_sim.learning.slda import StreamingLDAClassifier
+from fiasco_sim.learning.strategy_registry import (
+    make_strategy,
+    register_strategy,
+    strategy_names,
+    strategy_spec,
+)
 from fiasco_sim.learning.synthetic import SyntheticFeatures
 from fiasco_sim.learning.validation import NotFittedFiascoError
 
@@ -40,6 +46,7 @@ __all__ = [
     "LEARNER_CLASSES",
     "STRATEGIES",
     "SOLVERS",
+    "BaseStrategy",
     "BatchSVMClassifier",
     "CECClassifier",
     "ClassStatistics",
@@ -60,4 +67,7 @@ __all__ = [
     "calibrate_threshold",
     "draw_pseudo_exemplars",
     "make_strategy",
+    "register_strategy",
+    "strategy_names",
+    "strategy_spec",
 ]

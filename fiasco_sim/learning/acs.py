@@ -20,11 +20,16 @@ Ties — equal statistics, or unseen classes — are broken by a random draw fro
 own generator ``derive_rng(random_state, "acs", name)``, never by class index; a fresh draw is
 made at each call, so the stream advances identically for a given seed and call sequence.
 
-Statistics come from the learner's cluster space (``cluster_space_``: FIASco, or the batch SVM
-built with ``distance_threshold=D``, which then keeps clusters beside its data). ``low_class_weight``
-also works for any baseline (from its stored labels or class counts); the cluster-based
+Statistics come from the learner's cluster space (the capability
+:class:`~fiasco_sim.contracts.HasClusterSpace`: FIASco, or the batch SVM built with
+``distance_threshold=D``, which then keeps clusters beside its data). ``low_class_weight``
+also works for any baseline (from its class counts or stored labels); the cluster-based
 strategies raise a FiascoError for a learner without clusters rather than invent statistics.
 Use :meth:`StatisticStrategy.rank_statistics` to rank a plain table of numbers.
+
+Every strategy here is registered (:mod:`fiasco_sim.learning.strategy_registry`); the
+strategies beyond the paper live in :mod:`fiasco_sim.learning.strategies`. :class:`BaseStrategy`
+is the base any strategy may share: validated seed, its own stream, seeded tie-breaking.
 """
 
 from __future__ import annotations
@@ -34,12 +39,24 @@ from typing import Any
 
 import numpy as np
 
+from fiasco_sim.constraints import Interval, Options
+from fiasco_sim.contracts import (
+    HasClassCounts,
+    HasClusterSpace,
+    StoresTrainingData,
+    StrategyContext,
+)
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.clusters import ClassStatistics
 from fiasco_sim.learning.linear_svm import LinearSVM
+from fiasco_sim.learning.strategy_registry import make_strategy, register_strategy
 from fiasco_sim.learning.validation import label_key
 from fiasco_sim.seeding import derive_rng
 
+__all__ = ["STRATEGIES", "BaseStrategy", "RedistrictStrategy", "StatisticStrategy", "Strategy",
+           "UniformStrategy", "learner_statistics", "make_strategy"]
+
+#: the paper's strategies (the registry holds these and every other: ``strategy_names()``)
 STRATEGIES = (
     "low_class_weight",
     "low_cluster_weight",
@@ -59,7 +76,8 @@ _STATISTIC_RULES: dict[str, tuple[str, float]] = {
 UNSEEN_RULES = ("first", "extreme")
 
 
-def _check_classes(classes: object) -> list[object]:
+def check_classes(classes: object) -> list[object]:
+    """The labels to rank as hashable keys (a one-line FiascoError for an empty, 2-D or duplicated list)."""
     arr = np.asarray(classes)
     if arr.ndim != 1 or arr.size == 0:
         raise FiascoError(f"classes to rank must be a non-empty 1-D list of labels, got shape {arr.shape}")
@@ -69,10 +87,14 @@ def _check_classes(classes: object) -> list[object]:
     return keys
 
 
-class Strategy:
-    """Base: ``rank(learner, classes) -> ndarray`` of the classes, most wanted first."""
+class BaseStrategy:
+    """Base: ``rank(learner, classes, context=None) -> ndarray`` of the classes, most wanted first
+    (the :class:`~fiasco_sim.contracts.Strategy` protocol); a validated seed, the strategy's own
+    stream ``derive_rng(random_state, "acs", name)`` and seeded tie-breaking (:meth:`_order`)."""
 
     name = ""
+    uses_feedback = False
+    reads_test_set = False
 
     def __init__(self, random_state: int | None = 0) -> None:
         if random_state is not None and (
@@ -82,7 +104,8 @@ class Strategy:
         self.random_state = 0 if random_state is None else int(random_state)
         self._rng = derive_rng(int(self.random_state), "acs", self.name)
 
-    def rank(self, learner: object, classes: Sequence[object] | np.ndarray) -> np.ndarray:
+    def rank(self, learner: object, classes: Sequence[object] | np.ndarray,
+             context: StrategyContext | None = None) -> np.ndarray:
         raise NotImplementedError
 
     def _order(self, keys: list[object], primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
@@ -101,11 +124,20 @@ class Strategy:
         return f"{type(self).__name__}(name={self.name!r}, random_state={self.random_state!r})"
 
 
-class StatisticStrategy(Strategy):
+#: the base class's earlier name
+Strategy = BaseStrategy
+
+_UNSEEN = {"unseen": ("first", [Options(lambda: UNSEEN_RULES, "unseen rule")])}
+_CLASS_COUNTS = ("cluster_space", "class_counts", "training_data")
+
+
+class StatisticStrategy(BaseStrategy):
     """Order by one class statistic (low or high first); unseen classes first, or (``unseen="extreme"``)
     valued like the extreme seen class."""
 
     def __init__(self, name: str, random_state: int | None = 0, unseen: str = "first") -> None:
+        if name not in _STATISTIC_RULES:
+            raise FiascoError(f"{name!r} is not a statistic strategy; choose one of {', '.join(_STATISTIC_RULES)}")
         if unseen not in UNSEEN_RULES:
             raise FiascoError(f"unknown unseen rule {unseen!r}; choose one of {', '.join(UNSEEN_RULES)}")
         self.name = name
@@ -113,14 +145,15 @@ class StatisticStrategy(Strategy):
         self.statistic, self.sign = _STATISTIC_RULES[name]
         super().__init__(random_state)
 
-    def rank(self, learner: object, classes: Sequence[object] | np.ndarray) -> np.ndarray:
+    def rank(self, learner: object, classes: Sequence[object] | np.ndarray,
+             context: StrategyContext | None = None) -> np.ndarray:
         return self.rank_statistics(learner_statistics(learner, self.statistic), classes)
 
     def rank_statistics(
         self, table: Mapping[object, ClassStatistics | Mapping[str, float] | float], classes: Sequence[object] | np.ndarray
     ) -> np.ndarray:
         """Rank ``classes`` from a table label -> statistics (ClassStatistics, dict or the number itself)."""
-        keys = _check_classes(classes)
+        keys = check_classes(classes)
         table = {label_key(k): v for k, v in table.items()}
         seen = np.array([k in table for k in keys])
         values = np.zeros(len(keys))
@@ -135,6 +168,38 @@ class StatisticStrategy(Strategy):
             values = np.where(replace, fix, values)
             return self._order(keys, np.zeros(len(keys)), self.sign * values)
         return self._order(keys, seen.astype(np.float64), np.where(seen, self.sign * values, 0.0))
+
+
+@register_strategy("low_class_weight", options=_UNSEEN, needs=[_CLASS_COUNTS])
+class LowClassWeightStrategy(StatisticStrategy):
+    """Fewest examples seen first."""
+
+    def __init__(self, random_state: int | None = 0, unseen: str = "first") -> None:
+        super().__init__("low_class_weight", random_state, unseen)
+
+
+@register_strategy("low_cluster_weight", options=_UNSEEN, needs=[("cluster_space",)])
+class LowClusterWeightStrategy(StatisticStrategy):
+    """Lowest mean cluster weight first."""
+
+    def __init__(self, random_state: int | None = 0, unseen: str = "first") -> None:
+        super().__init__("low_cluster_weight", random_state, unseen)
+
+
+@register_strategy("low_cluster_variance", options=_UNSEEN, needs=[("cluster_space",)])
+class LowClusterVarianceStrategy(StatisticStrategy):
+    """Lowest mean cluster variance first."""
+
+    def __init__(self, random_state: int | None = 0, unseen: str = "first") -> None:
+        super().__init__("low_cluster_variance", random_state, unseen)
+
+
+@register_strategy("high_cluster_variance", options=_UNSEEN, needs=[("cluster_space",)])
+class HighClusterVarianceStrategy(StatisticStrategy):
+    """Highest mean cluster variance first."""
+
+    def __init__(self, random_state: int | None = 0, unseen: str = "first") -> None:
+        super().__init__("high_cluster_variance", random_state, unseen)
 
 
 def _statistic_value(entry: object, statistic: str) -> float:
@@ -154,9 +219,8 @@ def _statistic_value(entry: object, statistic: str) -> float:
 
 def learner_statistics(learner: object, statistic: str) -> dict[object, ClassStatistics | float]:
     """The per-class table a statistic strategy reads from ``learner`` (empty before any fit)."""
-    space = getattr(learner, "cluster_space_", None)
-    if space is not None:
-        return dict(space.class_statistics())
+    if isinstance(learner, HasClusterSpace):
+        return dict(learner.cluster_space_.class_statistics())
     if not hasattr(learner, "classes_"):
         if hasattr(learner, "partial_fit"):
             return {}  # an unfitted learner: every class is unseen
@@ -171,25 +235,30 @@ def learner_statistics(learner: object, statistic: str) -> dict[object, ClassSta
 
 
 def _class_counts(learner: Any) -> np.ndarray:
-    if hasattr(learner, "counts_"):
+    classes = np.asarray(learner.classes_)
+    if isinstance(learner, HasClassCounts):
         return np.asarray(learner.counts_)
-    if hasattr(learner, "y_"):
-        return np.array([np.count_nonzero(learner.y_ == c) for c in learner.classes_])
+    if isinstance(learner, StoresTrainingData):
+        return np.array([np.count_nonzero(learner.y_ == c) for c in classes])
     raise FiascoError(f"{type(learner).__name__} keeps no class counts")
 
 
-class UniformStrategy(Strategy):
+@register_strategy("uniform")
+class UniformStrategy(BaseStrategy):
     """A fresh uniformly random order of the classes at every call (own seeded stream)."""
 
     name = "uniform"
 
-    def rank(self, learner: object, classes: Sequence[object] | np.ndarray) -> np.ndarray:
-        keys = _check_classes(classes)
+    def rank(self, learner: object, classes: Sequence[object] | np.ndarray,
+             context: StrategyContext | None = None) -> np.ndarray:
+        keys = check_classes(classes)
         zeros = np.zeros(len(keys))
         return self._order(keys, zeros, zeros)
 
 
-class RedistrictStrategy(Strategy):
+@register_strategy("redistrict", options={"n_folds": (3, [Interval(int, 2, None, closed="left")])},
+                   needs=[("training_data",)])
+class RedistrictStrategy(BaseStrategy):
     """Redistricting (Lomasky et al., 2007) for :class:`~fiasco_sim.learning.baselines.BatchSVMClassifier`.
 
     Let O be the examples stored before the latest ``partial_fit`` and B the latest batch. O is
@@ -208,13 +277,14 @@ class RedistrictStrategy(Strategy):
             raise FiascoError(f"redistrict needs n_folds >= 2, got {n_folds}")
         self.n_folds = n_folds
 
-    def rank(self, learner: object, classes: Sequence[object] | np.ndarray) -> np.ndarray:
-        keys = _check_classes(classes)
+    def rank(self, learner: object, classes: Sequence[object] | np.ndarray,
+             context: StrategyContext | None = None) -> np.ndarray:
+        keys = check_classes(classes)
         return self.rank_scores(self.scores(learner), keys)
 
     def rank_scores(self, scores: Mapping[object, float], classes: Sequence[object] | np.ndarray) -> np.ndarray:
         """Rank ``classes`` from a table label -> redistricting score (higher: more wanted)."""
-        keys = _check_classes(classes)
+        keys = check_classes(classes)
         scores = {label_key(k): float(v) for k, v in scores.items()}
         seen = np.array([k in scores for k in keys])
         values = np.array([-scores[k] if s else 0.0 for k, s in zip(keys, seen, strict=True)])
@@ -224,13 +294,13 @@ class RedistrictStrategy(Strategy):
         """Redistricting score of every class the learner has seen."""
         if not hasattr(learner, "classes_"):
             return {}
-        if not (hasattr(learner, "X_") and hasattr(learner, "n_before_update_")):
+        classes = np.asarray(learner.classes_)
+        if not isinstance(learner, StoresTrainingData):
             raise FiascoError(
                 f"redistrict needs the stored training data of BatchSVMClassifier; "
                 f"{type(learner).__name__} keeps none"
             )
         X, y, n_old = learner.X_, learner.y_, learner.n_before_update_
-        classes = learner.classes_
         old_y = y[:n_old]
         result = {label_key(c): 1.0 for c in classes}
         if n_old == 0:
@@ -260,19 +330,3 @@ def _fit_predict(learner: object, X: np.ndarray, y: np.ndarray, X_test: np.ndarr
     present, index = np.unique(y, return_inverse=True)
     svm = LinearSVM(C=getattr(learner, "C", 1.0), solver=getattr(learner, "solver", "auto")).fit(X, index, n_classes=present.size)
     return present[svm.predict(X_test)]
-
-
-def make_strategy(name: str, random_state: int | None = 0, **kwargs: object) -> Strategy:
-    """The ACS strategy called ``name`` (one of :data:`STRATEGIES`), seeded by ``random_state``."""
-    if name in _STATISTIC_RULES:
-        unseen = kwargs.pop("unseen", "first")
-        if kwargs:
-            raise FiascoError(f"strategy {name} takes only the option unseen, got {sorted(kwargs)}")
-        return StatisticStrategy(name, random_state, unseen=str(unseen))
-    if name == "uniform":
-        if kwargs:
-            raise FiascoError(f"strategy uniform takes no options, got {sorted(kwargs)}")
-        return UniformStrategy(random_state)
-    if name == "redistrict":
-        return RedistrictStrategy(random_state, **kwargs)  # type: ignore[arg-type]
-    raise FiascoError(f"unknown ACS strategy {name!r}; choose one of {', '.join(STRATEGIES)}")

@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from fiasco_sim.contracts import HasClusterSpace
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.base import IncrementalClassifier, LinearSVMHead
 from fiasco_sim.learning.clusters import ClusterSpace
@@ -150,8 +151,8 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
             or self.random_state < 0
         ):
             raise FiascoError(f"random_state must be a non-negative int or None, got {self.random_state!r}")
-        space = getattr(self, "cluster_space_", None)
-        if space is not None and space.distance_threshold != float(self.distance_threshold):
+        if isinstance(self, HasClusterSpace) and \
+                self.cluster_space_.distance_threshold != float(self.distance_threshold):
             raise FiascoError("distance_threshold changed after fitting; call fit() to start over")
 
     def _reset(self) -> None:

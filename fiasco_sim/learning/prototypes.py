@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from fiasco_sim.contracts import HasClusterSpace
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.base import IncrementalClassifier
 from fiasco_sim.learning.clusters import ClusterSpace
@@ -215,8 +216,7 @@ class PrototypeHeadClassifier(IncrementalClassifier):
     @property
     def nbytes(self) -> int:
         """All bytes held: the model plus the optional ACS cluster space."""
-        space = getattr(self, "cluster_space_", None)
-        return self.model_nbytes + (space.nbytes if space is not None else 0)
+        return self.model_nbytes + (self.cluster_space_.nbytes if isinstance(self, HasClusterSpace) else 0)
 
 
 def sgd(torch: Any, params: Any, lr: float, weight_decay: float) -> Any:

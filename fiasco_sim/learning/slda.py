@@ -24,6 +24,7 @@ import numbers
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+from fiasco_sim.contracts import HasClusterSpace
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.base import IncrementalClassifier
 from fiasco_sim.learning.clusters import ClusterSpace
@@ -131,5 +132,4 @@ class StreamingLDAClassifier(IncrementalClassifier):
     @property
     def nbytes(self) -> int:
         """All bytes held: the model plus the optional ACS cluster space."""
-        space = getattr(self, "cluster_space_", None)
-        return self.model_nbytes + (space.nbytes if space is not None else 0)
+        return self.model_nbytes + (self.cluster_space_.nbytes if isinstance(self, HasClusterSpace) else 0)
