@@ -11,7 +11,11 @@ As Gymnasium ships ``check_env``, this module ships one checker per contract:
 * :func:`check_detector` — boxes inside the frame, scores in [0, 1], item ids, determinism,
   the frame left untouched, a bad frame rejected;
 * :func:`check_navigator` — commands finite and within the speed limits, forces for the
-  ordering, counters and time per state, determinism.
+  ordering, counters and time per state, determinism;
+* :func:`check_strategy` — an ACS strategy ranks every class exactly once, is deterministic
+  for a seed, fails clearly (one-line FiascoError) on a learner without what it needs, and does
+  not read the test set (its orders do not change when the test labels are permuted or the
+  test features redrawn) unless it declares so.
 
 Each raises :class:`ContractError` naming the implementation and the broken contract. The
 tests run every checker over every registered implementation (``tests/test_contracts.py``).
@@ -40,6 +44,7 @@ __all__ = [
     "check_instance_source",
     "check_learner",
     "check_navigator",
+    "check_strategy",
 ]
 
 
@@ -187,6 +192,7 @@ def _check_capabilities(learner: object, est: Any, n_learned: int, n_before: int
     from fiasco_sim.contracts import (
         HasClassCounts,
         HasClusterSpace,
+        HasMargins,
         StoresTrainingData,
         TimedUpdate,
     )
@@ -206,6 +212,14 @@ def _check_capabilities(learner: object, est: Any, n_learned: int, n_before: int
         if est.X_.shape[0] != n_learned or est.y_.shape != (n_learned,) or int(est.n_before_update_) != n_before:
             raise _fail(learner, contract, f"stores {est.X_.shape[0]} examples ({int(est.n_before_update_)} before "
                                            f"the latest increment), expected {n_learned} ({n_before})")
+    if isinstance(est, HasMargins):
+        X, y = _blobs()
+        keep = np.isin(y, classes)
+        margin = np.asarray(est.margins(X[keep], y[keep]))
+        if margin.shape != (int(keep.sum()),) or not np.isfinite(margin).all():
+            raise _fail(learner, contract, f"margins returned shape {margin.shape} or non-finite values")
+        if np.any(np.asarray(est.predict(X[keep]))[margin > 0] != y[keep][margin > 0]):
+            raise _fail(learner, contract, "a positive margin for a row not predicted as its label")
     if isinstance(est, TimedUpdate):
         times = (est.last_update_seconds_, est.last_update_cpu_seconds_)
         if not all(isinstance(t, float) and math.isfinite(t) and t >= 0 for t in times):
@@ -419,3 +433,153 @@ def check_navigator(navigator: Navigator, *, max_linear_speed: float, max_angula
     _expect_error(navigator, contract, "step with a NaN pose",
                   lambda: navigator.step(Observation(n_steps * dt, np.full(3, np.nan), np.full(angles.size, 8.0),
                                                      angles, positions, classes)))
+
+
+# ----------------------------------------------------------------------------- ACS strategies
+
+class _BareLearner:
+    """A learner with the Learner contract only (no capability): what a strategy may assume of
+    any learner. Wraps a nearest-class-mean classifier."""
+
+    def __init__(self) -> None:
+        from fiasco_sim.learning import NearestClassMeanClassifier
+
+        self._inner = NearestClassMeanClassifier()
+
+    def fit(self, X: Any, y: Any) -> _BareLearner:
+        self._inner.fit(X, y)
+        self.classes_ = self._inner.classes_
+        return self
+
+    def partial_fit(self, X: Any, y: Any, classes: Any = None) -> _BareLearner:
+        self._inner.partial_fit(X, y, classes)
+        self.classes_ = self._inner.classes_
+        return self
+
+    def predict(self, X: Any) -> np.ndarray:
+        return self._inner.predict(X)
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        return {}
+
+    def set_params(self, **params: Any) -> _BareLearner:
+        return self
+
+
+def _strategy_episode(make: Callable[[], Any], learner: Any, test: tuple[np.ndarray, np.ndarray],
+                      rounds: int, seed: int) -> list[list[Any]]:
+    """A small closed loop: rank, collect 4 examples of each of the 3 most wanted classes,
+    predict them (prequential feedback), learn them; the orderings of every round."""
+    from fiasco_sim.contracts import Feedback, StrategyContext
+    from fiasco_sim.learning import SyntheticFeatures
+
+    gen = SyntheticFeatures(n_classes=8, dim=12, fine_scale=1.0, seed=seed)
+    rng = np.random.default_rng(seed)
+    classes = np.arange(8)
+    y0 = np.repeat([0, 1, 2], 3)
+    learner.partial_fit(gen.sample(y0, rng), y0)
+    strategy = make()
+    feedback: list[Feedback] = []
+    history: list[np.ndarray] = []
+    orders = []
+    for step in range(1, rounds + 1):
+        context = StrategyContext(classes, tuple(feedback), tuple(history), test[0], test[1])
+        order = np.asarray(strategy.rank(learner, classes, context))
+        if order.ndim != 1 or sorted(order.tolist()) != classes.tolist():
+            raise _fail(strategy, "strategy", f"rank must order every class exactly once, got {order.tolist()} "
+                                              f"for classes {classes.tolist()}")
+        orders.append(order.tolist())
+        history.append(order.copy())
+        y = np.repeat(order[:3].astype(np.int64), 4)
+        X = gen.sample(y, rng)
+        feedback.append(Feedback(step, float(step), y, np.asarray(learner.predict(X))))
+        learner.partial_fit(X, y)
+    return orders
+
+
+def check_strategy(strategy: str | Callable[[int], Any], *, learner: Callable[[], Any] | None = None,
+                   seed: int = 0, rounds: int = 4) -> None:
+    """Check an ACS strategy against the strategy contract.
+
+    ``strategy``: a registered name, or a factory ``seed -> strategy``. ``learner``: a factory
+    of the learner to rank for (default: the batch SVM with a cluster space, which has every
+    capability but class counts). A closed loop of ``rounds`` rankings (the strategy's top
+    classes are collected, predicted first, then learned) is run four times: twice alike (the
+    orders must be equal: deterministic), once with the test labels permuted and once with the
+    test features redrawn (the orders must be equal again, unless the strategy declares
+    ``reads_test_set``; a registered one that does must be out of ``--acs all``). Then it ranks
+    with no context, and for a learner with no capability (it must rank, or raise a one-line
+    FiascoError, and must rank when it declares no needs).
+    """
+    from fiasco_sim.learning import BatchSVMClassifier, SyntheticFeatures
+    from fiasco_sim.learning.strategy_registry import make_strategy, strategy_spec
+
+    spec = strategy_spec(strategy) if isinstance(strategy, str) else None
+    build: Callable[[int], Any]
+    if isinstance(strategy, str):
+        def build(s: int) -> Any:
+            return make_strategy(strategy, s)
+    else:
+        build = strategy
+    probe = build(seed)
+    contract = "strategy"
+    from fiasco_sim.contracts import Strategy
+
+    if not isinstance(probe, Strategy):
+        raise _fail(probe, contract, "needs name, uses_feedback, reads_test_set and rank(learner, classes, context)")
+    reads = bool(probe.reads_test_set)
+    if spec is not None and spec.reads_test_set != reads:
+        raise _fail(probe, contract, f"reads_test_set is {reads} but it is registered with {spec.reads_test_set}")
+    if spec is not None and reads and spec.in_all:
+        raise _fail(probe, contract, "reads the test set but is in --acs all")
+
+    def make_learner() -> Any:
+        return learner() if learner is not None else BatchSVMClassifier(distance_threshold=3.0)
+
+    gen = SyntheticFeatures(n_classes=8, dim=12, fine_scale=1.0, seed=seed + 1)
+    rng = np.random.default_rng(seed + 1)
+    test_y = np.repeat(np.arange(8), 6)
+    test_X = gen.sample(test_y, rng)
+    permuted = rng.permutation(test_y)
+    while np.array_equal(permuted, test_y):
+        permuted = rng.permutation(test_y)
+    redrawn = gen.sample(test_y, rng) + rng.normal(0.0, 3.0, test_X.shape)
+
+    def episode(test: tuple[np.ndarray, np.ndarray]) -> list[list[Any]]:
+        try:
+            return _strategy_episode(lambda: build(seed), make_learner(), test, rounds, seed)
+        except ContractError:
+            raise
+        except FiascoError as exc:
+            raise _fail(probe, contract, f"raised on a learner that has what it needs: {exc}") from None
+
+    first = episode((test_X, test_y))
+    if episode((test_X, test_y)) != first:
+        raise _fail(probe, contract, "two strategies built with the same seed ranked differently (not deterministic)")
+    if not reads:
+        if episode((test_X, permuted)) != first:
+            raise _fail(probe, contract, "its orders change when the test labels are permuted: it reads the test set "
+                                         "(declare reads_test_set, an analysis ceiling kept out of --acs all)")
+        if episode((redrawn, test_y)) != first:
+            raise _fail(probe, contract, "its orders change when the test features are redrawn: it reads the test set")
+    fitted = make_learner()
+    fitted.partial_fit(gen.sample(np.array([0, 1, 1, 2]), rng), np.array([0, 1, 1, 2]))
+    if not reads:
+        order = np.asarray(build(seed).rank(fitted, np.arange(8)))
+        if sorted(order.tolist()) != list(range(8)):
+            raise _fail(probe, contract, f"rank with no context returned {order.tolist()}")
+    bare = _BareLearner().partial_fit(gen.sample(np.array([0, 1, 2]), rng), np.array([0, 1, 2]))
+    try:
+        order = np.asarray(build(seed).rank(bare, np.arange(8)))
+    except FiascoError as exc:
+        if "\n" in str(exc).strip():
+            raise _fail(probe, contract, f"its error for a learner without what it needs is not one line: {exc!r}") \
+                from None
+        if spec is not None and not spec.requirements()[0] and not reads:
+            raise _fail(probe, contract, f"declares no learner needs but fails on a learner with none: {exc}") from None
+        return
+    except Exception as exc:  # noqa: BLE001  (any other exception breaks the contract)
+        raise _fail(probe, contract, f"a learner without capabilities made it raise {type(exc).__name__} ({exc}), "
+                                     "not a one-line FiascoError") from None
+    if sorted(order.tolist()) != list(range(8)):
+        raise _fail(probe, contract, f"rank for a learner without capabilities returned {order.tolist()}")

@@ -35,6 +35,7 @@ __all__ = [
     "HasClassCounts",
     "HasClusterSpace",
     "HasDecisionFunction",
+    "HasMargins",
     "InstanceSource",
     "Learner",
     "Navigator",
@@ -111,6 +112,15 @@ class HasDecisionFunction(Protocol):
 
 
 @runtime_checkable
+class HasMargins(Protocol):
+    """Knows its decision margin: ``margins(X, y)`` is the signed margin of each row to its label
+    (positive: classified as the label with room to spare; the SVM learners, one-vs-one: the
+    smallest pairwise decision value in the label's favour)."""
+
+    def margins(self, X: Any, y: Any) -> np.ndarray: ...
+
+
+@runtime_checkable
 class TimedUpdate(Protocol):
     """Times its own updates: ``last_update_seconds_`` (wall) and ``last_update_cpu_seconds_``
     (process CPU) of the latest ``partial_fit``."""
@@ -125,6 +135,7 @@ CAPABILITIES: dict[str, type] = {
     "class_counts": HasClassCounts,
     "training_data": StoresTrainingData,
     "decision_function": HasDecisionFunction,
+    "margins": HasMargins,
     "timed_update": TimedUpdate,
 }
 

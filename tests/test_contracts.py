@@ -53,8 +53,8 @@ def test_every_registered_learner_has_a_case() -> None:
 
 #: the capabilities (contracts.CAPABILITIES) each learner case declares
 LEARNER_CAPABILITIES = {
-    "fiasco": ("cluster_space", "decision_function", "timed_update"),
-    "batch_svm": ("training_data", "decision_function", "timed_update"),
+    "fiasco": ("cluster_space", "decision_function", "margins", "timed_update"),
+    "batch_svm": ("training_data", "decision_function", "margins", "timed_update"),
     "ncm": ("class_counts", "decision_function", "timed_update"),
     "slda": ("class_counts", "decision_function", "timed_update"),
     "cec": ("class_counts", "decision_function", "timed_update"),

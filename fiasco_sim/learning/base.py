@@ -113,3 +113,31 @@ class LinearSVMHead:
 
     def _predict_index(self, X: np.ndarray) -> np.ndarray:
         return self.svm_.predict(X)
+
+    def margins(self, X: object, y: object) -> np.ndarray:
+        """The SVM's signed margin of each row of ``X`` to its label ``y`` (labels from
+        ``classes_``): one-vs-one, the smallest decision value of the label's pairwise SVMs in the
+        label's favour (negative: a pair votes against it); one-vs-rest, the label's score minus
+        the best other. 1 where the SVM knows a single class."""
+        from fiasco_sim.learning.linear_svm import _signed_pairs
+
+        check_fitted(self)
+        X = check_features(X, getattr(self, "n_features_in_", None))
+        labels = np.asarray(y)
+        index = np.searchsorted(self.classes_, labels)
+        if labels.shape != (X.shape[0],) or np.any(index >= self.classes_.size) \
+                or not np.array_equal(self.classes_[np.minimum(index, self.classes_.size - 1)], labels):
+            raise FiascoError("margins needs one label from classes_ per row of X")
+        svm = self.svm_
+        if svm._single is not None or self.classes_.size < 2:
+            return np.ones(X.shape[0])
+        rows = np.arange(X.shape[0])
+        if not svm.ovo:
+            scores = svm.decision_function(X)
+            own = scores[rows, index].copy()
+            scores[rows, index] = -np.inf
+            return own - scores.max(axis=1)
+        signed, _ = _signed_pairs(self.classes_.size)
+        toward = svm.pair_decisions(np.asarray(X, dtype=np.float64)) * signed[:, index].T  # (n, n_pairs)
+        toward[signed[:, index].T == 0] = np.inf
+        return toward.min(axis=1)

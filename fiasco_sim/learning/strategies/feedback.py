@@ -17,10 +17,12 @@ paper"): batch ``b`` (its ``step``) gets the weight ``w_b = decay ** (latest ste
   ``window`` collections). ``direction = "least"``: lowest progress first (the learner is still
   not improving there); ``"most"``: highest first (learning-progress curiosity). Classes with
   fewer than two collections have no progress yet and come before those that have.
-* ``low_margin`` — the learner's decision margin of each class on its own points: the score of
-  the class minus the best other score, ``decision_function`` on the class's cluster centroids
-  (weighted by cluster weight) or, for a learner that stores its data, on its stored examples;
-  lowest mean margin first. Reads the learner only (no feedback).
+* ``low_margin`` — the learner's decision margin of each class on its own points, on the class's
+  cluster centroids (mean weighted by cluster weight) or, for a learner that stores its data,
+  on its stored examples; lowest mean margin first. The margin is the learner's ``margins``
+  (the SVM learners: one-vs-one, the smallest pairwise decision value in the class's favour),
+  else its ``decision_function`` score of the class minus the best other score. Reads the
+  learner only (no feedback).
 
 Under every strategy a class the learner has not learned yet comes first; ties break by the
 strategy's seeded draw.
@@ -37,6 +39,7 @@ from fiasco_sim.constraints import Interval, Options
 from fiasco_sim.contracts import (
     HasClusterSpace,
     HasDecisionFunction,
+    HasMargins,
     StoresTrainingData,
     StrategyContext,
 )
@@ -202,7 +205,7 @@ class LearningProgressStrategy(_ScoredStrategy):
         return self._rank_scores(learner, keys, {k: sign * v for k, v in progress.items()}, known)
 
 
-@register_strategy("low_margin", needs=[("decision_function",), ("cluster_space", "training_data")])
+@register_strategy("low_margin", needs=[("margins", "decision_function"), ("cluster_space", "training_data")])
 class LowMarginStrategy(_ScoredStrategy):
     """Lowest mean decision margin of each class on its own centroids (or stored points) first."""
 
@@ -213,8 +216,9 @@ class LowMarginStrategy(_ScoredStrategy):
         if not learned_classes(learner):
             return {}
         classes = np.asarray(learner.classes_)
-        if not isinstance(learner, HasDecisionFunction):
-            raise FiascoError(f"low_margin needs a learner with decision_function; {type(learner).__name__} has none")
+        if not isinstance(learner, (HasMargins, HasDecisionFunction)):
+            raise FiascoError(f"low_margin needs a learner with margins or decision_function; "
+                              f"{type(learner).__name__} has neither")
         if isinstance(learner, HasClusterSpace):
             parts = [learner.cluster_space_.clusters_of(c)[:2] for c in classes]
             points = np.concatenate([p[0] for p in parts])
@@ -228,11 +232,14 @@ class LowMarginStrategy(_ScoredStrategy):
                               f"{type(learner).__name__} keeps neither (use FIAScoClassifier or BatchSVMClassifier)")
         if classes.size < 2:
             return {label_key(classes[0]): 0.0}
-        scores = np.asarray(learner.decision_function(points), dtype=np.float64)
-        own = scores[np.arange(owner.size), owner]
-        others = scores.copy()
-        others[np.arange(owner.size), owner] = -np.inf
-        margin = own - others.max(axis=1)
+        if isinstance(learner, HasMargins):
+            margin = np.asarray(learner.margins(points, classes[owner]), dtype=np.float64)
+        else:
+            scores = np.asarray(learner.decision_function(points), dtype=np.float64)
+            own = scores[np.arange(owner.size), owner]
+            others = scores.copy()
+            others[np.arange(owner.size), owner] = -np.inf
+            margin = own - others.max(axis=1)
         out = {}
         for i, c in enumerate(classes):
             mine = owner == i
