@@ -245,9 +245,10 @@ def test_bad_input_is_a_clear_error(case: str, call, message: str) -> None:  # t
 @pytest.mark.parametrize(
     ("params", "message"),
     [
-        ({"distance_threshold": 0.0}, "distance_threshold D must be > 0"),
-        ({"distance_threshold": -2.0}, "distance_threshold D must be > 0"),
-        ({"n_pseudo": 0}, "n_pseudo \\(N_P\\) must be >= 1"),
+        ({"distance_threshold": 0.0}, "distance_threshold: must be > 0 \\(the distance threshold D\\)"),
+        ({"distance_threshold": -2.0}, "distance_threshold: must be > 0"),
+        ({"n_pseudo": 0}, "n_pseudo: must be an integer >= 1 \\(N_P\\)"),
+        ({"pseudo_exemplars": "all"}, "pseudo_exemplars: unknown pseudo_exemplars rule 'all'"),
         ({"n_pseudo": 2.5}, "n_pseudo"),
         ({"solver": "magic"}, "unknown SVM solver 'magic'"),
         ({"random_state": -1}, "random_state"),

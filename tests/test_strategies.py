@@ -11,7 +11,13 @@ import pytest
 from fiasco_sim.checkers import ContractError, check_strategy
 from fiasco_sim.contracts import Feedback, StrategyContext
 from fiasco_sim.errors import ConfigError, FiascoError
-from fiasco_sim.learning import BaseStrategy, FIAScoClassifier, SyntheticFeatures, make_strategy, strategy_names
+from fiasco_sim.learning import (
+    BaseStrategy,
+    FIAScoClassifier,
+    SyntheticFeatures,
+    make_strategy,
+    strategy_names,
+)
 from fiasco_sim.learning import strategy_registry as registry
 from fiasco_sim.learning.acs import check_classes
 

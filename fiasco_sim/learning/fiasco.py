@@ -19,15 +19,16 @@ so a run is reproducible and each update has its own stream.
 from __future__ import annotations
 
 import time
+from typing import Any, ClassVar
 
 import numpy as np
 
+from fiasco_sim.constraints import Interval, Options, check_values
 from fiasco_sim.contracts import HasClusterSpace
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.base import IncrementalClassifier, LinearSVMHead
-from fiasco_sim.learning.clusters import ClusterSpace
+from fiasco_sim.learning.clusters import VARIANCE_UPDATES, ClusterSpace
 from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
-from fiasco_sim.learning.validation import check_count, check_positive
 from fiasco_sim.seeding import derive_rng
 
 
@@ -135,22 +136,20 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
         self.pseudo_exemplars = pseudo_exemplars
         self.variance_update = variance_update
 
+    #: the hyper-parameters' ranges (:mod:`fiasco_sim.constraints`, as the config sections declare
+    #: theirs); a bad value is a one-line error naming the parameter at the first fit
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "distance_threshold": [Interval(float, 0, None, closed="neither", text="> 0 (the distance threshold D)")],
+        "n_pseudo": [Interval(int, 1, None, closed="left", text="an integer >= 1 (N_P)")],
+        "C": [Interval(float, 0, None, closed="neither")],
+        "solver": [Options(lambda: SOLVERS, "SVM solver")],
+        "random_state": [Interval(int, 0, None, closed="left", text="a non-negative int or None"), None],
+        "pseudo_exemplars": [Options(lambda: PSEUDO_RULES, "pseudo_exemplars rule")],
+        "variance_update": [Options(lambda: VARIANCE_UPDATES, "variance_update")],
+    }
+
     def _check_params(self) -> None:
-        check_positive(self.distance_threshold, "distance_threshold D")
-        check_count(self.n_pseudo, "n_pseudo (N_P)")
-        check_positive(self.C, "C")
-        if self.solver not in SOLVERS:
-            raise FiascoError(f"unknown SVM solver {self.solver!r}; choose one of {', '.join(SOLVERS)}")
-        if self.pseudo_exemplars not in PSEUDO_RULES:
-            raise FiascoError(
-                f"unknown pseudo_exemplars {self.pseudo_exemplars!r}; choose one of {', '.join(PSEUDO_RULES)}"
-            )
-        if self.random_state is not None and (
-            isinstance(self.random_state, bool)
-            or not isinstance(self.random_state, (int, np.integer))
-            or self.random_state < 0
-        ):
-            raise FiascoError(f"random_state must be a non-negative int or None, got {self.random_state!r}")
+        check_values(self, self._parameter_constraints)
         if isinstance(self, HasClusterSpace) and \
                 self.cluster_space_.distance_threshold != float(self.distance_threshold):
             raise FiascoError("distance_threshold changed after fitting; call fit() to start over")
