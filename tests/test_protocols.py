@@ -88,6 +88,26 @@ def test_same_seed_same_record(tmp_path) -> None:
     assert without_timings(a) != without_timings(c)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("acs, protocol", [
+    *[(name, "interval") for name in ("high_prequential_error", "high_confusion", "learning_progress",
+                                      "low_margin", "combined", "bandit", "oracle_gain")],
+    ("bandit", "request"),
+])
+def test_same_seed_same_record_for_the_strategies_beyond_the_paper(tmp_path, acs: str, protocol: str) -> None:
+    extra = INTERVAL if protocol == "interval" else REQUEST
+    rc1, a = run_cli(tmp_path, "lab_procedural", extra, "a", "--seed", "3", "--acs", acs)
+    rc2, b = run_cli(tmp_path, "lab_procedural", extra, "b", "--seed", "3", "--acs", acs)
+    assert rc1 == rc2 == 0
+    assert without_timings(a) == without_timings(b)
+    prequential = a["extra"].get("prequential")
+    if acs in ("low_margin", "oracle_gain"):  # they read no feedback: nothing is predicted ahead
+        assert prequential is None
+    else:  # one prequential entry per update after the initial set
+        assert prequential is not None and len(prequential["n"]) == len(a["updates"]) - 1
+        assert prequential["n"] == [u["n_new"] for u in a["updates"][1:]]
+
+
 @pytest.mark.parametrize("flags", [
     ["--set", "protocol.no_such_key=1"],
     ["--set", "protocol.n_intervals=\"many\""],
