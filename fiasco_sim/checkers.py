@@ -218,7 +218,8 @@ def _check_capabilities(learner: object, est: Any, n_learned: int, n_before: int
         margin = np.asarray(est.margins(X[keep], y[keep]))
         if margin.shape != (int(keep.sum()),) or not np.isfinite(margin).all():
             raise _fail(learner, contract, f"margins returned shape {margin.shape} or non-finite values")
-        if np.any(np.asarray(est.predict(X[keep]))[margin > 0] != y[keep][margin > 0]):
+        model: Any = est
+        if np.any(np.asarray(model.predict(X[keep]))[margin > 0] != y[keep][margin > 0]):
             raise _fail(learner, contract, "a positive margin for a row not predicted as its label")
     if isinstance(est, TimedUpdate):
         times = (est.last_update_seconds_, est.last_update_cpu_seconds_)

@@ -272,3 +272,13 @@ def test_prequential_hook_predicts_before_learning() -> None:
     ep.ranker = make_strategy("low_class_weight", 0)  # a strategy without feedback: nothing predicted
     Episode.update(ep, log, 240.0, [X1], [y1], collected=True)
     assert len(ep.feedback) == 1 and log.extra["prequential"]["n"] == [4]
+
+
+def test_the_sweep_finds_every_strategy() -> None:
+    from fiasco_sim.commands.sweep import _strategies
+    from fiasco_sim.experiment.sweep import plan_runs
+
+    in_all, every = _strategies()
+    assert set(NEW) <= set(in_all) and "oracle_gain" not in in_all and "oracle_gain" in every
+    runs = plan_runs("store_procedural", learners=["fiasco"], acs=in_all, navs=["potential_field"], seeds=[0])
+    assert {r.acs for r in runs} == set(in_all) - {"redistrict"}  # redistrict needs the batch SVM

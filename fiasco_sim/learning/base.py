@@ -107,6 +107,7 @@ class LinearSVMHead:
     """Scores and predictions from the fitted linear SVM ``svm_`` (FIASco and the batch SVM)."""
 
     svm_: LinearSVM
+    classes_: np.ndarray
 
     def _class_scores(self, X: np.ndarray) -> np.ndarray:
         return self.svm_.decision_function(X)
