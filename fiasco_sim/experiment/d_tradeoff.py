@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fiasco_sim.contracts import HasClusterSpace
+from fiasco_sim.contracts import HasClusterSpace, StoresTrainingData
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.validation import check_features, check_labels
 from fiasco_sim.seeding import derive_rng
@@ -83,9 +83,8 @@ def replay(learner: object, stream: EpisodeStream, X_val: np.ndarray, y_val: np.
         weights = np.concatenate([space.clusters_of(c)[1] for c in space.classes])
         row.update(n_clusters=float(weights.size), mean_cluster_weight=float(weights.mean()),
                    singleton_fraction=float(np.mean(weights == 1)))
-    stored = getattr(learner, "X_", None)
-    if stored is not None:
-        row["stored_vectors"] = float(stored.shape[0])
+    if isinstance(learner, StoresTrainingData):
+        row["stored_vectors"] = float(learner.X_.shape[0])
     return row
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fiasco_sim.contracts import HasClusterSpace
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.base import IncrementalClassifier, LinearSVMHead
 from fiasco_sim.learning.clusters import ClusterSpace
@@ -58,7 +59,7 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
         if not hasattr(self, "X_"):
             return 0
         held = int(self.X_.nbytes + self.y_.nbytes) + (self.svm_.nbytes if hasattr(self, "svm_") else 0)
-        return held + (self.cluster_space_.nbytes if hasattr(self, "cluster_space_") else 0)
+        return held + (self.cluster_space_.nbytes if isinstance(self, HasClusterSpace) else 0)
 
 
 class NearestClassMeanClassifier(IncrementalClassifier):

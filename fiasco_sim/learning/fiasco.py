@@ -178,6 +178,6 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
     @property
     def nbytes(self) -> int:
         """Bytes of learned state: the cluster arrays plus the SVM weights (no training data)."""
-        if not hasattr(self, "cluster_space_"):
+        if not isinstance(self, HasClusterSpace):
             return 0
         return self.cluster_space_.nbytes + (self.svm_.nbytes if hasattr(self, "svm_") else 0)
