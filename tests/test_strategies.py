@@ -282,3 +282,15 @@ def test_the_sweep_finds_every_strategy() -> None:
     assert set(NEW) <= set(in_all) and "oracle_gain" not in in_all and "oracle_gain" in every
     runs = plan_runs("store_procedural", learners=["fiasco"], acs=in_all, navs=["potential_field"], seeds=[0])
     assert {r.acs for r in runs} == set(in_all) - {"redistrict"}  # redistrict needs the batch SVM
+
+
+@pytest.mark.parametrize("command", ["run", "sweep"])
+def test_bad_settings_of_a_named_strategy_exit_2_with_one_line(tmp_path, capsys, command: str) -> None:
+    from fiasco_sim.cli import main
+
+    argv = [command, "store_procedural", "--acs", "combined", "--out", str(tmp_path / "out"), "--quiet",
+            "--set", 'learner.acs_options.members=["low_class_weight"]', "--set", "learner.acs_options.weights=[1.0, 2.0]"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("fiasco-sim: error: learner.acs_options.weights: must be one number >= 0 per member (1)")
+    assert "\n" not in err and not (tmp_path / "out").exists()

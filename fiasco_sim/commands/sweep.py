@@ -48,7 +48,7 @@ def _modes() -> list[str]:
 def _run(args: argparse.Namespace) -> int:
     import os
 
-    from fiasco_sim.experiment.runner import check_spec, resolve
+    from fiasco_sim.experiment.runner import check_spec, flag_overrides, resolve
     from fiasco_sim.experiment.sweep import parse_list, plan_runs, run_sweep
     from fiasco_sim.storage import check_output_dir
 
@@ -62,7 +62,9 @@ def _run(args: argparse.Namespace) -> int:
         raise FiascoError("--address is only used with --backend ray")
     if args.out is not None:
         check_output_dir(args.out, "--out")
-    base = resolve(args.task, args.overrides)
+    # one strategy named: its settings (learner.acs_options) are checked against it, not the task's
+    single = args.acs is not None and args.acs.strip() != "all" and "," not in args.acs
+    base = resolve(args.task, [*args.overrides, *(flag_overrides(acs=args.acs.strip()) if single else [])])
     labels = base.labels()
     from fiasco_sim.experiment.config import LEARNERS
 
