@@ -294,3 +294,12 @@ def test_bad_settings_of_a_named_strategy_exit_2_with_one_line(tmp_path, capsys,
     err = capsys.readouterr().err.strip()
     assert err.startswith("fiasco-sim: error: learner.acs_options.weights: must be one number >= 0 per member (1)")
     assert "\n" not in err and not (tmp_path / "out").exists()
+
+
+def test_a_combination_with_redistrict_needs_the_batch_svm() -> None:
+    from fiasco_sim.experiment.runner import resolve
+
+    members = 'learner.acs_options.members=["low_class_weight", "redistrict"]'
+    with pytest.raises(ConfigError, match="learner.acs: 'combined' needs the batch learner"):
+        resolve("store_procedural", ['learner.acs="combined"', members])
+    assert resolve("store_procedural", ['learner.acs="combined"', 'learner.learner="svm"', members]).learner.acs == "combined"

@@ -186,7 +186,7 @@ class LearnerConfig:
         from fiasco_sim.learning.strategy_registry import strategy_spec
 
         strategy_spec(self.acs).settings(self.acs_options, _key(prefix, "acs_options"))
-        if not compatible(self.learner, self.acs):
+        if not compatible(self.learner, self.acs, self.acs_options):
             raise ConfigError(
                 f"{_key(prefix, 'acs')}: {self.acs!r} needs the batch learner (learner = \"svm\")"
             )
@@ -208,11 +208,16 @@ def _backbone_names() -> Sequence[str]:
 BATCH_STRATEGIES = ("redistrict",)
 
 
-def compatible(learner: str, acs: str) -> bool:
-    """Whether ACS strategy ``acs`` can rank the classes of learner ``learner``."""
+def compatible(learner: str, acs: str, options: dict[str, Any] | None = None) -> bool:
+    """Whether ACS strategy ``acs`` (with its settings ``options``) can rank the classes of
+    learner ``learner``: one that needs the stored training data (``redistrict``, or a
+    combination with it) needs the batch SVM."""
     if acs in BATCH_STRATEGIES:
         return learner == "svm"
-    return True
+    from fiasco_sim.learning.strategy_registry import strategy_spec
+
+    needs, _ = strategy_spec(acs).requirements(options)
+    return learner == "svm" or ("training_data",) not in needs
 
 
 def known_strategies() -> tuple[str, ...]:
