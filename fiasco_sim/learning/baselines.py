@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any, ClassVar
+
 import numpy as np
 
+from fiasco_sim.constraints import Interval, Options, check_values
 from fiasco_sim.contracts import HasClusterSpace
-from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.base import IncrementalClassifier, LinearSVMHead
-from fiasco_sim.learning.clusters import ClusterSpace
+from fiasco_sim.learning.clusters import VARIANCE_UPDATES, ClusterSpace
 from fiasco_sim.learning.linear_svm import SOLVERS, LinearSVM
-from fiasco_sim.learning.validation import check_positive
 
 
 class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
@@ -29,12 +30,17 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
         self.distance_threshold = distance_threshold
         self.variance_update = variance_update
 
+    #: the hyper-parameters' ranges (:mod:`fiasco_sim.constraints`), checked at every fit
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "C": [Interval(float, 0, None, closed="neither")],
+        "solver": [Options(lambda: SOLVERS, "SVM solver")],
+        "distance_threshold": [Interval(float, 0, None, closed="neither", text="> 0 (the distance threshold D)"),
+                               None],
+        "variance_update": [Options(lambda: VARIANCE_UPDATES, "variance_update")],
+    }
+
     def _check_params(self) -> None:
-        check_positive(self.C, "C")
-        if self.distance_threshold is not None:
-            check_positive(self.distance_threshold, "distance_threshold D")
-        if self.solver not in SOLVERS:
-            raise FiascoError(f"unknown SVM solver {self.solver!r}; choose one of {', '.join(SOLVERS)}")
+        check_values(self, self._parameter_constraints)
 
     def _reset(self) -> None:
         self.X_ = np.empty((0, self.n_features_in_ if hasattr(self, "n_features_in_") else 0), dtype=np.float32)
