@@ -1,12 +1,13 @@
-"""The contracts between the layers: what the experiment layer needs of a learner, an ACS
-ranker, an instance source, a detector and a navigator.
+"""The contracts between the layers: what the experiment layer needs of a learner (and the
+capabilities a learner may declare beyond it), an ACS strategy and its context, an instance
+source, a detector and a navigator.
 
 Each is a :class:`typing.Protocol`, so any class with the right methods fits, with no base
 class to inherit (the learners are scikit-learn estimators, the navigators share
 :class:`~fiasco_sim.navigation.navigator.Navigator`, the detectors nothing). The type checker
 holds the experiment layer to them; :mod:`fiasco_sim.checkers` tests an implementation
-against them at run time (``check_learner``, ``check_instance_source``, ``check_detector``,
-``check_navigator``), as Gymnasium's ``check_env`` tests an environment.
+against them at run time (``check_learner``, ``check_strategy``, ``check_instance_source``,
+``check_detector``, ``check_navigator``), as Gymnasium's ``check_env`` tests an environment.
 
 This module imports numpy only (the types it names are imported for the type checker alone),
 so every layer may import it; learning and navigation stay free of MuJoCo.
