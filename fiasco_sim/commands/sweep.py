@@ -34,10 +34,11 @@ def add_parser(subparsers: Any) -> None:
     p.set_defaults(func=_run)
 
 
-def _strategies() -> list[str]:
-    from fiasco_sim.learning import STRATEGIES
+def _strategies() -> tuple[list[str], list[str]]:
+    """(the strategies of ``--acs all``, every registered one: the test-set ceiling may be named)."""
+    from fiasco_sim.learning.strategy_registry import strategy_names
 
-    return list(STRATEGIES)
+    return list(strategy_names()), list(strategy_names(every=True))
 
 
 def _modes() -> list[str]:
@@ -49,7 +50,7 @@ def _modes() -> list[str]:
 def _run(args: argparse.Namespace) -> int:
     import os
 
-    from fiasco_sim.experiment.runner import check_spec, resolve
+    from fiasco_sim.experiment.runner import check_spec, flag_overrides, resolve
     from fiasco_sim.experiment.sweep import DEFAULT_RAY_RETRIES, parse_list, plan_runs, run_sweep
     from fiasco_sim.storage import check_output_dir
 
@@ -67,12 +68,16 @@ def _run(args: argparse.Namespace) -> int:
         raise FiascoError(f"--ray-retries must be >= 0, got {args.ray_retries}")
     if args.out is not None:
         check_output_dir(args.out, "--out")
-    base = resolve(args.task, args.overrides)
+    # one strategy named: its settings (learner.acs_options) are checked against it, not the task's
+    single = args.acs is not None and args.acs.strip() != "all" and "," not in args.acs
+    base = resolve(args.task, [*args.overrides, *(flag_overrides(acs=args.acs.strip()) if single else [])])
     labels = base.labels()
     from fiasco_sim.experiment.config import LEARNERS
 
     learners = parse_list(args.learner, list(LEARNERS), "learner") if args.learner else [labels["learner"]]
-    acs = parse_list(args.acs, _strategies(), "ACS strategy") if args.acs else [labels["acs"]]
+    in_all, every = _strategies()
+    acs = (in_all if args.acs.strip() == "all" else parse_list(args.acs, every, "ACS strategy")) \
+        if args.acs else [labels["acs"]]
     navs = parse_list(args.nav, _modes(), "navigation mode") if args.nav else [labels["nav"]]
     sources = parse_list(args.source, ["dataset", "camera"], "source") if args.source else [labels["source"]]
     task = args.task if args.task is not None else base.task_name

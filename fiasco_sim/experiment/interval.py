@@ -220,7 +220,7 @@ class IntervalRun:
 
     def _end_interval(self) -> float:
         ep, env, log = self.ep, self.ep.env, self.log
-        ep.update(log, env.time, self._batch_X, self._batch_y)
+        ep.update(log, env.time, self._batch_X, self._batch_y, collected=True)
         if self.perception is not None:  # the interval's counts, then the belief follows the new learner
             self.perception.end_interval()
         acc = ep.evaluate()
