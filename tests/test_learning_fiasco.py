@@ -282,20 +282,24 @@ def test_pseudo_exemplar_stream_per_seed_and_update() -> None:
     assert not np.allclose(draws(1, 2), draws(1, 3))
 
 
-def test_pair_weights_equal_the_pair_by_pair_sum() -> None:
-    """The pair weights are assembled one slice per first class; the numbers equal the
-    pair-by-pair sums of libsvm's blocks (as scikit-learn's SVC.coef_)."""
-    from fiasco_sim.learning.linear_svm import _one_vs_one_coef
-
+@pytest.mark.parametrize("n_class", [2, 3, 9])
+def test_pairs_fitted_one_by_one_equal_libsvms_multi_class_solution(n_class: int) -> None:
+    """Each pair is its own two-class libsvm problem: the same solution as the pair's sub-problem
+    of libsvm's one multi-class training (scikit-learn's SVC): intercepts bit for bit, weights
+    to rounding (SVC sums the weight of a pair over the union of its classes' support vectors)."""
     rng = np.random.default_rng(5)
-    for n_class in (2, 3, 9):
-        n_support = rng.integers(1, 6, n_class)
-        sv = rng.normal(size=(int(n_support.sum()), 7))
-        dual = rng.normal(size=(n_class - 1, sv.shape[0]))
-        locs = np.concatenate([[0], np.cumsum(n_support)])
-        blocks = [dual[:, locs[c]:locs[c + 1]] @ sv[locs[c]:locs[c + 1]] for c in range(n_class)]
-        want = np.array([blocks[c1][c2 - 1] + blocks[c2][c1] for c1 in range(n_class) for c2 in range(c1 + 1, n_class)])
-        np.testing.assert_array_equal(_one_vs_one_coef(dual, n_support, sv), want)
+    y = np.repeat(np.arange(n_class), rng.integers(2, 9, n_class))
+    X = rng.normal(size=(y.size, 7)) + y[:, None] * 0.7
+    sign = -1.0 if n_class == 2 else 1.0  # SVC flips a two-class model's signs
+    for solver, svc in (("gram", SVC(kernel="precomputed").fit(X @ X.T, y)), ("svc", SVC(kernel="linear").fit(X, y))):
+        model = LinearSVM(solver=solver).fit(X, y)
+        np.testing.assert_array_equal(model.intercept_, sign * svc.intercept_)
+        # the multi-class weights, pair by pair from the dual (as SVC.coef_ does)
+        loc = np.concatenate([[0], np.cumsum(svc.n_support_)])
+        sv = X[svc.support_]
+        part = [svc.dual_coef_[:, loc[c]:loc[c + 1]] @ sv[loc[c]:loc[c + 1]] for c in range(n_class)]
+        want = [part[a][b - 1] + part[b][a] for a in range(n_class) for b in range(a + 1, n_class)]
+        np.testing.assert_allclose(model.coef_, sign * np.array(want), rtol=1e-12, atol=1e-14)
 
 
 @pytest.mark.parametrize("d", [7, 513, 1280])

@@ -48,8 +48,10 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
         self.y_ = labels if self.y_.size == 0 else np.concatenate([self.y_, labels])
         if self.distance_threshold is not None:
             self.cluster_space_.add(X, labels)
+        # the classes without new vectors keep their rows, so their pairs are reused (same solution)
         self.svm_ = LinearSVM(C=self.C, solver=self.solver).fit(
-            self.X_, np.searchsorted(self.classes_, self.y_), n_classes=self.classes_.size
+            self.X_, np.searchsorted(self.classes_, self.y_), n_classes=self.classes_.size,
+            previous=getattr(self, "svm_", None),
         )
 
     @property

@@ -212,6 +212,12 @@ class ClusterSpace:
         c = self._get(label)
         return c.centroids(), c.count[: c.n].copy(), c.variances()
 
+    def version_of(self, label: object) -> int:
+        """How many vectors class ``label`` has absorbed: it changes exactly when its clusters do
+        (every added vector opens or updates one), so it versions the class's cluster state."""
+        c = self._get(label)
+        return int(c.count[: c.n].sum())
+
     def statistics_of(self, label: object) -> ClassStatistics:
         """The :class:`ClassStatistics` of one seen class (unknown label: FiascoError)."""
         centroids, weights, variances = self.clusters_of(label)

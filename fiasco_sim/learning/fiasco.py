@@ -12,8 +12,12 @@ Each ``partial_fit(X, y)``:
 3. trains a linear SVM on those pseudo-exemplars plus the batch's own feature vectors (for a
    class first seen in this batch these are its only training examples).
 
-The draws come from ``derive_rng(random_state, "fiasco", "pseudo_exemplars", update_number)``,
-so a run is reproducible and each update has its own stream.
+A class's draws come from its own stream, ``derive_rng(random_state, "fiasco",
+"pseudo_exemplars", str(label), version)``, where ``version`` (:meth:`ClusterSpace.version_of`,
+the number of vectors the class has absorbed) changes exactly when its clusters do. So a run is
+reproducible, and a class whose clusters did not change keeps the same pseudo-exemplars (they
+are kept, not redrawn) — its rows of the SVM's training set are the same, and the SVM reuses
+every pair of two such classes (``LinearSVM.fit(previous=...)``: the same solution, not refitted).
 """
 
 from __future__ import annotations
@@ -162,18 +166,40 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
         labels = self.classes_[y_index]
         self.cluster_space_.add(X, labels)
         t1 = time.perf_counter()
-        seed = 0 if self.random_state is None else int(self.random_state)
-        rng = derive_rng(seed, "fiasco", "pseudo_exemplars", self.n_updates_)
-        P, _, counts = draw_pseudo_exemplars(self.cluster_space_, list(old_classes), self.n_pseudo, rng,
-                                             self.pseudo_exemplars)
+        P, counts = self._pseudo_exemplars(old_classes)
         P_index = np.repeat(np.searchsorted(self.classes_, old_classes), counts)
         t2 = time.perf_counter()
         self.svm_ = LinearSVM(C=self.C, solver=self.solver).fit(
-            np.concatenate([P, X]), np.concatenate([P_index, y_index]), n_classes=self.classes_.size
+            np.concatenate([P, X]), np.concatenate([P_index, y_index]), n_classes=self.classes_.size,
+            previous=getattr(self, "svm_", None),
         )
         t3 = time.perf_counter()
         self.n_pseudo_exemplars_ = int(P.shape[0])
         self.timing_ = {"clusters": t1 - t0, "pseudo_exemplars": t2 - t1, "svm": t3 - t2}
+
+    def _pseudo_exemplars(self, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The pseudo-exemplars of ``labels`` (rows grouped by label) and their count per label.
+
+        Each class's come from its own stream keyed by its cluster version, and are kept in
+        ``pseudo_exemplars_`` (label → (key, rows)): a class whose clusters did not change since
+        its last draw reuses them (the same rows it would draw again) instead of drawing anew."""
+        seed = 0 if self.random_state is None else int(self.random_state)
+        space = self.cluster_space_
+        kept: dict[object, tuple[tuple[int, int, str], np.ndarray]] = getattr(self, "pseudo_exemplars_", {})
+        now: dict[object, tuple[tuple[int, int, str], np.ndarray]] = {}
+        for label in labels.tolist():
+            key = (space.version_of(label), int(self.n_pseudo), str(self.pseudo_exemplars))
+            hit = kept.get(label)
+            if hit is None or hit[0] != key:
+                rng = derive_rng(seed, "fiasco", "pseudo_exemplars", str(label), key[0])
+                rows = draw_pseudo_exemplars(space, [label], self.n_pseudo, rng, self.pseudo_exemplars)[0]
+                hit = (key, rows)
+            now[label] = hit
+        self.pseudo_exemplars_ = now
+        d = space.n_features or 0
+        P = np.concatenate([now[label][1] for label in labels.tolist()]) if labels.size else np.empty((0, d))
+        counts = np.asarray([now[label][1].shape[0] for label in labels.tolist()], dtype=np.int64)
+        return P, counts
 
     @property
     def nbytes(self) -> int:
@@ -181,3 +207,10 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
         if not hasattr(self, "cluster_space_"):
             return 0
         return self.cluster_space_.nbytes + (self.svm_.nbytes if hasattr(self, "svm_") else 0)
+
+    @property
+    def cache_nbytes(self) -> int:
+        """Bytes of what is kept only to save work: the kept pseudo-exemplars (recomputable
+        from the clusters and the seed) and the SVM's pair caches (:attr:`LinearSVM.cache_nbytes`)."""
+        kept = sum(rows.nbytes for _, rows in getattr(self, "pseudo_exemplars_", {}).values())
+        return int(kept) + (self.svm_.cache_nbytes if hasattr(self, "svm_") else 0)

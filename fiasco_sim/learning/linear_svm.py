@@ -8,14 +8,31 @@ to rounding, at ~5× less fit time; prediction is one matrix product with the pa
 needs no training data. ``svc`` (scikit-learn's SVC with the linear kernel) and ``liblinear``
 (``LinearSVC``, one-vs-rest) are kept for comparison; ``auto`` picks ``gram`` up to
 ``GRAM_LIMIT`` examples and ``svc`` beyond (same solution, no n×n matrix).
+
+The one-vs-one solvers fit every class pair as its own two-class libsvm problem, which is
+exactly the sub-problem libsvm's multi-class training solves for that pair (same points in the
+same order, same kernel values, C, tolerance): a pair's solution depends on its two classes'
+points only. So a refit can **reuse the pairs whose points did not change**:
+``fit(X, y, previous=model)`` takes over from ``model`` every pair whose two classes have the
+same *class key* (a SHA-256 digest of the class's rows, in order) and fits only the others;
+with the ``gram`` solver it also reuses each unchanged class's own Gram block and computes only
+the rows of the changed classes. Test-set signs are reused the same way: every fitted pair has
+a serial number, and :meth:`LinearSVM.pair_wins` on the array it saw last (same digest)
+recomputes only the columns of pairs fitted since.
 """
 
 from __future__ import annotations
 
+import hashlib
+import itertools
 import warnings
+from collections.abc import Callable
 
 import numpy as np
-from sklearn.svm import SVC, LinearSVC
+from sklearn.svm import (
+    LinearSVC,
+    _libsvm,  # the two-class libsvm call SVC.fit makes, without its per-call checks
+)
 from threadpoolctl import threadpool_limits
 
 from fiasco_sim.errors import FiascoError
@@ -25,6 +42,35 @@ SOLVERS = ("auto", "gram", "svc", "liblinear")
 # ``auto`` uses ``gram`` up to this many training examples (the float64 Gram matrix of 10,000
 # is 800 MB; peak RSS ~1.2 GB) and ``svc`` (libsvm evaluating the linear kernel itself, exact too) beyond.
 GRAM_LIMIT = 10000
+
+# libsvm's kernel cache for a pair's problem (scikit-learn's SVC default; it changes no result)
+_CACHE_MB = 200.0
+
+_serials = itertools.count()  # a unique number for every fitted pair (what test-set signs are cached by)
+
+
+def array_digest(a: np.ndarray) -> bytes:
+    """SHA-256 of an array's dtype, shape and bytes: the content key of the pair and test-set caches."""
+    a = np.ascontiguousarray(a)
+    h = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
+    h.update(a.reshape(-1).view(np.uint8).data)
+    return h.digest()
+
+
+def gram_rows(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A @ B.T`` (float64) with every entry as the full Gram matrix ``X @ X.T`` gives it.
+
+    numpy computes ``X @ X.T`` with BLAS ``syrk``, whose entry (i, j) depends on rows i and j
+    only; a ``gemm`` of a few rows against all agrees with it except in a single left-over row
+    of a 4-row block (OpenBLAS's one-row edge kernel sums in another order). Padding ``A`` to a
+    multiple of 4 rows keeps every row in the 4-row kernel (tested against ``syrk``), so blocks
+    computed at different times and places fit together exactly.
+    """
+    pad = (-A.shape[0]) % 4
+    if pad:
+        A = np.concatenate([A, np.zeros((pad, A.shape[1]))])
+    out = A @ B.T
+    return out[: out.shape[0] - pad] if pad else out
 
 
 class LinearSVM:
@@ -47,10 +93,19 @@ class LinearSVM:
     # (0,1), (0,2), ..., (1,2), ...; or (n_classes, d) one-vs-rest weights for liblinear.
     coef_: np.ndarray
     intercept_: np.ndarray
+    # the caches (see the module docstring): each pair's place in coef_ by its two class keys, and
+    # each class's own Gram block (``gram`` solver) by its key
+    _pair_index: dict[tuple[bytes, bytes], int]
+    _gram_diag: dict[bytes, np.ndarray]
 
-    def fit(self, X: np.ndarray, y: np.ndarray, n_classes: int | None = None) -> LinearSVM:
+    def fit(self, X: np.ndarray, y: np.ndarray, n_classes: int | None = None,
+            previous: LinearSVM | None = None) -> LinearSVM:
+        """Fit on ``(X, y)``; with ``previous`` (an earlier fit of the same C, solver and
+        tolerance) take over its pairs whose two classes' rows are unchanged (same solution)."""
         y = np.asarray(y, dtype=np.int64)
         self._coef32: np.ndarray | None = None  # float32 copy of coef_ for pair_wins, made on first use
+        self._pair_ids: np.ndarray | None = None  # serial number of every pair's fit (None: no pair cache)
+        self._wins: tuple[bytes, np.ndarray, np.ndarray] | None = None  # (digest, signs, pair ids) of pair_wins
         self.n_classes_ = int(n_classes if n_classes is not None else y.max() + 1)
         present = np.unique(y)
         if present.size < 2:
@@ -69,34 +124,102 @@ class LinearSVM:
             # y holds class indices by construction; few-shot data (more classes than half the
             # examples) makes scikit-learn guess "regression" and warn on every update.
             warnings.filterwarnings("ignore", message="The number of unique classes is greater than 50%")
-            return self._fit(X, y, solver)
+            if solver == "liblinear":
+                return self._fit_liblinear(X, y)
+            return self._fit_pairs(X, y, solver, previous)
 
-    def _fit(self, X: np.ndarray, y: np.ndarray, solver: str) -> LinearSVM:
-        if solver == "liblinear":
-            model = LinearSVC(C=self.C, tol=self.tol * 1e-1, max_iter=max(self.max_iter, 1000), dual="auto")
-            model.fit(X, y)
-            self.coef_ = model.coef_.astype(np.float64)
-            self.intercept_ = model.intercept_.astype(np.float64)
-            if self.n_classes_ == 2:
-                self.coef_ = np.vstack([-self.coef_, self.coef_])
-                self.intercept_ = np.concatenate([-self.intercept_, self.intercept_])
-            return self
-        X64 = np.ascontiguousarray(X, dtype=np.float64)
-        if solver == "gram":
-            model = SVC(kernel="precomputed", C=self.C, tol=self.tol, max_iter=self.max_iter)
-            model.fit(X64 @ X64.T, y)
-            sv = X64[model.support_]
-        else:
-            model = SVC(kernel="linear", C=self.C, tol=self.tol, max_iter=self.max_iter)
-            model.fit(X64, y)
-            sv = model.support_vectors_
-        # One consistent public pair: ``dual_coef_`` and ``intercept_``. For exactly two classes
-        # scikit-learn negates both (so that positive favours ``classes_[1]``); negate them back
-        # to libsvm's convention, positive favouring the first class of the pair.
-        sign = -1.0 if self.n_classes_ == 2 else 1.0
-        self.coef_ = sign * _one_vs_one_coef(model.dual_coef_, model.n_support_, sv)
-        self.intercept_ = sign * np.asarray(model.intercept_, dtype=np.float64)
+    def _fit_liblinear(self, X: np.ndarray, y: np.ndarray) -> LinearSVM:
+        model = LinearSVC(C=self.C, tol=self.tol * 1e-1, max_iter=max(self.max_iter, 1000), dual="auto")
+        model.fit(X, y)
+        self.coef_ = model.coef_.astype(np.float64)
+        self.intercept_ = model.intercept_.astype(np.float64)
+        if self.n_classes_ == 2:
+            self.coef_ = np.vstack([-self.coef_, self.coef_])
+            self.intercept_ = np.concatenate([-self.intercept_, self.intercept_])
         return self
+
+    def _fit_pairs(self, X: np.ndarray, y: np.ndarray, solver: str, previous: LinearSVM | None) -> LinearSVM:
+        """Every class pair as its own two-class libsvm problem, reusing ``previous``'s unchanged pairs."""
+        n, d = self.n_classes_, X.shape[1]
+        order = np.argsort(y, kind="stable")  # each class's rows, in their order in X
+        Xs = np.ascontiguousarray(np.asarray(X, dtype=np.float64)[order])
+        bounds = np.searchsorted(y[order], np.arange(n + 1))
+        rows = [slice(int(bounds[c]), int(bounds[c + 1])) for c in range(n)]
+        keys = [array_digest(Xs[r]) for r in rows]
+        self._config = (solver, float(self.C), float(self.tol), int(self.max_iter), d)
+        old = previous if previous is not None and getattr(previous, "_config", None) == self._config else None
+        old_pairs: dict[tuple[bytes, bytes], int] = old._pair_index if old is not None else {}
+        old_diag: dict[bytes, np.ndarray] = old._gram_diag if old is not None else {}
+        first, second = np.triu_indices(n, k=1)
+        todo = [p for p in range(first.size) if (keys[first[p]], keys[second[p]]) not in old_pairs]
+
+        gram = solver == "gram"
+        fresh: list[int] = []  # classes whose Gram rows (against all rows) are computed now
+        if gram:
+            fresh = [c for c in range(n) if keys[c] not in old_diag]
+            covered = set(fresh)
+            for p in todo:
+                if first[p] not in covered and second[p] not in covered:
+                    covered.add(int(first[p]))
+                    fresh.append(int(first[p]))
+            fresh.sort()
+        at: dict[int, slice] = {}
+        k = 0
+        for c in fresh:
+            at[c] = slice(k, k + rows[c].stop - rows[c].start)
+            k = at[c].stop
+        R = gram_rows(np.concatenate([Xs[rows[c]] for c in fresh]), Xs) if fresh else np.empty((0, Xs.shape[0]))
+
+        def block(a: int, b: int) -> np.ndarray:  # Gram entries of class a's rows (rows) x class b's (columns)
+            if a == b and a not in at:
+                return old_diag[keys[a]]
+            return R[at[a], rows[b]] if a in at else R[at[b], rows[a]].T
+
+        self._gram_diag = {keys[c]: block(c, c) for c in range(n)} if gram else {}
+        coef = np.empty((first.size, d))
+        intercept = np.empty(first.size)
+        ids = np.empty(first.size, dtype=np.int64)
+        index: dict[tuple[bytes, bytes], int] = {}
+        for p in range(first.size):
+            key = (keys[first[p]], keys[second[p]])
+            index[key] = p
+            q = old_pairs.get(key)
+            if q is not None:
+                assert old is not None and old._pair_ids is not None
+                coef[p], intercept[p], ids[p] = old.coef_[q], old.intercept_[q], old._pair_ids[q]
+        _libsvm.set_verbosity_wrap(0)  # libsvm's global print switch (SVC.fit sets it at every call too)
+        with threadpool_limits(1, user_api="blas"):  # many small products: see _weighted_sum
+            for p in todo:
+                a, b = int(first[p]), int(second[p])
+                coef[p], intercept[p] = self._fit_pair(Xs[rows[a]], Xs[rows[b]], block, a, b, gram)
+                ids[p] = next(_serials)
+        self.coef_, self.intercept_, self._pair_ids, self._pair_index = coef, intercept, ids, index
+        self.n_refit_pairs_ = len(todo)  # pairs fitted by this call (the others were reused)
+        if old is not None and old._wins is not None:
+            self._wins = old._wins  # its signs of reused pairs stay valid (pair_wins checks the ids)
+        return self
+
+    def _fit_pair(self, Xa: np.ndarray, Xb: np.ndarray, block: Callable[[int, int], np.ndarray], a: int, b: int,
+                  gram: bool) -> tuple[np.ndarray, float]:
+        """Weights and intercept of pair (a, b), positive favouring a: libsvm's own convention,
+        as in its multi-class model (scikit-learn flips the signs of a two-class SVC only)."""
+        na = Xa.shape[0]
+        y = np.repeat(np.array([0.0, 1.0]), [na, Xb.shape[0]])
+        if gram:
+            top = np.concatenate([block(a, a), block(a, b)], axis=1)
+            bottom = np.concatenate([block(a, b).T, block(b, b)], axis=1)
+            data, kernel = np.ascontiguousarray(np.concatenate([top, bottom])), "precomputed"
+        else:
+            data, kernel = np.concatenate([Xa, Xb]), "linear"
+        support, _, n_sv, dual, rho, *_ = _libsvm.fit(data, y, svm_type=0, kernel=kernel, C=float(self.C),
+                                                      tol=float(self.tol), cache_size=_CACHE_MB,
+                                                      max_iter=int(self.max_iter))
+        pts = np.concatenate([Xa, Xb]) if gram else data
+        m = int(n_sv[0])
+        # class a's and class b's parts summed apart and added, as the weights of libsvm's
+        # multi-class model are recovered (per class: its dual coefficients times its vectors)
+        w = _weighted_sum(dual[0, :m], pts[support[:m]]) + _weighted_sum(dual[0, m:], pts[support[m:]])
+        return w, float(rho[0])
 
     @property
     def ovo(self) -> bool:
@@ -107,11 +230,33 @@ class LinearSVM:
         return X @ self.coef_.T + self.intercept_
 
     def pair_wins(self, X: np.ndarray) -> np.ndarray:
-        """``pair_decisions(X) > 0`` (n, n_pairs) at float32 cost: see :func:`positive_products`."""
-        if getattr(self, "_coef32", None) is None:
-            self._coef32 = self.coef_.astype(np.float32)
-            self._coef_norm = np.linalg.norm(self.coef_, axis=1)
-        return positive_products(X, self.coef_, self.intercept_, self._coef32, self._coef_norm)
+        """``pair_decisions(X) > 0`` (n, n_pairs) at float32 cost: see :func:`positive_products`.
+
+        The signs on the last array seen (same digest) are kept: for the same ``X`` again —
+        the fixed test set, after a refit with ``previous`` — only the columns of pairs fitted
+        since are computed."""
+        ids = getattr(self, "_pair_ids", None)
+        if ids is None:  # no pair cache (liblinear, or weights set by hand)
+            if getattr(self, "_coef32", None) is None:
+                self._coef32 = self.coef_.astype(np.float32)
+                self._coef_norm = np.linalg.norm(self.coef_, axis=1)
+            return positive_products(X, self.coef_, self.intercept_, self._coef32, self._coef_norm)
+        digest = array_digest(X)
+        wins = np.empty((X.shape[0], ids.size), dtype=bool)
+        todo = np.ones(ids.size, dtype=bool)
+        if self._wins is not None and self._wins[0] == digest:
+            _, old_wins, old_ids = self._wins
+            sorter = np.argsort(old_ids)
+            pos = np.minimum(np.searchsorted(old_ids, ids, sorter=sorter), old_ids.size - 1)
+            src = sorter[pos]
+            hit = old_ids[src] == ids
+            wins[:, hit] = old_wins[:, src[hit]]
+            todo = ~hit
+        if todo.any():
+            W = self.coef_[todo]
+            wins[:, todo] = positive_products(X, W, self.intercept_[todo])
+        self._wins = (digest, wins, ids)
+        return wins
 
     def decision_function(self, X: np.ndarray) -> np.ndarray:
         """Per-class scores (n, n_classes): OvO votes plus scaled confidences (like SVC's "ovr")."""
@@ -140,6 +285,13 @@ class LinearSVM:
     @property
     def nbytes(self) -> int:
         return int(self.coef_.nbytes + self.intercept_.nbytes) if hasattr(self, "coef_") else 0
+
+    @property
+    def cache_nbytes(self) -> int:
+        """Bytes kept only for reuse: the classes' Gram blocks and the last test-set signs."""
+        diag = sum(g.nbytes for g in getattr(self, "_gram_diag", {}).values())
+        wins = getattr(self, "_wins", None)
+        return int(diag + (wins[1].nbytes if wins is not None else 0))
 
 
 def _signed_pairs(n_classes: int, dtype: type[np.floating] = np.float64) -> tuple[np.ndarray, np.ndarray]:
@@ -204,23 +356,10 @@ def positive_products(X: np.ndarray, W: np.ndarray, b: np.ndarray, W32: np.ndarr
     return wins
 
 
-def _one_vs_one_coef(dual_coef: np.ndarray, n_support: np.ndarray, support_vectors: np.ndarray) -> np.ndarray:
-    """Primal weights of every class pair from libsvm's dual (as scikit-learn's SVC.coef_)."""
-    n_class = dual_coef.shape[0] + 1
-    locs = np.concatenate([[0], np.cumsum(n_support)])
-    # block[c] = dual_coef[:, SVs of c] @ SVs of c : (n_class - 1, d)
-    # Many small products: multi-threaded BLAS only adds hand-off latency here (10x slower on
-    # a busy 2-core machine), so run them on one thread.
-    d = support_vectors.shape[1]
-    blocks = np.empty((n_class, n_class - 1, d))
-    with threadpool_limits(1, user_api="blas"):
-        for c in range(n_class):
-            np.matmul(dual_coef[:, locs[c] : locs[c + 1]], support_vectors[locs[c] : locs[c + 1]], out=blocks[c])
-    # pair (c1, c2), c1 < c2, in libsvm's order: blocks[c1][c2 - 1] + blocks[c2][c1], one slice per c1
-    coef = np.empty((n_class * (n_class - 1) // 2, d))
-    p = 0
-    for c1 in range(n_class - 1):
-        k = n_class - 1 - c1
-        np.add(blocks[c1, c1:], blocks[c1 + 1:, c1], out=coef[p : p + k])
-        p += k
-    return coef
+def _weighted_sum(alpha: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """``alpha @ V`` as one row of a 4-row BLAS product (the row kernel the multi-class weight
+    recovery used for the same sum; a lone row would go through another summation order)."""
+    A = np.zeros((4, alpha.size))
+    A[0] = alpha
+    out: np.ndarray = (A @ V)[0]
+    return out
