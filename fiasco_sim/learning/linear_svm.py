@@ -176,23 +176,39 @@ class LinearSVM:
             return R[at[a], rows[b]] if a in at else R[at[b], rows[a]].T
 
         self._gram_diag = {keys[c]: block(c, c) for c in range(n)} if gram else {}
+        index = {(keys[a], keys[b]): p for p, (a, b) in enumerate(zip(first.tolist(), second.tolist(), strict=True))}
         coef = np.empty((first.size, d))
         intercept = np.empty(first.size)
         ids = np.empty(first.size, dtype=np.int64)
-        index: dict[tuple[bytes, bytes], int] = {}
-        for p in range(first.size):
-            key = (keys[first[p]], keys[second[p]])
-            index[key] = p
-            q = old_pairs.get(key)
-            if q is not None:
-                assert old is not None and old._pair_ids is not None
-                coef[p], intercept[p], ids[p] = old.coef_[q], old.intercept_[q], old._pair_ids[q]
+        kept = [(p, old_pairs[key]) for key, p in index.items() if key in old_pairs]
+        if kept:
+            assert old is not None and old._pair_ids is not None
+            new_at, old_at = np.array(kept).T
+            coef[new_at], intercept[new_at], ids[new_at] = old.coef_[old_at], old.intercept_[old_at], old._pair_ids[old_at]
+        # each class's dual coefficients (over all its rows, 0 off the support vectors) per refitted pair
+        duals: dict[int, list[tuple[int, np.ndarray]]] = {}
         _libsvm.set_verbosity_wrap(0)  # libsvm's global print switch (SVC.fit sets it at every call too)
-        with threadpool_limits(1, user_api="blas"):  # many small products: see _weighted_sum
-            for p in todo:
-                a, b = int(first[p]), int(second[p])
-                coef[p], intercept[p] = self._fit_pair(Xs[rows[a]], Xs[rows[b]], block, a, b, gram)
-                ids[p] = next(_serials)
+        for p in todo:
+            a, b = int(first[p]), int(second[p])
+            alpha_a, alpha_b, intercept[p] = self._fit_pair(Xs[rows[a]], Xs[rows[b]], block, a, b, gram)
+            duals.setdefault(a, []).append((p, alpha_a))
+            duals.setdefault(b, []).append((p, alpha_b))
+            ids[p] = next(_serials)
+        # A pair's weights = its first class's part + its second class's part, each a row of
+        # (the class's dual coefficients in its pairs) @ (the class's rows), as libsvm's multi-class
+        # weights are recovered. Rows padded to a multiple of 4, so that every row is summed by
+        # the same BLAS kernel, whatever the number of pairs refitted (see gram_rows).
+        parts: dict[tuple[int, int], np.ndarray] = {}
+        with threadpool_limits(1, user_api="blas"):  # small products: threads only add hand-off latency
+            for c, entries in duals.items():
+                A = np.zeros((len(entries) + (-len(entries)) % 4, rows[c].stop - rows[c].start))
+                for j, (_, alpha) in enumerate(entries):
+                    A[j] = alpha
+                W = A @ Xs[rows[c]]
+                for j, (p, _) in enumerate(entries):
+                    parts[(p, c)] = W[j]
+        for p in todo:
+            np.add(parts[(p, int(first[p]))], parts[(p, int(second[p]))], out=coef[p])
         self.coef_, self.intercept_, self._pair_ids, self._pair_index = coef, intercept, ids, index
         self.n_refit_pairs_ = len(todo)  # pairs fitted by this call (the others were reused)
         if old is not None and old._wins is not None:
@@ -200,26 +216,27 @@ class LinearSVM:
         return self
 
     def _fit_pair(self, Xa: np.ndarray, Xb: np.ndarray, block: Callable[[int, int], np.ndarray], a: int, b: int,
-                  gram: bool) -> tuple[np.ndarray, float]:
-        """Weights and intercept of pair (a, b), positive favouring a: libsvm's own convention,
-        as in its multi-class model (scikit-learn flips the signs of a two-class SVC only)."""
-        na = Xa.shape[0]
-        y = np.repeat(np.array([0.0, 1.0]), [na, Xb.shape[0]])
+                  gram: bool) -> tuple[np.ndarray, np.ndarray, float]:
+        """Pair (a, b) as a two-class libsvm problem: the dual coefficients over a's rows and over
+        b's rows (0 off the support vectors) and the intercept, positive favouring a — libsvm's
+        own convention, as in its multi-class model (scikit-learn flips a two-class SVC's signs)."""
+        na, nb = Xa.shape[0], Xb.shape[0]
+        y = np.zeros(na + nb)
+        y[na:] = 1.0
         if gram:
-            top = np.concatenate([block(a, a), block(a, b)], axis=1)
-            bottom = np.concatenate([block(a, b).T, block(b, b)], axis=1)
-            data, kernel = np.ascontiguousarray(np.concatenate([top, bottom])), "precomputed"
+            data = np.empty((na + nb, na + nb))
+            gab = block(a, b)
+            data[:na, :na], data[:na, na:] = block(a, a), gab
+            data[na:, :na], data[na:, na:] = gab.T, block(b, b)
+            kernel = "precomputed"
         else:
             data, kernel = np.concatenate([Xa, Xb]), "linear"
-        support, _, n_sv, dual, rho, *_ = _libsvm.fit(data, y, svm_type=0, kernel=kernel, C=float(self.C),
-                                                      tol=float(self.tol), cache_size=_CACHE_MB,
-                                                      max_iter=int(self.max_iter))
-        pts = np.concatenate([Xa, Xb]) if gram else data
-        m = int(n_sv[0])
-        # class a's and class b's parts summed apart and added, as the weights of libsvm's
-        # multi-class model are recovered (per class: its dual coefficients times its vectors)
-        w = _weighted_sum(dual[0, :m], pts[support[:m]]) + _weighted_sum(dual[0, m:], pts[support[m:]])
-        return w, float(rho[0])
+        support, _, _, dual, rho, *_ = _libsvm.fit(data, y, svm_type=0, kernel=kernel, C=float(self.C),
+                                                   tol=float(self.tol), cache_size=_CACHE_MB,
+                                                   max_iter=int(self.max_iter))
+        alpha = np.zeros(na + nb)
+        alpha[support] = dual[0]
+        return alpha[:na], alpha[na:], float(rho[0])
 
     @property
     def ovo(self) -> bool:
@@ -354,12 +371,3 @@ def positive_products(X: np.ndarray, W: np.ndarray, b: np.ndarray, W32: np.ndarr
         r, c = rows[k : k + _RECHECK_CHUNK], cols[k : k + _RECHECK_CHUNK]
         wins[r, c] = np.einsum("ij,ij->i", X64[r], W[c]) + b[c] > 0
     return wins
-
-
-def _weighted_sum(alpha: np.ndarray, V: np.ndarray) -> np.ndarray:
-    """``alpha @ V`` as one row of a 4-row BLAS product (the row kernel the multi-class weight
-    recovery used for the same sum; a lone row would go through another summation order)."""
-    A = np.zeros((4, alpha.size))
-    A[0] = alpha
-    out: np.ndarray = (A @ V)[0]
-    return out
