@@ -168,7 +168,10 @@ class LinearSVM:
         for c in fresh:
             at[c] = slice(k, k + rows[c].stop - rows[c].start)
             k = at[c].stop
-        R = gram_rows(np.concatenate([Xs[rows[c]] for c in fresh]), Xs) if fresh else np.empty((0, Xs.shape[0]))
+        if len(fresh) == n:  # every class: the full Gram matrix (syrk, half the products of gram_rows)
+            R = Xs @ Xs.T
+        else:
+            R = gram_rows(np.concatenate([Xs[rows[c]] for c in fresh]), Xs) if fresh else np.empty((0, Xs.shape[0]))
 
         def block(a: int, b: int) -> np.ndarray:  # Gram entries of class a's rows (rows) x class b's (columns)
             if a == b and a not in at:
