@@ -191,7 +191,14 @@ class LinearSVM:
         # each class's dual coefficients (over all its rows, 0 off the support vectors) per refitted pair
         duals: dict[int, list[tuple[int, np.ndarray]]] = {}
         _libsvm.set_verbosity_wrap(0)  # libsvm's global print switch (SVC.fit sets it at every call too)
-        for p in todo:
+        if gram and len(fresh) == n and len(todo) == first.size:
+            # Nothing to reuse: one multi-class libsvm call solves the same pair problems (the same
+            # code, svm_train_one on each pair's points, reading the same kernel entries) without
+            # a call's overhead per pair; its duals are split per pair below like the others.
+            self._fit_all_pairs(R, y[order].astype(np.float64), bounds, first, second, duals, intercept)
+            for p in todo:
+                ids[p] = next(_serials)
+        for p in [] if duals else todo:
             a, b = int(first[p]), int(second[p])
             alpha_a, alpha_b, intercept[p] = self._fit_pair(Xs[rows[a]], Xs[rows[b]], block, a, b, gram)
             duals.setdefault(a, []).append((p, alpha_a))
@@ -217,6 +224,21 @@ class LinearSVM:
         if old is not None and old._wins is not None:
             self._wins = old._wins  # its signs of reused pairs stay valid (pair_wins checks the ids)
         return self
+
+    def _fit_all_pairs(self, K: np.ndarray, y: np.ndarray, bounds: np.ndarray, first: np.ndarray, second: np.ndarray,
+                       duals: dict[int, list[tuple[int, np.ndarray]]], intercept: np.ndarray) -> None:
+        """Every pair at once (libsvm's multi-class training on the class-sorted Gram matrix ``K``),
+        filling ``duals`` and ``intercept`` as :meth:`_fit_pair` does pair by pair."""
+        support, _, n_sv, dual, icpt, *_ = _libsvm.fit(K, y, svm_type=0, kernel="precomputed", C=float(self.C),
+                                                     tol=float(self.tol), cache_size=_CACHE_MB,
+                                                     max_iter=int(self.max_iter))
+        loc = np.concatenate([[0], np.cumsum(n_sv)])
+        for p, (a, b) in enumerate(zip(first.tolist(), second.tolist(), strict=True)):
+            for c, row in ((a, b - 1), (b, a)):  # class c's coefficients in pair (a, b): row of dual
+                alpha = np.zeros(int(bounds[c + 1] - bounds[c]))
+                alpha[support[loc[c]:loc[c + 1]] - bounds[c]] = dual[row, loc[c]:loc[c + 1]]
+                duals.setdefault(c, []).append((p, alpha))
+            intercept[p] = icpt[p]
 
     def _fit_pair(self, Xa: np.ndarray, Xb: np.ndarray, block: Callable[[int, int], np.ndarray], a: int, b: int,
                   gram: bool) -> tuple[np.ndarray, np.ndarray, float]:
