@@ -244,7 +244,7 @@ def test_field_policy_reproduces_fiasco_sim_run() -> None:
 def test_reward_is_acs_weighted_examples() -> None:
     """With every class at force -20 (``attract_only``) each collected example is worth 1."""
     over = {**SMALL, "protocol.interval_s": 40.0, "navigation.force_table": "attract_only"}
-    env = FiascoEnv("lab_procedural", **over)
+    env = FiascoEnv("lab_procedural", action_scale="physical", **over)  # FieldPolicy's m/s, rad/s
     try:
         total, record = _compare_with_run(env, 2, "lab_procedural", over)
         collected = sum(record["examples_per_class"].values()) - record["extra"]["initial_examples"]
