@@ -406,7 +406,7 @@ def test_goal_near_is_the_nearest_free_cell_of_the_whole_grid():
             grid.state[rng.integers(0, 60, 6), rng.integers(0, 45, 6)] = FREE
         target = rng.uniform([-5.0, -4.0], [7.0, 6.0])  # also outside the grid
         robot = np.array([100.0, 100.0])
-        got = nav._goal_near(grid, target, robot)
+        got = nav.context.goal_near(grid, target, robot)
         cx, cy = grid.cell_centers()
         dist = np.hypot(cx - target[0], cy - target[1]).ravel()
         idx = np.flatnonzero(~grid.blocked.ravel())

@@ -85,7 +85,7 @@ def test_detected_field_with_oracle_boxes_and_exact_classes_equals_the_oracle_fi
     assert np.array_equal(view.positions, positions)
     assert view.classes.tolist() == classes.tolist()
     # the same input, so the same field: the same command from two fresh navigators
-    from fiasco_sim.navigation.navigator import make_navigator
+    from fiasco_sim.navigation.registry import make_navigator
     from fiasco_sim.seeding import derive_rng
 
     commands = []

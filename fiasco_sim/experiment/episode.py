@@ -167,10 +167,12 @@ class Episode:
 
     def record_navigation(self, log: EpisodeLog) -> None:
         """Copy the navigator's escape count and time per state into the log."""
+        from fiasco_sim.navigation.command import CommandState
+
         nav = self.navigator
         log.escapes = int(nav.counters.get("escapes", 0))
-        log.time_escaping_s = float(nav.time_in_state.get("escape", 0.0))
-        log.time_exploring_s = float(nav.time_in_state.get("explore", 0.0))
+        log.time_escaping_s = float(nav.time_in_state.get(CommandState.ESCAPE, 0.0))
+        log.time_exploring_s = float(nav.time_in_state.get(CommandState.EXPLORE, 0.0))
         log.extra["navigation_time_in_state_s"] = {k: round(v, 6) for k, v in sorted(nav.time_in_state.items())}
         log.extra["navigation_counters"] = dict(nav.counters)
 

@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from fiasco_sim.navigation.command import CommandState
 from fiasco_sim.perception.belief import ContainerBelief, associate
 from fiasco_sim.perception.placement import back_project
 
@@ -186,7 +187,7 @@ class PerceivedField:
     def note_step(self, diag: Any, dt: float) -> None:
         """One control step of ``dt`` s: count it if the field drove to a wrongly believed target."""
         target = getattr(diag, "target_id", None)
-        if target is None or getattr(diag, "state", None) != "field":
+        if target is None or getattr(diag, "state", None) != CommandState.FIELD:
             return
         t = int(target)
         if 0 <= t < len(self.classes) and self.belief.believed[t] != self.classes[t]:

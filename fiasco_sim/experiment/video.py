@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.navigation.command import CommandState
 from fiasco_sim.navigation.potential_field import quartile_of_rank
 from fiasco_sim.storage import AtomicFile
 
@@ -128,7 +129,8 @@ class FrameComposer:
         if diag is not None:
             lines.append(f"state {diag.state}")
         spent = ep.navigator.time_in_state
-        lines.append(f"escaping {spent.get('escape', 0.0):.0f} s  exploring {spent.get('explore', 0.0):.0f} s")
+        escaping, exploring = (spent.get(s, 0.0) for s in (CommandState.ESCAPE, CommandState.EXPLORE))
+        lines.append(f"escaping {escaping:.0f} s  exploring {exploring:.0f} s")
         lines.append(f"classes collected {len(self._collected)}")
         if self._event is not None:
             t, n, cls, predicted = self._event

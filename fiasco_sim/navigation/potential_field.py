@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.geometry import wrap_angle
 
@@ -242,6 +243,31 @@ class LocalMinimumEscape:
         self.state = EscapeState(anchor=self.start.copy(), anchor_time=float(time))
         self._trail: list[np.ndarray] = [self.start.copy()]
         self._clear_path()
+
+    def restart(self, anchor: Vector, time: float) -> None:
+        """Forget the current escape (as :meth:`reset` to the same start) and count the time in
+        a minimum from ``anchor`` on: a leg driven by something else (the hybrid mode's path)
+        has just ended there."""
+        self.reset(self.start, time)
+        self.state.anchor = np.asarray(anchor, dtype=np.float64)[:2].copy()
+
+    @property
+    def phase(self) -> EscapePhase:
+        """What the escape is doing now."""
+        return self.state.phase
+
+    @property
+    def count(self) -> int:
+        """Escapes started since the last :meth:`reset`."""
+        return self.state.count
+
+    def in_minimum(self, position: Vector, time: float) -> bool:
+        """True if no escape runs but one is due: the robot has stayed within ``radius`` of
+        the anchor for ``limit`` seconds (the next :meth:`update` would start an escape)."""
+        st = self.state
+        pos = np.asarray(position, dtype=np.float64)[:2]
+        return st.phase == EscapePhase.IDLE and st.anchor is not None and \
+            float(np.hypot(*(pos - st.anchor))) <= self.radius and time - st.anchor_time >= self.limit
 
     def _trail_point(self, pos: np.ndarray) -> np.ndarray:
         """The trail point ``retreat`` metres (along the trail) back from ``pos``; the start if

@@ -1,9 +1,9 @@
-"""The navigation modes, one class each, registered by name in
+"""The navigation modes, one strategy class each, registered by name in
 :data:`fiasco_sim.navigation.registry.MODES` (importing this package registers them; the
 navigation package's ``__init__`` does)."""
 
-from fiasco_sim.navigation.modes.field import FieldNavigator
-from fiasco_sim.navigation.modes.hybrid import HybridNavigator
-from fiasco_sim.navigation.modes.planned import PlannedNavigator
+from fiasco_sim.navigation.modes.field import FieldMode
+from fiasco_sim.navigation.modes.hybrid import HybridMode
+from fiasco_sim.navigation.modes.planned import PlannedMode
 
-__all__ = ["FieldNavigator", "HybridNavigator", "PlannedNavigator"]
+__all__ = ["FieldMode", "HybridMode", "PlannedMode"]

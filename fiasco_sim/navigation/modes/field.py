@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-from fiasco_sim.navigation.navigator import (
-    FIELD_SATURATION,
-    CommandState,
-    NavCommand,
-    Navigator,
-    Observation,
-    Target,
-)
+from fiasco_sim.navigation.command import CommandState, NavCommand, Observation, Target
+from fiasco_sim.navigation.context import FIELD_SATURATION, NavigationMode
 from fiasco_sim.navigation.registry import register_mode
 
 
 @register_mode("potential_field")
-class FieldNavigator(Navigator):
+class FieldMode(NavigationMode):
     """Item forces + obstacle repulsion every step (DESIGN.md §3.5).
 
     Each step, in order of precedence: a running local-minimum escape drives its leg
@@ -23,35 +17,28 @@ class FieldNavigator(Navigator):
     (``explore``) — the robot never idles waiting for the escape timer.
     """
 
-    def _field_command(self, obs: Observation, target: Target | None) -> NavCommand:
-        cfg = self.config
-        self._remember(obs)
-        f_items, f_obs = self._field_forces(obs)
-        chosen = self._target_or_choice(obs, target)
-        direction = self.escape.update(obs.pose[:2], obs.time)
-        self.counters["escapes"] = max(self.counters["escapes"], self.escape.state.count)
+    def step(self, obs: Observation, target: Target | None) -> NavCommand:
+        ctx = self.ctx
+        ctx.memory.remember(obs)
+        f_items, f_obs = ctx.field_forces(obs)
+        chosen = ctx.target_or_choice(obs, target)
+        direction = ctx.escape_direction(obs)
         path = None
-        assert self.explorer is not None
         if direction is not None:
-            state, force, path = CommandState.ESCAPE, FIELD_SATURATION * direction + f_obs, self.escape.path
-            self.explorer.stop()
-        elif chosen is not None or not cfg.explore:
+            state, force = CommandState.ESCAPE, FIELD_SATURATION * direction + f_obs
+            path = ctx.escape.path
+            ctx.exploring.stop()
+        elif chosen is not None or not self.config.explore:
             state, force = CommandState.FIELD, f_items + f_obs
-            self.explorer.stop()
+            ctx.exploring.stop()
         else:
-            had_goal = self.explorer.goal is not None
-            heading = self.explorer.direction(obs.pose[:2], obs.time)
-            if self.explorer.goal is not None and not had_goal:
-                self.counters["explore_goals"] += 1
+            heading = ctx.explore_direction(obs)
             if heading is None:
                 state, force = CommandState.FIELD, f_items + f_obs
             else:
-                state, force, path = CommandState.EXPLORE, FIELD_SATURATION * heading + f_obs, self.explorer.path
-        vx, vy, wz = self._drive(force, obs.pose[2])
+                state, force = CommandState.EXPLORE, FIELD_SATURATION * heading + f_obs
+                path = ctx.exploring.path
+        vx, vy, wz = ctx.drive(force, obs.pose[2])
         return NavCommand(vx, vy, wz, state, None if chosen is None else chosen[0],
-                          None if chosen is None else chosen[1], self._arrived(obs, chosen), f_items, f_obs,
-                          path, self.escape.state.phase)
-
-    def _step(self, obs: Observation, target: Target | None) -> NavCommand:
-        return self._field_command(obs, target)
-
+                          None if chosen is None else chosen[1], ctx.arrived(obs, chosen),
+                          f_items, f_obs, path, ctx.escape.phase)
