@@ -117,7 +117,8 @@ class InstanceSource(Protocol):
 
 @runtime_checkable
 class Navigator(Protocol):
-    """A navigation mode (``navigation/registry.py::MODES``): observation in, velocity command out.
+    """A navigator (``navigation/registry.py::make_navigator``, one per mode of ``MODES``):
+    observation in, velocity command out.
 
     ``reset`` starts a leg at an odometry pose; ``set_ordering`` turns an ACS ordering into
     per-class forces (returned); ``step`` returns a :class:`NavCommand` (robot-frame velocities

@@ -208,7 +208,7 @@ def test_every_mode_through_the_one_interface(store, mode):
     runs = []
     for _ in range(2):
         nav = make_navigator(cfg, np.random.default_rng(5), prior_map=prior)
-        assert isinstance(nav, MODES[mode])
+        assert isinstance(nav.mode, MODES[mode])
         nav.set_ordering([0, 1, 2, 3])
         nav.reset((0.0, 0.0, 0.0), 0.0)
         items = np.array([[3.0, 0.5], [-2.0, -2.0]])

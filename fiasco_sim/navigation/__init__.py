@@ -1,15 +1,19 @@
 """Navigation on plain numpy arrays (plus OMPL): potential field, grids, A*, planners. No MuJoCo.
 
 Entry point: :func:`~fiasco_sim.navigation.registry.make_navigator` builds the
-:class:`~fiasco_sim.navigation.navigator.Navigator` registered for the mode (``potential_field``,
-``astar``, ``ompl``, ``hybrid``; one class each in ``navigation/modes``) configured by
+:class:`~fiasco_sim.navigation.navigator.Navigator` with the strategy registered for the mode
+(``potential_field``, ``astar``, ``ompl``, ``hybrid``; one
+:class:`~fiasco_sim.navigation.context.NavigationMode` class each in ``navigation/modes``,
+handed the shared :class:`~fiasco_sim.navigation.context.ModeContext`) configured by
 :class:`~fiasco_sim.navigation.config.NavigationConfig`; see ``docs/navigation.md``. Importing
 this package (any of its modules) registers those modes in
 :data:`~fiasco_sim.navigation.registry.MODES`.
 """
 
 from fiasco_sim.navigation import modes as _modes  # noqa: F401  (registers the modes in MODES)
+from fiasco_sim.navigation.command import CommandState
 from fiasco_sim.navigation.config import NavigationConfig
+from fiasco_sim.navigation.context import ModeContext, NavigationMode
 from fiasco_sim.navigation.navigator import (
     NavCommand,
     Navigator,
@@ -23,8 +27,11 @@ from fiasco_sim.navigation.registry import MODES, make_navigator, register_mode
 __all__ = [
     "FORCE_TABLES",
     "MODES",
+    "CommandState",
+    "ModeContext",
     "NavCommand",
     "NavigationConfig",
+    "NavigationMode",
     "Navigator",
     "Observation",
     "PriorMap",
