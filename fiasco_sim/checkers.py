@@ -326,7 +326,7 @@ def check_navigator(navigator: Navigator, *, max_linear_speed: float, max_angula
     ``twin``: a second navigator built the same way (same seed); its commands must be equal.
     """
     from fiasco_sim.contracts import Navigator
-    from fiasco_sim.navigation.navigator import NavCommand, Observation
+    from fiasco_sim.navigation.navigator import CommandState, NavCommand, Observation
 
     contract = "navigator"
     if not isinstance(navigator, Navigator):
@@ -355,8 +355,8 @@ def check_navigator(navigator: Navigator, *, max_linear_speed: float, max_angula
             if math.hypot(v[0], v[1]) > max_linear_speed * (1 + 1e-6) or abs(v[2]) > max_angular_speed * (1 + 1e-6):
                 raise _fail(navigator, contract, f"step {k}: command {v} exceeds the speed limits "
                                                  f"({max_linear_speed} m/s, {max_angular_speed} rad/s)")
-            if not isinstance(cmd.state, str) or not cmd.state:
-                raise _fail(navigator, contract, f"step {k}: state must be a non-empty string, got {cmd.state!r}")
+            if not isinstance(cmd.state, CommandState):
+                raise _fail(navigator, contract, f"step {k}: state must be a CommandState, got {cmd.state!r}")
             out.append((*v, str(cmd.state)))
             c, s = math.cos(pose[2]), math.sin(pose[2])
             pose = pose + dt * np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
@@ -366,6 +366,8 @@ def check_navigator(navigator: Navigator, *, max_linear_speed: float, max_angula
     if not all(isinstance(k, str) and isinstance(v, int) and v >= 0 for k, v in navigator.counters.items()):
         raise _fail(navigator, contract, f"counters must map names to counts >= 0, got {navigator.counters!r}")
     spent = navigator.time_in_state
+    if not all(isinstance(k, CommandState) for k in spent):
+        raise _fail(navigator, contract, f"time_in_state must be keyed by CommandState, got {list(spent)!r}")
     if any(v < 0 for v in spent.values()) or not math.isclose(sum(spent.values()), (n_steps - 1) * dt, rel_tol=1e-6):
         raise _fail(navigator, contract, f"time_in_state must add up to the {(n_steps - 1) * dt:.2f} s driven, "
                                          f"got {spent!r}")

@@ -122,7 +122,7 @@ class Navigator(Protocol):
 
     ``reset`` starts a leg at an odometry pose; ``set_ordering`` turns an ACS ordering into
     per-class forces (returned); ``step`` returns a :class:`NavCommand` (robot-frame velocities
-    within the configured limits, a state name); ``counters`` and ``time_in_state`` are what
+    within the configured limits, a ``CommandState``); ``counters`` and ``time_in_state`` are what
     the records report.
     """
 

@@ -3,6 +3,8 @@ checker catching a deliberately broken one."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -303,3 +305,15 @@ def test_check_navigator_catches_broken_navigators() -> None:
     with pytest.raises(ContractError, match="forces differ|not deterministic"):
         check_navigator(nav, max_linear_speed=cfg.max_linear_speed, max_angular_speed=cfg.max_angular_speed,
                         twin=twin)
+    # a mode whose command states are plain strings, not the typed CommandState
+    nav = make_navigator(cfg, np.random.default_rng(5))
+    step = nav.mode.step
+
+    def untyped(obs: Any, target: Any) -> Any:
+        cmd = step(obs, target)
+        cmd.state = str(cmd.state)
+        return cmd
+
+    nav.mode.step = untyped  # type: ignore[method-assign]
+    with pytest.raises(ContractError, match="must be a CommandState"):
+        check_navigator(nav, max_linear_speed=cfg.max_linear_speed, max_angular_speed=cfg.max_angular_speed)
