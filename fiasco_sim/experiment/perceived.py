@@ -52,6 +52,7 @@ import numpy as np
 
 from fiasco_sim.contracts import HasClusterSpace
 from fiasco_sim.errors import ConfigError
+from fiasco_sim.navigation.command import CommandState
 from fiasco_sim.perception.belief import UNSEEN, ContainerBelief, associate
 from fiasco_sim.perception.novelty import nearest_centroid_distance
 from fiasco_sim.perception.placement import back_project
@@ -291,7 +292,7 @@ class PerceivedField:
     def note_step(self, diag: Any, dt: float) -> None:
         """One control step of ``dt`` s: count it if the field drove to a wrongly believed target."""
         target = getattr(diag, "target_id", None)
-        if target is None or getattr(diag, "state", None) != "field":
+        if target is None or getattr(diag, "state", None) != CommandState.FIELD:
             return
         t = int(target)
         if 0 <= t < len(self.classes) and not self.right(np.array([t]))[0]:
