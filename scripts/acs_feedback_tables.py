@@ -19,18 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from fiasco_sim.experiment.aggregate import mean_std_ci
-from fiasco_sim.experiment.record import read_record
+from fiasco_sim.experiment.sweep import collect_records
 
 BASELINE = "low_class_weight"
 
 
-def records(directory: Path) -> list[dict]:
-    out = []
-    for path in sorted(directory.glob("runs/*/record.json")):
-        r = read_record(path)
-        if r is not None:
-            out.append(r)
-    return out
 
 
 def at_10_min(r: dict, key: str = "accuracy") -> float:
@@ -52,7 +45,7 @@ def main() -> None:
     parser.add_argument("out", type=Path)
     parser.add_argument("--csv", type=Path, default=None)
     args = parser.parse_args()
-    rs = records(args.out)
+    rs = collect_records(args.out)
     by: dict[str, dict[int, dict]] = {}
     for r in rs:
         by.setdefault(r["labels"]["acs"], {})[int(r["seed"])] = r

@@ -110,12 +110,9 @@ class _ScoredStrategy(BaseStrategy):
         return self._order(keys, primary, secondary)
 
 
-@register_strategy("high_prequential_error", options=_PRIOR_OPTIONS, uses_feedback=True)
-class HighPrequentialErrorStrategy(_ScoredStrategy):
-    """Classes whose collected examples the learner got wrong most (Beta posterior mean of the
-    prequential error; module docstring)."""
+class _PrequentialScoredStrategy(_ScoredStrategy):
+    """A score per class from the prequential counts with a Beta ``prior`` and ``decay``."""
 
-    name = "high_prequential_error"
     uses_feedback = True
 
     def __init__(self, random_state: int | None = 0, prior: Sequence[float] = (1.0, 1.0), decay: float = 0.5) -> None:
@@ -124,25 +121,34 @@ class HighPrequentialErrorStrategy(_ScoredStrategy):
 
     def scores(self, learner: Any, classes: Sequence[object] | np.ndarray,
                context: StrategyContext | None) -> dict[object, float]:
-        counts = prequential_counts(context, self.decay)
-        a, b = self.prior
-        return {k: (a + counts["wrong"].get(k, 0.0)) / (a + b + counts["n"].get(k, 0.0)) for k in check_classes(classes)}
+        raise NotImplementedError
 
     def rank(self, learner: Any, classes: Sequence[object] | np.ndarray,
              context: StrategyContext | None = None) -> np.ndarray:
         return self._rank_scores(learner, classes, self.scores(learner, classes, context))
 
 
+@register_strategy("high_prequential_error", options=_PRIOR_OPTIONS, uses_feedback=True)
+class HighPrequentialErrorStrategy(_PrequentialScoredStrategy):
+    """Classes whose collected examples the learner got wrong most (Beta posterior mean of the
+    prequential error; module docstring)."""
+
+    name = "high_prequential_error"
+    uses_feedback = True
+
+    def scores(self, learner: Any, classes: Sequence[object] | np.ndarray,
+               context: StrategyContext | None) -> dict[object, float]:
+        counts = prequential_counts(context, self.decay)
+        a, b = self.prior
+        return {k: (a + counts["wrong"].get(k, 0.0)) / (a + b + counts["n"].get(k, 0.0)) for k in check_classes(classes)}
+
+
 @register_strategy("high_confusion", options=_PRIOR_OPTIONS, uses_feedback=True)
-class HighConfusionStrategy(_ScoredStrategy):
+class HighConfusionStrategy(_PrequentialScoredStrategy):
     """Classes most often confused with others in the prequential predictions, both directions."""
 
     name = "high_confusion"
     uses_feedback = True
-
-    def __init__(self, random_state: int | None = 0, prior: Sequence[float] = (1.0, 1.0), decay: float = 0.5) -> None:
-        super().__init__(random_state)
-        self.prior, self.decay = (float(prior[0]), float(prior[1])), float(decay)
 
     def scores(self, learner: Any, classes: Sequence[object] | np.ndarray,
                context: StrategyContext | None) -> dict[object, float]:
@@ -154,10 +160,6 @@ class HighConfusionStrategy(_ScoredStrategy):
             total = counts["n"].get(k, 0.0) + counts["predicted"].get(k, 0.0)
             out[k] = (a + confused) / (a + b + total)
         return out
-
-    def rank(self, learner: Any, classes: Sequence[object] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray:
-        return self._rank_scores(learner, classes, self.scores(learner, classes, context))
 
 
 def class_error_history(context: StrategyContext | None) -> dict[object, list[float]]:
