@@ -148,14 +148,15 @@ class _Cluster:
         return f"{IP}:{self.port}"
 
     def wait_nodes(self, n: int, timeout: float = 120) -> list[dict]:
-        """Block until ``n`` nodes are alive; their (address, resources), from a separate driver."""
+        """Block until exactly ``n`` nodes are alive (after a kill the head lists the dead node as
+        alive until its health checks fail); their (address, resources), from a separate driver."""
         script = textwrap.dedent(f"""
             import json, time, ray
             ray.init(address={self.address!r}, log_to_driver=False)
             deadline = time.monotonic() + {timeout}
             while True:
                 alive = [n for n in ray.nodes() if n["Alive"]]
-                if len(alive) >= {n} or time.monotonic() > deadline:
+                if len(alive) == {n} or time.monotonic() > deadline:
                     break
                 time.sleep(0.5)
             print(json.dumps([{{"ip": n["NodeManagerAddress"], "resources": n["Resources"]}} for n in alive]))
