@@ -38,7 +38,7 @@ PARTS = (
     ("ACS ranking", "fiasco_sim.experiment.episode", "Episode.rank", None),
     ("navigator step", "fiasco_sim.navigation.navigator", "Navigator.step", None),
     ("  prior map's virtual scan", "fiasco_sim.navigation.prior_map", "PriorMap.virtual_scan", "navigator step"),
-    ("  geodesic item force", "fiasco_sim.navigation.navigator", "Navigator._geodesic_item_force", "navigator step"),
+    ("  geodesic item force", "fiasco_sim.navigation.context", "ModeContext._geodesic_item_force", "navigator step"),
     ("  A* plans", "fiasco_sim.navigation.astar", "plan_astar", "navigator step"),
     ("physics (mj_step, 5 per control step)", "fiasco_sim.sim.robot_sim", "RobotSim.step", None),
     ("range scan (mj_multiRay)", "fiasco_sim.sim.robot_sim", "RobotSim.range_scan", None),
