@@ -56,6 +56,21 @@ def _never_novel(F):
     return np.zeros(len(F), dtype=bool)
 
 
+def _drive_to_field_targets(interval, parts, steps: int = 150) -> set[int]:
+    """Drive up to ``steps`` control steps with the episode's navigator; the containers the
+    field targeted on the way."""
+    targets: set[int] = set()
+    for _ in range(steps):
+        view = interval.observe()
+        command, diag = parts.ep.navigate(view.time, view.pose, view.scan, view.positions, view.classes, view.visible)
+        if diag.state == "field" and diag.target_id is not None:
+            targets.add(int(diag.target_id))
+        interval.advance(command, diag)
+        if interval.done:
+            break
+    return targets
+
+
 def _sweep(interval) -> None:
     """Look around from where the robot stands (no time passes)."""
     for tilt in (0.15, 0.35):
@@ -132,15 +147,7 @@ def test_a_wrong_classifier_makes_the_robot_drive_to_the_believed_class(lab_run)
     perception.novelty_test = _never_novel
     _sweep(interval)
     assert perception.belief.believed[decoy] == most
-    targets = set()
-    for _ in range(150):
-        view = interval.observe()
-        command, diag = parts.ep.navigate(view.time, view.pose, view.scan, view.positions, view.classes, view.visible)
-        if diag.state == "field" and diag.target_id is not None:
-            targets.add(int(diag.target_id))
-        interval.advance(command, diag)
-        if interval.done:
-            break
+    targets = _drive_to_field_targets(interval, parts)
     # the field pulls to the containers believed to be the most wanted class (every one of
     # them truly decoy_class, which is not that class), and the robot drove there and collected it
     assert targets == {decoy}
@@ -179,15 +186,7 @@ def test_a_novel_container_is_believed_unseen_and_pulls_under_unseen_first(lab_r
     view = interval.observe()
     assert decoy in view.visible.tolist()
     assert view.classes[view.visible.tolist().index(decoy)] == ordering[0]
-    targets = set()
-    for _ in range(150):
-        view = interval.observe()
-        command, diag = parts.ep.navigate(view.time, view.pose, view.scan, view.positions, view.classes, view.visible)
-        if diag.state == "field" and diag.target_id is not None:
-            targets.add(int(diag.target_id))
-        interval.advance(command, diag)
-        if interval.done:
-            break
+    targets = _drive_to_field_targets(interval, parts)
     assert targets == {decoy}
     assert decoy in interval.visited
     row = perception._row
