@@ -41,6 +41,7 @@ __all__ = [
     "Learner",
     "Navigator",
     "Ranker",
+    "ReportsChoices",
     "StoresTrainingData",
     "Strategy",
     "StrategyContext",
@@ -224,6 +225,14 @@ class Strategy(Protocol):
 
     def rank(self, learner: Any, classes: Sequence[Any] | np.ndarray,
              context: StrategyContext | None = None) -> np.ndarray: ...
+
+
+@runtime_checkable
+class ReportsChoices(Protocol):
+    """A strategy that makes a choice per ranking the record should show (the bandit's member):
+    ``choice_record()`` is a JSON-ready dict the episode copies to ``extra.strategy_choices``."""
+
+    def choice_record(self) -> dict[str, list[Any]]: ...
 
 
 #: the name the experiment layer used before strategies had a context

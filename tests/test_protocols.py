@@ -116,6 +116,13 @@ def test_same_seed_same_record_for_the_strategies_beyond_the_paper(tmp_path, acs
     else:  # one prequential entry per update after the initial set
         assert prequential is not None and len(prequential["n"]) == len(a["updates"]) - 1
         assert prequential["n"] == [u["n_new"] for u in a["updates"][1:]]
+    choices = a["extra"].get("strategy_choices")
+    if acs == "bandit":  # the member followed at every ranking, with the feedback it had seen
+        assert choices is not None and len(choices["member"]) == len(choices["feedback_seen"]) >= 2
+        assert set(choices["member"]) <= set(choices["members"])
+        assert choices["feedback_seen"] == sorted(choices["feedback_seen"])
+    else:
+        assert choices is None
 
 
 @pytest.mark.parametrize("flags", [

@@ -216,6 +216,13 @@ class Episode:
         log.extra["navigation_time_in_state_s"] = {k: round(v, 6) for k, v in sorted(nav.time_in_state.items())}
         log.extra["navigation_counters"] = dict(nav.counters)
 
+    def record_strategy(self, log: EpisodeLog) -> None:
+        """Copy a strategy's per-ranking choices (the bandit's member) into ``extra.strategy_choices``."""
+        from fiasco_sim.contracts import ReportsChoices
+
+        if isinstance(self.ranker, ReportsChoices):
+            log.extra["strategy_choices"] = self.ranker.choice_record()
+
     # --------------------------------------------------------------- hooks
     def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
         if self.video is not None:

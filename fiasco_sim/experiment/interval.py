@@ -242,6 +242,7 @@ class IntervalRun:
         log.sim_time_s = env.time
         log.collisions = env.collision_count()
         ep.record_navigation(log)
+        ep.record_strategy(log)
         log.extra["containers_visited"] = len(self.visited)
         log.extra["container_collections"] = self.collections
         log.extra["classes_collected"] = log.curve_classes_collected[-1]

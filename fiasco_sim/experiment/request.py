@@ -94,6 +94,7 @@ def run_request(ep: Episode) -> EpisodeLog:
     log.sim_time_s = env.time
     log.collisions = env.collision_count()
     ep.record_navigation(log)
+    ep.record_strategy(log)
     log.extra.update({"requests_given_up": given_up, "targets_not_reached": arrivals_missed,
                       "classes_collected": len(fetched_classes)})
     return log

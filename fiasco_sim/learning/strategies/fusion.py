@@ -175,6 +175,12 @@ class BanditStrategy(_Composite):
         best = np.flatnonzero(value == value.max())
         return int(best[self._rng.integers(best.size)])
 
+    def choice_record(self) -> dict[str, list[Any]]:
+        """Per ranking (the first at the episode's start, then one per interval or request): the
+        feedback batches seen and the member followed (``ReportsChoices``, for the record)."""
+        return {"members": list(self.members), "feedback_seen": [seen for seen, _ in self.choices],
+                "member": [self.members[m] for _, m in self.choices]}
+
     def rank(self, learner: Any, classes: Sequence[object] | np.ndarray,
              context: StrategyContext | None = None) -> np.ndarray:
         member = self.pick(context)
