@@ -56,19 +56,24 @@ def _fail(obj: object, contract: str, what: str) -> ContractError:
     return ContractError(f"{type(obj).__name__} breaks the {contract} contract: {what}")
 
 
-def _expect_error(obj: object, contract: str, what: str, call: Callable[[], object],
-                  mentions: str | None = None) -> None:
+def _expect_error(
+    obj: object, contract: str, what: str, call: Callable[[], object], mentions: str | None = None
+) -> None:
     """``call()`` must raise a FiascoError (whose message names ``mentions``, when given)."""
     try:
         call()
     except FiascoError as exc:
         if mentions is not None and mentions not in str(exc):
-            raise _fail(obj, contract, f"{what}: the error does not name {mentions!r}: {exc}") from None
+            raise _fail(
+                obj, contract, f"{what}: the error does not name {mentions!r}: {exc}"
+            ) from None
         if "\n" in str(exc).strip():
             raise _fail(obj, contract, f"{what}: the error is not one line: {exc!r}") from None
         return
     except Exception as exc:  # noqa: BLE001  (any other exception breaks the contract)
-        raise _fail(obj, contract, f"{what}: raised {type(exc).__name__} ({exc}), not a FiascoError") from None
+        raise _fail(
+            obj, contract, f"{what}: raised {type(exc).__name__} ({exc}), not a FiascoError"
+        ) from None
     raise _fail(obj, contract, f"{what}: no error was raised")
 
 
@@ -100,7 +105,9 @@ TORCH_DEPARTURES: dict[str, str] = {
 }
 
 
-def _blobs(seed: int = 0, n_per_class: int = 20, n_classes: int = 3, dim: int = 6) -> tuple[np.ndarray, np.ndarray]:
+def _blobs(
+    seed: int = 0, n_per_class: int = 20, n_classes: int = 3, dim: int = 6
+) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     centres = rng.normal(0.0, 4.0, size=(n_classes, dim))
     X = np.concatenate([c + rng.normal(0.0, 0.5, size=(n_per_class, dim)) for c in centres])
@@ -109,9 +116,15 @@ def _blobs(seed: int = 0, n_per_class: int = 20, n_classes: int = 3, dim: int = 
     return X[order], y[order]
 
 
-def check_learner(learner: Learner, *, invalid_params: Mapping[str, Any] | None = None,
-                  sklearn: bool = True, expected_failed_checks: Mapping[str, str] | None = None,
-                  min_train_accuracy: float = 0.8, capabilities: Sequence[str] = ()) -> None:
+def check_learner(
+    learner: Learner,
+    *,
+    invalid_params: Mapping[str, Any] | None = None,
+    sklearn: bool = True,
+    expected_failed_checks: Mapping[str, str] | None = None,
+    min_train_accuracy: float = 0.8,
+    capabilities: Sequence[str] = (),
+) -> None:
     """Check ``learner`` (unfitted; it is cloned, never changed) against the learner contract.
 
     ``invalid_params``: hyper-parameters each of which alone must make the first
@@ -126,7 +139,9 @@ def check_learner(learner: Learner, *, invalid_params: Mapping[str, Any] | None 
 
     unknown = [c for c in capabilities if c not in CAPABILITIES]
     if unknown:
-        raise FiascoError(f"unknown learner capability {unknown[0]!r}; choose from {', '.join(CAPABILITIES)}")
+        raise FiascoError(
+            f"unknown learner capability {unknown[0]!r}; choose from {', '.join(CAPABILITIES)}"
+        )
     from sklearn.base import clone
 
     from fiasco_sim.learning.validation import NotFittedFiascoError
@@ -143,8 +158,11 @@ def check_learner(learner: Learner, *, invalid_params: Mapping[str, Any] | None 
     except NotFittedFiascoError:
         pass
     except Exception as exc:  # noqa: BLE001
-        raise _fail(learner, contract, f"predict before any fit raised {type(exc).__name__}, "
-                                       "not NotFittedFiascoError") from None
+        raise _fail(
+            learner,
+            contract,
+            f"predict before any fit raised {type(exc).__name__}, not NotFittedFiascoError",
+        ) from None
     else:
         raise _fail(learner, contract, "predict before any fit did not raise NotFittedFiascoError")
     if est.partial_fit(X[first], y[first]) is not est:
@@ -153,8 +171,12 @@ def check_learner(learner: Learner, *, invalid_params: Mapping[str, Any] | None 
     _check_predictions(learner, est, X)
     for name in capabilities:
         if not isinstance(est, CAPABILITIES[name]):
-            raise _fail(learner, contract, f"declares the capability {name} "
-                                           f"({CAPABILITIES[name].__name__}) but lacks it once fitted")
+            raise _fail(
+                learner,
+                contract,
+                f"declares the capability {name} "
+                f"({CAPABILITIES[name].__name__}) but lacks it once fitted",
+            )
     _check_capabilities(learner, est, int(first.sum()), 0)
     est.partial_fit(X[second], y[second])  # class 1 returns, class 2 is new
     _check_classes(learner, est, [0, 1, 2], "after an increment with a new and a returning class")
@@ -162,26 +184,44 @@ def check_learner(learner: Learner, *, invalid_params: Mapping[str, Any] | None 
     _check_capabilities(learner, est, int(first.sum() + second.sum()), int(first.sum()))
     accuracy = float(np.mean(pred == y))
     if accuracy < min_train_accuracy:
-        raise _fail(learner, contract, f"training accuracy {accuracy:.2f} on separable blobs is below "
-                                       f"{min_train_accuracy}")
+        raise _fail(
+            learner,
+            contract,
+            f"training accuracy {accuracy:.2f} on separable blobs is below {min_train_accuracy}",
+        )
     twin: Any = clone(learner)
     twin.partial_fit(X[first], y[first])
     twin.partial_fit(X[second], y[second])
     if not np.array_equal(twin.predict(X), pred):
-        raise _fail(learner, contract, "two clones fed the same increments predict differently (not deterministic)")
+        raise _fail(
+            learner,
+            contract,
+            "two clones fed the same increments predict differently (not deterministic)",
+        )
     if hasattr(est, "decision_function"):
         a, b = np.asarray(est.decision_function(X)), np.asarray(twin.decision_function(X))
         if not np.array_equal(a, b):
             raise _fail(learner, contract, "two clones fed the same increments score differently")
-    _expect_error(learner, contract, "predict with the wrong feature width", lambda: est.predict(X[:, :-1]))
-    _expect_error(learner, contract, "partial_fit with NaN features",
-                  lambda: clone(learner).partial_fit(np.full((2, X.shape[1]), np.nan), [0, 1]))
+    _expect_error(
+        learner, contract, "predict with the wrong feature width", lambda: est.predict(X[:, :-1])
+    )
+    _expect_error(
+        learner,
+        contract,
+        "partial_fit with NaN features",
+        lambda: clone(learner).partial_fit(np.full((2, X.shape[1]), np.nan), [0, 1]),
+    )
     est.fit(X[second], y[second])
     _check_classes(learner, est, [1, 2], "after fit (fit must forget earlier increments)")
     for name, value in (invalid_params or {}).items():
         bad: Any = clone(learner).set_params(**{name: value})
-        _expect_error(learner, contract, f"partial_fit with {name}={value!r}",
-                      functools.partial(bad.partial_fit, X[first], y[first]), mentions=name)
+        _expect_error(
+            learner,
+            contract,
+            f"partial_fit with {name}={value!r}",
+            functools.partial(bad.partial_fit, X[first], y[first]),
+            mentions=name,
+        )
     if sklearn:
         _sklearn_checks(learner, {**SKLEARN_DEPARTURES, **(expected_failed_checks or {})})
 
@@ -202,22 +242,40 @@ def _check_capabilities(learner: object, est: Any, n_learned: int, n_before: int
     if isinstance(est, HasClusterSpace):
         space = np.sort(np.asarray(list(est.cluster_space_.classes)))
         if not np.array_equal(space, classes):
-            raise _fail(learner, contract, f"cluster_space_ holds classes {space.tolist()}, classes_ is {classes.tolist()}")
+            raise _fail(
+                learner,
+                contract,
+                f"cluster_space_ holds classes {space.tolist()}, classes_ is {classes.tolist()}",
+            )
     if isinstance(est, HasClassCounts):
         counts = np.asarray(est.counts_)
         if counts.shape != classes.shape or int(counts.sum()) != n_learned:
-            raise _fail(learner, contract, f"counts_ {counts.tolist()} do not count the {n_learned} examples "
-                                           f"learned per class of classes_")
+            raise _fail(
+                learner,
+                contract,
+                f"counts_ {counts.tolist()} do not count the {n_learned} examples "
+                f"learned per class of classes_",
+            )
     if isinstance(est, StoresTrainingData):
-        if est.X_.shape[0] != n_learned or est.y_.shape != (n_learned,) or int(est.n_before_update_) != n_before:
-            raise _fail(learner, contract, f"stores {est.X_.shape[0]} examples ({int(est.n_before_update_)} before "
-                                           f"the latest increment), expected {n_learned} ({n_before})")
+        if (
+            est.X_.shape[0] != n_learned
+            or est.y_.shape != (n_learned,)
+            or int(est.n_before_update_) != n_before
+        ):
+            raise _fail(
+                learner,
+                contract,
+                f"stores {est.X_.shape[0]} examples ({int(est.n_before_update_)} before "
+                f"the latest increment), expected {n_learned} ({n_before})",
+            )
     if isinstance(est, HasMargins):
         X, y = _blobs()
         keep = np.isin(y, classes)
         margin = np.asarray(est.margins(X[keep], y[keep]))
         if margin.shape != (int(keep.sum()),) or not np.isfinite(margin).all():
-            raise _fail(learner, contract, f"margins returned shape {margin.shape} or non-finite values")
+            raise _fail(
+                learner, contract, f"margins returned shape {margin.shape} or non-finite values"
+            )
         model: Any = est
         if np.any(np.asarray(model.predict(X[keep]))[margin > 0] != y[keep][margin > 0]):
             raise _fail(learner, contract, "a positive margin for a row not predicted as its label")
@@ -236,14 +294,20 @@ def _check_classes(learner: object, est: Any, expected: list[int], when: str) ->
 def _check_predictions(learner: object, est: Any, X: np.ndarray) -> np.ndarray:
     pred = np.asarray(est.predict(X))
     if pred.shape != (X.shape[0],):
-        raise _fail(learner, "learner", f"predict returned shape {pred.shape} for {X.shape[0]} rows")
+        raise _fail(
+            learner, "learner", f"predict returned shape {pred.shape} for {X.shape[0]} rows"
+        )
     if not np.isin(pred, est.classes_).all():
         raise _fail(learner, "learner", "predict returned labels that are not in classes_")
     if hasattr(est, "decision_function"):
         scores = np.asarray(est.decision_function(X))
         if scores.shape != (X.shape[0], est.classes_.size):
-            raise _fail(learner, "learner", f"decision_function returned shape {scores.shape}, "
-                                            f"expected {(X.shape[0], est.classes_.size)}")
+            raise _fail(
+                learner,
+                "learner",
+                f"decision_function returned shape {scores.shape}, "
+                f"expected {(X.shape[0], est.classes_.size)}",
+            )
     return pred
 
 
@@ -257,15 +321,24 @@ def _sklearn_checks(learner: object, expected: Mapping[str, str]) -> None:
     if failed:
         first = failed[0]
         names = sorted({r["check_name"] for r in failed})
-        raise _fail(learner, "learner (scikit-learn API)",
-                    f"{', '.join(names)} failed ({first['check_name']}: "
-                    f"{type(first['exception']).__name__}: {str(first['exception']).splitlines()[0][:200]})")
+        raise _fail(
+            learner,
+            "learner (scikit-learn API)",
+            f"{', '.join(names)} failed ({first['check_name']}: "
+            f"{type(first['exception']).__name__}: {str(first['exception']).splitlines()[0][:200]})",
+        )
 
 
 # ---------------------------------------------------------------------------- instance sources
 
-def check_instance_source(source: InstanceSource, *, env: Any = None, container: int = 0,
-                          twin: InstanceSource | None = None) -> None:
+
+def check_instance_source(
+    source: InstanceSource,
+    *,
+    env: Any = None,
+    container: int = 0,
+    twin: InstanceSource | None = None,
+) -> None:
     """Check ``source`` against the instance-source contract (it draws a few examples).
 
     ``env`` and ``container`` are passed to ``examples`` / ``detection_features`` (the
@@ -276,18 +349,42 @@ def check_instance_source(source: InstanceSource, *, env: Any = None, container:
 
     contract = "instance source"
     if not isinstance(source, InstanceSource):
-        missing = [n for n in ("classes", "test_X", "test_y", "needs_rgb", "initial_examples", "examples",
-                               "detection_features", "remaining") if not hasattr(source, n)]
+        missing = [
+            n
+            for n in (
+                "classes",
+                "test_X",
+                "test_y",
+                "needs_rgb",
+                "initial_examples",
+                "examples",
+                "detection_features",
+                "remaining",
+            )
+            if not hasattr(source, n)
+        ]
         raise _fail(source, contract, f"missing {', '.join(missing)}")
     classes = np.asarray(source.classes)
-    if classes.ndim != 1 or classes.size == 0 or classes.dtype != np.int64 \
-            or not np.array_equal(classes, np.unique(classes)):
+    if (
+        classes.ndim != 1
+        or classes.size == 0
+        or classes.dtype != np.int64
+        or not np.array_equal(classes, np.unique(classes))
+    ):
         raise _fail(source, contract, f"classes must be sorted distinct int64 ids, got {classes!r}")
     tX, ty = np.asarray(source.test_X), np.asarray(source.test_y)
     if tX.ndim != 2 or tX.dtype != np.float32 or tX.shape[0] == 0:
-        raise _fail(source, contract, f"test_X must be a non-empty float32 (n, dim) array, got {tX.shape} {tX.dtype}")
+        raise _fail(
+            source,
+            contract,
+            f"test_X must be a non-empty float32 (n, dim) array, got {tX.shape} {tX.dtype}",
+        )
     if ty.shape != (tX.shape[0],) or ty.dtype != np.int64:
-        raise _fail(source, contract, f"test_y must be int64 of shape ({tX.shape[0]},), got {ty.shape} {ty.dtype}")
+        raise _fail(
+            source,
+            contract,
+            f"test_y must be int64 of shape ({tX.shape[0]},), got {ty.shape} {ty.dtype}",
+        )
     if not np.isin(ty, classes).all():
         raise _fail(source, contract, "test_y holds labels that are not in classes")
     if not isinstance(source.needs_rgb, bool):
@@ -298,33 +395,58 @@ def check_instance_source(source: InstanceSource, *, env: Any = None, container:
     def rows(what: str, arr: object, most: int) -> np.ndarray:
         a = np.asarray(arr)
         if a.ndim != 2 or a.shape[1] != dim or a.dtype != np.float32 or a.shape[0] > most:
-            raise _fail(source, contract, f"{what} must be float32 (k <= {most}, {dim}), got {a.shape} {a.dtype}")
+            raise _fail(
+                source,
+                contract,
+                f"{what} must be float32 (k <= {most}, {dim}), got {a.shape} {a.dtype}",
+            )
         return a
 
     before = source.remaining(c)
-    if before is not None and (isinstance(before, bool) or not isinstance(before, int) or before < 0):
+    if before is not None and (
+        isinstance(before, bool) or not isinstance(before, int) or before < 0
+    ):
         raise _fail(source, contract, f"remaining must be None or an int >= 0, got {before!r}")
-    draws = [rows("initial_examples(c, 3)", source.initial_examples(c, 3), 3),
-             rows("examples(env, container, c, 2)", source.examples(env, container, c, 2), 2)]
+    draws = [
+        rows("initial_examples(c, 3)", source.initial_examples(c, 3), 3),
+        rows("examples(env, container, c, 2)", source.examples(env, container, c, 2), 2),
+    ]
     after = source.remaining(c)
     if (before is None) != (after is None):
         raise _fail(source, contract, "remaining changed between None and a count")
     if before is not None and after != before - sum(d.shape[0] for d in draws):
-        raise _fail(source, contract, f"remaining went from {before} to {after} after handing out "
-                                      f"{sum(d.shape[0] for d in draws)} examples")
+        raise _fail(
+            source,
+            contract,
+            f"remaining went from {before} to {after} after handing out "
+            f"{sum(d.shape[0] for d in draws)} examples",
+        )
     rgb = np.full((96, 128, 3), 127, np.uint8)
     rgb[30:70, 40:90] = (200, 60, 40)
-    draws.append(rows("detection_features(...)", source.detection_features(env, container, c, rgb,
-                                                                            (40.0, 30.0, 90.0, 70.0)), 1))
+    draws.append(
+        rows(
+            "detection_features(...)",
+            source.detection_features(env, container, c, rgb, (40.0, 30.0, 90.0, 70.0)),
+            1,
+        )
+    )
     if twin is not None:
-        other = [twin.initial_examples(c, 3), twin.examples(env, container, c, 2),
-                 twin.detection_features(env, container, c, rgb, (40.0, 30.0, 90.0, 70.0))]
+        other = [
+            twin.initial_examples(c, 3),
+            twin.examples(env, container, c, 2),
+            twin.detection_features(env, container, c, rgb, (40.0, 30.0, 90.0, 70.0)),
+        ]
         same = all(np.array_equal(a, b) for a, b in zip(draws, other, strict=True))
         if not same or not np.array_equal(np.asarray(twin.test_X), tX):
-            raise _fail(source, contract, "two sources built the same way draw different examples (not deterministic)")
+            raise _fail(
+                source,
+                contract,
+                "two sources built the same way draw different examples (not deterministic)",
+            )
 
 
 # ---------------------------------------------------------------------------------- detectors
+
 
 def _test_frame(h: int = 120, w: int = 160) -> tuple[np.ndarray, np.ndarray]:
     """A grey frame with two coloured boxes and its item-id map (items 3 and 7)."""
@@ -337,7 +459,9 @@ def _test_frame(h: int = 120, w: int = 160) -> tuple[np.ndarray, np.ndarray]:
     return rgb, seg
 
 
-def check_detector(detector: Detector, *, frame: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+def check_detector(
+    detector: Detector, *, frame: tuple[np.ndarray, np.ndarray] | None = None
+) -> None:
     """Check ``detector`` against the detector contract on ``frame`` = (rgb, item-id map)
     (default: a grey frame with two coloured boxes)."""
     from fiasco_sim.contracts import Detection, Detector
@@ -351,25 +475,40 @@ def check_detector(detector: Detector, *, frame: tuple[np.ndarray, np.ndarray] |
     rgb_copy, seg_copy = rgb.copy(), seg.copy()
     found = detector.detect(rgb, seg)
     if not isinstance(found, list) or not all(isinstance(d, Detection) for d in found):
-        raise _fail(detector, contract, f"detect must return a list of Detection, got {type(found).__name__}")
+        raise _fail(
+            detector,
+            contract,
+            f"detect must return a list of Detection, got {type(found).__name__}",
+        )
     h, w = rgb.shape[:2]
     for d in found:
         x0, y0, x1, y1 = (float(v) for v in d.box)
-        if not all(math.isfinite(v) for v in (x0, y0, x1, y1)) or not (0 <= x0 <= x1 <= w and 0 <= y0 <= y1 <= h):
-            raise _fail(detector, contract, f"box {d.box} is not (x0, y0, x1, y1) inside the {w}x{h} frame")
+        if not all(math.isfinite(v) for v in (x0, y0, x1, y1)) or not (
+            0 <= x0 <= x1 <= w and 0 <= y0 <= y1 <= h
+        ):
+            raise _fail(
+                detector, contract, f"box {d.box} is not (x0, y0, x1, y1) inside the {w}x{h} frame"
+            )
         if not (math.isfinite(d.score) and 0.0 <= d.score <= 1.0):
             raise _fail(detector, contract, f"score {d.score!r} is not in [0, 1]")
-        if d.item_id is not None and (isinstance(d.item_id, bool) or not isinstance(d.item_id, int)):
+        if d.item_id is not None and (
+            isinstance(d.item_id, bool) or not isinstance(d.item_id, int)
+        ):
             raise _fail(detector, contract, f"item_id must be an int or None, got {d.item_id!r}")
     if not (np.array_equal(rgb, rgb_copy) and np.array_equal(seg, seg_copy)):
         raise _fail(detector, contract, "detect changed its input frame")
     if detector.detect(rgb, seg) != found:
-        raise _fail(detector, contract, "the same frame twice gave different detections (not deterministic)")
+        raise _fail(
+            detector, contract, "the same frame twice gave different detections (not deterministic)"
+        )
     bad = np.zeros((h // 2, w, 2), np.uint8)
-    _expect_error(detector, contract, f"detect on a {bad.shape} frame", lambda: detector.detect(bad, seg))
+    _expect_error(
+        detector, contract, f"detect on a {bad.shape} frame", lambda: detector.detect(bad, seg)
+    )
 
 
 # --------------------------------------------------------------------------------- navigators
+
 
 def _observations(n_steps: int, dt: float) -> tuple[Any, np.ndarray, np.ndarray]:
     """A room-free world: 72 max-range beams, four items of classes 0..3 around the start."""
@@ -378,8 +517,15 @@ def _observations(n_steps: int, dt: float) -> tuple[Any, np.ndarray, np.ndarray]
     return angles, positions, np.arange(4, dtype=np.int64)
 
 
-def check_navigator(navigator: Navigator, *, max_linear_speed: float, max_angular_speed: float,
-                    twin: Navigator | None = None, n_steps: int = 40, dt: float = 0.1) -> None:
+def check_navigator(
+    navigator: Navigator,
+    *,
+    max_linear_speed: float,
+    max_angular_speed: float,
+    twin: Navigator | None = None,
+    n_steps: int = 40,
+    dt: float = 0.1,
+) -> None:
     """Check ``navigator`` (fresh) against the navigator contract: drive it ``n_steps`` control
     steps in open space (the pose integrates its commands) towards four items.
 
@@ -390,7 +536,11 @@ def check_navigator(navigator: Navigator, *, max_linear_speed: float, max_angula
 
     contract = "navigator"
     if not isinstance(navigator, Navigator):
-        raise _fail(navigator, contract, "needs reset, set_ordering, step, forces, counters and time_in_state")
+        raise _fail(
+            navigator,
+            contract,
+            "needs reset, set_ordering, step, forces, counters and time_in_state",
+        )
     angles, positions, classes = _observations(n_steps, dt)
     ordering = [2, 0, 3, 1]
 
@@ -398,47 +548,98 @@ def check_navigator(navigator: Navigator, *, max_linear_speed: float, max_angula
         pose = np.zeros(3)
         nav.reset(pose, 0.0)
         forces = nav.set_ordering(ordering)
-        if not isinstance(forces, dict) or set(forces) != set(ordering) \
-                or not all(math.isfinite(float(v)) for v in forces.values()):
-            raise _fail(navigator, contract, f"set_ordering must return a finite force per class, got {forces!r}")
+        if (
+            not isinstance(forces, dict)
+            or set(forces) != set(ordering)
+            or not all(math.isfinite(float(v)) for v in forces.values())
+        ):
+            raise _fail(
+                navigator,
+                contract,
+                f"set_ordering must return a finite force per class, got {forces!r}",
+            )
         if dict(nav.forces) != forces:
             raise _fail(navigator, contract, "forces differ from what set_ordering returned")
         out = []
         for k in range(n_steps):
-            obs = Observation(k * dt, pose.copy(), np.full(angles.size, 8.0), angles, positions, classes)
+            obs = Observation(
+                k * dt, pose.copy(), np.full(angles.size, 8.0), angles, positions, classes
+            )
             cmd = nav.step(obs)
             if not isinstance(cmd, NavCommand):
-                raise _fail(navigator, contract, f"step must return a NavCommand, got {type(cmd).__name__}")
+                raise _fail(
+                    navigator, contract, f"step must return a NavCommand, got {type(cmd).__name__}"
+                )
             v = (float(cmd.vx), float(cmd.vy), float(cmd.wz))
             if not all(math.isfinite(x) for x in v):
                 raise _fail(navigator, contract, f"step {k}: command {v} is not finite")
-            if math.hypot(v[0], v[1]) > max_linear_speed * (1 + 1e-6) or abs(v[2]) > max_angular_speed * (1 + 1e-6):
-                raise _fail(navigator, contract, f"step {k}: command {v} exceeds the speed limits "
-                                                 f"({max_linear_speed} m/s, {max_angular_speed} rad/s)")
+            if math.hypot(v[0], v[1]) > max_linear_speed * (1 + 1e-6) or abs(
+                v[2]
+            ) > max_angular_speed * (1 + 1e-6):
+                raise _fail(
+                    navigator,
+                    contract,
+                    f"step {k}: command {v} exceeds the speed limits "
+                    f"({max_linear_speed} m/s, {max_angular_speed} rad/s)",
+                )
             if not isinstance(cmd.state, CommandState):
-                raise _fail(navigator, contract, f"step {k}: state must be a CommandState, got {cmd.state!r}")
+                raise _fail(
+                    navigator,
+                    contract,
+                    f"step {k}: state must be a CommandState, got {cmd.state!r}",
+                )
             out.append((*v, str(cmd.state)))
             c, s = math.cos(pose[2]), math.sin(pose[2])
             pose = pose + dt * np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
         return out
 
     commands = drive(navigator)
-    if not all(isinstance(k, str) and isinstance(v, int) and v >= 0 for k, v in navigator.counters.items()):
-        raise _fail(navigator, contract, f"counters must map names to counts >= 0, got {navigator.counters!r}")
+    if not all(
+        isinstance(k, str) and isinstance(v, int) and v >= 0 for k, v in navigator.counters.items()
+    ):
+        raise _fail(
+            navigator,
+            contract,
+            f"counters must map names to counts >= 0, got {navigator.counters!r}",
+        )
     spent = navigator.time_in_state
     if not all(isinstance(k, CommandState) for k in spent):
-        raise _fail(navigator, contract, f"time_in_state must be keyed by CommandState, got {list(spent)!r}")
-    if any(v < 0 for v in spent.values()) or not math.isclose(sum(spent.values()), (n_steps - 1) * dt, rel_tol=1e-6):
-        raise _fail(navigator, contract, f"time_in_state must add up to the {(n_steps - 1) * dt:.2f} s driven, "
-                                         f"got {spent!r}")
+        raise _fail(
+            navigator, contract, f"time_in_state must be keyed by CommandState, got {list(spent)!r}"
+        )
+    if any(v < 0 for v in spent.values()) or not math.isclose(
+        sum(spent.values()), (n_steps - 1) * dt, rel_tol=1e-6
+    ):
+        raise _fail(
+            navigator,
+            contract,
+            f"time_in_state must add up to the {(n_steps - 1) * dt:.2f} s driven, got {spent!r}",
+        )
     if twin is not None and drive(twin) != commands:
-        raise _fail(navigator, contract, "two navigators built the same way gave different commands (not deterministic)")
-    _expect_error(navigator, contract, "step with a NaN pose",
-                  lambda: navigator.step(Observation(n_steps * dt, np.full(3, np.nan), np.full(angles.size, 8.0),
-                                                     angles, positions, classes)))
+        raise _fail(
+            navigator,
+            contract,
+            "two navigators built the same way gave different commands (not deterministic)",
+        )
+    _expect_error(
+        navigator,
+        contract,
+        "step with a NaN pose",
+        lambda: navigator.step(
+            Observation(
+                n_steps * dt,
+                np.full(3, np.nan),
+                np.full(angles.size, 8.0),
+                angles,
+                positions,
+                classes,
+            )
+        ),
+    )
 
 
 # ----------------------------------------------------------------------------- ACS strategies
+
 
 class _BareLearner:
     """A learner with the Learner contract only (no capability): what a strategy may assume of
@@ -469,8 +670,13 @@ class _BareLearner:
         return self
 
 
-def _strategy_episode(make: Callable[[], Any], learner: Any, test: tuple[np.ndarray, np.ndarray],
-                      rounds: int, seed: int) -> list[list[Any]]:
+def _strategy_episode(
+    make: Callable[[], Any],
+    learner: Any,
+    test: tuple[np.ndarray, np.ndarray],
+    rounds: int,
+    seed: int,
+) -> list[list[Any]]:
     """A small closed loop: rank, collect 4 examples of each of the 3 most wanted classes,
     predict them (prequential feedback), learn them; the orderings of every round."""
     from fiasco_sim.contracts import Feedback, StrategyContext
@@ -489,8 +695,12 @@ def _strategy_episode(make: Callable[[], Any], learner: Any, test: tuple[np.ndar
         context = StrategyContext(classes, tuple(feedback), tuple(history), test[0], test[1])
         order = np.asarray(strategy.rank(learner, classes, context))
         if order.ndim != 1 or sorted(order.tolist()) != classes.tolist():
-            raise _fail(strategy, "strategy", f"rank must order every class exactly once, got {order.tolist()} "
-                                              f"for classes {classes.tolist()}")
+            raise _fail(
+                strategy,
+                "strategy",
+                f"rank must order every class exactly once, got {order.tolist()} "
+                f"for classes {classes.tolist()}",
+            )
         orders.append(order.tolist())
         history.append(order.copy())
         y = np.repeat(order[:3].astype(np.int64), 4)
@@ -500,8 +710,13 @@ def _strategy_episode(make: Callable[[], Any], learner: Any, test: tuple[np.ndar
     return orders
 
 
-def check_strategy(strategy: str | Callable[[int], Any], *, learner: Callable[[], Any] | None = None,
-                   seed: int = 0, rounds: int = 4) -> None:
+def check_strategy(
+    strategy: str | Callable[[int], Any],
+    *,
+    learner: Callable[[], Any] | None = None,
+    seed: int = 0,
+    rounds: int = 4,
+) -> None:
     """Check an ACS strategy against the strategy contract.
 
     ``strategy``: a registered name, or a factory ``seed -> strategy``. ``learner``: a factory
@@ -520,6 +735,7 @@ def check_strategy(strategy: str | Callable[[int], Any], *, learner: Callable[[]
     spec = strategy_spec(strategy) if isinstance(strategy, str) else None
     build: Callable[[int], Any]
     if isinstance(strategy, str):
+
         def build(s: int) -> Any:
             return make_strategy(strategy, s)
     else:
@@ -529,10 +745,18 @@ def check_strategy(strategy: str | Callable[[int], Any], *, learner: Callable[[]
     from fiasco_sim.contracts import Strategy
 
     if not isinstance(probe, Strategy):
-        raise _fail(probe, contract, "needs name, uses_feedback, reads_test_set and rank(learner, classes, context)")
+        raise _fail(
+            probe,
+            contract,
+            "needs name, uses_feedback, reads_test_set and rank(learner, classes, context)",
+        )
     reads = bool(probe.reads_test_set)
     if spec is not None and spec.reads_test_set != reads:
-        raise _fail(probe, contract, f"reads_test_set is {reads} but it is registered with {spec.reads_test_set}")
+        raise _fail(
+            probe,
+            contract,
+            f"reads_test_set is {reads} but it is registered with {spec.reads_test_set}",
+        )
     if spec is not None and reads and spec.in_all:
         raise _fail(probe, contract, "reads the test set but is in --acs all")
 
@@ -554,17 +778,31 @@ def check_strategy(strategy: str | Callable[[int], Any], *, learner: Callable[[]
         except ContractError:
             raise
         except FiascoError as exc:
-            raise _fail(probe, contract, f"raised on a learner that has what it needs: {exc}") from None
+            raise _fail(
+                probe, contract, f"raised on a learner that has what it needs: {exc}"
+            ) from None
 
     first = episode((test_X, test_y))
     if episode((test_X, test_y)) != first:
-        raise _fail(probe, contract, "two strategies built with the same seed ranked differently (not deterministic)")
+        raise _fail(
+            probe,
+            contract,
+            "two strategies built with the same seed ranked differently (not deterministic)",
+        )
     if not reads:
         if episode((test_X, permuted)) != first:
-            raise _fail(probe, contract, "its orders change when the test labels are permuted: it reads the test set "
-                                         "(declare reads_test_set, an analysis ceiling kept out of --acs all)")
+            raise _fail(
+                probe,
+                contract,
+                "its orders change when the test labels are permuted: it reads the test set "
+                "(declare reads_test_set, an analysis ceiling kept out of --acs all)",
+            )
         if episode((redrawn, test_y)) != first:
-            raise _fail(probe, contract, "its orders change when the test features are redrawn: it reads the test set")
+            raise _fail(
+                probe,
+                contract,
+                "its orders change when the test features are redrawn: it reads the test set",
+            )
     fitted = make_learner()
     fitted.partial_fit(gen.sample(np.array([0, 1, 1, 2]), rng), np.array([0, 1, 1, 2]))
     if not reads:
@@ -576,13 +814,26 @@ def check_strategy(strategy: str | Callable[[int], Any], *, learner: Callable[[]
         order = np.asarray(build(seed).rank(bare, np.arange(8)))
     except FiascoError as exc:
         if "\n" in str(exc).strip():
-            raise _fail(probe, contract, f"its error for a learner without what it needs is not one line: {exc!r}") \
-                from None
+            raise _fail(
+                probe,
+                contract,
+                f"its error for a learner without what it needs is not one line: {exc!r}",
+            ) from None
         if spec is not None and not spec.requirements()[0] and not reads:
-            raise _fail(probe, contract, f"declares no learner needs but fails on a learner with none: {exc}") from None
+            raise _fail(
+                probe,
+                contract,
+                f"declares no learner needs but fails on a learner with none: {exc}",
+            ) from None
         return
     except Exception as exc:  # noqa: BLE001  (any other exception breaks the contract)
-        raise _fail(probe, contract, f"a learner without capabilities made it raise {type(exc).__name__} ({exc}), "
-                                     "not a one-line FiascoError") from None
+        raise _fail(
+            probe,
+            contract,
+            f"a learner without capabilities made it raise {type(exc).__name__} ({exc}), "
+            "not a one-line FiascoError",
+        ) from None
     if sorted(order.tolist()) != list(range(8)):
-        raise _fail(probe, contract, f"rank for a learner without capabilities returned {order.tolist()}")
+        raise _fail(
+            probe, contract, f"rank for a learner without capabilities returned {order.tolist()}"
+        )

@@ -66,7 +66,9 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
                 return _coerce(value, arg, key)
             except ConfigError as exc:
                 errors.append(str(exc))
-        raise ConfigError(f"{key}: expected {' or '.join(_type_name(a) for a in args)}, got {value!r}")
+        raise ConfigError(
+            f"{key}: expected {' or '.join(_type_name(a) for a in args)}, got {value!r}"
+        )
     if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if not isinstance(value, Mapping):
             raise ConfigError(f"{key}: expected a table, got {type(value).__name__}")
@@ -77,7 +79,10 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(value) != len(args):
                 raise ConfigError(f"{key}: expected {len(args)} values, got {len(value)}")
-            items = [_coerce(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True))]
+            items = [
+                _coerce(v, a, f"{key}[{i}]")
+                for i, (v, a) in enumerate(zip(value, args, strict=True))
+            ]
         else:
             inner = args[0] if args else Any
             items = [_coerce(v, inner, f"{key}[{i}]") for i, v in enumerate(value)]
@@ -127,8 +132,11 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], prefix: str = "") -> T:
         key = f"{prefix}.{name}" if prefix else name
         kwargs[name] = _coerce(value, hints[name], key)
     missing = [
-        n for n, f in fields.items()
-        if n not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        n
+        for n, f in fields.items()
+        if n not in kwargs
+        and f.default is dataclasses.MISSING
+        and f.default_factory is dataclasses.MISSING
     ]
     if missing:
         raise ConfigError(f"missing key {prefix + '.' if prefix else ''}{missing[0]}")
@@ -141,12 +149,16 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], prefix: str = "") -> T:
 
 def to_dict(obj: Any) -> dict[str, Any]:
     """A dataclass config as a plain, JSON-friendly dict (tuples become lists)."""
+
     def plain(v: Any) -> Any:
         if dataclasses.is_dataclass(v) and not isinstance(v, type):
             # a field marked omit_if_empty is left out while empty (a setting added later keeps
             # earlier records' configs unchanged)
-            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)
-                    if not (f.metadata.get("omit_if_empty") and not getattr(v, f.name))}
+            return {
+                f.name: plain(getattr(v, f.name))
+                for f in dataclasses.fields(v)
+                if not (f.metadata.get("omit_if_empty") and not getattr(v, f.name))
+            }
         if isinstance(v, (list, tuple)):
             return [plain(x) for x in v]
         if isinstance(v, dict):
@@ -154,6 +166,7 @@ def to_dict(obj: Any) -> dict[str, Any]:
         if isinstance(v, Path):
             return str(v)
         return v
+
     return plain(obj)
 
 

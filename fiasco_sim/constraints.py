@@ -26,7 +26,15 @@ import numpy as np
 
 from fiasco_sim.errors import ConfigError
 
-__all__ = ["Constraint", "Finite", "Interval", "Options", "Pair", "check_constraints", "check_values"]
+__all__ = [
+    "Constraint",
+    "Finite",
+    "Interval",
+    "Options",
+    "Pair",
+    "check_constraints",
+    "check_values",
+]
 
 
 class Constraint(Protocol):
@@ -43,7 +51,11 @@ def _is_int(value: Any) -> bool:
 
 def _is_number(value: Any) -> bool:
     """A finite real (numpy scalars too: learners' hyper-parameters may be numpy numbers)."""
-    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)) and math.isfinite(value)
+    return (
+        isinstance(value, numbers.Real)
+        and not isinstance(value, (bool, np.bool_))
+        and math.isfinite(value)
+    )
 
 
 def _fmt(v: float) -> str:
@@ -100,14 +112,20 @@ class Pair:
     high: int | None = None
 
     def holds(self, value: Any) -> bool:
-        if not (isinstance(value, (tuple, list)) and len(value) == 2 and all(_is_int(v) for v in value)):
+        if not (
+            isinstance(value, (tuple, list)) and len(value) == 2 and all(_is_int(v) for v in value)
+        ):
             return False
         lo, hi = value
         return self.low <= lo <= hi and (self.high is None or hi <= self.high)
 
     def describe(self, value: Any) -> str:
         upper = f" <= {self.high}" if self.high is not None else ""
-        got = f"[{value[0]}, {value[1]}]" if isinstance(value, (tuple, list)) and len(value) == 2 else repr(value)
+        got = (
+            f"[{value[0]}, {value[1]}]"
+            if isinstance(value, (tuple, list)) and len(value) == 2
+            else repr(value)
+        )
         return f"[lo, hi] with {self.low} <= lo <= hi{upper}, got {got}"
 
 
@@ -172,7 +190,9 @@ def check_constraints(config: Any, prefix: str = "") -> None:
     names = {f.name for f in fields(config)}
     unknown = sorted(set(table) - names)
     if unknown:
-        raise ValueError(f"{type(config).__name__}._parameter_constraints names no field {unknown[0]!r}")
+        raise ValueError(
+            f"{type(config).__name__}._parameter_constraints names no field {unknown[0]!r}"
+        )
     check_values(config, table, prefix)
 
 

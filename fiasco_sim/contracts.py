@@ -223,8 +223,12 @@ class Strategy(Protocol):
     uses_feedback: bool
     reads_test_set: bool
 
-    def rank(self, learner: Any, classes: Sequence[Any] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray: ...
+    def rank(
+        self,
+        learner: Any,
+        classes: Sequence[Any] | np.ndarray,
+        context: StrategyContext | None = None,
+    ) -> np.ndarray: ...
 
 
 @runtime_checkable
@@ -262,8 +266,9 @@ class InstanceSource(Protocol):
 
     def examples(self, env: Any, container: int, class_id: int, n: int) -> np.ndarray: ...
 
-    def detection_features(self, env: Any, container: int, class_id: int, rgb: Any,
-                           box: Any) -> np.ndarray: ...
+    def detection_features(
+        self, env: Any, container: int, class_id: int, rgb: Any, box: Any
+    ) -> np.ndarray: ...
 
     def remaining(self, class_id: int) -> int | None: ...
 
@@ -284,9 +289,13 @@ class Navigator(Protocol):
 
     def reset(self, pose: Any, time: float = 0.0) -> None: ...
 
-    def set_ordering(self, ordering: Sequence[int] | np.ndarray, table: str | None = None) -> dict[int, float]: ...
+    def set_ordering(
+        self, ordering: Sequence[int] | np.ndarray, table: str | None = None
+    ) -> dict[int, float]: ...
 
-    def step(self, obs: Observation, target: tuple[int | None, Any] | None = None) -> NavCommand: ...
+    def step(
+        self, obs: Observation, target: tuple[int | None, Any] | None = None
+    ) -> NavCommand: ...
 
     @property
     def forces(self) -> Mapping[int, float]: ...

@@ -38,7 +38,19 @@ from fiasco_sim.settings import default_threads
 _BACKENDS = ("egl", "osmesa", "glfw")
 """The backends a user may name in ``MUJOCO_GL`` (besides MuJoCo's own synonyms below)."""
 
-_MUJOCO_SYNONYMS = ("glx", "enable", "enabled", "on", "true", "1", "disable", "disabled", "off", "false", "0")
+_MUJOCO_SYNONYMS = (
+    "glx",
+    "enable",
+    "enabled",
+    "on",
+    "true",
+    "1",
+    "disable",
+    "disabled",
+    "off",
+    "false",
+    "0",
+)
 """Other values MuJoCo accepts on Linux (GLFW / GLX, or rendering off); passed on as given."""
 
 
@@ -50,10 +62,12 @@ def _egl_device_display(egl: ctypes.CDLL) -> int | None:
     platform_ptr = egl.eglGetProcAddress(b"eglGetPlatformDisplayEXT")
     if not query_ptr or not platform_ptr:
         return None
-    query_devices = ctypes.CFUNCTYPE(ctypes.c_uint, ctypes.c_int, ctypes.POINTER(ctypes.c_void_p),
-                                     ctypes.POINTER(ctypes.c_int))(query_ptr)
-    get_platform_display = ctypes.CFUNCTYPE(ctypes.c_void_p, ctypes.c_uint, ctypes.c_void_p,
-                                            ctypes.c_void_p)(platform_ptr)
+    query_devices = ctypes.CFUNCTYPE(
+        ctypes.c_uint, ctypes.c_int, ctypes.POINTER(ctypes.c_void_p), ctypes.POINTER(ctypes.c_int)
+    )(query_ptr)
+    get_platform_display = ctypes.CFUNCTYPE(
+        ctypes.c_void_p, ctypes.c_uint, ctypes.c_void_p, ctypes.c_void_p
+    )(platform_ptr)
     devices = (ctypes.c_void_p * 8)()
     n_devices = ctypes.c_int()
     if not query_devices(8, devices, ctypes.byref(n_devices)) or n_devices.value < 1:
@@ -73,11 +87,21 @@ def _egl_context_works(library: str | None = None) -> bool:
         egl.eglGetDisplay.restype = ctypes.c_void_p
         egl.eglGetDisplay.argtypes = [ctypes.c_void_p]
         egl.eglInitialize.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-        egl.eglChooseConfig.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-                                        ctypes.c_int, ctypes.POINTER(ctypes.c_int)]
+        egl.eglChooseConfig.argtypes = [
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_int,
+            ctypes.POINTER(ctypes.c_int),
+        ]
         egl.eglBindAPI.argtypes = [ctypes.c_uint]
         egl.eglCreateContext.restype = ctypes.c_void_p
-        egl.eglCreateContext.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        egl.eglCreateContext.argtypes = [
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+        ]
         egl.eglDestroyContext.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
         egl.eglTerminate.argtypes = [ctypes.c_void_p]
         display = _egl_device_display(egl) or egl.eglGetDisplay(None)
@@ -89,11 +113,14 @@ def _egl_context_works(library: str | None = None) -> bool:
         try:
             EGL_SURFACE_TYPE, EGL_PBUFFER_BIT = 0x3033, 0x0001
             EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT, EGL_NONE = 0x3040, 0x0008, 0x3038
-            attribs = (ctypes.c_int * 5)(EGL_SURFACE_TYPE, EGL_PBUFFER_BIT,
-                                         EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT, EGL_NONE)
+            attribs = (ctypes.c_int * 5)(
+                EGL_SURFACE_TYPE, EGL_PBUFFER_BIT, EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT, EGL_NONE
+            )
             config = ctypes.c_void_p()
             n_configs = ctypes.c_int()
-            if not egl.eglChooseConfig(display, attribs, ctypes.byref(config), 1, ctypes.byref(n_configs)):
+            if not egl.eglChooseConfig(
+                display, attribs, ctypes.byref(config), 1, ctypes.byref(n_configs)
+            ):
                 return False
             if n_configs.value < 1:
                 return False
@@ -113,15 +140,22 @@ def _egl_context_works(library: str | None = None) -> bool:
 
 def _probe_egl() -> bool:
     """Run :func:`_egl_context_works` in a child interpreter; any failure means no EGL."""
-    source = "\n".join([
-        "import ctypes, ctypes.util",
-        inspect.getsource(_egl_device_display),
-        inspect.getsource(_egl_context_works),
-        f"print(int(_egl_context_works({os.environ.get('FIASCO_EGL_LIBRARY') or None!r})))",
-    ])
+    source = "\n".join(
+        [
+            "import ctypes, ctypes.util",
+            inspect.getsource(_egl_device_display),
+            inspect.getsource(_egl_context_works),
+            f"print(int(_egl_context_works({os.environ.get('FIASCO_EGL_LIBRARY') or None!r})))",
+        ]
+    )
     try:
-        done = subprocess.run([sys.executable, "-S", "-c", source], capture_output=True, text=True,
-                              timeout=30, env={**os.environ, "PYTHONNOUSERSITE": "1"})
+        done = subprocess.run(
+            [sys.executable, "-S", "-c", source],
+            capture_output=True,
+            text=True,
+            timeout=30,
+            env={**os.environ, "PYTHONNOUSERSITE": "1"},
+        )
     except (OSError, subprocess.SubprocessError):
         return False
     return done.returncode == 0 and done.stdout.strip() == "1"
@@ -143,13 +177,19 @@ def choose_backend() -> str:
     backend = os.environ.get("MUJOCO_GL", "").strip().lower()
     if backend and backend not in _BACKENDS + _MUJOCO_SYNONYMS:
         # MuJoCo would raise a RuntimeError at import, deep in a traceback; say it in one line.
-        raise ConfigError(f"MUJOCO_GL={os.environ['MUJOCO_GL']!r} is not an OpenGL backend; set it to one of "
-                          f"{', '.join(_BACKENDS)}, or unset it to choose egl or osmesa automatically")
+        raise ConfigError(
+            f"MUJOCO_GL={os.environ['MUJOCO_GL']!r} is not an OpenGL backend; set it to one of "
+            f"{', '.join(_BACKENDS)}, or unset it to choose egl or osmesa automatically"
+        )
     if not backend:
         if "mujoco" in sys.modules:
             # Too late to choose: MuJoCo already picked its default (GLFW, needs a display).
-            warnings.warn("mujoco was imported before fiasco_sim.gl: MUJOCO_GL could not be chosen "
-                          "(import fiasco_sim.gl first, or set MUJOCO_GL=egl)", RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                "mujoco was imported before fiasco_sim.gl: MUJOCO_GL could not be chosen "
+                "(import fiasco_sim.gl first, or set MUJOCO_GL=egl)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
             backend = "glfw"
         else:
             backend = "egl" if _probe_egl() else "osmesa"
@@ -185,7 +225,11 @@ def gl_info() -> dict[str, Any]:
         context = mujoco.GLContext(16, 16)
         try:
             context.make_current()
-            for key, enum in (("vendor", GL.GL_VENDOR), ("renderer", GL.GL_RENDERER), ("version", GL.GL_VERSION)):
+            for key, enum in (
+                ("vendor", GL.GL_VENDOR),
+                ("renderer", GL.GL_RENDERER),
+                ("version", GL.GL_VERSION),
+            ):
                 raw = GL.glGetString(enum)
                 info[key] = raw.decode() if isinstance(raw, bytes) else raw
         finally:

@@ -22,7 +22,9 @@ def seed_sequence(seed: int | np.random.SeedSequence, *names: str | int) -> np.r
     """The SeedSequence of the stream ``names`` under ``seed`` (stable across runs and versions)."""
     base = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(int(seed))
     keys = [_name_key(n) if isinstance(n, str) else int(n) for n in names]
-    return np.random.SeedSequence(entropy=base.entropy, spawn_key=tuple(base.spawn_key) + tuple(keys))
+    return np.random.SeedSequence(
+        entropy=base.entropy, spawn_key=tuple(base.spawn_key) + tuple(keys)
+    )
 
 
 def derive_rng(seed: int | np.random.SeedSequence, *names: str | int) -> np.random.Generator:

@@ -21,7 +21,9 @@ GROCERY_HINT = (
 )
 
 
-def grocery_root(explicit: str | os.PathLike[str] | None = None, *, required: bool = True) -> Path | None:
+def grocery_root(
+    explicit: str | os.PathLike[str] | None = None, *, required: bool = True
+) -> Path | None:
     """The Grocery Store dataset root: ``explicit``, else ``$FIASCO_GROCERY_ROOT``.
 
     The root is the folder holding ``dataset/train.txt``. Raises a clear error naming the
@@ -59,7 +61,9 @@ def default_threads() -> int:
         try:
             n = int(raw)
         except ValueError as exc:
-            raise MissingResourceError(f"{THREADS_ENV} must be a positive integer, got {raw!r}") from exc
+            raise MissingResourceError(
+                f"{THREADS_ENV} must be a positive integer, got {raw!r}"
+            ) from exc
         if n >= 1:
             return n
     return max(1, os.cpu_count() or 1)

@@ -30,8 +30,9 @@ class AtomicFile:
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp" + self.path.suffix,
-                                   dir=self.path.parent)
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{self.path.name}.", suffix=".tmp" + self.path.suffix, dir=self.path.parent
+        )
         os.close(fd)
         self.tmp = Path(tmp)
         umask = os.umask(0)
@@ -124,7 +125,9 @@ def _check_writable(directory: Path, shown: Path, option: str) -> None:
     while not existing.exists() and existing != existing.parent:
         existing = existing.parent  # the nearest ancestor that exists: the one mkdir starts from
     if not existing.is_dir():
-        raise FiascoError(f"{option} {str(shown)!r}: {str(existing)!r} exists and is not a directory")
+        raise FiascoError(
+            f"{option} {str(shown)!r}: {str(existing)!r} exists and is not a directory"
+        )
     if not os.access(existing, os.W_OK | os.X_OK):
         raise FiascoError(f"{option} {str(shown)!r}: directory {str(existing)!r} is not writable")
 
@@ -136,12 +139,15 @@ def write_json(path: str | os.PathLike[str], obj: Any) -> None:
         fh.write("\n")
 
 
-def write_csv(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> Path:
+def write_csv(
+    path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]], columns: Sequence[str]
+) -> Path:
     """Write ``rows`` as CSV with the header ``columns``, atomically.
 
     Floats get 6 decimals (``nan`` as ``nan``), so reruns compare byte for byte; a column a
     row lacks is left empty and keys outside ``columns`` are ignored.
     """
+
     def cell(value: Any) -> Any:
         return f"{value:.6f}" if isinstance(value, float) else value
 

@@ -16,5 +16,12 @@ from fiasco_sim.experiment.task import (
     task_path,
 )
 
-__all__ = ["SECTIONS", "TOP_LEVEL_KEYS", "Task", "check_sets_something", "load_task", "task_from_mapping",
-           "task_path"]
+__all__ = [
+    "SECTIONS",
+    "TOP_LEVEL_KEYS",
+    "Task",
+    "check_sets_something",
+    "load_task",
+    "task_from_mapping",
+    "task_path",
+]

@@ -28,8 +28,12 @@ def main() -> None:
 
     warnings.filterwarnings("ignore")
     run = resolve("store_grocery", [])
-    inst = dataset_instances(resolve_catalog(run.task.world), run.protocol, load_backbone_for(run.learner),
-                             derive_rng(0, "episode", "instances"))
+    inst = dataset_instances(
+        resolve_catalog(run.task.world),
+        run.protocol,
+        load_backbone_for(run.learner),
+        derive_rng(0, "episode", "instances"),
+    )
     rng = np.random.default_rng(0)
     X0 = np.concatenate([inst.draw(c, 1) for c in inst.classes])
     y0 = inst.classes.copy()
@@ -40,14 +44,22 @@ def main() -> None:
     mask = np.isin(yt, collected)
 
     def line(name: str, before: np.ndarray, after: np.ndarray) -> None:
-        parts = [f"{100 * np.mean(p[m] == yt[m]):5.1f}" for p in (before, after) for m in (slice(None), mask, ~mask)]
-        print(f"| {name} | {parts[0]} → {parts[3]} | {parts[1]} → {parts[4]} | {parts[2]} → {parts[5]} |")
+        parts = [
+            f"{100 * np.mean(p[m] == yt[m]):5.1f}"
+            for p in (before, after)
+            for m in (slice(None), mask, ~mask)
+        ]
+        print(
+            f"| {name} | {parts[0]} → {parts[3]} | {parts[1]} → {parts[4]} | {parts[2]} → {parts[5]} |"
+        )
 
     print("| learner | all 81 classes % | the 10 collected % | the 71 others % |")
     print("|---|---|---|---|")
-    for name, make in (("batch SVM (C = 1)", BatchSVMClassifier),
-                       ("FIASco (D = 10.19, N_P = 40)", lambda: FIAScoClassifier(10.19, 40, random_state=0)),
-                       ("nearest class mean", NearestClassMeanClassifier)):
+    for name, make in (
+        ("batch SVM (C = 1)", BatchSVMClassifier),
+        ("FIASco (D = 10.19, N_P = 40)", lambda: FIAScoClassifier(10.19, 40, random_state=0)),
+        ("nearest class mean", NearestClassMeanClassifier),
+    ):
         m = make().fit(X0, y0)
         before = m.predict(Xt)
         m.partial_fit(X1, y1)

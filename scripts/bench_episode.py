@@ -33,25 +33,62 @@ from fiasco_sim.errors import FiascoError
 PARTS = (
     ("learner update", "fiasco_sim.experiment.episode", "Episode.update", None),
     ("  SVM fit", "fiasco_sim.learning.linear_svm", "LinearSVM.fit", "learner update"),
-    ("  pseudo-exemplar draws", "fiasco_sim.learning.fiasco", "draw_pseudo_exemplars", "learner update"),
+    (
+        "  pseudo-exemplar draws",
+        "fiasco_sim.learning.fiasco",
+        "draw_pseudo_exemplars",
+        "learner update",
+    ),
     ("learner evaluation (test set)", "fiasco_sim.experiment.episode", "Episode.evaluate", None),
     ("ACS ranking", "fiasco_sim.experiment.episode", "Episode.rank", None),
     ("navigator step", "fiasco_sim.navigation.navigator", "Navigator.step", None),
-    ("  prior map's virtual scan", "fiasco_sim.navigation.prior_map", "PriorMap.virtual_scan", "navigator step"),
-    ("  geodesic item force", "fiasco_sim.navigation.context", "ModeContext._geodesic_item_force", "navigator step"),
+    (
+        "  prior map's virtual scan",
+        "fiasco_sim.navigation.prior_map",
+        "PriorMap.virtual_scan",
+        "navigator step",
+    ),
+    (
+        "  geodesic item force",
+        "fiasco_sim.navigation.context",
+        "ModeContext._geodesic_item_force",
+        "navigator step",
+    ),
     ("  A* plans", "fiasco_sim.navigation.astar", "plan_astar", "navigator step"),
     ("physics (mj_step, 5 per control step)", "fiasco_sim.sim.robot_sim", "RobotSim.step", None),
     ("range scan (mj_multiRay)", "fiasco_sim.sim.robot_sim", "RobotSim.range_scan", None),
     ("line of sight", "fiasco_sim.experiment.environment", "SimEnvironment.in_sight", None),
-    ("camera examples at collection", "fiasco_sim.experiment.camera", "CameraInstances.examples", None),
+    (
+        "camera examples at collection",
+        "fiasco_sim.experiment.camera",
+        "CameraInstances.examples",
+        None,
+    ),
     ("perceived field: looks", "fiasco_sim.experiment.perceived", "PerceivedField.look", None),
-    ("  head renders (depth, rgb, seg)", "fiasco_sim.experiment.environment", "SimEnvironment.head_view",
-     "perceived field: looks"),
-    ("  grid detector", "fiasco_sim.perception.grid_detector", "GridDetector.detect", "perceived field: looks"),
-    ("  crops through the backbone", "fiasco_sim.experiment.camera", "CameraInstances.crop_features",
-     "perceived field: looks"),
-    ("perceived field: interval end (re-predict views)", "fiasco_sim.experiment.perceived",
-     "PerceivedField.end_interval", None),
+    (
+        "  head renders (depth, rgb, seg)",
+        "fiasco_sim.experiment.environment",
+        "SimEnvironment.head_view",
+        "perceived field: looks",
+    ),
+    (
+        "  grid detector",
+        "fiasco_sim.perception.grid_detector",
+        "GridDetector.detect",
+        "perceived field: looks",
+    ),
+    (
+        "  crops through the backbone",
+        "fiasco_sim.experiment.camera",
+        "CameraInstances.crop_features",
+        "perceived field: looks",
+    ),
+    (
+        "perceived field: interval end (re-predict views)",
+        "fiasco_sim.experiment.perceived",
+        "PerceivedField.end_interval",
+        None,
+    ),
 )
 
 
@@ -69,8 +106,11 @@ class PartClock:
             setattr(owner, name, self._timed(label, getattr(owner, name)))
             if not path:  # a module function: also where it was imported by name
                 for mod in list(sys.modules.values()):
-                    if mod is not None and getattr(mod, "__name__", "").startswith("fiasco_sim.") \
-                            and getattr(mod, name, None) is getattr(owner, name).__wrapped__:
+                    if (
+                        mod is not None
+                        and getattr(mod, "__name__", "").startswith("fiasco_sim.")
+                        and getattr(mod, name, None) is getattr(owner, name).__wrapped__
+                    ):
                         setattr(mod, name, getattr(owner, name))
 
     def _timed(self, label: str, fn):  # type: ignore[no-untyped-def]
@@ -82,6 +122,7 @@ class PartClock:
             finally:
                 self.seconds[label] += time.perf_counter() - start
                 self.calls[label] += 1
+
         return timed
 
     def reset(self) -> None:
@@ -89,29 +130,44 @@ class PartClock:
         self.calls.clear()
 
     def table(self, episode_s: float) -> list[str]:
-        rows = ["| part | wall s | calls | ms per call | share of the episode |", "|---|---|---|---|---|"]
+        rows = [
+            "| part | wall s | calls | ms per call | share of the episode |",
+            "|---|---|---|---|---|",
+        ]
         top = 0.0
         for label, _, _, parent in PARTS:
             t, n = self.seconds.get(label, 0.0), self.calls.get(label, 0)
             if parent is None:
                 top += t
             if n:
-                rows.append(f"| {label} | {t:.1f} | {n} | {1e3 * t / n:.3f} | {100 * t / episode_s:.1f} % |")
+                rows.append(
+                    f"| {label} | {t:.1f} | {n} | {1e3 * t / n:.3f} | {100 * t / episode_s:.1f} % |"
+                )
         rest = episode_s - top
-        rows.append(f"| the rest (control loop, sensing, logging) | {rest:.1f} | | | {100 * rest / episode_s:.1f} % |")
+        rows.append(
+            f"| the rest (control loop, sensing, logging) | {rest:.1f} | | | {100 * rest / episode_s:.1f} % |"
+        )
         return rows
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--task", default="store_grocery", help="task of the dataset-mode run (default store_grocery)")
+    p.add_argument(
+        "--task",
+        default="store_grocery",
+        help="task of the dataset-mode run (default store_grocery)",
+    )
     p.add_argument("--camera-task", default="store_procedural", help="task of the camera-mode run")
     p.add_argument("--modes", default="dataset,camera", help="dataset, camera or both")
     p.add_argument("--intervals", type=int, default=30, help="intervals per run (default 30)")
-    p.add_argument("--camera-intervals", type=int, default=5, help="intervals of the camera run (default 5)")
+    p.add_argument(
+        "--camera-intervals", type=int, default=5, help="intervals of the camera run (default 5)"
+    )
     p.add_argument("--repeats", type=int, default=3, help="runs per mode; the median is reported")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--breakdown", action="store_true", help="time the episode's parts (median run's table)")
+    p.add_argument(
+        "--breakdown", action="store_true", help="time the episode's parts (median run's table)"
+    )
     args = p.parse_args(argv)
     clock = PartClock() if args.breakdown else None
     tables: list[tuple[str, list[str]]] = []
@@ -138,16 +194,23 @@ def main(argv: list[str] | None = None) -> int:
                 parts.append(clock.table(episode[-1]))
             setup.append(record["timings"]["setup_s"])
             sim_time = record["sim_time_s"]
-            print(f"  {mode} run {k + 1}/{args.repeats}: {sim_time:.0f} s simulated, episode "
-                  f"{episode[-1]:.1f} s wall, setup {setup[-1]:.1f} s, avg. incr. acc. "
-                  f"{record['average_incremental_accuracy']:.3f}", flush=True)
+            print(
+                f"  {mode} run {k + 1}/{args.repeats}: {sim_time:.0f} s simulated, episode "
+                f"{episode[-1]:.1f} s wall, setup {setup[-1]:.1f} s, avg. incr. acc. "
+                f"{record['average_incremental_accuracy']:.3f}",
+                flush=True,
+            )
         med = statistics.median(episode)
         if parts:
-            k = min(range(len(episode)), key=lambda i: abs(episode[i] - med))  # the run nearest the median
+            k = min(
+                range(len(episode)), key=lambda i: abs(episode[i] - med)
+            )  # the run nearest the median
             tables.append((f"{mode}, {task}, run {k + 1}", parts[k]))
         rows.append((mode, task, n, sim_time, med, statistics.median(setup), sim_time / med))
     print()
-    print("| mode | task | intervals | simulated s | episode wall s (median) | setup s | x real time |")
+    print(
+        "| mode | task | intervals | simulated s | episode wall s (median) | setup s | x real time |"
+    )
     print("|---|---|---|---|---|---|---|")
     for mode, task, n, sim_time, med, setup, speed in rows:
         print(f"| {mode} | {task} | {n} | {sim_time:.0f} | {med:.1f} | {setup:.1f} | {speed:.1f} |")

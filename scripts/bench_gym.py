@@ -26,11 +26,17 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def _single(env_id: str, overrides: list[str], steps: int, repeats: int, camera, policy: str) -> dict[str, float]:
+def _single(
+    env_id: str, overrides: list[str], steps: int, repeats: int, camera, policy: str
+) -> dict[str, float]:
     import gymnasium as gym
 
-    env = gym.make(env_id, overrides=overrides, camera_size=camera,
-                   action_scale="physical" if policy == "field" else "normalized")
+    env = gym.make(
+        env_id,
+        overrides=overrides,
+        camera_size=camera,
+        action_scale="physical" if policy == "field" else "normalized",
+    )
     field = None
     if policy == "field":
         sys.path.insert(0, str(ROOT / "scripts"))
@@ -66,12 +72,17 @@ def _single(env_id: str, overrides: list[str], steps: int, repeats: int, camera,
                     break
     finally:
         env.close()
-    return {"steps_s": statistics.median(rates), "reset_s": statistics.median(resets),
-            "boundary_s": statistics.median(boundaries) if boundaries else float("nan"),
-            "all_steps_s": rates}
+    return {
+        "steps_s": statistics.median(rates),
+        "reset_s": statistics.median(resets),
+        "boundary_s": statistics.median(boundaries) if boundaries else float("nan"),
+        "all_steps_s": rates,
+    }
 
 
-def _vector(env_id: str, overrides: list[str], steps: int, repeats: int, n_envs: int = 2) -> dict[str, float]:
+def _vector(
+    env_id: str, overrides: list[str], steps: int, repeats: int, n_envs: int = 2
+) -> dict[str, float]:
     import gymnasium as gym
 
     make = functools.partial(gym.make, f"fiasco_sim.envs:{env_id}", overrides=overrides)
@@ -89,8 +100,12 @@ def _vector(env_id: str, overrides: list[str], steps: int, repeats: int, n_envs:
             rates.append(n_envs * steps / (time.perf_counter() - t0))
     finally:
         envs.close()
-    return {"steps_s": statistics.median(rates), "reset_s": statistics.median(resets), "boundary_s": float("nan"),
-            "all_steps_s": rates}
+    return {
+        "steps_s": statistics.median(rates),
+        "reset_s": statistics.median(resets),
+        "boundary_s": float("nan"),
+        "all_steps_s": rates,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -98,23 +113,42 @@ def main(argv: list[str] | None = None) -> int:
     from fiasco_sim.envs import ENV_TASKS
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("env_id", nargs="?", default="fiasco/StoreProcedural-v0", choices=sorted(ENV_TASKS))
-    p.add_argument("--steps", type=int, default=600, help="timed steps per repeat (inside the first interval)")
+    p.add_argument(
+        "env_id", nargs="?", default="fiasco/StoreProcedural-v0", choices=sorted(ENV_TASKS)
+    )
+    p.add_argument(
+        "--steps", type=int, default=600, help="timed steps per repeat (inside the first interval)"
+    )
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--camera", default="64x48", metavar="WxH", help="camera size of the camera row")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = p.parse_args(argv)
     camera = tuple(int(v) for v in args.camera.lower().split("x"))
     rows = [
-        ("random Box actions, no camera", _single(args.env_id, args.overrides, args.steps, args.repeats, None, "random")),
-        (f"random Box actions, camera {camera[0]}x{camera[1]}",
-         _single(args.env_id, args.overrides, args.steps, args.repeats, camera, "random")),
-        ("potential-field policy, no camera", _single(args.env_id, args.overrides, args.steps, args.repeats, None, "field")),
-        ("AsyncVectorEnv 2 envs, random, no camera", _vector(args.env_id, args.overrides, args.steps, args.repeats)),
+        (
+            "random Box actions, no camera",
+            _single(args.env_id, args.overrides, args.steps, args.repeats, None, "random"),
+        ),
+        (
+            f"random Box actions, camera {camera[0]}x{camera[1]}",
+            _single(args.env_id, args.overrides, args.steps, args.repeats, camera, "random"),
+        ),
+        (
+            "potential-field policy, no camera",
+            _single(args.env_id, args.overrides, args.steps, args.repeats, None, "field"),
+        ),
+        (
+            "AsyncVectorEnv 2 envs, random, no camera",
+            _vector(args.env_id, args.overrides, args.steps, args.repeats),
+        ),
     ]
-    print(f"{args.env_id} {' '.join(args.overrides)}; {args.steps} steps x {args.repeats} repeats; "
-          f"MUJOCO_GL={os.environ.get('MUJOCO_GL')} FIASCO_THREADS={os.environ.get('FIASCO_THREADS')}")
-    print("| configuration | steps/s (median) | steps/s (each repeat) | reset (s) | interval-end step (s) |")
+    print(
+        f"{args.env_id} {' '.join(args.overrides)}; {args.steps} steps x {args.repeats} repeats; "
+        f"MUJOCO_GL={os.environ.get('MUJOCO_GL')} FIASCO_THREADS={os.environ.get('FIASCO_THREADS')}"
+    )
+    print(
+        "| configuration | steps/s (median) | steps/s (each repeat) | reset (s) | interval-end step (s) |"
+    )
     print("|---|---:|---|---:|---:|")
     for name, r in rows:
         each = ", ".join(f"{v:.0f}" for v in r["all_steps_s"])

@@ -67,7 +67,9 @@ def torch_ovr_l2svm(X, y, n_classes, C=1.0, warm=None, max_iter=100):  # type: i
     W = torch.zeros(X.shape[1] + 1, n_classes) if warm is None else torch.as_tensor(warm).clone()
     W.requires_grad_(True)
     Xb = torch.cat([Xt, torch.ones(len(y), 1)], 1)
-    opt = torch.optim.LBFGS([W], max_iter=max_iter, tolerance_grad=1e-5, line_search_fn="strong_wolfe")
+    opt = torch.optim.LBFGS(
+        [W], max_iter=max_iter, tolerance_grad=1e-5, line_search_fn="strong_wolfe"
+    )
 
     def closure():  # type: ignore[no-untyped-def]
         opt.zero_grad()
@@ -95,23 +97,31 @@ def bench_solvers(args: argparse.Namespace) -> None:
     rng = np.random.default_rng(args.seed)
     X_test, y_test = gen.dataset(20, rng)
     model = FIAScoClassifier(distance_threshold=args.grocery_D, n_pseudo=40, random_state=0)
-    for group in np.array_split(rng.permutation(81), 8):  # history: 8 increments of ~10 classes × 30
+    for group in np.array_split(
+        rng.permutation(81), 8
+    ):  # history: 8 increments of ~10 classes × 30
         y = np.repeat(group, 30)
         model.partial_fit(gen.sample(y, rng), y)
     y_new = rng.choice(81, 60)
     X_new = gen.sample(y_new, rng)
     space = copy.deepcopy(model.cluster_space_)
     space.add(X_new, y_new)
-    print(f"\n## SVM solvers: one FIASco update, 81 classes x 40 pseudo-exemplars + 60 new (D={args.grocery_D}, "
-          f"{space.n_clusters} clusters)")
+    print(
+        f"\n## SVM solvers: one FIASco update, 81 classes x 40 pseudo-exemplars + 60 new (D={args.grocery_D}, "
+        f"{space.n_clusters} clusters)"
+    )
     results = {}
     for n_pseudo in (40, 20, 10):
-        P, labels, _ = draw_pseudo_exemplars(space, list(range(81)), n_pseudo, np.random.default_rng(1))
+        P, labels, _ = draw_pseudo_exemplars(
+            space, list(range(81)), n_pseudo, np.random.default_rng(1)
+        )
         X = np.concatenate([P, X_new])
         y = np.concatenate([np.repeat(np.arange(81), n_pseudo), y_new])
         results[n_pseudo] = (X, y)
     X, y = results[40]
-    print("| solver | SVM fit wall s (median) | CPU s (median) | test acc | agrees with exact SVC |")
+    print(
+        "| solver | SVM fit wall s (median) | CPU s (median) | test acc | agrees with exact SVC |"
+    )
     print("|---|---|---|---|---|")
 
     class Rows(list):  # prints each row as it is measured
@@ -141,18 +151,39 @@ def bench_solvers(args: argparse.Namespace) -> None:
         torch.set_num_threads(args.threads)
         t, W = median_time(lambda: torch_ovr_l2svm(X, y, 81), 1)
         pred = np.argmax(np.c_[X_test, np.ones(len(X_test))] @ W, 1)
-        rows.append(("torch L-BFGS OvR squared hinge (cold)", t, (pred == y_test).mean(), (pred == ref_pred).mean()))
+        rows.append(
+            (
+                "torch L-BFGS OvR squared hinge (cold)",
+                t,
+                (pred == y_test).mean(),
+                (pred == ref_pred).mean(),
+            )
+        )
         W_prev = torch_ovr_l2svm(*results[20], 81)  # warm start from a nearby problem
         t, W = median_time(lambda: torch_ovr_l2svm(X, y, 81, warm=W_prev), 1)
         pred = np.argmax(np.c_[X_test, np.ones(len(X_test))] @ W, 1)
-        rows.append(("torch L-BFGS OvR squared hinge (warm)", t, (pred == y_test).mean(), (pred == ref_pred).mean()))
+        rows.append(
+            (
+                "torch L-BFGS OvR squared hinge (warm)",
+                t,
+                (pred == y_test).mean(),
+                (pred == ref_pred).mean(),
+            )
+        )
     except ImportError:
         pass
     for n_pseudo in (20, 10):
         Xn, yn = results[n_pseudo]
         t, m = median_time(lambda Xn=Xn, yn=yn: LinearSVM(solver="gram").fit(Xn, yn), args.repeats)
         pred = m.predict(X_test)
-        rows.append((f"gram, N_P={n_pseudo} ({Xn.shape[0]} examples)", t, (pred == y_test).mean(), (pred == ref_pred).mean()))
+        rows.append(
+            (
+                f"gram, N_P={n_pseudo} ({Xn.shape[0]} examples)",
+                t,
+                (pred == y_test).mean(),
+                (pred == ref_pred).mean(),
+            )
+        )
 
     def whole_update() -> object:
         m = copy.deepcopy(model)
@@ -160,8 +191,11 @@ def bench_solvers(args: argparse.Namespace) -> None:
         return m
 
     t, m = median_time(whole_update, args.repeats)
-    print(f"\nwhole FIASco update (clusters + pseudo-exemplars + SVM, N_P=40, {m.n_pseudo_exemplars_} pseudo + 60 new): "
-          f"median {t:.3f} s wall, {statistics.median(CPU_TIMES):.3f} s CPU; parts of the last: " + ", ".join(f"{k} {v:.3f} s" for k, v in m.timing_.items()))
+    print(
+        f"\nwhole FIASco update (clusters + pseudo-exemplars + SVM, N_P=40, {m.n_pseudo_exemplars_} pseudo + 60 new): "
+        f"median {t:.3f} s wall, {statistics.median(CPU_TIMES):.3f} s CPU; parts of the last: "
+        + ", ".join(f"{k} {v:.3f} s" for k, v in m.timing_.items())
+    )
     print(f"FIASco test accuracy after it: {m.score(X_test, y_test):.3f}")
 
 
@@ -176,10 +210,14 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
         gen = SyntheticFeatures(n_classes=n_classes, dim=1280, seed=args.seed)
         first = rng.choice(n_classes, 10, replace=False)
         plan = [np.repeat(first, 10)]
-        while sum(p.size for p in plan) < 3000:  # ~12 classes per interval, 100 examples, classes return
+        while (
+            sum(p.size for p in plan) < 3000
+        ):  # ~12 classes per interval, 100 examples, classes return
             cls = rng.choice(n_classes, 12, replace=False)
             plan.append(rng.choice(cls, 100))
-        learners = {"FIASco N_P=40": FIAScoClassifier(distance_threshold=D, n_pseudo=40, random_state=0)}
+        learners = {
+            "FIASco N_P=40": FIAScoClassifier(distance_threshold=D, n_pseudo=40, random_state=0)
+        }
         batch_stop = len(plan)
         checkpoints = {1, 5, 10, 20, len(plan)}
         repeats = args.repeats
@@ -197,14 +235,20 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
         repeats = 1
     learners["batch SVM"] = BatchSVMClassifier()
     X_test, y_test = gen.dataset(10, np.random.default_rng(args.seed + 1))
-    print(f"\n## {scale} scale: {n_classes} classes, 1280-d, {len(plan)} updates to {sum(p.size for p in plan)} examples, D={D}")
-    print("| update | examples | classes seen | learner | update wall s (median) | CPU s | MB held | clusters (their MB) | test acc (seen) |")
+    print(
+        f"\n## {scale} scale: {n_classes} classes, 1280-d, {len(plan)} updates to {sum(p.size for p in plan)} examples, D={D}"
+    )
+    print(
+        "| update | examples | classes seen | learner | update wall s (median) | CPU s | MB held | clusters (their MB) | test acc (seen) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     seen_examples = 0
     skipped: list = []  # batches the batch SVM did not get in --quick mode
     from tqdm.auto import tqdm
 
-    for step, labels in enumerate(tqdm(plan, desc=scale, unit="update", disable=not args.progress), start=1):
+    for step, labels in enumerate(
+        tqdm(plan, desc=scale, unit="update", disable=not args.progress), start=1
+    ):
         X = gen.sample(labels, rng)
         seen_examples += labels.size
         for name, learner in learners.items():
@@ -217,9 +261,11 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
                     learner.fit(X_all, y_all)
                     t, cpu = learner.last_update_seconds_, learner.last_update_cpu_seconds_
                     mask = np.isin(y_test, learner.classes_)
-                    print(f"| {step} | {seen_examples} | {learner.classes_.size} | {name} (one fit on all) | {t:.3f} | "
-                          f"{cpu:.3f} | {learner.nbytes / 1e6:.1f} | - | {learner.score(X_test[mask], y_test[mask]):.3f} |",
-                          flush=True)
+                    print(
+                        f"| {step} | {seen_examples} | {learner.classes_.size} | {name} (one fit on all) | {t:.3f} | "
+                        f"{cpu:.3f} | {learner.nbytes / 1e6:.1f} | - | {learner.score(X_test[mask], y_test[mask]):.3f} |",
+                        flush=True,
+                    )
                 continue
             reps = repeats if step in checkpoints else 1
             times, cpus = [], []
@@ -234,9 +280,16 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
                 mask = np.isin(y_test, learner.classes_)
                 acc = learner.score(X_test[mask], y_test[mask])
                 space = getattr(learner, "cluster_space_", None)
-                clusters = f"{space.n_clusters} ({space.nbytes / 1e6:.1f} MB)" if space is not None else "-"
-                print(f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | {t:.3f} | {cpu:.3f} | "
-                      f"{learner.nbytes / 1e6:.1f} | {clusters} | {acc:.3f} |", flush=True)
+                clusters = (
+                    f"{space.n_clusters} ({space.nbytes / 1e6:.1f} MB)"
+                    if space is not None
+                    else "-"
+                )
+                print(
+                    f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | {t:.3f} | {cpu:.3f} | "
+                    f"{learner.nbytes / 1e6:.1f} | {clusters} | {acc:.3f} |",
+                    flush=True,
+                )
 
 
 def bench_streaming(args: argparse.Namespace) -> None:
@@ -269,10 +322,14 @@ def bench_streaming(args: argparse.Namespace) -> None:
     torch.set_num_threads(1)
     X_test, y_test = gen.dataset(10, np.random.default_rng(args.seed + 1))
     checkpoints = {1, 2, 5, 10, 20, len(plan)}
-    print(f"\n## streaming learners, grocery-scale plan: {n_classes} classes, 1280-d, {len(plan)} updates to "
-          f"{sum(p.size for p in plan)} examples")
-    print("| update | examples | classes seen | learner | update wall s | CPU s | MB held | test acc (seen) | "
-          "predict 810 s |")
+    print(
+        f"\n## streaming learners, grocery-scale plan: {n_classes} classes, 1280-d, {len(plan)} updates to "
+        f"{sum(p.size for p in plan)} examples"
+    )
+    print(
+        "| update | examples | classes seen | learner | update wall s | CPU s | MB held | test acc (seen) | "
+        "predict 810 s |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     seen_examples = 0
     worst: dict[str, float] = {}
@@ -289,29 +346,50 @@ def bench_streaming(args: argparse.Namespace) -> None:
                 pred = learner.predict(X_test)
                 t_pred = time.perf_counter() - t
                 acc = float(np.mean(pred[mask] == y_test[mask]))
-                print(f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | {learner.last_update_seconds_:.3f} | "
-                      f"{learner.last_update_cpu_seconds_:.3f} | {learner.nbytes / 1e6:.2f} | {acc:.3f} | {t_pred:.3f} |",
-                      flush=True)
+                print(
+                    f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | {learner.last_update_seconds_:.3f} | "
+                    f"{learner.last_update_cpu_seconds_:.3f} | {learner.nbytes / 1e6:.2f} | {acc:.3f} | {t_pred:.3f} |",
+                    flush=True,
+                )
     print("\nslowest later update (wall s): " + ", ".join(f"{k} {v:.3f}" for k, v in worst.items()))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--part", nargs="+", choices=["solvers", "grocery", "cifar", "streaming"],
-                        default=["solvers", "grocery", "cifar", "streaming"])
-    parser.add_argument("--quick", action="store_true", help="CIFAR scale: batch SVM only for the first 3 increments")
+    parser.add_argument(
+        "--part",
+        nargs="+",
+        choices=["solvers", "grocery", "cifar", "streaming"],
+        default=["solvers", "grocery", "cifar", "streaming"],
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="CIFAR scale: batch SVM only for the first 3 increments",
+    )
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--grocery-D", type=float, default=41.0, help="D for the 81-class synthetic features")
-    parser.add_argument("--cifar-D", type=float, default=41.0, help="D for the 100-class synthetic features")
+    parser.add_argument(
+        "--grocery-D", type=float, default=41.0, help="D for the 81-class synthetic features"
+    )
+    parser.add_argument(
+        "--cifar-D", type=float, default=41.0, help="D for the 100-class synthetic features"
+    )
     parser.add_argument("--progress", action="store_true")
-    parser.add_argument("--batch-final", action="store_true",
-                        help="with --quick: still time the batch SVM's last update (one fit on all 45,000)")
-    parser.add_argument("--skip-slow", action="store_true", help="solvers: leave out liblinear and torch (minutes)")
+    parser.add_argument(
+        "--batch-final",
+        action="store_true",
+        help="with --quick: still time the batch SVM's last update (one fit on all 45,000)",
+    )
+    parser.add_argument(
+        "--skip-slow", action="store_true", help="solvers: leave out liblinear and torch (minutes)"
+    )
     args = parser.parse_args()
     _set_threads(args.threads)
-    print(f"# bench_learner: threads={args.threads}, repeats={args.repeats}, seed={args.seed}, cores={os.cpu_count()}")
+    print(
+        f"# bench_learner: threads={args.threads}, repeats={args.repeats}, seed={args.seed}, cores={os.cpu_count()}"
+    )
     if "solvers" in args.part:
         bench_solvers(args)
     if "grocery" in args.part:

@@ -43,7 +43,7 @@ def benchmark_grid(n: int, rng: np.random.Generator) -> np.ndarray:
         x = k * n // 5
         blocked[x, :] = True
         gap = int(rng.integers(0, n - 3)) if k % 2 else n - 3
-        blocked[x, gap:gap + 3] = False
+        blocked[x, gap : gap + 3] = False
     blocked[:3, :3] = False
     blocked[-3:, -3:] = False
     return blocked
@@ -86,18 +86,26 @@ def scipy_graph(blocked: np.ndarray):
         cols.append(idx[tx, ty][ok])
         w.append(np.full(int(ok.sum()), SQRT2 if dx and dy else 1.0))
     r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
-    return coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                      shape=(nx_ * ny, nx_ * ny)).tocsr()
+    return coo_matrix(
+        (np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+        shape=(nx_ * ny, nx_ * ny),
+    ).tocsr()
 
 
 def bench_astar(reps: int) -> None:
     import networkx as nx
     from scipy.sparse.csgraph import dijkstra
 
-    print("\n## A* (tcod, exact) vs scipy Dijkstra from the start to every cell (graph prebuilt) and networkx A*")
-    print("(start (0,0) -> goal (n-1,n-1); 25% clutter + 4 walls with gaps; 1500x1500: 25% clutter only)")
-    print(f"{'grid':>9} {'A* (s)':>8} {'Dijkstra (s)':>13} {'A*/Dijkstra':>12} {'graph build (s)':>16} "
-          f"{'networkx (s)':>13} {'cost':>9} {'scipy cost':>11} {'nx cost':>9} {'reached':>8}")
+    print(
+        "\n## A* (tcod, exact) vs scipy Dijkstra from the start to every cell (graph prebuilt) and networkx A*"
+    )
+    print(
+        "(start (0,0) -> goal (n-1,n-1); 25% clutter + 4 walls with gaps; 1500x1500: 25% clutter only)"
+    )
+    print(
+        f"{'grid':>9} {'A* (s)':>8} {'Dijkstra (s)':>13} {'A*/Dijkstra':>12} {'graph build (s)':>16} "
+        f"{'networkx (s)':>13} {'cost':>9} {'scipy cost':>11} {'nx cost':>9} {'reached':>8}"
+    )
     rng = np.random.default_rng(0)
     for n in (100, 400, 1500):
         if n <= 400:
@@ -119,12 +127,20 @@ def bench_astar(reps: int) -> None:
             def h(a, b):
                 return float(octile(np.array(a[0] - b[0]), np.array(a[1] - b[1])))
 
-            t_nx, nx_path = timed(lambda g=g, goal=goal: nx.astar_path(g, (0, 0), goal, heuristic=h, weight="weight"),
-                                  max(1, reps // 2))
-            nx_cost = sum(g.edges[a, b]["weight"] for a, b in zip(nx_path[:-1], nx_path[1:], strict=True))
-        print(f"{n:>4}x{n:<4} {t_ours:>8.4f} {t_dij:>13.4f} {t_ours / t_dij:>12.2f} {t_build:>16.4f} "
-              f"{t_nx:>13.4f} {cost:>9.2f} {sp_cost:>11.2f} {nx_cost:>9.2f} {res.expanded if res else 0:>8}")
-    print("(A*: tcod's C pathfinder per call, graph masks included; reached = cells given a distance)")
+            t_nx, nx_path = timed(
+                lambda g=g, goal=goal: nx.astar_path(g, (0, 0), goal, heuristic=h, weight="weight"),
+                max(1, reps // 2),
+            )
+            nx_cost = sum(
+                g.edges[a, b]["weight"] for a, b in zip(nx_path[:-1], nx_path[1:], strict=True)
+            )
+        print(
+            f"{n:>4}x{n:<4} {t_ours:>8.4f} {t_dij:>13.4f} {t_ours / t_dij:>12.2f} {t_build:>16.4f} "
+            f"{t_nx:>13.4f} {cost:>9.2f} {sp_cost:>11.2f} {nx_cost:>9.2f} {res.expanded if res else 0:>8}"
+        )
+    print(
+        "(A*: tcod's C pathfinder per call, graph masks included; reached = cells given a distance)"
+    )
     bench_astar_store(reps)
 
 
@@ -140,16 +156,22 @@ def bench_astar_store(reps: int, n_goals: int = 10) -> None:
     task = load_task("store_procedural")
     scene = build_scene(task.world, seed=0)
     prior = PriorMap(list(scene.walls) + list(scene.furniture), bounds=scene.bounds)
-    print(f"\n## A* on the store_procedural prior grid (0.4 m inflation): start (0, 0) -> {n_goals} seeded "
-          f"reachable cells; medians")
-    print(f"{'cells':>6} {'grid':>9} {'A* (s)':>8} {'Dijkstra (s)':>13} {'A*/Dijkstra':>12} {'median cost':>12}")
+    print(
+        f"\n## A* on the store_procedural prior grid (0.4 m inflation): start (0, 0) -> {n_goals} seeded "
+        f"reachable cells; medians"
+    )
+    print(
+        f"{'cells':>6} {'grid':>9} {'A* (s)':>8} {'Dijkstra (s)':>13} {'A*/Dijkstra':>12} {'median cost':>12}"
+    )
     rng = np.random.default_rng(0)
     for cell in (0.1, 0.05):
         grid = prior.grid(cell, 0.4)
         start = tuple(int(v) for v in grid.world_to_cell(np.array([[0.0, 0.0]]))[0])
         labels, _ = ndimage.label(~grid.blocked)
         reachable = np.argwhere(labels == labels[start])
-        goals = [tuple(int(v) for v in reachable[j]) for j in rng.integers(len(reachable), size=n_goals)]
+        goals = [
+            tuple(int(v) for v in reachable[j]) for j in rng.integers(len(reachable), size=n_goals)
+        ]
         times, costs = [], []
         for goal in goals:
             t, res = timed(lambda b=grid.blocked, s=start, goal=goal: astar(b, s, goal), reps)
@@ -160,16 +182,22 @@ def bench_astar_store(reps: int, n_goals: int = 10) -> None:
         source = start[0] * ny + start[1]
         t_dij, _ = timed(lambda g=graph, i=source: dijkstra(g, indices=i), reps)
         t_ours = statistics.median(times)
-        print(f"{cell:>6} {nx_:>4}x{ny:<4} {t_ours:>8.4f} {t_dij:>13.4f} {t_ours / t_dij:>12.2f} "
-              f"{statistics.median(costs):>12.1f}")
+        print(
+            f"{cell:>6} {nx_:>4}x{ny:<4} {t_ours:>8.4f} {t_dij:>13.4f} {t_ours / t_dij:>12.2f} "
+            f"{statistics.median(costs):>12.1f}"
+        )
 
 
-def lab_grid(cell: float = 0.05, radius: float = 0.4) -> tuple[OccupancyGrid, list[tuple[float, float]]]:
+def lab_grid(
+    cell: float = 0.05, radius: float = 0.4
+) -> tuple[OccupancyGrid, list[tuple[float, float]]]:
     """The lab layout's walls and 8 cloth-covered tables (world.layouts.lab_plan), inflated."""
     from fiasco_sim.world.layouts import lab_plan
 
     plan = lab_plan(8, cloth=True)
-    boxes = [(b.center[0], b.center[1], b.half[0], b.half[1], b.yaw) for b in plan.walls + plan.furniture]
+    boxes = [
+        (b.center[0], b.center[1], b.half[0], b.half[1], b.yaw) for b in plan.walls + plan.furniture
+    ]
     xmin, ymin, xmax, ymax = plan.bounds
     grid = OccupancyGrid.from_boxes(boxes, (xmin, ymin, xmax, ymax), cell, robot_radius=radius)
     rng = np.random.default_rng(1)
@@ -185,8 +213,12 @@ def lab_grid(cell: float = 0.05, radius: float = 0.4) -> tuple[OccupancyGrid, li
 
 
 def bench_ompl(reps: int) -> None:
-    print("\n## OMPL on the lab map (9 m x 7 m, 8 tables, 5 cm cells, inflated 0.4 m); time budget 1 s")
-    print(f"{'planner':>11} {'median solve (ms)':>18} {'p90 (ms)':>9} {'solved':>7} {'median length (m)':>18}")
+    print(
+        "\n## OMPL on the lab map (9 m x 7 m, 8 tables, 5 cm cells, inflated 0.4 m); time budget 1 s"
+    )
+    print(
+        f"{'planner':>11} {'median solve (ms)':>18} {'p90 (ms)':>9} {'solved':>7} {'median length (m)':>18}"
+    )
     seed_ompl(0)
     grid, queries = lab_grid()
     for name in PLANNERS:
@@ -203,9 +235,13 @@ def bench_ompl(reps: int) -> None:
                     solved += 1
                     lengths.append(res.length)
         p90 = float(np.percentile(times, 90))
-        print(f"{name:>11} {1e3 * statistics.median(times):>18.1f} {1e3 * p90:>9.1f} {solved:>3}/{total:<3} "
-              f"{statistics.median(lengths) if lengths else float('nan'):>18.2f}")
-    print("(rrtstar / prmstar are anytime planners: they use their whole budget, 0.25 s here, to improve the path)")
+        print(
+            f"{name:>11} {1e3 * statistics.median(times):>18.1f} {1e3 * p90:>9.1f} {solved:>3}/{total:<3} "
+            f"{statistics.median(lengths) if lengths else float('nan'):>18.2f}"
+        )
+    print(
+        "(rrtstar / prmstar are anytime planners: they use their whole budget, 0.25 s here, to improve the path)"
+    )
 
 
 def bench_field(reps: int) -> None:
@@ -262,13 +298,21 @@ def bench_episodes(task_name: str, n_targets: int, drift: float) -> None:
     scene = build_scene(task.world, seed=0)
     prior = PriorMap(list(scene.walls) + list(scene.furniture), bounds=scene.bounds)
     rng = np.random.default_rng(0)
-    targets = rng.choice(len(scene.containers), size=min(n_targets, len(scene.containers)), replace=False)
+    targets = rng.choice(
+        len(scene.containers), size=min(n_targets, len(scene.containers)), replace=False
+    )
     d_far = 20.0 if task.world.layout == "store" else task.navigation.d_far
-    print(f"\n## Navigation-only episode on {task_name}: {len(targets)} containers (seeded), drift {drift}, "
-          f"d_far {d_far} m, 150 s limit per target")
-    print(f"{'mode':>16} {'reached':>8} {'sim time (s)':>13} {'distance (m)':>13} {'collisions':>11} "
-          f"{'escapes':>8} {'plans':>6} {'wall (s)':>9}")
-    sim_cfg = dataclasses.replace(task.sim, odometry_translation_noise=drift, odometry_heading_noise=drift)
+    print(
+        f"\n## Navigation-only episode on {task_name}: {len(targets)} containers (seeded), drift {drift}, "
+        f"d_far {d_far} m, 150 s limit per target"
+    )
+    print(
+        f"{'mode':>16} {'reached':>8} {'sim time (s)':>13} {'distance (m)':>13} {'collisions':>11} "
+        f"{'escapes':>8} {'plans':>6} {'wall (s)':>9}"
+    )
+    sim_cfg = dataclasses.replace(
+        task.sim, odometry_translation_noise=drift, odometry_heading_noise=drift
+    )
     for mode in ("potential_field", "astar", "ompl", "hybrid"):
         cfg = dataclasses.replace(task.navigation, mode=mode, d_far=d_far)
         t0 = time.perf_counter()
@@ -282,20 +326,28 @@ def bench_episodes(task_name: str, n_targets: int, drift: float) -> None:
                 outs.append(navigate_to(sim, nav, c.id, c.position[:2], c.fine_id, max_time=150.0))
         wall = time.perf_counter() - t0
         reached = sum(o.reached and o.believed_arrival for o in outs)
-        print(f"{mode:>16} {reached:>4}/{len(outs):<3} {sum(o.time for o in outs):>13.1f} "
-              f"{sum(o.distance_driven for o in outs):>13.1f} {sum(o.collisions for o in outs):>11} "
-              f"{sum(o.escapes for o in outs):>8} {sum(o.plans for o in outs):>6} {wall:>9.1f}")
+        print(
+            f"{mode:>16} {reached:>4}/{len(outs):<3} {sum(o.time for o in outs):>13.1f} "
+            f"{sum(o.distance_driven for o in outs):>13.1f} {sum(o.collisions for o in outs):>11} "
+            f"{sum(o.escapes for o in outs):>8} {sum(o.plans for o in outs):>6} {wall:>9.1f}"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reps", type=int, default=5, help="repetitions per measurement (median)")
     parser.add_argument("--astar-only", action="store_true", help="run only the A* table")
-    parser.add_argument("--episodes", action="store_true", help="also run one MuJoCo episode per navigation mode")
+    parser.add_argument(
+        "--episodes", action="store_true", help="also run one MuJoCo episode per navigation mode"
+    )
     parser.add_argument("--task", default="lab_procedural", help="task for --episodes")
     parser.add_argument("--targets", type=int, default=10, help="targets per episode")
-    parser.add_argument("--drift", type=float, default=0.0,
-                        help="odometry translation and heading noise (per sqrt(m)) for --episodes")
+    parser.add_argument(
+        "--drift",
+        type=float,
+        default=0.0,
+        help="odometry translation and heading noise (per sqrt(m)) for --episodes",
+    )
     args = parser.parse_args(argv)
     bench_astar(args.reps)
     if args.astar_only:

@@ -28,7 +28,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--backbone", default=None, help="default: the project's default backbone")
     parser.add_argument("--weights", default=None, help="grid detector weights (default: shipped)")
     parser.add_argument("--task", default="lab_procedural", help="scene for the end-to-end runs")
-    parser.add_argument("--onnx", default=None, help="ONNX model to time (default: export --weights to a temp dir)")
+    parser.add_argument(
+        "--onnx", default=None, help="ONNX model to time (default: export --weights to a temp dir)"
+    )
     parser.add_argument("--no-onnx", action="store_true", help="do not time the onnx detector")
     args = parser.parse_args(argv)
     os.environ.setdefault("LP_NUM_THREADS", str(args.threads))
@@ -59,7 +61,9 @@ def main(argv: list[str] | None = None) -> int:
             if len(a) != len(b):
                 diffs.append(float("inf"))
             elif a:
-                diffs.append(float(np.abs(np.array([d.box for d in a]) - np.array([d.box for d in b])).max()))
+                diffs.append(
+                    float(np.abs(np.array([d.box for d in a]) - np.array([d.box for d in b])).max())
+                )
         onnx_diff = max(diffs, default=0.0)
 
     cpu: dict[str, list[float]] = {"detector": [], "backbone": [], "onnx": []}
@@ -122,14 +126,20 @@ def main(argv: list[str] | None = None) -> int:
     for v in cpu.values():
         v.clear()
     det_ms = [time_detector() for _ in range(args.repeats)]
-    onnx_ms = [time_detector(onnx_det, "onnx") for _ in range(args.repeats)] if onnx_det is not None else []
+    onnx_ms = (
+        [time_detector(onnx_det, "onnx") for _ in range(args.repeats)]
+        if onnx_det is not None
+        else []
+    )
     bb_ms = [time_backbone() for _ in range(args.repeats)]
     render_ms = [time_render() for _ in range(args.repeats)]
     e2e = [time_end_to_end() for _ in range(args.repeats)]
     sim.close()
     med = statistics.median
-    print(f"threads {args.threads}; backbone {backbone.name} (input {backbone.input_size}); "
-          f"detector weights {detector.weights_hash[:12]}; median of {args.repeats} runs of {args.frames} frames")
+    print(
+        f"threads {args.threads}; backbone {backbone.name} (input {backbone.input_size}); "
+        f"detector weights {detector.weights_hash[:12]}; median of {args.repeats} runs of {args.frames} frames"
+    )
     print(f"{'measure':<36} {'median':>10} {'min':>10} {'max':>10}")
     rows = [
         ("grid detector ms/frame (320x240)", det_ms),
@@ -149,8 +159,10 @@ def main(argv: list[str] | None = None) -> int:
     if onnx_det is not None:
         import onnxruntime
 
-        print(f"onnx detector: {onnx_det.path} (onnxruntime {onnxruntime.__version__}, {onnx_det.threads} intra-op "
-              f"threads); largest box difference to torch on these frames {onnx_diff:.2g} px")
+        print(
+            f"onnx detector: {onnx_det.path} (onnxruntime {onnxruntime.__version__}, {onnx_det.threads} intra-op "
+            f"threads); largest box difference to torch on these frames {onnx_diff:.2g} px"
+        )
     print(f"load average at the end: {os.getloadavg()[0]:.1f} (machine shared: figures are noisy)")
     return 0
 

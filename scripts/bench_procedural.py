@@ -35,7 +35,9 @@ def _rate(fn, n: int, runs: int = 5) -> float:
 
 def _hist(img: np.ndarray) -> np.ndarray:
     q = (img // 32).astype(np.int64)
-    h = np.bincount((q[..., 0] * 64 + q[..., 1] * 8 + q[..., 2]).ravel(), minlength=512).astype(np.float32)
+    h = np.bincount((q[..., 0] * 64 + q[..., 1] * 8 + q[..., 2]).ravel(), minlength=512).astype(
+        np.float32
+    )
     return np.sqrt(h / h.sum())
 
 
@@ -64,7 +66,12 @@ def main() -> None:
     tr, te = gen.dataset("train", args.train), gen.dataset("test", args.test)
     imgs_tr = [tr.load(i) for i in range(len(tr))]
     imgs_te = [te.load(i) for i in range(len(te))]
-    feats = {"colour histogram": (np.stack([_hist(x) for x in imgs_tr]), np.stack([_hist(x) for x in imgs_te]))}
+    feats = {
+        "colour histogram": (
+            np.stack([_hist(x) for x in imgs_tr]),
+            np.stack([_hist(x) for x in imgs_te]),
+        )
+    }
     try:
         import torch
 
@@ -83,12 +90,19 @@ def main() -> None:
             def load(self, i):
                 return self.xs[i]
 
-        feats[f"{args.backbone} features"] = (bb.extract(_L(imgs_tr), progress=True), bb.extract(_L(imgs_te), progress=True))
+        feats[f"{args.backbone} features"] = (
+            bb.extract(_L(imgs_tr), progress=True),
+            bb.extract(_L(imgs_te), progress=True),
+        )
     except (FiascoError, ImportError) as exc:
         print(f"(backbone skipped: {exc})")
     chance_f, chance_c = 1 / gen.n_classes, 1 / gen.n_coarse
-    print(f"\n{gen.n_classes} fine / {gen.n_coarse} coarse classes, {args.train} train + {args.test} test photos per class")
-    print(f"| features | fine acc (chance {chance_f:.3f}) | coarse acc (chance {chance_c:.3f}) | fine errors within the right coarse class |")
+    print(
+        f"\n{gen.n_classes} fine / {gen.n_coarse} coarse classes, {args.train} train + {args.test} test photos per class"
+    )
+    print(
+        f"| features | fine acc (chance {chance_f:.3f}) | coarse acc (chance {chance_c:.3f}) | fine errors within the right coarse class |"
+    )
     print("|---|---|---|---|")
     for name, (xtr, xte) in feats.items():
         sc = StandardScaler().fit(xtr)
@@ -96,7 +110,11 @@ def main() -> None:
         pred = clf.predict(sc.transform(xte))
         fine = float((pred == te.labels).mean())
         wrong = pred != te.labels
-        within = float((gen.coarse_labels[pred[wrong]] == te.coarse_labels[wrong]).mean()) if wrong.any() else 0.0
+        within = (
+            float((gen.coarse_labels[pred[wrong]] == te.coarse_labels[wrong]).mean())
+            if wrong.any()
+            else 0.0
+        )
         coarse = _svm_acc(xtr, tr.coarse_labels, xte, te.coarse_labels)
         print(f"| {name} | {fine:.3f} | {coarse:.3f} | {within:.2f} |")
 

@@ -48,12 +48,24 @@ def frame_rate(render, frames: int, runs: int) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--task", default="store_procedural", help="task name or path (default: store_procedural)")
-    parser.add_argument("--runs", type=int, default=5, help="runs per figure; the median is printed (default: 5)")
-    parser.add_argument("--frames", type=int, default=40, help="frames per render run (default: 40)")
-    parser.add_argument("--steps", type=int, default=2000, help="physics steps per run (default: 2000)")
-    parser.add_argument("--container", type=int, default=7,
-                        help="camera stands at this container's approach pose (default: 7)")
+    parser.add_argument(
+        "--task", default="store_procedural", help="task name or path (default: store_procedural)"
+    )
+    parser.add_argument(
+        "--runs", type=int, default=5, help="runs per figure; the median is printed (default: 5)"
+    )
+    parser.add_argument(
+        "--frames", type=int, default=40, help="frames per render run (default: 40)"
+    )
+    parser.add_argument(
+        "--steps", type=int, default=2000, help="physics steps per run (default: 2000)"
+    )
+    parser.add_argument(
+        "--container",
+        type=int,
+        default=7,
+        help="camera stands at this container's approach pose (default: 7)",
+    )
     args = parser.parse_args(argv)
 
     from fiasco_sim.commands.scene import look_down_tilt
@@ -74,16 +86,27 @@ def main(argv: list[str] | None = None) -> int:
     rows.append(("RobotSim from a built scene", f"{sim_s:.2f} s"))
 
     with RobotSim(scene, task.sim) as sim:
-        rows.insert(0, ("scene", f"{args.task}: {len(scene.containers)} containers, {len(scene.items)} items, "
-                               f"{sim.model.ngeom} geoms, {sim.model.ntex} textures"))
+        rows.insert(
+            0,
+            (
+                "scene",
+                f"{args.task}: {len(scene.containers)} containers, {len(scene.items)} items, "
+                f"{sim.model.ngeom} geoms, {sim.model.ntex} textures",
+            ),
+        )
         sim.set_base_velocity(0.5, 0.0, 0.3)
 
         def physics() -> None:
             sim.step(args.steps)
 
         physics_s = median_time(physics, args.runs)
-        rows.append(("physics steps/s (robot driving)", f"{args.steps / physics_s:,.0f} "
-                                                        f"({args.steps / physics_s * sim.model.opt.timestep:.0f}x real time)"))
+        rows.append(
+            (
+                "physics steps/s (robot driving)",
+                f"{args.steps / physics_s:,.0f} "
+                f"({args.steps / physics_s * sim.model.opt.timestep:.0f}x real time)",
+            )
+        )
         container = scene.containers[min(args.container, len(scene.containers) - 1)]
 
         def at_start() -> None:
@@ -102,8 +125,13 @@ def main(argv: list[str] | None = None) -> int:
                 for _name, place in views:
                     place()
                     sim.render_head(width, height, kind=kind)  # make the renderer first
-                    figures.append(frame_rate(lambda w=width, h=height, k=kind: sim.render_head(w, h, kind=k),
-                                              args.frames, args.runs))
+                    figures.append(
+                        frame_rate(
+                            lambda w=width, h=height, k=kind: sim.render_head(w, h, kind=k),
+                            args.frames,
+                            args.runs,
+                        )
+                    )
                 rows.append((f"head {kind} {width}x{height}", " | ".join(figures)))
         sim.frustum_culling = False
         figures = []
@@ -114,19 +142,29 @@ def main(argv: list[str] | None = None) -> int:
         sim.frustum_culling = True
         few = max(1, args.frames // 4)
         sim.render_top(640, 640)
-        rows.append(("top view rgb 640x640", frame_rate(lambda: sim.render_top(640, 640), few, args.runs)))
+        rows.append(
+            ("top view rgb 640x640", frame_rate(lambda: sim.render_top(640, 640), few, args.runs))
+        )
         at_container()
         sim.render_head(640, 480, quality="video")
-        rows.append(("head rgb 640x480, video quality (container)",
-                     frame_rate(lambda: sim.render_head(640, 480, quality="video"), few, args.runs)))
+        rows.append(
+            (
+                "head rgb 640x480, video quality (container)",
+                frame_rate(lambda: sim.render_head(640, 480, quality="video"), few, args.runs),
+            )
+        )
 
     gl = gl_info()
     rows.append(("GL", f"{gl['backend']}, {gl['renderer']}"))
     import os
 
-    rows.append(("threads", f"LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS')}, cpus={os.cpu_count()}"))
+    rows.append(
+        ("threads", f"LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS')}, cpus={os.cpu_count()}")
+    )
     width = max(len(k) for k, _ in rows)
-    print(f"{'measure':<{width}}  median of {args.runs} runs; head views: start | container {container.id}")
+    print(
+        f"{'measure':<{width}}  median of {args.runs} runs; head views: start | container {container.id}"
+    )
     print("-" * (width + 30))
     for key, value in rows:
         print(f"{key:<{width}}  {value}")

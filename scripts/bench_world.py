@@ -24,16 +24,22 @@ TASKS = ("store_procedural", "store_grocery", "lab_procedural", "lab_grocery")
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("tasks", nargs="*", default=list(TASKS), help="task names or paths (default: all four)")
-    parser.add_argument("--runs", type=int, default=5, help="runs per task; medians are printed (default: 5)")
+    parser.add_argument(
+        "tasks", nargs="*", default=list(TASKS), help="task names or paths (default: all four)"
+    )
+    parser.add_argument(
+        "--runs", type=int, default=5, help="runs per task; medians are printed (default: 5)"
+    )
     args = parser.parse_args(argv)
 
     from fiasco_sim.errors import FiascoError
     from fiasco_sim.task import load_task
     from fiasco_sim.world import build_scene
 
-    header = (f"{'task':<18} {'build_scene':>11} {'to_xml':>8} {'compile':>8} {'total':>8} {'cpu':>8} {'first':>8} {'1st cpu':>8} "
-              f"{'geoms':>6} {'items':>6} {'textures':>8}")
+    header = (
+        f"{'task':<18} {'build_scene':>11} {'to_xml':>8} {'compile':>8} {'total':>8} {'cpu':>8} {'first':>8} {'1st cpu':>8} "
+        f"{'geoms':>6} {'items':>6} {'textures':>8}"
+    )
     print(header)
     print("-" * len(header))
     for name in args.tasks:
@@ -54,8 +60,10 @@ def main(argv: list[str] | None = None) -> int:
             t3 = time.perf_counter()
             rows.append((t1 - t0, t2 - t1, t3 - t2, t3 - t0, time.process_time() - c0))
         med = [statistics.median(r[i] for r in rows) for i in range(5)]
-        print(f"{name:<18} {med[0]:>10.2f}s {med[1]:>7.2f}s {med[2]:>7.2f}s {med[3]:>7.2f}s {med[4]:>7.2f}s {rows[0][3]:>7.2f}s {rows[0][4]:>7.2f}s "
-              f"{model.ngeom:>6} {len(scene.items):>6} {model.ntex:>8}")
+        print(
+            f"{name:<18} {med[0]:>10.2f}s {med[1]:>7.2f}s {med[2]:>7.2f}s {med[3]:>7.2f}s {med[4]:>7.2f}s {rows[0][3]:>7.2f}s {rows[0][4]:>7.2f}s "
+            f"{model.ngeom:>6} {len(scene.items):>6} {model.ntex:>8}"
+        )
     return 0
 
 

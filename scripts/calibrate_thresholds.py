@@ -31,9 +31,13 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--grocery-root", default=None)
     ap.add_argument("--seed", type=int, default=0, help="seed of the held-out split and increments")
-    ap.add_argument("--tolerance", type=float, default=0.005,
-                    help="accuracy within this of the best counts as a tie; ties go to the larger D "
-                         "(default 0.005: 2-3 of the ~530 held-out Grocery images)")
+    ap.add_argument(
+        "--tolerance",
+        type=float,
+        default=0.005,
+        help="accuracy within this of the best counts as a tie; ties go to the larger D "
+        "(default 0.005: 2-3 of the ~530 held-out Grocery images)",
+    )
     args = ap.parse_args()
     from fiasco_sim.datasets import load_dataset
     from fiasco_sim.datasets.procedural import ProceduralGrocery
@@ -49,10 +53,18 @@ def main() -> None:
         for dname, ds in data.items():
             X, y = feature_bank(ds, bb, progress=True)
             t0 = time.perf_counter()
-            cal = calibrate_threshold(X, y, relative_grid=RELATIVE_GRID, random_state=args.seed,
-                                      tolerance=args.tolerance, progress=True)
-            print(f"\n{name} on {dname} train (seed {args.seed}, {X.shape[0]} vectors, reference distance "
-                  f"{cal.reference_distance:.3f}, {time.perf_counter() - t0:.0f}s):")
+            cal = calibrate_threshold(
+                X,
+                y,
+                relative_grid=RELATIVE_GRID,
+                random_state=args.seed,
+                tolerance=args.tolerance,
+                progress=True,
+            )
+            print(
+                f"\n{name} on {dname} train (seed {args.seed}, {X.shape[0]} vectors, reference distance "
+                f"{cal.reference_distance:.3f}, {time.perf_counter() - t0:.0f}s):"
+            )
             print(cal.format_table(), flush=True)
             chosen[(name, dname)] = cal.threshold
     print("\nchosen D:")

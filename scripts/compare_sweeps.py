@@ -56,14 +56,19 @@ def main(argv: list[str] | None = None) -> int:
             if not seeds:
                 continue
             d = a - b
-            line = (f"  {name}: before {b.mean():.2f} ± {sd(b):.2f}, after {a.mean():.2f} ± {sd(a):.2f}, "
-                    f"Δ {d.mean():+.3f}")
+            line = (
+                f"  {name}: before {b.mean():.2f} ± {sd(b):.2f}, after {a.mean():.2f} ± {sd(a):.2f}, "
+                f"Δ {d.mean():+.3f}"
+            )
             if d.size > 1:
                 h = float(stats.t.ppf(0.975, d.size - 1)) * sd(d) / np.sqrt(d.size)
                 line += f", paired 95% CI [{d.mean() - h:+.3f}, {d.mean() + h:+.3f}]"
             print(line)
             if name.startswith("average"):
-                print("    per seed Δ: " + " ".join(f"s{s} {x:+.2f}" for s, x in zip(seeds, d, strict=True)))
+                print(
+                    "    per seed Δ: "
+                    + " ".join(f"s{s} {x:+.2f}" for s, x in zip(seeds, d, strict=True))
+                )
     return 0
 
 

@@ -26,7 +26,12 @@ def main() -> None:
     parser.add_argument("--json", default=None, help="also write the rows here")
     args = parser.parse_args()
 
-    from fiasco_sim.experiment.d_tradeoff import choose_threshold, episode_regime_tradeoff, replay, episode_stream
+    from fiasco_sim.experiment.d_tradeoff import (
+        choose_threshold,
+        episode_regime_tradeoff,
+        episode_stream,
+        replay,
+    )
     from fiasco_sim.experiment.features import dataset_instances, load_backbone_for
     from fiasco_sim.experiment.paper import pooled_split
     from fiasco_sim.experiment.runner import resolve
@@ -35,23 +40,43 @@ def main() -> None:
     from fiasco_sim.world.catalog import resolve_catalog
 
     run = resolve("store_grocery", [])
-    inst = dataset_instances(resolve_catalog(run.task.world), run.protocol, load_backbone_for(run.learner),
-                             derive_rng(0, "d_tradeoff"))
+    inst = dataset_instances(
+        resolve_catalog(run.task.world),
+        run.protocol,
+        load_backbone_for(run.learner),
+        derive_rng(0, "d_tradeoff"),
+    )
     X, y = inst.training_pool()
     grid = [float(v) for v in args.grid.split(",")]
     rows = []
     for seed in range(args.seeds):
-        tr_X, tr_y, va_X, va_y = pooled_split(X, y, X[:0], y[:0], derive_rng(seed, "d_tradeoff", "validation"))
+        tr_X, tr_y, va_X, va_y = pooled_split(
+            X, y, X[:0], y[:0], derive_rng(seed, "d_tradeoff", "validation")
+        )
         for rule in ("weighted", "published"):
             for r in episode_regime_tradeoff(
-                tr_X, tr_y, va_X, va_y, grid, seeds=[seed], n_intervals=args.intervals,
-                make=lambda d, rule=rule: FIAScoClassifier(distance_threshold=d, n_pseudo=40, random_state=seed,
-                                                           pseudo_exemplars=rule)):
+                tr_X,
+                tr_y,
+                va_X,
+                va_y,
+                grid,
+                seeds=[seed],
+                n_intervals=args.intervals,
+                make=lambda d, rule=rule, seed=seed: FIAScoClassifier(
+                    distance_threshold=d, n_pseudo=40, random_state=seed, pseudo_exemplars=rule
+                ),
+            ):
                 rows.append({"learner": f"fiasco_{rule}", **r})
                 print(json.dumps(rows[-1]), flush=True)
         stream = episode_stream(tr_X, tr_y, seed, n_intervals=args.intervals)
-        rows.append({"learner": "svm", "D": float("nan"), "seed": float(seed),
-                     **replay(BatchSVMClassifier(), stream, va_X, va_y)})
+        rows.append(
+            {
+                "learner": "svm",
+                "D": float("nan"),
+                "seed": float(seed),
+                **replay(BatchSVMClassifier(), stream, va_X, va_y),
+            }
+        )
         print(json.dumps(rows[-1]), flush=True)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
@@ -61,8 +86,10 @@ def main() -> None:
         sub = [r for r in rows if r["learner"] == f"fiasco_{rule}"]
         d = choose_threshold(sub, 0.01)
         at = [r for r in sub if r["D"] == d]
-        print(f"fiasco_{rule}: chosen D = {d}, mean cluster weight {np.mean([r['mean_cluster_weight'] for r in at]):.2f}, "
-              f"singleton share {np.mean([r['singleton_fraction'] for r in at]):.3f}")
+        print(
+            f"fiasco_{rule}: chosen D = {d}, mean cluster weight {np.mean([r['mean_cluster_weight'] for r in at]):.2f}, "
+            f"singleton share {np.mean([r['singleton_fraction'] for r in at]):.3f}"
+        )
 
 
 def plot(rows: list[dict], grid: list[float], out: str) -> None:
@@ -75,18 +102,35 @@ def plot(rows: list[dict], grid: list[float], out: str) -> None:
     svm = [r for r in rows if r["learner"] == "svm"]
     for learner, style in (("fiasco_weighted", "o-"), ("fiasco_published", "s--")):
         sub = [r for r in rows if r["learner"] == learner]
-        for ax, key, scale in ((axes[0], "average_incremental_accuracy", 100), (axes[1], "n_clusters", 1),
-                               (axes[2], "train_time_per_update_s", 1)):
+        for ax, key, scale in (
+            (axes[0], "average_incremental_accuracy", 100),
+            (axes[1], "n_clusters", 1),
+            (axes[2], "train_time_per_update_s", 1),
+        ):
             m = [np.mean([r[key] for r in sub if r["D"] == d]) * scale for d in grid]
             ax.plot(grid, m, style, label=learner.replace("_", " "))
         share = [np.mean([r["singleton_fraction"] for r in sub if r["D"] == d]) for d in grid]
-        for d, a, s in zip(grid, [np.mean([r["average_incremental_accuracy"] for r in sub if r["D"] == d]) * 100
-                                  for d in grid], share, strict=True):
+        for d, a, s in zip(
+            grid,
+            [
+                np.mean([r["average_incremental_accuracy"] for r in sub if r["D"] == d]) * 100
+                for d in grid
+            ],
+            share,
+            strict=True,
+        ):
             if learner == "fiasco_weighted":
-                axes[0].annotate(f"{100 * s:.0f}%", (d, a), textcoords="offset points", xytext=(0, 6), fontsize=7)
-    for ax, key, scale in ((axes[0], "average_incremental_accuracy", 100), (axes[1], "stored_vectors", 1),
-                           (axes[2], "train_time_per_update_s", 1)):
-        ax.axhline(np.mean([r[key] for r in svm]) * scale, color="k", lw=1, ls=":", label="batch SVM")
+                axes[0].annotate(
+                    f"{100 * s:.0f}%", (d, a), textcoords="offset points", xytext=(0, 6), fontsize=7
+                )
+    for ax, key, scale in (
+        (axes[0], "average_incremental_accuracy", 100),
+        (axes[1], "stored_vectors", 1),
+        (axes[2], "train_time_per_update_s", 1),
+    ):
+        ax.axhline(
+            np.mean([r[key] for r in svm]) * scale, color="k", lw=1, ls=":", label="batch SVM"
+        )
         ax.set_xlabel("D")
     axes[0].set_ylabel("avg. incremental accuracy % (labels: singleton share)")
     axes[1].set_ylabel("memory: clusters (FIASco) | stored vectors (SVM)")

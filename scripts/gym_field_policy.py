@@ -28,9 +28,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 #: The record entries an env episode and ``fiasco-sim run`` must share (no timings, no
 #: navigator diagnostics: the env's navigator is the agent's).
-COMPARED = ("curve", "updates", "examples_per_class", "distance_driven_m", "collisions", "sim_time_s")
-COMPARED_EXTRA = ("container_collections", "containers_visited", "classes_collected", "examples_offered",
-                  "containers_stocked", "initial_examples", "initial_classes")
+COMPARED = (
+    "curve",
+    "updates",
+    "examples_per_class",
+    "distance_driven_m",
+    "collisions",
+    "sim_time_s",
+)
+COMPARED_EXTRA = (
+    "container_collections",
+    "containers_visited",
+    "classes_collected",
+    "examples_offered",
+    "containers_stocked",
+    "initial_examples",
+    "initial_classes",
+)
 
 
 class FieldPolicy:
@@ -48,8 +62,11 @@ class FieldPolicy:
         from fiasco_sim.seeding import derive_rng
 
         u = self.env
-        self.nav = make_navigator(u.navigation_config, derive_rng(int(info["episode_seed"]), "episode", "navigation"),
-                                  prior_map=u.prior_map())
+        self.nav = make_navigator(
+            u.navigation_config,
+            derive_rng(int(info["episode_seed"]), "episode", "navigation"),
+            prior_map=u.prior_map(),
+        )
         self.nav.reset(obs["pose"], float(info["time"]))
 
     def __call__(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
@@ -58,8 +75,15 @@ class FieldPolicy:
         ids = np.flatnonzero(obs["observed"])
         # container ids stand in for classes: each observed container pulls with its desire
         self.nav.forces = {int(k): float(obs["desire"][k]) for k in ids}
-        o = Observation(float(info["time"]), obs["pose"], obs["scan"], self.env.scan_angles,
-                        obs["container_xy"][ids], ids, ids)
+        o = Observation(
+            float(info["time"]),
+            obs["pose"],
+            obs["scan"],
+            self.env.scan_angles,
+            obs["container_xy"][ids],
+            ids,
+            ids,
+        )
         cmd = self.nav.step(o)
         return np.array([cmd.vx, cmd.vy, cmd.wz], dtype=np.float64)
 
@@ -100,7 +124,9 @@ def main(argv: list[str] | None = None) -> int:
     from fiasco_sim.envs import ENV_TASKS
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("env_id", nargs="?", default="fiasco/StoreProcedural-v0", choices=sorted(ENV_TASKS))
+    p.add_argument(
+        "env_id", nargs="?", default="fiasco/StoreProcedural-v0", choices=sorted(ENV_TASKS)
+    )
     p.add_argument("--seed", type=int, default=None, help="run seed (default: the task's)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--compare", action="store_true", help="also run fiasco-sim run and compare")
@@ -113,8 +139,10 @@ def main(argv: list[str] | None = None) -> int:
         seed = env.unwrapped.episode_seed
     finally:
         env.close()
-    print(f"{args.env_id} seed {seed}: return {total:.2f} in {steps} steps ({steps / wall:.0f} steps/s), "
-          f"collections {log.extra['container_collections']}, final accuracy {log.curve_accuracy[-1]:.3f}")
+    print(
+        f"{args.env_id} seed {seed}: return {total:.2f} in {steps} steps ({steps / wall:.0f} steps/s), "
+        f"collections {log.extra['container_collections']}, final accuracy {log.curve_accuracy[-1]:.3f}"
+    )
     if not args.compare:
         return 0
     from fiasco_sim.experiment.runner import resolve, run_episode
@@ -122,8 +150,10 @@ def main(argv: list[str] | None = None) -> int:
     overrides = [*args.overrides, f"protocol.seed={seed}"]
     record = run_episode(resolve(ENV_TASKS[args.env_id], overrides))
     same = study_part(record) == study_part(log_record(log, seed))
-    print(f"fiasco-sim run: collections {record['extra']['container_collections']}, final accuracy "
-          f"{record['final_accuracy']:.3f}; curve and collections {'MATCH' if same else 'DIFFER'}")
+    print(
+        f"fiasco-sim run: collections {record['extra']['container_collections']}, final accuracy "
+        f"{record['final_accuracy']:.3f}; curve and collections {'MATCH' if same else 'DIFFER'}"
+    )
     return 0 if same else 1
 
 

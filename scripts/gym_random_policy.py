@@ -25,15 +25,25 @@ def main(argv: list[str] | None = None) -> int:
     from fiasco_sim.errors import FiascoError
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("env_id", nargs="?", default="fiasco/StoreProcedural-v0", choices=sorted(ENV_TASKS))
+    p.add_argument(
+        "env_id", nargs="?", default="fiasco/StoreProcedural-v0", choices=sorted(ENV_TASKS)
+    )
     p.add_argument("--episodes", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0, help="seed of the first episode and of the actions")
-    p.add_argument("--discrete", action="store_true", help="Discrete(7) actions (DiscreteActions wrapper)")
-    p.add_argument("--camera", default=None, metavar="WxH", help="add the head camera to the observation")
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of the first episode and of the actions"
+    )
+    p.add_argument(
+        "--discrete", action="store_true", help="Discrete(7) actions (DiscreteActions wrapper)"
+    )
+    p.add_argument(
+        "--camera", default=None, metavar="WxH", help="add the head camera to the observation"
+    )
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = p.parse_args(argv)
     try:
-        camera = None if args.camera is None else tuple(int(v) for v in args.camera.lower().split("x"))
+        camera = (
+            None if args.camera is None else tuple(int(v) for v in args.camera.lower().split("x"))
+        )
         env = gym.make(args.env_id, overrides=args.overrides, camera_size=camera)
     except (FiascoError, ValueError) as exc:
         print(f"gym_random_policy: error: {exc}", file=sys.stderr)
@@ -53,9 +63,11 @@ def main(argv: list[str] | None = None) -> int:
                 done = terminated or truncated
             wall = time.perf_counter() - start
             log = env.unwrapped.log
-            print(f"episode {episode} (seed {info['episode_seed']}): return {total:.2f}, {steps} steps, "
-                  f"collections {log.extra['container_collections']}, final accuracy {info['accuracy']:.3f}, "
-                  f"{steps / wall:.0f} steps/s")
+            print(
+                f"episode {episode} (seed {info['episode_seed']}): return {total:.2f}, {steps} steps, "
+                f"collections {log.extra['container_collections']}, final accuracy {info['accuracy']:.3f}, "
+                f"{steps / wall:.0f} steps/s"
+            )
     finally:
         env.close()
     return 0

@@ -29,9 +29,20 @@ def grocery(split: str, root: str | None):
 
 
 # Grocery fine classes with an ImageNet-1k counterpart -> that ImageNet class id
-IMAGENET_TWINS = {"Granny-Smith": 948, "Banana": 954, "Lemon": 951, "Orange": 950, "Pineapple": 953,
-                  "Pomegranate": 957, "Cucumber": 943, "Brown-Cap-Mushroom": 947, "Green-Bell-Pepper": 945,
-                  "Orange-Bell-Pepper": 945, "Red-Bell-Pepper": 945, "Yellow-Bell-Pepper": 945}
+IMAGENET_TWINS = {
+    "Granny-Smith": 948,
+    "Banana": 954,
+    "Lemon": 951,
+    "Orange": 950,
+    "Pineapple": 953,
+    "Pomegranate": 957,
+    "Cucumber": 943,
+    "Brown-Cap-Mushroom": 947,
+    "Green-Bell-Pepper": 945,
+    "Orange-Bell-Pepper": 945,
+    "Red-Bell-Pepper": 945,
+    "Yellow-Bell-Pepper": 945,
+}
 
 
 def imagenet_check(bb, val) -> tuple[int, float, float]:
@@ -41,16 +52,29 @@ def imagenet_check(bb, val) -> tuple[int, float, float]:
     want = np.array([ids[int(val.labels[i])] for i in idx])
     logits = bb.imagenet_logits([val.load(i) for i in idx])
     top5 = np.argsort(-logits, axis=1)[:, :5]
-    return len(idx), float(np.mean(top5[:, 0] == want)), float(np.mean((top5 == want[:, None]).any(1)))
+    return (
+        len(idx),
+        float(np.mean(top5[:, 0] == want)),
+        float(np.mean((top5 == want[:, None]).any(1))),
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--backbones", nargs="+", default=["mobilenet_v2", "efficientnet_lite0", "efficientnet_lite0:imagenet"])
+    ap.add_argument(
+        "--backbones",
+        nargs="+",
+        default=["mobilenet_v2", "efficientnet_lite0", "efficientnet_lite0:imagenet"],
+    )
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--grocery-root", default=None, help="default: $FIASCO_GROCERY_ROOT")
-    ap.add_argument("--splits", nargs="+", default=["val", "test"], choices=["val", "test"],
-                    help="evaluation splits (the train split is always extracted)")
+    ap.add_argument(
+        "--splits",
+        nargs="+",
+        default=["val", "test"],
+        choices=["val", "test"],
+        help="evaluation splits (the train split is always extracted)",
+    )
     args = ap.parse_args()
     splits = {s: grocery(s, args.grocery_root) for s in ("train", *args.splits)}
     rows = []
@@ -70,10 +94,16 @@ def main() -> None:
         acc = {s: acc.get(s, float("nan")) for s in ("val", "test")}
         norms = np.linalg.norm(Xtr, axis=1)
         n_twin, top1, top5 = imagenet_check(bb, grocery("val", args.grocery_root))
-        print(f"{spec_name}: ImageNet head on {n_twin} val images of fruit/veg with an ImageNet twin: "
-              f"top-1 {top1:.3f}, top-5 {top5:.3f}", flush=True)
+        print(
+            f"{spec_name}: ImageNet head on {n_twin} val images of fruit/veg with an ImageNet twin: "
+            f"top-1 {top1:.3f}, top-5 {top5:.3f}",
+            flush=True,
+        )
         rows.append((spec_name, acc["val"], acc["test"], t_feat, t_fit, float(np.median(norms))))
-        print(f"{spec_name}: val {acc['val']:.4f} test {acc['test']:.4f} (features {t_feat:.0f}s, fit {t_fit:.1f}s)", flush=True)
+        print(
+            f"{spec_name}: val {acc['val']:.4f} test {acc['test']:.4f} (features {t_feat:.0f}s, fit {t_fit:.1f}s)",
+            flush=True,
+        )
     print("\n| backbone | val acc | test acc | feature time (s) | SVC fit (s) | median ||x|| |")
     print("|---|---|---|---|---|---|")
     for r in rows:

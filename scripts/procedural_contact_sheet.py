@@ -37,12 +37,23 @@ def main() -> None:
             label = np.full((t, 2 * t, 3), 255, np.uint8)
             name = gen.classes[fid].name
             for k, part in enumerate(name.split("/")):
-                cv2.putText(label, part, (4, 24 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+                cv2.putText(
+                    label,
+                    part,
+                    (4, 24 + 22 * k),
+                    cv2.FONT_HERSHEY_SIMPLEX,
+                    0.45,
+                    (0, 0, 0),
+                    1,
+                    cv2.LINE_AA,
+                )
             rows.append(np.concatenate([label] + tiles, axis=1))
         rows.append(np.full((4, rows[-1].shape[1], 3), 255, np.uint8))
     sheet = np.concatenate(rows[:-1], axis=0)
     # a 256-colour palette keeps the noisy photos small as PNG
-    small = Image.fromarray(sheet).quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    small = Image.fromarray(sheet).quantize(
+        colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+    )
     with atomic_path(args.out) as tmp:
         small.save(tmp, format="PNG", optimize=True)
         tmp.chmod(0o644)

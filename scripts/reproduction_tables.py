@@ -41,35 +41,52 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("out", type=Path)
     parser.add_argument("--figures", type=Path, default=None)
-    parser.add_argument("--name", default="reproduction", help="figure file prefix (NAME_accuracy.png, ...)")
+    parser.add_argument(
+        "--name", default="reproduction", help="figure file prefix (NAME_accuracy.png, ...)"
+    )
     parser.add_argument("--title", default="paper preset, store_grocery_paper", help="figure title")
     args = parser.parse_args()
     grid = [r for d in sorted(args.out.glob("grid*")) for r in records(d)]
-    print("| learner | ACS | seeds | avg. incr. acc. % (95% CI) | final acc. % (95% CI) | train s/update | "
-          "mean cluster weight | singleton share | classes collected (min–max) |")
+    print(
+        "| learner | ACS | seeds | avg. incr. acc. % (95% CI) | final acc. % (95% CI) | train s/update | "
+        "mean cluster weight | singleton share | classes collected (min–max) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     keys = sorted({(r["labels"]["learner"], r["labels"]["acs"]) for r in grid})
     for learner, acs in keys:
-        rs = sorted([r for r in grid if (r["labels"]["learner"], r["labels"]["acs"]) == (learner, acs)],
-                    key=lambda r: r["seed"])
-        print(f"| {learner} | {acs} | {len(rs)} | {pct([r['average_incremental_accuracy'] for r in rs])} | "
-              f"{pct([r['final_accuracy'] for r in rs])} | "
-              f"{np.mean([r['timings']['train_time_per_update_s'] for r in rs]):.3f} | "
-              f"{np.mean([r['extra'].get('mean_cluster_weight', np.nan) for r in rs]):.2f} | "
-              f"{np.mean([r['extra'].get('singleton_fraction', np.nan) for r in rs]):.2f} | "
-              f"{collected_range(rs)} |")
+        rs = sorted(
+            [r for r in grid if (r["labels"]["learner"], r["labels"]["acs"]) == (learner, acs)],
+            key=lambda r: r["seed"],
+        )
+        print(
+            f"| {learner} | {acs} | {len(rs)} | {pct([r['average_incremental_accuracy'] for r in rs])} | "
+            f"{pct([r['final_accuracy'] for r in rs])} | "
+            f"{np.mean([r['timings']['train_time_per_update_s'] for r in rs]):.3f} | "
+            f"{np.mean([r['extra'].get('mean_cluster_weight', np.nan) for r in rs]):.2f} | "
+            f"{np.mean([r['extra'].get('singleton_fraction', np.nan) for r in rs]):.2f} | "
+            f"{collected_range(rs)} |"
+        )
     print()
-    by_key = {key: {r["seed"]: r for r in grid if (r["labels"]["learner"], r["labels"]["acs"]) == key} for key in keys}
-    print("| comparison (paired by seed) | seeds | Δ avg. incr. acc. (points, 95% CI) | Δ final acc. (points, 95% CI) |")
+    by_key = {
+        key: {r["seed"]: r for r in grid if (r["labels"]["learner"], r["labels"]["acs"]) == key}
+        for key in keys
+    }
+    print(
+        "| comparison (paired by seed) | seeds | Δ avg. incr. acc. (points, 95% CI) | Δ final acc. (points, 95% CI) |"
+    )
     print("|---|---|---|---|")
     for (learner, acs), rs in sorted(by_key.items()):
         if learner == "fiasco" and acs != "uniform":
-            paired_row([f"fiasco {acs} − fiasco uniform"], rs, by_key.get(("fiasco", "uniform"), {}))
+            paired_row(
+                [f"fiasco {acs} − fiasco uniform"], rs, by_key.get(("fiasco", "uniform"), {})
+            )
     for (learner, acs), rs in sorted(by_key.items()):
         if learner != "fiasco" and ("fiasco", acs) in by_key:
             paired_row([f"{learner} − fiasco ({acs})"], rs, by_key[("fiasco", acs)])
     print()
-    print("| switched back to | ACS | seeds | Δ avg. incr. acc. (points, 95% CI) | Δ final acc. (points, 95% CI) |")
+    print(
+        "| switched back to | ACS | seeds | Δ avg. incr. acc. (points, 95% CI) | Δ final acc. (points, 95% CI) |"
+    )
     print("|---|---|---|---|---|")
     ablation = args.out / "ablation"
     switched: dict[tuple[str, str], dict[int, dict]] = {}  # (switch, acs) → seed → record
@@ -80,8 +97,10 @@ def main() -> None:
             paired_row([sw.name, acs], switched[(sw.name, acs)], by_key.get(("fiasco", acs), {}))
     print()
     # the paper's answers under each switch: each strategy − uniform, both runs switched
-    print("| under | comparison (paired by seed) | seeds | Δ avg. incr. acc. (points, 95% CI) | "
-          "Δ final acc. (points, 95% CI) |")
+    print(
+        "| under | comparison (paired by seed) | seeds | Δ avg. incr. acc. (points, 95% CI) | "
+        "Δ final acc. (points, 95% CI) |"
+    )
     print("|---|---|---|---|---|")
     uniform = by_key.get(("fiasco", "uniform"), {})
     ablation_seeds = set().union(*switched.values()) if switched else set(uniform)
@@ -98,7 +117,9 @@ def main() -> None:
         from fiasco_sim.experiment.plots import accuracy_figure, collected_figure, cost_figure
 
         args.figures.mkdir(parents=True, exist_ok=True)
-        paper_grid = [r for r in grid if r["labels"]["learner"] in ("fiasco", "svm")]  # the paper's grid
+        paper_grid = [
+            r for r in grid if r["labels"]["learner"] in ("fiasco", "svm")
+        ]  # the paper's grid
         accuracy_figure(paper_grid, args.figures / f"{args.name}_accuracy.png", title=args.title)
         cost_figure(paper_grid, args.figures / f"{args.name}_cost.png")
         collected_figure(paper_grid, args.figures / f"{args.name}_collected.png", title=args.title)
@@ -114,7 +135,10 @@ def paired_row(cells: list[str], rs: dict[int, dict], base: dict[int, dict]) -> 
     seeds = sorted(set(rs) & set(base))
     if len(seeds) < 2:
         return
-    d_avg = [rs[s]["average_incremental_accuracy"] - base[s]["average_incremental_accuracy"] for s in seeds]
+    d_avg = [
+        rs[s]["average_incremental_accuracy"] - base[s]["average_incremental_accuracy"]
+        for s in seeds
+    ]
     d_fin = [rs[s]["final_accuracy"] - base[s]["final_accuracy"] for s in seeds]
     print(f"| {' | '.join(cells)} | {len(seeds)} | {fmt_delta(d_avg)} | {fmt_delta(d_fin)} |")
 

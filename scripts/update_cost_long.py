@@ -34,13 +34,19 @@ def main() -> None:
     from fiasco_sim.world.catalog import resolve_catalog
 
     run = resolve("store_grocery", [])
-    inst = dataset_instances(resolve_catalog(run.task.world), run.protocol, load_backbone_for(run.learner),
-                             derive_rng(0, "d_tradeoff"))
+    inst = dataset_instances(
+        resolve_catalog(run.task.world),
+        run.protocol,
+        load_backbone_for(run.learner),
+        derive_rng(0, "d_tradeoff"),
+    )
     X, y = inst.training_pool()
     stream = episode_stream(X, y, args.seed, n_intervals=args.intervals)
     learners = {
         "fiasco weighted": FIAScoClassifier(args.D, 40, random_state=args.seed),
-        "fiasco published": FIAScoClassifier(args.D, 40, random_state=args.seed, pseudo_exemplars="published"),
+        "fiasco published": FIAScoClassifier(
+            args.D, 40, random_state=args.seed, pseudo_exemplars="published"
+        ),
         "batch svm": BatchSVMClassifier(),
     }
     out: dict[str, dict[str, list[float]]] = {}
@@ -55,7 +61,12 @@ def main() -> None:
             seen += Xb.shape[0]
             n_total.append(seen)
         out[name] = {"cpu_s": cpu, "wall_s": wall, "n_total": n_total}
-        print(name, f"mean cpu s/update {np.mean(cpu[1:]):.3f}", f"last 10 {np.mean(cpu[-10:]):.3f}", flush=True)
+        print(
+            name,
+            f"mean cpu s/update {np.mean(cpu[1:]):.3f}",
+            f"last 10 {np.mean(cpu[-10:]):.3f}",
+            flush=True,
+        )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(out, fh)
@@ -69,7 +80,9 @@ def main() -> None:
         ax.plot(r["n_total"][1:], r["cpu_s"][1:], lw=1.2, label=name)
     ax.set_xlabel("examples received so far")
     ax.set_ylabel("CPU s per update")
-    ax.set_title(f"update cost, {args.intervals} intervals offline (D = {args.D}, seed {args.seed})")
+    ax.set_title(
+        f"update cost, {args.intervals} intervals offline (D = {args.D}, seed {args.seed})"
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(args.out, dpi=110)

@@ -21,11 +21,15 @@ def grocery_path() -> Path:
     """The Grocery Store dataset root; skips the test with a reason when it is absent."""
     root = grocery_root(required=False)
     if root is None:
-        pytest.skip(f"Grocery Store dataset not available: set {GROCERY_ENV} (the folder holding dataset/)")
+        pytest.skip(
+            f"Grocery Store dataset not available: set {GROCERY_ENV} (the folder holding dataset/)"
+        )
     return root
 
 
 @pytest.fixture(autouse=True)
-def _isolated_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+def _isolated_cache(
+    tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """Feature caches of tests go to a per-session temp dir, never the user's cache."""
     monkeypatch.setenv("FIASCO_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))

@@ -19,15 +19,29 @@ from fiasco_sim.learning import (
 )
 
 PAPER = {
-    "A": ClassStatistics.from_numbers(class_weight=4, mean_cluster_weight=4.0, mean_cluster_variance=0.5),
-    "B": ClassStatistics.from_numbers(class_weight=7, mean_cluster_weight=3.5, mean_cluster_variance=1.3),
+    "A": ClassStatistics.from_numbers(
+        class_weight=4, mean_cluster_weight=4.0, mean_cluster_variance=0.5
+    ),
+    "B": ClassStatistics.from_numbers(
+        class_weight=7, mean_cluster_weight=3.5, mean_cluster_variance=1.3
+    ),
 }
-STATISTIC_STRATEGIES = ("low_class_weight", "low_cluster_weight", "low_cluster_variance", "high_cluster_variance")
+STATISTIC_STRATEGIES = (
+    "low_class_weight",
+    "low_cluster_weight",
+    "low_cluster_variance",
+    "high_cluster_variance",
+)
 
 
 @pytest.mark.parametrize(
     ("name", "first"),
-    [("low_class_weight", "A"), ("low_cluster_variance", "A"), ("low_cluster_weight", "B"), ("high_cluster_variance", "B")],
+    [
+        ("low_class_weight", "A"),
+        ("low_cluster_variance", "A"),
+        ("low_cluster_weight", "B"),
+        ("high_cluster_variance", "B"),
+    ],
 )
 def test_paper_ordering_example(name: str, first: str) -> None:
     for seed in range(5):
@@ -40,15 +54,28 @@ def test_paper_example_from_a_real_cluster_space() -> None:
     model = FIAScoClassifier(distance_threshold=10.0, n_pseudo=4)
     s = np.sqrt(0.5)  # ±s around a centre: population variance 0.5 in every dimension
     a = np.array([[s, s], [-s, -s], [s, -s], [-s, s]])
-    b1 = 100 + np.sqrt(1.0) * np.array([[1.0, 1.0], [-1.0, -1.0], [0.0, 0.0]]) * np.sqrt(1.5)  # var 1.0
-    b2 = -100 + np.sqrt(1.6) * np.array([[1.0, 1.0], [-1.0, -1.0], [1.0, -1.0], [-1.0, 1.0]])  # var 1.6
+    b1 = 100 + np.sqrt(1.0) * np.array([[1.0, 1.0], [-1.0, -1.0], [0.0, 0.0]]) * np.sqrt(
+        1.5
+    )  # var 1.0
+    b2 = -100 + np.sqrt(1.6) * np.array(
+        [[1.0, 1.0], [-1.0, -1.0], [1.0, -1.0], [-1.0, 1.0]]
+    )  # var 1.6
     model.partial_fit(np.concatenate([a, b1, b2]), ["A"] * 4 + ["B"] * 7)
     stats = model.cluster_space_.class_statistics()
     assert (stats["A"].class_weight, stats["A"].mean_cluster_weight) == (4, 4.0)
     assert stats["A"].mean_cluster_variance == pytest.approx(0.5)
-    assert (stats["B"].class_weight, stats["B"].n_clusters, stats["B"].mean_cluster_weight) == (7, 2, 3.5)
+    assert (stats["B"].class_weight, stats["B"].n_clusters, stats["B"].mean_cluster_weight) == (
+        7,
+        2,
+        3.5,
+    )
     assert stats["B"].mean_cluster_variance == pytest.approx(1.3)
-    for name, first in [("low_class_weight", "A"), ("low_cluster_variance", "A"), ("low_cluster_weight", "B"), ("high_cluster_variance", "B")]:
+    for name, first in [
+        ("low_class_weight", "A"),
+        ("low_cluster_variance", "A"),
+        ("low_cluster_weight", "B"),
+        ("high_cluster_variance", "B"),
+    ]:
         assert make_strategy(name, 0).rank(model, ["A", "B"])[0] == first
 
 
@@ -63,7 +90,11 @@ def test_unseen_classes_are_wanted_first(name: str) -> None:
 def test_unseen_first_and_all_classes_ranked_from_learners(name: str) -> None:
     gen = SyntheticFeatures(n_classes=8, dim=16, fine_scale=1.0, seed=1)
     rng = np.random.default_rng(0)
-    learner = BatchSVMClassifier() if name == "redistrict" else FIAScoClassifier(distance_threshold=3.0, n_pseudo=3)
+    learner = (
+        BatchSVMClassifier()
+        if name == "redistrict"
+        else FIAScoClassifier(distance_threshold=3.0, n_pseudo=3)
+    )
     for group in ([0, 1, 2], [2, 3, 4]):
         y = np.repeat(group, 6)
         learner.partial_fit(gen.sample(y, rng), y)
@@ -78,7 +109,9 @@ def test_ties_broken_by_the_seeded_generator_not_by_index() -> None:
     tied = {c: ClassStatistics.from_numbers(5, 5.0, 1.0) for c in range(20)}
     classes = np.arange(20)
     for name in STATISTIC_STRATEGIES:
-        orders = [tuple(make_strategy(name, seed).rank_statistics(tied, classes)) for seed in range(6)]
+        orders = [
+            tuple(make_strategy(name, seed).rank_statistics(tied, classes)) for seed in range(6)
+        ]
         assert len(set(orders)) == 6  # different seeds, different orders
         assert all(o != tuple(classes) and o != tuple(classes[::-1]) for o in orders)
         again = tuple(make_strategy(name, 3).rank_statistics(tied, classes))
@@ -89,7 +122,9 @@ def test_partial_ties_only_shuffle_within_the_tie() -> None:
     table = {0: 3.0, 1: 1.0, 2: 1.0, 3: 1.0, 4: 0.5}
     seen_orders = set()
     for seed in range(20):
-        order = make_strategy("low_class_weight", seed).rank_statistics(table, [0, 1, 2, 3, 4]).tolist()
+        order = (
+            make_strategy("low_class_weight", seed).rank_statistics(table, [0, 1, 2, 3, 4]).tolist()
+        )
         assert order[0] == 4 and order[-1] == 0 and set(order[1:4]) == {1, 2, 3}
         seen_orders.add(tuple(order))
     assert len(seen_orders) > 1
@@ -123,7 +158,9 @@ def test_low_class_weight_works_for_baselines_but_cluster_strategies_need_cluste
         with pytest.raises(FiascoError, match="needs cluster statistics"):
             make_strategy("low_cluster_variance", 0).rank(learner, [0, 1])
     with pytest.raises(FiascoError, match="redistrict needs the stored training data"):
-        make_strategy("redistrict", 0).rank(FIAScoClassifier(distance_threshold=1.0).fit(X, y), [0, 1])
+        make_strategy("redistrict", 0).rank(
+            FIAScoClassifier(distance_threshold=1.0).fit(X, y), [0, 1]
+        )
 
 
 def test_unfitted_learner_all_unseen() -> None:
@@ -150,7 +187,9 @@ def test_redistrict_scores_changed_predictions() -> None:
 
 
 def test_make_strategy_errors() -> None:
-    with pytest.raises(FiascoError, match="unknown ACS strategy 'best'; choose one of low_class_weight"):
+    with pytest.raises(
+        FiascoError, match="unknown ACS strategy 'best'; choose one of low_class_weight"
+    ):
         make_strategy("best", 0)
     with pytest.raises(FiascoError, match="random_state"):
         make_strategy("uniform", -3)

@@ -38,17 +38,30 @@ def test_the_shipped_entries() -> None:
     assert (interval.unit, interval.length(protocol)) == ("interval", 7)
     assert (request.unit, request.length(protocol)) == ("request", 11)
     dataset, camera = source_entry("dataset"), source_entry("camera")
-    assert (dataset.uses_pool, dataset.uses_detector) == (True, False)  # the pool is the source; the oracle
-    assert (camera.uses_pool, camera.uses_detector) == (False, True)  # rendered crops; protocol.detector
+    assert (dataset.uses_pool, dataset.uses_detector) == (
+        True,
+        False,
+    )  # the pool is the source; the oracle
+    assert (camera.uses_pool, camera.uses_detector) == (
+        False,
+        True,
+    )  # rendered crops; protocol.detector
 
 
 def test_unknown_names_and_double_registration_are_one_line_errors() -> None:
-    with pytest.raises(FiascoError, match=r"unknown protocol 'survey' \(known: interval, request\)"):
+    with pytest.raises(
+        FiascoError, match=r"unknown protocol 'survey' \(known: interval, request\)"
+    ):
         protocol_entry("survey")
-    with pytest.raises(FiascoError, match=r"unknown instance source 'lidar' \(known: camera, dataset\)"):
+    with pytest.raises(
+        FiascoError, match=r"unknown instance source 'lidar' \(known: camera, dataset\)"
+    ):
         source_entry("lidar")
     with pytest.raises(FiascoError, match="protocol 'interval' is registered twice"):
         register_protocol("interval", unit="interval", length=len)(lambda ep: ep)
     with pytest.raises(FiascoError, match="instance source 'camera' is registered twice"):
         register_source("camera")(lambda inputs: inputs)
-    assert set(PROTOCOLS) == {"interval", "request"} and set(INSTANCE_SOURCES) == {"dataset", "camera"}
+    assert set(PROTOCOLS) == {"interval", "request"} and set(INSTANCE_SOURCES) == {
+        "dataset",
+        "camera",
+    }

@@ -14,7 +14,9 @@ from fiasco_sim.navigation.astar import SQRT2, astar, octile, path_cost, plan_as
 from fiasco_sim.navigation.occupancy import OccupancyGrid
 
 
-def reference_costs(blocked: np.ndarray, start: tuple[int, int], corner_cutting: bool = False) -> np.ndarray:
+def reference_costs(
+    blocked: np.ndarray, start: tuple[int, int], corner_cutting: bool = False
+) -> np.ndarray:
     """Dijkstra over the same move rules (8-connected, no corner cutting), built independently.
 
     ``corner_cutting`` drops the corner rule (only to show that a test grid has traps)."""
@@ -35,8 +37,10 @@ def reference_costs(blocked: np.ndarray, start: tuple[int, int], corner_cutting:
         cols.append(idx[dst_x, dst_y][ok])
         w.append(np.full(ok.sum(), math.sqrt(2) if dx and dy else 1.0))
     r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
-    graph = coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                       shape=(nx * ny, nx * ny)).tocsr()
+    graph = coo_matrix(
+        (np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+        shape=(nx * ny, nx * ny),
+    ).tocsr()
     return dijkstra(graph, indices=idx[start]).reshape(nx, ny)
 
 
@@ -173,17 +177,21 @@ def test_integer_scale_certificate():
 
 # A 10 x 13 grid (found by a random search) on which integer step costs 2 and 3 return a
 # path 2·(3 - 2√2) longer than the optimum: 3/2 ties two diagonals with three straight steps.
-COARSE_TRAP = np.array([
-    [1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1],
-    [0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0],
-    [0, 0, 1, 1, 1, 0, 0, 1, 0, 0, 0, 0, 0],
-    [0, 0, 1, 0, 0, 0, 1, 0, 0, 1, 0, 1, 1],
-    [0, 1, 1, 0, 0, 1, 0, 0, 0, 0, 1, 1, 0],
-    [0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
-    [0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0, 0, 1],
-    [0, 0, 0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1],
-    [0, 0, 1, 1, 0, 0, 0, 1, 0, 0, 1, 1, 0],
-    [0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0, 0]], dtype=bool)
+COARSE_TRAP = np.array(
+    [
+        [1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1],
+        [0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0],
+        [0, 0, 1, 1, 1, 0, 0, 1, 0, 0, 0, 0, 0],
+        [0, 0, 1, 0, 0, 0, 1, 0, 0, 1, 0, 1, 1],
+        [0, 1, 1, 0, 0, 1, 0, 0, 0, 0, 1, 1, 0],
+        [0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+        [0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0, 0, 1],
+        [0, 0, 0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1],
+        [0, 0, 1, 1, 0, 0, 0, 1, 0, 0, 1, 1, 0],
+        [0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0, 0],
+    ],
+    dtype=bool,
+)
 
 
 def test_coarse_integer_costs_are_not_exact_but_astar_is():
@@ -216,8 +224,11 @@ def test_long_path_on_large_grid_takes_the_finer_second_search(monkeypatch):
     monkeypatch.setattr(astar_module, "_search", spy)
     start, goal = (0, 0), (n - 1, n - 1)
     found = astar(blocked, start, goal)
-    expected = float(octile(np.array(wall - 1), np.array(gap)) + 2.0
-                     + octile(np.array(n - 1 - (wall + 1)), np.array(n - 1 - gap)))
+    expected = float(
+        octile(np.array(wall - 1), np.array(gap))
+        + 2.0
+        + octile(np.array(n - 1 - (wall + 1)), np.array(n - 1 - gap))
+    )
     assert found.cost == pytest.approx(expected, abs=1e-9)
     check_path(blocked, start, goal, found)
     assert len(scales) == 2 and scales[1][0] > scales[0][0]

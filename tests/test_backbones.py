@@ -56,14 +56,18 @@ def test_missing_hub_checkpoint_names_the_hub_path(tmp_path, monkeypatch):
     monkeypatch.setenv("TORCH_HOME", str(tmp_path / "torch"))
     with pytest.raises(MissingResourceError) as err:
         load_backbone("resnet18")
-    assert str(tmp_path / "torch" / "hub" / "checkpoints" / "resnet18-f37072fd.pth") in str(err.value)
+    assert str(tmp_path / "torch" / "hub" / "checkpoints" / "resnet18-f37072fd.pth") in str(
+        err.value
+    )
     assert "\n" not in str(err.value)
 
 
 def test_corrupt_weights_file_is_a_clear_error(tmp_path):
     bad = tmp_path / "resnet18-f37072fd.pth"
     bad.write_bytes(b"this is not a checkpoint" * 10)
-    with pytest.raises(MissingResourceError, match=r"corrupt or unreadable: .*resnet18-f37072fd\.pth"):
+    with pytest.raises(
+        MissingResourceError, match=r"corrupt or unreadable: .*resnet18-f37072fd\.pth"
+    ):
         load_backbone("resnet18", weights=bad)
 
 
@@ -114,13 +118,18 @@ def test_mobilenet_recognises_grocery_fruit(mobilenet, grocery_path):
     import cv2
 
     wanted = {"Banana": 954, "Lemon": 951, "Pineapple": 953}
-    rows = [line.split(",") for line in (grocery_path / "dataset" / "val.txt").read_text().splitlines()]
+    rows = [
+        line.split(",") for line in (grocery_path / "dataset" / "val.txt").read_text().splitlines()
+    ]
     picks: list[tuple[str, int]] = []
     for name, imagenet_id in wanted.items():
         paths = [r[0].strip() for r in rows if f"/{name}/" in r[0]][:2]
         picks += [(p, imagenet_id) for p in paths]
     assert len(picks) >= 4
-    imgs = [cv2.cvtColor(cv2.imread(str(grocery_path / "dataset" / p)), cv2.COLOR_BGR2RGB) for p, _ in picks]
+    imgs = [
+        cv2.cvtColor(cv2.imread(str(grocery_path / "dataset" / p)), cv2.COLOR_BGR2RGB)
+        for p, _ in picks
+    ]
     top5 = np.argsort(-mobilenet.imagenet_logits(imgs), axis=1)[:, :5]
     hits = [want in row for (_, want), row in zip(picks, top5, strict=True)]
     assert np.mean(hits) >= 0.75
@@ -142,7 +151,9 @@ def test_efficientnet_lite0_loads_its_package_weights():
     bb = load_backbone("efficientnet_lite0", threads=1)
     assert bb.weights_hash.startswith("57934424") and bb.dim == 1280
     # its TensorFlow input scaling (x - 127) / 128, not ImageNet mean/std (docs/perception.md)
-    assert bb.preprocessing["mean"] == [127 / 255] * 3 and bb.preprocessing["std"] == [128 / 255] * 3
+    assert (
+        bb.preprocessing["mean"] == [127 / 255] * 3 and bb.preprocessing["std"] == [128 / 255] * 3
+    )
     assert load_backbone("mobilenet_v2", threads=1).preprocessing["mean"] == [0.485, 0.456, 0.406]
 
 
@@ -175,7 +186,10 @@ def test_extract_accepts_a_dataset_and_grey_or_rgba_images(mobilenet):
     "bad, match",
     [
         (np.zeros((10, 10, 3), np.float32), "image 0: expected dtype uint8"),
-        (np.zeros((10, 10, 5), np.uint8), r"image 0: expected an HxWx3 RGB array, got shape \(10, 10, 5\)"),
+        (
+            np.zeros((10, 10, 5), np.uint8),
+            r"image 0: expected an HxWx3 RGB array, got shape \(10, 10, 5\)",
+        ),
         (np.zeros((0, 10, 3), np.uint8), "image 0: expected an HxWx3"),
     ],
 )

@@ -51,7 +51,11 @@ def test_a_container_whose_views_are_mostly_novel_is_believed_unseen() -> None:
         b.add_view(0, np.zeros(2), here, 4, novel=novel)
     assert b.believed[0] == UNSEEN and b.confidence[0] == pytest.approx(2 / 3)
     assert b.known[0] and b.unseen.tolist() == [True, False, False]
-    for label, novel in ((4, False), (4, False), (9, True)):  # 1 of 3 novel: the vote of the known views
+    for label, novel in (
+        (4, False),
+        (4, False),
+        (9, True),
+    ):  # 1 of 3 novel: the vote of the known views
         b.add_view(1, np.zeros(2), here, label, novel=novel)
     assert b.believed[1] == 4 and not b.unseen[1] and b.confidence[1] == 1.0
     b.add_view(2, np.zeros(2), here, 4, novel=False)  # half novel is not "mostly"
@@ -109,11 +113,11 @@ def test_back_projection_recovers_a_point_in_front_of_a_turned_camera() -> None:
     z = -local[2]
     u, v = w / 2 + f * local[0] / z, h / 2 - f * local[1] / z
     depth = np.full((h, w), 50.0, np.float32)  # the far plane: no surface
-    depth[int(v) - 6:int(v) + 6, int(u) - 6:int(u) + 6] = z
+    depth[int(v) - 6 : int(v) + 6, int(u) - 6 : int(u) + 6] = z
     boxes = [(u - 4, v - 4, u + 4, v + 4), (10, 10, 20, 20)]
     points, ok = back_project(boxes, depth, fovy, pos, rot, max_depth=30.0)
     assert ok.tolist() == [True, False]
     assert points[0] == pytest.approx(target, abs=1e-6)
     # the item's front surface: the low quantile of the central depths, not the wall behind it
-    depth[int(v) - 6:int(v) + 6, int(u)] = 20.0
+    depth[int(v) - 6 : int(v) + 6, int(u)] = 20.0
     assert box_depths([boxes[0]], depth, 30.0)[0] == pytest.approx(z)

@@ -45,28 +45,35 @@ def _one_line_error(capsys: pytest.CaptureFixture[str]) -> str:
     return err
 
 
-@pytest.mark.parametrize("argv", [
-    ["run", "lab_procedural", "--quiet", "--out", "{file}/x"],
-    ["run", "lab_procedural", "--quiet", "--out", "{file}/x/y"],
-    ["run", "lab_procedural", "--quiet", "--out", "{file}"],
-    ["run", "lab_procedural", "--quiet", "--video", "{file}/v.mp4"],
-    ["sweep", "lab_procedural", "--quiet", "--seeds", "1", "--out", "{file}/x"],
-    ["fscil", "--out", "{file}/x"],
-    ["report", "{file}/x"],
-    ["scene", "render", "lab_procedural", "--out", "{file}/x.png"],
-    ["scene", "export", "lab_procedural", "{file}/x"],
-    ["detector", "train", "--out", "{file}/weights.pt"],
-    ["detector", "eval", "--detector", "oracle", "--json", "{file}/m.json"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "lab_procedural", "--quiet", "--out", "{file}/x"],
+        ["run", "lab_procedural", "--quiet", "--out", "{file}/x/y"],
+        ["run", "lab_procedural", "--quiet", "--out", "{file}"],
+        ["run", "lab_procedural", "--quiet", "--video", "{file}/v.mp4"],
+        ["sweep", "lab_procedural", "--quiet", "--seeds", "1", "--out", "{file}/x"],
+        ["fscil", "--out", "{file}/x"],
+        ["report", "{file}/x"],
+        ["scene", "render", "lab_procedural", "--out", "{file}/x.png"],
+        ["scene", "export", "lab_procedural", "{file}/x"],
+        ["detector", "train", "--out", "{file}/weights.pt"],
+        ["detector", "eval", "--detector", "oracle", "--json", "{file}/m.json"],
+    ],
+)
 def test_output_under_a_file_is_refused_before_any_work(a_file, no_work, capsys, argv) -> None:
     rc = main([a.replace("{file}", str(a_file)) for a in argv])
     err = _one_line_error(capsys)
     assert rc == 2
     assert f"'{a_file}' exists and is not a directory" in err
-    assert a_file.read_text() == "keep me" and [p.name for p in a_file.parent.iterdir()] == ["file.txt"]
+    assert a_file.read_text() == "keep me" and [p.name for p in a_file.parent.iterdir()] == [
+        "file.txt"
+    ]
 
 
-def test_run_output_directory_is_checked_with_the_default_name_too(tmp_path, no_work, capsys, monkeypatch) -> None:
+def test_run_output_directory_is_checked_with_the_default_name_too(
+    tmp_path, no_work, capsys, monkeypatch
+) -> None:
     (tmp_path / "runs").write_text("not a directory")
     monkeypatch.chdir(tmp_path)
     assert main(["run", "lab_procedural", "--quiet"]) == 2
@@ -75,8 +82,13 @@ def test_run_output_directory_is_checked_with_the_default_name_too(tmp_path, no_
 
 def _cli(*argv: str, **env: str) -> subprocess.CompletedProcess[str]:
     environ = {**os.environ, "PYTHONPATH": str(ROOT), **env}
-    return subprocess.run([sys.executable, "-m", "fiasco_sim.cli", *argv], capture_output=True, text=True,
-                          env=environ, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "fiasco_sim.cli", *argv],
+        capture_output=True,
+        text=True,
+        env=environ,
+        timeout=300,
+    )
 
 
 def test_unknown_mujoco_gl_is_one_line_naming_the_allowed_values(tmp_path) -> None:

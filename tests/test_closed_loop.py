@@ -61,13 +61,25 @@ def choose_targets(scene, task_name: str) -> list[int]:
     return order
 
 
-def run_legs(task, scene, prior, mode, targets, translation_noise=0.0, heading_noise=0.0, max_time=150.0,
-             use_prior_map=True):
+def run_legs(
+    task,
+    scene,
+    prior,
+    mode,
+    targets,
+    translation_noise=0.0,
+    heading_noise=0.0,
+    max_time=150.0,
+    use_prior_map=True,
+):
     from fiasco_sim.sim.robot_sim import RobotSim
 
-    sim_cfg = dataclasses.replace(task.sim, odometry_translation_noise=translation_noise,
-                                  odometry_heading_noise=heading_noise)
-    cfg = dataclasses.replace(task.navigation, mode=mode, d_far=D_FAR[task.name], use_prior_map=use_prior_map)
+    sim_cfg = dataclasses.replace(
+        task.sim, odometry_translation_noise=translation_noise, odometry_heading_noise=heading_noise
+    )
+    cfg = dataclasses.replace(
+        task.navigation, mode=mode, d_far=D_FAR[task.name], use_prior_map=use_prior_map
+    )
     outcomes = []
     with RobotSim(scene, sim_cfg, seed=0) as sim:
         nav = make_navigator(cfg, np.random.default_rng(0), prior_map=prior)
@@ -75,7 +87,9 @@ def run_legs(task, scene, prior, mode, targets, translation_noise=0.0, heading_n
         for k in targets:
             c = scene.containers[k]
             nav.forces = {c.fine_id: -20.0}
-            outcomes.append(navigate_to(sim, nav, c.id, c.position[:2], c.fine_id, max_time=max_time))
+            outcomes.append(
+                navigate_to(sim, nav, c.id, c.position[:2], c.fine_id, max_time=max_time)
+            )
         penetration = sim.max_penetration
     return outcomes, penetration
 
@@ -89,7 +103,9 @@ def test_every_mode_reaches_containers_without_collision(worlds, task_name, mode
     for out in outcomes:
         assert out.reached, f"{mode} in {task_name}: did not reach container {out.target_id}: {out}"
         assert out.true_distance <= task.navigation.d_close
-        assert out.collisions == 0, f"{mode} in {task_name}: {out.collisions} collisions on the way to {out.target_id}"
+        assert out.collisions == 0, (
+            f"{mode} in {task_name}: {out.collisions} collisions on the way to {out.target_id}"
+        )
     assert penetration <= MAX_PENETRATION
 
 
@@ -112,7 +128,9 @@ def test_drift_degrades_planned_modes_but_not_the_reactive_one(worlds):
         return sum(1 for o in outcomes if o.believed_arrival and o.reached)
 
     field_clean, _ = run_legs(task, scene, prior, "potential_field", targets, use_prior_map=False)
-    field_drift, _ = run_legs(task, scene, prior, "potential_field", targets, use_prior_map=False, **noise)
+    field_drift, _ = run_legs(
+        task, scene, prior, "potential_field", targets, use_prior_map=False, **noise
+    )
     plan_clean, _ = run_legs(task, scene, prior, "astar", targets)
     plan_drift, _ = run_legs(task, scene, prior, "astar", targets, **noise)
     n = len(targets)

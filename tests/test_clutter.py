@@ -21,7 +21,9 @@ def test_plan_misplaces_mixes_and_occludes_the_asked_shares() -> None:
     plan = plan_clutter(cfg, labels, counts, derive_rng(0, "world", "clutter"))
     assert [len(c) for c in plan.item_classes] == counts
     assert len(plan.mixed) == 2 and plan.misplaced == round(0.1 * sum(counts))
-    mixed_only = plan_clutter(ClutterConfig(mixed=0.25), labels, counts, derive_rng(0, "world", "clutter"))
+    mixed_only = plan_clutter(
+        ClutterConfig(mixed=0.25), labels, counts, derive_rng(0, "world", "clutter")
+    )
     assert len(mixed_only.mixed) == 2
     for c in range(8):
         kinds = set(mixed_only.item_classes[c])
@@ -30,7 +32,9 @@ def test_plan_misplaces_mixes_and_occludes_the_asked_shares() -> None:
             assert 2 <= len(kinds) <= 3
             values, n = np.unique(mixed_only.item_classes[c], return_counts=True)
             assert n.max() - n.min() <= 1  # split as evenly as the count allows
-    misplaced_only = plan_clutter(ClutterConfig(misplaced=0.1), labels, counts, derive_rng(0, "world", "clutter"))
+    misplaced_only = plan_clutter(
+        ClutterConfig(misplaced=0.1), labels, counts, derive_rng(0, "world", "clutter")
+    )
     foreign = sum(f != labels[c] for c in range(8) for f in misplaced_only.item_classes[c])
     assert foreign == misplaced_only.misplaced == round(0.1 * sum(counts))
     assert sum(o is not None for o in plan.occluders) == 4
@@ -45,13 +49,16 @@ def test_plan_misplaces_mixes_and_occludes_the_asked_shares() -> None:
     assert none.item_classes == [[lab] * n for lab, n in zip(labels, counts, strict=True)]
 
 
-@pytest.mark.parametrize("flags", [
-    ["--set", "world.clutter.misplaced=1.5"],
-    ["--set", "world.clutter.mixed=-0.1"],
-    ["--set", "world.clutter.occluders=2"],
-    ["--set", "world.clutter.mixed_classes=[1, 3]"],
-    ["--set", "world.clutter.nonsense=1"],
-])
+@pytest.mark.parametrize(
+    "flags",
+    [
+        ["--set", "world.clutter.misplaced=1.5"],
+        ["--set", "world.clutter.mixed=-0.1"],
+        ["--set", "world.clutter.occluders=2"],
+        ["--set", "world.clutter.mixed_classes=[1, 3]"],
+        ["--set", "world.clutter.nonsense=1"],
+    ],
+)
 def test_bad_clutter_is_a_one_line_error_and_nothing_is_written(tmp_path, capsys, flags) -> None:
     out = tmp_path / "out"
     rc = main(["run", "lab_procedural", "--out", str(out), "--quiet", *flags])
@@ -70,7 +77,9 @@ def test_cluttered_scene_is_seeded_and_the_oracle_knows_every_class_of_a_mixed_c
     a, b = build_scene(task.world), build_scene(task.world)
     assert a.to_xml() == b.to_xml()
     assert build_scene(task.world, seed=1).to_xml() != a.to_xml()
-    assert a.clutter is not None and a.clutter["occluders"] == 4 and a.clutter["mixed_containers"] == 2
+    assert (
+        a.clutter is not None and a.clutter["occluders"] == 4 and a.clutter["mixed_containers"] == 2
+    )
     plain = build_scene(load_task("lab_procedural", ["world.n_classes=8"]).world)
     assert plain.clutter is None and "occluder_" not in plain.to_xml() and "occluder_" in a.to_xml()
     by_container: dict[int, set[int]] = {}
@@ -81,8 +90,13 @@ def test_cluttered_scene_is_seeded_and_the_oracle_knows_every_class_of_a_mixed_c
         env = SimEnvironment(sim, a)
         # each (container, class) is a place of its own with its true class: the oracle field
         # knows all the classes a mixed container holds
-        groups = {(int(name.split(":")[0].split("_")[-1]) if "_" in name else int(name.split(":")[0]), int(cls))
-                  for name, cls in zip(env.container_names, env.container_classes(), strict=True)}
+        groups = {
+            (
+                int(name.split(":")[0].split("_")[-1]) if "_" in name else int(name.split(":")[0]),
+                int(cls),
+            )
+            for name, cls in zip(env.container_names, env.container_classes(), strict=True)
+        }
         assert groups == {(c, f) for c, fs in by_container.items() for f in fs}
         assert len(env.container_classes()) > len(by_container)
         assert np.isfinite(env.container_positions()).all()

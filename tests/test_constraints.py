@@ -19,7 +19,9 @@ def _bad_value(constraint: Any, default: Any) -> Any:
     """A value of the field's type that breaks ``constraint``."""
     if isinstance(constraint, Interval):
         if constraint.low is not None:
-            return constraint.kind(constraint.low) - (1 if constraint.closed in ("both", "left") else 0)
+            return constraint.kind(constraint.low) - (
+                1 if constraint.closed in ("both", "left") else 0
+            )
         return constraint.kind(constraint.high) + 1
     if isinstance(constraint, Pair):
         return [constraint.low + 1, constraint.low]  # hi < lo
@@ -40,12 +42,16 @@ CASES = [
 
 
 def test_every_section_declares_a_table() -> None:
-    assert all(isinstance(getattr(cls, "_parameter_constraints", None), dict) for cls in SECTIONS.values())
+    assert all(
+        isinstance(getattr(cls, "_parameter_constraints", None), dict) for cls in SECTIONS.values()
+    )
     assert len(CASES) > 50  # the ~50 hand-written checks the tables replace, and a few more
 
 
 @pytest.mark.parametrize("section, name, constraint", CASES, ids=[f"{s}.{n}" for s, n, _ in CASES])
-def test_each_constraint_rejects_a_bad_value_naming_the_key(section: str, name: str, constraint: Any) -> None:
+def test_each_constraint_rejects_a_bad_value_naming_the_key(
+    section: str, name: str, constraint: Any
+) -> None:
     cls = SECTIONS[section]
     default = {f.name: f.default for f in dataclasses.fields(cls)}[name]
     data: dict[str, Any] = {name: _bad_value(constraint, default)}
@@ -68,20 +74,37 @@ def test_messages_read_as_before() -> None:
 
     cases = [
         (ProtocolConfig, {"interval_s": 0}, "protocol.interval_s: must be > 0, got 0.0"),
-        (ProtocolConfig, {"procedural_image_size": 8}, "protocol.procedural_image_size: must be in 16..512, got 8"),
-        (ProtocolConfig, {"initial_weights": [3, 2]},
-         "protocol.initial_weights: expected [lo, hi] with 1 <= lo <= hi, got [3, 2]"),
+        (
+            ProtocolConfig,
+            {"procedural_image_size": 8},
+            "protocol.procedural_image_size: must be in 16..512, got 8",
+        ),
+        (
+            ProtocolConfig,
+            {"initial_weights": [3, 2]},
+            "protocol.initial_weights: expected [lo, hi] with 1 <= lo <= hi, got [3, 2]",
+        ),
         (LearnerConfig, {"shrinkage": 0.0}, "learner.shrinkage: must be in (0, 1], got 0.0"),
         (LearnerConfig, {"epochs": 0}, "learner.epochs: must be an integer >= 1, got 0"),
-        (NavigationConfig, {"stuck_window": -1.0}, "navigation.stuck_window: must be a positive number, got -1.0"),
-        (NavigationConfig, {"escape_exclusion_deg": 180.0},
-         "navigation.escape_exclusion_deg: must be in [0, 180), got 180.0"),
+        (
+            NavigationConfig,
+            {"stuck_window": -1.0},
+            "navigation.stuck_window: must be a positive number, got -1.0",
+        ),
+        (
+            NavigationConfig,
+            {"escape_exclusion_deg": 180.0},
+            "navigation.escape_exclusion_deg: must be in [0, 180), got 180.0",
+        ),
     ]
     for cls, data, message in cases:
         with pytest.raises(ConfigError) as info:
             from_mapping(cls, data, prefix=cls.__name__.removesuffix("Config").lower())
         assert str(info.value) == message
-    with pytest.raises(ConfigError, match=r"^learner\.acs: unknown ACS strategy 'bogus'; choose one of: low_class_weight"):
+    with pytest.raises(
+        ConfigError,
+        match=r"^learner\.acs: unknown ACS strategy 'bogus'; choose one of: low_class_weight",
+    ):
         from_mapping(LearnerConfig, {"acs": "bogus"}, prefix="learner")
 
 
@@ -110,5 +133,7 @@ def test_cross_key_rules_stay_in_validate() -> None:
 
     with pytest.raises(ConfigError, match=r"^navigation\.d_close: must be smaller than d_far"):
         from_mapping(NavigationConfig, {"d_close": 7.0}, prefix="navigation")
-    with pytest.raises(ConfigError, match=r"^sim\.control_period: must be at least one physics step"):
+    with pytest.raises(
+        ConfigError, match=r"^sim\.control_period: must be at least one physics step"
+    ):
         from_mapping(SimConfig, {"timestep": 0.01, "control_period": 0.005}, prefix="sim")

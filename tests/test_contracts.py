@@ -33,13 +33,24 @@ from fiasco_sim.navigation.config import NavigationConfig
 
 #: name -> (a small instance, hyper-parameters that must each be rejected, extra sklearn departures)
 LEARNER_CASES = {
-    "fiasco": (FIAScoClassifier(distance_threshold=2.0, random_state=0),
-               {"distance_threshold": 0.0, "n_pseudo": 0}, {}),
+    "fiasco": (
+        FIAScoClassifier(distance_threshold=2.0, random_state=0),
+        {"distance_threshold": 0.0, "n_pseudo": 0},
+        {},
+    ),
     "batch_svm": (BatchSVMClassifier(), {"C": -1.0, "solver": "nonsense"}, {}),
     "ncm": (NearestClassMeanClassifier(), {}, {}),
     "slda": (StreamingLDAClassifier(), {"shrinkage": 0.0}, {}),
-    "cec": (CECClassifier(hidden_dim=8, epochs=2, episodes=1, random_state=0), {"epochs": 0}, TORCH_DEPARTURES),
-    "fact": (FACTClassifier(hidden_dim=8, epochs=2, random_state=0), {"n_virtual": 0}, TORCH_DEPARTURES),
+    "cec": (
+        CECClassifier(hidden_dim=8, epochs=2, episodes=1, random_state=0),
+        {"epochs": 0},
+        TORCH_DEPARTURES,
+    ),
+    "fact": (
+        FACTClassifier(hidden_dim=8, epochs=2, random_state=0),
+        {"n_virtual": 0},
+        TORCH_DEPARTURES,
+    ),
 }
 
 
@@ -67,15 +78,25 @@ LEARNER_CAPABILITIES = {
 @pytest.mark.parametrize("name", sorted(LEARNER_CASES))
 def test_learner_keeps_the_contract(name: str) -> None:
     learner, invalid, departures = LEARNER_CASES[name]
-    check_learner(learner, invalid_params=invalid, expected_failed_checks=departures,
-                  capabilities=LEARNER_CAPABILITIES[name])
+    check_learner(
+        learner,
+        invalid_params=invalid,
+        expected_failed_checks=departures,
+        capabilities=LEARNER_CAPABILITIES[name],
+    )
 
 
 def test_learners_with_a_distance_threshold_have_a_cluster_space() -> None:
-    check_learner(StreamingLDAClassifier(distance_threshold=2.0), sklearn=False,
-                  capabilities=("cluster_space", "class_counts"))
-    check_learner(BatchSVMClassifier(distance_threshold=2.0), sklearn=False,
-                  capabilities=("cluster_space", "training_data"))
+    check_learner(
+        StreamingLDAClassifier(distance_threshold=2.0),
+        sklearn=False,
+        capabilities=("cluster_space", "class_counts"),
+    )
+    check_learner(
+        BatchSVMClassifier(distance_threshold=2.0),
+        sklearn=False,
+        capabilities=("cluster_space", "training_data"),
+    )
 
 
 class _Miscounting(NearestClassMeanClassifier):
@@ -100,7 +121,9 @@ class _Unseeded(NearestClassMeanClassifier):
     """Breaks determinism: scores get noise from an unseeded generator."""
 
     def _class_scores(self, X: np.ndarray) -> np.ndarray:
-        return super()._class_scores(X) + np.random.default_rng().normal(0.0, 50.0, (X.shape[0], self.classes_.size))
+        return super()._class_scores(X) + np.random.default_rng().normal(
+            0.0, 50.0, (X.shape[0], self.classes_.size)
+        )
 
 
 class _Forgetful(NearestClassMeanClassifier):
@@ -119,11 +142,14 @@ class _Lenient(FIAScoClassifier):
         pass
 
 
-@pytest.mark.parametrize("broken, invalid, message", [
-    (_Unseeded(), {}, "not deterministic|score differently"),
-    (_Forgetful(), {}, "classes_ is"),
-    (_Lenient(distance_threshold=2.0, random_state=0), {"n_pseudo": 0}, "no error was raised"),
-])
+@pytest.mark.parametrize(
+    "broken, invalid, message",
+    [
+        (_Unseeded(), {}, "not deterministic|score differently"),
+        (_Forgetful(), {}, "classes_ is"),
+        (_Lenient(distance_threshold=2.0, random_state=0), {"n_pseudo": 0}, "no error was raised"),
+    ],
+)
 def test_check_learner_catches_broken_learners(broken, invalid, message) -> None:
     with pytest.raises(ContractError, match=f"breaks the learner contract: .*({message})"):
         check_learner(broken, invalid_params=invalid, sklearn=False)
@@ -133,17 +159,22 @@ def test_check_learner_names_unexpected_sklearn_failures(monkeypatch) -> None:
     from fiasco_sim import checkers
 
     monkeypatch.setattr(checkers, "SKLEARN_DEPARTURES", {})  # no declared departures
-    with pytest.raises(ContractError, match=r"scikit-learn API\) contract: .*check_estimator_sparse_array"):
+    with pytest.raises(
+        ContractError, match=r"scikit-learn API\) contract: .*check_estimator_sparse_array"
+    ):
         check_learner(NearestClassMeanClassifier())
 
 
 # ------------------------------------------------------------------------------ instance sources
 
+
 def _feature_source(seed: int = 0, reuse: bool = True) -> FeatureInstances:
     rng = np.random.default_rng(7)
     X = rng.normal(size=(40, 5)).astype(np.float32)
     y = np.repeat([2, 5, 9, 11], 10)
-    return FeatureInstances(X, y, X[::2] + 1, y[::2], [2, 5, 9, 11], np.random.default_rng(seed), reuse=reuse)
+    return FeatureInstances(
+        X, y, X[::2] + 1, y[::2], [2, 5, 9, 11], np.random.default_rng(seed), reuse=reuse
+    )
 
 
 @pytest.mark.parametrize("reuse", [True, False])
@@ -192,8 +223,16 @@ def test_camera_instances_keep_the_contract() -> None:
     from fiasco_sim.world.catalog import resolve_catalog
     from fiasco_sim.world.scene import build_scene
 
-    run = resolve("lab_procedural", ["world.n_classes=3", "world.n_tables=3", "sim.timestep=0.02",
-                                     "sim.control_period=0.1", "protocol.test_per_class=2"])
+    run = resolve(
+        "lab_procedural",
+        [
+            "world.n_classes=3",
+            "world.n_tables=3",
+            "sim.timestep=0.02",
+            "sim.control_period=0.1",
+            "protocol.test_per_class=2",
+        ],
+    )
     scene = build_scene(run.task.world, catalog=resolve_catalog(run.task.world))
     backbone = load_backbone("mobilenet_v2", allow_random=True)
     sources = []
@@ -203,8 +242,19 @@ def test_camera_instances_keep_the_contract() -> None:
             sim = RobotSim(scene, run.task.sim, seed=0)
             sims.append(sim)
             env = SimEnvironment(sim, scene=scene)
-            sources.append((CameraInstances(scene, env, backbone, derive_rng(0, "contract"),
-                                            scene_key("contract-test", scene, run.task.sim), 2), env))
+            sources.append(
+                (
+                    CameraInstances(
+                        scene,
+                        env,
+                        backbone,
+                        derive_rng(0, "contract"),
+                        scene_key("contract-test", scene, run.task.sim),
+                        2,
+                    ),
+                    env,
+                )
+            )
         (source, env), (twin, _) = sources
         c = int(source.classes[0])
         container = int(np.flatnonzero(env.container_classes() == c)[0])
@@ -216,6 +266,7 @@ def test_camera_instances_keep_the_contract() -> None:
 
 
 # ---------------------------------------------------------------------------------- detectors
+
 
 @pytest.mark.parametrize("name", ["oracle", "grid"])
 def test_detectors_keep_the_contract(name: str) -> None:
@@ -230,14 +281,26 @@ def _tiny_yolo(path) -> None:
     from onnx import TensorProto, helper, numpy_helper
 
     out = np.array([[[20, 44], [20, 40], [16, 20], [12, 16], [0.9, 0.6]]], np.float32)
-    nodes = [helper.make_node("ReduceMean", ["images"], ["m"], keepdims=1),  # (the input reaches the output)
-             helper.make_node("Mul", ["m", "zero"], ["z"]),
-             helper.make_node("Reshape", ["z", "shape"], ["z3"]),
-             helper.make_node("Add", ["const", "z3"], ["output0"])]
-    inits = [numpy_helper.from_array(out, "const"), numpy_helper.from_array(np.zeros((), np.float32), "zero"),
-             numpy_helper.from_array(np.array([1, 1, 1], np.int64), "shape")]
-    graph = helper.make_graph(nodes, "tiny", [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, 64, 64])],
-                              [helper.make_tensor_value_info("output0", TensorProto.FLOAT, [1, 5, 2])], inits)
+    nodes = [
+        helper.make_node(
+            "ReduceMean", ["images"], ["m"], keepdims=1
+        ),  # (the input reaches the output)
+        helper.make_node("Mul", ["m", "zero"], ["z"]),
+        helper.make_node("Reshape", ["z", "shape"], ["z3"]),
+        helper.make_node("Add", ["const", "z3"], ["output0"]),
+    ]
+    inits = [
+        numpy_helper.from_array(out, "const"),
+        numpy_helper.from_array(np.zeros((), np.float32), "zero"),
+        numpy_helper.from_array(np.array([1, 1, 1], np.int64), "shape"),
+    ]
+    graph = helper.make_graph(
+        nodes,
+        "tiny",
+        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, 64, 64])],
+        [helper.make_tensor_value_info("output0", TensorProto.FLOAT, [1, 5, 2])],
+        inits,
+    )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
     model.ir_version = 8
     onnx.save(model, str(path))
@@ -299,12 +362,15 @@ class _Jittery(_OutOfFrame):
         return [Detection((1.0, 1.0, 5.0, 5.0), float(np.random.default_rng().uniform()))]
 
 
-@pytest.mark.parametrize("broken, message", [
-    (_OutOfFrame(), "inside the 160x120 frame"),
-    (_Overconfident(), r"score 1.5 is not in \[0, 1\]"),
-    (_Careless(), "no error was raised"),
-    (_Jittery(), "not deterministic"),
-])
+@pytest.mark.parametrize(
+    "broken, message",
+    [
+        (_OutOfFrame(), "inside the 160x120 frame"),
+        (_Overconfident(), r"score 1.5 is not in \[0, 1\]"),
+        (_Careless(), "no error was raised"),
+        (_Jittery(), "not deterministic"),
+    ],
+)
 def test_check_detector_catches_broken_detectors(broken, message: str) -> None:
     with pytest.raises(ContractError, match=f"breaks the detector contract: .*{message}"):
         check_detector(broken)
@@ -320,8 +386,12 @@ def test_navigators_keep_the_contract(mode: str) -> None:
     from fiasco_sim.navigation.registry import make_navigator
 
     cfg = NavigationConfig(mode=mode, **NAV)  # type: ignore[arg-type]
-    check_navigator(make_navigator(cfg, np.random.default_rng(5)), max_linear_speed=cfg.max_linear_speed,
-                    max_angular_speed=cfg.max_angular_speed, twin=make_navigator(cfg, np.random.default_rng(5)))
+    check_navigator(
+        make_navigator(cfg, np.random.default_rng(5)),
+        max_linear_speed=cfg.max_linear_speed,
+        max_angular_speed=cfg.max_angular_speed,
+        twin=make_navigator(cfg, np.random.default_rng(5)),
+    )
 
 
 def test_every_navigation_mode_is_checked() -> None:
@@ -337,12 +407,21 @@ def test_check_navigator_catches_broken_navigators() -> None:
     cfg = NavigationConfig(**NAV)  # type: ignore[arg-type]
     nav = make_navigator(cfg, np.random.default_rng(5))
     with pytest.raises(ContractError, match="exceeds the speed limits"):
-        check_navigator(nav, max_linear_speed=cfg.max_linear_speed / 10, max_angular_speed=cfg.max_angular_speed)
-    nav, twin = make_navigator(cfg, np.random.default_rng(5)), make_navigator(cfg, np.random.default_rng(6))
+        check_navigator(
+            nav, max_linear_speed=cfg.max_linear_speed / 10, max_angular_speed=cfg.max_angular_speed
+        )
+    nav, twin = (
+        make_navigator(cfg, np.random.default_rng(5)),
+        make_navigator(cfg, np.random.default_rng(6)),
+    )
     twin.set_ordering = lambda ordering, table=None: {int(c): 1.0 for c in ordering}  # type: ignore[method-assign]
     with pytest.raises(ContractError, match="forces differ|not deterministic"):
-        check_navigator(nav, max_linear_speed=cfg.max_linear_speed, max_angular_speed=cfg.max_angular_speed,
-                        twin=twin)
+        check_navigator(
+            nav,
+            max_linear_speed=cfg.max_linear_speed,
+            max_angular_speed=cfg.max_angular_speed,
+            twin=twin,
+        )
     # a mode whose command states are plain strings, not the typed CommandState
     nav = make_navigator(cfg, np.random.default_rng(5))
     step = nav.mode.step
@@ -354,4 +433,6 @@ def test_check_navigator_catches_broken_navigators() -> None:
 
     nav.mode.step = untyped  # type: ignore[method-assign]
     with pytest.raises(ContractError, match="must be a CommandState"):
-        check_navigator(nav, max_linear_speed=cfg.max_linear_speed, max_angular_speed=cfg.max_angular_speed)
+        check_navigator(
+            nav, max_linear_speed=cfg.max_linear_speed, max_angular_speed=cfg.max_angular_speed
+        )

@@ -17,11 +17,17 @@ torch.set_num_threads(1)
 def test_square_boxes_pad_shift_and_clip() -> None:
     frame = (240, 320)
     # 20x10 box, padding 0.25 of the longer side each way -> 30x30 square around the centre.
-    np.testing.assert_array_equal(square_boxes([[100, 100, 120, 110]], frame, 0.25), [[95, 90, 125, 120]])
+    np.testing.assert_array_equal(
+        square_boxes([[100, 100, 120, 110]], frame, 0.25), [[95, 90, 125, 120]]
+    )
     # Near the left border the square is shifted inside, not cut.
-    np.testing.assert_array_equal(square_boxes([[0, 100, 20, 120]], frame, 0.25), [[0, 95, 30, 125]])
+    np.testing.assert_array_equal(
+        square_boxes([[0, 100, 20, 120]], frame, 0.25), [[0, 95, 30, 125]]
+    )
     # A box taller than the frame can only be clipped.
-    np.testing.assert_array_equal(square_boxes([[100, 0, 120, 240]], frame, 0.0), [[0, 0, 240, 240]])
+    np.testing.assert_array_equal(
+        square_boxes([[100, 0, 120, 240]], frame, 0.0), [[0, 0, 240, 240]]
+    )
     with pytest.raises(FiascoError, match="padding"):
         square_boxes([[0, 0, 1, 1]], frame, -0.1)
 
@@ -54,7 +60,10 @@ def test_oracle_boxes_from_item_map() -> None:
     seg[100:102, 100:103] = 9  # 6 pixels: below the minimum
     seg[200:240, 300:320] = 2
     dets = OracleDetector(min_pixels=50).detect(None, seg)
-    assert [(d.item_id, d.box) for d in dets] == [(2, (300.0, 200.0, 320.0, 240.0)), (4, (40.0, 10.0, 45.0, 30.0))]
+    assert [(d.item_id, d.box) for d in dets] == [
+        (2, (300.0, 200.0, 320.0, 240.0)),
+        (4, (40.0, 10.0, 45.0, 30.0)),
+    ]
     found = item_boxes(seg)
     assert found.ids.tolist() == [2, 4, 9] and found.pixels.tolist() == [800, 100, 6]
     with pytest.raises(FiascoError, match="segmentation"):
@@ -72,12 +81,21 @@ def test_pose_bucket_wraps_and_quantises() -> None:
 
 def test_cache_hit_gives_identical_array_and_corrupt_file_is_rebuilt(tmp_path) -> None:
     cache = CropFeatureCache(tmp_path)
-    parts = {"task": "lab", "seed": 3, "item": 7, "pose": pose_bucket((1, 2, 0), (0, 0)), "backbone": "x", "weights": "abc"}
+    parts = {
+        "task": "lab",
+        "seed": 3,
+        "item": 7,
+        "pose": pose_bucket((1, 2, 0), (0, 0)),
+        "backbone": "x",
+        "weights": "abc",
+    }
     calls = []
 
     def compute() -> dict[str, np.ndarray]:
         calls.append(1)
-        return {"features": np.random.default_rng(len(calls)).normal(size=(3, 16)).astype(np.float32)}
+        return {
+            "features": np.random.default_rng(len(calls)).normal(size=(3, 16)).astype(np.float32)
+        }
 
     first = cache.get_or_compute(parts, compute)["features"]
     second = cache.get_or_compute(parts, compute)["features"]

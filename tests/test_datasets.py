@@ -32,7 +32,12 @@ def _write_cifar(root: Path, n_train: int = 12, n_test: int = 5) -> dict[str, np
     for split, n in (("train", n_train), ("test", n_test)):
         data = rng.integers(0, 256, size=(n, 3072), dtype=np.uint8)
         fine = rng.integers(0, 4, n).tolist()
-        part = {b"data": data, b"fine_labels": fine, b"coarse_labels": [f // 2 for f in fine], b"filenames": [b"x"] * n}
+        part = {
+            b"data": data,
+            b"fine_labels": fine,
+            b"coarse_labels": [f // 2 for f in fine],
+            b"filenames": [b"x"] * n,
+        }
         with open(root / split, "wb") as fh:
             pickle.dump(part, fh)
         out[split] = data
@@ -42,7 +47,11 @@ def _write_cifar(root: Path, n_train: int = 12, n_test: int = 5) -> dict[str, np
 def test_cifar_pickle_round_trip(tmp_path: Path) -> None:
     raw = _write_cifar(tmp_path / "cifar-100-python")
     ds = load_cifar100(tmp_path, "train")  # parent folder is accepted too
-    assert len(ds) == 12 and ds.class_names == ("fine0", "fine1", "fine2", "fine3") and ds.coarse_names == ("c0", "c1")
+    assert (
+        len(ds) == 12
+        and ds.class_names == ("fine0", "fine1", "fine2", "fine3")
+        and ds.coarse_names == ("c0", "c1")
+    )
     img = ds.load(3)
     assert img.shape == (32, 32, 3) and img.dtype == np.uint8
     # rows are channel-major: R plane, G plane, B plane
@@ -80,7 +89,10 @@ def test_image_folder(tmp_path: Path) -> None:
         ds.load(6)
     via_registry = load_dataset("image_folder", "all", root=tmp_path)
     assert len(via_registry) == 6 and via_registry.class_names == ds.class_names
-    tr, te = load_dataset("image_folder", "paper_train", root=tmp_path), load_dataset("image_folder", "paper_test", root=tmp_path)
+    tr, te = (
+        load_dataset("image_folder", "paper_train", root=tmp_path),
+        load_dataset("image_folder", "paper_test", root=tmp_path),
+    )
     assert len(tr) + len(te) == 6 and set(te.labels.tolist()) == {0, 1}
     with pytest.raises(MissingResourceError):
         load_image_folder(tmp_path / "missing")
@@ -111,7 +123,9 @@ def test_stratified_split_properties() -> None:
 
 def test_concat_and_paper_split() -> None:
     names, coarse = ("a", "b", "c"), ("x",)
-    a = ArrayImages(np.zeros((6, 4, 4, 3), np.uint8), [0, 0, 1, 1, 2, 2], [0] * 6, names, coarse, "a")
+    a = ArrayImages(
+        np.zeros((6, 4, 4, 3), np.uint8), [0, 0, 1, 1, 2, 2], [0] * 6, names, coarse, "a"
+    )
     b = ArrayImages(np.full((4, 4, 4, 3), 9, np.uint8), [0, 1, 2, 2], [0] * 4, names, coarse, "b")
     both = ConcatImages([a, b])
     assert len(both) == 10 and both.load(7)[0, 0, 0] == 9 and both.load(5)[0, 0, 0] == 0
@@ -121,7 +135,10 @@ def test_concat_and_paper_split() -> None:
 
 
 def test_registry_errors(tmp_path: Path) -> None:
-    with pytest.raises(FiascoError, match="unknown dataset 'imagenet'; known: procedural, grocery, cifar100, image_folder"):
+    with pytest.raises(
+        FiascoError,
+        match="unknown dataset 'imagenet'; known: procedural, grocery, cifar100, image_folder",
+    ):
         load_dataset("imagenet", "train")
     with pytest.raises(FiascoError, match="unknown split"):
         load_dataset("procedural", "dev")
@@ -148,7 +165,9 @@ def test_grocery_real_data(grocery_path: Path) -> None:
         assert len(ds) == n
         assert len(ds.class_names) == 81 and len(ds.coarse_names) == 43
         assert ds.paths[0].is_file()
-    assert np.unique(loaded["train"].labels).size == 81 and np.unique(loaded["test"].labels).size == 81
+    assert (
+        np.unique(loaded["train"].labels).size == 81 and np.unique(loaded["test"].labels).size == 81
+    )
     assert np.unique(loaded["val"].labels).size == 60  # val covers only 60 of the 81 classes
     tr = loaded["train"]
     assert tr.class_names[0] == "Golden-Delicious" and tr.coarse_names[0] == "Apple"

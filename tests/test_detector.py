@@ -61,11 +61,25 @@ def test_nms_hand_cases() -> None:
 
 
 def test_metrics_hand_cases() -> None:
-    truth = [FrameTruth([[0, 0, 10, 10], [20, 20, 40, 40], [50, 50, 52, 52]], ignore=[False, False, True])]
-    preds = [(
-        np.array([[0, 0, 10, 10], [0, 0, 9, 10], [60, 60, 70, 70], [50, 50, 52, 52], [20, 20, 40, 41]]),
-        np.array([0.9, 0.8, 0.7, 0.6, 0.4]),
-    )]
+    truth = [
+        FrameTruth(
+            [[0, 0, 10, 10], [20, 20, 40, 40], [50, 50, 52, 52]], ignore=[False, False, True]
+        )
+    ]
+    preds = [
+        (
+            np.array(
+                [
+                    [0, 0, 10, 10],
+                    [0, 0, 9, 10],
+                    [60, 60, 70, 70],
+                    [50, 50, 52, 52],
+                    [20, 20, 40, 41],
+                ]
+            ),
+            np.array([0.9, 0.8, 0.7, 0.6, 0.4]),
+        )
+    ]
     m = evaluate_detections(preds, truth, iou_threshold=0.5, score_threshold=0.5)
     # Above 0.5: TP (first), FP (duplicate), FP (nothing there), ignored (hits ignored truth).
     assert (m.true_positives, m.false_positives, m.n_detections, m.n_truth) == (1, 2, 3, 2)
@@ -80,7 +94,9 @@ def test_metrics_hand_cases() -> None:
     m = evaluate_detections(preds, truth, iou_threshold=0.5, score_threshold=0.5, min_area=400)
     assert (m.true_positives, m.false_positives) == (1, 0)
     big = [(np.array([[100, 100, 130, 130]]), np.array([0.9]))]
-    assert evaluate_detections(big, [FrameTruth(np.zeros((0, 4)))], min_area=400).false_positives == 1
+    assert (
+        evaluate_detections(big, [FrameTruth(np.zeros((0, 4)))], min_area=400).false_positives == 1
+    )
     empty = evaluate_detections([(np.zeros((0, 4)), np.zeros(0))], [FrameTruth(np.zeros((0, 4)))])
     assert empty.precision == 1.0 and empty.recall == 1.0
 
@@ -103,10 +119,19 @@ def test_make_detector_unknown_name_and_onnx() -> None:
 
 def test_onnx_output_decoding() -> None:
     # Two classes, three candidates: two overlapping (NMS keeps the best), one below threshold.
-    out = np.array([[
-        [50, 52, 200], [50, 50, 200], [20, 20, 10], [20, 20, 10],
-        [0.9, 0.1, 0.05], [0.2, 0.85, 0.1],
-    ]], dtype=np.float32)
+    out = np.array(
+        [
+            [
+                [50, 52, 200],
+                [50, 50, 200],
+                [20, 20, 10],
+                [20, 20, 10],
+                [0.9, 0.1, 0.05],
+                [0.2, 0.85, 0.1],
+            ]
+        ],
+        dtype=np.float32,
+    )
     boxes, scores = decode_yolo_output(out, 0.25, 0.45, 10)
     assert scores.tolist() == pytest.approx([0.9])
     np.testing.assert_allclose(boxes[0], [40, 40, 60, 60])
@@ -163,8 +188,10 @@ def test_training_loop_learns_rectangles() -> None:
 
     frames, boxes = _synthetic(96, 0)
     det, hist = train_grid_detector(
-        DetectorDataset(frames, boxes), GridConfig(widths=(8, 16, 24, 32, 32), neck=24),
-        TrainConfig(epochs=10, batch_size=16, lr=1e-2, threads=1), progress=False,
+        DetectorDataset(frames, boxes),
+        GridConfig(widths=(8, 16, 24, 32, 32), neck=24),
+        TrainConfig(epochs=10, batch_size=16, lr=1e-2, threads=1),
+        progress=False,
     )
     assert hist["epochs"][-1]["loss"] < hist["epochs"][0]["loss"]
     test_frames, test_boxes = _synthetic(16, 1)
@@ -183,7 +210,9 @@ def test_weights_round_trip_and_clear_errors(tmp_path) -> None:
     assert det.config == cfg and det.meta["score_threshold"] == 0.3
     frame = np.zeros((240, 320, 3), np.uint8)
     with torch.inference_mode():
-        np.testing.assert_allclose(det.net(torch.zeros(1, 3, 240, 320)), net.eval()(torch.zeros(1, 3, 240, 320)))
+        np.testing.assert_allclose(
+            det.net(torch.zeros(1, 3, 240, 320)), net.eval()(torch.zeros(1, 3, 240, 320))
+        )
     assert isinstance(det.detect(frame), list)
 
     corrupt = tmp_path / "corrupt.pt"
@@ -192,7 +221,9 @@ def test_weights_round_trip_and_clear_errors(tmp_path) -> None:
         load_weights(corrupt)
     foreign = tmp_path / "foreign.pt"
     torch.save({"state_dict": {}}, foreign)
-    with pytest.raises(MissingResourceError, match="foreign.pt is not a grid detector weights file"):
+    with pytest.raises(
+        MissingResourceError, match="foreign.pt is not a grid detector weights file"
+    ):
         load_weights(foreign)
     with pytest.raises(MissingResourceError, match="not found.*nope.pt"):
         make_detector("grid", weights=tmp_path / "nope.pt")
@@ -243,12 +274,23 @@ def test_score_threshold_maximises_worst_group_margin() -> None:
         """Every frame: the true box at score 0.9, a false one at 0.3 (lab) or 0.6 (store)."""
 
         def predict_arrays(self, frames, score_threshold=None):
-            return [(np.array([[0, 0, 40, 40], [100, 100, 140, 140]], float), np.array([0.9, fp])) for fp in fps[: len(frames)]]
+            return [
+                (np.array([[0, 0, 40, 40], [100, 100, 140, 140]], float), np.array([0.9, fp]))
+                for fp in fps[: len(frames)]
+            ]
 
     truth = [np.array([[0, 0, 40, 40]], float)] * 4
     fps = [0.3, 0.3, 0.6, 0.6]
-    data = DetectorDataset(np.zeros((4, 8, 8, 3), np.uint8), truth,
-                           sources=["lab/procedural/a", "lab/procedural/a", "store/procedural/b", "store/procedural/b"])
+    data = DetectorDataset(
+        np.zeros((4, 8, 8, 3), np.uint8),
+        truth,
+        sources=[
+            "lab/procedural/a",
+            "lab/procedural/a",
+            "store/procedural/b",
+            "store/procedural/b",
+        ],
+    )
     # Precision is 0.5 in store/procedural until the threshold passes 0.6: the lowest threshold
     # clearing every group's false box wins, not the lowest one that suits the pooled frames.
     assert choose_score_threshold(Fixed(), data) == 0.65

@@ -11,7 +11,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _project_texts() -> list[Path]:
     files = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
-    for folder, pattern in (("scripts", "*.py"), ("scripts", "*.sh"), ("fiasco_sim", "*.py"), ("tasks", "*.toml")):
+    for folder, pattern in (
+        ("scripts", "*.py"),
+        ("scripts", "*.sh"),
+        ("fiasco_sim", "*.py"),
+        ("tasks", "*.toml"),
+    ):
         files += sorted((ROOT / folder).rglob(pattern))
     files.append(ROOT / "tests" / "conftest.py")
     return [f for f in files if f.is_file()]
@@ -25,10 +30,16 @@ def test_docs_exist() -> None:
 
 @pytest.mark.parametrize("needle", ["../shared", "shared/docs", "shared/datasets"])
 def test_nothing_points_outside_the_project(needle: str) -> None:
-    offenders = [str(f.relative_to(ROOT)) for f in _project_texts() if needle in f.read_text(encoding="utf-8")]
+    offenders = [
+        str(f.relative_to(ROOT))
+        for f in _project_texts()
+        if needle in f.read_text(encoding="utf-8")
+    ]
     assert offenders == [], f"{needle!r} in {offenders}"
 
 
 def test_docs_do_not_cite_the_unshipped_design_file() -> None:
     docs = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
-    assert [str(f.relative_to(ROOT)) for f in docs if "DESIGN.md" in f.read_text(encoding="utf-8")] == []
+    assert [
+        str(f.relative_to(ROOT)) for f in docs if "DESIGN.md" in f.read_text(encoding="utf-8")
+    ] == []

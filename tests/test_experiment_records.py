@@ -22,7 +22,9 @@ from fiasco_sim.experiment.record import (
 )
 
 
-def make_record(seed: int = 0, acc: tuple[float, ...] = (0.1, 0.3, 0.5), learner: str = "fiasco") -> dict:
+def make_record(
+    seed: int = 0, acc: tuple[float, ...] = (0.1, 0.3, 0.5), learner: str = "fiasco"
+) -> dict:
     log = EpisodeLog(x_unit="s")
     for i, a in enumerate(acc):
         log.add_point(120.0 * i, a)
@@ -30,11 +32,20 @@ def make_record(seed: int = 0, acc: tuple[float, ...] = (0.1, 0.3, 0.5), learner
     log.count_examples("apple", 7)
     log.distance_driven_m = 12.5
     log.sim_time_s = 120.0 * len(acc)
-    return log.to_record(task="store_procedural", seed=seed,
-                         labels={"protocol": "interval", "learner": learner, "acs": "uniform",
-                                 "nav": "potential_field", "source": "dataset"},
-                         config={"protocol": {"interval_s": 120.0}}, environment=environment_info(),
-                         wall_time_s=1.0)
+    return log.to_record(
+        task="store_procedural",
+        seed=seed,
+        labels={
+            "protocol": "interval",
+            "learner": learner,
+            "acs": "uniform",
+            "nav": "potential_field",
+            "source": "dataset",
+        },
+        config={"protocol": {"interval_s": 120.0}},
+        environment=environment_info(),
+        wall_time_s=1.0,
+    )
 
 
 def test_protocol_defaults_follow_the_paper() -> None:
@@ -43,15 +54,18 @@ def test_protocol_defaults_follow_the_paper() -> None:
     assert (cfg.n_requests, cfg.request_examples, cfg.eval_every) == (60, 10, 3)
 
 
-@pytest.mark.parametrize(("data", "message"), [
-    ({"interval_s": 0}, "protocol.interval_s: must be > 0"),
-    ({"procedural_image_size": 8}, "protocol.procedural_image_size"),
-    ({"container_examples": [9, 5]}, "protocol.container_examples"),
-    ({"n_intervals": 0}, "protocol.n_intervals: must be >= 1"),
-    ({"protocol": "bogus"}, "protocol.protocol: must be one of"),
-    ({"interval": 3}, "unknown key protocol.interval"),
-    ({"source": 3}, "protocol.source"),
-])
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"interval_s": 0}, "protocol.interval_s: must be > 0"),
+        ({"procedural_image_size": 8}, "protocol.procedural_image_size"),
+        ({"container_examples": [9, 5]}, "protocol.container_examples"),
+        ({"n_intervals": 0}, "protocol.n_intervals: must be >= 1"),
+        ({"protocol": "bogus"}, "protocol.protocol: must be one of"),
+        ({"interval": 3}, "unknown key protocol.interval"),
+        ({"source": 3}, "protocol.source"),
+    ],
+)
 def test_protocol_bad_values_name_the_key(data: dict, message: str) -> None:
     with pytest.raises(ConfigError, match=message.replace(".", r"\.").replace("(", r"\(")):
         from_mapping(ProtocolConfig, data, prefix="protocol")
@@ -68,7 +82,12 @@ def test_learner_validation() -> None:
     with pytest.raises(ConfigError, match=r"learner\.acs: 'redistrict' needs the batch learner"):
         from_mapping(LearnerConfig, {"acs": "redistrict", "learner": "fiasco"}, prefix="learner")
     # the batch SVM keeps a cluster space beside its data, so cluster strategies rank it too
-    assert from_mapping(LearnerConfig, {"acs": "low_cluster_weight", "learner": "svm"}, prefix="learner").acs == "low_cluster_weight"
+    assert (
+        from_mapping(
+            LearnerConfig, {"acs": "low_cluster_weight", "learner": "svm"}, prefix="learner"
+        ).acs
+        == "low_cluster_weight"
+    )
     with pytest.raises(ConfigError, match=r"learner\.acs: unknown ACS strategy 'bogus'"):
         from_mapping(LearnerConfig, {"acs": "bogus"}, prefix="learner")
 
@@ -92,7 +111,12 @@ def test_schema_rejects_broken_records(tmp_path) -> None:
     assert any("curve.accuracy" in p for p in check_record(bad))
     good = dict(record, curve=dict(record["curve"], classes_collected=[0, 3, 3]))
     assert check_record(good) == []
-    for collected in ([0, 3], [0, 3, 2], [0, -1, 2], [0, 1.5, 2]):  # length, decreasing, negative, not a count
+    for collected in (
+        [0, 3],
+        [0, 3, 2],
+        [0, -1, 2],
+        [0, 1.5, 2],
+    ):  # length, decreasing, negative, not a count
         bad = dict(record, curve=dict(record["curve"], classes_collected=collected))
         assert any("curve.classes_collected" in p for p in check_record(bad)), collected
     old = {("time_stuck_s" if k == "time_escaping_s" else k): v for k, v in record.items()}

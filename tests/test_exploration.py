@@ -252,7 +252,9 @@ def _collect(nav, pose, seconds, items, classes, dt=0.1):
     return int((~left).sum()), escaping
 
 
-def test_geodesic_field_following_the_strongest_source_collects_without_the_stalls_of_the_summed_pulls(store):
+def test_geodesic_field_following_the_strongest_source_collects_without_the_stalls_of_the_summed_pulls(
+    store,
+):
     # from a container's approach point, six other containers of its building attract; summed,
     # their path pulls can point into a cabinet and balance the scan's repulsion (a local
     # minimum the escape must break); the strongest source's free path has no minimum
@@ -270,9 +272,15 @@ def test_geodesic_field_following_the_strongest_source_collects_without_the_stal
         collected = {}
         for attraction in escaping:
             cfg = NavigationConfig(field_attraction=attraction, d_far=12.0)
-            nav = make_navigator(cfg, np.random.default_rng(0), prior_map=prior,
-                                 forces={int(c): v for c, v in zip(pick, values, strict=True)})
-            collected[attraction], esc = _collect(nav, (*approach[here], 0.0), 90.0, centers[pick], pick)
+            nav = make_navigator(
+                cfg,
+                np.random.default_rng(0),
+                prior_map=prior,
+                forces={int(c): v for c, v in zip(pick, values, strict=True)},
+            )
+            collected[attraction], esc = _collect(
+                nav, (*approach[here], 0.0), 90.0, centers[pick], pick
+            )
             escaping[attraction].append(esc)
         assert collected["strongest"] >= 5 and collected["strongest"] >= collected["sum"] - 1
     assert max(escaping["strongest"]) == 0.0
@@ -292,8 +300,12 @@ def test_strongest_source_field_weighs_repulsion_against_the_summed_attraction()
     far = np.full(ANGLES.shape, 10.0)
     obs = Observation(0.0, np.zeros(3), far, ANGLES, items, ids, ids)
     for attraction in ("strongest", "sum"):
-        nav = make_navigator(NavigationConfig(force_table="mod1", field_attraction=attraction),
-                             np.random.default_rng(0), prior_map=prior, forces=forces)
+        nav = make_navigator(
+            NavigationConfig(force_table="mod1", field_attraction=attraction),
+            np.random.default_rng(0),
+            prior_map=prior,
+            forces=forces,
+        )
         cmd = nav.step(obs)
         assert cmd.state == "field" and cmd.item_force[0] > 0.0 and cmd.vx > 0.0, attraction
 
@@ -301,5 +313,7 @@ def test_strongest_source_field_weighs_repulsion_against_the_summed_attraction()
 def test_field_attraction_is_validated():
     from fiasco_sim.experiment.runner import resolve
 
-    with pytest.raises(ConfigError, match="navigation.field_attraction: must be one of 'strongest', 'sum'"):
+    with pytest.raises(
+        ConfigError, match="navigation.field_attraction: must be one of 'strongest', 'sum'"
+    ):
         resolve("store_procedural", ["navigation.field_attraction=mean"])

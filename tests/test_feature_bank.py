@@ -34,7 +34,9 @@ class _CountingBackbone:
 
     def extract(self, images, batch_size=32, progress=False):
         self.calls += 1
-        feats = [np.resize(images.load(i).reshape(-1, 3).mean(0), self.dim) for i in range(len(images))]
+        feats = [
+            np.resize(images.load(i).reshape(-1, 3).mean(0), self.dim) for i in range(len(images))
+        ]
         return np.asarray(feats, dtype=np.float32).reshape(len(images), self.dim)
 
 

@@ -25,16 +25,24 @@ from fiasco_sim.errors import ConfigError  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = {
-    "world.n_classes": 6, "protocol.procedural_train_per_class": 6, "protocol.procedural_test_per_class": 2,
-    "protocol.procedural_image_size": 64, "sim.timestep": 0.02, "sim.control_period": 0.1,
-    "protocol.initial_classes": 3, "navigation.d_far": 12.0, "protocol.n_intervals": 2,
+    "world.n_classes": 6,
+    "protocol.procedural_train_per_class": 6,
+    "protocol.procedural_test_per_class": 2,
+    "protocol.procedural_image_size": 64,
+    "sim.timestep": 0.02,
+    "sim.control_period": 0.1,
+    "protocol.initial_classes": 3,
+    "navigation.d_far": 12.0,
+    "protocol.n_intervals": 2,
     "protocol.interval_s": 20.0,
 }
 STORE = {**SMALL, "world.n_containers": 8}
 
 
 def _field_policy_module():
-    spec = importlib.util.spec_from_file_location("gym_field_policy", ROOT / "scripts" / "gym_field_policy.py")
+    spec = importlib.util.spec_from_file_location(
+        "gym_field_policy", ROOT / "scripts" / "gym_field_policy.py"
+    )
     module = importlib.util.module_from_spec(spec)
     assert spec.loader is not None
     spec.loader.exec_module(module)
@@ -56,7 +64,9 @@ def test_ids_are_registered() -> None:
 
 
 def test_check_env_passes() -> None:
-    env = gym.make("fiasco/StoreProcedural-v0", camera_size=(32, 24), render_mode="rgb_array", **STORE)
+    env = gym.make(
+        "fiasco/StoreProcedural-v0", camera_size=(32, 24), render_mode="rgb_array", **STORE
+    )
     try:
         from gymnasium.utils.env_checker import check_env
 
@@ -80,14 +90,19 @@ def test_spaces_and_first_observation(store_env) -> None:
     assert obs in store_env.observation_space
     assert set(obs) == {"pose", "scan", "observed", "container_xy", "desire", "clock"}
     n = u.n_containers
-    assert obs["observed"].shape == obs["desire"].shape == (n,) and obs["container_xy"].shape == (n, 2)
+    assert obs["observed"].shape == obs["desire"].shape == (n,) and obs["container_xy"].shape == (
+        n,
+        2,
+    )
     assert len(u.container_names) == n == len(u.container_classes)
     # unobserved slots are zero; observed ones carry their class's quartile force
     seen = obs["observed"].astype(bool)
     assert seen.any(), "the small store puts containers within d_far of the start"
     assert np.all(obs["desire"][~seen] == 0) and np.all(obs["container_xy"][~seen] == 0)
     forces = u._agent_nav.forces
-    np.testing.assert_array_equal(obs["desire"][seen], [forces[int(c)] for c in u.container_classes[seen]])
+    np.testing.assert_array_equal(
+        obs["desire"][seen], [forces[int(c)] for c in u.container_classes[seen]]
+    )
     np.testing.assert_allclose(obs["clock"], [0.0, 20.0])
     assert info["interval"] == 0 and info["episode_seed"] == 0 and 0.0 <= info["accuracy"] <= 1.0
 
@@ -193,22 +208,28 @@ def test_discrete_wrapper_moves_and_turns(store_env) -> None:
 
 def test_override_forms() -> None:
     assert override_strings({"protocol": {"n_intervals": 2}}) == ["protocol.n_intervals=2"]
-    assert override_strings(protocol__n_intervals=2, **{"sim.timestep": 0.02}) == \
-        ["protocol.n_intervals=2", "sim.timestep=0.02"]
-    assert override_strings(["navigation.mode=astar"], **{"protocol.source": "camera", "world.start": [1, 2.5, 0]}) == \
-        ["navigation.mode=astar", 'protocol.source="camera"', "world.start=[1, 2.5, 0]"]
+    assert override_strings(protocol__n_intervals=2, **{"sim.timestep": 0.02}) == [
+        "protocol.n_intervals=2",
+        "sim.timestep=0.02",
+    ]
+    assert override_strings(
+        ["navigation.mode=astar"], **{"protocol.source": "camera", "world.start": [1, 2.5, 0]}
+    ) == ["navigation.mode=astar", 'protocol.source="camera"', "world.start=[1, 2.5, 0]"]
 
 
-@pytest.mark.parametrize("kwargs, pattern", [
-    ({"protocol.no_such_key": 1}, "no_such_key"),
-    ({"protocol.n_intervals": 0}, "n_intervals"),
-    ({"protocol__n_intervals": "many"}, "n_intervals"),
-    ({"bogus": 1}, "unknown FiascoEnv argument 'bogus'"),
-    ({"protocol.protocol": "request"}, "interval protocol"),
-    ({"camera_size": (4, 4)}, "camera_size"),
-    ({"render_mode": "ansi"}, "render_mode"),
-    ({"action_scale": "metric"}, "action_scale"),
-])
+@pytest.mark.parametrize(
+    "kwargs, pattern",
+    [
+        ({"protocol.no_such_key": 1}, "no_such_key"),
+        ({"protocol.n_intervals": 0}, "n_intervals"),
+        ({"protocol__n_intervals": "many"}, "n_intervals"),
+        ({"bogus": 1}, "unknown FiascoEnv argument 'bogus'"),
+        ({"protocol.protocol": "request"}, "interval protocol"),
+        ({"camera_size": (4, 4)}, "camera_size"),
+        ({"render_mode": "ansi"}, "render_mode"),
+        ({"action_scale": "metric"}, "action_scale"),
+    ],
+)
 def test_bad_arguments_are_one_line_errors(kwargs, pattern) -> None:
     with pytest.raises(ConfigError, match=pattern) as err:
         gym.make("fiasco/StoreProcedural-v0", **kwargs)
@@ -232,7 +253,9 @@ def test_field_policy_reproduces_fiasco_sim_run() -> None:
     """The study's navigator driving the env through its public API gives fiasco-sim run's
     collections, curve and examples for the same seed, on a fresh env and after a reset."""
     over = {**STORE, "protocol.interval_s": 40.0}
-    env = gym.make("fiasco/StoreProcedural-v0", action_scale="physical", **over)  # the navigator's m/s, rad/s
+    env = gym.make(
+        "fiasco/StoreProcedural-v0", action_scale="physical", **over
+    )  # the navigator's m/s, rad/s
     try:
         _compare_with_run(env, 3, "store_procedural", over)
         _compare_with_run(env, 4, "store_procedural", over)  # the same env, reset to another seed
@@ -255,7 +278,9 @@ def test_reward_is_acs_weighted_examples() -> None:
 
 @pytest.mark.slow
 def test_async_vector_env_two_envs_headless() -> None:
-    make = functools.partial(gym.make, "fiasco_sim.envs:fiasco/StoreProcedural-v0", camera_size=(32, 24), **STORE)
+    make = functools.partial(
+        gym.make, "fiasco_sim.envs:fiasco/StoreProcedural-v0", camera_size=(32, 24), **STORE
+    )
     envs = gym.vector.AsyncVectorEnv([make, make], context="spawn")
     try:
         obs, info = envs.reset(seed=[1, 2])

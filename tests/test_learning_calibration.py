@@ -11,13 +11,17 @@ from fiasco_sim.learning.calibration import median_nearest_neighbour_distance
 
 
 def data() -> tuple[np.ndarray, np.ndarray]:
-    gen = SyntheticFeatures(n_classes=10, dim=32, fine_scale=1.0, spread=0.7, nuisance_rank=3, seed=3)
+    gen = SyntheticFeatures(
+        n_classes=10, dim=32, fine_scale=1.0, spread=0.7, nuisance_rank=3, seed=3
+    )
     return gen.dataset(20, np.random.default_rng(0))
 
 
 def test_calibration_returns_grid_table_and_best_threshold() -> None:
     X, y = data()
-    result = calibrate_threshold(X, y, relative_grid=(0.25, 1.0, 4.0, 50.0), n_increments=3, n_pseudo=10)
+    result = calibrate_threshold(
+        X, y, relative_grid=(0.25, 1.0, 4.0, 50.0), n_increments=3, n_pseudo=10
+    )
     assert [row["relative"] for row in result.table] == pytest.approx([0.25, 1.0, 4.0, 50.0])
     accuracies = [row["accuracy"] for row in result.table]
     chosen = next(row for row in result.table if row["threshold"] == result.threshold)
@@ -27,7 +31,9 @@ def test_calibration_returns_grid_table_and_best_threshold() -> None:
     assert clusters[-1] == 10  # far above the feature scale: one cluster per class
     assert all(0.0 <= a <= 1.0 for a in accuracies) and max(accuracies) > 0.5
     assert "val_acc" in result.format_table()
-    again = calibrate_threshold(X, y, relative_grid=(0.25, 1.0, 4.0, 50.0), n_increments=3, n_pseudo=10)
+    again = calibrate_threshold(
+        X, y, relative_grid=(0.25, 1.0, 4.0, 50.0), n_increments=3, n_pseudo=10
+    )
     assert again == result  # deterministic for a seed
 
 

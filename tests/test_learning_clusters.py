@@ -36,7 +36,9 @@ def one_cluster(x: np.ndarray) -> ClusterSpace:
     ("offset", "spread"),
     [(0.0, 1.0), (1e8, 1.0), (1e8, 1e-3), (-1e8, 1e-3), (1e6, 1e-6), (3.0, 1e4)],
 )
-def test_welford_matches_exact_two_pass_even_badly_conditioned(offset: float, spread: float) -> None:
+def test_welford_matches_exact_two_pass_even_badly_conditioned(
+    offset: float, spread: float
+) -> None:
     rng = np.random.default_rng(1)
     x = offset + spread * rng.normal(size=(400, 3))
     centroids, weights, variances = one_cluster(x).clusters_of(0)
@@ -57,7 +59,9 @@ def test_welford_matches_numpy_two_pass_on_features() -> None:
 
 @settings(max_examples=60, deadline=None)
 @given(
-    arrays(np.float64, st.tuples(st.integers(1, 30), st.integers(1, 4)), elements=st.floats(-1e3, 1e3)),
+    arrays(
+        np.float64, st.tuples(st.integers(1, 30), st.integers(1, 4)), elements=st.floats(-1e3, 1e3)
+    ),
     st.floats(-1e9, 1e9),
 )
 def test_welford_property_any_data_any_offset(x: np.ndarray, offset: float) -> None:
@@ -66,7 +70,9 @@ def test_welford_property_any_data_any_offset(x: np.ndarray, offset: float) -> N
     mean, var = exact_two_pass(data)
     scale = np.abs(data).max() + 1.0
     np.testing.assert_allclose(centroids[0], mean, rtol=1e-12, atol=1e-15 * scale)
-    np.testing.assert_allclose(variances[0], var, rtol=1e-9, atol=1e-9 * (var.max() + 1e-300) + 1e-30 * scale**2)
+    np.testing.assert_allclose(
+        variances[0], var, rtol=1e-9, atol=1e-9 * (var.max() + 1e-300) + 1e-30 * scale**2
+    )
 
 
 def test_centroid_follows_the_incremental_update_rule() -> None:

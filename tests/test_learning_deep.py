@@ -118,7 +118,9 @@ def test_memory_grows_with_classes_not_examples(name):
     assert 0 < learner.nbytes - held < X.nbytes
 
 
-def _closed_form_lda(X: np.ndarray, y: np.ndarray, shrinkage: float) -> tuple[np.ndarray, np.ndarray]:
+def _closed_form_lda(
+    X: np.ndarray, y: np.ndarray, shrinkage: float
+) -> tuple[np.ndarray, np.ndarray]:
     classes = np.unique(y)
     means = np.stack([X[y == c].mean(0) for c in classes])
     centred = X - means[np.searchsorted(classes, y)]
@@ -136,7 +138,14 @@ def test_slda_on_a_toy_stream_equals_closed_form_lda():
     X_all, y_all = [], []
     slda = StreamingLDAClassifier(shrinkage=1e-3)
     # uneven batches, classes arriving late and returning, single-example batches included
-    for labels in ([0, 0, 1], [1, 1, 1, 2], [0], [3, 3, 2, 0, 0, 1], [2], list(rng.integers(0, 4, 40))):
+    for labels in (
+        [0, 0, 1],
+        [1, 1, 1, 2],
+        [0],
+        [3, 3, 2, 0, 0, 1],
+        [2],
+        list(rng.integers(0, 4, 40)),
+    ):
         y = np.asarray(labels)
         X = means[y] + rng.normal(0, 1, (y.size, d)) @ A
         slda.partial_fit(X, y)
@@ -145,7 +154,9 @@ def test_slda_on_a_toy_stream_equals_closed_form_lda():
         Xc, yc = np.concatenate(X_all), np.concatenate(y_all)
         W, b = _closed_form_lda(Xc, yc, 1e-3)
         X_test = rng.normal(0, 3, (20, d))
-        np.testing.assert_allclose(slda.decision_function(X_test), X_test @ W + b, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(
+            slda.decision_function(X_test), X_test @ W + b, rtol=1e-8, atol=1e-8
+        )
     # and it classifies the toy data well (the generating classes are far apart)
     assert slda.score(Xc, yc) > 0.9
 
@@ -173,7 +184,9 @@ def test_cec_attention_factorisation_equals_plain_self_attention():
     attn_train = make_attention(d, 6, dropout=0.0)
     attn_train.load_state_dict(attn.state_dict())
     attn_train.train()
-    torch.testing.assert_close(adapted_logits(torch, attn_train, protos, queries, 16.0), ref, rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(
+        adapted_logits(torch, attn_train, protos, queries, 16.0), ref, rtol=1e-4, atol=1e-4
+    )
 
 
 @pytest.mark.parametrize(
@@ -205,13 +218,18 @@ def test_acs_strategies_rank_the_new_learners(name):
     ranked = make_strategy("low_class_weight", random_state=0).rank(learner, classes)
     assert sorted(ranked.tolist()) == classes.tolist()
     assert set(ranked[:4].tolist()) == {4, 5, 6, 7}  # unseen first
-    assert sorted(make_strategy("uniform", random_state=0).rank(learner, classes).tolist()) == classes.tolist()
+    assert (
+        sorted(make_strategy("uniform", random_state=0).rank(learner, classes).tolist())
+        == classes.tolist()
+    )
     with pytest.raises(FiascoError, match="needs cluster statistics"):
         make_strategy("low_cluster_variance").rank(learner, classes)
     # with a distance threshold the learner keeps an ACS cluster space beside its model
     clustered = type(learner)(**{**learner.get_params(), "distance_threshold": 5.0})
     clustered.partial_fit(*sessions[0])
-    np.testing.assert_array_equal(clustered.predict(sessions[0][0]), learner.predict(sessions[0][0]))
+    np.testing.assert_array_equal(
+        clustered.predict(sessions[0][0]), learner.predict(sessions[0][0])
+    )
     assert clustered.nbytes > clustered.model_nbytes == learner.model_nbytes
     assert len(make_strategy("low_cluster_variance").rank(clustered, classes)) == 8
 
@@ -219,9 +237,18 @@ def test_acs_strategies_rank_the_new_learners(name):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["run", "--learner", "slda", "--set", "learner.shrinkage=0"], "learner.shrinkage: must be in (0, 1]"),
-        (["run", "--learner", "cec", "--set", "learner.epochs=0"], "learner.epochs: must be an integer >= 1"),
-        (["run", "--learner", "fact", "--set", "learner.n_virtual=-2"], "learner.n_virtual: must be an integer"),
+        (
+            ["run", "--learner", "slda", "--set", "learner.shrinkage=0"],
+            "learner.shrinkage: must be in (0, 1]",
+        ),
+        (
+            ["run", "--learner", "cec", "--set", "learner.epochs=0"],
+            "learner.epochs: must be an integer >= 1",
+        ),
+        (
+            ["run", "--learner", "fact", "--set", "learner.n_virtual=-2"],
+            "learner.n_virtual: must be an integer",
+        ),
         (["fscil", "--learners", "slda", "--shrinkage", "1.5"], "shrinkage: must be in (0, 1]"),
         (["fscil", "--learners", "cec", "--episodes", "-1"], "episodes: must be an integer >= 0"),
         (["fscil", "--learners", "fact", "--lr", "0"], "lr: must be a finite number > 0"),
@@ -264,15 +291,29 @@ def test_traditional_fscil_setting_base_session_then_ways():
             return super().partial_fit(X, y, classes)
 
     timings: list = []
-    rows = run_fscil(feats, {"slda": lambda rs: Spy()}, ways=4, shots=2, seeds=[0], progress=False,
-                     base_classes=4, timings=timings)
-    assert seen_sizes == [(4, 32), (4, 8), (4, 8)]  # base: all 8 examples of 4 classes; then 4-way 2-shot
+    rows = run_fscil(
+        feats,
+        {"slda": lambda rs: Spy()},
+        ways=4,
+        shots=2,
+        seeds=[0],
+        progress=False,
+        base_classes=4,
+        timings=timings,
+    )
+    assert seen_sizes == [
+        (4, 32),
+        (4, 8),
+        (4, 8),
+    ]  # base: all 8 examples of 4 classes; then 4-way 2-shot
     assert [r["n_classes_seen"] for r in rows] == [4, 8, 12]
     assert len(timings) == 3 and all(t["update_s"] >= 0 for t in timings)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("learner, acs", [("slda", "uniform"), ("cec", "uniform"), ("fact", "low_cluster_variance")])
+@pytest.mark.parametrize(
+    "learner, acs", [("slda", "uniform"), ("cec", "uniform"), ("fact", "low_cluster_variance")]
+)
 def test_short_episode_with_the_new_learners(tmp_path, learner, acs):
     """An interval episode end to end: the initial set is the first session, intervals add classes."""
     pytest.importorskip("torch")
@@ -280,11 +321,20 @@ def test_short_episode_with_the_new_learners(tmp_path, learner, acs):
 
     from fiasco_sim.experiment.record import check_record
 
-    rc, record = run_cli(tmp_path, "store_procedural", [*INTERVAL, "learner.epochs=5", "learner.episodes=5",
-                                                        "learner.hidden_dim=32"], "run",
-                         "--learner", learner, "--acs", acs)
+    rc, record = run_cli(
+        tmp_path,
+        "store_procedural",
+        [*INTERVAL, "learner.epochs=5", "learner.episodes=5", "learner.hidden_dim=32"],
+        "run",
+        "--learner",
+        learner,
+        "--acs",
+        acs,
+    )
     assert rc == 0 and record is not None
     assert check_record(record) == []
     assert record["labels"]["learner"] == learner and record["labels"]["acs"] == acs
     assert record["updates"][0]["n_classes"] == 3  # the first session: the initial set
-    assert len(record["curve"]["accuracy"]) == 3 and all(0.0 <= a <= 1.0 for a in record["curve"]["accuracy"])
+    assert len(record["curve"]["accuracy"]) == 3 and all(
+        0.0 <= a <= 1.0 for a in record["curve"]["accuracy"]
+    )

@@ -52,7 +52,11 @@ def test_allocation_sums_exactly_and_is_proportional(weights: list[int], n_pseud
 
 def test_allocation_tie_rule() -> None:
     assert allocate_pseudo_exemplars(np.array([1, 1, 1]), 4).tolist() == [2, 1, 1]
-    assert allocate_pseudo_exemplars(np.array([1, 2, 1]), 2).tolist() == [1, 1, 0]  # equal fractions: oldest first
+    assert allocate_pseudo_exemplars(np.array([1, 2, 1]), 2).tolist() == [
+        1,
+        1,
+        0,
+    ]  # equal fractions: oldest first
     assert allocate_pseudo_exemplars(np.array([3, 1]), 40).tolist() == [30, 10]
 
 
@@ -134,7 +138,11 @@ def test_class_returning_in_many_increments() -> None:
         labels = np.array([i % 3, (i + 1) % 3, 3 + i % 2])
         model.partial_fit(GEN.sample(labels, rng), labels)
     stats = model.cluster_space_.class_statistics()
-    assert sorted(stats) == [0, 1, 2, 3, 4] and stats[0].class_weight == 8 and stats[3].class_weight == 6
+    assert (
+        sorted(stats) == [0, 1, 2, 3, 4]
+        and stats[0].class_weight == 8
+        and stats[3].class_weight == 6
+    )
     X_test, y_test = GEN.dataset(10, np.random.default_rng(8))
     mask = y_test < 5
     assert model.score(X_test[mask], y_test[mask]) > 0.7
@@ -157,7 +165,9 @@ def test_gram_solver_equals_exact_linear_svc() -> None:
     for solver in ("auto", "gram", "svc"):
         model = LinearSVM(solver=solver).fit(X, y)
         np.testing.assert_array_equal(model.predict(X_test), reference.predict(X_test))
-        np.testing.assert_allclose(model.decision_function(X_test), reference.decision_function(X_test), atol=1e-8)
+        np.testing.assert_allclose(
+            model.decision_function(X_test), reference.decision_function(X_test), atol=1e-8
+        )
 
 
 @pytest.mark.parametrize("n_classes", [2, 3, 10])
@@ -176,9 +186,13 @@ def test_linear_svm_predicts_like_linear_svc(n_classes: int) -> None:
         model = LinearSVM(solver=solver).fit(X, y)
         np.testing.assert_array_equal(model.predict(X_test), reference, err_msg=solver)
         if n_classes == 2:  # SVC: one column, positive for class 1; ours: positive for class 0
-            np.testing.assert_allclose(model.pair_decisions(X_test)[:, 0], -svc.decision_function(X_test), atol=1e-6)
+            np.testing.assert_allclose(
+                model.pair_decisions(X_test)[:, 0], -svc.decision_function(X_test), atol=1e-6
+            )
         else:
-            np.testing.assert_allclose(model.decision_function(X_test), svc.decision_function(X_test), atol=1e-6)
+            np.testing.assert_allclose(
+                model.decision_function(X_test), svc.decision_function(X_test), atol=1e-6
+            )
 
 
 @pytest.mark.parametrize("solver", ["gram", "svc", "liblinear"])
@@ -196,8 +210,15 @@ def test_one_shot_data_fits_without_scikit_learns_regression_warning(solver: str
 def test_sklearn_compatibility() -> None:
     model = FIAScoClassifier(distance_threshold=3.0, n_pseudo=5, C=0.5, random_state=2)
     params = model.get_params()
-    assert params == {"distance_threshold": 3.0, "n_pseudo": 5, "C": 0.5, "solver": "auto", "random_state": 2,
-                      "pseudo_exemplars": "weighted", "variance_update": "welford"}
+    assert params == {
+        "distance_threshold": 3.0,
+        "n_pseudo": 5,
+        "C": 0.5,
+        "solver": "auto",
+        "random_state": 2,
+        "pseudo_exemplars": "weighted",
+        "variance_update": "welford",
+    }
     copy = clone(model)
     assert copy.get_params() == params and not hasattr(copy, "classes_")
     copy.set_params(n_pseudo=9)
@@ -224,12 +245,20 @@ def test_memory_fiasco_holds_no_training_data() -> None:
 BAD_INPUTS = [
     ("wrong dim", lambda m, X, y: m.partial_fit(X[:, :5], y), "5 features per sample"),
     ("predict wrong dim", lambda m, X, y: m.predict(X[:, :5]), "5 features per sample"),
-    ("nan", lambda m, X, y: m.partial_fit(np.where(np.eye(*X.shape) > 0, np.nan, X), y), "NaN or inf"),
+    (
+        "nan",
+        lambda m, X, y: m.partial_fit(np.where(np.eye(*X.shape) > 0, np.nan, X), y),
+        "NaN or inf",
+    ),
     ("inf predict", lambda m, X, y: m.predict(np.full_like(X, np.inf)), "NaN or inf"),
     ("empty", lambda m, X, y: m.partial_fit(X[:0], y[:0]), "empty batch"),
     ("y length", lambda m, X, y: m.partial_fit(X, y[:-1]), "labels but X has"),
     ("unknown label", lambda m, X, y: m.class_index(99), "unknown class label 99"),
-    ("unknown cluster label", lambda m, X, y: m.cluster_space_.clusters_of(99), "unknown class label 99"),
+    (
+        "unknown cluster label",
+        lambda m, X, y: m.cluster_space_.clusters_of(99),
+        "unknown class label 99",
+    ),
     ("classes arg", lambda m, X, y: m.partial_fit(X, y, classes=[0]), "not in the given classes"),
 ]
 
@@ -245,7 +274,10 @@ def test_bad_input_is_a_clear_error(case: str, call, message: str) -> None:  # t
 @pytest.mark.parametrize(
     ("params", "message"),
     [
-        ({"distance_threshold": 0.0}, "distance_threshold: must be > 0 \\(the distance threshold D\\)"),
+        (
+            {"distance_threshold": 0.0},
+            "distance_threshold: must be > 0 \\(the distance threshold D\\)",
+        ),
         ({"distance_threshold": -2.0}, "distance_threshold: must be > 0"),
         ({"n_pseudo": 0}, "n_pseudo: must be an integer >= 1 \\(N_P\\)"),
         ({"pseudo_exemplars": "all"}, "pseudo_exemplars: unknown pseudo_exemplars rule 'all'"),
@@ -276,7 +308,9 @@ def test_pseudo_exemplar_stream_per_seed_and_update() -> None:
     space.add(rng.normal(size=(20, 4)), np.repeat([0, 1], 10))
 
     def draws(seed: int, update: int) -> np.ndarray:
-        return draw_pseudo_exemplars(space, [0, 1], 6, derive_rng(seed, "fiasco", "pseudo_exemplars", update))[0]
+        return draw_pseudo_exemplars(
+            space, [0, 1], 6, derive_rng(seed, "fiasco", "pseudo_exemplars", update)
+        )[0]
 
     np.testing.assert_array_equal(draws(1, 2), draws(1, 2))
     assert not np.allclose(draws(1, 2), draws(2, 2))
@@ -292,13 +326,18 @@ def test_pairs_fitted_one_by_one_equal_libsvms_multi_class_solution(n_class: int
     y = np.repeat(np.arange(n_class), rng.integers(2, 9, n_class))
     X = rng.normal(size=(y.size, 7)) + y[:, None] * 0.7
     sign = -1.0 if n_class == 2 else 1.0  # SVC flips a two-class model's signs
-    for solver, svc in (("gram", SVC(kernel="precomputed").fit(X @ X.T, y)), ("svc", SVC(kernel="linear").fit(X, y))):
+    for solver, svc in (
+        ("gram", SVC(kernel="precomputed").fit(X @ X.T, y)),
+        ("svc", SVC(kernel="linear").fit(X, y)),
+    ):
         model = LinearSVM(solver=solver).fit(X, y)
         np.testing.assert_array_equal(model.intercept_, sign * svc.intercept_)
         # the multi-class weights, pair by pair from the dual (as SVC.coef_ does)
         loc = np.concatenate([[0], np.cumsum(svc.n_support_)])
         sv = X[svc.support_]
-        part = [svc.dual_coef_[:, loc[c]:loc[c + 1]] @ sv[loc[c]:loc[c + 1]] for c in range(n_class)]
+        part = [
+            svc.dual_coef_[:, loc[c] : loc[c + 1]] @ sv[loc[c] : loc[c + 1]] for c in range(n_class)
+        ]
         want = [part[a][b - 1] + part[b][a] for a in range(n_class) for b in range(a + 1, n_class)]
         np.testing.assert_allclose(model.coef_, sign * np.array(want), rtol=1e-12, atol=1e-14)
 

@@ -18,7 +18,9 @@ from fiasco_sim.learning.linear_svm import gram_rows
 D = 64
 
 
-def growing_stream(seed: int, n_updates: int = 6, n_classes: int = 14) -> list[tuple[np.ndarray, np.ndarray]]:
+def growing_stream(
+    seed: int, n_updates: int = 6, n_classes: int = 14
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """Batches of a few classes each (some new, some returning), CNN-like non-negative features."""
     rng = np.random.default_rng(seed)
     centres = np.maximum(rng.normal(size=(n_classes, D)), 0.0) * 1.5
@@ -26,7 +28,9 @@ def growing_stream(seed: int, n_updates: int = 6, n_classes: int = 14) -> list[t
     for u in range(n_updates):
         classes = rng.choice(n_classes, 3 if u else 4, replace=False)
         y = np.repeat(classes, rng.integers(1, 6, classes.size))
-        out.append((np.maximum(centres[y] + rng.normal(size=(y.size, D)), 0.0).astype(np.float32), y))
+        out.append(
+            (np.maximum(centres[y] + rng.normal(size=(y.size, D)), 0.0).astype(np.float32), y)
+        )
     return out
 
 
@@ -58,9 +62,13 @@ def test_reused_pairs_equal_a_fit_from_scratch(solver: str) -> None:
         scratch = LinearSVM(solver=solver).fit(X, index, n_classes=classes.size)
         np.testing.assert_array_equal(chained.coef_, scratch.coef_)
         np.testing.assert_array_equal(chained.intercept_, scratch.intercept_)
-        np.testing.assert_array_equal(chained.decision_function(X_test), scratch.decision_function(X_test))
+        np.testing.assert_array_equal(
+            chained.decision_function(X_test), scratch.decision_function(X_test)
+        )
         np.testing.assert_array_equal(chained.predict(X_test), scratch.predict(X_test))
-        np.testing.assert_array_equal(chained.predict(X_test), SVC(kernel="linear").fit(X, index).predict(X_test))
+        np.testing.assert_array_equal(
+            chained.predict(X_test), SVC(kernel="linear").fit(X, index).predict(X_test)
+        )
         reused += scratch.n_refit_pairs_ - chained.n_refit_pairs_
         previous = chained
     assert reused > 50  # the stream leaves most pairs unchanged: the cache was exercised
@@ -106,8 +114,13 @@ def test_test_set_signs_are_reused_for_unchanged_pairs_only() -> None:
     np.testing.assert_array_equal(second.pair_wins(other), second.pair_decisions(other) > 0)
 
 
-@pytest.mark.parametrize("make", [lambda: BatchSVMClassifier(),
-                                  lambda: FIAScoClassifier(distance_threshold=6.0, n_pseudo=6, random_state=4)])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: BatchSVMClassifier(),
+        lambda: FIAScoClassifier(distance_threshold=6.0, n_pseudo=6, random_state=4),
+    ],
+)
 def test_the_cache_does_not_leak_across_learners_or_clones(make) -> None:  # type: ignore[no-untyped-def]
     stream_a, stream_b = growing_stream(5), growing_stream(6)
     X_test = np.maximum(np.random.default_rng(8).normal(size=(100, D)), 0.0)
@@ -123,7 +136,9 @@ def test_the_cache_does_not_leak_across_learners_or_clones(make) -> None:  # typ
         fresh.partial_fit(X, y)
     np.testing.assert_array_equal(b.decision_function(X_test), fresh.decision_function(X_test))
     a.fit(*stream_b[0])  # fit() forgets: no pair of the earlier stream survives
-    np.testing.assert_array_equal(a.decision_function(X_test), make().fit(*stream_b[0]).decision_function(X_test))
+    np.testing.assert_array_equal(
+        a.decision_function(X_test), make().fit(*stream_b[0]).decision_function(X_test)
+    )
 
 
 def test_batch_svm_reuses_the_pairs_of_classes_without_new_data() -> None:
@@ -160,7 +175,11 @@ def test_fiasco_keeps_the_pseudo_exemplars_of_classes_whose_clusters_did_not_cha
         a, b = np.triu_indices(n, k=1)
         now = np.isin(model.classes_, y)
         before = np.isin(model.classes_, np.concatenate([y, last_y]))
-        assert np.count_nonzero(now[a] | now[b]) <= model.svm_.n_refit_pairs_ <= np.count_nonzero(before[a] | before[b])
+        assert (
+            np.count_nonzero(now[a] | now[b])
+            <= model.svm_.n_refit_pairs_
+            <= np.count_nonzero(before[a] | before[b])
+        )
         last_y = y
     assert model.cache_nbytes > 0
 
@@ -171,7 +190,9 @@ def test_fiasco_same_seed_same_model_after_reuse() -> None:
     X_test = np.maximum(np.random.default_rng(8).normal(size=(100, D)), 0.0)
 
     def run(seed: int, scratch: bool) -> np.ndarray:
-        model = FIAScoClassifier(distance_threshold=30.0, n_pseudo=6, random_state=seed)  # clusters with spread
+        model = FIAScoClassifier(
+            distance_threshold=30.0, n_pseudo=6, random_state=seed
+        )  # clusters with spread
         for X, y in growing_stream(4):
             if scratch and hasattr(model, "svm_"):
                 del model.svm_  # no previous fit: every pair from scratch

@@ -19,7 +19,9 @@ from fiasco_sim.navigation.registry import make_navigator
 
 
 def test_config_defaults_and_errors():
-    cfg = from_mapping(NavigationConfig, {"mode": "astar", "planner": "prmstar"}, prefix="navigation")
+    cfg = from_mapping(
+        NavigationConfig, {"mode": "astar", "planner": "prmstar"}, prefix="navigation"
+    )
     assert cfg.mode == "astar" and cfg.force_table == "attract_ignore"
     with pytest.raises(ConfigError, match="navigation.mode"):
         from_mapping(NavigationConfig, {"mode": "teleport"}, prefix="navigation")
@@ -67,7 +69,9 @@ def test_scan_marks_free_and_occupied_and_inflates():
 
 
 def test_from_boxes_thin_obstacle_and_rotation():
-    grid = OccupancyGrid.from_boxes([(1.0, 1.0, 0.005, 0.5), (3.0, 1.0, 0.5, 0.05, math.pi / 2)], (0, 0, 4, 2), 0.1)
+    grid = OccupancyGrid.from_boxes(
+        [(1.0, 1.0, 0.005, 0.5), (3.0, 1.0, 0.5, 0.05, math.pi / 2)], (0, 0, 4, 2), 0.1
+    )
     assert (grid.state[10, 5:15] == OCCUPIED).all() or (grid.state[9, 5:15] == OCCUPIED).all()
     assert grid.state[30, 15] == OCCUPIED and grid.state[35, 10] == FREE
     with pytest.raises(FiascoError, match="bounds"):
@@ -161,7 +165,12 @@ def run_to_item(mode, boxes, bounds, start, items, classes, ordering, steps=4000
     return False, pose, world.collisions, nav
 
 
-ROOM = [(0.0, 3.0, 3.0, 0.05), (0.0, -3.0, 3.0, 0.05), (3.0, 0.0, 0.05, 3.0), (-3.0, 0.0, 0.05, 3.0)]
+ROOM = [
+    (0.0, 3.0, 3.0, 0.05),
+    (0.0, -3.0, 3.0, 0.05),
+    (3.0, 0.0, 0.05, 3.0),
+    (-3.0, 0.0, 0.05, 3.0),
+]
 TABLE = [(0.5, 0.0, 0.3, 1.2)]  # a table between start and the wanted item
 
 
@@ -169,8 +178,15 @@ TABLE = [(0.5, 0.0, 0.3, 1.2)]  # a table between start and the wanted item
 def test_navigator_reaches_item_behind_table(mode):
     items = np.array([[2.2, 0.2], [-2.0, 2.0]])
     classes = np.array([0, 3])
-    ok, pose, collisions, nav = run_to_item(mode, ROOM + TABLE, (-3.2, -3.2, 3.2, 3.2), (-1.5, 0.0, 0.0),
-                                            items, classes, ordering=[0, 1, 2, 3])
+    ok, pose, collisions, nav = run_to_item(
+        mode,
+        ROOM + TABLE,
+        (-3.2, -3.2, 3.2, 3.2),
+        (-1.5, 0.0, 0.0),
+        items,
+        classes,
+        ordering=[0, 1, 2, 3],
+    )
     assert ok, f"{mode} did not arrive; ended at {pose}"
     assert np.hypot(*(pose[:2] - items[0])) <= 1.0
     assert collisions == 0
@@ -184,8 +200,14 @@ def test_navigator_reaches_item_behind_table(mode):
 def test_planned_mode_at_target_arrives_without_scanning(mode):
     nav = make_navigator(NavigationConfig(mode=mode), np.random.default_rng(0))
     nav.set_ordering([0, 1, 2, 3])
-    obs = Observation(0.0, np.zeros(3), np.full(8, 8.0), np.linspace(-math.pi, math.pi, 8, endpoint=False),
-                      np.array([[0.5, 0.0]]), np.array([0]))
+    obs = Observation(
+        0.0,
+        np.zeros(3),
+        np.full(8, 8.0),
+        np.linspace(-math.pi, math.pi, 8, endpoint=False),
+        np.array([[0.5, 0.0]]),
+        np.array([0]),
+    )
     cmd = nav.step(obs)
     assert cmd.arrived and cmd.target_id == 0 and (cmd.vx, cmd.vy, cmd.wz) == (0.0, 0.0, 0.0)
     obs.item_positions = np.array([[3.0, 0.0]])
@@ -206,7 +228,9 @@ def test_items_in_odometry_frame():
 def test_observation_validation():
     nav = make_navigator(NavigationConfig(), np.random.default_rng(0))
     with pytest.raises(FiascoError, match="classes"):
-        nav.step(Observation(0.0, np.zeros(3), np.ones(4), np.zeros(4), np.zeros((2, 2)), np.zeros(3)))
+        nav.step(
+            Observation(0.0, np.zeros(3), np.ones(4), np.zeros(4), np.zeros((2, 2)), np.zeros(3))
+        )
     with pytest.raises(FiascoError, match="pose"):
         nav.step(Observation(0.0, np.array([np.nan, 0, 0]), np.ones(4), np.zeros(4)))
 
@@ -223,9 +247,13 @@ def test_prior_map_virtual_scan_matches_ray_cast():
     pose = np.array([0.0, 0.0, 0.3])
     virtual = prior.virtual_scan(pose, world.angles, 8.0)
     agree = np.abs(virtual - world.scan(pose)) <= 0.05
-    assert agree.mean() >= 0.95  # grazing beams may differ: the reference grows boxes by half a cell
+    assert (
+        agree.mean() >= 0.95
+    )  # grazing beams may differ: the reference grows boxes by half a cell
     assert (virtual < 8.0).sum() >= 10
-    assert prior.virtual_scan(pose, np.array([-0.3]), 8.0)[0] == pytest.approx(1.5, abs=1e-9)  # along +x
+    assert prior.virtual_scan(pose, np.array([-0.3]), 8.0)[0] == pytest.approx(
+        1.5, abs=1e-9
+    )  # along +x
     assert prior.virtual_scan((2.0, 0.0, 0.0), world.angles, 8.0).max() == 0.0  # inside a box
     real = np.full(world.angles.shape, 3.0)
     real[0] = np.nan  # an invalid reading defers to the map
@@ -259,7 +287,11 @@ class DiscRobot:
     """A :class:`DiscWorld` behind navigation's ``LegRobot`` interface (odometry = truth + ``offset``)."""
 
     def __init__(self, world, pose, offset=(0.0, 0.0)):
-        self.world, self.pose, self.offset = world, np.array(pose, dtype=float), np.array(offset, dtype=float)
+        self.world, self.pose, self.offset = (
+            world,
+            np.array(pose, dtype=float),
+            np.array(offset, dtype=float),
+        )
         self.time, self.command, self.scans = 0.0, (0.0, 0.0, 0.0), 0
 
     def true_pose(self):
@@ -278,8 +310,9 @@ class DiscRobot:
     def step_control(self):
         from types import SimpleNamespace
 
-        self.pose = self.world.move(self.pose, SimpleNamespace(vx=self.command[0], vy=self.command[1],
-                                                               wz=self.command[2]))
+        self.pose = self.world.move(
+            self.pose, SimpleNamespace(vx=self.command[0], vy=self.command[1], wz=self.command[2])
+        )
         self.time += self.world.dt
 
     def collision_count(self):
@@ -295,7 +328,12 @@ def test_scan_turn_sweeps_once_in_place_and_the_planned_modes_use_it():
     turn = scan_turn(robot, 1.2, on_step=lambda obs, cmd, m: moved.append((obs, cmd, m)))
     assert turn.done and 2 * math.pi <= turn.turned < 2 * math.pi + 1.2 * robot.world.dt + 1e-9
     # one scan per control step, the last one recorded before the final step
-    assert len(turn.scans) == len(moved) == robot.scans == math.ceil(2 * math.pi / (1.2 * robot.world.dt)) + 1
+    assert (
+        len(turn.scans)
+        == len(moved)
+        == robot.scans
+        == math.ceil(2 * math.pi / (1.2 * robot.world.dt)) + 1
+    )
     assert all(obs is None and cmd is None and m == 0.0 for obs, cmd, m in moved)
     assert np.allclose(robot.pose[:2], (0.5, -0.5)) and robot.command == (0.0, 0.0, 0.0)
     # a pinned base gives up after 2.5 turns' worth of time
@@ -311,8 +349,14 @@ def test_scan_turn_sweeps_once_in_place_and_the_planned_modes_use_it():
     nav.set_ordering([0])
     states, yaw = [], 0.0
     while True:
-        obs = Observation(len(states) * 0.1, np.array([0.0, 0.0, yaw]), np.full(8, 5.0),
-                          np.linspace(-math.pi, math.pi, 8, endpoint=False), np.array([[3.0, 0.0]]), np.array([0]))
+        obs = Observation(
+            len(states) * 0.1,
+            np.array([0.0, 0.0, yaw]),
+            np.full(8, 5.0),
+            np.linspace(-math.pi, math.pi, 8, endpoint=False),
+            np.array([[3.0, 0.0]]),
+            np.array([0]),
+        )
         cmd = nav.step(obs)
         states.append(cmd.state)
         if cmd.state != "scan":
@@ -338,7 +382,12 @@ def test_relocation_goal_is_seeded_known_free_and_in_the_ring():
         assert lo - 1e-9 <= d <= hi + 1e-9
         assert robot.world.footprint_clear(g)  # scan-known free space, clear of walls and table
     # a 2 m room holds nothing 1.5 m away: the fallback ring (>= 0.5 m)
-    small = [(0.0, 1.0, 1.0, 0.05), (0.0, -1.0, 1.0, 0.05), (1.0, 0.0, 0.05, 1.0), (-1.0, 0.0, 0.05, 1.0)]
+    small = [
+        (0.0, 1.0, 1.0, 0.05),
+        (0.0, -1.0, 1.0, 0.05),
+        (1.0, 0.0, 0.05, 1.0),
+        (-1.0, 0.0, 0.05, 1.0),
+    ]
     robot = DiscRobot(DiscWorld(small, (-1.2, -1.2, 1.2, 1.2)), (0.0, 0.0, 0.0))
     turn = scan_turn(robot, cfg.scan_turn_speed)
     g = relocation_goal(turn.scans, robot.odometry_pose(), cfg, np.random.default_rng(0))
@@ -356,7 +405,9 @@ def test_relocate_and_navigate_to_stop_within_reach(mode):
     nav.set_ordering([0, 1])
     driven = []
     start = robot.odometry_pose()[:2]
-    leg = relocate(robot, nav, np.random.default_rng(1), 0, 60.0, on_step=lambda o, c, m: driven.append(m))
+    leg = relocate(
+        robot, nav, np.random.default_rng(1), 0, 60.0, on_step=lambda o, c, m: driven.append(m)
+    )
     assert leg is not None and leg.believed_arrival and leg.collisions == 0
     assert sum(driven) == pytest.approx(leg.distance_driven)  # the turn in place drove nothing
     reach = max(cfg.arrival_tolerance, 0.3)
@@ -388,8 +439,10 @@ def test_from_boxes_windows_equal_the_whole_grid_test():
     rng = np.random.default_rng(4)
     bounds = (-3.0, -2.0, 4.0, 5.0)
     for cell in (0.05, 0.1, 0.25):
-        boxes = [(*rng.uniform(-4.0, 6.0, 2), *rng.uniform(0.0, 0.8, 2), float(rng.uniform(-3.2, 3.2)))
-                 for _ in range(40)]
+        boxes = [
+            (*rng.uniform(-4.0, 6.0, 2), *rng.uniform(0.0, 0.8, 2), float(rng.uniform(-3.2, 3.2)))
+            for _ in range(40)
+        ]
         boxes += [(0.0, 0.0, 0.01, 2.0), (1.0, 1.0, 0.3, 0.2)]  # thinner than a cell; no yaw
         got = OccupancyGrid.from_boxes(boxes, bounds, cell).state
         np.testing.assert_array_equal(got, _from_boxes_whole_grid(boxes, bounds, cell))
@@ -427,11 +480,17 @@ def test_path_follower_projection_on_a_window_equals_the_whole_path():
         dist = np.hypot(*(a + t[:, None] * d - p).T)
         s = f.cum[:-1] + t * f.seg_len
         window = (s >= f.progress - 1e-9) & (s <= f.progress + 2.0 * f.lookahead + 1.0)
-        return f.progress if not window.any() else max(f.progress, float(s[int(np.argmin(np.where(window, dist, np.inf)))]))
+        return (
+            f.progress
+            if not window.any()
+            else max(f.progress, float(s[int(np.argmin(np.where(window, dist, np.inf)))]))
+        )
 
     rng = np.random.default_rng(3)
     for _ in range(20):
-        path = np.cumsum(rng.normal(0.0, 0.08, (400, 2)), axis=0)  # a long wiggly path, doubling back
+        path = np.cumsum(
+            rng.normal(0.0, 0.08, (400, 2)), axis=0
+        )  # a long wiggly path, doubling back
         f = PathFollower(path, 0.5, 1.0, 0.35, 0.1)
         pose = np.array([*path[0], 0.0])
         for _ in range(150):
@@ -451,7 +510,10 @@ def test_blocked_after_scans_on_a_known_grid_equals_the_distance_transform():
     cells; the cells they add are stamped in. The mask equals a fresh distance transform."""
     rng = np.random.default_rng(6)
     for cell, radius in ((0.05, 0.42), (0.1, 0.35), (0.25, 0.0)):
-        boxes = [(*rng.uniform(-3.0, 3.0, 2), *rng.uniform(0.05, 0.5, 2), float(rng.uniform(-3, 3))) for _ in range(12)]
+        boxes = [
+            (*rng.uniform(-3.0, 3.0, 2), *rng.uniform(0.05, 0.5, 2), float(rng.uniform(-3, 3)))
+            for _ in range(12)
+        ]
         base = OccupancyGrid.from_boxes(boxes, (-4.0, -4.0, 4.0, 4.0), cell, robot_radius=radius)
         base.blocked  # noqa: B018  (cached, as PriorMap.grid does)
         grid = base.copy()
@@ -465,4 +527,6 @@ def test_blocked_after_scans_on_a_known_grid_equals_the_distance_transform():
                 np.testing.assert_array_equal(grid.blocked, fresh.blocked)
                 np.testing.assert_array_equal(grid.clearance, fresh.clearance)
         assert (grid.state == OCCUPIED).sum() > (base.state == OCCUPIED).sum()
-        assert not base._pending and base.blocked.sum() < grid.blocked.sum()  # the base is untouched
+        assert (
+            not base._pending and base.blocked.sum() < grid.blocked.sum()
+        )  # the base is untouched

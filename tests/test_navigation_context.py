@@ -28,9 +28,15 @@ def test_scans_with_is_what_remembering_would_give_and_remembers_nothing() -> No
     new = _obs(9.0, 9.0)
     with_new = memory.scans_with(new)
     assert [float(p[0]) for p, _, _ in before] == [2.0, 3.0, 4.0]
-    assert len(memory.scans()) == 3 and all(np.array_equal(a[1], b[1]) for a, b in zip(memory.scans(), before, strict=True))
+    assert len(memory.scans()) == 3 and all(
+        np.array_equal(a[1], b[1]) for a, b in zip(memory.scans(), before, strict=True)
+    )
     memory.remember(new)
-    assert [float(p[0]) for p, _, _ in with_new] == [float(p[0]) for p, _, _ in memory.scans()] == [3.0, 4.0, 9.0]
+    assert (
+        [float(p[0]) for p, _, _ in with_new]
+        == [float(p[0]) for p, _, _ in memory.scans()]
+        == [3.0, 4.0, 9.0]
+    )
 
 
 def test_in_minimum_says_when_the_next_update_starts_an_escape() -> None:
@@ -64,8 +70,15 @@ def test_a_leg_ends_on_arrival_and_the_context_forgets_it() -> None:
     cmd, ended = ctx.follow_leg(_obs(0.1, 0.5), CommandState.FOLLOW)
     assert ended and ctx.leg is None and cmd.arrived and ctx.counters["arrivals"] == 1
     # the item just reached is not chosen again
-    seen = Observation(0.2, np.array([0.5, 0.0, 0.0]), np.full(36, 5.0), ANGLES,
-                       np.array([[0.6, 0.0]]), np.array([0]), np.array([7])).checked()
+    seen = Observation(
+        0.2,
+        np.array([0.5, 0.0, 0.0]),
+        np.full(36, 5.0),
+        ANGLES,
+        np.array([[0.6, 0.0]]),
+        np.array([0]),
+        np.array([7]),
+    ).checked()
     ctx.forces = {0: -20.0}
     assert ctx.choose_target(seen) is None
 

@@ -69,7 +69,10 @@ def test_planned_escape_returns_around_the_corner_and_leaves_in_a_new_direction(
     # heading out: away from the start, at least the exclusion angle from where it came from
     _, heading, came_from = phases[out[0]]
     assert abs(came_from - math.atan2(POCKET[1], POCKET[0])) < 0.2
-    assert abs(math.remainder(heading - came_from, 2 * math.pi)) >= math.radians(cfg.escape_exclusion_deg) - 1e-9
+    assert (
+        abs(math.remainder(heading - came_from, 2 * math.pi))
+        >= math.radians(cfg.escape_exclusion_deg) - 1e-9
+    )
     leg_end = trace[first_out[-1]]
     assert np.hypot(*(leg_end - START)) > 2.0
     moved = math.atan2(leg_end[1], leg_end[0])

@@ -45,7 +45,11 @@ def test_paths_pass_dense_recheck_and_respect_thin_wall(planner):
         assert res is not None, f"{planner} found no path"
         assert dense_ok(grid, res.path)
         # the only way across x=2 is through the gap at y >= 3.5
-        crossings = [i for i in range(len(res.path) - 1) if (res.path[i, 0] - 2.05) * (res.path[i + 1, 0] - 2.05) <= 0]
+        crossings = [
+            i
+            for i in range(len(res.path) - 1)
+            if (res.path[i, 0] - 2.05) * (res.path[i + 1, 0] - 2.05) <= 0
+        ]
         assert crossings
         for i in crossings:
             a, b = res.path[i], res.path[i + 1]

@@ -68,11 +68,15 @@ def test_export_is_a_checked_model_with_the_weights_settings(exported: Path) -> 
     assert not list(exported.parent.glob("*.data"))  # weights embedded, no external-data file
     det = OnnxDetector(exported)
     assert (det.input_height, det.input_width) == (240, 320)
-    assert det.score_threshold == meta["score_threshold"] and det.box_voting is bool(meta["box_voting"])
+    assert det.score_threshold == meta["score_threshold"] and det.box_voting is bool(
+        meta["box_voting"]
+    )
     assert det.iou_threshold == meta["nms_iou"]
 
 
-def test_export_is_deterministic(exported: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_export_is_deterministic(
+    exported: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     again = tmp_path / "again.onnx"
     assert main(["detector", "export", "--out", str(again)]) == 0
     assert "max |diff|" in capsys.readouterr().out
@@ -84,7 +88,9 @@ def test_export_is_deterministic(exported: Path, tmp_path: Path, capsys: pytest.
     assert str(Path(__file__).resolve().parents[1]).encode() not in data
 
 
-def test_threads_follow_the_project_setting(exported: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_threads_follow_the_project_setting(
+    exported: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setenv("FIASCO_THREADS", "2")
     det = OnnxDetector(exported)
     assert det.threads == 2 and det.session.get_session_options().intra_op_num_threads == 2
@@ -120,13 +126,17 @@ def _compare_on(frames_data: DetectorDataset, onnx_path: Path) -> None:
 def test_onnx_boxes_equal_torch_on_held_out_subset(exported: Path) -> None:
     from fiasco_sim.perception.detector_training import default_scene_specs, render_dataset
 
-    specs = default_scene_specs("eval")  # lab/procedural first; store/grocery second to last when present
+    specs = default_scene_specs(
+        "eval"
+    )  # lab/procedural first; store/grocery second to last when present
     data = render_dataset([specs[0], specs[-2]], 24, 1, progress=False, min_label_pixels=1)
     _compare_on(data, exported)
 
 
 @pytest.mark.slow
-def test_onnx_boxes_and_metrics_equal_torch_on_400_held_out_frames(exported: Path, held_out_400: DetectorDataset) -> None:
+def test_onnx_boxes_and_metrics_equal_torch_on_400_held_out_frames(
+    exported: Path, held_out_400: DetectorDataset
+) -> None:
     assert len(held_out_400) == 400
     _compare_on(held_out_400, exported)
 
@@ -146,8 +156,14 @@ def test_other_frame_sizes_are_resized_as_torch_does(exported: Path) -> None:
 def test_task_runs_the_onnx_model(exported: Path) -> None:
     from fiasco_sim.experiment.runner import _detector, resolve
 
-    run = resolve("lab_procedural", ['protocol.source="camera"', 'protocol.detector="onnx"',
-                                     f'detector.onnx_path="{exported}"'])
+    run = resolve(
+        "lab_procedural",
+        [
+            'protocol.source="camera"',
+            'protocol.detector="onnx"',
+            f'detector.onnx_path="{exported}"',
+        ],
+    )
     det = _detector(run)
     assert isinstance(det, OnnxDetector) and det.path == exported
     frame = np.full((240, 320, 3), 90, np.uint8)
@@ -158,19 +174,25 @@ def test_task_runs_the_onnx_model(exported: Path) -> None:
     np.testing.assert_allclose(got, want, rtol=0, atol=BOX_TOL_PX)
 
 
-def _model(path: Path, in_shape: list[int], out_shape: list[int], *, fiasco_version: str | None = None) -> Path:
+def _model(
+    path: Path, in_shape: list[int], out_shape: list[int], *, fiasco_version: str | None = None
+) -> Path:
     """A tiny valid ONNX model (Reshape of its input) with the given input and output shapes."""
     from onnx import TensorProto, helper, numpy_helper
 
     shape = numpy_helper.from_array(np.array(out_shape, dtype=np.int64), "shape")
     graph = helper.make_graph(
-        [helper.make_node("Reshape", ["images", "shape"], ["output0"])], "bad",
+        [helper.make_node("Reshape", ["images", "shape"], ["output0"])],
+        "bad",
         [helper.make_tensor_value_info("images", TensorProto.FLOAT, in_shape)],
-        [helper.make_tensor_value_info("output0", TensorProto.FLOAT, out_shape)], [shape],
+        [helper.make_tensor_value_info("output0", TensorProto.FLOAT, out_shape)],
+        [shape],
     )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)], ir_version=10)
     if fiasco_version is not None:
-        helper.set_model_props(model, {"fiasco.format": "fiasco-grid-detector-onnx", "fiasco.version": fiasco_version})
+        helper.set_model_props(
+            model, {"fiasco.format": "fiasco-grid-detector-onnx", "fiasco.version": fiasco_version}
+        )
     onnx.checker.check_model(model)
     path.write_bytes(model.SerializeToString())
     return path
@@ -187,16 +209,41 @@ def _bad_files(tmp: Path, exported: Path) -> dict[str, tuple[Path, str]]:
         "truncated": (tmp / "truncated.onnx", "could not be loaded"),
         "empty": (tmp / "empty.onnx", "could not be loaded"),
         "torch weights": (tmp / "weights.onnx", "could not be loaded"),
-        "grey input": (_model(tmp / "grey.onnx", [1, 1, 64, 64], [1, 64, 64]), r"\(1, 3, H, W\) input"),
-        "batch 2": (_model(tmp / "batch.onnx", [2, 3, 32, 32], [2, 3, 1024]), r"\(1, 3, H, W\) input"),
-        "image output": (_model(tmp / "image.onnx", [1, 3, 32, 32], [1, 3, 32, 32]), r"output \(1, 4\+nc, N\)"),
-        "4 rows": (_model(tmp / "rows.onnx", [1, 3, 32, 32], [1, 4, 768]), r"output \(1, 4\+nc, N\)"),
-        "fiasco v99": (_model(tmp / "v99.onnx", [1, 3, 32, 32], [1, 6, 512], fiasco_version="99"), "re-export"),
+        "grey input": (
+            _model(tmp / "grey.onnx", [1, 1, 64, 64], [1, 64, 64]),
+            r"\(1, 3, H, W\) input",
+        ),
+        "batch 2": (
+            _model(tmp / "batch.onnx", [2, 3, 32, 32], [2, 3, 1024]),
+            r"\(1, 3, H, W\) input",
+        ),
+        "image output": (
+            _model(tmp / "image.onnx", [1, 3, 32, 32], [1, 3, 32, 32]),
+            r"output \(1, 4\+nc, N\)",
+        ),
+        "4 rows": (
+            _model(tmp / "rows.onnx", [1, 3, 32, 32], [1, 4, 768]),
+            r"output \(1, 4\+nc, N\)",
+        ),
+        "fiasco v99": (
+            _model(tmp / "v99.onnx", [1, 3, 32, 32], [1, 6, 512], fiasco_version="99"),
+            "re-export",
+        ),
     }
 
 
-BAD = ["missing", "garbage", "truncated", "empty", "torch weights", "grey input", "batch 2", "image output",
-       "4 rows", "fiasco v99"]
+BAD = [
+    "missing",
+    "garbage",
+    "truncated",
+    "empty",
+    "torch weights",
+    "grey input",
+    "batch 2",
+    "image output",
+    "4 rows",
+    "fiasco v99",
+]
 
 
 @pytest.mark.parametrize("kind", BAD)
@@ -222,23 +269,53 @@ def no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(scene, "build_scene", work)
 
 
-@pytest.mark.parametrize("kind", ["missing", "garbage", "truncated", "grey input", "image output", "fiasco v99"])
-def test_bad_model_via_cli_exits_2(kind: str, exported: Path, tmp_path: Path, no_work: None,
-                                   capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize(
+    "kind", ["missing", "garbage", "truncated", "grey input", "image output", "fiasco v99"]
+)
+def test_bad_model_via_cli_exits_2(
+    kind: str, exported: Path, tmp_path: Path, no_work: None, capsys: pytest.CaptureFixture[str]
+) -> None:
     path, match = _bad_files(tmp_path, exported)[kind]
-    assert main(["detector", "eval", "--detector", "onnx", "--onnx", str(path), "--no-progress"]) == 2
+    assert (
+        main(["detector", "eval", "--detector", "onnx", "--onnx", str(path), "--no-progress"]) == 2
+    )
     err = _one_line_error(capsys)
     assert str(path) in err
-    run = ["run", "lab_procedural", "--quiet", "--source", "camera", "--out", str(tmp_path / "out"),
-           "--set", 'protocol.detector="onnx"', "--set", f'detector.onnx_path="{path}"']
+    run = [
+        "run",
+        "lab_procedural",
+        "--quiet",
+        "--source",
+        "camera",
+        "--out",
+        str(tmp_path / "out"),
+        "--set",
+        'protocol.detector="onnx"',
+        "--set",
+        f'detector.onnx_path="{path}"',
+    ]
     assert main(run) == 2
     assert str(path) in _one_line_error(capsys)
     assert not (tmp_path / "out").exists()
 
 
 def test_onnx_detector_needs_a_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["run", "lab_procedural", "--quiet", "--source", "camera", "--out", str(tmp_path / "o"),
-                 "--set", 'protocol.detector="onnx"']) == 2
+    assert (
+        main(
+            [
+                "run",
+                "lab_procedural",
+                "--quiet",
+                "--source",
+                "camera",
+                "--out",
+                str(tmp_path / "o"),
+                "--set",
+                'protocol.detector="onnx"',
+            ]
+        )
+        == 2
+    )
     assert "detector.onnx_path" in _one_line_error(capsys)
     assert main(["detector", "eval", "--detector", "onnx"]) == 2
     assert "--onnx" in _one_line_error(capsys)
@@ -248,8 +325,12 @@ def test_onnx_detector_needs_a_path(tmp_path: Path, capsys: pytest.CaptureFixtur
         OnnxDetector()
 
 
-def test_missing_onnxruntime_names_the_extra(exported: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                            capsys: pytest.CaptureFixture[str]) -> None:
+def test_missing_onnxruntime_names_the_extra(
+    exported: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     monkeypatch.setitem(sys.modules, "onnxruntime", None)  # import fails as if not installed
     assert main(["detector", "eval", "--detector", "onnx", "--onnx", str(exported)]) == 2
     err = _one_line_error(capsys)
@@ -261,8 +342,9 @@ def test_missing_onnxruntime_names_the_extra(exported: Path, tmp_path: Path, mon
 
 
 @pytest.mark.parametrize("out", ["{dir}", "{dir}/grid.pt", "{file}/grid.onnx"])
-def test_export_refuses_bad_out_before_work(out: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                            capsys: pytest.CaptureFixture[str]) -> None:
+def test_export_refuses_bad_out_before_work(
+    out: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     import fiasco_sim.perception.onnx_export as onnx_export
 
     def work(*_args, **_kwargs):
@@ -279,13 +361,16 @@ def test_export_refuses_bad_out_before_work(out: str, tmp_path: Path, monkeypatc
 def test_export_refuses_bad_weights(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "bad.pt"
     torch.save({"format": "something else"}, bad)
-    assert main(["detector", "export", "--weights", str(bad), "--out", str(tmp_path / "x.onnx")]) == 2
+    assert (
+        main(["detector", "export", "--weights", str(bad), "--out", str(tmp_path / "x.onnx")]) == 2
+    )
     assert "not a grid detector weights file" in _one_line_error(capsys)
     assert not (tmp_path / "x.onnx").exists()
 
 
-def test_export_that_does_not_reproduce_torch_is_not_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                            capsys: pytest.CaptureFixture[str]) -> None:
+def test_export_that_does_not_reproduce_torch_is_not_written(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     import fiasco_sim.perception.onnx_export as onnx_export
 
     monkeypatch.setattr(onnx_export, "MAX_SELF_CHECK_DIFF", -1.0)  # any difference fails the check

@@ -23,8 +23,15 @@ def test_published_initial_counts_sum_to_the_classes_seeded_and_uneven(n: int) -
     for c in counts:
         assert c.sum() == n and c.min() >= 0
         # uneven: weights 1..10 give counts 0, 1 and 2 (10/445 * 81 rounds to 2), each for several classes
-        assert {0, 1, 2} <= set(c.tolist()) and c.max() <= 3 and np.sum(c == 0) >= 3 and np.sum(c >= 2) >= 3
-    np.testing.assert_array_equal(published_initial_counts(n, n, np.random.default_rng(3)), counts[3])
+        assert (
+            {0, 1, 2} <= set(c.tolist())
+            and c.max() <= 3
+            and np.sum(c == 0) >= 3
+            and np.sum(c >= 2) >= 3
+        )
+    np.testing.assert_array_equal(
+        published_initial_counts(n, n, np.random.default_rng(3)), counts[3]
+    )
     assert not np.array_equal(counts[0], counts[1])
 
 
@@ -40,7 +47,9 @@ def test_pooled_split_is_stratified_and_disjoint() -> None:
     y = np.concatenate([np.full(n, c) for c, n in sizes.items()])
     X = np.arange(y.size, dtype=np.float32)[:, None]  # a row's feature is its id
     split = rng.permutation(y.size) < y.size // 2  # an arbitrary official split to pool
-    tr_X, tr_y, te_X, te_y = pooled_split(X[split], y[split], X[~split], y[~split], np.random.default_rng(1))
+    tr_X, tr_y, te_X, te_y = pooled_split(
+        X[split], y[split], X[~split], y[~split], np.random.default_rng(1)
+    )
     assert set(tr_X[:, 0]).isdisjoint(te_X[:, 0])
     assert sorted(np.concatenate([tr_X, te_X])[:, 0]) == list(range(y.size))
     for c, n in sizes.items():
@@ -74,17 +83,29 @@ def test_spare_containers_leave_one_container_per_class() -> None:
 
 
 # ----------------------------------------------------------------- unseen valuation
-STATS = {"A": ClassStatistics.from_numbers(10, 5.0, 0.4), "B": ClassStatistics.from_numbers(3, 1.5, 0.1),
-         "C": ClassStatistics.from_numbers(6, 2.0, 0.2)}
+STATS = {
+    "A": ClassStatistics.from_numbers(10, 5.0, 0.4),
+    "B": ClassStatistics.from_numbers(3, 1.5, 0.1),
+    "C": ClassStatistics.from_numbers(6, 2.0, 0.2),
+}
 
 
-@pytest.mark.parametrize("name,first_seen,last_seen", [
-    ("low_class_weight", "B", "A"), ("low_cluster_weight", "B", "A"),
-    ("low_cluster_variance", "B", "A"), ("high_cluster_variance", "A", "B"),
-])
+@pytest.mark.parametrize(
+    "name,first_seen,last_seen",
+    [
+        ("low_class_weight", "B", "A"),
+        ("low_cluster_weight", "B", "A"),
+        ("low_cluster_variance", "B", "A"),
+        ("high_cluster_variance", "A", "B"),
+    ],
+)
 def test_unseen_takes_the_extreme_seen_value(name: str, first_seen: str, last_seen: str) -> None:
     for seed in range(8):
-        order = make_strategy(name, seed, unseen="extreme").rank_statistics(STATS, ["A", "U", "B", "C"]).tolist()
+        order = (
+            make_strategy(name, seed, unseen="extreme")
+            .rank_statistics(STATS, ["A", "U", "B", "C"])
+            .tolist()
+        )
         tied = order.index("U"), order.index("B")
         if name == "high_cluster_variance":
             # the unseen class ties with the lowest-variance class: among the least wanted
@@ -98,8 +119,12 @@ def test_unseen_takes_the_extreme_seen_value(name: str, first_seen: str, last_se
 
 def test_unseen_extreme_treats_zero_variance_like_unseen() -> None:
     stats = dict(STATS, Z=ClassStatistics.from_numbers(1, 1.0, 0.0))
-    orders = [make_strategy("high_cluster_variance", s, unseen="extreme").rank_statistics(stats, ["A", "B", "C", "Z"])
-              for s in range(10)]
+    orders = [
+        make_strategy("high_cluster_variance", s, unseen="extreme").rank_statistics(
+            stats, ["A", "B", "C", "Z"]
+        )
+        for s in range(10)
+    ]
     assert all(o[0] == "A" and set(o[2:]) == {"B", "Z"} for o in orders)
 
 
@@ -126,21 +151,26 @@ def test_published_pseudo_exemplars_use_singletons_once_and_share_the_rest_equal
     np.testing.assert_array_equal(allocate_published(np.array([1] * 45 + [4]), 40), [1] * 45 + [0])
     space = ClusterSpace(1.0)
     space.add(np.array([[0.0, 0], [5, 0], [5, 0.5], [9, 9]]), np.array([0, 0, 0, 1]))
-    X, labels, counts = draw_pseudo_exemplars(space, [0, 1], 40, np.random.default_rng(0), rule="published")
+    X, labels, counts = draw_pseudo_exemplars(
+        space, [0, 1], 40, np.random.default_rng(0), rule="published"
+    )
     assert counts.tolist() == [40, 1] and X.shape[0] == 41
     assert labels == [0, 1]
 
 
 # ----------------------------------------------------------------- validation
-@pytest.mark.parametrize("data,key", [
-    ({"initial_set": "random"}, "protocol.initial_set"),
-    ({"split": "80_20"}, "protocol.split"),
-    ({"stock": "never"}, "protocol.stock"),
-    ({"spare_containers": "full"}, "protocol.spare_containers"),
-    ({"initial_weights": [0, 10]}, "protocol.initial_weights"),
-    ({"source": "camera", "split": "pooled_90_10"}, "protocol.split"),
-    ({"source": "camera", "reuse_photos": False}, "protocol.reuse_photos"),
-])
+@pytest.mark.parametrize(
+    "data,key",
+    [
+        ({"initial_set": "random"}, "protocol.initial_set"),
+        ({"split": "80_20"}, "protocol.split"),
+        ({"stock": "never"}, "protocol.stock"),
+        ({"spare_containers": "full"}, "protocol.spare_containers"),
+        ({"initial_weights": [0, 10]}, "protocol.initial_weights"),
+        ({"source": "camera", "split": "pooled_90_10"}, "protocol.split"),
+        ({"source": "camera", "reuse_photos": False}, "protocol.reuse_photos"),
+    ],
+)
 def test_bad_protocol_preset_values_name_the_key(data: dict, key: str) -> None:
     from fiasco_sim.config import from_mapping
 
@@ -148,10 +178,16 @@ def test_bad_protocol_preset_values_name_the_key(data: dict, key: str) -> None:
         from_mapping(ProtocolConfig, data, "protocol")
 
 
-@pytest.mark.parametrize("flag", [
-    "protocol.split=\"random\"", "learner.unseen=\"last\"", "learner.pseudo_exemplars=\"all\"",
-    "learner.variance_update=\"bessel\"", "protocol.reuse_photos=1",
-])
+@pytest.mark.parametrize(
+    "flag",
+    [
+        'protocol.split="random"',
+        'learner.unseen="last"',
+        'learner.pseudo_exemplars="all"',
+        'learner.variance_update="bessel"',
+        "protocol.reuse_photos=1",
+    ],
+)
 def test_bad_preset_values_exit_2_with_one_line(tmp_path, capsys, flag: str) -> None:
     from fiasco_sim.cli import main
 
@@ -165,8 +201,14 @@ def test_bad_preset_values_exit_2_with_one_line(tmp_path, capsys, flag: str) -> 
 def test_learner_preset_values() -> None:
     from fiasco_sim.config import from_mapping
 
-    cfg = from_mapping(LearnerConfig, {"unseen": "extreme", "pseudo_exemplars": "published"}, "learner")
-    assert (cfg.unseen, cfg.pseudo_exemplars, cfg.variance_update) == ("extreme", "published", "welford")
+    cfg = from_mapping(
+        LearnerConfig, {"unseen": "extreme", "pseudo_exemplars": "published"}, "learner"
+    )
+    assert (cfg.unseen, cfg.pseudo_exemplars, cfg.variance_update) == (
+        "extreme",
+        "published",
+        "welford",
+    )
 
 
 # ----------------------------------------------------------------- an episode
@@ -189,19 +231,29 @@ def test_paper_episode_hands_out_each_photo_once(tmp_path, monkeypatch) -> None:
     monkeypatch.setattr(FeatureInstances, "draw", spy)
     out = tmp_path / "paper"
     args = ["run", "store_procedural_paper", "--out", str(out), "--quiet"]
-    for s in ["world.n_classes=6", "protocol.procedural_train_per_class=6", "protocol.procedural_test_per_class=2",
-              "protocol.procedural_image_size=64", "world.n_containers=12", "protocol.interval_s=60",
-              "protocol.n_intervals=2"]:
+    for s in [
+        "world.n_classes=6",
+        "protocol.procedural_train_per_class=6",
+        "protocol.procedural_test_per_class=2",
+        "protocol.procedural_image_size=64",
+        "world.n_containers=12",
+        "protocol.interval_s=60",
+        "protocol.n_intervals=2",
+    ]:
         args += ["--set", s]
     assert main(args) == 0
     record = read_record(out)
     rows = np.concatenate(given)
     assert len({r.tobytes() for r in rows}) == rows.shape[0]  # no photo twice
-    assert record["extra"]["split"] == "pooled_90_10" and record["extra"]["n_test"] == 6  # ceil(0.1 * 8) each
+    assert (
+        record["extra"]["split"] == "pooled_90_10" and record["extra"]["n_test"] == 6
+    )  # ceil(0.1 * 8) each
     assert record["extra"]["initial_examples"] == 6  # one per class, spread unevenly
     assert all(n <= 7 for n in record["examples_per_class"].values())
     assert record["extra"]["containers_stocked"] <= 6  # spares empty, used-up classes closed
-    assert record["extra"]["container_collections"] <= 6  # each class at most once: 7 photos < 5..9 twice
+    assert (
+        record["extra"]["container_collections"] <= 6
+    )  # each class at most once: 7 photos < 5..9 twice
 
 
 # ----------------------------------------------------------------- D in the episode regime
@@ -226,17 +278,30 @@ def test_episode_regime_stream_and_choice() -> None:
     assert all(np.all(s >= 5) for s in sizes)  # collections of 5..9 (a class may come twice)
     labels = np.concatenate([b[1] for b in stream.batches[1:]])
     assert np.unique(labels).size < labels.size / 5  # classes come back
-    out = episode_regime_tradeoff(X, y, X, y, [0.5, 50.0, 500.0], seeds=[0], n_intervals=4,
-                                  make=lambda d: FIAScoClassifier(distance_threshold=d, n_pseudo=5))
+    out = episode_regime_tradeoff(
+        X,
+        y,
+        X,
+        y,
+        [0.5, 50.0, 500.0],
+        seeds=[0],
+        n_intervals=4,
+        make=lambda d: FIAScoClassifier(distance_threshold=d, n_pseudo=5),
+    )
     by_d = {r["D"]: r for r in out}
     assert by_d[0.5]["singleton_fraction"] == 1.0 and by_d[500.0]["n_clusters"] == 8
     assert by_d[500.0]["mean_cluster_weight"] > by_d[0.5]["mean_cluster_weight"]
-    rows = [{"D": 1.0, "average_incremental_accuracy": 0.50}, {"D": 2.0, "average_incremental_accuracy": 0.495},
-            {"D": 3.0, "average_incremental_accuracy": 0.40}]
+    rows = [
+        {"D": 1.0, "average_incremental_accuracy": 0.50},
+        {"D": 2.0, "average_incremental_accuracy": 0.495},
+        {"D": 3.0, "average_incremental_accuracy": 0.40},
+    ]
     assert choose_threshold(rows, 0.01) == 2.0 and choose_threshold(rows, 0.0) == 1.0
 
 
-@pytest.mark.parametrize("task", ["store_grocery_paper", "store_procedural_paper", "lab_grocery_paper"])
+@pytest.mark.parametrize(
+    "task", ["store_grocery_paper", "store_procedural_paper", "lab_grocery_paper"]
+)
 def test_paper_tasks_set_every_published_choice(task: str) -> None:
     from fiasco_sim.errors import MissingResourceError
     from fiasco_sim.experiment.runner import resolve
@@ -250,9 +315,18 @@ def test_paper_tasks_set_every_published_choice(task: str) -> None:
         pytest.skip("Grocery Store dataset not available")
     p, lc = run.protocol, run.learner
     assert (p.initial_set, p.split, p.reuse_photos) == ("published", "pooled_90_10", False)
-    assert (lc.unseen, lc.pseudo_exemplars, lc.variance_update, lc.n_pseudo) == ("extreme", "published", "welford", 40)
+    assert (lc.unseen, lc.pseudo_exemplars, lc.variance_update, lc.n_pseudo) == (
+        "extreme",
+        "published",
+        "welford",
+        40,
+    )
     if task.startswith("store"):
-        assert (p.spare_containers, p.stock, run.navigation.force_table) == ("empty", "per_seed", "attract_ignore")
+        assert (p.spare_containers, p.stock, run.navigation.force_table) == (
+            "empty",
+            "per_seed",
+            "attract_ignore",
+        )
         assert p.protocol == "interval"
     else:
         assert (p.protocol, p.initial_weights, p.initial_bonus) == ("request", (1, 9), 1)
@@ -266,7 +340,10 @@ def test_episodes_on_grocery_use_the_episode_regime_d() -> None:
     )
 
     D, source = distance_threshold(LearnerConfig(), "grocery")
-    assert (D, source) == (EPISODE_DISTANCE_THRESHOLD["mobilenet_v2"], "calibrated default (episode regime)")
+    assert (D, source) == (
+        EPISODE_DISTANCE_THRESHOLD["mobilenet_v2"],
+        "calibrated default (episode regime)",
+    )
     # chosen in paired episodes (docs/reproduction.md): the one-increment calibration held up
     assert D == DEFAULT_DISTANCE_THRESHOLD["mobilenet_v2"] == 10.19
     assert distance_threshold(LearnerConfig(D=3.0), "grocery") == (3.0, "given")

@@ -19,8 +19,12 @@ torch.set_num_threads(1)
 from fiasco_sim.cli import main  # noqa: E402
 
 SMALL = [
-    "world.n_classes=8", "protocol.procedural_train_per_class=6", "protocol.procedural_test_per_class=2",
-    "protocol.procedural_image_size=64", "protocol.initial_classes=3", "navigation.d_far=12.0",
+    "world.n_classes=8",
+    "protocol.procedural_train_per_class=6",
+    "protocol.procedural_test_per_class=2",
+    "protocol.procedural_image_size=64",
+    "protocol.initial_classes=3",
+    "navigation.d_far=12.0",
 ]
 
 
@@ -33,8 +37,17 @@ def lab_run():
 
     # 640 x 480: the lab's small fruit 2.4-3.7 m away cover too few pixels at 320 x 240 for the
     # oracle detector's 50-pixel minimum
-    run = resolve("lab_procedural", [*SMALL, 'protocol.perception="detected"', "protocol.interval_s=30",
-                                     "protocol.n_intervals=1", "sim.camera_width=640", "sim.camera_height=480"])
+    run = resolve(
+        "lab_procedural",
+        [
+            *SMALL,
+            'protocol.perception="detected"',
+            "protocol.interval_s=30",
+            "protocol.n_intervals=1",
+            "sim.camera_width=640",
+            "sim.camera_height=480",
+        ],
+    )
     world = build_world(run)
     sim = RobotSim(world.scene, run.task.sim, seed=run.seed)
     parts = build_episode(run, world, sim)
@@ -62,7 +75,9 @@ def _drive_to_field_targets(interval, parts, steps: int = 150) -> set[int]:
     targets: set[int] = set()
     for _ in range(steps):
         view = interval.observe()
-        command, diag = parts.ep.navigate(view.time, view.pose, view.scan, view.positions, view.classes, view.visible)
+        command, diag = parts.ep.navigate(
+            view.time, view.pose, view.scan, view.positions, view.classes, view.visible
+        )
         if diag.state == "field" and diag.target_id is not None:
             targets.add(int(diag.target_id))
         interval.advance(command, diag)
@@ -75,7 +90,9 @@ def _sweep(interval) -> None:
     """Look around from where the robot stands (no time passes)."""
     for tilt in (0.15, 0.35):
         for pan in np.linspace(-2.0, 2.0, 17):
-            interval.perception.look(interval.stock, interval.ep.env.time, pan=float(pan), tilt=tilt)
+            interval.perception.look(
+                interval.stock, interval.ep.env.time, pan=float(pan), tilt=tilt
+            )
 
 
 def _oracle_view(interval):
@@ -85,11 +102,17 @@ def _oracle_view(interval):
     distance = np.hypot(*(interval.positions - true[:2]).T)
     visible = np.flatnonzero((distance <= interval.d_far) & (interval.stock > 0))
     visible = visible[env.in_sight(visible, true)]
-    return visible, env.observed_positions(visible, true, env.odometry_pose()), interval.classes[visible]
+    return (
+        visible,
+        env.observed_positions(visible, true, env.odometry_pose()),
+        interval.classes[visible],
+    )
 
 
 @pytest.mark.slow
-def test_detected_field_with_oracle_boxes_and_exact_classes_equals_the_oracle_field(lab_run) -> None:
+def test_detected_field_with_oracle_boxes_and_exact_classes_equals_the_oracle_field(
+    lab_run,
+) -> None:
     interval, parts = lab_run
     perception = interval.perception
     assert perception is not None and parts.ep.detector.name == "oracle"
@@ -111,12 +134,18 @@ def test_detected_field_with_oracle_boxes_and_exact_classes_equals_the_oracle_fi
 
     commands = []
     for classes_ in (view.classes, classes):
-        nav = make_navigator(parts.ep.navigation, derive_rng(0, "t"), prior_map=parts.ep.env.prior_map())
+        nav = make_navigator(
+            parts.ep.navigation, derive_rng(0, "t"), prior_map=parts.ep.env.prior_map()
+        )
         nav.reset(view.pose, view.time)
         nav.set_ordering([int(c) for c in interval.ordering])
         from fiasco_sim.navigation.navigator import Observation
 
-        cmd = nav.step(Observation(view.time, view.pose, view.scan[0], view.scan[1], positions, classes_, visible))
+        cmd = nav.step(
+            Observation(
+                view.time, view.pose, view.scan[0], view.scan[1], positions, classes_, visible
+            )
+        )
         commands.append((cmd.vx, cmd.vy, cmd.wz, cmd.target_id))
     assert commands[0] == commands[1]
     # a container the robot has emptied is believed empty; restocked, it stays so until seen again
@@ -169,7 +198,9 @@ def test_a_novel_container_is_believed_unseen_and_pulls_under_unseen_first(lab_r
     exact = _exact_classifier(parts.instances)
     ordering = [int(c) for c in interval.ordering]
     learned = set(perception.learned.tolist())
-    assert ordering[0] not in learned and ordering[-1] in learned  # unseen classes lead the ordering
+    assert (
+        ordering[0] not in learned and ordering[-1] in learned
+    )  # unseen classes lead the ordering
     env = parts.ep.env
     distance = np.hypot(*(interval.positions - env.true_pose()[:2]).T)
     unseen_far = np.where(~np.isin(interval.classes, sorted(learned)), distance, -1)
@@ -211,18 +242,25 @@ def test_the_distance_test_finds_learned_centroids_known_and_far_features_novel(
     far = centroids[:3] + 1000.0 * D
     assert perception.novel(far).all()
     # a known-class view in the belief is believed its predicted class, not unseen
-    perception.belief.add_view(0, centroids[0], np.zeros(2), 7, bool(perception.novel(centroids[:1])[0]))
+    perception.belief.add_view(
+        0, centroids[0], np.zeros(2), 7, bool(perception.novel(centroids[:1])[0])
+    )
     assert perception.belief.believed[0] == 7
     perception.novelty = "none"
     assert not perception.novel(far).any()
 
 
-@pytest.mark.parametrize("flags", [
-    ["--set", 'protocol.novelty="maybe"'],
-    ["--set", "protocol.novelty_scale=0"],
-    ["--set", "protocol.novelty_scale=-1.5"],
-])
-def test_bad_novelty_settings_are_one_line_errors_and_write_nothing(tmp_path, capsys, flags) -> None:
+@pytest.mark.parametrize(
+    "flags",
+    [
+        ["--set", 'protocol.novelty="maybe"'],
+        ["--set", "protocol.novelty_scale=0"],
+        ["--set", "protocol.novelty_scale=-1.5"],
+    ],
+)
+def test_bad_novelty_settings_are_one_line_errors_and_write_nothing(
+    tmp_path, capsys, flags
+) -> None:
     out = tmp_path / "out"
     rc = main(["run", "lab_procedural", "--out", str(out), "--quiet", *flags])
     err = capsys.readouterr().err.strip().splitlines()
@@ -233,11 +271,19 @@ def test_bad_novelty_settings_are_one_line_errors_and_write_nothing(tmp_path, ca
 
 
 @pytest.mark.slow
-def test_distance_novelty_with_a_learner_without_clusters_is_a_one_line_error(tmp_path, capsys) -> None:
+def test_distance_novelty_with_a_learner_without_clusters_is_a_one_line_error(
+    tmp_path, capsys
+) -> None:
     out = tmp_path / "out"
     args = ["run", "lab_procedural", "--out", str(out), "--quiet"]
-    for item in [*SMALL, 'protocol.perception="detected"', "protocol.interval_s=5", "protocol.n_intervals=1",
-                 'learner.learner="slda"', 'learner.acs="uniform"']:
+    for item in [
+        *SMALL,
+        'protocol.perception="detected"',
+        "protocol.interval_s=5",
+        "protocol.n_intervals=1",
+        'learner.learner="slda"',
+        'learner.acs="uniform"',
+    ]:
         args += ["--set", item]
     rc = main(args)
     err = capsys.readouterr().err.strip().splitlines()
@@ -246,13 +292,18 @@ def test_distance_novelty_with_a_learner_without_clusters_is_a_one_line_error(tm
     assert not out.exists()
 
 
-@pytest.mark.parametrize("flags", [
-    ["--set", 'protocol.perception="telepathy"'],
-    ["--set", "protocol.perception_hz=0"],
-    ["--set", "protocol.perception_hz=-2"],
-    ["--set", 'protocol.perception="detected"', "--set", 'protocol.protocol="request"'],
-])
-def test_bad_perception_settings_are_one_line_errors_and_write_nothing(tmp_path, capsys, flags) -> None:
+@pytest.mark.parametrize(
+    "flags",
+    [
+        ["--set", 'protocol.perception="telepathy"'],
+        ["--set", "protocol.perception_hz=0"],
+        ["--set", "protocol.perception_hz=-2"],
+        ["--set", 'protocol.perception="detected"', "--set", 'protocol.protocol="request"'],
+    ],
+)
+def test_bad_perception_settings_are_one_line_errors_and_write_nothing(
+    tmp_path, capsys, flags
+) -> None:
     out = tmp_path / "out"
     rc = main(["run", "lab_procedural", "--out", str(out), "--quiet", *flags])
     err = capsys.readouterr().err.strip().splitlines()
@@ -263,15 +314,24 @@ def test_bad_perception_settings_are_one_line_errors_and_write_nothing(tmp_path,
 
 
 @pytest.mark.slow
-def test_camera_source_detected_field_classifies_crops_of_the_grid_detectors_boxes(tmp_path) -> None:
+def test_camera_source_detected_field_classifies_crops_of_the_grid_detectors_boxes(
+    tmp_path,
+) -> None:
     """Camera source: the grid detector's boxes on the RGB frame, their crops through the backbone
     in one batch per look, the learner's labels into the belief."""
     from fiasco_sim.experiment.record import read_record
 
     out = tmp_path / "cam"
     args = ["run", "lab_procedural", "--source", "camera", "--out", str(out), "--quiet"]
-    for item in [*SMALL, 'protocol.perception="detected"', 'protocol.detector="grid"', "protocol.interval_s=20",
-                 "protocol.n_intervals=1", "sim.timestep=0.02", "sim.control_period=0.1"]:
+    for item in [
+        *SMALL,
+        'protocol.perception="detected"',
+        'protocol.detector="grid"',
+        "protocol.interval_s=20",
+        "protocol.n_intervals=1",
+        "sim.timestep=0.02",
+        "sim.control_period=0.1",
+    ]:
         args += ["--set", item]
     assert main(args) == 0
     record = read_record(out)

@@ -30,7 +30,11 @@ def projected_box(sim, item_id: int, width: int, height: int) -> np.ndarray:
         world = sim.data.geom_xpos[g] + local @ sim.data.geom_xmat[g].reshape(3, 3).T
         cam = (world - pos) @ rot  # camera frame: x right, y up, looking along -z
         assert np.all(cam[:, 2] < 0), "item behind the camera"
-        uv.append(np.stack([width / 2 + f * cam[:, 0] / -cam[:, 2], height / 2 - f * cam[:, 1] / -cam[:, 2]], 1))
+        uv.append(
+            np.stack(
+                [width / 2 + f * cam[:, 0] / -cam[:, 2], height / 2 - f * cam[:, 1] / -cam[:, 2]], 1
+            )
+        )
     uv = np.concatenate(uv)
     return np.array([uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max()])
 
@@ -76,7 +80,9 @@ def test_oracle_boxes_lie_inside_projected_boxes_in_a_store_scene() -> None:
         frame = np.array([0, 0, w, h])
         for det in dets:
             proj = projected_box(sim, det.item_id, w, h)
-            clipped = np.concatenate([np.maximum(proj[:2], frame[:2]), np.minimum(proj[2:], frame[2:])])
+            clipped = np.concatenate(
+                [np.maximum(proj[:2], frame[:2]), np.minimum(proj[2:], frame[2:])]
+            )
             # Visible pixels never fall outside the projected bounding box (1 px rasterisation slack).
             assert np.all(np.asarray(det.box[:2]) >= clipped[:2] - 1.5), (det, clipped)
             assert np.all(np.asarray(det.box[2:]) <= clipped[2:] + 1.5), (det, clipped)
@@ -105,7 +111,11 @@ def test_shipped_detector_finds_items_in_a_rendered_frame() -> None:
             truth = {d.item_id: d.box for d in OracleDetector(min_pixels=400).detect(None, seg)}
             n_big += len(truth)
             n_dets += len(dets)
-            n_hits += sum(1 for d in dets if d.item_id in truth and box_iou([d.box], [truth[d.item_id]])[0, 0] >= 0.5)
+            n_hits += sum(
+                1
+                for d in dets
+                if d.item_id in truth and box_iou([d.box], [truth[d.item_id]])[0, 0] >= 0.5
+            )
     assert n_big >= 3
     assert n_hits >= 0.6 * n_big, (n_hits, n_big, n_dets)
 
@@ -114,7 +124,9 @@ def test_approach_crops_are_nonempty_and_features_have_backbone_dim(calibration_
     from fiasco_sim.perception.backbones import load_backbone
 
     sim = calibration_sim
-    views = approach_crops(sim, 2, ApproachConfig(distances=(2.0, 1.4, 1.0)), seed=0, start=(1.0, 0.0, math.pi))
+    views = approach_crops(
+        sim, 2, ApproachConfig(distances=(2.0, 1.4, 1.0)), seed=0, start=(1.0, 0.0, math.pi)
+    )
     assert len(views) == 3
     assert all(c.ndim == 3 and min(c.shape[:2]) >= 8 and c.std() > 0 for c in views.crops)
     assert set(views.labels.tolist()) == {sim.item(2).class_id}
@@ -123,7 +135,9 @@ def test_approach_crops_are_nonempty_and_features_have_backbone_dim(calibration_
     backbone = load_backbone("resnet18", allow_random=True, threads=1)
     feats = crop_features(backbone, views.crops)
     assert feats.shape == (3, backbone.dim) and np.all(np.isfinite(feats))
-    again = approach_crops(sim, 2, ApproachConfig(distances=(2.0, 1.4, 1.0)), seed=0, start=(1.0, 0.0, math.pi))
+    again = approach_crops(
+        sim, 2, ApproachConfig(distances=(2.0, 1.4, 1.0)), seed=0, start=(1.0, 0.0, math.pi)
+    )
     np.testing.assert_array_equal(again.crops[1], views.crops[1])
 
 
@@ -143,15 +157,26 @@ def test_camera_test_views_are_seeded_and_of_test_items(tmp_path) -> None:
     test_ids = {it.id for it in scene.items if it.test}
     cfg = TestViewConfig(views_per_item=1)
     with RobotSim(scene) as sim:
-        sub = type(scene)(**{**scene.__dict__, "items": tuple(it for it in scene.items if it.id in sorted(test_ids)[:6] or not it.test)})
+        sub = type(scene)(
+            **{
+                **scene.__dict__,
+                "items": tuple(
+                    it for it in scene.items if it.id in sorted(test_ids)[:6] or not it.test
+                ),
+            }
+        )
         a = camera_test_views(sub, sim, cfg, seed=4)
         b = camera_test_views(sub, sim, cfg, seed=4)
         assert len(a) >= 4 and set(a.item_ids.tolist()) <= test_ids
         assert all(np.array_equal(x, y) for x, y in zip(a.crops, b.crops, strict=True))
         backbone = load_backbone("resnet18", allow_random=True, threads=1)
         cache = CropFeatureCache(tmp_path)
-        first = cached_view_features("test", sub, sim, "lab/seed3", backbone, seed=4, config=cfg, cache=cache)
-        second = cached_view_features("test", sub, sim, "lab/seed3", backbone, seed=4, config=cfg, cache=cache)
+        first = cached_view_features(
+            "test", sub, sim, "lab/seed3", backbone, seed=4, config=cfg, cache=cache
+        )
+        second = cached_view_features(
+            "test", sub, sim, "lab/seed3", backbone, seed=4, config=cfg, cache=cache
+        )
     assert cache.misses == 1 and cache.hits == 1
     np.testing.assert_array_equal(first["features"], second["features"])
     assert first["features"].shape == (len(a), backbone.dim)

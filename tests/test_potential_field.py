@@ -29,7 +29,9 @@ def test_tables_match_design():
     }
 
 
-@pytest.mark.parametrize("n, sizes", [(4, [1, 1, 1, 1]), (41, [11, 10, 10, 10]), (81, [21, 20, 20, 20])])
+@pytest.mark.parametrize(
+    "n, sizes", [(4, [1, 1, 1, 1]), (41, [11, 10, 10, 10]), (81, [21, 20, 20, 20])]
+)
 @pytest.mark.parametrize("table", sorted(FORCE_TABLES))
 def test_quartile_assignment(n, sizes, table):
     rng = np.random.default_rng(n)
@@ -39,7 +41,7 @@ def test_quartile_assignment(n, sizes, table):
     values = FORCE_TABLES[table]
     start = 0
     for q, size in enumerate(sizes):
-        for c in ordering[start:start + size]:
+        for c in ordering[start : start + size]:
             assert forces[int(c)] == values[q]
         start += size
     # the middle class (rank n // 2) of an odd count is the last class of Q2
@@ -67,10 +69,14 @@ def test_item_force_direction_and_magnitude():
 
 
 def test_force_finite_at_zero_distance():
-    f = item_force([1.0, 1.0], [[1.0, 1.0], [1.0 + 1e-12, 1.0], [3.0, 1.0]], [-20.0, -20.0, -20.0], d_far=5.0)
+    f = item_force(
+        [1.0, 1.0], [[1.0, 1.0], [1.0 + 1e-12, 1.0], [3.0, 1.0]], [-20.0, -20.0, -20.0], d_far=5.0
+    )
     assert np.isfinite(f).all()
     assert np.linalg.norm(f) <= 20.0 / 1e-3 + 10.0
-    o = obstacle_force(0.0, [0.0, 0.3, np.inf, np.nan, 0.1], [0.0, 1.0, 2.0, 3.0, 0.0], 1.0, 0.5, offset=0.3)
+    o = obstacle_force(
+        0.0, [0.0, 0.3, np.inf, np.nan, 0.1], [0.0, 1.0, 2.0, 3.0, 0.0], 1.0, 0.5, offset=0.3
+    )
     assert np.isfinite(o).all()
 
 
@@ -126,7 +132,9 @@ def test_escape_gets_point_robot_out_of_u_trap():
     goal = np.array([4.0, 0.0])  # behind the bottom of the U
     start = np.array([-2.0, 0.0])
     rng = np.random.default_rng(3)
-    escape = LocalMinimumEscape(radius=0.3, limit=5.0, out_time=6.0, exclusion=math.radians(60), rng=rng)
+    escape = LocalMinimumEscape(
+        radius=0.3, limit=5.0, out_time=6.0, exclusion=math.radians(60), rng=rng
+    )
     escape.reset(start, 0.0)
     angles = np.linspace(-math.pi, math.pi, 72, endpoint=False)
     pos = start.copy()
@@ -137,7 +145,11 @@ def test_escape_gets_point_robot_out_of_u_trap():
         d = u_trap_distances(pos, angles)
         f_obs = obstacle_force(0.0, d, angles, gain=4.0, influence=0.45, offset=0.15)
         direction = escape.update(pos, t)
-        f = (direction + f_obs) if direction is not None else item_force(pos, [goal], [-20.0], 20.0) + f_obs
+        f = (
+            (direction + f_obs)
+            if direction is not None
+            else item_force(pos, [goal], [-20.0], 20.0) + f_obs
+        )
         v = f * (0.5 / max(np.linalg.norm(f), 1.0))
         pos = pos + v * dt
         t += dt
@@ -154,7 +166,9 @@ def test_escape_gets_point_robot_out_of_u_trap():
 
 def test_escape_new_direction_differs_from_the_one_it_came_from():
     rng = np.random.default_rng(0)
-    escape = LocalMinimumEscape(radius=0.2, limit=1.0, out_time=1.0, exclusion=math.radians(60), rng=rng)
+    escape = LocalMinimumEscape(
+        radius=0.2, limit=1.0, out_time=1.0, exclusion=math.radians(60), rng=rng
+    )
     for _ in range(50):
         escape.reset([0.0, 0.0], 0.0)
         stuck = np.array([3.0, 0.0])
@@ -187,6 +201,8 @@ def test_field_step_cost_is_small():
 def test_class_force_values_lookup():
     from fiasco_sim.navigation.potential_field import class_force_values
 
-    np.testing.assert_array_equal(class_force_values([3, 1, 7, 1], {1: -20.0, 3: 5.0}), [5.0, -20.0, 0.0, -20.0])
+    np.testing.assert_array_equal(
+        class_force_values([3, 1, 7, 1], {1: -20.0, 3: 5.0}), [5.0, -20.0, 0.0, -20.0]
+    )
     assert class_force_values([], {1: 2.0}).size == 0
     np.testing.assert_array_equal(class_force_values([2], {}, default=-1.0), [-1.0])

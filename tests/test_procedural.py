@@ -13,7 +13,9 @@ from fiasco_sim.errors import FiascoError
 def _hist(img: np.ndarray) -> np.ndarray:
     """Normalised 4x4x4 RGB histogram."""
     q = (img // 64).astype(np.int64)
-    h = np.bincount((q[..., 0] * 16 + q[..., 1] * 4 + q[..., 2]).ravel(), minlength=64).astype(float)
+    h = np.bincount((q[..., 0] * 16 + q[..., 1] * 4 + q[..., 2]).ravel(), minlength=64).astype(
+        float
+    )
     return h / h.sum()
 
 
@@ -54,7 +56,9 @@ def test_produce_subset_agrees_with_full_catalogue() -> None:
     shared = [c for c in produce.classes if c.name in by_name][:5]
     assert shared
     for c in shared:
-        assert np.array_equal(produce.texture(c.fine_id, 4, (32, 48)), full.texture(by_name[c.name], 4, (32, 48)))
+        assert np.array_equal(
+            produce.texture(c.fine_id, 4, (32, 48)), full.texture(by_name[c.name], 4, (32, 48))
+        )
 
 
 def test_catalogue_structure(gen: ProceduralGrocery) -> None:
@@ -83,13 +87,17 @@ def test_sizes_and_dtypes(gen: ProceduralGrocery) -> None:
     for fid in range(gen.n_classes):  # every template renders with a visible object (not flat)
         assert gen.image(fid, 1, 48).std() > 5
     pal = gen.palette(3)
-    assert set(pal) == {"base", "second", "accent", "cap"} and all(0 <= x <= 1 for v in pal.values() for x in v)
+    assert set(pal) == {"base", "second", "accent", "cap"} and all(
+        0 <= x <= 1 for v in pal.values() for x in v
+    )
 
 
 def test_classes_and_instances_differ(gen: ProceduralGrocery) -> None:
     # fine classes of one coarse kind (ids 2k, 2k+1) differ; instances of one class differ
     for k in range(0, 26, 5):
-        assert not np.array_equal(gen.texture(2 * k, 0, (48, 48)), gen.texture(2 * k + 1, 0, (48, 48)))
+        assert not np.array_equal(
+            gen.texture(2 * k, 0, (48, 48)), gen.texture(2 * k + 1, 0, (48, 48))
+        )
     assert not np.array_equal(gen.image(0, 0, 64), gen.image(0, 1, 64))
     assert not np.array_equal(gen.texture(0, 0, (48, 48)), gen.texture(0, 1, (48, 48)))
 
@@ -97,9 +105,13 @@ def test_classes_and_instances_differ(gen: ProceduralGrocery) -> None:
 def test_hierarchy_in_colour_histograms(gen: ProceduralGrocery) -> None:
     """Instances of a class < fine classes of one coarse kind < other coarse kinds (mean distances)."""
     n = 5
-    tex = np.array([[_hist(gen.texture(f, i, (48, 48))) for i in range(n)] for f in range(gen.n_classes)])
+    tex = np.array(
+        [[_hist(gen.texture(f, i, (48, 48))) for i in range(n)] for f in range(gen.n_classes)]
+    )
     # photos: the centre crop, where the product is
-    img = np.array([[_hist(gen.image(f, i, 64)[20:44, 20:44]) for i in range(n)] for f in range(gen.n_classes)])
+    img = np.array(
+        [[_hist(gen.image(f, i, 64)[20:44, 20:44]) for i in range(n)] for f in range(gen.n_classes)]
+    )
     off = ~np.eye(n, dtype=bool)
     for h in (tex, img):
         d = 0.5 * np.abs(h[:, :, None, None, :] - h[None, None, :, :, :]).sum(-1)
@@ -114,7 +126,7 @@ def test_dataset_splits_are_disjoint_instances() -> None:
     g = ProceduralGrocery(6, seed=0)
     tr, va, te = (g.dataset(s, 3, size=32) for s in ("train", "val", "test"))
     assert len(tr) == 18 and tr.labels.tolist() == sorted(tr.labels.tolist())
-    assert set(tr.instances) .isdisjoint(va.instances) and set(va.instances).isdisjoint(te.instances)
+    assert set(tr.instances).isdisjoint(va.instances) and set(va.instances).isdisjoint(te.instances)
     assert np.array_equal(tr.load(4), g.image(1, 1, 32))
     assert tr.coarse_labels.tolist() == [g.classes[int(f)].coarse_id for f in tr.labels]
     assert len({tr.cache_key, va.cache_key, te.cache_key}) == 3
@@ -124,10 +136,20 @@ def test_dataset_splits_are_disjoint_instances() -> None:
     assert ds.cache_key == va.cache_key
 
 
-@pytest.mark.parametrize("kwargs", [
-    dict(n_classes=0), dict(n_classes=-3), dict(n_classes=10_000), dict(n_classes="5"), dict(n_classes=True),
-    dict(n_classes=4.5), dict(seed=-1), dict(families=("fruit", "toys")), dict(families=()),
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(n_classes=0),
+        dict(n_classes=-3),
+        dict(n_classes=10_000),
+        dict(n_classes="5"),
+        dict(n_classes=True),
+        dict(n_classes=4.5),
+        dict(seed=-1),
+        dict(families=("fruit", "toys")),
+        dict(families=()),
+    ],
+)
 def test_bad_constructor_arguments(kwargs) -> None:
     with pytest.raises(FiascoError):
         ProceduralGrocery(**kwargs)

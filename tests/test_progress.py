@@ -19,10 +19,16 @@ class _Stop(Exception):
 def test_run_episode_calls_on_start_after_the_build_and_before_the_protocol(monkeypatch) -> None:
     events: list[str] = []
     monkeypatch.setattr(runner, "_detector", lambda run: None)
-    monkeypatch.setattr(runner, "build_world", lambda run: events.append("world") or types.SimpleNamespace(scene=None))
+    monkeypatch.setattr(
+        runner,
+        "build_world",
+        lambda run: events.append("world") or types.SimpleNamespace(scene=None),
+    )
     import fiasco_sim.sim
 
-    monkeypatch.setattr(fiasco_sim.sim, "RobotSim", lambda *a, **k: types.SimpleNamespace(close=lambda: None))
+    monkeypatch.setattr(
+        fiasco_sim.sim, "RobotSim", lambda *a, **k: types.SimpleNamespace(close=lambda: None)
+    )
 
     def build(*args: Any, **kwargs: Any) -> Any:
         events.append("episode built")  # the feature bank / test set are built in here
@@ -33,9 +39,13 @@ def test_run_episode_calls_on_start_after_the_build_and_before_the_protocol(monk
         raise _Stop
 
     monkeypatch.setattr(runner, "build_episode", build)
-    monkeypatch.setitem(PROTOCOLS, "interval", ProtocolEntry(protocol, "interval", lambda p: p.n_intervals))
+    monkeypatch.setitem(
+        PROTOCOLS, "interval", ProtocolEntry(protocol, "interval", lambda p: p.n_intervals)
+    )
     with pytest.raises(_Stop):
-        runner.run_episode(runner.resolve("store_procedural"), on_start=lambda: events.append("start"))
+        runner.run_episode(
+            runner.resolve("store_procedural"), on_start=lambda: events.append("start")
+        )
     assert events == ["world", "episode built", "start", "protocol"]
 
 
@@ -61,7 +71,9 @@ def test_the_cli_starts_the_episode_bar_when_the_episode_starts(monkeypatch, tmp
         def close(self) -> None:
             events.append("close")
 
-    def fake_run_episode(run: Any, *, on_start: Any, on_progress: Any, **kwargs: Any) -> dict[str, Any]:
+    def fake_run_episode(
+        run: Any, *, on_start: Any, on_progress: Any, **kwargs: Any
+    ) -> dict[str, Any]:
         events.append("setup")
         on_start()
         log = types.SimpleNamespace(curve_accuracy=[0.5])

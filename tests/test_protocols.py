@@ -17,18 +17,28 @@ from fiasco_sim.cli import main  # noqa: E402
 from fiasco_sim.experiment.record import check_record, read_record, without_timings  # noqa: E402
 
 SMALL = [
-    "world.n_classes=6", "protocol.procedural_train_per_class=6", "protocol.procedural_test_per_class=2",
-    "protocol.procedural_image_size=64", "sim.timestep=0.02", "sim.control_period=0.1",
-    "protocol.initial_classes=3", "navigation.d_far=12.0",
+    "world.n_classes=6",
+    "protocol.procedural_train_per_class=6",
+    "protocol.procedural_test_per_class=2",
+    "protocol.procedural_image_size=64",
+    "sim.timestep=0.02",
+    "sim.control_period=0.1",
+    "protocol.initial_classes=3",
+    "navigation.d_far=12.0",
 ]
 STORE = ["world.n_containers=8"]
 INTERVAL = ["protocol.interval_s=40", "protocol.n_intervals=2"]
-REQUEST = ["protocol.protocol=\"request\"", "protocol.n_requests=2", "protocol.eval_every=1",
-           "protocol.request_timeout_s=40"]
+REQUEST = [
+    'protocol.protocol="request"',
+    "protocol.n_requests=2",
+    "protocol.eval_every=1",
+    "protocol.request_timeout_s=40",
+]
 
 
-def run_cli(tmp_path, task: str, extra: list[str], name: str, *flags: str,
-            store: list[str] = STORE) -> tuple[int, dict | None]:
+def run_cli(
+    tmp_path, task: str, extra: list[str], name: str, *flags: str, store: list[str] = STORE
+) -> tuple[int, dict | None]:
     out = tmp_path / name
     args = ["run", task, "--out", str(out), "--quiet", *flags]
     for item in SMALL + (store if task.startswith("store") else []) + extra:
@@ -53,7 +63,9 @@ def test_short_episode_writes_valid_record(tmp_path, task: str, protocol: str) -
     else:
         assert record["curve"]["x"] == [0, 1, 2]
         fetched = sum(u["n_new"] for u in record["updates"][1:])
-        assert fetched == 10 * (2 - record["extra"]["requests_given_up"] - record["extra"]["targets_not_reached"])
+        assert fetched == 10 * (
+            2 - record["extra"]["requests_given_up"] - record["extra"]["targets_not_reached"]
+        )
     # the initial set: 3 classes with 1..5 examples each
     assert record["updates"][0]["n_classes"] == 3
     assert sum(record["examples_per_class"].values()) == record["updates"][-1]["n_total"]
@@ -65,7 +77,9 @@ def test_store_run_counts_its_time_escaping_and_keeps_it_short(tmp_path) -> None
     # the whole store (120 containers), 10 simulated minutes: the navigator's time per state
     # covers the episode, the record's escaping and exploring times are its states', and the
     # default (geodesic, strongest-source) field escapes at most 10 % of the time (issue 11)
-    rc, record = run_cli(tmp_path, "store_procedural", ["protocol.n_intervals=5"], "store", store=[])
+    rc, record = run_cli(
+        tmp_path, "store_procedural", ["protocol.n_intervals=5"], "store", store=[]
+    )
     assert rc == 0 and record is not None
     states = record["extra"]["navigation_time_in_state_s"]
     assert sum(states.values()) == pytest.approx(record["sim_time_s"], abs=0.5)
@@ -95,16 +109,34 @@ def test_same_seed_same_record(tmp_path, perception: str) -> None:
         # the open-set belief is on by default, and its counts and scan are in the record
         assert a["extra"]["perception"]["novelty"] == "distance"
         scan = a["extra"]["perception"]["novelty_scan"]
-        assert scan["known_class_views"] + scan["unseen_class_views"] == a["extra"]["perception"]["total"]["classified"]
+        assert (
+            scan["known_class_views"] + scan["unseen_class_views"]
+            == a["extra"]["perception"]["total"]["classified"]
+        )
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("acs, protocol", [
-    *[(name, "interval") for name in ("high_prequential_error", "high_confusion", "learning_progress",
-                                      "low_margin", "combined", "bandit", "oracle_gain")],
-    ("bandit", "request"),
-])
-def test_same_seed_same_record_for_the_strategies_beyond_the_paper(tmp_path, acs: str, protocol: str) -> None:
+@pytest.mark.parametrize(
+    "acs, protocol",
+    [
+        *[
+            (name, "interval")
+            for name in (
+                "high_prequential_error",
+                "high_confusion",
+                "learning_progress",
+                "low_margin",
+                "combined",
+                "bandit",
+                "oracle_gain",
+            )
+        ],
+        ("bandit", "request"),
+    ],
+)
+def test_same_seed_same_record_for_the_strategies_beyond_the_paper(
+    tmp_path, acs: str, protocol: str
+) -> None:
     extra = INTERVAL if protocol == "interval" else REQUEST
     rc1, a = run_cli(tmp_path, "lab_procedural", extra, "a", "--seed", "3", "--acs", acs)
     rc2, b = run_cli(tmp_path, "lab_procedural", extra, "b", "--seed", "3", "--acs", acs)
@@ -125,19 +157,22 @@ def test_same_seed_same_record_for_the_strategies_beyond_the_paper(tmp_path, acs
         assert choices is None
 
 
-@pytest.mark.parametrize("flags", [
-    ["--set", "protocol.no_such_key=1"],
-    ["--set", "protocol.n_intervals=\"many\""],
-    ["--set", "protocol.n_intervals=0"],
-    ["--set", "navigation.mode=teleport"],
-    ["--acs", "bogus"],
-    ["--acs", "redistrict", "--learner", "fiasco"],
-    ["--nav", "teleport"],
-    ["--source", "telepathy"],
-    ["--seed", "-1"],
-    ["--video", "out.gif"],
-    ["--set", "nonsense"],
-])
+@pytest.mark.parametrize(
+    "flags",
+    [
+        ["--set", "protocol.no_such_key=1"],
+        ["--set", 'protocol.n_intervals="many"'],
+        ["--set", "protocol.n_intervals=0"],
+        ["--set", "navigation.mode=teleport"],
+        ["--acs", "bogus"],
+        ["--acs", "redistrict", "--learner", "fiasco"],
+        ["--nav", "teleport"],
+        ["--source", "telepathy"],
+        ["--seed", "-1"],
+        ["--video", "out.gif"],
+        ["--set", "nonsense"],
+    ],
+)
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, flags: list[str]) -> None:
     out = tmp_path / "out"
     rc = main(["run", "lab_procedural", "--out", str(out), "--quiet", *flags])
@@ -163,7 +198,9 @@ def test_record_is_plain_json(tmp_path) -> None:
 
     log = EpisodeLog(x_unit="requests")
     log.add_point(0, 0.25)
-    rec = log.to_record(task="t", seed=0, labels={}, config={}, environment=environment_info(), wall_time_s=0.1)
+    rec = log.to_record(
+        task="t", seed=0, labels={}, config={}, environment=environment_info(), wall_time_s=0.1
+    )
     path = write_record(tmp_path, rec)
     assert json.loads(path.read_text())["curve"]["x_unit"] == "requests"
 
@@ -171,8 +208,14 @@ def test_record_is_plain_json(tmp_path) -> None:
 @pytest.mark.slow
 def test_camera_mode_episode(tmp_path) -> None:
     """Camera source: examples and test set are crops of rendered views (oracle boxes)."""
-    rc, record = run_cli(tmp_path, "lab_procedural", INTERVAL + ["protocol.detector=\"oracle\""], "cam",
-                         "--source", "camera")
+    rc, record = run_cli(
+        tmp_path,
+        "lab_procedural",
+        INTERVAL + ['protocol.detector="oracle"'],
+        "cam",
+        "--source",
+        "camera",
+    )
     assert rc == 0 and check_record(record) == []
     assert record["labels"]["source"] == "camera"
     assert record["extra"]["n_test"] > 0
@@ -180,17 +223,25 @@ def test_camera_mode_episode(tmp_path) -> None:
 
 
 @pytest.mark.slow
-def test_interval_learns_what_the_source_returns_when_it_sees_fewer_examples(tmp_path, monkeypatch) -> None:
+def test_interval_learns_what_the_source_returns_when_it_sees_fewer_examples(
+    tmp_path, monkeypatch
+) -> None:
     """A source may return fewer examples than a container's stock (camera mode: an item out
     of view); labels, counts and the learner must follow what was returned."""
     from fiasco_sim.experiment.instances import FeatureInstances
 
     full = FeatureInstances.examples
-    monkeypatch.setattr(FeatureInstances, "examples", lambda self, env, c, cls, n: full(self, env, c, cls, n)[:-1])
+    monkeypatch.setattr(
+        FeatureInstances, "examples", lambda self, env, c, cls, n: full(self, env, c, cls, n)[:-1]
+    )
     rc, record = run_cli(tmp_path, "store_procedural", INTERVAL, "fewer")
     assert rc == 0 and check_record(record) == []
     received = sum(u["n_new"] for u in record["updates"][1:])
-    assert received == record["extra"]["examples_offered"] - record["extra"]["container_collections"] > 0
+    assert (
+        received
+        == record["extra"]["examples_offered"] - record["extra"]["container_collections"]
+        > 0
+    )
     assert sum(record["examples_per_class"].values()) == record["updates"][-1]["n_total"]
 
 
@@ -207,6 +258,12 @@ def test_camera_cache_key_follows_the_scene_geometry_and_the_camera() -> None:
     scene = build_scene(task.world)
     key = scene_key("lab_procedural", scene, task.sim)
     assert key == scene_key("lab_procedural", build_scene(task.world), task.sim)
-    moved = SimpleNamespace(config=scene.config, to_xml=lambda: scene.to_xml().replace("</worldbody>", "<!-- moved -->\n</worldbody>"))
+    moved = SimpleNamespace(
+        config=scene.config,
+        to_xml=lambda: scene.to_xml().replace("</worldbody>", "<!-- moved -->\n</worldbody>"),
+    )
     assert scene_key("lab_procedural", moved, task.sim) != key
-    assert scene_key("lab_procedural", scene, replace(task.sim, head_fovy=task.sim.head_fovy + 5)) != key
+    assert (
+        scene_key("lab_procedural", scene, replace(task.sim, head_fovy=task.sim.head_fovy + 5))
+        != key
+    )

@@ -25,7 +25,9 @@ def _project(sim: RobotSim, point: np.ndarray, width: int, height: int) -> tuple
     pos, rot = sim.data.cam_xpos[cam], sim.data.cam_xmat[cam].reshape(3, 3)
     local = rot.T @ (point - pos)  # camera frame: x right, y up, looking along -z
     f = (height / 2) / math.tan(math.radians(sim.model.cam_fovy[cam]) / 2)
-    return int(round(width / 2 + f * local[0] / -local[2])), int(round(height / 2 - f * local[1] / -local[2]))
+    return int(round(width / 2 + f * local[0] / -local[2])), int(
+        round(height / 2 - f * local[1] / -local[2])
+    )
 
 
 def test_head_view_is_not_blank_and_shows_items(sim: RobotSim) -> None:
@@ -73,8 +75,10 @@ def test_top_view_shows_layout(sim: RobotSim) -> None:
     assert rgb.shape == (160, 200, 3) and rgb.std() > 5
     seg = sim.render_top(200, 160, kind="segmentation")
     (u0, v0), scale = sim.top_view_transform(200, 160)
+
     def geom_at(x: float, y: float) -> str:
         return sim.model.geom(int(seg[int(round(v0 - scale * y)), int(round(u0 + scale * x))])).name
+
     assert geom_at(*TABLE_CENTER) == "table_top"
     assert geom_at(1.0, 1.5).startswith("robot/")
     assert geom_at(ROOM_HALF + 0.05, 0.0) == "wall_east"

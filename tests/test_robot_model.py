@@ -18,12 +18,25 @@ def model() -> mujoco.MjModel:
 
 def test_interface_names(model: mujoco.MjModel) -> None:
     joints = {model.joint(i).name for i in range(model.njnt)}
-    assert {"base_x", "base_y", "base_yaw", "head_pan", "head_tilt",
-            "left_shoulder_pitch", "left_shoulder_roll", "right_shoulder_pitch", "right_shoulder_roll"} <= joints
+    assert {
+        "base_x",
+        "base_y",
+        "base_yaw",
+        "head_pan",
+        "head_tilt",
+        "left_shoulder_pitch",
+        "left_shoulder_roll",
+        "right_shoulder_pitch",
+        "right_shoulder_roll",
+    } <= joints
     actuators = {model.actuator(i).name for i in range(model.nu)}
     assert {"base_vx", "base_vy", "base_wz", "head_pan", "head_tilt"} <= actuators
     assert model.camera("head_camera").fovy[0] == pytest.approx(60.0)
-    rangefinders = [i for i in range(model.nsensor) if model.sensor_type[i] == mujoco.mjtSensor.mjSENS_RANGEFINDER]
+    rangefinders = [
+        i
+        for i in range(model.nsensor)
+        if model.sensor_type[i] == mujoco.mjtSensor.mjSENS_RANGEFINDER
+    ]
     assert len(rangefinders) == 60
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     base = model.geom("base_collision")

@@ -14,28 +14,78 @@ from fiasco_sim.cli import main
 
 def test_render_head_and_top_png(tmp_path, capsys) -> None:
     out = tmp_path / "head.png"
-    assert main(["scene", "render", "lab_procedural", "--size", "160x120", "--out", str(out),
-                 "--container", "3", "--quality", "fast"]) == 0
+    assert (
+        main(
+            [
+                "scene",
+                "render",
+                "lab_procedural",
+                "--size",
+                "160x120",
+                "--out",
+                str(out),
+                "--container",
+                "3",
+                "--quality",
+                "fast",
+            ]
+        )
+        == 0
+    )
     image = iio.imread(out)
     assert image.shape == (120, 160, 3) and image.std() > 10
     top = tmp_path / "top.png"
-    assert main(["scene", "render", "lab_procedural", "--view", "top", "--size", "100x80", "--out", str(top)]) == 0
+    assert (
+        main(
+            [
+                "scene",
+                "render",
+                "lab_procedural",
+                "--view",
+                "top",
+                "--size",
+                "100x80",
+                "--out",
+                str(top),
+            ]
+        )
+        == 0
+    )
     assert iio.imread(top).shape == (80, 100, 3)
     seg = tmp_path / "seg.png"
-    assert main(["scene", "render", "lab_procedural", "--kind", "segmentation", "--size", "64x48",
-                 "--out", str(seg), "--head", "0,0.3"]) == 0
+    assert (
+        main(
+            [
+                "scene",
+                "render",
+                "lab_procedural",
+                "--kind",
+                "segmentation",
+                "--size",
+                "64x48",
+                "--out",
+                str(seg),
+                "--head",
+                "0,0.3",
+            ]
+        )
+        == 0
+    )
     assert len(np.unique(iio.imread(seg).reshape(-1, 3), axis=0)) > 3
     assert "wrote" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--size", "big"], "--size must be WIDTHxHEIGHT"),
-    (["--size", "4x4"], "between 8 and 4096"),
-    (["--pose", "1,2"], "--pose expects 3"),
-    (["--container", "9999"], "--container must be in"),
-    (["--view", "top", "--head", "0,0"], "head view only"),
-    (["--set", "world.layout=mall"], "world.layout"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--size", "big"], "--size must be WIDTHxHEIGHT"),
+        (["--size", "4x4"], "between 8 and 4096"),
+        (["--pose", "1,2"], "--pose expects 3"),
+        (["--container", "9999"], "--container must be in"),
+        (["--view", "top", "--head", "0,0"], "head view only"),
+        (["--set", "world.layout=mall"], "world.layout"),
+    ],
+)
 def test_render_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, argv, message) -> None:
     out = tmp_path / "x.png"
     assert main(["scene", "render", "lab_procedural", "--out", str(out), *argv]) == 2

@@ -11,10 +11,18 @@ from fiasco_sim.storage import write_csv
 from fiasco_sim.threads import torch_threads
 
 
-@pytest.mark.parametrize("angle, expected", [
-    (0.0, 0.0), (math.pi, -math.pi), (-math.pi, -math.pi), (3 * math.pi, -math.pi),
-    (2 * math.pi + 0.5, 0.5), (-2 * math.pi - 0.5, -0.5), (7.0, 7.0 - 2 * math.pi),
-])
+@pytest.mark.parametrize(
+    "angle, expected",
+    [
+        (0.0, 0.0),
+        (math.pi, -math.pi),
+        (-math.pi, -math.pi),
+        (3 * math.pi, -math.pi),
+        (2 * math.pi + 0.5, 0.5),
+        (-2 * math.pi - 0.5, -0.5),
+        (7.0, 7.0 - 2 * math.pi),
+    ],
+)
 def test_wrap_angle_range(angle: float, expected: float) -> None:
     assert wrap_angle(angle) == pytest.approx(expected, abs=1e-12)
     assert -math.pi <= wrap_angle(angle) < math.pi
@@ -27,8 +35,11 @@ def test_wrap_angle_is_exact_in_range() -> None:
 
 
 def test_write_csv_formats_floats_and_fills_missing(tmp_path) -> None:
-    path = write_csv(tmp_path / "t.csv", [{"a": 0.5, "b": "x", "extra": 1}, {"a": float("nan"), "c": 3}],
-                     ("a", "b", "c"))
+    path = write_csv(
+        tmp_path / "t.csv",
+        [{"a": 0.5, "b": "x", "extra": 1}, {"a": float("nan"), "c": 3}],
+        ("a", "b", "c"),
+    )
     assert path.read_text(encoding="utf-8").splitlines() == ["a,b,c", "0.500000,x,", "nan,,3"]
 
 

@@ -49,7 +49,9 @@ def test_speed_limits_clip_commands(sim: RobotSim) -> None:
     sim.set_base_velocity(5.0, 0.0, 9.0)
     sim.advance(1.0)
     v = sim.base_velocity()
-    assert v[0] == pytest.approx(sim.config.max_linear_speed, rel=0.05)  # lags a little while turning
+    assert v[0] == pytest.approx(
+        sim.config.max_linear_speed, rel=0.05
+    )  # lags a little while turning
     assert v[2] == pytest.approx(sim.config.max_angular_speed, rel=0.02)
 
 
@@ -89,7 +91,10 @@ def test_range_scan_matches_wall_distances(sim: RobotSim) -> None:
         expected = min(tx, ty)
         # Beams crossing the table's leg region may stop earlier; every beam ends at or before its wall.
         assert d <= min(expected, sim.config.range_max) + 1e-6
-        hits_table_region = abs(math.atan2(TABLE_CENTER[1] - y0, TABLE_CENTER[0] - x0) - theta) % (2 * math.pi) < 0.5
+        hits_table_region = (
+            abs(math.atan2(TABLE_CENTER[1] - y0, TABLE_CENTER[0] - x0) - theta) % (2 * math.pi)
+            < 0.5
+        )
         if not hits_table_region:
             assert d == pytest.approx(min(expected, sim.config.range_max), abs=1e-3)
 
@@ -126,7 +131,11 @@ def _drive(sim: RobotSim) -> np.ndarray:
 
 def test_same_seed_same_trajectory(scene) -> None:
     cfg = SimConfig(odometry_translation_noise=0.02, odometry_rotation_noise=0.02, range_noise=0.01)
-    with RobotSim(scene, cfg, seed=5) as a, RobotSim(scene, cfg, seed=5) as b, RobotSim(scene, cfg, seed=6) as c:
+    with (
+        RobotSim(scene, cfg, seed=5) as a,
+        RobotSim(scene, cfg, seed=5) as b,
+        RobotSim(scene, cfg, seed=6) as c,
+    ):
         ta, tb, tc = _drive(a), _drive(b), _drive(c)
         assert np.array_equal(ta, tb)
         assert np.array_equal(ta[:, :3], tc[:, :3])  # physics is noise-free
@@ -143,7 +152,9 @@ def test_odometry_exact_without_drift(sim: RobotSim) -> None:
 
 
 def test_odometry_drifts_with_noise(scene) -> None:
-    cfg = SimConfig(odometry_translation_noise=0.05, odometry_heading_noise=0.05, odometry_rotation_noise=0.05)
+    cfg = SimConfig(
+        odometry_translation_noise=0.05, odometry_heading_noise=0.05, odometry_rotation_noise=0.05
+    )
     errors = []
     for seed in range(4):
         with RobotSim(scene, cfg, seed=seed) as s:
@@ -209,7 +220,9 @@ def test_item_poses_and_metadata(sim: RobotSim) -> None:
     poses = sim.item_poses()
     assert poses.shape == (len(sim.items), 7)
     assert np.allclose(np.linalg.norm(poses[:, 3:], axis=1), 1.0)
-    assert np.allclose(poses[:, 2], TABLE_HEIGHT + ITEM_HALF, atol=0.01)  # boxes resting on the table
+    assert np.allclose(
+        poses[:, 2], TABLE_HEIGHT + ITEM_HALF, atol=0.01
+    )  # boxes resting on the table
     assert np.allclose(sim.item_positions(), poses[:, :3])
     assert [item.class_id for item in sim.items] == [10, 11, 10, 11]
     assert sim.item(2).container == "table"

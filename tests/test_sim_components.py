@@ -111,7 +111,9 @@ def test_top_view_frames_the_layout_bounds(sim: RobotSim) -> None:
     assert np.allclose(sim.top_view.bounds, calibration_scene().bounds)
     origin, scale = sim.top_view_transform(200, 200, margin=0.0)
     xmin, ymin, xmax, ymax = sim.top_view.bounds
-    assert origin[0] + scale * xmin == pytest.approx(0.0) and origin[1] - scale * ymin == pytest.approx(200.0)
+    assert origin[0] + scale * xmin == pytest.approx(0.0) and origin[
+        1
+    ] - scale * ymin == pytest.approx(200.0)
 
 
 def test_no_command_reads_a_private_sim_attribute() -> None:

@@ -70,8 +70,17 @@ def test_range_scan_equals_mujoco_rangefinders_in_the_store(store) -> None:
 
     scene, sim = store
     rmax = sim.config.range_max
-    adr = [sim.model.sensor_adr[sim.model.sensor(f"{scene.robot_prefix}range_{i:02d}").id] for i in range(60)]
-    poses = [(0.0, 0.0, 0.0), (6.5, 0.0, 0.3), (13.0, -2.0, 1.2), (0.5, 11.0, -2.0), (-4.0, -4.0, 0.7)]
+    adr = [
+        sim.model.sensor_adr[sim.model.sensor(f"{scene.robot_prefix}range_{i:02d}").id]
+        for i in range(60)
+    ]
+    poses = [
+        (0.0, 0.0, 0.0),
+        (6.5, 0.0, 0.3),
+        (13.0, -2.0, 1.2),
+        (0.5, 11.0, -2.0),
+        (-4.0, -4.0, 0.7),
+    ]
     checked = 0
     for x, y, yaw in poses:
         sim.set_pose(x, y, yaw)
@@ -98,7 +107,9 @@ def test_range_readings_match_lab_walls(lab) -> None:
         for d, a in zip(distances, angles, strict=True):
             direction = np.array([math.cos(pose[2] + a), math.sin(pose[2] + a)])
             wall = min(_ray_box(origin, direction, w) for w in scene.walls)
-            furniture = min((_ray_box(origin, direction, f) for f in scene.furniture), default=math.inf)
+            furniture = min(
+                (_ray_box(origin, direction, f) for f in scene.furniture), default=math.inf
+            )
             expected = min(wall, sim.config.range_max)
             assert d <= expected + 1e-3  # nothing is seen through a wall
             if furniture > wall:  # a clear line of sight to the wall
@@ -124,7 +135,9 @@ def test_driving_into_lab_table_stops(lab) -> None:
 
 def test_same_seed_same_store_trajectory(store) -> None:
     scene, sim = store
-    task = load_task("store_procedural", ["sim.odometry_translation_noise=0.02", "sim.range_noise=0.02"])
+    task = load_task(
+        "store_procedural", ["sim.odometry_translation_noise=0.02", "sim.range_noise=0.02"]
+    )
 
     def drive(s: RobotSim) -> np.ndarray:
         out = []
@@ -156,9 +169,14 @@ def test_store_head_view_shows_items_and_pixels_map_to_them(store) -> None:
     for item_id in container.items:
         geom = sim.model.geom(scene.items[item_id].geom_names[0]).id
         local = rot.T @ (sim.data.geom_xpos[geom] - pos)
-        u, v = int(round(160 + f * local[0] / -local[2])), int(round(120 - f * local[1] / -local[2]))
+        u, v = (
+            int(round(160 + f * local[0] / -local[2])),
+            int(round(120 - f * local[1] / -local[2])),
+        )
         hit = sim.item_at_pixel(seg, u, v)
-        assert hit is not None and hit[1] == container.fine_id  # this item, or a neighbour of its class
+        assert (
+            hit is not None and hit[1] == container.fine_id
+        )  # this item, or a neighbour of its class
     assert sim.item(container.items[0]).class_id == container.fine_id
 
 
@@ -187,10 +205,18 @@ def test_every_lab_class_patch_seen_from_start(lab) -> None:
     assert len(seen) >= 0.9 * len(sim.items)  # at two tilts and 320x240 already
 
 
-@pytest.mark.parametrize("pose", [(0.0, 0.0, 0.0, 0.2), (6.5, 0.5, 0.2, 0.3), (13.0, 0.0, 0.0, 0.3),
-                                  (13.0, 20.0, -1.57, 0.2), (0.0, 9.0, 1.57, 0.2),
-                                  (9.0, 0.0, math.pi, 0.05),  # inside building 0, out through two doors
-                                  (6.925, 0.0, math.pi, 0.05)])  # standing in a doorway
+@pytest.mark.parametrize(
+    "pose",
+    [
+        (0.0, 0.0, 0.0, 0.2),
+        (6.5, 0.5, 0.2, 0.3),
+        (13.0, 0.0, 0.0, 0.3),
+        (13.0, 20.0, -1.57, 0.2),
+        (0.0, 9.0, 1.57, 0.2),
+        (9.0, 0.0, math.pi, 0.05),  # inside building 0, out through two doors
+        (6.925, 0.0, math.pi, 0.05),
+    ],
+)  # standing in a doorway
 def test_culling_skips_geoms_but_no_pixels(store, pose) -> None:
     """Frustum and doorway culling draw fewer geoms and exactly the same images."""
     _scene, sim = store

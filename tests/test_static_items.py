@@ -45,7 +45,14 @@ def test_items_take_part_in_no_contact_and_the_rest_still_does(task_scene) -> No
 
 def _drive(sim: RobotSim, container) -> dict[str, list[np.ndarray]]:
     """Drive a fixed pattern; record poses, scans and head renders along the way."""
-    seen: dict[str, list[np.ndarray]] = {"qpos": [], "geom_xpos": [], "geom_xmat": [], "scan": [], "rgb": [], "seg": []}
+    seen: dict[str, list[np.ndarray]] = {
+        "qpos": [],
+        "geom_xpos": [],
+        "geom_xmat": [],
+        "scan": [],
+        "rgb": [],
+        "seg": [],
+    }
     sim.reset(seed=3)
     for k in range(6):
         sim.set_base_velocity(0.4 * math.cos(k), 0.2 * math.sin(k), 0.3 * (-1) ** k)
@@ -74,7 +81,9 @@ def test_the_static_world_computed_once_reads_the_same_as_every_step(task_scene)
         every_step.model.opt.enableflags &= ~SLEEP  # the old behaviour
         slow = _drive(every_step, container)
     assert item_geoms.any()
-    assert any(np.isin(seg, np.flatnonzero(item_geoms)).any() for seg in fast["seg"])  # items were in view
+    assert any(
+        np.isin(seg, np.flatnonzero(item_geoms)).any() for seg in fast["seg"]
+    )  # items were in view
     for key in fast:
         assert len(fast[key]) == len(slow[key])
         for a, b in zip(fast[key], slow[key], strict=True):
@@ -94,20 +103,36 @@ def test_the_scan_skips_only_geoms_its_plane_never_meets(task_scene) -> None:
         moved = scanner.off_plane
         assert moved.sum() > items.sum() // 2  # most items stand above the beams
         assert (m.geom_group[moved] == OFF_SCAN_GROUP).all()
-        assert not moved[m.geom_type == mujoco.mjtGeom.mjGEOM_PLANE].any()  # the floor is always scanned
+        assert not moved[
+            m.geom_type == mujoco.mjtGeom.mjGEOM_PLANE
+        ].any()  # the floor is always scanned
         geomid = np.zeros(N_RANGE_BEAMS, dtype=np.int32)
         dist = np.zeros(N_RANGE_BEAMS)
         rng = np.random.default_rng(0)
         x0, y0, x1, y1 = scene.bounds
         poses = [c.approach for c in scene.containers] + [
-            (rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-np.pi, np.pi)) for _ in range(20)]
+            (rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-np.pi, np.pi))
+            for _ in range(20)
+        ]
         for pose in poses:
             sim.set_pose(*pose)
             scan, _ = sim.range_scan()
             origin = d.site_xpos[scanner.site_ids[0]].copy()
             beams = d.site_xmat[scanner.site_ids][:, 2::3].ravel()
-            mujoco.mj_multiRay(m, d, origin, beams, None, 1, scanner.body_id, geomid, dist, None,
-                               N_RANGE_BEAMS, task.sim.range_max)
+            mujoco.mj_multiRay(
+                m,
+                d,
+                origin,
+                beams,
+                None,
+                1,
+                scanner.body_id,
+                geomid,
+                dist,
+                None,
+                N_RANGE_BEAMS,
+                task.sim.range_max,
+            )
             every = np.clip(np.where(dist >= 0, dist, task.sim.range_max), 0.0, task.sim.range_max)
             np.testing.assert_array_equal(scan, every)
         # the renders draw the set-apart geoms: a segmentation view of a container shows items

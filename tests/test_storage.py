@@ -59,7 +59,9 @@ def _write(kind: str, path: Path) -> None:
 
 
 @pytest.mark.parametrize("kind", ["json", "npz", "open", "path"])
-def test_writes_fsync_file_then_rename_then_directory(tmp_path: Path, events: list, kind: str) -> None:
+def test_writes_fsync_file_then_rename_then_directory(
+    tmp_path: Path, events: list, kind: str
+) -> None:
     path = tmp_path / "out" / "result.bin"
     _write(kind, path)
     assert path.is_file()
@@ -80,7 +82,9 @@ def test_atomic_path_leaves_nothing_when_the_block_fails(tmp_path: Path, events:
     assert events == []
 
 
-def test_commit_leaves_nothing_when_fsync_fails(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_commit_leaves_nothing_when_fsync_fails(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     path = tmp_path / "result.txt"
     path.write_text("old")
 
@@ -101,14 +105,19 @@ def test_atomic_file_commit_and_discard(tmp_path: Path, events: list) -> None:
     assert kept.commit() == tmp_path / "a.mp4"
     dropped.discard()
     assert [p.name for p in tmp_path.iterdir()] == ["a.mp4"]
-    assert oct((tmp_path / "a.mp4").stat().st_mode & 0o777) != oct(0o600)  # not mkstemp's private mode
+    assert oct((tmp_path / "a.mp4").stat().st_mode & 0o777) != oct(
+        0o600
+    )  # not mkstemp's private mode
     assert [kind for kind, _ in events] == ["fsync-file", "replace", "fsync-dir"]
 
 
 def test_one_temp_and_rename_in_the_package() -> None:
     pattern = re.compile(r"os\.replace\(|os\.rename\(|\.rename\(|mkstemp\(|NamedTemporaryFile\(")
-    offenders = [str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py")
-                 if p.name != "storage.py" and pattern.search(p.read_text(encoding="utf-8"))]
+    offenders = [
+        str(p.relative_to(PACKAGE))
+        for p in PACKAGE.rglob("*.py")
+        if p.name != "storage.py" and pattern.search(p.read_text(encoding="utf-8"))
+    ]
     assert offenders == []
 
 

@@ -44,21 +44,37 @@ def synthetic_runner(spec: RunSpec, run_dir: Path | None) -> dict:
         log.add_update(120.0 * i, 3, 3 * (i + 1), 0.001)
     log.sim_time_s = 600.0
     log.time_escaping_s, log.time_exploring_s = 10.0 * (spec.seed + 1), 100.0
-    return log.to_record(task=spec.task, seed=spec.seed,
-                         labels={"protocol": "interval", **spec.labels()},
-                         config={"mark": os.environ.get("FIASCO_TEST_MARK"), "threads": os.environ.get("LP_NUM_THREADS")},
-                         environment=environment_info(), wall_time_s=0.0)
+    return log.to_record(
+        task=spec.task,
+        seed=spec.seed,
+        labels={"protocol": "interval", **spec.labels()},
+        config={
+            "mark": os.environ.get("FIASCO_TEST_MARK"),
+            "threads": os.environ.get("LP_NUM_THREADS"),
+        },
+        environment=environment_info(),
+        wall_time_s=0.0,
+    )
 
 
 def grid(seeds: int = 3) -> list[RunSpec]:
-    return plan_runs("store_procedural", learners=["fiasco", "svm"], acs=["uniform", "redistrict"],
-                     navs=["potential_field"], seeds=list(range(seeds)))
+    return plan_runs(
+        "store_procedural",
+        learners=["fiasco", "svm"],
+        acs=["uniform", "redistrict"],
+        navs=["potential_field"],
+        seeds=list(range(seeds)),
+    )
 
 
 def test_plan_runs_pairs_redistrict_with_svm_only() -> None:
     runs = grid(2)
     assert len(runs) == 6
-    assert {(r.learner, r.acs) for r in runs} == {("fiasco", "uniform"), ("svm", "uniform"), ("svm", "redistrict")}
+    assert {(r.learner, r.acs) for r in runs} == {
+        ("fiasco", "uniform"),
+        ("svm", "uniform"),
+        ("svm", "redistrict"),
+    }
     assert len({r.run_id for r in runs}) == 6
     with pytest.raises(FiascoError, match="empty"):
         plan_runs("t", learners=["fiasco"], acs=["redistrict"], navs=["astar"], seeds=[0])
@@ -76,7 +92,9 @@ def test_sweep_writes_records_summary_plot_and_resumes(tmp_path, monkeypatch) ->
     runs = grid(3)
     result = run_sweep(runs, tmp_path, workers=1, runner=RUNNER, progress=False)
     assert sorted(result.completed) == sorted(r.run_id for r in runs) and not result.failed
-    assert (tmp_path / "summary.csv").is_file() and (tmp_path / "accuracy.png").stat().st_size > 1000
+    assert (tmp_path / "summary.csv").is_file() and (
+        tmp_path / "accuracy.png"
+    ).stat().st_size > 1000
     assert (tmp_path / "collected.png").stat().st_size > 1000
     summary = (tmp_path / "summary.csv").read_text()
     assert len(summary.splitlines()) == 1 + 3
@@ -84,8 +102,12 @@ def test_sweep_writes_records_summary_plot_and_resumes(tmp_path, monkeypatch) ->
 
     row = next(csv.DictReader(summary.splitlines()))
     # seeds 0-2 end with 8, 9, 10 classes; escaping 10, 20, 30 s
-    assert float(row["classes_collected_mean"]) == 9.0 and float(row["classes_collected_min"]) == 8.0
-    assert float(row["time_escaping_mean_s"]) == 20.0 and float(row["time_exploring_mean_s"]) == 100.0
+    assert (
+        float(row["classes_collected_mean"]) == 9.0 and float(row["classes_collected_min"]) == 8.0
+    )
+    assert (
+        float(row["time_escaping_mean_s"]) == 20.0 and float(row["time_exploring_mean_s"]) == 100.0
+    )
     # a stale temp file and a truncated record (what a kill can leave) are cleaned / rerun
     victim = record_dir(tmp_path, runs[0]) / "record.json"
     victim.write_text(victim.read_text()[:100])
@@ -111,7 +133,9 @@ def test_ray_backend_without_ray_is_a_clear_error(tmp_path, monkeypatch) -> None
     import importlib.util
 
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ray" else real(name, *a))
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "ray" else real(name, *a)
+    )
     with pytest.raises(FiascoError, match=r"pip install 'fiasco-sim\[ray\]'"):
         run_sweep(grid(1), tmp_path / "out", backend="ray", runner=RUNNER, progress=False)
     assert not (tmp_path / "out").exists()
@@ -122,20 +146,28 @@ def test_ray_backend_on_a_local_instance_matches_the_process_backend(tmp_path, m
     (apart from wall times), same summary, same worker settings; a rerun skips everything."""
     pytest.importorskip("ray")
     monkeypatch.syspath_prepend(str(TESTS))
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.setenv(
+        "PYTHONPATH", os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])
+    )
     monkeypatch.setenv("FIASCO_TEST_MARK", "from the driver")
     runs = grid(2)
-    on_ray = run_sweep(runs, tmp_path / "ray", workers=2, backend="ray", runner=RUNNER, progress=False)
+    on_ray = run_sweep(
+        runs, tmp_path / "ray", workers=2, backend="ray", runner=RUNNER, progress=False
+    )
     assert sorted(on_ray.completed) == sorted(r.run_id for r in runs) and not on_ray.failed
     run_sweep(runs, tmp_path / "proc", workers=2, runner=RUNNER, progress=False)
-    assert (tmp_path / "ray" / "summary.csv").read_text() == (tmp_path / "proc" / "summary.csv").read_text()
+    assert (tmp_path / "ray" / "summary.csv").read_text() == (
+        tmp_path / "proc" / "summary.csv"
+    ).read_text()
     for spec in runs:
         a = read_record(record_dir(tmp_path / "ray", spec) / "record.json")
         b = read_record(record_dir(tmp_path / "proc", spec) / "record.json")
         assert a["curve"] == b["curve"] and a["run_spec"] == b["run_spec"]
         # the workers got the driver's FIASCO_* settings and one thread each
         assert a["config"] == b["config"] == {"mark": "from the driver", "threads": "1"}
-    again = run_sweep(runs, tmp_path / "ray", workers=2, backend="ray", runner=RUNNER, progress=False)
+    again = run_sweep(
+        runs, tmp_path / "ray", workers=2, backend="ray", runner=RUNNER, progress=False
+    )
     assert not again.completed and len(again.skipped) == len(runs)
 
 
@@ -149,11 +181,15 @@ def test_ray_failures_are_said_plainly(tmp_path) -> None:
     assert _ray_failure(ray_exceptions.RayTaskError("_execute", "traceback", own), 3) is own
     lost = _ray_failure(ray_exceptions.NodeDiedError("node 127.0.0.2 died"), 3)
     assert isinstance(lost, RunLost)
-    assert str(lost) == ("lost with its Ray worker or node (NodeDiedError) after 4 tries; "
-                         "rerun the sweep to run it again")
+    assert str(lost) == (
+        "lost with its Ray worker or node (NodeDiedError) after 4 tries; "
+        "rerun the sweep to run it again"
+    )
     assert "after 1 try (no retries)" in str(_ray_failure(ray_exceptions.WorkerCrashedError(), 0))
     with pytest.raises(FiascoError, match="--ray-retries must be an integer >= 0"):
-        run_sweep(grid(1), tmp_path / "out", backend="ray", runner=RUNNER, progress=False, ray_retries=-1)
+        run_sweep(
+            grid(1), tmp_path / "out", backend="ray", runner=RUNNER, progress=False, ray_retries=-1
+        )
     assert not (tmp_path / "out").exists()
 
 
@@ -162,7 +198,9 @@ def test_ray_retries_needs_the_ray_backend(capsys) -> None:
 
     assert main(["sweep", "lab_procedural", "--quiet", "--ray-retries", "2"]) == 2
     assert "--ray-retries is only used with --backend ray" in capsys.readouterr().err
-    assert main(["sweep", "lab_procedural", "--quiet", "--backend", "ray", "--ray-retries", "-1"]) == 2
+    assert (
+        main(["sweep", "lab_procedural", "--quiet", "--backend", "ray", "--ray-retries", "-1"]) == 2
+    )
     assert "--ray-retries must be >= 0" in capsys.readouterr().err
 
 
@@ -177,8 +215,11 @@ _SCRIPT = textwrap.dedent("""
 
 def _start(out: Path, sleep: str) -> subprocess.Popen:
     env = dict(os.environ, SWEEP_TEST_SLEEP=sleep)
-    return subprocess.Popen([sys.executable, "-c", _SCRIPT.format(tests=str(TESTS), out=str(out))],
-                            env=env, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-c", _SCRIPT.format(tests=str(TESTS), out=str(out))],
+        env=env,
+        start_new_session=True,
+    )
 
 
 @pytest.mark.slow
@@ -234,11 +275,31 @@ def test_sweep_cli_with_real_episodes(tmp_path) -> None:
     from fiasco_sim.cli import main
 
     torch.set_num_threads(1)
-    small = ["world.n_classes=6", "protocol.n_intervals=1", "protocol.interval_s=20",
-             "protocol.procedural_train_per_class=6", "protocol.procedural_test_per_class=2",
-             "protocol.procedural_image_size=64", "sim.timestep=0.02", "sim.control_period=0.1"]
-    args = ["sweep", "lab_procedural", "--learner", "fiasco,svm", "--acs", "uniform,redistrict",
-            "--seeds", "2", "--workers", "2", "--out", str(tmp_path), "--quiet"]
+    small = [
+        "world.n_classes=6",
+        "protocol.n_intervals=1",
+        "protocol.interval_s=20",
+        "protocol.procedural_train_per_class=6",
+        "protocol.procedural_test_per_class=2",
+        "protocol.procedural_image_size=64",
+        "sim.timestep=0.02",
+        "sim.control_period=0.1",
+    ]
+    args = [
+        "sweep",
+        "lab_procedural",
+        "--learner",
+        "fiasco,svm",
+        "--acs",
+        "uniform,redistrict",
+        "--seeds",
+        "2",
+        "--workers",
+        "2",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+    ]
     for item in small:
         args += ["--set", item]
     assert main(args) == 0
@@ -259,7 +320,10 @@ def test_changed_overrides_rerun(tmp_path, monkeypatch) -> None:
     monkeypatch.syspath_prepend(str(TESTS))
     runs = grid(1)
     run_sweep(runs, tmp_path, runner=RUNNER, progress=False)
-    changed = [RunSpec(r.task, r.learner, r.acs, r.nav, r.seed, r.source, ("protocol.n_intervals=3",)) for r in runs]
+    changed = [
+        RunSpec(r.task, r.learner, r.acs, r.nav, r.seed, r.source, ("protocol.n_intervals=3",))
+        for r in runs
+    ]
     again = run_sweep(changed, tmp_path, runner=RUNNER, progress=False)
     assert sorted(again.completed) == sorted(r.run_id for r in runs) and not again.skipped
 
@@ -268,8 +332,10 @@ def test_plot_styles_pair_learners_by_line_style_and_strategies_by_colour() -> N
     from fiasco_sim.experiment.aggregate import varying_positions
     from fiasco_sim.experiment.plots import _line_styles
 
-    keys = [("t", "interval", "dataset", learner, acs, "potential_field")
-            for learner, acs in [("fiasco", "uniform"), ("svm", "uniform"), ("svm", "redistrict")]]
+    keys = [
+        ("t", "interval", "dataset", learner, acs, "potential_field")
+        for learner, acs in [("fiasco", "uniform"), ("svm", "uniform"), ("svm", "redistrict")]
+    ]
     styles = _line_styles(keys, varying_positions(keys))
     assert styles[keys[0]][0] == styles[keys[1]][0] != styles[keys[2]][0]  # colour: the strategy
     assert styles[keys[0]][1] != styles[keys[1]][1] == styles[keys[2]][1]  # line style: the learner

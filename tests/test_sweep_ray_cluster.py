@@ -46,9 +46,15 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
 IP = "127.0.0.2"
 #: A small store and two 30 s intervals: a run takes a few seconds.
-QUICK = ["world.n_classes=6", "world.n_containers=16", "protocol.procedural_train_per_class=6",
-         "protocol.procedural_test_per_class=2", "protocol.procedural_image_size=64",
-         "protocol.n_intervals=2", "protocol.interval_s=30"]
+QUICK = [
+    "world.n_classes=6",
+    "world.n_containers=16",
+    "protocol.procedural_train_per_class=6",
+    "protocol.procedural_test_per_class=2",
+    "protocol.procedural_image_size=64",
+    "protocol.n_intervals=2",
+    "protocol.interval_s=30",
+]
 N_SEEDS = 3
 
 
@@ -84,7 +90,7 @@ def _session_pids(sid: int) -> list[int]:
             stat = (entry / "stat").read_text()
         except OSError:
             continue
-        fields = stat[stat.rindex(")") + 2:].split()
+        fields = stat[stat.rindex(")") + 2 :].split()
         if int(fields[3]) == sid and fields[0] != "Z":
             pids.append(int(entry.name))
     return pids
@@ -92,7 +98,12 @@ def _session_pids(sid: int) -> list[int]:
 
 def _cmdline(pid: int) -> str:
     try:
-        return (Path("/proc") / str(pid) / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        return (
+            (Path("/proc") / str(pid) / "cmdline")
+            .read_bytes()
+            .replace(b"\0", b" ")
+            .decode(errors="replace")
+        )
     except OSError:
         return ""
 
@@ -120,28 +131,55 @@ class _Cluster:
 
     def _start(self, name: str, args: list[str]) -> subprocess.Popen[bytes]:
         ports = _free_ports(6 + 16)
-        args += [f"--node-manager-port={ports[0]}", f"--object-manager-port={ports[1]}",
-                 f"--dashboard-agent-listen-port={ports[2]}", f"--dashboard-agent-grpc-port={ports[3]}",
-                 f"--runtime-env-agent-port={ports[4]}", f"--metrics-export-port={ports[5]}",
-                 "--worker-port-list=" + ",".join(map(str, ports[6:])),
-                 "--disable-usage-stats", "--block"]
+        args += [
+            f"--node-manager-port={ports[0]}",
+            f"--object-manager-port={ports[1]}",
+            f"--dashboard-agent-listen-port={ports[2]}",
+            f"--dashboard-agent-grpc-port={ports[3]}",
+            f"--runtime-env-agent-port={ports[4]}",
+            f"--metrics-export-port={ports[5]}",
+            "--worker-port-list=" + ",".join(map(str, ports[6:])),
+            "--disable-usage-stats",
+            "--block",
+        ]
         log = open(self.tmp / f"{name}.log", "wb")
-        proc = subprocess.Popen([self.ray, "start", *args], env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+        proc = subprocess.Popen(
+            [self.ray, "start", *args],
+            env=self.env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
         log.close()
         self.procs.append(proc)
         return proc
 
     def start_head(self) -> None:
         self.port, dashboard = _free_ports(2)
-        self._start("head", ["--head", f"--node-ip-address={IP}", f"--port={self.port}",
-                             f"--dashboard-port={dashboard}", "--include-dashboard=false",
-                             "--num-cpus=1", f"--temp-dir={self.tmp / 'ray'}"])
+        self._start(
+            "head",
+            [
+                "--head",
+                f"--node-ip-address={IP}",
+                f"--port={self.port}",
+                f"--dashboard-port={dashboard}",
+                "--include-dashboard=false",
+                "--num-cpus=1",
+                f"--temp-dir={self.tmp / 'ray'}",
+            ],
+        )
 
     def start_node(self, name: str) -> subprocess.Popen[bytes]:
         """A second node: one CPU and a resource of its own (``name``), so it can be told apart."""
-        return self._start(name, [f"--address={self.address}", f"--node-ip-address={IP}", "--num-cpus=1",
-                                  "--resources=" + json.dumps({name: 1})])
+        return self._start(
+            name,
+            [
+                f"--address={self.address}",
+                f"--node-ip-address={IP}",
+                "--num-cpus=1",
+                "--resources=" + json.dumps({name: 1}),
+            ],
+        )
 
     @property
     def address(self) -> str:
@@ -161,8 +199,14 @@ class _Cluster:
                 time.sleep(0.5)
             print(json.dumps([{{"ip": n["NodeManagerAddress"], "resources": n["Resources"]}} for n in alive]))
         """)
-        out = subprocess.run([sys.executable, "-c", script], env=self.env, capture_output=True, text=True,
-                             timeout=timeout + 60, start_new_session=True)
+        out = subprocess.run(
+            [sys.executable, "-c", script],
+            env=self.env,
+            capture_output=True,
+            text=True,
+            timeout=timeout + 60,
+            start_new_session=True,
+        )
         assert out.returncode == 0, out.stderr[-2000:]
         nodes = json.loads(out.stdout.strip().splitlines()[-1])
         assert len(nodes) == n, (nodes, self.logs())
@@ -172,7 +216,10 @@ class _Cluster:
         return [pid for proc in self.procs for pid in _session_pids(proc.pid)]
 
     def logs(self) -> str:
-        return "\n".join(f"--- {p.name}\n{p.read_text(errors='replace')[-1500:]}" for p in sorted(self.tmp.glob("*.log")))
+        return "\n".join(
+            f"--- {p.name}\n{p.read_text(errors='replace')[-1500:]}"
+            for p in sorted(self.tmp.glob("*.log"))
+        )
 
     def stop(self) -> None:
         for proc in self.procs:
@@ -223,7 +270,7 @@ def _remote_addresses(pids: list[int]) -> set[str]:
             if len(raw) == 4:
                 remote.add(str(ipaddress.IPv4Address(raw[::-1])))
             else:  # IPv6: four little-endian 32-bit words
-                words = b"".join(raw[i:i + 4][::-1] for i in range(0, 16, 4))
+                words = b"".join(raw[i : i + 4][::-1] for i in range(0, 16, 4))
                 ip6 = ipaddress.IPv6Address(words)
                 remote.add(str(ip6.ipv4_mapped or ip6))
     return remote
@@ -233,9 +280,15 @@ def _remote_addresses(pids: list[int]) -> set[str]:
 def cluster(tmp_path: Path) -> Iterator[_Cluster]:
     ray = _ray_cli()
     short = Path(tempfile.mkdtemp(prefix="fsray", dir="/tmp"))  # Ray's socket paths must stay short
-    env = dict(os.environ, RAY_AUTH_TOKEN=secrets.token_hex(32), RAY_USAGE_STATS_ENABLED="0",
-               PYTHONPATH=os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p),
-               OMP_NUM_THREADS="1", LP_NUM_THREADS="1", FIASCO_THREADS="1")
+    env = dict(
+        os.environ,
+        RAY_AUTH_TOKEN=secrets.token_hex(32),
+        RAY_USAGE_STATS_ENABLED="0",
+        PYTHONPATH=os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p),
+        OMP_NUM_THREADS="1",
+        LP_NUM_THREADS="1",
+        FIASCO_THREADS="1",
+    )
     env.pop("RAY_ADDRESS", None)
     c = _Cluster(ray, short, env)
     try:
@@ -249,8 +302,20 @@ def cluster(tmp_path: Path) -> Iterator[_Cluster]:
 
 def _sweep_args(out: Path, *extra: str) -> list[str]:
     sets = [a for o in QUICK for a in ("--set", o)]
-    return [sys.executable, "-m", "fiasco_sim.cli", "sweep", "store_procedural", *sets,
-            "--seeds", str(N_SEEDS), "--out", str(out), "--quiet", *extra]
+    return [
+        sys.executable,
+        "-m",
+        "fiasco_sim.cli",
+        "sweep",
+        "store_procedural",
+        *sets,
+        "--seeds",
+        str(N_SEEDS),
+        "--out",
+        str(out),
+        "--quiet",
+        *extra,
+    ]
 
 
 def _records(out: Path) -> dict[str, dict]:
@@ -263,16 +328,25 @@ def _records(out: Path) -> dict[str, dict]:
     return found
 
 
-def _sweep_killing(c: _Cluster, node: subprocess.Popen[bytes], out: Path, *extra: str) -> subprocess.CompletedProcess[str]:
+def _sweep_killing(
+    c: _Cluster, node: subprocess.Popen[bytes], out: Path, *extra: str
+) -> subprocess.CompletedProcess[str]:
     """Submit the sweep to the cluster, SIGKILL ``node``'s raylet while it runs a run, wait."""
     with open(out.parent / f"{out.name}.log", "w+") as log:
-        driver = subprocess.Popen(_sweep_args(out, "--backend", "ray", "--address", c.address, *extra),
-                                  env=c.env, stdout=log, stderr=subprocess.STDOUT, text=True,
-                                  start_new_session=True)
+        driver = subprocess.Popen(
+            _sweep_args(out, "--backend", "ray", "--address", c.address, *extra),
+            env=c.env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
         try:
             deadline = time.monotonic() + 180
             while _running_run(node) is None:
-                assert driver.poll() is None and time.monotonic() < deadline, "no run reached the second node"
+                assert driver.poll() is None and time.monotonic() < deadline, (
+                    "no run reached the second node"
+                )
                 time.sleep(0.1)
             time.sleep(1.0)  # well inside the run (imports and the store built), not at its edge
             victim = _running_run(node)
@@ -286,7 +360,9 @@ def _sweep_killing(c: _Cluster, node: subprocess.Popen[bytes], out: Path, *extra
             _kill_session(driver.pid)
         log.seek(0)
         text = log.read()
-    assert connections and all(ipaddress.ip_address(a).is_loopback for a in connections), connections
+    assert connections and all(ipaddress.ip_address(a).is_loopback for a in connections), (
+        connections
+    )
     return subprocess.CompletedProcess(driver.args, rc, text, "")
 
 
@@ -294,7 +370,9 @@ def test_sweep_survives_a_lost_ray_node(cluster: _Cluster, tmp_path: Path) -> No
     env = cluster.env
     # the one-machine reference
     ref = tmp_path / "one_machine"
-    done = subprocess.run(_sweep_args(ref, "--workers", "2"), env=env, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        _sweep_args(ref, "--workers", "2"), env=env, capture_output=True, text=True, timeout=600
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     expected = _records(ref)
     assert len(expected) == N_SEEDS
@@ -322,13 +400,22 @@ def test_sweep_survives_a_lost_ray_node(cluster: _Cluster, tmp_path: Path) -> No
     result = _sweep_killing(cluster, node_b, stopped, "--ray-retries", "0")
     assert result.returncode == 1, result.stdout + cluster.logs()
     assert f"{N_SEEDS - 1} runs done, 0 already finished, 1 failed" in result.stdout
-    assert "lost with its Ray worker or node" in result.stdout and "after 1 try (no retries)" in result.stdout
+    assert (
+        "lost with its Ray worker or node" in result.stdout
+        and "after 1 try (no retries)" in result.stdout
+    )
     assert "run the same command again" in result.stdout
     kept = _records(stopped)
     assert len(kept) == N_SEEDS - 1 and all(expected[k] == v for k, v in kept.items())
     cluster.wait_nodes(1)
-    again = subprocess.run(_sweep_args(stopped, "--backend", "ray", "--address", cluster.address),
-                           env=env, capture_output=True, text=True, timeout=400, start_new_session=True)
+    again = subprocess.run(
+        _sweep_args(stopped, "--backend", "ray", "--address", cluster.address),
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=400,
+        start_new_session=True,
+    )
     assert again.returncode == 0, again.stdout + again.stderr
     assert f"1 runs done, {N_SEEDS - 1} already finished, 0 failed" in again.stdout
     assert _records(stopped) == expected

@@ -31,7 +31,9 @@ def _write(tmp_path: Path, text: str) -> Path:
 
 
 def test_task_files_exist():
-    assert {p.stem for p in TASKS_DIR.glob("*.toml")} >= set(TASKS)  # a superset: more tasks may exist
+    assert {p.stem for p in TASKS_DIR.glob("*.toml")} >= set(
+        TASKS
+    )  # a superset: more tasks may exist
 
 
 @pytest.mark.parametrize("name", ["store_procedural", "lab_procedural"])
@@ -63,8 +65,16 @@ def test_absent_sections_take_defaults(tmp_path: Path):
     assert task.world == WorldConfig() and task.sim == SimConfig()
 
 
-@pytest.mark.parametrize("text", ["", "\n# nothing yet\n", 'name = "x"\ndescription = "y"\n',
-                                  "[world]\n[sim]\n", 'name = "x"\n[protocol]\n'])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "",
+        "\n# nothing yet\n",
+        'name = "x"\ndescription = "y"\n',
+        "[world]\n[sim]\n",
+        'name = "x"\n[protocol]\n',
+    ],
+)
 def test_task_file_that_sets_nothing_is_an_error(tmp_path: Path, text: str):
     with pytest.raises(ConfigError, match="sets nothing") as info:
         load_task(str(_write(tmp_path, text)), ["world.seed=3"])
@@ -93,21 +103,27 @@ def test_registry_takes_new_sections(monkeypatch: pytest.MonkeyPatch, tmp_path: 
     assert load_task(str(_write(tmp_path, "[sim]\nrange_noise = 0.01\n"))).demo == Demo()
 
 
-@pytest.mark.parametrize("text, key", [
-    ('[world]\nlayout = "mall"\n', "world.layout"),
-    ("[world]\nn_classes = 200\nn_containers = 120\n", "world.n_classes"),
-    ('[world]\nn_containers = "many"\n', "world.n_containers"),
-    ("[world]\nitems_per_container = [9, 5]\n", "world.items_per_container"),
-    ("[world]\nitems_per_container = 5\n", "world.items_per_container"),
-    ("[world]\ncloth = 1\n", "world.cloth"),
-    ("[world]\nn_colours = 3\n", "world.n_colours"),
-    ("[sim]\ntimestep = -1\n", "sim.timestep"),
-    ("[wrold]\nlayout = 'lab'\n", "wrold"),
-    ("speed = 3\n", "speed"),
-    ('[world]\nclasses = ["Not-A-Class", "Other"]\n', "world.classes"),
-    ('[world]\nlayout = "lab"\nn_classes = 60\nclass_subset = "produce"\nn_tables = 2\n', "world.n_tables"),
-    ("[world]\nitems_per_container = [12, 12]\n", "world.items_per_container"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ('[world]\nlayout = "mall"\n', "world.layout"),
+        ("[world]\nn_classes = 200\nn_containers = 120\n", "world.n_classes"),
+        ('[world]\nn_containers = "many"\n', "world.n_containers"),
+        ("[world]\nitems_per_container = [9, 5]\n", "world.items_per_container"),
+        ("[world]\nitems_per_container = 5\n", "world.items_per_container"),
+        ("[world]\ncloth = 1\n", "world.cloth"),
+        ("[world]\nn_colours = 3\n", "world.n_colours"),
+        ("[sim]\ntimestep = -1\n", "sim.timestep"),
+        ("[wrold]\nlayout = 'lab'\n", "wrold"),
+        ("speed = 3\n", "speed"),
+        ('[world]\nclasses = ["Not-A-Class", "Other"]\n', "world.classes"),
+        (
+            '[world]\nlayout = "lab"\nn_classes = 60\nclass_subset = "produce"\nn_tables = 2\n',
+            "world.n_tables",
+        ),
+        ("[world]\nitems_per_container = [12, 12]\n", "world.items_per_container"),
+    ],
+)
 def test_bad_task_files_name_the_key(tmp_path: Path, text: str, key: str):
     with pytest.raises(ConfigError) as info:
         load_task(str(_write(tmp_path, text)))
@@ -122,7 +138,9 @@ def test_missing_grocery_directory_names_the_key(tmp_path: Path, monkeypatch: py
     monkeypatch.delenv(GROCERY_ENV)
     with pytest.raises(ConfigError, match=r"world\.grocery_root: .*not set"):
         load_task("lab_grocery")
-    path = _write(tmp_path, f'[world]\ntexture_source = "grocery"\ngrocery_root = "{tmp_path / "nope"}"\n')
+    path = _write(
+        tmp_path, f'[world]\ntexture_source = "grocery"\ngrocery_root = "{tmp_path / "nope"}"\n'
+    )
     with pytest.raises(ConfigError, match="world.grocery_root"):
         load_task(str(path))
 
@@ -144,9 +162,13 @@ def test_task_module_has_no_mujoco_import():
     import subprocess
     import sys
 
-    code = ("import sys; from fiasco_sim.task import load_task; load_task('store_procedural'); "
-            "print([m for m in ('mujoco', 'dm_control', 'torch') if m in sys.modules])")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    code = (
+        "import sys; from fiasco_sim.task import load_task; load_task('store_procedural'); "
+        "print([m for m in ('mujoco', 'dm_control', 'torch') if m in sys.modules])"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
+    )
     assert out.stdout.strip() == "[]"
     assert task_module.load_task is load_task  # fiasco_sim.task re-exports experiment/task.py
 
@@ -159,10 +181,18 @@ def test_overrides_are_data_parsed_once_and_rendered_once() -> None:
     from fiasco_sim.config import Override, apply_overrides, as_overrides, toml_value
 
     parsed = Override.parse("navigation.mode=astar")  # a bare word is a string
-    assert (parsed.path, parsed.value, parsed.text) == (("navigation", "mode"), "astar", "navigation.mode=astar")
-    for text, value in (("protocol.n_intervals=2", np.int64(2)), ("sim.timestep=0.02", np.float64(0.02)),
-                        ("protocol.line_of_sight=false", np.bool_(False)), ('world.start=[1, 2.5, 0]', (1, 2.5, 0)),
-                        ('learner.acs="uniform"', "uniform")):
+    assert (parsed.path, parsed.value, parsed.text) == (
+        ("navigation", "mode"),
+        "astar",
+        "navigation.mode=astar",
+    )
+    for text, value in (
+        ("protocol.n_intervals=2", np.int64(2)),
+        ("sim.timestep=0.02", np.float64(0.02)),
+        ("protocol.line_of_sight=false", np.bool_(False)),
+        ("world.start=[1, 2.5, 0]", (1, 2.5, 0)),
+        ('learner.acs="uniform"', "uniform"),
+    ):
         made = Override.of(text.split("=")[0], value)
         assert made.text == text and made.value == Override.parse(text).value, text
         assert type(made.value) is type(Override.parse(text).value)

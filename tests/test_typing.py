@@ -17,7 +17,11 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.slow
 def test_mypy_is_clean_on_the_package() -> None:
     if importlib.util.find_spec("mypy") is None:
-        pytest.fail("mypy is not installed: pip install -e '.[dev]' (the type check is part of the suite)")
-    proc = subprocess.run([sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True, text=True, timeout=900)
+        pytest.fail(
+            "mypy is not installed: pip install -e '.[dev]' (the type check is part of the suite)"
+        )
+    proc = subprocess.run(
+        [sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True, text=True, timeout=900
+    )
     assert proc.returncode == 0, f"mypy found errors:\n{proc.stdout[-6000:]}{proc.stderr[-2000:]}"
     assert "Success" in proc.stdout

@@ -10,9 +10,17 @@ torch.set_num_threads(1)
 from fiasco_sim.cli import main  # noqa: E402
 from fiasco_sim.experiment.record import read_record  # noqa: E402
 
-SETTINGS = ["world.n_classes=6", "protocol.procedural_train_per_class=6", "protocol.procedural_test_per_class=2",
-            "protocol.procedural_image_size=64", "sim.timestep=0.02", "sim.control_period=0.1",
-            "sim.video_fps=2", "protocol.n_intervals=1", "protocol.interval_s=10"]
+SETTINGS = [
+    "world.n_classes=6",
+    "protocol.procedural_train_per_class=6",
+    "protocol.procedural_test_per_class=2",
+    "protocol.procedural_image_size=64",
+    "sim.timestep=0.02",
+    "sim.control_period=0.1",
+    "sim.video_fps=2",
+    "protocol.n_intervals=1",
+    "protocol.interval_s=10",
+]
 
 
 @pytest.mark.slow
@@ -38,7 +46,19 @@ def test_video_of_a_short_episode(tmp_path) -> None:
 
 
 def test_video_needs_mp4(tmp_path, capsys) -> None:
-    assert main(["run", "lab_procedural", "--out", str(tmp_path / "o"), "--video", str(tmp_path / "v.avi")]) == 2
+    assert (
+        main(
+            [
+                "run",
+                "lab_procedural",
+                "--out",
+                str(tmp_path / "o"),
+                "--video",
+                str(tmp_path / "v.avi"),
+            ]
+        )
+        == 2
+    )
     assert "mp4" in capsys.readouterr().err
     assert not (tmp_path / "o").exists() and not (tmp_path / "v.avi").exists()
 

@@ -36,6 +36,7 @@ def lab():
 
 # ---------------------------------------------------------------- model files
 
+
 def test_model_files_exist():
     names = {p.relative_to(MODELS_DIR).as_posix() for p in MODEL_FILES}
     for shape in ITEM_SHAPES:
@@ -81,6 +82,7 @@ def test_item_sizes_are_realistic():
 
 
 # ---------------------------------------------------------------- store
+
 
 def test_store_has_four_buildings_of_thirty_containers(store):
     assert len(store.buildings) == 4
@@ -204,6 +206,7 @@ def test_export_loads_with_plain_mujoco(store, tmp_path: Path):
 
 # ---------------------------------------------------------------- lab
 
+
 def test_lab_groups_items_by_coarse_label(lab):
     assert len(lab.classes) == 41
     assert all(c.produce for c in lab.classes)
@@ -232,7 +235,9 @@ def test_lab_without_cloth_is_lower(lab):
 
 def test_lab_too_few_tables_is_a_config_error():
     with pytest.raises(ConfigError, match="world.n_tables"):
-        build_scene(WorldConfig(layout="lab", class_subset="produce", n_classes=41, n_tables=1, robot=False))
+        build_scene(
+            WorldConfig(layout="lab", class_subset="produce", n_classes=41, n_tables=1, robot=False)
+        )
 
 
 def test_too_many_items_is_a_config_error():
@@ -241,10 +246,15 @@ def test_too_many_items_is_a_config_error():
     names = ProceduralGrocery(81, 0).class_names
     melon = next(n for n in names if n.startswith("Melon/"))
     with pytest.raises(ConfigError, match="items_per_container"):
-        build_scene(WorldConfig(classes=(melon, names[0]), n_containers=4, items_per_container=(12, 12), robot=False))
+        build_scene(
+            WorldConfig(
+                classes=(melon, names[0]), n_containers=4, items_per_container=(12, 12), robot=False
+            )
+        )
 
 
 # ---------------------------------------------------------------- grocery textures
+
 
 def _split_lists(root: Path) -> dict[str, set[str]]:
     out = {}
@@ -256,7 +266,9 @@ def _split_lists(root: Path) -> dict[str, set[str]]:
 
 @pytest.mark.grocery
 @pytest.mark.parametrize("task", ["store_grocery", "lab_grocery"])
-def test_grocery_scene_uses_split_photos(task: str, grocery_path: Path, monkeypatch: pytest.MonkeyPatch):
+def test_grocery_scene_uses_split_photos(
+    task: str, grocery_path: Path, monkeypatch: pytest.MonkeyPatch
+):
     monkeypatch.setenv(GROCERY_ENV, str(grocery_path))
     scene = build_scene(load_task(task).world)
     lists = _split_lists(grocery_path)
@@ -267,8 +279,11 @@ def test_grocery_scene_uses_split_photos(task: str, grocery_path: Path, monkeypa
         assert item.texture.startswith("test/") and item.texture in lists["test"], item.texture
     for item in train_items:
         assert item.texture.startswith("train/") and item.texture in lists["train"], item.texture
-    classes_of_photo = {ln.split(",")[0].strip(): int(ln.split(",")[1])
-                        for ln in (grocery_path / "dataset" / "test.txt").read_text().splitlines() if ln.strip()}
+    classes_of_photo = {
+        ln.split(",")[0].strip(): int(ln.split(",")[1])
+        for ln in (grocery_path / "dataset" / "test.txt").read_text().splitlines()
+        if ln.strip()
+    }
     assert all(classes_of_photo[i.texture] == i.fine_id for i in test_items)
     model = scene.compile()
     data = mujoco.MjData(model)
@@ -282,15 +297,24 @@ def test_grocery_scene_uses_split_photos(task: str, grocery_path: Path, monkeypa
 def test_metadata_is_json_and_start_pose_is_the_keyframe(tmp_path: Path):
     import json
 
-    scene = build_scene(WorldConfig(layout="lab", class_subset="produce", n_classes=8, start=(1.0, -0.5, 0.3)))
+    scene = build_scene(
+        WorldConfig(layout="lab", class_subset="produce", n_classes=8, start=(1.0, -0.5, 0.3))
+    )
     data = json.loads(json.dumps(scene.metadata()))
     assert len(data["items"]) == len(scene.items) and data["start_pose"] == [1.0, -0.5, 0.3]
     assert data["procedural"]["families"] == ["fruit", "vegetable"]
     model = scene.compile()
     qpos = model.key("start").qpos
     for joint, value in zip(("base_x", "base_y", "base_yaw"), (1.0, -0.5, 0.3), strict=True):
-        assert qpos[model.jnt_qposadr[model.joint(scene.robot_prefix + joint).id]] == pytest.approx(value)
-    assert build_scene(WorldConfig(layout="lab", class_subset="produce", n_classes=8, robot=False)).compile().nq == 0
+        assert qpos[model.jnt_qposadr[model.joint(scene.robot_prefix + joint).id]] == pytest.approx(
+            value
+        )
+    assert (
+        build_scene(WorldConfig(layout="lab", class_subset="produce", n_classes=8, robot=False))
+        .compile()
+        .nq
+        == 0
+    )
 
 
 @pytest.mark.parametrize("which", ["store", "lab"])

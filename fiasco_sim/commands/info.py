@@ -8,13 +8,25 @@ import os
 from importlib import metadata
 from typing import Any
 
-PACKAGES = ("fiasco-sim", "mujoco", "dm-control", "ompl", "torch", "torchvision", "numpy", "scikit-learn")
+PACKAGES = (
+    "fiasco-sim",
+    "mujoco",
+    "dm-control",
+    "ompl",
+    "torch",
+    "torchvision",
+    "numpy",
+    "scikit-learn",
+)
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser("info", help="versions, GL backend and renderer, threads",
-                              description="Print package versions, the OpenGL backend MuJoCo renders "
-                                          "with (and its vendor/renderer strings), and thread settings.")
+    p = subparsers.add_parser(
+        "info",
+        help="versions, GL backend and renderer, threads",
+        description="Print package versions, the OpenGL backend MuJoCo renders "
+        "with (and its vendor/renderer strings), and thread settings.",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.set_defaults(func=_info)
 

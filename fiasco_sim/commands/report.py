@@ -8,9 +8,10 @@ from typing import Any
 
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
-        "report", help="markdown table and plots from a sweep (or any directory of run records)",
+        "report",
+        help="markdown table and plots from a sweep (or any directory of run records)",
         description="Summarise every record.json under DIR: DIR/report.md, summary.csv, "
-                    "accuracy.png and cost.png (train time per update, FIASco vs batch SVM).",
+        "accuracy.png and cost.png (train time per update, FIASco vs batch SVM).",
     )
     p.add_argument("directory", metavar="DIR", help="a sweep or run output directory")
     p.set_defaults(func=_run)

@@ -11,29 +11,53 @@ from fiasco_sim.errors import FiascoError
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``run`` and ``sweep``: the task and ``--set`` overrides."""
-    p.add_argument("task", nargs="?", default=None, metavar="TASK",
-                   help="task name in tasks/ or a path to a task file (default: store_procedural)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a task setting, e.g. --set protocol.n_intervals=5 (repeatable)")
+    p.add_argument(
+        "task",
+        nargs="?",
+        default=None,
+        metavar="TASK",
+        help="task name in tasks/ or a path to a task file (default: store_procedural)",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a task setting, e.g. --set protocol.n_intervals=5 (repeatable)",
+    )
 
 
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
-        "run", help="run one episode and write its record",
+        "run",
+        help="run one episode and write its record",
         description="Run one episode of TASK and write OUT/record.json (accuracy curve, costs, "
-                    "config, versions). With no arguments: the embedded default store_procedural.",
+        "config, versions). With no arguments: the embedded default store_procedural.",
     )
     add_run_options(p)
     from fiasco_sim.experiment.config import LEARNERS
 
-    p.add_argument("--learner", choices=LEARNERS, default=None, help="learner (default: the task's)")
-    p.add_argument("--acs", default=None, metavar="STRATEGY", help="ACS strategy (default: the task's)")
-    p.add_argument("--nav", default=None, metavar="MODE",
-                   help="navigation mode: potential_field, astar, ompl, hybrid (default: the task's)")
+    p.add_argument(
+        "--learner", choices=LEARNERS, default=None, help="learner (default: the task's)"
+    )
+    p.add_argument(
+        "--acs", default=None, metavar="STRATEGY", help="ACS strategy (default: the task's)"
+    )
+    p.add_argument(
+        "--nav",
+        default=None,
+        metavar="MODE",
+        help="navigation mode: potential_field, astar, ompl, hybrid (default: the task's)",
+    )
     p.add_argument("--source", default=None, metavar="dataset|camera", help="instance source")
     p.add_argument("--seed", type=int, default=None, help="run seed (default: the task's)")
-    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: runs/<run id>)")
-    p.add_argument("--video", default=None, metavar="FILE.mp4", help="also render the episode as a video")
+    p.add_argument(
+        "--out", default=None, metavar="DIR", help="output directory (default: runs/<run id>)"
+    )
+    p.add_argument(
+        "--video", default=None, metavar="FILE.mp4", help="also render the episode as a video"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
 
@@ -56,8 +80,12 @@ def _run(args: argparse.Namespace) -> int:
     if args.video is not None:
         check_output_file(args.video, "--video")
     # the edge: --set strings are parsed once here; the flags are overrides of their keys
-    overrides = [*as_overrides(args.overrides), *flag_overrides(learner=args.learner, acs=args.acs, nav=args.nav,
-                                                                source=args.source, seed=args.seed)]
+    overrides = [
+        *as_overrides(args.overrides),
+        *flag_overrides(
+            learner=args.learner, acs=args.acs, nav=args.nav, source=args.source, seed=args.seed
+        ),
+    ]
     run = resolve(args.task, overrides)
     labels = run.labels()
     run_id = f"{run.task_name}-{labels['source']}-{labels['learner']}-{labels['acs']}-{labels['nav']}-s{run.seed}"
@@ -66,7 +94,9 @@ def _run(args: argparse.Namespace) -> int:
     bars: list[Any] = []  # the episode's bar, started once the setup (with its own bars) is done
 
     def start() -> None:
-        bars.append(tqdm(total=entry.length(run.protocol), desc=run_id, unit=entry.unit, disable=args.quiet))
+        bars.append(
+            tqdm(total=entry.length(run.protocol), desc=run_id, unit=entry.unit, disable=args.quiet)
+        )
 
     def progress(done: int, _total: int, log: Any) -> None:
         bar = bars[0]
@@ -75,14 +105,18 @@ def _run(args: argparse.Namespace) -> int:
             bar.set_postfix(acc=f"{log.curve_accuracy[-1]:.3f}")
 
     try:
-        record = run_episode(run, video=args.video, progress=not args.quiet, on_progress=progress, on_start=start)
+        record = run_episode(
+            run, video=args.video, progress=not args.quiet, on_progress=progress, on_start=start
+        )
     finally:
         for bar in bars:
             bar.close()
     path = write_record(out, record)
-    print(f"{run_id}: average incremental accuracy {record['average_incremental_accuracy']:.3f}, "
-          f"final {record['final_accuracy']:.3f} ({record['sim_time_s']:.0f} s simulated in "
-          f"{record['timings']['wall_time_s']:.1f} s wall)")
+    print(
+        f"{run_id}: average incremental accuracy {record['average_incremental_accuracy']:.3f}, "
+        f"final {record['final_accuracy']:.3f} ({record['sim_time_s']:.0f} s simulated in "
+        f"{record['timings']['wall_time_s']:.1f} s wall)"
+    )
     print(f"record: {path}")
     if args.video is not None:
         print(f"video: {args.video}")

@@ -11,43 +11,95 @@ from fiasco_sim.errors import FiascoError
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser("scene", help="render or export a task's scene",
-                              description="Render a task's world from the robot's head camera or from "
-                                          "above, or export it as MJCF with all its assets.")
+    p = subparsers.add_parser(
+        "scene",
+        help="render or export a task's scene",
+        description="Render a task's world from the robot's head camera or from "
+        "above, or export it as MJCF with all its assets.",
+    )
     sub = p.add_subparsers(dest="scene_command", metavar="SUBCOMMAND")
     sub.required = True
 
-    r = sub.add_parser("render", help="render the head or top view to a PNG",
-                       description="Render TASK's scene: the head camera from the robot's start pose "
-                                   "(or a container's approach pose, or a given pose), or the top-down map.")
+    r = sub.add_parser(
+        "render",
+        help="render the head or top view to a PNG",
+        description="Render TASK's scene: the head camera from the robot's start pose "
+        "(or a container's approach pose, or a given pose), or the top-down map.",
+    )
     r.add_argument("task", metavar="TASK", help="task name in tasks/ or a path to a task file")
     r.add_argument("--view", choices=("head", "top"), default="head", help="camera (default: head)")
-    r.add_argument("--kind", choices=("rgb", "depth", "segmentation"), default="rgb",
-                   help="image kind (default: rgb; depth and segmentation are false-coloured)")
-    r.add_argument("--size", default=None, metavar="WxH",
-                   help="image size in pixels (default: 640x480 head, 800x800 top)")
-    r.add_argument("--out", default=None, metavar="FILE.png", help="output file (default: <task>_<view>.png)")
-    r.add_argument("--container", type=int, default=None, metavar="N",
-                   help="head view: stand at container N's approach pose, looking at its items")
-    r.add_argument("--back", type=float, default=0.0, metavar="METRES",
-                   help="with --container: step back this far from the approach pose (default: 0)")
-    r.add_argument("--pose", default=None, metavar="X,Y,YAW", help="head view: robot pose (m, m, rad)")
-    r.add_argument("--head", default=None, metavar="PAN,TILT", help="head angles in radians (tilt + looks down)")
+    r.add_argument(
+        "--kind",
+        choices=("rgb", "depth", "segmentation"),
+        default="rgb",
+        help="image kind (default: rgb; depth and segmentation are false-coloured)",
+    )
+    r.add_argument(
+        "--size",
+        default=None,
+        metavar="WxH",
+        help="image size in pixels (default: 640x480 head, 800x800 top)",
+    )
+    r.add_argument(
+        "--out", default=None, metavar="FILE.png", help="output file (default: <task>_<view>.png)"
+    )
+    r.add_argument(
+        "--container",
+        type=int,
+        default=None,
+        metavar="N",
+        help="head view: stand at container N's approach pose, looking at its items",
+    )
+    r.add_argument(
+        "--back",
+        type=float,
+        default=0.0,
+        metavar="METRES",
+        help="with --container: step back this far from the approach pose (default: 0)",
+    )
+    r.add_argument(
+        "--pose", default=None, metavar="X,Y,YAW", help="head view: robot pose (m, m, rad)"
+    )
+    r.add_argument(
+        "--head",
+        default=None,
+        metavar="PAN,TILT",
+        help="head angles in radians (tilt + looks down)",
+    )
     r.add_argument("--seed", type=int, default=None, help="layout seed (default: the task's)")
-    r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a task setting (repeatable)")
-    r.add_argument("--quality", choices=("fast", "video"), default="video",
-                   help="renderer settings (default: video, with multisampling)")
+    r.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a task setting (repeatable)",
+    )
+    r.add_argument(
+        "--quality",
+        choices=("fast", "video"),
+        default="video",
+        help="renderer settings (default: video, with multisampling)",
+    )
     r.set_defaults(func=_render)
 
-    e = sub.add_parser("export", help="write the scene's MJCF and assets to a directory",
-                       description="Export TASK's scene as DIR/scene.xml plus its texture files; plain "
-                                   "mujoco.MjModel.from_xml_path loads it.")
+    e = sub.add_parser(
+        "export",
+        help="write the scene's MJCF and assets to a directory",
+        description="Export TASK's scene as DIR/scene.xml plus its texture files; plain "
+        "mujoco.MjModel.from_xml_path loads it.",
+    )
     e.add_argument("task", metavar="TASK", help="task name in tasks/ or a path to a task file")
     e.add_argument("directory", metavar="DIR", help="output directory (created)")
     e.add_argument("--seed", type=int, default=None, help="layout seed (default: the task's)")
-    e.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a task setting (repeatable)")
+    e.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a task setting (repeatable)",
+    )
     e.set_defaults(func=_export)
 
 
@@ -94,7 +146,9 @@ def _false_colour(image: Any, kind: str) -> Any:
         grey = (255 * (1 - np.clip(image / max(far, 1e-6), 0, 1))).astype(np.uint8)
         return np.repeat(grey[..., None], 3, axis=2)
     ids = image.astype(np.int64) + 1
-    colours = np.stack([(ids * 67) % 256, (ids * 151) % 256, (ids * 229) % 256], axis=-1).astype(np.uint8)
+    colours = np.stack([(ids * 67) % 256, (ids * 151) % 256, (ids * 229) % 256], axis=-1).astype(
+        np.uint8
+    )
     colours[image < 0] = 0
     return colours
 
@@ -102,7 +156,9 @@ def _false_colour(image: Any, kind: str) -> Any:
 def _render(args: argparse.Namespace) -> int:
     from fiasco_sim.storage import atomic_path, check_output_file
 
-    if args.view == "top" and (args.container is not None or args.pose is not None or args.head is not None):
+    if args.view == "top" and (
+        args.container is not None or args.pose is not None or args.head is not None
+    ):
         raise FiascoError("--container, --pose and --head apply to the head view only")
     if args.container is not None and args.pose is not None:
         raise FiascoError("give either --container or --pose, not both")
@@ -110,7 +166,9 @@ def _render(args: argparse.Namespace) -> int:
         raise FiascoError(f"--back must be between 0 and 20 metres, got {args.back}")
     if args.back and args.container is None:
         raise FiascoError("--back applies with --container only")
-    size = parse_size(args.size) if args.size else ((640, 480) if args.view == "head" else (800, 800))
+    size = (
+        parse_size(args.size) if args.size else ((640, 480) if args.view == "head" else (800, 800))
+    )
     pose = _floats(args.pose, 3, "--pose") if args.pose else None
     head = _floats(args.head, 2, "--head") if args.head else None
     out = Path(args.out) if args.out else Path(f"{Path(str(args.task)).stem}_{args.view}.png")
@@ -128,7 +186,9 @@ def _render(args: argparse.Namespace) -> int:
             tilt = 0.0
             if args.container is not None:
                 if not 0 <= args.container < len(scene.containers):
-                    raise FiascoError(f"--container must be in 0..{len(scene.containers) - 1}, got {args.container}")
+                    raise FiascoError(
+                        f"--container must be in 0..{len(scene.containers) - 1}, got {args.container}"
+                    )
                 container = scene.containers[args.container]
                 x, y, yaw = container.approach
                 sim.set_pose(x - args.back * math.cos(yaw), y - args.back * math.sin(yaw), yaw)
@@ -148,8 +208,10 @@ def _render(args: argparse.Namespace) -> int:
         iio.imwrite(tmp, image, extension=".png")
     clutter = ""
     if scene.clutter is not None:
-        clutter = (f"; clutter: {scene.clutter['misplaced_items']} misplaced items, "
-                   f"{scene.clutter['mixed_containers']} mixed containers, {scene.clutter['occluders']} occluders")
+        clutter = (
+            f"; clutter: {scene.clutter['misplaced_items']} misplaced items, "
+            f"{scene.clutter['mixed_containers']} mixed containers, {scene.clutter['occluders']} occluders"
+        )
     print(f"wrote {out} ({size[0]}x{size[1]}, {args.view} view, {args.kind}){clutter}")
     return 0
 
@@ -178,6 +240,8 @@ def _export(args: argparse.Namespace) -> int:
         model = mujoco.MjModel.from_xml_path(str(xml))
     except ValueError as exc:
         raise FiascoError(f"exported scene does not load: {exc}") from exc
-    print(f"wrote {xml}: {model.nbody} bodies, {model.ngeom} geoms, {model.ntex} textures, "
-          f"{len(scene.items)} items in {len(scene.containers)} containers")
+    print(
+        f"wrote {xml}: {model.nbody} bodies, {model.ngeom} geoms, {model.ntex} textures, "
+        f"{len(scene.items)} items in {len(scene.containers)} containers"
+    )
     return 0

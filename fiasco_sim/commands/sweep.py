@@ -13,23 +13,42 @@ from fiasco_sim.errors import FiascoError
 
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
-        "sweep", help="run a grid of episodes (learner x ACS x navigation x seed) in parallel",
+        "sweep",
+        help="run a grid of episodes (learner x ACS x navigation x seed) in parallel",
         description="Run every combination in parallel processes, one record per run under "
-                    "OUT/runs/, resuming finished runs; then OUT/summary.csv and OUT/accuracy.png.",
+        "OUT/runs/, resuming finished runs; then OUT/summary.csv and OUT/accuracy.png.",
     )
     add_run_options(p)
-    p.add_argument("--learner", default=None, metavar="L[,L]", help="fiasco, svm, slda, cec, fact, comma-separated (default: the task's)")
-    p.add_argument("--acs", default=None, metavar="all|S[,S]", help="ACS strategies (default: the task's)")
-    p.add_argument("--nav", default=None, metavar="all|M[,M]", help="navigation modes (default: the task's)")
+    p.add_argument(
+        "--learner",
+        default=None,
+        metavar="L[,L]",
+        help="fiasco, svm, slda, cec, fact, comma-separated (default: the task's)",
+    )
+    p.add_argument(
+        "--acs", default=None, metavar="all|S[,S]", help="ACS strategies (default: the task's)"
+    )
+    p.add_argument(
+        "--nav", default=None, metavar="all|M[,M]", help="navigation modes (default: the task's)"
+    )
     p.add_argument("--source", default=None, metavar="dataset|camera", help="instance source(s)")
     p.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
     p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
-    p.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count)")
-    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: runs/sweeps/<task>)")
+    p.add_argument(
+        "--workers", type=int, default=None, help="parallel processes (default: CPU count)"
+    )
+    p.add_argument(
+        "--out", default=None, metavar="DIR", help="output directory (default: runs/sweeps/<task>)"
+    )
     p.add_argument("--backend", choices=("process", "ray"), default="process")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
-    p.add_argument("--ray-retries", type=int, default=None, metavar="N",
-                   help="with --backend ray: reruns of a run whose worker or node died (default 3)")
+    p.add_argument(
+        "--ray-retries",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --backend ray: reruns of a run whose worker or node died (default 3)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
 
@@ -70,31 +89,62 @@ def _run(args: argparse.Namespace) -> int:
         check_output_dir(args.out, "--out")
     # one strategy named: its settings (learner.acs_options) are checked against it, not the task's
     single = args.acs is not None and args.acs.strip() != "all" and "," not in args.acs
-    base = resolve(args.task, [*args.overrides, *(flag_overrides(acs=args.acs.strip()) if single else [])])
+    base = resolve(
+        args.task, [*args.overrides, *(flag_overrides(acs=args.acs.strip()) if single else [])]
+    )
     labels = base.labels()
     from fiasco_sim.experiment.config import LEARNERS
 
-    learners = parse_list(args.learner, list(LEARNERS), "learner") if args.learner else [labels["learner"]]
+    learners = (
+        parse_list(args.learner, list(LEARNERS), "learner") if args.learner else [labels["learner"]]
+    )
     in_all, every = _strategies()
-    acs = (in_all if args.acs.strip() == "all" else parse_list(args.acs, every, "ACS strategy")) \
-        if args.acs else [labels["acs"]]
+    acs = (
+        (in_all if args.acs.strip() == "all" else parse_list(args.acs, every, "ACS strategy"))
+        if args.acs
+        else [labels["acs"]]
+    )
     navs = parse_list(args.nav, _modes(), "navigation mode") if args.nav else [labels["nav"]]
-    sources = parse_list(args.source, ["dataset", "camera"], "source") if args.source else [labels["source"]]
+    sources = (
+        parse_list(args.source, ["dataset", "camera"], "source")
+        if args.source
+        else [labels["source"]]
+    )
     task = args.task if args.task is not None else base.task_name
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
-    runs = plan_runs(task, learners=learners, acs=acs, navs=navs, seeds=seeds, sources=sources,
-                     overrides=args.overrides)
-    out = check_output_dir(args.out if args.out is not None else Path("runs") / "sweeps" / base.task_name, "--out")
+    runs = plan_runs(
+        task,
+        learners=learners,
+        acs=acs,
+        navs=navs,
+        seeds=seeds,
+        sources=sources,
+        overrides=args.overrides,
+    )
+    out = check_output_dir(
+        args.out if args.out is not None else Path("runs") / "sweeps" / base.task_name, "--out"
+    )
     workers = args.workers if args.workers is not None else max(1, os.cpu_count() or 1)
-    result = run_sweep(runs, out, workers=workers, backend=args.backend, address=args.address,
-                       progress=not args.quiet, check=check_spec,
-                       ray_retries=DEFAULT_RAY_RETRIES if args.ray_retries is None else args.ray_retries)
-    print(f"{len(result.completed)} runs done, {len(result.skipped)} already finished, "
-          f"{len(result.failed)} failed; output in {out}")
+    result = run_sweep(
+        runs,
+        out,
+        workers=workers,
+        backend=args.backend,
+        address=args.address,
+        progress=not args.quiet,
+        check=check_spec,
+        ray_retries=DEFAULT_RAY_RETRIES if args.ray_retries is None else args.ray_retries,
+    )
+    print(
+        f"{len(result.completed)} runs done, {len(result.skipped)} already finished, "
+        f"{len(result.failed)} failed; output in {out}"
+    )
     for run_id, message in sorted(result.failed.items()):
         print(f"  failed {run_id}: {message}")
     if result.failed:
-        print("the finished records are kept: run the same command again to rerun only the failed runs")
+        print(
+            "the finished records are kept: run the same command again to rerun only the failed runs"
+        )
     if result.summary_csv is not None:
         print(f"summary: {result.summary_csv}\nplot: {result.accuracy_png}")
     return 1 if result.failed else 0

@@ -21,7 +21,23 @@ from fiasco_sim.datasets.splits import (
 )
 
 __all__ = [
-    "ArrayImages", "ClassInfo", "ConcatImages", "DATASET_NAMES", "FileImages", "GroceryImages", "LabelledImages",
-    "ProceduralGrocery", "ProceduralImages", "SubsetImages", "holdout_validation", "load_cifar100", "load_dataset",
-    "load_grocery", "load_image_folder", "paper_split", "read_rgb", "split_dataset", "stratified_split",
+    "ArrayImages",
+    "ClassInfo",
+    "ConcatImages",
+    "DATASET_NAMES",
+    "FileImages",
+    "GroceryImages",
+    "LabelledImages",
+    "ProceduralGrocery",
+    "ProceduralImages",
+    "SubsetImages",
+    "holdout_validation",
+    "load_cifar100",
+    "load_dataset",
+    "load_grocery",
+    "load_image_folder",
+    "paper_split",
+    "read_rgb",
+    "split_dataset",
+    "stratified_split",
 ]

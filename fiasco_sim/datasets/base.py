@@ -37,8 +37,12 @@ class LabelledImages(abc.ABC):
             )
         self.class_names = tuple(str(n) for n in class_names)
         self.coarse_names = tuple(str(n) for n in coarse_names)
-        if self.labels.size and (self.labels.min() < 0 or self.labels.max() >= len(self.class_names)):
-            raise FiascoError(f"fine labels must lie in [0, {len(self.class_names)}), got {self.labels.min()}..{self.labels.max()}")
+        if self.labels.size and (
+            self.labels.min() < 0 or self.labels.max() >= len(self.class_names)
+        ):
+            raise FiascoError(
+                f"fine labels must lie in [0, {len(self.class_names)}), got {self.labels.min()}..{self.labels.max()}"
+            )
         if self.coarse_labels.size and (
             self.coarse_labels.min() < 0 or self.coarse_labels.max() >= len(self.coarse_names)
         ):
@@ -78,11 +82,15 @@ class LabelledImages(abc.ABC):
         idx = np.asarray(indices)
         if idx.dtype == bool:
             if idx.shape != (len(self),):
-                raise FiascoError(f"boolean subset mask must have length {len(self)}, got {idx.shape}")
+                raise FiascoError(
+                    f"boolean subset mask must have length {len(self)}, got {idx.shape}"
+                )
             idx = np.flatnonzero(idx)
         idx = idx.astype(np.int64).reshape(-1)
         if idx.size and (idx.min() < 0 or idx.max() >= len(self)):
-            raise FiascoError(f"subset indices must lie in [0, {len(self)}), got {idx.min()}..{idx.max()}")
+            raise FiascoError(
+                f"subset indices must lie in [0, {len(self)}), got {idx.min()}..{idx.max()}"
+            )
         return SubsetImages(self, idx)
 
 
@@ -116,10 +124,14 @@ class SubsetImages(LabelledImages):
 class ArrayImages(LabelledImages):
     """Images held in memory as a uint8 ``(n, H, W, 3)`` array (e.g. CIFAR-100)."""
 
-    def __init__(self, images: np.ndarray, labels, coarse_labels, class_names, coarse_names, cache_key: str) -> None:
+    def __init__(
+        self, images: np.ndarray, labels, coarse_labels, class_names, coarse_names, cache_key: str
+    ) -> None:
         images = np.asarray(images)
         if images.dtype != np.uint8 or images.ndim != 4 or images.shape[-1] != 3:
-            raise FiascoError(f"images must be uint8 (n, H, W, 3), got {images.dtype} {images.shape}")
+            raise FiascoError(
+                f"images must be uint8 (n, H, W, 3), got {images.dtype} {images.shape}"
+            )
         super().__init__(labels, coarse_labels, class_names, coarse_names, cache_key)
         if images.shape[0] != len(self):
             raise FiascoError(f"{images.shape[0]} images but {len(self)} labels")
@@ -132,7 +144,15 @@ class ArrayImages(LabelledImages):
 class FileImages(LabelledImages):
     """Images read from files (jpg/png) on demand; ``paths[i]`` is image ``i``."""
 
-    def __init__(self, paths: Sequence[Path], labels, coarse_labels, class_names, coarse_names, cache_key: str) -> None:
+    def __init__(
+        self,
+        paths: Sequence[Path],
+        labels,
+        coarse_labels,
+        class_names,
+        coarse_names,
+        cache_key: str,
+    ) -> None:
         super().__init__(labels, coarse_labels, class_names, coarse_names, cache_key)
         self.paths = [Path(p) for p in paths]
         if len(self.paths) != len(self):
@@ -167,7 +187,9 @@ class ConcatImages(LabelledImages):
         first = parts[0]
         for p in parts[1:]:
             if p.class_names != first.class_names or p.coarse_names != first.coarse_names:
-                raise FiascoError(f"cannot concatenate {p.cache_key} and {first.cache_key}: class names differ")
+                raise FiascoError(
+                    f"cannot concatenate {p.cache_key} and {first.cache_key}: class names differ"
+                )
         super().__init__(
             np.concatenate([p.labels for p in parts]),
             np.concatenate([p.coarse_labels for p in parts]),

@@ -18,8 +18,18 @@ GROCERY_SPLITS = ("train", "val", "test")
 class GroceryImages(FileImages):
     """One split of the Grocery Store dataset (images read from disk on demand)."""
 
-    def __init__(self, root: Path, split: str, paths, labels, coarse_labels, class_names, coarse_names,
-                 iconic_paths: list[Path], cache_key: str) -> None:
+    def __init__(
+        self,
+        root: Path,
+        split: str,
+        paths,
+        labels,
+        coarse_labels,
+        class_names,
+        coarse_names,
+        iconic_paths: list[Path],
+        cache_key: str,
+    ) -> None:
         super().__init__(paths, labels, coarse_labels, class_names, coarse_names, cache_key)
         self.root = root
         self.split = split
@@ -50,9 +60,17 @@ def read_class_table(root: Path) -> tuple[list[str], list[int], list[str], list[
         if not row or not "".join(row).strip():
             continue
         try:
-            name, fid, cname, cid, iconic = row[0].strip(), int(row[1]), row[2].strip(), int(row[3]), row[4].strip()
+            name, fid, cname, cid, iconic = (
+                row[0].strip(),
+                int(row[1]),
+                row[2].strip(),
+                int(row[3]),
+                row[4].strip(),
+            )
         except (IndexError, ValueError) as exc:
-            raise FiascoError(f"{path}:{lineno}: expected 'name, id, coarse name, coarse id, iconic path, ...'") from exc
+            raise FiascoError(
+                f"{path}:{lineno}: expected 'name, id, coarse name, coarse id, iconic path, ...'"
+            ) from exc
         table[fid] = (name, cid, cname, iconic)
     n = max(table) + 1
     if sorted(table) != list(range(n)):
@@ -71,13 +89,16 @@ def read_class_table(root: Path) -> tuple[list[str], list[int], list[str], list[
     return class_names, coarse_of, coarse_names, iconic_paths
 
 
-def load_grocery(root: str | os.PathLike[str] | None = None, split: str = "train",
-                 check_files: bool = False) -> GroceryImages:
+def load_grocery(
+    root: str | os.PathLike[str] | None = None, split: str = "train", check_files: bool = False
+) -> GroceryImages:
     """Load a split from ``dataset/{split}.txt`` (lines ``path, fine id, coarse id``, paths relative
     to ``dataset/``). ``root`` defaults to ``settings.grocery_root()`` (``$FIASCO_GROCERY_ROOT``).
     ``check_files`` verifies every listed image exists (one stat per image)."""
     if split not in GROCERY_SPLITS:
-        raise FiascoError(f"unknown Grocery Store split {split!r}; known: {', '.join(GROCERY_SPLITS)}")
+        raise FiascoError(
+            f"unknown Grocery Store split {split!r}; known: {', '.join(GROCERY_SPLITS)}"
+        )
     base = grocery_root(root)
     assert base is not None  # required=True raises when there is none
     list_file = base / "dataset" / f"{split}.txt"
@@ -95,17 +116,23 @@ def load_grocery(root: str | os.PathLike[str] | None = None, split: str = "train
             try:
                 rel, fid, cid = parts[0], int(parts[1]), int(parts[2])
             except (IndexError, ValueError) as exc:
-                raise FiascoError(f"{list_file}:{lineno}: expected 'path, fine id, coarse id', got {line.strip()!r}") from exc
+                raise FiascoError(
+                    f"{list_file}:{lineno}: expected 'path, fine id, coarse id', got {line.strip()!r}"
+                ) from exc
             if not 0 <= fid < len(class_names):
                 raise FiascoError(f"{list_file}:{lineno}: fine id {fid} not in classes.csv")
             if coarse_of[fid] != cid:
-                raise FiascoError(f"{list_file}:{lineno}: coarse id {cid} disagrees with classes.csv ({coarse_of[fid]})")
+                raise FiascoError(
+                    f"{list_file}:{lineno}: coarse id {cid} disagrees with classes.csv ({coarse_of[fid]})"
+                )
             paths.append(base / "dataset" / rel)
             labels.append(fid)
             coarse.append(cid)
     if check_files:
         for p in paths:
             if not p.is_file():
-                raise MissingResourceError(f"Grocery Store image listed in {list_file.name} not found: {p}")
+                raise MissingResourceError(
+                    f"Grocery Store image listed in {list_file.name} not found: {p}"
+                )
     key = f"grocery:{base}:{split}:{file_digest(list_file)}"
     return GroceryImages(base, split, paths, labels, coarse, class_names, coarse_names, iconic, key)

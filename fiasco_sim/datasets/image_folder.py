@@ -12,7 +12,9 @@ from fiasco_sim.errors import FiascoError, MissingResourceError
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 
 
-def load_image_folder(root: str | os.PathLike[str], coarse_of: dict[str, str] | None = None) -> FileImages:
+def load_image_folder(
+    root: str | os.PathLike[str], coarse_of: dict[str, str] | None = None
+) -> FileImages:
     """One class per sub-folder. ``coarse_of`` maps class name -> coarse name (default: its own)."""
     base = Path(root).expanduser()
     if not base.is_dir():
@@ -35,5 +37,9 @@ def load_image_folder(root: str | os.PathLike[str], coarse_of: dict[str, str] | 
         coarse.extend([coarse_id[coarse_map[d.name]]] * len(files))
     if not paths:
         raise FiascoError(f"image folder {base} has no .jpg/.png images in its class folders")
-    digest = hashlib.sha256("\n".join(str(p.relative_to(base)) for p in paths).encode()).hexdigest()[:16]
-    return FileImages(paths, labels, coarse, class_names, coarse_names, f"image_folder:{base.resolve()}:{digest}")
+    digest = hashlib.sha256(
+        "\n".join(str(p.relative_to(base)) for p in paths).encode()
+    ).hexdigest()[:16]
+    return FileImages(
+        paths, labels, coarse, class_names, coarse_names, f"image_folder:{base.resolve()}:{digest}"
+    )

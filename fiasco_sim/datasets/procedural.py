@@ -69,64 +69,289 @@ class _Kind:
 
 _KINDS: tuple[_Kind, ...] = (
     # fruit
-    _Kind("Apple", "fruit", "sphere", (8, 0.78, 0.78), (48, 0.75, 0.85), (0.08, 0.08, 0.075),
-          ("Braeburn", "Gala", "Fuji", "Jonagold", "Elstar", "Cox", "Jazz", "Envy"),
-          speckle=0.5, sticker=True, gloss=0.6, stem=True),
-    _Kind("Orange", "fruit", "sphere", (28, 0.88, 0.92), (18, 0.9, 0.8), (0.08, 0.08, 0.08),
-          ("Navel", "Valencia", "Blood", "Cara-Cara", "Seville"), speckle=1.5, sticker=True, gloss=0.35),
-    _Kind("Lemon", "fruit", "ellipsoid", (52, 0.82, 0.93), (70, 0.7, 0.8), (0.09, 0.065, 0.065),
-          ("Eureka", "Lisbon", "Meyer", "Femminello"), speckle=1.2, sticker=True, gloss=0.35),
-    _Kind("Pear", "fruit", "ellipsoid", (66, 0.62, 0.74), (30, 0.6, 0.65), (0.07, 0.07, 0.1),
-          ("Conference", "Anjou", "Bosc", "Williams", "Comice"), speckle=1.0, gloss=0.2, stem=True),
-    _Kind("Banana", "fruit", "capsule", (50, 0.82, 0.9), (35, 0.85, 0.35), (0.19, 0.04, 0.04),
-          ("Cavendish", "Lady-Finger", "Plantain", "Red-Banana"), speckle=0.8, sticker=True, gloss=0.15),
-    _Kind("Kiwi", "fruit", "ellipsoid", (34, 0.55, 0.45), (28, 0.5, 0.3), (0.07, 0.055, 0.055),
-          ("Hayward", "Gold", "Baby-Kiwi"), speckle=2.0, gloss=0.05),
-    _Kind("Melon", "fruit", "sphere", (78, 0.42, 0.72), (100, 0.55, 0.45), (0.16, 0.16, 0.15),
-          ("Cantaloupe", "Galia", "Charentais", "Ogen", "Piel-de-Sapo"), speckle=0.6, streaky=True, gloss=0.2),
-    _Kind("Mango", "fruit", "ellipsoid", (42, 0.8, 0.85), (5, 0.75, 0.7), (0.11, 0.08, 0.08),
-          ("Kent", "Keitt", "Ataulfo", "Tommy"), speckle=0.7, sticker=True, gloss=0.4),
-    _Kind("Peach", "fruit", "sphere", (26, 0.6, 0.92), (355, 0.7, 0.7), (0.075, 0.075, 0.075),
-          ("Peach", "Nectarine", "Apricot", "Flat-Peach"), speckle=0.4, gloss=0.15),
+    _Kind(
+        "Apple",
+        "fruit",
+        "sphere",
+        (8, 0.78, 0.78),
+        (48, 0.75, 0.85),
+        (0.08, 0.08, 0.075),
+        ("Braeburn", "Gala", "Fuji", "Jonagold", "Elstar", "Cox", "Jazz", "Envy"),
+        speckle=0.5,
+        sticker=True,
+        gloss=0.6,
+        stem=True,
+    ),
+    _Kind(
+        "Orange",
+        "fruit",
+        "sphere",
+        (28, 0.88, 0.92),
+        (18, 0.9, 0.8),
+        (0.08, 0.08, 0.08),
+        ("Navel", "Valencia", "Blood", "Cara-Cara", "Seville"),
+        speckle=1.5,
+        sticker=True,
+        gloss=0.35,
+    ),
+    _Kind(
+        "Lemon",
+        "fruit",
+        "ellipsoid",
+        (52, 0.82, 0.93),
+        (70, 0.7, 0.8),
+        (0.09, 0.065, 0.065),
+        ("Eureka", "Lisbon", "Meyer", "Femminello"),
+        speckle=1.2,
+        sticker=True,
+        gloss=0.35,
+    ),
+    _Kind(
+        "Pear",
+        "fruit",
+        "ellipsoid",
+        (66, 0.62, 0.74),
+        (30, 0.6, 0.65),
+        (0.07, 0.07, 0.1),
+        ("Conference", "Anjou", "Bosc", "Williams", "Comice"),
+        speckle=1.0,
+        gloss=0.2,
+        stem=True,
+    ),
+    _Kind(
+        "Banana",
+        "fruit",
+        "capsule",
+        (50, 0.82, 0.9),
+        (35, 0.85, 0.35),
+        (0.19, 0.04, 0.04),
+        ("Cavendish", "Lady-Finger", "Plantain", "Red-Banana"),
+        speckle=0.8,
+        sticker=True,
+        gloss=0.15,
+    ),
+    _Kind(
+        "Kiwi",
+        "fruit",
+        "ellipsoid",
+        (34, 0.55, 0.45),
+        (28, 0.5, 0.3),
+        (0.07, 0.055, 0.055),
+        ("Hayward", "Gold", "Baby-Kiwi"),
+        speckle=2.0,
+        gloss=0.05,
+    ),
+    _Kind(
+        "Melon",
+        "fruit",
+        "sphere",
+        (78, 0.42, 0.72),
+        (100, 0.55, 0.45),
+        (0.16, 0.16, 0.15),
+        ("Cantaloupe", "Galia", "Charentais", "Ogen", "Piel-de-Sapo"),
+        speckle=0.6,
+        streaky=True,
+        gloss=0.2,
+    ),
+    _Kind(
+        "Mango",
+        "fruit",
+        "ellipsoid",
+        (42, 0.8, 0.85),
+        (5, 0.75, 0.7),
+        (0.11, 0.08, 0.08),
+        ("Kent", "Keitt", "Ataulfo", "Tommy"),
+        speckle=0.7,
+        sticker=True,
+        gloss=0.4,
+    ),
+    _Kind(
+        "Peach",
+        "fruit",
+        "sphere",
+        (26, 0.6, 0.92),
+        (355, 0.7, 0.7),
+        (0.075, 0.075, 0.075),
+        ("Peach", "Nectarine", "Apricot", "Flat-Peach"),
+        speckle=0.4,
+        gloss=0.15,
+    ),
     # vegetables
-    _Kind("Tomato", "vegetable", "sphere", (4, 0.85, 0.82), (30, 0.8, 0.85), (0.07, 0.07, 0.06),
-          ("Regular", "Vine", "Beef", "Cherry", "Plum-Tomato"), speckle=0.2, gloss=0.75, stem=True),
-    _Kind("Pepper", "vegetable", "ellipsoid", (2, 0.9, 0.75), (45, 0.9, 0.9), (0.08, 0.08, 0.1),
-          ("Bell", "Sweet", "Romano", "Palermo"), gloss=0.8, stem=True),
-    _Kind("Cucumber", "vegetable", "capsule", (112, 0.6, 0.42), (90, 0.5, 0.65), (0.25, 0.05, 0.05),
-          ("English", "Mini", "Pickling"), speckle=0.9, streaky=True, gloss=0.5),
-    _Kind("Carrot", "vegetable", "capsule", (24, 0.88, 0.88), (30, 0.6, 0.6), (0.17, 0.035, 0.035),
-          ("Nantes", "Chantenay", "Imperator", "Baby-Carrot"), speckle=0.3, streaky=True, gloss=0.2),
-    _Kind("Potato", "vegetable", "ellipsoid", (36, 0.45, 0.7), (20, 0.5, 0.45), (0.09, 0.065, 0.06),
-          ("Floury", "Solid", "Sweet-Potato", "Red-Potato"), speckle=2.2, gloss=0.05),
-    _Kind("Onion", "vegetable", "sphere", (30, 0.62, 0.66), (20, 0.55, 0.4), (0.075, 0.075, 0.07),
-          ("Brown", "Spanish", "Sweet-Onion", "Shallot"), streaky=True, gloss=0.3, stem=True),
-    _Kind("Eggplant", "vegetable", "ellipsoid", (285, 0.55, 0.32), (300, 0.35, 0.6), (0.2, 0.08, 0.08),
-          ("Globe", "Graffiti", "Italian"), gloss=0.85, stem=True),
+    _Kind(
+        "Tomato",
+        "vegetable",
+        "sphere",
+        (4, 0.85, 0.82),
+        (30, 0.8, 0.85),
+        (0.07, 0.07, 0.06),
+        ("Regular", "Vine", "Beef", "Cherry", "Plum-Tomato"),
+        speckle=0.2,
+        gloss=0.75,
+        stem=True,
+    ),
+    _Kind(
+        "Pepper",
+        "vegetable",
+        "ellipsoid",
+        (2, 0.9, 0.75),
+        (45, 0.9, 0.9),
+        (0.08, 0.08, 0.1),
+        ("Bell", "Sweet", "Romano", "Palermo"),
+        gloss=0.8,
+        stem=True,
+    ),
+    _Kind(
+        "Cucumber",
+        "vegetable",
+        "capsule",
+        (112, 0.6, 0.42),
+        (90, 0.5, 0.65),
+        (0.25, 0.05, 0.05),
+        ("English", "Mini", "Pickling"),
+        speckle=0.9,
+        streaky=True,
+        gloss=0.5,
+    ),
+    _Kind(
+        "Carrot",
+        "vegetable",
+        "capsule",
+        (24, 0.88, 0.88),
+        (30, 0.6, 0.6),
+        (0.17, 0.035, 0.035),
+        ("Nantes", "Chantenay", "Imperator", "Baby-Carrot"),
+        speckle=0.3,
+        streaky=True,
+        gloss=0.2,
+    ),
+    _Kind(
+        "Potato",
+        "vegetable",
+        "ellipsoid",
+        (36, 0.45, 0.7),
+        (20, 0.5, 0.45),
+        (0.09, 0.065, 0.06),
+        ("Floury", "Solid", "Sweet-Potato", "Red-Potato"),
+        speckle=2.2,
+        gloss=0.05,
+    ),
+    _Kind(
+        "Onion",
+        "vegetable",
+        "sphere",
+        (30, 0.62, 0.66),
+        (20, 0.55, 0.4),
+        (0.075, 0.075, 0.07),
+        ("Brown", "Spanish", "Sweet-Onion", "Shallot"),
+        streaky=True,
+        gloss=0.3,
+        stem=True,
+    ),
+    _Kind(
+        "Eggplant",
+        "vegetable",
+        "ellipsoid",
+        (285, 0.55, 0.32),
+        (300, 0.35, 0.6),
+        (0.2, 0.08, 0.08),
+        ("Globe", "Graffiti", "Italian"),
+        gloss=0.85,
+        stem=True,
+    ),
     # packages (cartons and boxes)
-    _Kind("Milk", "package", "box", (210, 0.12, 0.96), (215, 0.75, 0.7), (0.07, 0.07, 0.2),
-          ("Alpvale", "Dairyland", "Fjordmilk", "Meadow", "Norrmjolk", "Pastura", "Oatline")),
-    _Kind("Juice", "package", "box", (34, 0.75, 0.95), (110, 0.7, 0.6), (0.065, 0.095, 0.19),
-          ("Sunpress", "Orchard", "Tropica", "Valley", "Grove")),
-    _Kind("Yoghurt", "package", "box", (330, 0.18, 0.96), (335, 0.6, 0.75), (0.07, 0.07, 0.14),
-          ("Creamy", "Natural", "Greek", "Vanilla", "Berry")),
-    _Kind("Cereal", "package", "box", (44, 0.82, 0.9), (8, 0.8, 0.75), (0.19, 0.06, 0.27),
-          ("Crunch", "Flakes", "Muesli", "Granola", "Puffs")),
+    _Kind(
+        "Milk",
+        "package",
+        "box",
+        (210, 0.12, 0.96),
+        (215, 0.75, 0.7),
+        (0.07, 0.07, 0.2),
+        ("Alpvale", "Dairyland", "Fjordmilk", "Meadow", "Norrmjolk", "Pastura", "Oatline"),
+    ),
+    _Kind(
+        "Juice",
+        "package",
+        "box",
+        (34, 0.75, 0.95),
+        (110, 0.7, 0.6),
+        (0.065, 0.095, 0.19),
+        ("Sunpress", "Orchard", "Tropica", "Valley", "Grove"),
+    ),
+    _Kind(
+        "Yoghurt",
+        "package",
+        "box",
+        (330, 0.18, 0.96),
+        (335, 0.6, 0.75),
+        (0.07, 0.07, 0.14),
+        ("Creamy", "Natural", "Greek", "Vanilla", "Berry"),
+    ),
+    _Kind(
+        "Cereal",
+        "package",
+        "box",
+        (44, 0.82, 0.9),
+        (8, 0.8, 0.75),
+        (0.19, 0.06, 0.27),
+        ("Crunch", "Flakes", "Muesli", "Granola", "Puffs"),
+    ),
     # cans
-    _Kind("Soda-Can", "can", "can", (356, 0.85, 0.8), (0, 0.0, 0.95), (0.066, 0.066, 0.122),
-          ("Cola", "Zero", "Lime", "Cherry", "Ginger")),
-    _Kind("Soup-Can", "can", "can", (14, 0.7, 0.72), (45, 0.6, 0.95), (0.075, 0.075, 0.11),
-          ("Tomato-Soup", "Lentil", "Chicken", "Pea", "Bean")),
+    _Kind(
+        "Soda-Can",
+        "can",
+        "can",
+        (356, 0.85, 0.8),
+        (0, 0.0, 0.95),
+        (0.066, 0.066, 0.122),
+        ("Cola", "Zero", "Lime", "Cherry", "Ginger"),
+    ),
+    _Kind(
+        "Soup-Can",
+        "can",
+        "can",
+        (14, 0.7, 0.72),
+        (45, 0.6, 0.95),
+        (0.075, 0.075, 0.11),
+        ("Tomato-Soup", "Lentil", "Chicken", "Pea", "Bean"),
+    ),
     # bottles
-    _Kind("Water", "bottle", "bottle", (200, 0.35, 0.9), (205, 0.8, 0.65), (0.07, 0.07, 0.24),
-          ("Spring", "Mineral", "Sparkling", "Alpine")),
-    _Kind("Juice-Bottle", "bottle", "bottle", (28, 0.8, 0.9), (120, 0.6, 0.5), (0.07, 0.07, 0.22),
-          ("Apple-Juice", "Orange-Juice", "Mango-Juice", "Carrot-Juice")),
+    _Kind(
+        "Water",
+        "bottle",
+        "bottle",
+        (200, 0.35, 0.9),
+        (205, 0.8, 0.65),
+        (0.07, 0.07, 0.24),
+        ("Spring", "Mineral", "Sparkling", "Alpine"),
+    ),
+    _Kind(
+        "Juice-Bottle",
+        "bottle",
+        "bottle",
+        (28, 0.8, 0.9),
+        (120, 0.6, 0.5),
+        (0.07, 0.07, 0.22),
+        ("Apple-Juice", "Orange-Juice", "Mango-Juice", "Carrot-Juice"),
+    ),
     # bags
-    _Kind("Chips", "bag", "bag", (50, 0.85, 0.95), (0, 0.8, 0.7), (0.2, 0.06, 0.27),
-          ("Salted", "Paprika", "Sour-Cream", "Cheese", "Vinegar")),
-    _Kind("Coffee", "bag", "bag", (22, 0.5, 0.32), (35, 0.55, 0.85), (0.11, 0.07, 0.2),
-          ("Dark", "Medium", "Espresso", "Decaf")),
+    _Kind(
+        "Chips",
+        "bag",
+        "bag",
+        (50, 0.85, 0.95),
+        (0, 0.8, 0.7),
+        (0.2, 0.06, 0.27),
+        ("Salted", "Paprika", "Sour-Cream", "Cheese", "Vinegar"),
+    ),
+    _Kind(
+        "Coffee",
+        "bag",
+        "bag",
+        (22, 0.5, 0.32),
+        (35, 0.55, 0.85),
+        (0.11, 0.07, 0.2),
+        ("Dark", "Medium", "Espresso", "Decaf"),
+    ),
 )
 
 _GLYPHS = ("circle", "triangle", "square", "diamond", "star", "cross", "ring", "bars")
@@ -153,11 +378,15 @@ def _slots(kinds: Sequence[_Kind]) -> list[tuple[int, int]]:
 
 
 def _hsv_rgb(h: float, s: float, v: float) -> np.ndarray:
-    return np.array(colorsys.hsv_to_rgb((h % 360.0) / 360.0, min(max(s, 0.0), 1.0), min(max(v, 0.0), 1.0)),
-                    dtype=np.float32)
+    return np.array(
+        colorsys.hsv_to_rgb((h % 360.0) / 360.0, min(max(s, 0.0), 1.0), min(max(v, 0.0), 1.0)),
+        dtype=np.float32,
+    )
 
 
-def _smooth_noise(rng: np.random.Generator, grid: tuple[int, int], shape: tuple[int, int]) -> np.ndarray:
+def _smooth_noise(
+    rng: np.random.Generator, grid: tuple[int, int], shape: tuple[int, int]
+) -> np.ndarray:
     """Zero-mean, unit-ish low-frequency noise of ``shape`` (h, w) from a coarse random grid."""
     g = rng.standard_normal(grid).astype(np.float32)
     return cv2.resize(g, (shape[1], shape[0]), interpolation=cv2.INTER_CUBIC)
@@ -205,7 +434,9 @@ def _make_look(seed: int, kind_index: int, variety: int) -> _Look:
 
     # Fine attributes: slots of a product space, each pair of varieties differing in >= 2 of them.
     hue_offsets = (-15.0, -9.0, -3.0, 3.0, 9.0, 15.0)
-    combos = list(itertools.product(range(len(hue_offsets)), range(4), range(4), range(len(_GLYPHS))))
+    combos = list(
+        itertools.product(range(len(hue_offsets)), range(4), range(4), range(len(_GLYPHS)))
+    )
     order = rc.permutation(len(combos))
     chosen: list[tuple[int, ...]] = []
     for j in order:
@@ -225,12 +456,24 @@ def _make_look(seed: int, kind_index: int, variety: int) -> _Look:
         band_pos = (0.22, 0.4, 0.58, 0.76)[band_slot]
     second = (second0[0] + rf.uniform(-4, 4), second0[1], second0[2])
     accent = (0.08, 0.08, 0.1) if v0 * (1 - 0.5 * s0) > 0.55 else (0.96, 0.96, 0.94)
-    name = kind.varieties[variety] if variety < len(kind.varieties) else f"{kind.name}-{variety + 1}"
+    name = (
+        kind.varieties[variety] if variety < len(kind.varieties) else f"{kind.name}-{variety + 1}"
+    )
     return _Look(
-        kind=kind, variety=variety, name=name, hsv=(hue, sat, val), second_hsv=second,
-        accent=accent, band_pos=band_pos, n_stripes=stripe_slot, glyph=glyph,
-        sticker_hue=_STICKER_HUES[glyph % len(_STICKER_HUES)], aspect=float(aspect),
-        glyph_side=glyph_side, mottle=mottle, label_text=name.split("-")[0].upper()[:8],
+        kind=kind,
+        variety=variety,
+        name=name,
+        hsv=(hue, sat, val),
+        second_hsv=second,
+        accent=accent,
+        band_pos=band_pos,
+        n_stripes=stripe_slot,
+        glyph=glyph,
+        sticker_hue=_STICKER_HUES[glyph % len(_STICKER_HUES)],
+        aspect=float(aspect),
+        glyph_side=glyph_side,
+        mottle=mottle,
+        label_text=name.split("-")[0].upper()[:8],
     )
 
 
@@ -246,26 +489,62 @@ def _draw_glyph(img: np.ndarray, glyph: int, cx: float, cy: float, r: float, col
     if name == "circle":
         cv2.circle(img, center, ri, c, -1, **kw)
     elif name == "ring":
-        cv2.circle(img, center, ri, c, max(1, int(r * 0.35)) , **kw)
+        cv2.circle(img, center, ri, c, max(1, int(r * 0.35)), **kw)
     elif name == "square":
-        cv2.fillPoly(img, [p([(cx - r * .8, cy - r * .8), (cx + r * .8, cy - r * .8), (cx + r * .8, cy + r * .8), (cx - r * .8, cy + r * .8)])], c, **kw)
+        cv2.fillPoly(
+            img,
+            [
+                p(
+                    [
+                        (cx - r * 0.8, cy - r * 0.8),
+                        (cx + r * 0.8, cy - r * 0.8),
+                        (cx + r * 0.8, cy + r * 0.8),
+                        (cx - r * 0.8, cy + r * 0.8),
+                    ]
+                )
+            ],
+            c,
+            **kw,
+        )
     elif name == "diamond":
         cv2.fillPoly(img, [p([(cx, cy - r), (cx + r, cy), (cx, cy + r), (cx - r, cy)])], c, **kw)
     elif name == "triangle":
-        cv2.fillPoly(img, [p([(cx, cy - r), (cx + r * .9, cy + r * .7), (cx - r * .9, cy + r * .7)])], c, **kw)
+        cv2.fillPoly(
+            img,
+            [p([(cx, cy - r), (cx + r * 0.9, cy + r * 0.7), (cx - r * 0.9, cy + r * 0.7)])],
+            c,
+            **kw,
+        )
     elif name == "star":
         ang = np.arange(10) * np.pi / 5 - np.pi / 2
         rad = np.where(np.arange(10) % 2 == 0, r, r * 0.45)
-        cv2.fillPoly(img, [p(np.stack([cx + rad * np.cos(ang), cy + rad * np.sin(ang)], 1))], c, **kw)
+        cv2.fillPoly(
+            img, [p(np.stack([cx + rad * np.cos(ang), cy + rad * np.sin(ang)], 1))], c, **kw
+        )
     elif name == "cross":
         t = r * 0.33
-        cv2.fillPoly(img, [p([(cx - t, cy - r), (cx + t, cy - r), (cx + t, cy + r), (cx - t, cy + r)])], c, **kw)
-        cv2.fillPoly(img, [p([(cx - r, cy - t), (cx + r, cy - t), (cx + r, cy + t), (cx - r, cy + t)])], c, **kw)
+        cv2.fillPoly(
+            img,
+            [p([(cx - t, cy - r), (cx + t, cy - r), (cx + t, cy + r), (cx - t, cy + r)])],
+            c,
+            **kw,
+        )
+        cv2.fillPoly(
+            img,
+            [p([(cx - r, cy - t), (cx + r, cy - t), (cx + r, cy + t), (cx - r, cy + t)])],
+            c,
+            **kw,
+        )
     else:  # bars
         t = r * 0.22
         for dx in (-0.6, 0.0, 0.6):
             x = cx + dx * r
-            cv2.fillPoly(img, [p([(x - t, cy - r), (x + t, cy - r), (x + t, cy + r), (x - t, cy + r)])], c, **kw)
+            cv2.fillPoly(
+                img,
+                [p([(x - t, cy - r), (x + t, cy - r), (x + t, cy + r), (x - t, cy + r)])],
+                c,
+                **kw,
+            )
 
 
 def _jittered(look: _Look, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -295,7 +574,11 @@ def _skin_art(look: _Look, rng: np.random.Generator, h: int, w: int) -> np.ndarr
         dark = second * 0.75
         img = img * (1 - 0.45 * s[..., None]) + dark[None, None, :] * (0.45 * s[..., None])
     # on non-streaky produce the stripe slot sets the speckle density instead
-    density = look.kind.speckle * (0.6 + 0.35 * look.n_stripes) if not look.kind.streaky else look.kind.speckle
+    density = (
+        look.kind.speckle * (0.6 + 0.35 * look.n_stripes)
+        if not look.kind.streaky
+        else look.kind.speckle
+    )
     n_dots = int(density * h * w / 300)
     if n_dots:
         ys = rng.integers(0, h, n_dots)
@@ -311,8 +594,18 @@ def _skin_art(look: _Look, rng: np.random.Generator, h: int, w: int) -> np.ndarr
         cx = rng.uniform(0.2, 0.3) * w if rng.random() < 0.5 else rng.uniform(0.7, 0.8) * w
         rr = 0.09 * h
         sticker = _hsv_rgb(look.sticker_hue, 0.75, 0.9)
-        cv2.ellipse(img, (int(cx * 16), int(cy * 16)), (int(rr * 16 * 1.3), int(rr * 16)), 0, 0, 360,
-                    tuple(float(c) for c in sticker), -1, cv2.LINE_AA, 4)
+        cv2.ellipse(
+            img,
+            (int(cx * 16), int(cy * 16)),
+            (int(rr * 16 * 1.3), int(rr * 16)),
+            0,
+            0,
+            360,
+            tuple(float(c) for c in sticker),
+            -1,
+            cv2.LINE_AA,
+            4,
+        )
         _draw_glyph(img, look.glyph, cx, cy, rr * 0.55, (0.05, 0.05, 0.05))
     return np.clip(img, 0.0, 1.0)
 
@@ -325,30 +618,48 @@ def _contrasting(preferred: np.ndarray, ground: np.ndarray) -> np.ndarray:
     """``preferred`` if it stands out on ``ground``, else near-black or near-white."""
     if abs(_luma(preferred) - _luma(ground)) > 0.3:
         return np.asarray(preferred, np.float32)
-    return np.array([0.07, 0.07, 0.09], np.float32) if _luma(ground) > 0.5 else np.array([0.97, 0.97, 0.95], np.float32)
+    return (
+        np.array([0.07, 0.07, 0.09], np.float32)
+        if _luma(ground) > 0.5
+        else np.array([0.97, 0.97, 0.95], np.float32)
+    )
 
 
-def _label_face(look: _Look, rng: np.random.Generator, h: int, w: int, base: np.ndarray, second: np.ndarray) -> np.ndarray:
+def _label_face(
+    look: _Look, rng: np.random.Generator, h: int, w: int, base: np.ndarray, second: np.ndarray
+) -> np.ndarray:
     """One printed face of a package: band, stripes, logo glyph badge and name. float32 [0,1]."""
     img = np.empty((h, w, 3), np.float32)
     img[:] = base
     dy = rng.uniform(-0.02, 0.02) * h  # print/registration offset
     bc = look.band_pos * h + dy
     bh = 0.2 * h
-    img[max(0, int(bc - bh / 2)):max(0, int(bc + bh / 2))] = second
+    img[max(0, int(bc - bh / 2)) : max(0, int(bc + bh / 2))] = second
     # stripe count: thin accent stripes in the bottom part
     stripe_col = second * 0.7 + 0.3 * np.asarray(look.accent, np.float32)
     y_top = (0.88 if look.band_pos < 0.5 else 0.08) * h
     for k in range(look.n_stripes):
-        y = int(y_top + (k - (look.n_stripes - 1) / 2) * 0.045 * h * (1 if look.band_pos < 0.5 else -1) + dy)
+        y = int(
+            y_top
+            + (k - (look.n_stripes - 1) / 2) * 0.045 * h * (1 if look.band_pos < 0.5 else -1)
+            + dy
+        )
         t = max(1, int(0.018 * h))
-        img[max(0, y - t):max(0, y + t)] = stripe_col
+        img[max(0, y - t) : max(0, y + t)] = stripe_col
     # logo badge: a disc in a fixed (coarse) place, glyph (fine) inside
     gy = (look.band_pos + (0.3 if look.band_pos < 0.5 else -0.3)) * h + dy
     gx = (0.5 + 0.27 * look.glyph_side) * w
     gr = 0.13 * min(h, w * 1.6)
     badge = base * 0.5 + 0.5
-    cv2.circle(img, (int(gx * 16), int(gy * 16)), int(gr * 16), tuple(float(c) for c in badge), -1, cv2.LINE_AA, 4)
+    cv2.circle(
+        img,
+        (int(gx * 16), int(gy * 16)),
+        int(gr * 16),
+        tuple(float(c) for c in badge),
+        -1,
+        cv2.LINE_AA,
+        4,
+    )
     _draw_glyph(img, look.glyph, gx, gy, gr * 0.7, _contrasting(second * 0.85, badge))
     # the name printed in the band
     text = look.label_text
@@ -379,9 +690,11 @@ def _art(look: _Look, rng: np.random.Generator, h: int, w: int) -> np.ndarray:
             img = np.empty((h, w, 3), np.float32)
             img[:] = base * 0.85 + 0.15
             y0, y1 = int(0.32 * h), int(0.8 * h)
-            face = _label_face(look, rng, max(2, y1 - y0), half, _hsv_rgb(look.hsv[0], 0.08, 0.97), second)
+            face = _label_face(
+                look, rng, max(2, y1 - y0), half, _hsv_rgb(look.hsv[0], 0.08, 0.97), second
+            )
             img[y0:y1, :half] = face
-            img[y0:y1, half:2 * half] = face
+            img[y0:y1, half : 2 * half] = face
         else:
             face = _label_face(look, rng, h, half, base, second)
             img = np.concatenate([face, face], axis=1)
@@ -396,7 +709,11 @@ def _art(look: _Look, rng: np.random.Generator, h: int, w: int) -> np.ndarray:
 
 @lru_cache(maxsize=64)
 def _sphere_grid(h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
-    v, u = np.meshgrid(np.linspace(-1, 1, h, dtype=np.float32), np.linspace(-1, 1, w, dtype=np.float32), indexing="ij")
+    v, u = np.meshgrid(
+        np.linspace(-1, 1, h, dtype=np.float32),
+        np.linspace(-1, 1, w, dtype=np.float32),
+        indexing="ij",
+    )
     return u, v
 
 
@@ -419,16 +736,24 @@ class ProceduralGrocery:
     produce-only ``lab`` layout); a (kind, variety) keeps its appearance under any filter.
     """
 
-    def __init__(self, n_classes: int = 40, seed: int = 0, families: Sequence[str] | None = None) -> None:
+    def __init__(
+        self, n_classes: int = 40, seed: int = 0, families: Sequence[str] | None = None
+    ) -> None:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise FiascoError(f"procedural seed must be a non-negative integer, got {seed!r}")
         fams = tuple(FAMILIES) if families is None else tuple(families)
         bad = [f for f in fams if f not in FAMILIES]
         if bad or not fams:
-            raise FiascoError(f"unknown procedural families {bad or fams!r}; known: {', '.join(FAMILIES)}")
+            raise FiascoError(
+                f"unknown procedural families {bad or fams!r}; known: {', '.join(FAMILIES)}"
+            )
         self._kinds = _interleaved_kinds(fams)
         slots = _slots(self._kinds)
-        if isinstance(n_classes, bool) or not isinstance(n_classes, (int, np.integer)) or not 1 <= n_classes <= len(slots):
+        if (
+            isinstance(n_classes, bool)
+            or not isinstance(n_classes, (int, np.integer))
+            or not 1 <= n_classes <= len(slots)
+        ):
             raise FiascoError(
                 f"n_classes must be an integer in [1, {len(slots)}] for families {', '.join(fams)}, got {n_classes!r}"
             )
@@ -442,8 +767,17 @@ class ProceduralGrocery:
             cid = coarse_of_kind.setdefault(k, len(coarse_of_kind))
             kind = self._kinds[k]
             look = self._look(fid)
-            classes.append(ClassInfo(fid, f"{kind.name}/{look.name}", cid, kind.name, kind.shape, kind.family,
-                                     kind.extent))
+            classes.append(
+                ClassInfo(
+                    fid,
+                    f"{kind.name}/{look.name}",
+                    cid,
+                    kind.name,
+                    kind.shape,
+                    kind.family,
+                    kind.extent,
+                )
+            )
         self.classes: tuple[ClassInfo, ...] = tuple(classes)
         self.coarse_names: tuple[str, ...] = tuple(self._kinds[k].name for k in coarse_of_kind)
         self.class_names: tuple[str, ...] = tuple(c.name for c in classes)
@@ -459,16 +793,28 @@ class ProceduralGrocery:
 
     def produce_ids(self) -> np.ndarray:
         """Fine ids of the fruit and vegetable classes (for the produce-only ``lab`` layout)."""
-        return np.array([c.fine_id for c in self.classes if c.family in PRODUCE_FAMILIES], dtype=np.int64)
+        return np.array(
+            [c.fine_id for c in self.classes if c.family in PRODUCE_FAMILIES], dtype=np.int64
+        )
 
     def _check_fine(self, fine_id: int) -> int:
-        if isinstance(fine_id, bool) or not isinstance(fine_id, (int, np.integer)) or not 0 <= fine_id < self.n_classes:
-            raise FiascoError(f"fine_id must be an integer in [0, {self.n_classes}), got {fine_id!r}")
+        if (
+            isinstance(fine_id, bool)
+            or not isinstance(fine_id, (int, np.integer))
+            or not 0 <= fine_id < self.n_classes
+        ):
+            raise FiascoError(
+                f"fine_id must be an integer in [0, {self.n_classes}), got {fine_id!r}"
+            )
         return int(fine_id)
 
     @staticmethod
     def _check_instance(instance: int) -> int:
-        if isinstance(instance, bool) or not isinstance(instance, (int, np.integer)) or instance < 0:
+        if (
+            isinstance(instance, bool)
+            or not isinstance(instance, (int, np.integer))
+            or instance < 0
+        ):
             raise FiascoError(f"instance must be a non-negative integer, got {instance!r}")
         return int(instance)
 
@@ -478,7 +824,9 @@ class ProceduralGrocery:
 
     def _rng(self, fine_id: int, instance: int, stream: str) -> np.random.Generator:
         look = self._look(fine_id)
-        return derive_rng(self.seed, "procedural", _VERSION, stream, look.kind.name, look.variety, instance)
+        return derive_rng(
+            self.seed, "procedural", _VERSION, stream, look.kind.name, look.variety, instance
+        )
 
     def palette(self, fine_id: int) -> dict[str, tuple[float, ...]]:
         """Class colours (RGB in [0, 1]) for untextured item parts: ``base``, ``second``, ``accent``, ``cap``."""
@@ -490,7 +838,9 @@ class ProceduralGrocery:
             "cap": tuple(float(x) for x in _hsv_rgb(look.sticker_hue, 0.7, 0.75)),
         }
 
-    def texture(self, fine_id: int, instance: int, size: tuple[int, int] = (256, 256)) -> np.ndarray:
+    def texture(
+        self, fine_id: int, instance: int, size: tuple[int, int] = (256, 256)
+    ) -> np.ndarray:
         """The surface/label art of one instance, uint8 ``(h, w, 3)``, to wrap on its MuJoCo item.
 
         Cans and bottles: the width runs around the circumference. Boxes and bags: the front face.
@@ -511,7 +861,11 @@ class ProceduralGrocery:
         """A photo of one instance: the product on a background, uint8 ``(size, size, 3)`` RGB."""
         fid = self._check_fine(fine_id)
         inst = self._check_instance(instance)
-        if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or not 16 <= size <= 2048:
+        if (
+            isinstance(size, bool)
+            or not isinstance(size, (int, np.integer))
+            or not 16 <= size <= 2048
+        ):
             raise FiascoError(f"image size must be an integer in [16, 2048], got {size!r}")
         s = int(size)
         look = self._look(fid)
@@ -540,8 +894,13 @@ class ProceduralGrocery:
             ys = (v * 0.5 + 0.5) * (ph - 1)
             if shape in ("sphere", "ellipsoid"):
                 ys = (np.arcsin(np.clip(v, -0.999, 0.999)) / (np.pi / 2) * 0.5 + 0.5) * (ph - 1)
-            art = cv2.remap(art, xs.astype(np.float32), ys.astype(np.float32), cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_REFLECT)
+            art = cv2.remap(
+                art,
+                xs.astype(np.float32),
+                ys.astype(np.float32),
+                cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_REFLECT,
+            )
 
         # lighting on the surface
         light = np.array([rng.uniform(-0.6, 0.6), rng.uniform(-0.8, 0.1), 1.0], np.float32)
@@ -562,15 +921,21 @@ class ProceduralGrocery:
         lam = np.clip(nx * light[0] + ny * light[1] + nz * light[2], 0, 1)
         ambient = rng.uniform(0.35, 0.55)
         shade = ambient + (1 - ambient) * lam
-        gloss = look.kind.gloss if look.kind.family in PRODUCE_FAMILIES else (0.9 if shape == "can" else 0.35)
-        spec = gloss * 0.6 * lam ** 24
+        gloss = (
+            look.kind.gloss
+            if look.kind.family in PRODUCE_FAMILIES
+            else (0.9 if shape == "can" else 0.35)
+        )
+        spec = gloss * 0.6 * lam**24
         obj = art * shade[..., None] + spec[..., None]
 
         mask = np.zeros((ph, pw), np.float32)
         self._draw_silhouette(mask, obj, shape, look, rng, ph, pw)
         patch = np.concatenate([obj, mask[..., None]], axis=2)
 
-        angle = rng.uniform(-180, 180) if look.kind.family in PRODUCE_FAMILIES else rng.uniform(-14, 14)
+        angle = (
+            rng.uniform(-180, 180) if look.kind.family in PRODUCE_FAMILIES else rng.uniform(-14, 14)
+        )
         cx = s / 2 + rng.uniform(-0.12, 0.12) * s
         cy = s / 2 + rng.uniform(-0.12, 0.12) * s
         m = cv2.getRotationMatrix2D((pw / 2, ph / 2), angle, 1.0)
@@ -580,7 +945,9 @@ class ProceduralGrocery:
 
         bg = _background(rng, s)
         shadow = cv2.GaussianBlur(alpha[..., 0], (0, 0), sigmaX=max(1.0, s * 0.03))
-        sh_m = np.array([[1, 0, s * rng.uniform(0.01, 0.05)], [0, 1, s * rng.uniform(0.02, 0.06)]], np.float32)
+        sh_m = np.array(
+            [[1, 0, s * rng.uniform(0.01, 0.05)], [0, 1, s * rng.uniform(0.02, 0.06)]], np.float32
+        )
         shadow = cv2.warpAffine(shadow, sh_m, (s, s))
         bg = bg * (1.0 - 0.4 * shadow[..., None])
         out = bg * (1.0 - alpha) + warped[..., :3] * alpha
@@ -593,18 +960,41 @@ class ProceduralGrocery:
         return (np.clip(out, 0, 1) * 255.0 + 0.5).astype(np.uint8)
 
     @staticmethod
-    def _draw_silhouette(mask: np.ndarray, obj: np.ndarray, shape: str, look: _Look, rng: np.random.Generator,
-                         ph: int, pw: int) -> None:
+    def _draw_silhouette(
+        mask: np.ndarray,
+        obj: np.ndarray,
+        shape: str,
+        look: _Look,
+        rng: np.random.Generator,
+        ph: int,
+        pw: int,
+    ) -> None:
         """Fill ``mask`` with the shape's outline and paint shape details (rims, caps, stems) on ``obj``."""
         sc = 16
         aa = dict(lineType=cv2.LINE_AA, shift=4)
         P = lambda pts: (np.asarray(pts, dtype=np.float64) * sc).astype(np.int32)  # noqa: E731
         if shape in ("sphere", "ellipsoid"):
-            cv2.ellipse(mask, (int(pw / 2 * sc), int(ph / 2 * sc)), (int((pw / 2 - 0.5) * sc), int((ph / 2 - 0.5) * sc)),
-                        0, 0, 360, 1.0, -1, **aa)
+            cv2.ellipse(
+                mask,
+                (int(pw / 2 * sc), int(ph / 2 * sc)),
+                (int((pw / 2 - 0.5) * sc), int((ph / 2 - 0.5) * sc)),
+                0,
+                0,
+                360,
+                1.0,
+                -1,
+                **aa,
+            )
             if look.kind.stem:
                 stem = (0.3, 0.22, 0.1)
-                cv2.line(obj, (int(pw / 2), int(ph * 0.12)), (int(pw / 2 + pw * 0.05), 0), stem, max(1, pw // 30), cv2.LINE_AA)
+                cv2.line(
+                    obj,
+                    (int(pw / 2), int(ph * 0.12)),
+                    (int(pw / 2 + pw * 0.05), 0),
+                    stem,
+                    max(1, pw // 30),
+                    cv2.LINE_AA,
+                )
         elif shape == "capsule":
             r = ph / 2
             cv2.rectangle(mask, (int(r), 0), (int(pw - r), ph - 1), 1.0, -1)
@@ -612,30 +1002,57 @@ class ProceduralGrocery:
             cv2.circle(mask, (int((pw - r) * sc), int(r * sc)), int(r * sc), 1.0, -1, **aa)
         elif shape == "can":
             ry = max(1.0, ph * 0.06)
-            mask[int(ry):ph - int(ry)] = 1.0
+            mask[int(ry) : ph - int(ry)] = 1.0
             for yc in (ry, ph - 1 - ry):
-                cv2.ellipse(mask, (int(pw / 2 * sc), int(yc * sc)), (int((pw / 2 - 0.5) * sc), int(ry * sc)), 0, 0, 360,
-                            1.0, -1, **aa)
+                cv2.ellipse(
+                    mask,
+                    (int(pw / 2 * sc), int(yc * sc)),
+                    (int((pw / 2 - 0.5) * sc), int(ry * sc)),
+                    0,
+                    0,
+                    360,
+                    1.0,
+                    -1,
+                    **aa,
+                )
             rim = np.array([0.75, 0.75, 0.78], np.float32)
             obj[: int(2 * ry)] = obj[: int(2 * ry)] * 0.3 + rim * 0.7
-            obj[ph - int(1.2 * ry):] = obj[ph - int(1.2 * ry):] * 0.5 + rim * 0.5 * 0.8
+            obj[ph - int(1.2 * ry) :] = obj[ph - int(1.2 * ry) :] * 0.5 + rim * 0.5 * 0.8
         elif shape == "bottle":
             neck_w, shoulder = pw * 0.36, ph * 0.28
             cap_h = ph * 0.09
-            body = [(0, ph - 1), (0, shoulder + pw * 0.3), (pw / 2 - neck_w / 2, shoulder), (pw / 2 - neck_w / 2, cap_h),
-                    (pw / 2 + neck_w / 2, cap_h), (pw / 2 + neck_w / 2, shoulder), (pw - 1, shoulder + pw * 0.3),
-                    (pw - 1, ph - 1)]
+            body = [
+                (0, ph - 1),
+                (0, shoulder + pw * 0.3),
+                (pw / 2 - neck_w / 2, shoulder),
+                (pw / 2 - neck_w / 2, cap_h),
+                (pw / 2 + neck_w / 2, cap_h),
+                (pw / 2 + neck_w / 2, shoulder),
+                (pw - 1, shoulder + pw * 0.3),
+                (pw - 1, ph - 1),
+            ]
             cv2.fillPoly(mask, [P(body)], 1.0, **aa)
-            cap = [(pw / 2 - neck_w * 0.6, 0), (pw / 2 + neck_w * 0.6, 0), (pw / 2 + neck_w * 0.6, cap_h + 1),
-                   (pw / 2 - neck_w * 0.6, cap_h + 1)]
+            cap = [
+                (pw / 2 - neck_w * 0.6, 0),
+                (pw / 2 + neck_w * 0.6, 0),
+                (pw / 2 + neck_w * 0.6, cap_h + 1),
+                (pw / 2 - neck_w * 0.6, cap_h + 1),
+            ]
             cv2.fillPoly(mask, [P(cap)], 1.0, **aa)
             cap_col = _hsv_rgb(look.sticker_hue, 0.7, 0.75)
-            obj[: int(cap_h + 1)] = cap_col * (0.7 + 0.3 * obj[: int(cap_h + 1)].mean(axis=2, keepdims=True))
+            obj[: int(cap_h + 1)] = cap_col * (
+                0.7 + 0.3 * obj[: int(cap_h + 1)].mean(axis=2, keepdims=True)
+            )
         elif shape == "bag":
             teeth = max(4, pw // 8)
             top = [(i * pw / teeth, (ph * 0.03 if i % 2 else ph * 0.07)) for i in range(teeth + 1)]
             side_bulge = pw * 0.03
-            outline = top + [(pw - 1 - side_bulge, ph * 0.5), (pw - 1, ph - 1), (0, ph - 1), (side_bulge, ph * 0.5)]
+            outline = top + [
+                (pw - 1 - side_bulge, ph * 0.5),
+                (pw - 1, ph - 1),
+                (0, ph - 1),
+                (side_bulge, ph * 0.5),
+            ]
             cv2.fillPoly(mask, [P(outline)], 1.0, **aa)
             obj[: int(ph * 0.1)] *= 0.85
         else:  # box: front face plus a glimpse of the top
@@ -644,8 +1061,9 @@ class ProceduralGrocery:
             if top_h > 0:
                 obj[:top_h] *= 0.78
 
-    def dataset(self, split: str, n_per_class: int, size: int = 128,
-                fine_ids: Sequence[int] | None = None) -> ProceduralImages:
+    def dataset(
+        self, split: str, n_per_class: int, size: int = 128, fine_ids: Sequence[int] | None = None
+    ) -> ProceduralImages:
         """``n_per_class`` photos per class; train/val/test draw disjoint instance index ranges."""
         return ProceduralImages(self, split, n_per_class, size, fine_ids)
 
@@ -653,16 +1071,43 @@ class ProceduralGrocery:
 class ProceduralImages(LabelledImages):
     """Photos of a :class:`ProceduralGrocery`, generated on demand (no files)."""
 
-    def __init__(self, generator: ProceduralGrocery, split: str, n_per_class: int, size: int = 128,
-                 fine_ids: Sequence[int] | None = None) -> None:
+    def __init__(
+        self,
+        generator: ProceduralGrocery,
+        split: str,
+        n_per_class: int,
+        size: int = 128,
+        fine_ids: Sequence[int] | None = None,
+    ) -> None:
         if split not in SPLIT_OFFSETS:
-            raise FiascoError(f"unknown procedural split {split!r}; known: {', '.join(SPLIT_OFFSETS)}")
-        if isinstance(n_per_class, bool) or not isinstance(n_per_class, (int, np.integer)) or not 1 <= n_per_class <= INSTANCES_PER_SPLIT:
-            raise FiascoError(f"n_per_class must be an integer in [1, {INSTANCES_PER_SPLIT}], got {n_per_class!r}")
-        if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or not 16 <= size <= 2048:
+            raise FiascoError(
+                f"unknown procedural split {split!r}; known: {', '.join(SPLIT_OFFSETS)}"
+            )
+        if (
+            isinstance(n_per_class, bool)
+            or not isinstance(n_per_class, (int, np.integer))
+            or not 1 <= n_per_class <= INSTANCES_PER_SPLIT
+        ):
+            raise FiascoError(
+                f"n_per_class must be an integer in [1, {INSTANCES_PER_SPLIT}], got {n_per_class!r}"
+            )
+        if (
+            isinstance(size, bool)
+            or not isinstance(size, (int, np.integer))
+            or not 16 <= size <= 2048
+        ):
             raise FiascoError(f"image size must be an integer in [16, 2048], got {size!r}")
-        ids = np.arange(generator.n_classes) if fine_ids is None else np.asarray(fine_ids, dtype=np.int64).reshape(-1)
-        if ids.size == 0 or ids.min() < 0 or ids.max() >= generator.n_classes or np.unique(ids).size != ids.size:
+        ids = (
+            np.arange(generator.n_classes)
+            if fine_ids is None
+            else np.asarray(fine_ids, dtype=np.int64).reshape(-1)
+        )
+        if (
+            ids.size == 0
+            or ids.min() < 0
+            or ids.max() >= generator.n_classes
+            or np.unique(ids).size != ids.size
+        ):
             raise FiascoError(f"fine_ids must be distinct ids in [0, {generator.n_classes})")
         self.generator = generator
         self.split = split
@@ -672,10 +1117,18 @@ class ProceduralImages(LabelledImages):
         labels = np.repeat(ids, self.n_per_class)
         self.instances = SPLIT_OFFSETS[split] + np.tile(np.arange(self.n_per_class), ids.size)
         sel = "all" if fine_ids is None else ",".join(map(str, ids.tolist()))
-        key = (f"procedural-{_VERSION}:seed={generator.seed}:n={generator.n_classes}:"
-               f"families={'+'.join(generator.families)}:split={split}:per_class={self.n_per_class}:"
-               f"size={self.size}:ids={sel}")
-        super().__init__(labels, generator.coarse_labels[labels], generator.class_names, generator.coarse_names, key)
+        key = (
+            f"procedural-{_VERSION}:seed={generator.seed}:n={generator.n_classes}:"
+            f"families={'+'.join(generator.families)}:split={split}:per_class={self.n_per_class}:"
+            f"size={self.size}:ids={sel}"
+        )
+        super().__init__(
+            labels,
+            generator.coarse_labels[labels],
+            generator.class_names,
+            generator.coarse_names,
+            key,
+        )
 
     def _load(self, i: int) -> np.ndarray:
         return self.generator.image(int(self.labels[i]), int(self.instances[i]), self.size)

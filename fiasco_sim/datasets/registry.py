@@ -11,8 +11,14 @@ from fiasco_sim.errors import FiascoError
 PAPER_SPLITS = ("paper_train", "paper_test")
 
 
-def _procedural(split: str, n_classes: int = 40, seed: int = 0, n_per_class: int = 50, size: int = 128,
-                families: tuple[str, ...] | None = None) -> LabelledImages:
+def _procedural(
+    split: str,
+    n_classes: int = 40,
+    seed: int = 0,
+    n_per_class: int = 50,
+    size: int = 128,
+    families: tuple[str, ...] | None = None,
+) -> LabelledImages:
     from fiasco_sim.datasets.procedural import ProceduralGrocery
 
     return ProceduralGrocery(n_classes, seed, families).dataset(split, n_per_class, size)
@@ -32,13 +38,17 @@ def _cifar(split: str, root: str | None = None) -> LabelledImages:
     return load_cifar100(root, split)
 
 
-def _image_folder(split: str, root: str | None = None, coarse_of: dict[str, str] | None = None) -> LabelledImages:
+def _image_folder(
+    split: str, root: str | None = None, coarse_of: dict[str, str] | None = None
+) -> LabelledImages:
     from fiasco_sim.datasets.image_folder import load_image_folder
 
     if root is None:
         raise FiascoError("image_folder needs root= (the folder holding one sub-folder per class)")
     if split != "all":
-        raise FiascoError(f"image_folder has one split, 'all' (or {', '.join(PAPER_SPLITS)}), got {split!r}")
+        raise FiascoError(
+            f"image_folder has one split, 'all' (or {', '.join(PAPER_SPLITS)}), got {split!r}"
+        )
     return load_image_folder(root, coarse_of)
 
 
@@ -52,8 +62,9 @@ _LOADERS: dict[str, tuple[Callable[..., LabelledImages], tuple[str, ...]]] = {
 DATASET_NAMES = tuple(_LOADERS)
 
 
-def load_dataset(name: str, split: str = "train", *, test_fraction: float = 0.1, split_seed: int = 0,
-                 **kw: Any) -> LabelledImages:
+def load_dataset(
+    name: str, split: str = "train", *, test_fraction: float = 0.1, split_seed: int = 0, **kw: Any
+) -> LabelledImages:
     """Load ``split`` of dataset ``name`` (keyword arguments go to its loader).
 
     ``paper_train`` / ``paper_test`` pool the official splits and take the paper's stratified
@@ -65,14 +76,20 @@ def load_dataset(name: str, split: str = "train", *, test_fraction: float = 0.1,
     if split in PAPER_SPLITS:
         from fiasco_sim.datasets.splits import paper_split
 
-        train, test = paper_split([_call(loader, name, s, kw) for s in splits], test_fraction, split_seed)
+        train, test = paper_split(
+            [_call(loader, name, s, kw) for s in splits], test_fraction, split_seed
+        )
         return train if split == "paper_train" else test
     if split not in splits:
-        raise FiascoError(f"unknown split {split!r} of {name}; known: {', '.join(splits + PAPER_SPLITS)}")
+        raise FiascoError(
+            f"unknown split {split!r} of {name}; known: {', '.join(splits + PAPER_SPLITS)}"
+        )
     return _call(loader, name, split, kw)
 
 
-def _call(loader: Callable[..., LabelledImages], name: str, split: str, kw: dict[str, Any]) -> LabelledImages:
+def _call(
+    loader: Callable[..., LabelledImages], name: str, split: str, kw: dict[str, Any]
+) -> LabelledImages:
     try:
         return loader(split, **kw)
     except TypeError as exc:

@@ -11,8 +11,9 @@ from fiasco_sim.errors import FiascoError
 from fiasco_sim.seeding import SeedLike, as_generator
 
 
-def stratified_split(labels: Sequence[int] | np.ndarray, test_fraction: float = 0.1,
-                     rng: SeedLike = 0) -> tuple[np.ndarray, np.ndarray]:
+def stratified_split(
+    labels: Sequence[int] | np.ndarray, test_fraction: float = 0.1, rng: SeedLike = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Indices ``(train, test)`` with ``test_fraction`` of every class in the test part.
 
     Each class with >= 2 samples has at least one sample in each part; a single-sample class
@@ -38,19 +39,24 @@ def stratified_split(labels: Sequence[int] | np.ndarray, test_fraction: float = 
     return np.flatnonzero(mask).astype(np.int64), test_idx.astype(np.int64)
 
 
-def split_dataset(ds: LabelledImages, test_fraction: float = 0.1, rng: SeedLike = 0) -> tuple[LabelledImages, LabelledImages]:
+def split_dataset(
+    ds: LabelledImages, test_fraction: float = 0.1, rng: SeedLike = 0
+) -> tuple[LabelledImages, LabelledImages]:
     """``ds`` split into stratified ``(train, test)`` subsets (see :func:`stratified_split`)."""
     tr, te = stratified_split(ds.labels, test_fraction, rng)
     return ds.subset(tr), ds.subset(te)
 
 
-def holdout_validation(train: LabelledImages, fraction: float = 0.1, rng: SeedLike = 0) -> tuple[LabelledImages, LabelledImages]:
+def holdout_validation(
+    train: LabelledImages, fraction: float = 0.1, rng: SeedLike = 0
+) -> tuple[LabelledImages, LabelledImages]:
     """A training set split into ``(fit, validation)``: the validation part is stratified."""
     return split_dataset(train, fraction, rng)
 
 
-def paper_split(parts: Sequence[LabelledImages], test_fraction: float = 0.1,
-                seed: int = 0) -> tuple[LabelledImages, LabelledImages]:
+def paper_split(
+    parts: Sequence[LabelledImages], test_fraction: float = 0.1, seed: int = 0
+) -> tuple[LabelledImages, LabelledImages]:
     """The paper's protocol: pool the official splits, then a 90:10 stratified train/test split."""
     pooled = parts[0] if len(parts) == 1 else ConcatImages(parts)
     return split_dataset(pooled, test_fraction, seed)

@@ -23,8 +23,19 @@ ENV_TASKS = {
 
 for _id, _task in ENV_TASKS.items():
     if _id not in gym.registry:
-        gym.register(id=_id, entry_point="fiasco_sim.envs.fiasco_env:FiascoEnv", kwargs={"task": _task},
-                     disable_env_checker=False)
+        gym.register(
+            id=_id,
+            entry_point="fiasco_sim.envs.fiasco_env:FiascoEnv",
+            kwargs={"task": _task},
+            disable_env_checker=False,
+        )
 
-__all__ = ["AgentNavigator", "DISCRETE_ACTIONS", "DiscreteActions", "ENV_TASKS", "FiascoEnv", "override_strings",
-           "task_overrides"]
+__all__ = [
+    "AgentNavigator",
+    "DISCRETE_ACTIONS",
+    "DiscreteActions",
+    "ENV_TASKS",
+    "FiascoEnv",
+    "override_strings",
+    "task_overrides",
+]

@@ -52,12 +52,16 @@ def task_overrides(overrides: Any = None, **dotted: Any) -> list[Override]:
     elif isinstance(overrides, Sequence):
         out += as_overrides(overrides)
     else:
-        raise ConfigError(f"overrides must be 'section.key=value' strings or a mapping, got {type(overrides).__name__}")
+        raise ConfigError(
+            f"overrides must be 'section.key=value' strings or a mapping, got {type(overrides).__name__}"
+        )
     for key, value in dotted.items():
         name = key.replace("__", ".")
         if "." not in name:
-            raise ConfigError(f"unknown FiascoEnv argument {key!r}: task overrides are 'section.key' "
-                              f"(**{{'protocol.n_intervals': 2}}) or section__key (protocol__n_intervals=2)")
+            raise ConfigError(
+                f"unknown FiascoEnv argument {key!r}: task overrides are 'section.key' "
+                f"(**{{'protocol.n_intervals': 2}}) or section__key (protocol__n_intervals=2)"
+            )
         out.append(Override.of(name, value))
     return out
 
@@ -93,7 +97,9 @@ class AgentNavigator:
     def reset(self, pose: Any, time: float = 0.0) -> None:
         """Nothing to reset (the agent keeps its own state)."""
 
-    def set_ordering(self, ordering: Sequence[int] | np.ndarray, table: str | None = None) -> dict[int, float]:
+    def set_ordering(
+        self, ordering: Sequence[int] | np.ndarray, table: str | None = None
+    ) -> dict[int, float]:
         from fiasco_sim.navigation.potential_field import quartile_forces
 
         self.forces = quartile_forces(ordering, table or self.config.force_table)
@@ -106,7 +112,9 @@ class AgentNavigator:
 
     def force_of(self, classes: np.ndarray) -> np.ndarray:
         """Force value of each class id (0 for a class without one)."""
-        return np.array([self.forces.get(int(c), 0.0) for c in np.asarray(classes).ravel()], dtype=np.float64)
+        return np.array(
+            [self.forces.get(int(c), 0.0) for c in np.asarray(classes).ravel()], dtype=np.float64
+        )
 
 
 class _LiveFrames:
@@ -117,14 +125,23 @@ class _LiveFrames:
 
         self.composer = FrameComposer(env)
 
-    def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
+    def note_collection(
+        self, container: int, class_id: int, n: int, predicted: int | None = None
+    ) -> None:
         self.composer.note_collection(container, class_id, n, predicted)
 
     def new_interval(self) -> None:
         self.composer.new_interval()
 
-    def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
-                    detections: Any = None) -> None:
+    def maybe_frame(
+        self,
+        ep: Any,
+        log: Any,
+        ordering: np.ndarray,
+        diag: Any = None,
+        force: bool = False,
+        detections: Any = None,
+    ) -> None:
         self.composer.track(diag)
 
     def abort(self) -> None:
@@ -150,23 +167,34 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, task: str = "store_procedural", *, overrides: Any = None,
-                 camera_size: tuple[int, int] | None = None, render_mode: str | None = None,
-                 action_scale: str = "normalized", **overrides_by_key: Any) -> None:
+    def __init__(
+        self,
+        task: str = "store_procedural",
+        *,
+        overrides: Any = None,
+        camera_size: tuple[int, int] | None = None,
+        render_mode: str | None = None,
+        action_scale: str = "normalized",
+        **overrides_by_key: Any,
+    ) -> None:
         from fiasco_sim.experiment.runner import build_world, resolve
         from fiasco_sim.sim import RobotSim
 
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if action_scale not in ACTION_SCALES:
-            raise ConfigError(f"action_scale must be 'normalized' or 'physical', got {action_scale!r}")
+            raise ConfigError(
+                f"action_scale must be 'normalized' or 'physical', got {action_scale!r}"
+            )
         self.action_scale = action_scale
         self.render_mode = render_mode
         self.camera_size = _camera_size(camera_size)
         self.run = resolve(task, task_overrides(overrides, **overrides_by_key))
         if self.run.protocol.protocol != "interval":
-            raise ConfigError(f"protocol.protocol: the Gymnasium environment runs the interval protocol, "
-                              f"got {self.run.protocol.protocol!r}")
+            raise ConfigError(
+                f"protocol.protocol: the Gymnasium environment runs the interval protocol, "
+                f"got {self.run.protocol.protocol!r}"
+            )
         self.world = build_world(self.run)
         self.sim = RobotSim(self.world.scene, self.run.task.sim, seed=self.run.seed)
         from fiasco_sim.experiment.environment import SimEnvironment
@@ -176,7 +204,9 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.container_classes = probe.container_classes()
         self.n_containers = len(self.container_names)
         _, self.scan_angles = self.sim.range_scan()
-        self._frames: _LiveFrames | None = _LiveFrames(probe) if render_mode == "rgb_array" else None
+        self._frames: _LiveFrames | None = (
+            _LiveFrames(probe) if render_mode == "rgb_array" else None
+        )
         self.action_space, self.observation_space = self._spaces()
         self.episode_seed: int | None = None
         self.interval_run: Any = None
@@ -188,7 +218,9 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         sim_cfg, proto = self.run.task.sim, self.run.protocol
         v, w = float(sim_cfg.max_linear_speed), float(sim_cfg.max_angular_speed)
         #: what one unit of the action is in m/s, m/s, rad/s (the speed limits when normalized)
-        self.action_units = np.array([v, v, w] if self.action_scale == "normalized" else [1.0, 1.0, 1.0])
+        self.action_units = np.array(
+            [v, v, w] if self.action_scale == "normalized" else [1.0, 1.0, 1.0]
+        )
         bound = np.ones(3) if self.action_scale == "normalized" else np.array([v, v, w])
         action = spaces.Box(-bound.astype(np.float32), bound.astype(np.float32), dtype=np.float32)
         from fiasco_sim.navigation.potential_field import force_table
@@ -202,8 +234,12 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
             "observed": spaces.MultiBinary(n),
             "container_xy": spaces.Box(-COORD_BOUND, COORD_BOUND, (n, 2), np.float64),
             "desire": spaces.Box(lo_f, hi_f, (n,), np.float64),
-            "clock": spaces.Box(np.zeros(2), np.array([float(proto.n_intervals), float(proto.interval_s)]),
-                                (2,), np.float64),
+            "clock": spaces.Box(
+                np.zeros(2),
+                np.array([float(proto.n_intervals), float(proto.interval_s)]),
+                (2,),
+                np.float64,
+            ),
         }
         if self.camera_size is not None:
             w_px, h_px = self.camera_size
@@ -235,7 +271,9 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         return None if self.interval_run is None else self.interval_run.log
 
     # ----------------------------------------------------------------- gym API
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
         """Start an episode. ``seed`` is the run seed (as ``fiasco-sim run --seed``); without one
         the first episode uses the task's ``protocol.seed`` and later ones draw theirs from
         ``np_random``. Every stream of the episode derives from it (docs/gym.md)."""
@@ -244,12 +282,17 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
 
         if seed is None and self._np_random is None:
             seed = self.run.seed
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
+        ):
             raise FiascoError(f"seed must be a non-negative integer, got {seed!r}")
         super().reset(seed=None if seed is None else int(seed))
         episode_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
-        run = dataclasses.replace(self.run, seed=episode_seed,
-                                  protocol=dataclasses.replace(self.run.protocol, seed=episode_seed))
+        run = dataclasses.replace(
+            self.run,
+            seed=episode_seed,
+            protocol=dataclasses.replace(self.run.protocol, seed=episode_seed),
+        )
         self.episode_seed = episode_seed
         self._episode_run = run
         self.sim.reset(seed=episode_seed)
@@ -257,8 +300,13 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         frames = self._frames
         if frames is not None:
             frames.composer.clear()
-        self.parts = build_episode(run, self.world, self.sim, navigator=self._agent_nav,
-                                   video=(lambda env: frames) if frames is not None else None)
+        self.parts = build_episode(
+            run,
+            self.world,
+            self.sim,
+            navigator=self._agent_nav,
+            video=(lambda env: frames) if frames is not None else None,
+        )
         if frames is not None:
             frames.composer.env = self.parts.ep.env
         self.interval_run = IntervalRun(self.parts.ep)
@@ -289,7 +337,9 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         weights = dict(self._agent_nav.forces)  # the ordering the collections happen under
         outcome = run.advance((float(a[0]), float(a[1]), float(a[2])))
         scale = self.force_scale
-        reward = float(sum(c.n * -weights.get(c.class_id, 0.0) / scale for c in outcome.collections))
+        reward = float(
+            sum(c.n * -weights.get(c.class_id, 0.0) / scale for c in outcome.collections)
+        )
         terminated = run.done
         if terminated:  # the log gets what the protocol and the runner add at the end
             from fiasco_sim.experiment.runner import finish_log
@@ -328,7 +378,11 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         xy[view.visible] = view.positions
         desire[view.visible] = self._agent_nav.force_of(view.classes)
         interval = min(run.interval, run.n_intervals)
-        left = 0.0 if run.done else max(0.0, min(run.t_end - view.time, float(run.ep.protocol.interval_s)))
+        left = (
+            0.0
+            if run.done
+            else max(0.0, min(run.t_end - view.time, float(run.ep.protocol.interval_s)))
+        )
         obs: dict[str, Any] = {
             "pose": np.array(view.pose, dtype=np.float64),
             "scan": np.array(view.scan[0], dtype=np.float64),
@@ -338,7 +392,9 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
             "clock": np.array([float(interval), left], dtype=np.float64),
         }
         if self.camera_size is not None:
-            obs["camera"] = np.ascontiguousarray(self.sim.render_head(*self.camera_size, kind="rgb")).copy()
+            obs["camera"] = np.ascontiguousarray(
+                self.sim.render_head(*self.camera_size, kind="rgb")
+            ).copy()
         return obs
 
     def _info(self, collections: int, examples: int) -> dict[str, Any]:
@@ -364,5 +420,7 @@ def _camera_size(size: Any) -> tuple[int, int] | None:
     except (TypeError, ValueError):
         raise ConfigError(f"camera_size must be (width, height) or None, got {size!r}") from None
     if not (8 <= w <= 4096 and 8 <= h <= 4096):
-        raise ConfigError(f"camera_size: width and height must be between 8 and 4096 pixels, got {size!r}")
+        raise ConfigError(
+            f"camera_size: width and height must be between 8 and 4096 pixels, got {size!r}"
+        )
     return w, h

@@ -29,17 +29,23 @@ class DiscreteActions(gym.ActionWrapper):
     def __init__(self, env: gym.Env, speed: float = 0.5) -> None:
         super().__init__(env)
         if not isinstance(env.action_space, spaces.Box) or env.action_space.shape != (3,):
-            raise ConfigError(f"DiscreteActions wraps a Box(3) velocity action space, got {env.action_space}")
+            raise ConfigError(
+                f"DiscreteActions wraps a Box(3) velocity action space, got {env.action_space}"
+            )
         if not 0.0 < float(speed) <= 1.0:
             raise ConfigError(f"DiscreteActions speed must be in (0, 1], got {speed!r}")
         self.speed = float(speed)
         self.names = [name for name, _ in DISCRETE_ACTIONS]
         high = env.action_space.high.astype(np.float64)
-        self._commands = np.array([f for _, f in DISCRETE_ACTIONS], dtype=np.float64) * high * self.speed
+        self._commands = (
+            np.array([f for _, f in DISCRETE_ACTIONS], dtype=np.float64) * high * self.speed
+        )
         self.action_space = spaces.Discrete(len(DISCRETE_ACTIONS))
 
     def action(self, action: Any) -> np.ndarray:
         k = int(action)
         if not 0 <= k < len(self._commands):
-            raise ConfigError(f"discrete action must be 0..{len(self._commands) - 1}, got {action!r}")
+            raise ConfigError(
+                f"discrete action must be 0..{len(self._commands) - 1}, got {action!r}"
+            )
         return self._commands[k].astype(np.float32)

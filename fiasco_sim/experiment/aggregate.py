@@ -20,11 +20,21 @@ from fiasco_sim.storage import write_csv
 
 CONFIG_KEYS = ("task", "protocol", "source", "learner", "acs", "nav")
 SUMMARY_FIELDS = (
-    *CONFIG_KEYS, "n_runs",
-    "aia_mean", "aia_std", "aia_ci95",
-    "final_mean", "final_std", "final_ci95",
-    "distance_mean_m", "collisions_mean", "escapes_mean",
-    "time_escaping_mean_s", "time_exploring_mean_s", "classes_collected_mean", "classes_collected_min",
+    *CONFIG_KEYS,
+    "n_runs",
+    "aia_mean",
+    "aia_std",
+    "aia_ci95",
+    "final_mean",
+    "final_std",
+    "final_ci95",
+    "distance_mean_m",
+    "collisions_mean",
+    "escapes_mean",
+    "time_escaping_mean_s",
+    "time_exploring_mean_s",
+    "classes_collected_mean",
+    "classes_collected_min",
 )
 
 
@@ -48,7 +58,9 @@ def varying_positions(keys: Sequence[Sequence[str]]) -> list[int]:
     return [i for i in range(len(CONFIG_KEYS)) if len({k[i] for k in keys}) > 1]
 
 
-def group_records(records: Iterable[Mapping[str, Any]]) -> dict[tuple[str, ...], list[Mapping[str, Any]]]:
+def group_records(
+    records: Iterable[Mapping[str, Any]],
+) -> dict[tuple[str, ...], list[Mapping[str, Any]]]:
     """Records grouped by configuration, each group sorted by seed; groups in sorted order."""
     groups: dict[tuple[str, ...], list[Mapping[str, Any]]] = {}
     for r in records:
@@ -82,27 +94,38 @@ def summary_rows(records: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
         aia = mean_std_ci([r["average_incremental_accuracy"] for r in group])
         final = mean_std_ci([r["final_accuracy"] for r in group])
         row: dict[str, Any] = dict(zip(CONFIG_KEYS, key, strict=True))
-        row.update({
-            "n_runs": len(group),
-            "aia_mean": aia[0], "aia_std": aia[1], "aia_ci95": aia[2],
-            "final_mean": final[0], "final_std": final[1], "final_ci95": final[2],
-            "distance_mean_m": float(np.mean([r["distance_driven_m"] for r in group])),
-            "collisions_mean": float(np.mean([r["collisions"] for r in group])),
-            "escapes_mean": float(np.mean([r["escapes"] for r in group])),
-            "time_escaping_mean_s": float(np.mean([r["time_escaping_s"] for r in group])),
-            "time_exploring_mean_s": float(np.mean([r["time_exploring_s"] for r in group])),
-            **_collected(group),
-        })
+        row.update(
+            {
+                "n_runs": len(group),
+                "aia_mean": aia[0],
+                "aia_std": aia[1],
+                "aia_ci95": aia[2],
+                "final_mean": final[0],
+                "final_std": final[1],
+                "final_ci95": final[2],
+                "distance_mean_m": float(np.mean([r["distance_driven_m"] for r in group])),
+                "collisions_mean": float(np.mean([r["collisions"] for r in group])),
+                "escapes_mean": float(np.mean([r["escapes"] for r in group])),
+                "time_escaping_mean_s": float(np.mean([r["time_escaping_s"] for r in group])),
+                "time_exploring_mean_s": float(np.mean([r["time_exploring_s"] for r in group])),
+                **_collected(group),
+            }
+        )
         rows.append(row)
     return rows
 
 
 def _collected(group: Sequence[Mapping[str, Any]]) -> dict[str, float]:
     """Mean and minimum of the distinct classes collected by the end (NaN without the curve)."""
-    final = [r["curve"]["classes_collected"][-1] for r in group if r["curve"].get("classes_collected")]
+    final = [
+        r["curve"]["classes_collected"][-1] for r in group if r["curve"].get("classes_collected")
+    ]
     if len(final) < len(group):
         return {"classes_collected_mean": math.nan, "classes_collected_min": math.nan}
-    return {"classes_collected_mean": float(np.mean(final)), "classes_collected_min": float(min(final))}
+    return {
+        "classes_collected_mean": float(np.mean(final)),
+        "classes_collected_min": float(min(final)),
+    }
 
 
 def cost_rows(records: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
@@ -110,15 +133,18 @@ def cost_rows(records: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
     rows = []
     for key, group in group_records(records).items():
         row: dict[str, Any] = dict(zip(CONFIG_KEYS, key, strict=True))
-        row["train_time_per_update_s"] = float(np.mean([r["timings"]["train_time_per_update_s"] for r in group]))
+        row["train_time_per_update_s"] = float(
+            np.mean([r["timings"]["train_time_per_update_s"] for r in group])
+        )
         row["wall_time_s"] = float(np.mean([r["timings"]["wall_time_s"] for r in group]))
         row["sim_time_s"] = float(np.mean([r["sim_time_s"] for r in group]))
         rows.append(row)
     return rows
 
 
-def write_summary_csv(path: str | Path, rows: Sequence[Mapping[str, Any]],
-                      fields: Sequence[str] = SUMMARY_FIELDS) -> Path:
+def write_summary_csv(
+    path: str | Path, rows: Sequence[Mapping[str, Any]], fields: Sequence[str] = SUMMARY_FIELDS
+) -> Path:
     """Write rows as CSV atomically (floats with 6 decimals, so reruns compare byte for byte)."""
     return write_csv(path, rows, fields)
 
@@ -137,21 +163,55 @@ def _collected_text(row: Mapping[str, Any]) -> str:
     return "–" if math.isnan(mean) else f"{mean:.1f} ({low:.0f})"
 
 
-def markdown_table(rows: Sequence[Mapping[str, Any]], costs: Sequence[Mapping[str, Any]] | None = None) -> str:
+def markdown_table(
+    rows: Sequence[Mapping[str, Any]], costs: Sequence[Mapping[str, Any]] | None = None
+) -> str:
     """The summary as a markdown table: AIA and final accuracy (% ± 95 % CI) per configuration."""
     cost_by_key = {tuple(c[k] for k in CONFIG_KEYS): c for c in (costs or [])}
-    header = ["task", "protocol", "source", "learner", "ACS", "nav", "runs",
-              "avg. incr. acc. % (95% CI)", "final acc. % (95% CI)", "distance m", "collisions",
-              "escapes", "escaping s", "exploring s", "classes collected (min)", "train s/update"]
+    header = [
+        "task",
+        "protocol",
+        "source",
+        "learner",
+        "ACS",
+        "nav",
+        "runs",
+        "avg. incr. acc. % (95% CI)",
+        "final acc. % (95% CI)",
+        "distance m",
+        "collisions",
+        "escapes",
+        "escaping s",
+        "exploring s",
+        "classes collected (min)",
+        "train s/update",
+    ]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
         cost = cost_by_key.get(tuple(r[k] for k in CONFIG_KEYS))
         train = f"{cost['train_time_per_update_s']:.3f}" if cost else "–"
-        lines.append("| " + " | ".join([
-            str(r["task"]), str(r["protocol"]), str(r["source"]), str(r["learner"]), str(r["acs"]),
-            str(r["nav"]), str(r["n_runs"]), pct(r["aia_mean"], r["aia_ci95"]),
-            pct(r["final_mean"], r["final_ci95"]), f"{r['distance_mean_m']:.0f}",
-            f"{r['collisions_mean']:.1f}", f"{r['escapes_mean']:.1f}", f"{r['time_escaping_mean_s']:.0f}",
-            f"{r['time_exploring_mean_s']:.0f}", _collected_text(r), train,
-        ]) + " |")
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    str(r["task"]),
+                    str(r["protocol"]),
+                    str(r["source"]),
+                    str(r["learner"]),
+                    str(r["acs"]),
+                    str(r["nav"]),
+                    str(r["n_runs"]),
+                    pct(r["aia_mean"], r["aia_ci95"]),
+                    pct(r["final_mean"], r["final_ci95"]),
+                    f"{r['distance_mean_m']:.0f}",
+                    f"{r['collisions_mean']:.1f}",
+                    f"{r['escapes_mean']:.1f}",
+                    f"{r['time_escaping_mean_s']:.0f}",
+                    f"{r['time_exploring_mean_s']:.0f}",
+                    _collected_text(r),
+                    train,
+                ]
+            )
+            + " |"
+        )
     return "\n".join(lines) + "\n"

@@ -64,8 +64,13 @@ class ResolvedRun:
     overrides: tuple[Override, ...]  # as given (the record keeps their text)
 
     def labels(self) -> dict[str, Any]:
-        return {"protocol": self.protocol.protocol, "learner": self.learner.learner,
-                "acs": self.learner.acs, "nav": self.navigation.mode, "source": self.protocol.source}
+        return {
+            "protocol": self.protocol.protocol,
+            "learner": self.learner.learner,
+            "acs": self.learner.acs,
+            "nav": self.navigation.mode,
+            "source": self.protocol.source,
+        }
 
 
 @dataclass
@@ -84,7 +89,9 @@ class EpisodeParts:
 
     ep: Episode
     instances: InstanceSource
-    pool: FeatureInstances | None  # the dataset pool (dataset source, or FIASco's D calibration), or None
+    pool: (
+        FeatureInstances | None
+    )  # the dataset pool (dataset source, or FIASco's D calibration), or None
 
 
 # ------------------------------------------------------------------ protocols
@@ -107,8 +114,9 @@ class ProtocolEntry:
 PROTOCOLS: dict[str, ProtocolEntry] = {}
 
 
-def register_protocol(name: str, *, unit: str,
-                      length: Callable[[ProtocolConfig], int]) -> Callable[[ProtocolRunner], ProtocolRunner]:
+def register_protocol(
+    name: str, *, unit: str, length: Callable[[ProtocolConfig], int]
+) -> Callable[[ProtocolRunner], ProtocolRunner]:
     """Function decorator: make ``run(ep) -> EpisodeLog`` the protocol ``name``, whose progress
     is ``length(protocol_config)`` steps of ``unit``."""
 
@@ -126,7 +134,9 @@ def protocol_entry(name: str) -> ProtocolEntry:
     try:
         return PROTOCOLS[name]
     except KeyError:
-        raise FiascoError(f"unknown protocol {name!r} (known: {', '.join(sorted(PROTOCOLS))})") from None
+        raise FiascoError(
+            f"unknown protocol {name!r} (known: {', '.join(sorted(PROTOCOLS))})"
+        ) from None
 
 
 # ------------------------------------------------------------------ instance sources
@@ -162,8 +172,9 @@ class SourceEntry:
 INSTANCE_SOURCES: dict[str, SourceEntry] = {}
 
 
-def register_source(name: str, *, uses_pool: bool = False,
-                    uses_detector: bool = False) -> Callable[[SourceFactory], SourceFactory]:
+def register_source(
+    name: str, *, uses_pool: bool = False, uses_detector: bool = False
+) -> Callable[[SourceFactory], SourceFactory]:
     """Function decorator: make ``factory(inputs) -> InstanceSource`` the source ``name``.
 
     ``uses_pool``: the factory reads :attr:`SourceInputs.pool` (always built then).
@@ -184,4 +195,6 @@ def source_entry(name: str) -> SourceEntry:
     try:
         return INSTANCE_SOURCES[name]
     except KeyError:
-        raise FiascoError(f"unknown instance source {name!r} (known: {', '.join(sorted(INSTANCE_SOURCES))})") from None
+        raise FiascoError(
+            f"unknown instance source {name!r} (known: {', '.join(sorted(INSTANCE_SOURCES))})"
+        ) from None

@@ -35,8 +35,16 @@ class CameraInstances:
 
     needs_rgb = True
 
-    def __init__(self, scene: Scene, env: SimEnvironment, backbone: Backbone, rng: np.random.Generator, scene_key: str,
-                 test_per_class: int | None = None, progress: bool = False) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        env: SimEnvironment,
+        backbone: Backbone,
+        rng: np.random.Generator,
+        scene_key: str,
+        test_per_class: int | None = None,
+        progress: bool = False,
+    ) -> None:
         from fiasco_sim.perception.test_views import cached_view_features
 
         self.scene = scene
@@ -45,18 +53,24 @@ class CameraInstances:
         self.dim = int(backbone.dim)
         self._rng = rng
         self.classes = np.asarray(sorted({int(c.fine_id) for c in scene.classes}), dtype=np.int64)
-        test = cached_view_features("test", scene, env.sim, scene_key, backbone, seed=0, progress=progress)
+        test = cached_view_features(
+            "test", scene, env.sim, scene_key, backbone, seed=0, progress=progress
+        )
         env.reset()  # the test views moved the robot
         X, y = np.asarray(test["features"], np.float32), np.asarray(test["labels"], np.int64)
         if X.shape[0] == 0:
-            raise FiascoError("camera mode: no test views could be rendered (no visible test items)")
+            raise FiascoError(
+                "camera mode: no test views could be rendered (no visible test items)"
+            )
         if test_per_class is not None:
             keep = np.concatenate([np.flatnonzero(y == c)[:test_per_class] for c in np.unique(y)])
             X, y = X[np.sort(keep)], y[np.sort(keep)]
         self.test_X, self.test_y = X, y
         self.classes_without_test = sorted(set(self.classes.tolist()) - set(np.unique(y).tolist()))
         test_ids = {it.id for it in scene.items if it.test}
-        self._train_items = [[i for i in ids if i not in test_ids] for ids in env.container_item_ids]
+        self._train_items = [
+            [i for i in ids if i not in test_ids] for ids in env.container_item_ids
+        ]
 
     def remaining(self, class_id: int) -> int | None:
         """Always ``None``: rendered views never run out (the instance-source contract)."""
@@ -77,12 +91,19 @@ class CameraInstances:
             item = next(it for it in self.scene.items if it.id == item_id)
             c = next(c for c in containers if c.id == item.container)
             far = max(config.distances) + 1.0
-            start = (item.position[0] - far * np.cos(c.approach[2]),
-                     item.position[1] - far * np.sin(c.approach[2]), c.approach[2])
-            crops.extend(approach_crops(self.env.sim, item_id, config, seed=seed, start=start, scene=self.scene).crops)
+            start = (
+                item.position[0] - far * np.cos(c.approach[2]),
+                item.position[1] - far * np.sin(c.approach[2]),
+                c.approach[2],
+            )
+            crops.extend(
+                approach_crops(
+                    self.env.sim, item_id, config, seed=seed, start=start, scene=self.scene
+                ).crops
+            )
             if len(crops) >= n:
                 break
-        crops = crops[:int(n)]
+        crops = crops[: int(n)]
         if not crops:
             return np.zeros((0, self.dim), np.float32)
         return np.asarray(self.backbone.extract(crops), np.float32)
@@ -98,7 +119,9 @@ class CameraInstances:
         crops = []
         for k in range(int(n)):
             item_id = items[k % len(items)]
-            pan, tilt = (0.0, 0.0) if k < len(items) else self._rng.uniform(-HEAD_JITTER, HEAD_JITTER, 2)
+            pan, tilt = (
+                (0.0, 0.0) if k < len(items) else self._rng.uniform(-HEAD_JITTER, HEAD_JITTER, 2)
+            )
             aim_head(sim, item_target(sim, item_id), float(pan), float(tilt))
             seg = sim.item_mask(sim.render_head(kind="segmentation"))
             found = item_boxes(np.where(seg == item_id, seg, -1), MIN_PIXELS)
@@ -121,8 +144,9 @@ class CameraInstances:
             return np.zeros((0, self.dim), np.float32), kept
         return np.asarray(self.backbone.extract(crops), np.float32), kept
 
-    def detection_features(self, env: SimEnvironment, container: int, class_id: int, rgb: np.ndarray,
-                           box: Any) -> np.ndarray:
+    def detection_features(
+        self, env: SimEnvironment, container: int, class_id: int, rgb: np.ndarray, box: Any
+    ) -> np.ndarray:
         """The feature of a detection: its padded crop in the search frame."""
         from fiasco_sim.perception.crops import extract_crops
 
@@ -139,7 +163,9 @@ def scene_key(task_name: str, scene: Scene, sim_config: SimConfig) -> str:
     from fiasco_sim.config import to_dict
 
     config = to_dict(scene.config)
-    if not scene.config.clutter.active:  # no clutter: the key of before the setting existed (caches stay valid)
+    if (
+        not scene.config.clutter.active
+    ):  # no clutter: the key of before the setting existed (caches stay valid)
         config.pop("clutter", None)
     h = hashlib.sha256(json.dumps(config, sort_keys=True).encode())
     h.update(scene.to_xml().encode())
@@ -152,6 +178,12 @@ def camera_source(inputs: SourceInputs) -> CameraInstances:
     """The ``camera`` source of a run: crops of the robot's own views, test views cached by
     :func:`scene_key` (the task name, scene and sim config)."""
     run, world = inputs.run, inputs.world
-    return CameraInstances(world.scene, inputs.env, world.backbone, inputs.rng,
-                           scene_key(run.task_name, world.scene, run.task.sim),
-                           run.protocol.test_per_class, progress=inputs.progress)
+    return CameraInstances(
+        world.scene,
+        inputs.env,
+        world.backbone,
+        inputs.rng,
+        scene_key(run.task_name, world.scene, run.task.sim),
+        run.protocol.test_per_class,
+        progress=inputs.progress,
+    )

@@ -125,8 +125,17 @@ class ProtocolConfig:
         "perception_hz": [_POSITIVE],
         "novelty_scale": [_POSITIVE],
         "request_timeout_s": [_POSITIVE],
-        **{name: [_AT_LEAST_1] for name in ("n_intervals", "n_requests", "request_examples", "eval_every",
-                                           "procedural_train_per_class", "procedural_test_per_class")},
+        **{
+            name: [_AT_LEAST_1]
+            for name in (
+                "n_intervals",
+                "n_requests",
+                "request_examples",
+                "eval_every",
+                "procedural_train_per_class",
+                "procedural_test_per_class",
+            )
+        },
         "container_examples": [Pair(0)],
         "initial_classes": [_AT_LEAST_0],
         "initial_examples": [Pair(1)],
@@ -142,15 +151,17 @@ class ProtocolConfig:
         check_constraints(self, prefix)
         if self.perception == "detected" and self.protocol != "interval":
             raise ConfigError(
-                f"{_key(prefix, 'perception')}: \"detected\" needs protocol.protocol = \"interval\" "
+                f'{_key(prefix, "perception")}: "detected" needs protocol.protocol = "interval" '
                 "(the request protocol always classifies its own detections)"
             )
         if self.source == "camera":
-            for name, value, default in (("split", self.split, "official"),
-                                         ("reuse_photos", self.reuse_photos, True)):
+            for name, value, default in (
+                ("split", self.split, "official"),
+                ("reuse_photos", self.reuse_photos, True),
+            ):
                 if value != default:
                     raise ConfigError(
-                        f"{_key(prefix, name)}: {value!r} needs protocol.source = \"dataset\" (camera examples are rendered views)"
+                        f'{_key(prefix, name)}: {value!r} needs protocol.source = "dataset" (camera examples are rendered views)'
                     )
 
 
@@ -210,7 +221,7 @@ class LearnerConfig:
         strategy_spec(self.acs).settings(self.acs_options, _key(prefix, "acs_options"))
         if not compatible(self.learner, self.acs, self.acs_options):
             raise ConfigError(
-                f"{_key(prefix, 'acs')}: {self.acs!r} needs the batch learner (learner = \"svm\")"
+                f'{_key(prefix, "acs")}: {self.acs!r} needs the batch learner (learner = "svm")'
             )
 
 

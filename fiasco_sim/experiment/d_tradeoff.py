@@ -32,9 +32,16 @@ class EpisodeStream:
     batches: tuple[tuple[np.ndarray, np.ndarray], ...]
 
 
-def episode_stream(X: np.ndarray, y: np.ndarray, seed: int, *, n_intervals: int = 30,
-                   collections_per_interval: tuple[int, int] = (4, 9), examples: tuple[int, int] = (5, 9),
-                   initial_weights: tuple[int, int] = (1, 10)) -> EpisodeStream:
+def episode_stream(
+    X: np.ndarray,
+    y: np.ndarray,
+    seed: int,
+    *,
+    n_intervals: int = 30,
+    collections_per_interval: tuple[int, int] = (4, 9),
+    examples: tuple[int, int] = (5, 9),
+    initial_weights: tuple[int, int] = (1, 10),
+) -> EpisodeStream:
     """A seeded episode-like stream over ``(X, y)``: the published uneven initial set (one
     example per class in all), then ``n_intervals`` batches of a random number of collections,
     each 5–9 examples of a uniformly drawn class (revisits allowed); photos are used once."""
@@ -55,7 +62,9 @@ def episode_stream(X: np.ndarray, y: np.ndarray, seed: int, *, n_intervals: int 
     batches = [(X[rows], y[rows])]
     for _ in range(n_intervals):
         rows = []
-        for _ in range(int(rng.integers(collections_per_interval[0], collections_per_interval[1] + 1))):
+        for _ in range(
+            int(rng.integers(collections_per_interval[0], collections_per_interval[1] + 1))
+        ):
             open_classes = [c for c in pools if pools[c]]
             if not open_classes:
                 break
@@ -66,7 +75,9 @@ def episode_stream(X: np.ndarray, y: np.ndarray, seed: int, *, n_intervals: int 
     return EpisodeStream(tuple(batches))
 
 
-def replay(learner: object, stream: EpisodeStream, X_val: np.ndarray, y_val: np.ndarray) -> dict[str, float]:
+def replay(
+    learner: object, stream: EpisodeStream, X_val: np.ndarray, y_val: np.ndarray
+) -> dict[str, float]:
     """Feed ``stream`` to ``learner`` (partial_fit per batch); accuracy after every batch counts
     unseen validation classes as wrong. Returns the summary row (no D in it)."""
     acc, times = [], []
@@ -75,22 +86,35 @@ def replay(learner: object, stream: EpisodeStream, X_val: np.ndarray, y_val: np.
         learner.partial_fit(Xb, yb)  # type: ignore[attr-defined]
         times.append(time.perf_counter() - t0)
         acc.append(float(np.mean(learner.predict(X_val) == y_val)))  # type: ignore[attr-defined]
-    row = {"average_incremental_accuracy": float(np.mean(acc)), "final_accuracy": acc[-1],
-           "train_time_per_update_s": float(np.mean(times[1:] if len(times) > 1 else times)),
-           "nbytes": float(getattr(learner, "nbytes", 0))}
+    row = {
+        "average_incremental_accuracy": float(np.mean(acc)),
+        "final_accuracy": acc[-1],
+        "train_time_per_update_s": float(np.mean(times[1:] if len(times) > 1 else times)),
+        "nbytes": float(getattr(learner, "nbytes", 0)),
+    }
     space = learner.cluster_space_ if isinstance(learner, HasClusterSpace) else None
     if space is not None and space.n_clusters:
         weights = np.concatenate([space.clusters_of(c)[1] for c in space.classes])
-        row.update(n_clusters=float(weights.size), mean_cluster_weight=float(weights.mean()),
-                   singleton_fraction=float(np.mean(weights == 1)))
+        row.update(
+            n_clusters=float(weights.size),
+            mean_cluster_weight=float(weights.mean()),
+            singleton_fraction=float(np.mean(weights == 1)),
+        )
     if isinstance(learner, StoresTrainingData):
         row["stored_vectors"] = float(learner.X_.shape[0])
     return row
 
 
-def episode_regime_tradeoff(X: np.ndarray, y: np.ndarray, X_val: np.ndarray, y_val: np.ndarray,
-                            grid: Sequence[float], make: Callable[[float], object], seeds: Sequence[int] = (0,),
-                            **stream_options: object) -> list[dict[str, float]]:
+def episode_regime_tradeoff(
+    X: np.ndarray,
+    y: np.ndarray,
+    X_val: np.ndarray,
+    y_val: np.ndarray,
+    grid: Sequence[float],
+    make: Callable[[float], object],
+    seeds: Sequence[int] = (0,),
+    **stream_options: object,
+) -> list[dict[str, float]]:
     """One row per (D, seed): ``make(D)`` builds a fresh learner, replayed on the seed's stream."""
     if not grid or min(grid) <= 0:
         raise FiascoError(f"the D grid must hold positive values, got {list(grid)}")
@@ -108,6 +132,9 @@ def choose_threshold(rows: Sequence[dict[str, float]], tolerance: float = 0.01) 
     ds = sorted({r["D"] for r in rows})
     if not ds:
         raise FiascoError("no rows to choose D from")
-    mean = {d: float(np.mean([r["average_incremental_accuracy"] for r in rows if r["D"] == d])) for d in ds}
+    mean = {
+        d: float(np.mean([r["average_incremental_accuracy"] for r in rows if r["D"] == d]))
+        for d in ds
+    }
     best = max(mean.values())
     return max(d for d in ds if mean[d] >= best - tolerance)

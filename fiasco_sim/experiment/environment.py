@@ -58,15 +58,24 @@ class SimEnvironment:
         positions = positions3[:, :2]
         groups: dict[tuple[str, int], list[int]] = {}
         for k, item in enumerate(sim.items):
-            key = (str(item.container if item.container is not None else f"item{item.id}"), int(item.class_id))
+            key = (
+                str(item.container if item.container is not None else f"item{item.id}"),
+                int(item.class_id),
+            )
             groups.setdefault(key, []).append(k)
         keys = sorted(groups)
         self.container_names = [f"{name}:{cls}" for name, cls in keys]
         self.container_item_ids = [[int(sim.items[k].id) for k in groups[key]] for key in keys]
-        self._positions = np.array([positions[groups[key]].mean(axis=0) for key in keys], dtype=np.float64)
+        self._positions = np.array(
+            [positions[groups[key]].mean(axis=0) for key in keys], dtype=np.float64
+        )
         self._classes = np.array([cls for _, cls in keys], dtype=np.int64)
-        self._points = np.array([positions3[groups[key]].mean(axis=0) for key in keys], dtype=np.float64)
-        self._container_of_item = {iid: c for c, ids in enumerate(self.container_item_ids) for iid in ids}
+        self._points = np.array(
+            [positions3[groups[key]].mean(axis=0) for key in keys], dtype=np.float64
+        )
+        self._container_of_item = {
+            iid: c for c, ids in enumerate(self.container_item_ids) for iid in ids
+        }
         self.control_dt = float(sim.config.control_period)
         self._timestep = float(sim.model.opt.timestep)
         self._occlusion: Any = None
@@ -77,7 +86,9 @@ class SimEnvironment:
             return None
         from fiasco_sim.navigation.prior_map import PriorMap
 
-        return PriorMap(list(self.scene.walls) + list(self.scene.furniture), bounds=self.scene.bounds)
+        return PriorMap(
+            list(self.scene.walls) + list(self.scene.furniture), bounds=self.scene.bounds
+        )
 
     # ---------------------------------------------------------------- containers
     def container_positions(self) -> np.ndarray:
@@ -110,13 +121,21 @@ class SimEnvironment:
         rgb = sim.render_head(kind="rgb") if need_rgb else None
         item_map = sim.item_mask(sim.render_head(kind="segmentation")) if need_item_map else None
         cam = sim.head_camera.camera_id
-        return HeadView(rgb, item_map, np.asarray(depth), sim.data.cam_xpos[cam].copy(),
-                        sim.data.cam_xmat[cam].reshape(3, 3).copy(), float(sim.model.cam_fovy[cam]))
+        return HeadView(
+            rgb,
+            item_map,
+            np.asarray(depth),
+            sim.data.cam_xpos[cam].copy(),
+            sim.data.cam_xmat[cam].reshape(3, 3).copy(),
+            float(sim.model.cam_fovy[cam]),
+        )
 
     def item_slots(self) -> tuple[np.ndarray, np.ndarray]:
         """The map's item places: world (x, y, z) of every item and the container it belongs to."""
         points = self.sim.item_positions()
-        owner = np.array([self._container_of_item[int(item.id)] for item in self.sim.items], dtype=np.int64)
+        owner = np.array(
+            [self._container_of_item[int(item.id)] for item in self.sim.items], dtype=np.int64
+        )
         return points, owner
 
     def in_sight(self, index: np.ndarray, true_pose: np.ndarray | None = None) -> np.ndarray:
@@ -133,17 +152,23 @@ class SimEnvironment:
         origin = (self.true_pose() if true_pose is None else true_pose)[:2]
         return self._occlusion.visible(origin, self._positions[index])
 
-    def observed_positions(self, index: np.ndarray, true_pose: np.ndarray | None = None,
-                           odometry_pose: np.ndarray | None = None) -> np.ndarray:
+    def observed_positions(
+        self,
+        index: np.ndarray,
+        true_pose: np.ndarray | None = None,
+        odometry_pose: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Positions of containers ``index`` as the robot believes them (odometry frame); the
         poses default to reading them now (pass them if the caller has this step)."""
         from fiasco_sim.navigation.navigator import items_in_odometry_frame
 
         if len(index) == 0:
             return np.zeros((0, 2))
-        return items_in_odometry_frame(self.true_pose() if true_pose is None else true_pose,
-                                       self.odometry_pose() if odometry_pose is None else odometry_pose,
-                                       self._positions[index])
+        return items_in_odometry_frame(
+            self.true_pose() if true_pose is None else true_pose,
+            self.odometry_pose() if odometry_pose is None else odometry_pose,
+            self._positions[index],
+        )
 
     # ---------------------------------------------------------------- robot
     @property

@@ -38,12 +38,21 @@ class FrameSink(Protocol):
     the Gymnasium environment's live frames): collections, interval starts, frames; ``abort``
     when the episode could not be built."""
 
-    def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None: ...
+    def note_collection(
+        self, container: int, class_id: int, n: int, predicted: int | None = None
+    ) -> None: ...
 
     def new_interval(self) -> None: ...
 
-    def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: Any = None, force: bool = False,
-                    detections: Any = None) -> None: ...
+    def maybe_frame(
+        self,
+        ep: Any,
+        log: Any,
+        ordering: np.ndarray,
+        diag: Any = None,
+        force: bool = False,
+        detections: Any = None,
+    ) -> None: ...
 
     def abort(self) -> None: ...
 
@@ -76,8 +85,9 @@ class Episode:
         from fiasco_sim.navigation.registry import make_navigator
 
         if self.navigator is None:
-            self.navigator = make_navigator(self.navigation, self.rng("navigation"),
-                                            prior_map=self.env.prior_map())
+            self.navigator = make_navigator(
+                self.navigation, self.rng("navigation"), prior_map=self.env.prior_map()
+            )
         if self.detector is None:
             from fiasco_sim.perception.detectors import make_detector
 
@@ -120,11 +130,14 @@ class Episode:
 
             classes = self.scene_classes
             total = classes.size if proto.initial_total is None else proto.initial_total
-            counts = published_initial_counts(classes.size, total, self.rng("initial"), proto.initial_weights,
-                                              proto.initial_bonus)
+            counts = published_initial_counts(
+                classes.size, total, self.rng("initial"), proto.initial_weights, proto.initial_bonus
+            )
             plan = [(int(c), int(n)) for c, n in zip(classes, counts, strict=True) if n > 0]
         else:
-            plan = initial_set(self.instances, self.rng("initial"), proto.initial_classes, proto.initial_examples)
+            plan = initial_set(
+                self.instances, self.rng("initial"), proto.initial_classes, proto.initial_examples
+            )
         X = [self.instances.initial_examples(c, n) for c, n in plan]
         log.extra["initial_examples"] = int(sum(x.shape[0] for x in X))
         log.extra["initial_classes"] = int(sum(1 for x in X if x.shape[0] > 0))
@@ -133,8 +146,14 @@ class Episode:
             log.count_examples(self.class_name(c), x.shape[0])
         self.update(log, 0.0, X, y)
 
-    def update(self, log: EpisodeLog, x: float, batch_X: Sequence[np.ndarray], batch_y: Sequence[np.ndarray],
-               collected: bool = False) -> None:
+    def update(
+        self,
+        log: EpisodeLog,
+        x: float,
+        batch_X: Sequence[np.ndarray],
+        batch_y: Sequence[np.ndarray],
+        collected: bool = False,
+    ) -> None:
         """One learner update with the examples of a block (skipped when the block is empty).
 
         ``collected``: the block is a batch the robot collected (not the initial set); for a
@@ -152,8 +171,14 @@ class Episode:
         self.learner.partial_fit(X, y)
         elapsed = time.perf_counter() - start
         n_total = (log.updates[-1]["n_total"] if log.updates else 0) + int(X.shape[0])
-        log.add_update(x, int(X.shape[0]), n_total, elapsed, n_classes=int(np.unique(y).size),
-                       n_classes_known=int(len(self.learner.classes_)))
+        log.add_update(
+            x,
+            int(X.shape[0]),
+            n_total,
+            elapsed,
+            n_classes=int(np.unique(y).size),
+            n_classes_known=int(len(self.learner.classes_)),
+        )
 
     def _prequential(self, log: EpisodeLog, x: float, X: np.ndarray, y: np.ndarray) -> None:
         """Predict the collected batch before the learner learns it; keep and record the result."""
@@ -181,8 +206,13 @@ class Episode:
         from fiasco_sim.contracts import StrategyContext
 
         test = self.ranker.reads_test_set
-        context = StrategyContext(self.scene_classes, tuple(self.feedback), tuple(self.orderings),
-                                  self.instances.test_X if test else None, self.instances.test_y if test else None)
+        context = StrategyContext(
+            self.scene_classes,
+            tuple(self.feedback),
+            tuple(self.orderings),
+            self.instances.test_X if test else None,
+            self.instances.test_y if test else None,
+        )
         self.ordering = np.asarray(self.ranker.rank(self.learner, self.scene_classes, context))
         self.orderings.append(self.ordering)
         return self.ordering
@@ -195,9 +225,16 @@ class Episode:
     def set_ordering(self, ordering: np.ndarray) -> None:
         self.navigator.set_ordering([int(c) for c in ordering])
 
-    def navigate(self, now: float, pose: np.ndarray, scan: tuple[np.ndarray, np.ndarray],
-                 positions: np.ndarray, classes: np.ndarray, ids: np.ndarray | None = None,
-                 target: tuple[int | None, np.ndarray] | None = None) -> tuple[tuple[float, float, float], NavCommand]:
+    def navigate(
+        self,
+        now: float,
+        pose: np.ndarray,
+        scan: tuple[np.ndarray, np.ndarray],
+        positions: np.ndarray,
+        classes: np.ndarray,
+        ids: np.ndarray | None = None,
+        target: tuple[int | None, np.ndarray] | None = None,
+    ) -> tuple[tuple[float, float, float], NavCommand]:
         """One navigator step: the velocity command (robot frame) and its diagnostics."""
         from fiasco_sim.navigation.navigator import Observation
 
@@ -213,7 +250,9 @@ class Episode:
         log.escapes = int(nav.counters.get("escapes", 0))
         log.time_escaping_s = float(nav.time_in_state.get(CommandState.ESCAPE, 0.0))
         log.time_exploring_s = float(nav.time_in_state.get(CommandState.EXPLORE, 0.0))
-        log.extra["navigation_time_in_state_s"] = {k: round(v, 6) for k, v in sorted(nav.time_in_state.items())}
+        log.extra["navigation_time_in_state_s"] = {
+            k: round(v, 6) for k, v in sorted(nav.time_in_state.items())
+        }
         log.extra["navigation_counters"] = dict(nav.counters)
 
     def record_strategy(self, log: EpisodeLog) -> None:
@@ -224,7 +263,9 @@ class Episode:
             log.extra["strategy_choices"] = self.ranker.choice_record()
 
     # --------------------------------------------------------------- hooks
-    def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
+    def note_collection(
+        self, container: int, class_id: int, n: int, predicted: int | None = None
+    ) -> None:
         if self.video is not None:
             self.video.note_collection(container, class_id, n, predicted)
 
@@ -232,8 +273,14 @@ class Episode:
         if self.video is not None:
             self.video.new_interval()
 
-    def frame(self, log: EpisodeLog, ordering: np.ndarray, diag: NavCommand | None = None, force: bool = False,
-              detections: Any = None) -> None:
+    def frame(
+        self,
+        log: EpisodeLog,
+        ordering: np.ndarray,
+        diag: NavCommand | None = None,
+        force: bool = False,
+        detections: Any = None,
+    ) -> None:
         if self.video is not None:
             self.video.maybe_frame(self, log, ordering, diag, force=force, detections=detections)
 

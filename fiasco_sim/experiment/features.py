@@ -38,7 +38,9 @@ def dataset_family(catalog: Catalog) -> str:
     return "procedural" if catalog.source == "procedural" else "grocery"
 
 
-def scene_datasets(catalog: Catalog, protocol: ProtocolConfig) -> tuple[LabelledImages, LabelledImages]:
+def scene_datasets(
+    catalog: Catalog, protocol: ProtocolConfig
+) -> tuple[LabelledImages, LabelledImages]:
     """(train, test) labelled-image datasets covering the scene's classes."""
     ids = [c.fine_id for c in catalog.classes]
     if catalog.source == "procedural":
@@ -56,11 +58,18 @@ def scene_datasets(catalog: Catalog, protocol: ProtocolConfig) -> tuple[Labelled
     from fiasco_sim.datasets import load_dataset
 
     root = catalog.config.grocery_root
-    return load_dataset("grocery", "train", root=root), load_dataset("grocery", protocol.test_split, root=root)
+    return load_dataset("grocery", "train", root=root), load_dataset(
+        "grocery", protocol.test_split, root=root
+    )
 
 
-def dataset_instances(catalog: Catalog, protocol: ProtocolConfig, backbone: Backbone, rng: np.random.Generator,
-                      progress: bool = False) -> FeatureInstances:
+def dataset_instances(
+    catalog: Catalog,
+    protocol: ProtocolConfig,
+    backbone: Backbone,
+    rng: np.random.Generator,
+    progress: bool = False,
+) -> FeatureInstances:
     """The ``dataset`` instance source of a scene: cached train/test features of its classes."""
     from fiasco_sim.perception.feature_bank import feature_bank
 
@@ -72,10 +81,19 @@ def dataset_instances(catalog: Catalog, protocol: ProtocolConfig, backbone: Back
         from fiasco_sim.experiment.paper import pooled_split
 
         keep_train, keep_test = np.isin(y_train, ids), np.isin(y_test, ids)
-        X_train, y_train, X_test, y_test = pooled_split(X_train[keep_train], y_train[keep_train],
-                                                        X_test[keep_test], y_test[keep_test], rng)
-    return FeatureInstances(X_train, y_train, X_test, y_test, ids, rng, protocol.test_per_class,
-                            reuse=protocol.reuse_photos)
+        X_train, y_train, X_test, y_test = pooled_split(
+            X_train[keep_train], y_train[keep_train], X_test[keep_test], y_test[keep_test], rng
+        )
+    return FeatureInstances(
+        X_train,
+        y_train,
+        X_test,
+        y_test,
+        ids,
+        rng,
+        protocol.test_per_class,
+        reuse=protocol.reuse_photos,
+    )
 
 
 @register_source("dataset", uses_pool=True)

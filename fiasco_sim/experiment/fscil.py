@@ -31,8 +31,14 @@ DATASETS = ("procedural", "grocery")
 LEARNERS = ("fiasco", "batch_svm", "ncm", "slda", "cec", "fact")
 DEFAULT_LEARNERS = ("fiasco", "batch_svm", "ncm")
 ALIASES = {"svm": "batch_svm"}  # the episode config's name of the batch SVM
-LEARNER_LABELS = {"fiasco": "FIASco", "batch_svm": "batch SVM", "ncm": "nearest class mean",
-                  "slda": "SLDA", "cec": "CEC", "fact": "FACT"}
+LEARNER_LABELS = {
+    "fiasco": "FIASco",
+    "batch_svm": "batch SVM",
+    "ncm": "nearest class mean",
+    "slda": "SLDA",
+    "cec": "CEC",
+    "fact": "FACT",
+}
 
 
 @dataclass(frozen=True)
@@ -55,7 +61,9 @@ class FSCILSettings:
     n_pseudo: int = 40
     threads: int | None = None
     learners: tuple[str, ...] = DEFAULT_LEARNERS
-    base_classes: int = 0  # > 0: the traditional setting (a base session of this many classes, all shots)
+    base_classes: int = (
+        0  # > 0: the traditional setting (a base session of this many classes, all shots)
+    )
     # SLDA / CEC / FACT hyper-parameters (as in the episode's [learner] section)
     shrinkage: float = 1e-4
     hidden_dim: int = 256
@@ -69,30 +77,53 @@ class FSCILSettings:
         from fiasco_sim.perception.backbones import backbone_spec
 
         if self.dataset not in DATASETS:
-            raise FiascoError(f"unknown dataset {self.dataset!r}; choose one of: {', '.join(DATASETS)}")
+            raise FiascoError(
+                f"unknown dataset {self.dataset!r}; choose one of: {', '.join(DATASETS)}"
+            )
         if self.backbone is not None:
             backbone_spec(self.backbone)
-        for name in ("ways", "shots", "seeds", "n_classes", "n_per_class", "n_test_per_class", "n_pseudo"):
+        for name in (
+            "ways",
+            "shots",
+            "seeds",
+            "n_classes",
+            "n_per_class",
+            "n_test_per_class",
+            "n_pseudo",
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise FiascoError(f"{name.replace('_', '-')} must be an integer >= 1, got {value!r}")
+                raise FiascoError(
+                    f"{name.replace('_', '-')} must be an integer >= 1, got {value!r}"
+                )
         if self.first_seed < 0:
             raise FiascoError(f"first seed must be >= 0, got {self.first_seed}")
         if self.distance_threshold is not None and not (
             math.isfinite(self.distance_threshold) and self.distance_threshold > 0
         ):
-            raise FiascoError(f"distance threshold D must be a finite number > 0, got {self.distance_threshold}")
+            raise FiascoError(
+                f"distance threshold D must be a finite number > 0, got {self.distance_threshold}"
+            )
         bad = [n for n in self.learners if n not in LEARNERS and n not in ALIASES]
         if bad or not self.learners:
-            raise FiascoError(f"unknown learners {bad or list(self.learners)}; choose from: {', '.join(LEARNERS)}")
+            raise FiascoError(
+                f"unknown learners {bad or list(self.learners)}; choose from: {', '.join(LEARNERS)}"
+            )
         if self.dataset == "procedural" and self.ways > self.n_classes:
-            raise FiascoError(f"ways ({self.ways}) exceeds the number of classes ({self.n_classes})")
-        if isinstance(self.base_classes, bool) or not isinstance(self.base_classes, (int, np.integer)) \
-                or self.base_classes < 0:
+            raise FiascoError(
+                f"ways ({self.ways}) exceeds the number of classes ({self.n_classes})"
+            )
+        if (
+            isinstance(self.base_classes, bool)
+            or not isinstance(self.base_classes, (int, np.integer))
+            or self.base_classes < 0
+        ):
             raise FiascoError(f"base-classes must be an integer >= 0, got {self.base_classes!r}")
         if self.dataset == "procedural" and self.base_classes >= self.n_classes:
-            raise FiascoError(f"base-classes ({self.base_classes}) must be below the number of classes "
-                              f"({self.n_classes})")
+            raise FiascoError(
+                f"base-classes ({self.base_classes}) must be below the number of classes "
+                f"({self.n_classes})"
+            )
         from fiasco_sim.experiment.config import check_learner_params
 
         check_learner_params(self, prefix="")
@@ -128,16 +159,28 @@ def _datasets(settings: FSCILSettings) -> tuple[Any, Any, str]:
         n_train = max(settings.n_per_class, settings.shots)
         train = gen.dataset("train", n_train, settings.image_size)
         test = gen.dataset("test", settings.n_test_per_class, settings.image_size)
-        return train, test, (f"procedural grocery, {settings.n_classes} classes (seed {settings.dataset_seed}), "
-                             f"{n_train} train / {settings.n_test_per_class} test images per class")
+        return (
+            train,
+            test,
+            (
+                f"procedural grocery, {settings.n_classes} classes (seed {settings.dataset_seed}), "
+                f"{n_train} train / {settings.n_test_per_class} test images per class"
+            ),
+        )
     from fiasco_sim.datasets import load_dataset
 
     grocery_train = load_dataset("grocery", "train", root=settings.grocery_root)
     grocery_test = load_dataset("grocery", "test", root=settings.grocery_root)
-    return grocery_train, grocery_test, f"Grocery Store, official train ({len(grocery_train)}) / test ({len(grocery_test)}) splits"
+    return (
+        grocery_train,
+        grocery_test,
+        f"Grocery Store, official train ({len(grocery_train)}) / test ({len(grocery_test)}) splits",
+    )
 
 
-def load_features(settings: FSCILSettings, backbone: Any = None, *, progress: bool = True) -> FeatureSplits:
+def load_features(
+    settings: FSCILSettings, backbone: Any = None, *, progress: bool = True
+) -> FeatureSplits:
     """Feature banks of the train and test splits (cached on disk by the feature bank)."""
     from fiasco_sim.perception.backbones import load_backbone
     from fiasco_sim.perception.feature_bank import feature_bank
@@ -150,7 +193,9 @@ def load_features(settings: FSCILSettings, backbone: Any = None, *, progress: bo
     return FeatureSplits(X_train, y_train, X_test, y_test, tuple(train.class_names), description)
 
 
-def choose_distance_threshold(settings: FSCILSettings, features: FeatureSplits | None = None) -> tuple[float, str]:
+def choose_distance_threshold(
+    settings: FSCILSettings, features: FeatureSplits | None = None
+) -> tuple[float, str]:
     """D for FIASco and where it came from: given, the backbone's table, or calibrated here.
 
     Without a table entry (a backbone not calibrated in ``docs/perception.md``) D is calibrated
@@ -164,10 +209,14 @@ def choose_distance_threshold(settings: FSCILSettings, features: FeatureSplits |
     if table is not None:
         return table, "calibrated default"
     if features is None:
-        raise FiascoError(f"no default D for backbone {settings.backbone_name}; pass --distance-threshold")
+        raise FiascoError(
+            f"no default D for backbone {settings.backbone_name}; pass --distance-threshold"
+        )
     from fiasco_sim.learning.calibration import calibrate_threshold
 
-    cal = calibrate_threshold(features.X_train, features.y_train, n_pseudo=settings.n_pseudo, random_state=0)
+    cal = calibrate_threshold(
+        features.X_train, features.y_train, n_pseudo=settings.n_pseudo, random_state=0
+    )
     return cal.threshold, "calibrated on the train split"
 
 
@@ -184,7 +233,9 @@ def make_learners(settings: FSCILSettings, D: float) -> dict[str, LearnerFactory
         return lambda rs: make_streaming_learner(_AsLearner(settings, name), rs)
 
     factories: dict[str, LearnerFactory] = {
-        "fiasco": lambda rs: FIAScoClassifier(distance_threshold=D, n_pseudo=settings.n_pseudo, random_state=rs),
+        "fiasco": lambda rs: FIAScoClassifier(
+            distance_threshold=D, n_pseudo=settings.n_pseudo, random_state=rs
+        ),
         "batch_svm": lambda rs: BatchSVMClassifier(),
         "ncm": lambda rs: NearestClassMeanClassifier(),
         "slda": streaming("slda"),
@@ -215,23 +266,35 @@ def sessions(classes: np.ndarray, ways: int, seed: int, base_classes: int = 0) -
     with ``base_classes`` > 0 the first session holds that many classes instead."""
     order = derive_rng(seed, "fscil", "class-order").permutation(np.asarray(classes))
     head = [order[:base_classes]] if base_classes > 0 else []
-    return head + [order[i:i + ways] for i in range(base_classes, order.size, ways)]
+    return head + [order[i : i + ways] for i in range(base_classes, order.size, ways)]
 
 
-def draw_shots(y: np.ndarray, session_classes: np.ndarray, shots: int, rng: np.random.Generator) -> np.ndarray:
+def draw_shots(
+    y: np.ndarray, session_classes: np.ndarray, shots: int, rng: np.random.Generator
+) -> np.ndarray:
     """Indices of ``shots`` training examples of each class of the session (no repeats)."""
     picks = []
     for c in session_classes:
         pool = np.flatnonzero(y == c)
         if pool.size < shots:
-            raise FiascoError(f"class {c} has only {pool.size} training examples, fewer than shots={shots}")
+            raise FiascoError(
+                f"class {c} has only {pool.size} training examples, fewer than shots={shots}"
+            )
         picks.append(rng.choice(pool, size=shots, replace=False))
     return np.concatenate(picks)
 
 
-def run_fscil(features: FeatureSplits, learners: Mapping[str, LearnerFactory], *, ways: int, shots: int,
-              seeds: Sequence[int], progress: bool = True, base_classes: int = 0,
-              timings: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+def run_fscil(
+    features: FeatureSplits,
+    learners: Mapping[str, LearnerFactory],
+    *,
+    ways: int,
+    shots: int,
+    seeds: Sequence[int],
+    progress: bool = True,
+    base_classes: int = 0,
+    timings: list[dict[str, Any]] | None = None,
+) -> list[dict[str, Any]]:
     """Rows ``(learner, seed, increment, n_classes_seen, accuracy)`` of every increment.
 
     ``base_classes`` > 0: the traditional setting (first session = that many classes, with all
@@ -244,19 +307,30 @@ def run_fscil(features: FeatureSplits, learners: Mapping[str, LearnerFactory], *
     if ways > classes.size:
         raise FiascoError(f"ways ({ways}) exceeds the number of classes ({classes.size})")
     if base_classes >= classes.size:
-        raise FiascoError(f"base classes ({base_classes}) must be below the number of classes ({classes.size})")
+        raise FiascoError(
+            f"base classes ({base_classes}) must be below the number of classes ({classes.size})"
+        )
     missing = np.setdiff1d(classes, np.unique(features.y_test))
     if missing.size:
         raise FiascoError(f"classes {missing[:5].tolist()} have training but no test examples")
     n_sessions = (1 if base_classes else 0) + math.ceil((classes.size - base_classes) / ways)
     rows: list[dict[str, Any]] = []
-    bar = tqdm(total=len(seeds) * n_sessions * len(learners), desc="fscil", unit="update", disable=not progress)
+    bar = tqdm(
+        total=len(seeds) * n_sessions * len(learners),
+        desc="fscil",
+        unit="update",
+        disable=not progress,
+    )
     with bar:
         for seed in seeds:
             plan = sessions(classes, ways, seed, base_classes)
             shot_rng = derive_rng(seed, "fscil", "shots")
-            batches = [np.flatnonzero(np.isin(features.y_train, s)) if base_classes and t == 0
-                       else draw_shots(features.y_train, s, shots, shot_rng) for t, s in enumerate(plan)]
+            batches = [
+                np.flatnonzero(np.isin(features.y_train, s))
+                if base_classes and t == 0
+                else draw_shots(features.y_train, s, shots, shot_rng)
+                for t, s in enumerate(plan)
+            ]
             for name, factory in learners.items():
                 learner = factory(int(derive_rng(seed, "fscil", "learner", name).integers(2**31)))
                 seen = np.empty(0, dtype=classes.dtype)
@@ -265,24 +339,37 @@ def run_fscil(features: FeatureSplits, learners: Mapping[str, LearnerFactory], *
                     seen = np.concatenate([seen, session_classes])
                     test = np.isin(features.y_test, seen)
                     pred = learner.predict(features.X_test[test])
-                    rows.append({
-                        "learner": name, "seed": int(seed), "increment": t + 1,
-                        "n_classes_seen": int(seen.size),
-                        "accuracy": float(np.mean(pred == features.y_test[test])),
-                    })
+                    rows.append(
+                        {
+                            "learner": name,
+                            "seed": int(seed),
+                            "increment": t + 1,
+                            "n_classes_seen": int(seen.size),
+                            "accuracy": float(np.mean(pred == features.y_test[test])),
+                        }
+                    )
                     if timings is not None:
                         timed = isinstance(learner, TimedUpdate)
-                        timings.append({
-                            "learner": name, "seed": int(seed), "increment": t + 1,
-                            "update_s": float(learner.last_update_seconds_) if timed else float("nan"),
-                            "update_cpu_s": float(learner.last_update_cpu_seconds_) if timed else float("nan"),
-                        })
+                        timings.append(
+                            {
+                                "learner": name,
+                                "seed": int(seed),
+                                "increment": t + 1,
+                                "update_s": float(learner.last_update_seconds_)
+                                if timed
+                                else float("nan"),
+                                "update_cpu_s": float(learner.last_update_cpu_seconds_)
+                                if timed
+                                else float("nan"),
+                            }
+                        )
                     bar.update(1)
     return rows
 
 
-def summarise(rows: Sequence[Mapping[str, Any]],
-              timings: Sequence[Mapping[str, Any]] = ()) -> list[dict[str, Any]]:
+def summarise(
+    rows: Sequence[Mapping[str, Any]], timings: Sequence[Mapping[str, Any]] = ()
+) -> list[dict[str, Any]]:
     """Per learner: mean, sample std (ddof=1; 0 for one seed) and the half-width of the 95 %
     Student-t confidence interval of the mean (``ci95``; 0 for one seed) of the average
     incremental accuracy, the mean accuracy after the last increment (``last``) and, from
@@ -297,10 +384,20 @@ def summarise(rows: Sequence[Mapping[str, Any]],
                 per_seed.setdefault(r["seed"], []).append(r["accuracy"])
         avg = np.array([np.mean(v) for v in per_seed.values()])
         std = float(np.std(avg, ddof=1)) if avg.size > 1 else 0.0
-        ci = float(student_t.ppf(0.975, avg.size - 1) * std / np.sqrt(avg.size)) if avg.size > 1 else 0.0
+        ci = (
+            float(student_t.ppf(0.975, avg.size - 1) * std / np.sqrt(avg.size))
+            if avg.size > 1
+            else 0.0
+        )
         last = float(np.mean([v[-1] for v in per_seed.values()]))
-        entry = {"learner": name, "mean": float(avg.mean()), "std": std, "n_seeds": int(avg.size),
-                 "ci95": ci, "last": last}
+        entry = {
+            "learner": name,
+            "mean": float(avg.mean()),
+            "std": std,
+            "n_seeds": int(avg.size),
+            "ci95": ci,
+            "last": last,
+        }
         for key in ("update_s", "update_cpu_s"):
             times = [(r["increment"], r[key]) for r in timings if r["learner"] == name]
             first = [t for i, t in times if i == 1]
@@ -323,10 +420,19 @@ def plot_curves(path: Path, rows: Sequence[Mapping[str, Any]], title: str) -> No
     for k, name in enumerate(dict.fromkeys(r["learner"] for r in rows)):
         mine = [r for r in rows if r["learner"] == name]
         seen = sorted({r["n_classes_seen"] for r in mine})
-        acc = np.array([[r["accuracy"] for r in mine if r["n_classes_seen"] == s] for s in seen], dtype=float)
+        acc = np.array(
+            [[r["accuracy"] for r in mine if r["n_classes_seen"] == s] for s in seen], dtype=float
+        )
         mean = 100 * acc.mean(1)
         std = 100 * acc.std(1, ddof=1) if acc.shape[1] > 1 else np.zeros_like(mean)
-        ax.plot(seen, mean, styles[k % len(styles)], marker="o", ms=3, label=LEARNER_LABELS.get(name, name))
+        ax.plot(
+            seen,
+            mean,
+            styles[k % len(styles)],
+            marker="o",
+            ms=3,
+            label=LEARNER_LABELS.get(name, name),
+        )
         ax.fill_between(seen, mean - std, mean + std, alpha=0.2)
     ax.set_xlabel("classes seen")
     ax.set_ylabel("test accuracy on seen classes (%)")
@@ -340,46 +446,88 @@ def plot_curves(path: Path, rows: Sequence[Mapping[str, Any]], title: str) -> No
     plt.close(fig)
 
 
-def write_outputs(out_dir: Path, rows: Sequence[Mapping[str, Any]], summary: Sequence[Mapping[str, Any]],
-                  title: str) -> dict[str, Path]:
+def write_outputs(
+    out_dir: Path,
+    rows: Sequence[Mapping[str, Any]],
+    summary: Sequence[Mapping[str, Any]],
+    title: str,
+) -> dict[str, Path]:
     """``fscil.csv``, ``summary.csv`` and ``fscil.png`` under ``out_dir``, each written atomically."""
-    paths = {"curves": out_dir / "fscil.csv", "summary": out_dir / "summary.csv", "plot": out_dir / "fscil.png"}
+    paths = {
+        "curves": out_dir / "fscil.csv",
+        "summary": out_dir / "summary.csv",
+        "plot": out_dir / "fscil.png",
+    }
     write_csv(paths["curves"], rows, ("learner", "seed", "increment", "n_classes_seen", "accuracy"))
-    write_csv(paths["summary"], summary, ("learner", "mean", "std", "n_seeds", "distance_threshold", "ci95", "last",
-                                          "first_update_s", "later_update_s", "first_update_cpu_s",
-                                          "later_update_cpu_s"))
+    write_csv(
+        paths["summary"],
+        summary,
+        (
+            "learner",
+            "mean",
+            "std",
+            "n_seeds",
+            "distance_threshold",
+            "ci95",
+            "last",
+            "first_update_s",
+            "later_update_s",
+            "first_update_cpu_s",
+            "later_update_cpu_s",
+        ),
+    )
     plot_curves(paths["plot"], rows, title)
     return paths
 
 
-def run_benchmark(settings: FSCILSettings, out_dir: Path | None = None, *, progress: bool = True
-                  ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Path]]:
+def run_benchmark(
+    settings: FSCILSettings, out_dir: Path | None = None, *, progress: bool = True
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Path]]:
     """Validate, extract (or read cached) features, run all seeds, write outputs when ``out_dir``."""
     settings.validate()
     from fiasco_sim.perception.backbones import load_backbone
 
-    backbone = load_backbone(settings.backbone_name, threads=settings.threads)  # weights checked here
+    backbone = load_backbone(
+        settings.backbone_name, threads=settings.threads
+    )  # weights checked here
     features = load_features(settings, backbone, progress=progress)
     D, D_source = choose_distance_threshold(settings, features)
     learners = make_learners(settings, D)
     seeds = list(range(settings.first_seed, settings.first_seed + settings.seeds))
     timings: list[dict[str, Any]] = []
-    rows = run_fscil(features, learners, ways=settings.ways, shots=settings.shots, seeds=seeds, progress=progress,
-                     base_classes=settings.base_classes, timings=timings)
+    rows = run_fscil(
+        features,
+        learners,
+        ways=settings.ways,
+        shots=settings.shots,
+        seeds=seeds,
+        progress=progress,
+        base_classes=settings.base_classes,
+        timings=timings,
+    )
     summary = summarise(rows, timings)
     for r in summary:
         r["distance_threshold"] = D if r["learner"] == "fiasco" else ""
     paths: dict[str, Path] = {}
     if out_dir is not None:
         setting = f"base {settings.base_classes} classes, then " if settings.base_classes else ""
-        title = (f"{setting}{settings.ways}-way {settings.shots}-shot FSCIL · {settings.backbone_name} · "
-                 f"D={D:.4g} ({D_source}) · {len(seeds)} seeds\n{features.description}")
+        title = (
+            f"{setting}{settings.ways}-way {settings.shots}-shot FSCIL · {settings.backbone_name} · "
+            f"D={D:.4g} ({D_source}) · {len(seeds)} seeds\n{features.description}"
+        )
         paths = write_outputs(Path(out_dir), rows, summary, title)
         paths["run"] = Path(out_dir) / "run.json"
-        write_json(paths["run"], {
-            "settings": dataclasses.asdict(settings), "backbone": backbone.name,
-            "weights_sha256": backbone.weights_hash, "distance_threshold": D,
-            "distance_threshold_source": D_source, "features": features.description, "seeds": seeds,
-            "summary": summary,
-        })
+        write_json(
+            paths["run"],
+            {
+                "settings": dataclasses.asdict(settings),
+                "backbone": backbone.name,
+                "weights_sha256": backbone.weights_hash,
+                "distance_threshold": D,
+                "distance_threshold_source": D_source,
+                "features": features.description,
+                "seeds": seeds,
+                "summary": summary,
+            },
+        )
     return rows, summary, paths

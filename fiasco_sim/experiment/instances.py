@@ -27,15 +27,25 @@ if TYPE_CHECKING:
 class FeatureInstances:
     """Labelled feature vectors per class with seeded draws, and a fixed test set."""
 
-    def __init__(self, train_X: np.ndarray, train_y: np.ndarray, test_X: np.ndarray, test_y: np.ndarray,
-                 classes: Sequence[int], rng: np.random.Generator, test_per_class: int | None = None,
-                 reuse: bool = True) -> None:
+    def __init__(
+        self,
+        train_X: np.ndarray,
+        train_y: np.ndarray,
+        test_X: np.ndarray,
+        test_y: np.ndarray,
+        classes: Sequence[int],
+        rng: np.random.Generator,
+        test_per_class: int | None = None,
+        reuse: bool = True,
+    ) -> None:
         train_X = np.asarray(train_X, dtype=np.float32)
         train_y = np.asarray(train_y, dtype=np.int64)
         test_X = np.asarray(test_X, dtype=np.float32)
         test_y = np.asarray(test_y, dtype=np.int64)
         if train_X.ndim != 2 or test_X.ndim != 2 or train_X.shape[1] != test_X.shape[1]:
-            raise FiascoError(f"train/test features must be 2-D with one width, got {train_X.shape}, {test_X.shape}")
+            raise FiascoError(
+                f"train/test features must be 2-D with one width, got {train_X.shape}, {test_X.shape}"
+            )
         self.classes = np.asarray(sorted(set(int(c) for c in classes)), dtype=np.int64)
         self.dim = int(train_X.shape[1])
         self.reuse = bool(reuse)
@@ -90,7 +100,9 @@ class FeatureInstances:
     def training_pool(self) -> tuple[np.ndarray, np.ndarray]:
         """Every training vector of the scene's classes (for calibrating D)."""
         X = np.concatenate([self._train[int(c)] for c in self.classes])
-        y = np.concatenate([np.full(self._train[int(c)].shape[0], c, dtype=np.int64) for c in self.classes])
+        y = np.concatenate(
+            [np.full(self._train[int(c)].shape[0], c, dtype=np.int64) for c in self.classes]
+        )
         return X, y
 
     #: The dataset source classifies detections without looking at pixels.
@@ -104,8 +116,9 @@ class FeatureInstances:
         """Training examples received at ``container`` (dataset source: train-split samples)."""
         return self.draw(class_id, n)
 
-    def detection_features(self, env: object, container: int, class_id: int, rgb: object,
-                           box: object) -> np.ndarray:
+    def detection_features(
+        self, env: object, container: int, class_id: int, rgb: object, box: object
+    ) -> np.ndarray:
         """The feature a detection of ``container`` is classified by (dataset source: a sample)."""
         return self.appearance(class_id)
 
@@ -118,8 +131,9 @@ class FeatureInstances:
         return X[int(self._rng.integers(X.shape[0]))][None, :]
 
 
-def initial_set(instances: InstanceSource, rng: np.random.Generator, n_classes: int,
-                per_class: tuple[int, int]) -> list[tuple[int, int]]:
+def initial_set(
+    instances: InstanceSource, rng: np.random.Generator, n_classes: int, per_class: tuple[int, int]
+) -> list[tuple[int, int]]:
     """The small, uneven initial training set: ``n_classes`` random classes, (lo..hi) examples each."""
     n = min(int(n_classes), instances.classes.size)
     chosen = rng.choice(instances.classes, size=n, replace=False) if n else np.empty(0, np.int64)

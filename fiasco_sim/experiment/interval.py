@@ -88,9 +88,14 @@ class IntervalRun:
         self.classes = env.container_classes()
         self.d_far, self.d_close = ep.navigation.d_far, ep.navigation.d_close
         lo, hi = proto.container_examples
-        self._base_stock = (self._rng.integers(lo, hi + 1, size=len(self.positions))
-                            if proto.stock == "per_seed" else None)
-        self.stocked = np.ones(len(self.positions), dtype=bool)  # False: a spare container or an exhausted class
+        self._base_stock = (
+            self._rng.integers(lo, hi + 1, size=len(self.positions))
+            if proto.stock == "per_seed"
+            else None
+        )
+        self.stocked = np.ones(
+            len(self.positions), dtype=bool
+        )  # False: a spare container or an exhausted class
         if proto.spare_containers == "empty":
             from fiasco_sim.experiment.paper import spare_container_mask
 
@@ -170,8 +175,14 @@ class IntervalRun:
         if perception is not None:
             perception.note_sources(visible)
         scan = env.range_scan()
-        return ControlView(env.time, pose, scan, visible, env.observed_positions(visible, true, pose),
-                           classes[visible])
+        return ControlView(
+            env.time,
+            pose,
+            scan,
+            visible,
+            env.observed_positions(visible, true, pose),
+            classes[visible],
+        )
 
     def advance(self, command: tuple[float, float, float], diag: Any = None) -> StepOutcome:
         """Hold ``command`` (robot frame) for one control step (shorter at an interval's end),
@@ -188,7 +199,9 @@ class IntervalRun:
         log.distance_driven_m += moved
         out = StepOutcome(moved)
         true_xy = env.true_pose()[:2]
-        reached = np.flatnonzero((np.hypot(*(self.positions - true_xy).T) <= self.d_close) & (stock > 0))
+        reached = np.flatnonzero(
+            (np.hypot(*(self.positions - true_xy).T) <= self.d_close) & (stock > 0)
+        )
         for c in reached:
             cls = int(classes[c])
             left = remaining(cls)
@@ -221,7 +234,9 @@ class IntervalRun:
     def _end_interval(self) -> float:
         ep, env, log = self.ep, self.ep.env, self.log
         ep.update(log, env.time, self._batch_X, self._batch_y, collected=True)
-        if self.perception is not None:  # the interval's counts, then the belief follows the new learner
+        if (
+            self.perception is not None
+        ):  # the interval's counts, then the belief follows the new learner
             self.perception.end_interval()
         acc = ep.evaluate()
         log.add_point(env.time, acc)
@@ -237,7 +252,9 @@ class IntervalRun:
     def end(self) -> EpisodeLog:
         """The filled log (after the last interval)."""
         if not self.done:
-            raise FiascoError(f"the interval run is not done ({self.interval} of {self.n_intervals} intervals)")
+            raise FiascoError(
+                f"the interval run is not done ({self.interval} of {self.n_intervals} intervals)"
+            )
         ep, env, log = self.ep, self.ep.env, self.log
         log.sim_time_s = env.time
         log.collisions = env.collision_count()
@@ -247,7 +264,9 @@ class IntervalRun:
         log.extra["container_collections"] = self.collections
         log.extra["classes_collected"] = log.curve_classes_collected[-1]
         log.extra["examples_offered"] = self.examples_offered  # stock of the containers collected
-        log.extra["containers_stocked"] = int(self.stocked.sum())  # at the end (spares and used-up classes excluded)
+        log.extra["containers_stocked"] = int(
+            self.stocked.sum()
+        )  # at the end (spares and used-up classes excluded)
         if self.perception is not None:
             log.extra["perception"] = self.perception.summary()
         return log
@@ -260,6 +279,8 @@ def run_interval(ep: Episode) -> EpisodeLog:
     run.begin()
     while not run.done:
         view = run.observe()
-        command, diag = ep.navigate(view.time, view.pose, view.scan, view.positions, view.classes, view.visible)
+        command, diag = ep.navigate(
+            view.time, view.pose, view.scan, view.positions, view.classes, view.visible
+        )
         run.advance(command, diag)
     return run.end()

@@ -39,7 +39,9 @@ def backbone_name(cfg: LearnerConfig) -> str:
     return cfg.backbone or DEFAULT_BACKBONE
 
 
-def distance_threshold(cfg: LearnerConfig, dataset_family: str, instances: FeatureInstances | None = None) -> tuple[float, str]:
+def distance_threshold(
+    cfg: LearnerConfig, dataset_family: str, instances: FeatureInstances | None = None
+) -> tuple[float, str]:
     """FIASco's D and where it came from: ``learner.D``, the backbone's calibrated table, or
     calibrated here on the scene's training pool (cached on disk, keyed by the features)."""
     if cfg.D is not None:
@@ -47,12 +49,16 @@ def distance_threshold(cfg: LearnerConfig, dataset_family: str, instances: Featu
     from fiasco_sim.perception.backbones import EPISODE_DISTANCE_THRESHOLD, distance_threshold_for
 
     if dataset_family == "grocery" and backbone_name(cfg) in EPISODE_DISTANCE_THRESHOLD:
-        return float(EPISODE_DISTANCE_THRESHOLD[backbone_name(cfg)]), "calibrated default (episode regime)"
+        return float(
+            EPISODE_DISTANCE_THRESHOLD[backbone_name(cfg)]
+        ), "calibrated default (episode regime)"
     table = distance_threshold_for(backbone_name(cfg), dataset_family)
     if table is not None:
         return float(table), "calibrated default"
     if instances is None:
-        raise ConfigError(f"learner.D: backbone {backbone_name(cfg)} has no calibrated D; set learner.D")
+        raise ConfigError(
+            f"learner.D: backbone {backbone_name(cfg)} has no calibrated D; set learner.D"
+        )
     return _calibrated(cfg, instances), "calibrated on the scene's training pool"
 
 
@@ -80,7 +86,9 @@ def _calibrated(cfg: LearnerConfig, instances: FeatureInstances) -> float:
     from fiasco_sim.storage import write_json
 
     X, y = instances.training_pool()
-    digest = hashlib.sha256(np.ascontiguousarray(X).tobytes() + np.ascontiguousarray(y).tobytes()).hexdigest()[:24]
+    digest = hashlib.sha256(
+        np.ascontiguousarray(X).tobytes() + np.ascontiguousarray(y).tobytes()
+    ).hexdigest()[:24]
     path = cache_dir() / "thresholds" / f"{digest}-np{cfg.n_pseudo}.json"
     try:
         return float(json.loads(path.read_text())["D"])
@@ -107,11 +115,14 @@ def needs_cluster_space(cfg: LearnerConfig) -> bool:
     from fiasco_sim.learning.strategy_registry import strategy_spec
 
     needs, _ = strategy_spec(cfg.acs).requirements(cfg.acs_options)
-    return any("cluster_space" in group and not set(group) & _STREAMING_CAPABILITIES for group in needs)
+    return any(
+        "cluster_space" in group and not set(group) & _STREAMING_CAPABILITIES for group in needs
+    )
 
 
-def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str,
-                 instances: FeatureInstances | None = None) -> Learner:
+def make_learner(
+    cfg: LearnerConfig, seed: int, dataset_family: str, instances: FeatureInstances | None = None
+) -> Learner:
     """A fresh learner of ``cfg.learner``; its random draws are seeded by ``seed``.
 
     The batch SVM keeps an Agg-Var cluster space with the same D beside its stored data (it
@@ -123,14 +134,23 @@ def make_learner(cfg: LearnerConfig, seed: int, dataset_family: str,
     from fiasco_sim.learning import BatchSVMClassifier, FIAScoClassifier
 
     if cfg.learner in ("slda", "cec", "fact"):
-        D = distance_threshold(cfg, dataset_family, instances)[0] if needs_cluster_space(cfg) else None
+        D = (
+            distance_threshold(cfg, dataset_family, instances)[0]
+            if needs_cluster_space(cfg)
+            else None
+        )
         return make_streaming_learner(cfg, seed, D)
     D, _ = distance_threshold(cfg, dataset_family, instances)
     if cfg.learner == "svm":
         return BatchSVMClassifier(distance_threshold=D, variance_update=cfg.variance_update)
     rs = int(derive_rng(seed, "learner", "fiasco").integers(2**31))
-    return FIAScoClassifier(distance_threshold=D, n_pseudo=cfg.n_pseudo, random_state=rs,
-                            pseudo_exemplars=cfg.pseudo_exemplars, variance_update=cfg.variance_update)
+    return FIAScoClassifier(
+        distance_threshold=D,
+        n_pseudo=cfg.n_pseudo,
+        random_state=rs,
+        pseudo_exemplars=cfg.pseudo_exemplars,
+        variance_update=cfg.variance_update,
+    )
 
 
 def make_streaming_learner(cfg: StreamingParams, seed: int, D: float | None = None) -> Learner:
@@ -142,8 +162,13 @@ def make_streaming_learner(cfg: StreamingParams, seed: int, D: float | None = No
     import torch  # noqa: F401  (imported here, so that the first update's time does not include it)
 
     rs = int(derive_rng(seed, "learner", cfg.learner).integers(2**31))
-    common: dict[str, Any] = {"hidden_dim": cfg.hidden_dim, "epochs": cfg.epochs, "lr": cfg.lr, "random_state": rs,
-              "distance_threshold": D}
+    common: dict[str, Any] = {
+        "hidden_dim": cfg.hidden_dim,
+        "epochs": cfg.epochs,
+        "lr": cfg.lr,
+        "random_state": rs,
+        "distance_threshold": D,
+    }
     if cfg.learner == "cec":
         return CECClassifier(episodes=cfg.episodes, **common)
     if cfg.learner == "fact":

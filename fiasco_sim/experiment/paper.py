@@ -18,8 +18,13 @@ from fiasco_sim.errors import FiascoError
 POOLED_TEST_FRACTION = 0.10
 
 
-def published_initial_counts(n_classes: int, total: int, rng: np.random.Generator,
-                             weights: tuple[int, int] = (1, 10), bonus: int = 0) -> np.ndarray:
+def published_initial_counts(
+    n_classes: int,
+    total: int,
+    rng: np.random.Generator,
+    weights: tuple[int, int] = (1, 10),
+    bonus: int = 0,
+) -> np.ndarray:
     """Initial examples per class, spread unevenly as the published code does.
 
     Class c gets a weight w_c drawn uniformly from ``weights`` (inclusive), then the count
@@ -48,9 +53,14 @@ def published_initial_counts(n_classes: int, total: int, rng: np.random.Generato
     return counts + int(bonus)
 
 
-def pooled_split(train_X: np.ndarray, train_y: np.ndarray, test_X: np.ndarray, test_y: np.ndarray,
-                 rng: np.random.Generator, test_fraction: float = POOLED_TEST_FRACTION,
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def pooled_split(
+    train_X: np.ndarray,
+    train_y: np.ndarray,
+    test_X: np.ndarray,
+    test_y: np.ndarray,
+    rng: np.random.Generator,
+    test_fraction: float = POOLED_TEST_FRACTION,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """All photos of a class pooled (train and test split), then a stratified split per class.
 
     Each class keeps ⌈test_fraction · n⌉ of its n pooled photos for testing (scikit-learn's

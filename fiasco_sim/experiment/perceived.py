@@ -75,9 +75,22 @@ NEW_VIEW_DISTANCE = 1.0
 #: depths beyond this (m) are no surface (the far plane)
 MAX_DEPTH = 30.0
 
-_COUNTS = ("frames", "detections", "associated", "classified", "reclassified", "sources", "sources_right",
-           "wanted", "wanted_never_perceived", "novel_views", "novel_views_right", "views_class_unseen",
-           "unseen_sources", "unseen_sources_right")
+_COUNTS = (
+    "frames",
+    "detections",
+    "associated",
+    "classified",
+    "reclassified",
+    "sources",
+    "sources_right",
+    "wanted",
+    "wanted_never_perceived",
+    "novel_views",
+    "novel_views_right",
+    "views_class_unseen",
+    "unseen_sources",
+    "unseen_sources_right",
+)
 #: novelty scales (multiples of D) at which the record's ``novelty_scan`` counts the views found novel
 NOVELTY_SCAN = (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0)
 
@@ -90,8 +103,12 @@ def cluster_space(learner: object) -> ClusterSpace | None:
 
 def _shares(row: dict[str, Any]) -> dict[str, Any]:
     row["share_sources_right"] = row["sources_right"] / row["sources"] if row["sources"] else None
-    row["share_wanted_never_perceived"] = row["wanted_never_perceived"] / row["wanted"] if row["wanted"] else None
-    row["share_novel_views_right"] = row["novel_views_right"] / row["novel_views"] if row["novel_views"] else None
+    row["share_wanted_never_perceived"] = (
+        row["wanted_never_perceived"] / row["wanted"] if row["wanted"] else None
+    )
+    row["share_novel_views_right"] = (
+        row["novel_views_right"] / row["novel_views"] if row["novel_views"] else None
+    )
     return row
 
 
@@ -102,8 +119,12 @@ class PerceivedField:
     give an exact or a wrong-on-purpose one); default: the current learner. ``novelty_test``
     (``X -> bool``) likewise replaces the distance test of ``protocol.novelty``."""
 
-    def __init__(self, ep: Episode, classifier: Callable[[np.ndarray], np.ndarray] | None = None,
-                 novelty_test: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+    def __init__(
+        self,
+        ep: Episode,
+        classifier: Callable[[np.ndarray], np.ndarray] | None = None,
+        novelty_test: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> None:
         self.ep = ep
         env = ep.env
         self.period = 1.0 / float(ep.protocol.perception_hz)
@@ -128,7 +149,9 @@ class PerceivedField:
         self.stand_in: int | None = None
         self._centroids: np.ndarray | None = None  # None: no cluster space (or not fitted)
         self._D = float("nan")
-        self._ratios: list[tuple[float, bool]] = []  # (nearest centroid / D, true class learned) per view
+        self._ratios: list[
+            tuple[float, bool]
+        ] = []  # (nearest centroid / D, true class learned) per view
 
     # ------------------------------------------------------------------ looks
     def due(self, now: float) -> bool:
@@ -150,7 +173,9 @@ class PerceivedField:
             return np.full(X.shape[0], -1, dtype=np.int64)
         return np.asarray(learner.predict(X), dtype=np.int64)
 
-    def look(self, stock: np.ndarray, now: float, pan: float | None = None, tilt: float = SCAN_TILT) -> None:
+    def look(
+        self, stock: np.ndarray, now: float, pan: float | None = None, tilt: float = SCAN_TILT
+    ) -> None:
         """Turn the head to the scan's next angle (or ``pan``, ``tilt``), render, detect, place,
         associate, classify what the belief wants and fuse it."""
         env = self.ep.env
@@ -165,7 +190,9 @@ class PerceivedField:
         if not detections:
             return
         boxes = np.array([d.box for d in detections], dtype=np.float64)
-        points, ok = back_project(boxes, view.depth, view.fovy, view.position, view.rotation, MAX_DEPTH)
+        points, ok = back_project(
+            boxes, view.depth, view.fovy, view.position, view.rotation, MAX_DEPTH
+        )
         true, odom = env.true_pose(), env.odometry_pose()
         from fiasco_sim.navigation.navigator import items_in_odometry_frame
 
@@ -193,7 +220,9 @@ class PerceivedField:
         distance = None
         if self._centroids is not None and self._centroids.size:
             distance = nearest_centroid_distance(X, self._centroids)
-            self._ratios.extend(zip((distance / self._D).tolist(), (~class_unseen).tolist(), strict=True))
+            self._ratios.extend(
+                zip((distance / self._D).tolist(), (~class_unseen).tolist(), strict=True)
+            )
         novel = self.novel(X, distance)
         for j, (row, label) in enumerate(zip(kept, labels, strict=True)):
             self.belief.add_view(wanted[row][1], X[j], here, int(label), bool(novel[j]))
@@ -207,14 +236,15 @@ class PerceivedField:
         """Read what the learner has learned now: its classes and its cluster space's centroids and D."""
         learner = self.ep.learner
         fitted = hasattr(learner, "classes_")
-        self.learned = (np.asarray(learner.classes_, dtype=np.int64) if fitted
-                        else np.zeros(0, dtype=np.int64))
+        self.learned = (
+            np.asarray(learner.classes_, dtype=np.int64) if fitted else np.zeros(0, dtype=np.int64)
+        )
         space = cluster_space(learner) if fitted else None
         if fitted and space is None and self.novelty == "distance" and self.novelty_test is None:
             raise ConfigError(
-                f"protocol.novelty: \"distance\" needs a learner that keeps a cluster space, which "
+                f'protocol.novelty: "distance" needs a learner that keeps a cluster space, which '
                 f"{type(learner).__name__} does not (SLDA, CEC and FACT keep one only with a cluster-statistic "
-                f"learner.acs); use FIASco or the batch SVM, or set protocol.novelty = \"none\""
+                f'learner.acs); use FIASco or the batch SVM, or set protocol.novelty = "none"'
             )
         if space is None or space.n_clusters == 0:
             self._centroids, self._D = None, float("nan")
@@ -251,7 +281,9 @@ class PerceivedField:
         believed, true = self.belief.believed[c], self.classes[c]
         return (believed == true) | ((believed == UNSEEN) & ~np.isin(true, self.learned))
 
-    def _features(self, view: HeadView, boxes: np.ndarray, wanted: list[tuple[int, int]]) -> tuple[np.ndarray, list[int]]:
+    def _features(
+        self, view: HeadView, boxes: np.ndarray, wanted: list[tuple[int, int]]
+    ) -> tuple[np.ndarray, list[int]]:
         """Features of the wanted detections in one batch, and which of them (indices into
         ``wanted``) gave one (a crop may be too small)."""
         instances = self.ep.instances
@@ -261,7 +293,9 @@ class PerceivedField:
             return np.asarray(X, np.float32), [int(i) for i in kept]
         rows, kept = [], []
         for i, (k, c) in enumerate(wanted):
-            x = instances.detection_features(self.ep.env, c, int(self.classes[c]), view.rgb, tuple(boxes[k]))
+            x = instances.detection_features(
+                self.ep.env, c, int(self.classes[c]), view.rgb, tuple(boxes[k])
+            )
             if x.shape[0]:
                 rows.append(x[0])
                 kept.append(i)
@@ -319,24 +353,37 @@ class PerceivedField:
 
     def summary(self) -> dict[str, Any]:
         """Per interval and total counts (``record.extra["perception"]``)."""
-        total: dict[str, Any] = {name: int(sum(r[name] for r in self.intervals)) for name in _COUNTS}
+        total: dict[str, Any] = {
+            name: int(sum(r[name] for r in self.intervals)) for name in _COUNTS
+        }
         total["wrong_target_s"] = round(float(sum(r["wrong_target_s"] for r in self.intervals)), 6)
-        return {"mode": "detected", "hz": float(self.ep.protocol.perception_hz),
-                "detector": getattr(self.ep.detector, "name", "?"), "scan_pans": list(SCAN_PANS),
-                "scan_tilt": SCAN_TILT, "novelty": self.novelty, "novelty_scale": self.novelty_scale,
-                "novelty_scan": self._novelty_scan(), "per_interval": self.intervals, "total": _shares(total)}
+        return {
+            "mode": "detected",
+            "hz": float(self.ep.protocol.perception_hz),
+            "detector": getattr(self.ep.detector, "name", "?"),
+            "scan_pans": list(SCAN_PANS),
+            "scan_tilt": SCAN_TILT,
+            "novelty": self.novelty,
+            "novelty_scale": self.novelty_scale,
+            "novelty_scan": self._novelty_scan(),
+            "per_interval": self.intervals,
+            "total": _shares(total),
+        }
 
     def _novelty_scan(self) -> dict[str, Any]:
         """Per scale of :data:`NOVELTY_SCAN`, how many classified views (tested when classified)
         would be novel, split by whether their container's true class was learned."""
         r = np.array([x for x, _ in self._ratios])
         learned = np.array([k for _, k in self._ratios], dtype=bool)
-        return {"scales": list(NOVELTY_SCAN),
-                "known_class_views": int(learned.sum()), "unseen_class_views": int((~learned).sum()),
-                "known_novel": [int(np.sum(r[learned] > s)) for s in NOVELTY_SCAN],
-                "unseen_novel": [int(np.sum(r[~learned] > s)) for s in NOVELTY_SCAN],
-                "median_ratio_known": float(np.median(r[learned])) if learned.any() else None,
-                "median_ratio_unseen": float(np.median(r[~learned])) if (~learned).any() else None}
+        return {
+            "scales": list(NOVELTY_SCAN),
+            "known_class_views": int(learned.sum()),
+            "unseen_class_views": int((~learned).sum()),
+            "known_novel": [int(np.sum(r[learned] > s)) for s in NOVELTY_SCAN],
+            "unseen_novel": [int(np.sum(r[~learned] > s)) for s in NOVELTY_SCAN],
+            "median_ratio_known": float(np.median(r[learned])) if learned.any() else None,
+            "median_ratio_unseen": float(np.median(r[~learned])) if (~learned).any() else None,
+        }
 
     def _count(self, name: str, n: int = 1) -> None:
         self._row[name] = self._row.get(name, 0) + int(n)

@@ -52,7 +52,9 @@ def _x_axis(records: Sequence[Mapping[str, Any]], x: np.ndarray) -> tuple[np.nda
 _DASHES = ("-", "--", ":", "-.")
 
 
-def _line_styles(keys: Sequence[tuple[str, ...]], varying: Sequence[int]) -> dict[tuple[str, ...], tuple[Any, str]]:
+def _line_styles(
+    keys: Sequence[tuple[str, ...]], varying: Sequence[int]
+) -> dict[tuple[str, ...], tuple[Any, str]]:
     """Colour and line style per configuration. When the learner varies together with other
     fields, the learner picks the line style and the other fields the colour, so the same
     strategy under FIASco and the batch SVM shares a colour; otherwise each configuration
@@ -73,12 +75,16 @@ def _line_styles(keys: Sequence[tuple[str, ...]], varying: Sequence[int]) -> dic
     return out
 
 
-def accuracy_figure(records: Sequence[Mapping[str, Any]], path: str | Path, title: str | None = None) -> Path:
+def accuracy_figure(
+    records: Sequence[Mapping[str, Any]], path: str | Path, title: str | None = None
+) -> Path:
     """Accuracy vs simulated time (or requests): mean over seeds ±1 σ, one line per configuration."""
     return _curve_figure(records, path, "accuracy", "test accuracy (%)", 100.0, title)
 
 
-def collected_figure(records: Sequence[Mapping[str, Any]], path: str | Path, title: str | None = None) -> Path:
+def collected_figure(
+    records: Sequence[Mapping[str, Any]], path: str | Path, title: str | None = None
+) -> Path:
     """Distinct classes collected vs simulated time (or requests): mean ±1 σ per configuration
     (records without the ``classes_collected`` curve, i.e. older than it, are left out)."""
     with_curve = [r for r in records if "classes_collected" in r["curve"]]
@@ -87,8 +93,14 @@ def collected_figure(records: Sequence[Mapping[str, Any]], path: str | Path, tit
     return _curve_figure(with_curve, path, "classes_collected", "classes collected", 1.0, title)
 
 
-def _curve_figure(records: Sequence[Mapping[str, Any]], path: str | Path, curve: str, ylabel: str,
-                  scale: float, title: str | None) -> Path:
+def _curve_figure(
+    records: Sequence[Mapping[str, Any]],
+    path: str | Path,
+    curve: str,
+    ylabel: str,
+    scale: float,
+    title: str | None,
+) -> Path:
     plt = _pyplot()
     groups = group_records(records)
     varying = varying_positions(list(groups))
@@ -101,8 +113,14 @@ def _curve_figure(records: Sequence[Mapping[str, Any]], path: str | Path, curve:
             mean = scale * values.mean(axis=0)
             std = scale * values.std(axis=0, ddof=1) if len(group) > 1 else np.zeros_like(mean)
             color, dashes = styles[key]
-            ax.plot(xs, mean, lw=1.4, color=color, linestyle=dashes,
-                    label=f"{config_label(key, varying)} (n={len(group)})")
+            ax.plot(
+                xs,
+                mean,
+                lw=1.4,
+                color=color,
+                linestyle=dashes,
+                label=f"{config_label(key, varying)} (n={len(group)})",
+            )
             ax.fill_between(xs, mean - std, mean + std, color=color, alpha=0.15, lw=0)
             ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
@@ -132,11 +150,17 @@ def cost_figure(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
                     points.setdefault(round(float(u["x"]), 3), []).append(float(t))
             x = np.asarray(sorted(points), dtype=float)
             mean = np.asarray([np.mean(points[k]) for k in sorted(points)])
-            std = np.asarray([np.std(points[k], ddof=1) if len(points[k]) > 1 else 0.0 for k in sorted(points)])
+            std = np.asarray(
+                [np.std(points[k], ddof=1) if len(points[k]) > 1 else 0.0 for k in sorted(points)]
+            )
             xs, xlabel = _x_axis(group, x)
             name = {"fiasco": "FIASco", "svm": "batch SVM"}.get(learner, learner)
-            (line,) = ax.plot(xs, mean, lw=1.4, marker=".", ms=3, label=f"{name} ({len(group)} runs)")
-            ax.fill_between(xs, np.maximum(mean - std, 0), mean + std, color=line.get_color(), alpha=0.18, lw=0)
+            (line,) = ax.plot(
+                xs, mean, lw=1.4, marker=".", ms=3, label=f"{name} ({len(group)} runs)"
+            )
+            ax.fill_between(
+                xs, np.maximum(mean - std, 0), mean + std, color=line.get_color(), alpha=0.18, lw=0
+            )
         ax.set_xlabel(xlabel)
         ax.set_ylabel("train time per update (s)")
         ax.set_ylim(bottom=0)

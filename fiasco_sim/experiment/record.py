@@ -32,8 +32,18 @@ SCHEMA = "fiasco-sim/run-record/2"  # 2: time_escaping_s / time_exploring_s repl
 RECORD_NAME = "record.json"
 X_UNITS = ("s", "requests")
 PACKAGES = (
-    "fiasco-sim", "numpy", "scipy", "scikit-learn", "torch", "torchvision", "mujoco",
-    "dm-control", "ompl", "opencv-python-headless", "imageio", "matplotlib",
+    "fiasco-sim",
+    "numpy",
+    "scipy",
+    "scikit-learn",
+    "torch",
+    "torchvision",
+    "mujoco",
+    "dm-control",
+    "ompl",
+    "opencv-python-headless",
+    "imageio",
+    "matplotlib",
 )
 
 #: Required top-level keys and their JSON types.
@@ -106,14 +116,20 @@ class EpisodeLog:
         self.curve_x.append(round(float(x), 6))  # simulated time carries float step noise
         self.curve_accuracy.append(float(accuracy))
 
-    def add_update(self, x: float, n_new: int, n_total: int, train_time_s: float, **info: Any) -> None:
+    def add_update(
+        self, x: float, n_new: int, n_total: int, train_time_s: float, **info: Any
+    ) -> None:
         """Record one learner update (its wall time goes under ``timings``)."""
-        self.updates.append({"x": round(float(x), 6), "n_new": int(n_new), "n_total": int(n_total), **info})
+        self.updates.append(
+            {"x": round(float(x), 6), "n_new": int(n_new), "n_total": int(n_total), **info}
+        )
         self.train_times_s.append(float(train_time_s))
 
     def add_collected(self, x: float, n_classes: int) -> None:
         """Append the number of distinct classes collected so far, at the curve's point ``x``."""
-        if len(self.curve_classes_collected) >= len(self.curve_x) or not math.isclose(self.curve_x[len(self.curve_classes_collected)], round(float(x), 6)):
+        if len(self.curve_classes_collected) >= len(self.curve_x) or not math.isclose(
+            self.curve_x[len(self.curve_classes_collected)], round(float(x), 6)
+        ):
             raise FiascoError(f"classes-collected point at {x} does not match the accuracy curve")
         self.curve_classes_collected.append(int(n_classes))
 
@@ -121,11 +137,21 @@ class EpisodeLog:
         """Add ``n`` training examples of ``class_name`` to the per-class count."""
         self.examples_per_class[class_name] = self.examples_per_class.get(class_name, 0) + int(n)
 
-    def to_record(self, *, task: str, seed: int, labels: Mapping[str, Any], config: Mapping[str, Any],
-                  environment: Mapping[str, Any], wall_time_s: float) -> dict[str, Any]:
+    def to_record(
+        self,
+        *,
+        task: str,
+        seed: int,
+        labels: Mapping[str, Any],
+        config: Mapping[str, Any],
+        environment: Mapping[str, Any],
+        wall_time_s: float,
+    ) -> dict[str, Any]:
         """The finished record (see :func:`check_record` for the schema)."""
         if not self.curve_accuracy:
-            raise FiascoError("episode produced no evaluation: cannot write a record without a curve")
+            raise FiascoError(
+                "episode produced no evaluation: cannot write a record without a curve"
+            )
         acc = np.asarray(self.curve_accuracy, dtype=float)
         train = np.asarray(self.train_times_s, dtype=float)
         return {
@@ -135,9 +161,16 @@ class EpisodeLog:
             "labels": {k: labels.get(k) for k in _LABELS},
             "config": dict(config),
             "environment": dict(environment),
-            "curve": {"x": list(self.curve_x), "x_unit": self.x_unit, "accuracy": acc.tolist(),
-                      **({"classes_collected": list(self.curve_classes_collected)}
-                         if self.curve_classes_collected else {})},
+            "curve": {
+                "x": list(self.curve_x),
+                "x_unit": self.x_unit,
+                "accuracy": acc.tolist(),
+                **(
+                    {"classes_collected": list(self.curve_classes_collected)}
+                    if self.curve_classes_collected
+                    else {}
+                ),
+            },
             "final_accuracy": float(acc[-1]),
             "average_incremental_accuracy": float(acc.mean()),
             "updates": list(self.updates),
@@ -188,20 +221,33 @@ def check_record(record: Any) -> list[str]:
         elif not problems:
             collected = curve.get("classes_collected")
             if collected is not None and (
-                    not isinstance(collected, list) or len(collected) != len(acc)
-                    or any(not isinstance(v, int) or isinstance(v, bool) or v < 0 for v in collected)
-                    or any(b < a for a, b in zip(collected, collected[1:], strict=False))):
-                problems.append("curve.classes_collected: must be non-decreasing counts, one per point")
+                not isinstance(collected, list)
+                or len(collected) != len(acc)
+                or any(not isinstance(v, int) or isinstance(v, bool) or v < 0 for v in collected)
+                or any(b < a for a, b in zip(collected, collected[1:], strict=False))
+            ):
+                problems.append(
+                    "curve.classes_collected: must be non-decreasing counts, one per point"
+                )
             if not math.isclose(record["final_accuracy"], acc[-1], abs_tol=1e-12):
                 problems.append("final_accuracy: differs from the last point of the curve")
-            if not math.isclose(record["average_incremental_accuracy"], float(np.mean(acc)), abs_tol=1e-9):
+            if not math.isclose(
+                record["average_incremental_accuracy"], float(np.mean(acc)), abs_tol=1e-9
+            ):
                 problems.append("average_incremental_accuracy: differs from the mean of the curve")
     for key in _TIMINGS:
         if key not in record["timings"]:
             problems.append(f"timings.{key}: missing")
     if any(not isinstance(v, int) or v < 0 for v in record["examples_per_class"].values()):
         problems.append("examples_per_class: counts must be non-negative integers")
-    for key in ("distance_driven_m", "collisions", "escapes", "time_escaping_s", "time_exploring_s", "sim_time_s"):
+    for key in (
+        "distance_driven_m",
+        "collisions",
+        "escapes",
+        "time_escaping_s",
+        "time_exploring_s",
+        "sim_time_s",
+    ):
         if record[key] < 0:
             problems.append(f"{key}: must be >= 0")
     return problems
@@ -240,7 +286,9 @@ def without_timings(record: Mapping[str, Any]) -> dict[str, Any]:
     return json.loads(json.dumps(out))
 
 
-def curve_arrays(records: Sequence[Mapping[str, Any]], key: str = "accuracy") -> tuple[np.ndarray, np.ndarray]:
+def curve_arrays(
+    records: Sequence[Mapping[str, Any]], key: str = "accuracy"
+) -> tuple[np.ndarray, np.ndarray]:
     """Stack the curves of records that share their x grid: (x, values[n_records, n_points]);
     ``key`` is ``accuracy`` or ``classes_collected`` (records without that curve are an error)."""
     if not records:

@@ -49,14 +49,26 @@ def make_report(directory: str | Path) -> Report:
     figures = []
     for unit in units:
         subset = [r for r in records if r["curve"]["x_unit"] == unit]
-        name = "accuracy.png" if len(units) == 1 else f"accuracy_{'interval' if unit == 's' else 'request'}.png"
+        name = (
+            "accuracy.png"
+            if len(units) == 1
+            else f"accuracy_{'interval' if unit == 's' else 'request'}.png"
+        )
         paths.append(accuracy_figure(subset, directory / name, title=subset[0]["task"]))
         figures.append(name)
         if any("classes_collected" in r["curve"] for r in subset):
-            name = "collected.png" if len(units) == 1 else f"collected_{'interval' if unit == 's' else 'request'}.png"
+            name = (
+                "collected.png"
+                if len(units) == 1
+                else f"collected_{'interval' if unit == 's' else 'request'}.png"
+            )
             paths.append(collected_figure(subset, directory / name, title=subset[0]["task"]))
             figures.append(name)
-        cost_name = "cost.png" if len(units) == 1 else f"cost_{'interval' if unit == 's' else 'request'}.png"
+        cost_name = (
+            "cost.png"
+            if len(units) == 1
+            else f"cost_{'interval' if unit == 's' else 'request'}.png"
+        )
         paths.append(cost_figure(subset, directory / cost_name))
         figures.append(cost_name)
     lines = [

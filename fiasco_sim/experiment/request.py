@@ -95,8 +95,13 @@ def run_request(ep: Episode) -> EpisodeLog:
     log.collisions = env.collision_count()
     ep.record_navigation(log)
     ep.record_strategy(log)
-    log.extra.update({"requests_given_up": given_up, "targets_not_reached": arrivals_missed,
-                      "classes_collected": len(fetched_classes)})
+    log.extra.update(
+        {
+            "requests_given_up": given_up,
+            "targets_not_reached": arrivals_missed,
+            "classes_collected": len(fetched_classes),
+        }
+    )
     return log
 
 
@@ -105,7 +110,9 @@ def _navigator(ep: Episode) -> Navigator:
     from fiasco_sim.navigation.navigator import Navigator
 
     if not isinstance(ep.navigator, Navigator):
-        raise FiascoError(f"the request protocol needs a navigation mode, got {type(ep.navigator).__name__}")
+        raise FiascoError(
+            f"the request protocol needs a navigation mode, got {type(ep.navigator).__name__}"
+        )
     return ep.navigator
 
 
@@ -113,12 +120,23 @@ def _relocate(ep: Episode, log: EpisodeLog, rng: np.random.Generator, ordering: 
     """Scan turn, then drive to a random known-free spot 1.5–4 m away (navigation's :func:`relocate`)."""
     from fiasco_sim.navigation.episode import relocate
 
-    relocate(ep.env, _navigator(ep), rng, _pull_class(ordering), ep.protocol.request_timeout_s,
-             on_step=_step_hook(ep, log, ordering))
+    relocate(
+        ep.env,
+        _navigator(ep),
+        rng,
+        _pull_class(ordering),
+        ep.protocol.request_timeout_s,
+        on_step=_step_hook(ep, log, ordering),
+    )
 
 
-def _search_and_choose(ep: Episode, log: EpisodeLog, ordering: np.ndarray, positions: np.ndarray,
-                       last_fetched: int | None) -> tuple[int, int] | None:
+def _search_and_choose(
+    ep: Episode,
+    log: EpisodeLog,
+    ordering: np.ndarray,
+    positions: np.ndarray,
+    last_fetched: int | None,
+) -> tuple[int, int] | None:
     """Sweep the head, detect and classify; the (container, predicted class) to fetch, if any."""
     env = ep.env
     seen: dict[int, tuple[int, float]] = {}  # container -> (predicted class, distance)
@@ -172,7 +190,9 @@ def _step_hook(ep: Episode, log: EpisodeLog, ordering: np.ndarray):
     return hook
 
 
-def _drive_to(ep: Episode, log: EpisodeLog, ordering: np.ndarray, container: int, goal: np.ndarray) -> bool:
+def _drive_to(
+    ep: Episode, log: EpisodeLog, ordering: np.ndarray, container: int, goal: np.ndarray
+) -> bool:
     """Drive to container ``container`` at world ``goal`` until truly within ``d_close`` or the
     request timeout (navigation's :func:`navigate_to`). Returns whether it arrived."""
     from fiasco_sim.navigation.episode import navigate_to
@@ -180,6 +200,14 @@ def _drive_to(ep: Episode, log: EpisodeLog, ordering: np.ndarray, container: int
     env = ep.env
     nav = _navigator(ep)
     nav.reset(env.odometry_pose(), env.time)
-    leg = navigate_to(env, nav, int(container), goal, _pull_class(ordering), ep.protocol.request_timeout_s,
-                      _step_hook(ep, log, ordering), reach=ep.navigation.d_close)
+    leg = navigate_to(
+        env,
+        nav,
+        int(container),
+        goal,
+        _pull_class(ordering),
+        ep.protocol.request_timeout_s,
+        _step_hook(ep, log, ordering),
+        reach=ep.navigation.d_close,
+    )
     return leg.believed_arrival

@@ -52,18 +52,24 @@ FLAG_KEYS = {
 def flag_overrides(**flags: Any) -> list[Override]:
     """``--learner svm --nav astar`` as overrides of the keys they stand for (``FLAG_KEYS``;
     flags that are None are skipped)."""
-    return [Override.of(FLAG_KEYS[name], value) for name, value in flags.items() if value is not None]
+    return [
+        Override.of(FLAG_KEYS[name], value) for name, value in flags.items() if value is not None
+    ]
 
 
 def _section(task: Task, name: str, cls: type[S]) -> S:
     """Section ``name`` of a validated task, checked to be a ``cls``."""
     value = task.section(name)
     if not isinstance(value, cls):
-        raise ConfigError(f"task section [{name}] is a {type(value).__name__}, expected {cls.__name__}")
+        raise ConfigError(
+            f"task section [{name}] is a {type(value).__name__}, expected {cls.__name__}"
+        )
     return value
 
 
-def resolve(task: str | Path | None = None, overrides: Sequence[str | Override] = ()) -> ResolvedRun:
+def resolve(
+    task: str | Path | None = None, overrides: Sequence[str | Override] = ()
+) -> ResolvedRun:
     """Load and validate ``task`` (a name in ``tasks/`` or a path) with overrides
     (:class:`~fiasco_sim.config.Override`, or ``--set`` strings, parsed here)."""
     from fiasco_sim.experiment.task import load_task
@@ -113,10 +119,17 @@ def build_world(run: ResolvedRun) -> EpisodeWorld:
     return EpisodeWorld(catalog, backbone, dataset_family(catalog), scene)
 
 
-def build_episode(run: ResolvedRun, world: EpisodeWorld, sim: RobotSim, *,
-                  video: Callable[[SimEnvironment], FrameSink] | None = None, progress: bool = False,
-                  on_progress: Callable[[int, int, EpisodeLog], None] | None = None,
-                  navigator: Navigator | None = None, detector: Detector | None = None) -> EpisodeParts:
+def build_episode(
+    run: ResolvedRun,
+    world: EpisodeWorld,
+    sim: RobotSim,
+    *,
+    video: Callable[[SimEnvironment], FrameSink] | None = None,
+    progress: bool = False,
+    on_progress: Callable[[int, int, EpisodeLog], None] | None = None,
+    navigator: Navigator | None = None,
+    detector: Detector | None = None,
+) -> EpisodeParts:
     """The :class:`~fiasco_sim.experiment.episode.Episode` of ``run`` on ``sim`` (a ``RobotSim``
     of ``world.scene`` seeded with ``run.seed``): instance source (the registered
     ``protocol.source``), learner, ACS strategy and navigator (``navigator``: one to use instead
@@ -135,7 +148,9 @@ def build_episode(run: ResolvedRun, world: EpisodeWorld, sim: RobotSim, *,
     pool = None
     if source.uses_pool or calibrates_on_pool(run.learner):
         # the dataset source, or (camera mode) the photos of the scene's classes to calibrate D on
-        pool = dataset_instances(world.catalog, run.protocol, world.backbone, rng, progress=progress)
+        pool = dataset_instances(
+            world.catalog, run.protocol, world.backbone, rng, progress=progress
+        )
     env = SimEnvironment(sim, scene=world.scene)
     instances = source.factory(SourceInputs(run, world, env, rng, progress, pool))
     learner = make_learner(run.learner, run.seed, world.family, pool)
@@ -143,12 +158,21 @@ def build_episode(run: ResolvedRun, world: EpisodeWorld, sim: RobotSim, *,
     recorder = video(env) if video is not None else None
     names = {c.fine_id: c.name for c in world.catalog.classes}
     try:
-        ep = Episode(seed=run.seed, protocol=run.protocol, learner_config=run.learner,
-                     navigation=run.navigation, env=env, instances=instances, learner=learner,
-                     ranker=ranker, class_names=names, video=recorder,
-                     detector=detector if detector is not None else _detector(run),
-                     on_progress=on_progress,
-                     navigator=navigator)  # type: ignore[arg-type]  # None: Episode makes the configured one
+        ep = Episode(
+            seed=run.seed,
+            protocol=run.protocol,
+            learner_config=run.learner,
+            navigation=run.navigation,
+            env=env,
+            instances=instances,
+            learner=learner,
+            ranker=ranker,
+            class_names=names,
+            video=recorder,
+            detector=detector if detector is not None else _detector(run),
+            on_progress=on_progress,
+            navigator=navigator,
+        )  # type: ignore[arg-type]  # None: Episode makes the configured one
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -161,17 +185,23 @@ def finish_log(run: ResolvedRun, world: EpisodeWorld, parts: EpisodeParts, log: 
     from fiasco_sim.experiment.learners import distance_threshold, records_distance_threshold
 
     if records_distance_threshold(run.learner):
-        log.extra["distance_threshold"], log.extra["distance_threshold_source"] = \
+        log.extra["distance_threshold"], log.extra["distance_threshold_source"] = (
             distance_threshold(run.learner, world.family, parts.pool)
+        )
     log.extra["n_test"] = int(len(parts.instances.test_y))
     log.extra["split"] = run.protocol.split
     log.extra.update(cluster_summary(parts.ep.learner))
     log.extra["backbone"] = world.backbone.name
 
 
-def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: bool = False,
-                on_progress: Callable[[int, int, EpisodeLog], None] | None = None,
-                on_start: Callable[[], None] | None = None) -> dict[str, Any]:
+def run_episode(
+    run: ResolvedRun,
+    *,
+    video: str | Path | None = None,
+    progress: bool = False,
+    on_progress: Callable[[int, int, EpisodeLog], None] | None = None,
+    on_start: Callable[[], None] | None = None,
+) -> dict[str, Any]:
     """Build and run the episode of ``run``; returns its record (not yet written).
 
     ``progress``: show the setup's own bars (feature bank, test views). ``on_start`` is called
@@ -186,7 +216,9 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
     sim = RobotSim(world.scene, run.task.sim, seed=run.seed)
     recorder: VideoRecorder | None = None
     try:
-        made: list[VideoRecorder] = []  # the recorder build_episode makes (it aborts it if it fails)
+        made: list[
+            VideoRecorder
+        ] = []  # the recorder build_episode makes (it aborts it if it fails)
         make_video = None
         if video is not None:
             from fiasco_sim.experiment.video import VideoRecorder
@@ -195,8 +227,15 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
                 made.append(VideoRecorder(video, env, fps=run.task.sim.video_fps))
                 return made[-1]
 
-        parts = build_episode(run, world, sim, video=make_video, progress=progress, on_progress=on_progress,
-                              detector=detector)
+        parts = build_episode(
+            run,
+            world,
+            sim,
+            video=make_video,
+            progress=progress,
+            on_progress=on_progress,
+            detector=detector,
+        )
         recorder = made[0] if made else None
         setup_s = time.perf_counter() - start
         if on_start is not None:
@@ -212,8 +251,14 @@ def run_episode(run: ResolvedRun, *, video: str | Path | None = None, progress: 
         if recorder is not None:
             recorder.abort()
         sim.close()
-    record = log.to_record(task=run.task_name, seed=run.seed, labels=run.labels(), config=config_dict(run),
-                           environment=environment_info(_gl_info()), wall_time_s=time.perf_counter() - start)
+    record = log.to_record(
+        task=run.task_name,
+        seed=run.seed,
+        labels=run.labels(),
+        config=config_dict(run),
+        environment=environment_info(_gl_info()),
+        wall_time_s=time.perf_counter() - start,
+    )
     record["timings"]["setup_s"] = setup_s
     record["timings"]["episode_s"] = record["timings"]["wall_time_s"] - setup_s
     return record
@@ -229,8 +274,11 @@ def cluster_summary(learner: Learner) -> dict[str, Any]:
     import numpy as np
 
     weights = np.concatenate([space.clusters_of(c)[1] for c in space.classes])
-    return {"n_clusters": int(weights.size), "mean_cluster_weight": float(weights.mean()),
-            "singleton_fraction": float(np.mean(weights == 1))}
+    return {
+        "n_clusters": int(weights.size),
+        "mean_cluster_weight": float(weights.mean()),
+        "singleton_fraction": float(np.mean(weights == 1)),
+    }
 
 
 def _check_detector(protocol: ProtocolConfig, detector: Any) -> None:
@@ -240,8 +288,10 @@ def _check_detector(protocol: ProtocolConfig, detector: Any) -> None:
         return
     path = getattr(detector, "onnx_path", None)
     if path is None:
-        raise ConfigError('detector.onnx_path: protocol.detector = "onnx" needs a model file '
-                          "(write one with `fiasco-sim detector export --out FILE.onnx`)")
+        raise ConfigError(
+            'detector.onnx_path: protocol.detector = "onnx" needs a model file '
+            "(write one with `fiasco-sim detector export --out FILE.onnx`)"
+        )
     if not Path(path).is_file():
         raise MissingResourceError(f"detector.onnx_path: ONNX model not found: {path}")
 
@@ -268,5 +318,9 @@ def check_spec(spec: RunSpec) -> None:
 def _spec_overrides(spec: RunSpec) -> list[Override]:
     """A sweep spec's overrides: its ``--set`` strings (kept as text in the sweep file, parsed
     here) and its labels as overrides of their keys."""
-    return [*as_overrides(spec.overrides), *flag_overrides(learner=spec.learner, acs=spec.acs, nav=spec.nav,
-                                                           source=spec.source, seed=spec.seed)]
+    return [
+        *as_overrides(spec.overrides),
+        *flag_overrides(
+            learner=spec.learner, acs=spec.acs, nav=spec.nav, source=spec.source, seed=spec.seed
+        ),
+    ]

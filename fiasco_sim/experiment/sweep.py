@@ -74,9 +74,16 @@ class SweepResult:
     collected_png: Path | None = None
 
 
-def plan_runs(task: str, *, learners: Sequence[str], acs: Sequence[str], navs: Sequence[str],
-              seeds: Sequence[int], sources: Sequence[str] = ("dataset",),
-              overrides: Sequence[str] = ()) -> list[RunSpec]:
+def plan_runs(
+    task: str,
+    *,
+    learners: Sequence[str],
+    acs: Sequence[str],
+    navs: Sequence[str],
+    seeds: Sequence[int],
+    sources: Sequence[str] = ("dataset",),
+    overrides: Sequence[str] = (),
+) -> list[RunSpec]:
     """The grid, in a fixed order; learner/strategy pairs that cannot work are left out
     (``redistrict`` needs the batch SVM)."""
     from fiasco_sim.experiment.config import compatible
@@ -91,10 +98,15 @@ def plan_runs(task: str, *, learners: Sequence[str], acs: Sequence[str], navs: S
                     continue
                 for nav in navs:
                     for seed in seeds:
-                        runs.append(RunSpec(task, learner, strategy, nav, int(seed), source, tuple(overrides)))
+                        runs.append(
+                            RunSpec(
+                                task, learner, strategy, nav, int(seed), source, tuple(overrides)
+                            )
+                        )
     if not runs:
-        raise FiascoError("the sweep grid is empty: no learner/strategy pair is compatible "
-                          "(redistrict needs svm)")
+        raise FiascoError(
+            "the sweep grid is empty: no learner/strategy pair is compatible (redistrict needs svm)"
+        )
     return runs
 
 
@@ -103,7 +115,12 @@ def record_dir(out: Path, spec: RunSpec) -> Path:
 
 
 def _spec_dict(spec: RunSpec) -> dict[str, Any]:
-    return {"task": spec.task, **spec.labels(), "seed": spec.seed, "overrides": list(spec.overrides)}
+    return {
+        "task": spec.task,
+        **spec.labels(),
+        "seed": spec.seed,
+        "overrides": list(spec.overrides),
+    }
 
 
 def _matches(record: Mapping[str, Any], spec: RunSpec) -> bool:
@@ -141,7 +158,13 @@ def resolve_runner(name: str) -> Callable[[RunSpec, Path | None], dict[str, Any]
 
 
 #: Thread settings of every worker: one thread each, so workers do not oversubscribe.
-WORKER_THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_NUM_THREADS", "FIASCO_THREADS")
+WORKER_THREAD_VARS = (
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "LP_NUM_THREADS",
+    "FIASCO_THREADS",
+)
 
 
 def _init_worker(threads: int) -> None:
@@ -155,10 +178,18 @@ def _execute(runner: str, spec: RunSpec, run_dir: str | None) -> dict[str, Any]:
     return fn(spec, Path(run_dir) if run_dir else None)
 
 
-def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, backend: str = "process",
-              address: str | None = None, runner: str = DEFAULT_RUNNER, progress: bool = True,
-              check: Callable[[RunSpec], Any] | None = None,
-              ray_retries: int = DEFAULT_RAY_RETRIES) -> SweepResult:
+def run_sweep(
+    runs: Sequence[RunSpec],
+    out: str | Path,
+    *,
+    workers: int = 1,
+    backend: str = "process",
+    address: str | None = None,
+    runner: str = DEFAULT_RUNNER,
+    progress: bool = True,
+    check: Callable[[RunSpec], Any] | None = None,
+    ray_retries: int = DEFAULT_RAY_RETRIES,
+) -> SweepResult:
     """Run every spec of ``runs`` not already finished in ``out``, then summarise all of them.
 
     ``check`` (e.g. the runner's config resolution) is applied to every spec before anything is
@@ -169,13 +200,17 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
     from tqdm import tqdm
 
     if backend not in BACKENDS:
-        raise FiascoError(f"unknown sweep backend {backend!r}; choose one of: {', '.join(BACKENDS)}")
+        raise FiascoError(
+            f"unknown sweep backend {backend!r}; choose one of: {', '.join(BACKENDS)}"
+        )
     if not isinstance(workers, int) or workers < 1:
         raise FiascoError(f"--workers must be a positive integer, got {workers!r}")
     if isinstance(ray_retries, bool) or not isinstance(ray_retries, int) or ray_retries < 0:
         raise FiascoError(f"--ray-retries must be an integer >= 0, got {ray_retries!r}")
     if backend == "ray" and importlib.util.find_spec("ray") is None:
-        raise FiascoError("the ray backend needs Ray: pip install 'fiasco-sim[ray]' (an optional extra)")
+        raise FiascoError(
+            "the ray backend needs Ray: pip install 'fiasco-sim[ray]' (an optional extra)"
+        )
     ids = [s.run_id for s in runs]
     if len(set(ids)) != len(ids):
         raise FiascoError("the sweep grid has duplicate runs (repeated seeds or strategies?)")
@@ -186,7 +221,10 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     remove_partial_files(out)
-    write_json(out / "sweep.json", {"runner": runner, "runs": [{"run_id": s.run_id, **_spec_dict(s)} for s in runs]})
+    write_json(
+        out / "sweep.json",
+        {"runner": runner, "runs": [{"run_id": s.run_id, **_spec_dict(s)} for s in runs]},
+    )
 
     result = SweepResult(out=out)
     todo = []
@@ -196,7 +234,9 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
         else:
             todo.append(spec)
 
-    bar = tqdm(total=len(runs), initial=len(result.skipped), desc="sweep", unit="run", disable=not progress)
+    bar = tqdm(
+        total=len(runs), initial=len(result.skipped), desc="sweep", unit="run", disable=not progress
+    )
 
     def finish(spec: RunSpec, record: dict[str, Any] | None, error: BaseException | None) -> None:
         if error is not None:
@@ -221,9 +261,16 @@ def run_sweep(runs: Sequence[RunSpec], out: str | Path, *, workers: int = 1, bac
                     finish(spec, record, None)
         else:
             ctx = multiprocessing.get_context("spawn")
-            with cf.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
-                                        initializer=_init_worker, initargs=(1,)) as pool:
-                futures = {pool.submit(_execute, runner, spec, str(record_dir(out, spec))): spec for spec in todo}
+            with cf.ProcessPoolExecutor(
+                max_workers=min(workers, len(todo)),
+                mp_context=ctx,
+                initializer=_init_worker,
+                initargs=(1,),
+            ) as pool:
+                futures = {
+                    pool.submit(_execute, runner, spec, str(record_dir(out, spec))): spec
+                    for spec in todo
+                }
                 for fut in cf.as_completed(futures):
                     spec = futures[fut]
                     failure = fut.exception()
@@ -246,8 +293,14 @@ def _ray_env_vars() -> dict[str, str]:
     return env
 
 
-def _run_ray(todo: Sequence[RunSpec], runner: str, address: str | None, workers: int, retries: int,
-             finish: Callable[[RunSpec, dict[str, Any] | None, BaseException | None], None]) -> None:
+def _run_ray(
+    todo: Sequence[RunSpec],
+    runner: str,
+    address: str | None,
+    workers: int,
+    retries: int,
+    finish: Callable[[RunSpec, dict[str, Any] | None, BaseException | None], None],
+) -> None:
     """Run ``todo`` as Ray tasks (one CPU each). Without ``address`` this starts a local Ray
     instance with ``workers`` CPUs and shuts it down afterwards; records come back to this
     process, which writes them, so resuming works exactly as with the process backend.
@@ -259,7 +312,9 @@ def _run_ray(todo: Sequence[RunSpec], runner: str, address: str | None, workers:
     import ray
 
     if ray.is_initialized():
-        raise FiascoError("Ray is already initialised in this process; run the sweep in a fresh process")
+        raise FiascoError(
+            "Ray is already initialised in this process; run the sweep in a fresh process"
+        )
     options: dict[str, Any] = {"runtime_env": {"env_vars": _ray_env_vars()}, "log_to_driver": False}
     if address is None:
         options.update(num_cpus=workers, include_dashboard=False)
@@ -297,12 +352,21 @@ def _ray_failure(exc: BaseException, retries: int) -> BaseException:
     if isinstance(exc, ray.exceptions.RayTaskError):
         cause = exc.cause
         return cause if isinstance(cause, BaseException) else exc
-    if isinstance(exc, (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
-                        ray.exceptions.LocalRayletDiedError, ray.exceptions.ObjectLostError,
-                        ray.exceptions.OutOfMemoryError)):
+    if isinstance(
+        exc,
+        (
+            ray.exceptions.WorkerCrashedError,
+            ray.exceptions.NodeDiedError,
+            ray.exceptions.LocalRayletDiedError,
+            ray.exceptions.ObjectLostError,
+            ray.exceptions.OutOfMemoryError,
+        ),
+    ):
         tries = f"{retries + 1} tries" if retries else "1 try (no retries)"
-        return RunLost(f"lost with its Ray worker or node ({type(exc).__name__}) after {tries}; "
-                       "rerun the sweep to run it again")
+        return RunLost(
+            f"lost with its Ray worker or node ({type(exc).__name__}) after {tries}; "
+            "rerun the sweep to run it again"
+        )
     return exc
 
 
@@ -316,7 +380,9 @@ def collect_records(out: Path, runs: Iterable[RunSpec] | None = None) -> list[di
     return [r for r in records if r is not None]
 
 
-def summarise(out: Path, runs: Sequence[RunSpec] | None, result: SweepResult | None = None) -> SweepResult:
+def summarise(
+    out: Path, runs: Sequence[RunSpec] | None, result: SweepResult | None = None
+) -> SweepResult:
     """Write ``summary.csv``, ``accuracy.png`` and ``collected.png`` for the finished runs of the grid."""
     from fiasco_sim.experiment.plots import accuracy_figure, collected_figure
 
@@ -327,9 +393,13 @@ def summarise(out: Path, runs: Sequence[RunSpec] | None, result: SweepResult | N
     result.summary_csv = write_summary_csv(Path(out) / "summary.csv", summary_rows(records))
     units = {r["curve"]["x_unit"] for r in records}
     plotted = [r for r in records if r["curve"]["x_unit"] == sorted(units)[0]]
-    result.accuracy_png = accuracy_figure(plotted, Path(out) / "accuracy.png", title=plotted[0]["task"])
+    result.accuracy_png = accuracy_figure(
+        plotted, Path(out) / "accuracy.png", title=plotted[0]["task"]
+    )
     if any("classes_collected" in r["curve"] for r in plotted):
-        result.collected_png = collected_figure(plotted, Path(out) / "collected.png", title=plotted[0]["task"])
+        result.collected_png = collected_figure(
+            plotted, Path(out) / "collected.png", title=plotted[0]["task"]
+        )
     return result
 
 
@@ -342,5 +412,7 @@ def parse_list(text: str, choices: Sequence[str], what: str) -> list[str]:
         raise FiascoError(f"empty {what} list")
     for item in items:
         if item not in choices:
-            raise FiascoError(f"unknown {what} {item!r}; choose one of: {', '.join(choices)} (or all)")
+            raise FiascoError(
+                f"unknown {what} {item!r}; choose one of: {', '.join(choices)} (or all)"
+            )
     return items

@@ -72,7 +72,9 @@ class Task:
     def section(self, name: str) -> Any:
         """The config of section ``name`` (a known section always has one)."""
         if name not in self.sections:
-            raise ConfigError(f"unknown task section [{name}] (known: {', '.join(sorted(SECTIONS))})")
+            raise ConfigError(
+                f"unknown task section [{name}] (known: {', '.join(sorted(SECTIONS))})"
+            )
         return self.sections[name]
 
     def replace(self, **sections: Any) -> Task:
@@ -98,12 +100,15 @@ def task_path(name_or_path: str | Path) -> Path:
     candidate = TASKS_DIR / f"{text}.toml"
     if not candidate.is_file():
         known = ", ".join(sorted(p.stem for p in TASKS_DIR.glob("*.toml"))) or "none"
-        raise ConfigError(f"unknown task {text!r} (tasks in {TASKS_DIR}: {known}; or give a path to a .toml file)")
+        raise ConfigError(
+            f"unknown task {text!r} (tasks in {TASKS_DIR}: {known}; or give a path to a .toml file)"
+        )
     return candidate
 
 
-def task_from_mapping(data: dict[str, Any], name: str = "task", path: Path | None = None,
-                      check_resources: bool = True) -> Task:
+def task_from_mapping(
+    data: dict[str, Any], name: str = "task", path: Path | None = None, check_resources: bool = True
+) -> Task:
     """Validate a task given as nested dicts (what a TOML file holds)."""
     unknown = sorted(k for k in data if k not in SECTIONS and k not in TOP_LEVEL_KEYS)
     if unknown:
@@ -127,8 +132,12 @@ def task_from_mapping(data: dict[str, Any], name: str = "task", path: Path | Non
 
         catalog = resolve_catalog(sections["world"], prefix="world")  # class names, dataset folder
         check_fits(sections["world"], catalog)  # the most items per container fit, for any seed
-    return Task(name=str(data.get("name", name)), path=path, description=str(data.get("description", "")),
-                sections=sections)
+    return Task(
+        name=str(data.get("name", name)),
+        path=path,
+        description=str(data.get("description", "")),
+        sections=sections,
+    )
 
 
 def check_sets_something(data: dict[str, Any], path: Path) -> None:
@@ -136,13 +145,16 @@ def check_sets_something(data: dict[str, Any], path: Path) -> None:
     empty tables) is almost surely a mistake (a truncated or wrong file): say so rather than
     run a full default episode. Unknown keys are left to :func:`task_from_mapping` to name."""
     if all(key in TOP_LEVEL_KEYS or (key in SECTIONS and data[key] == {}) for key in data):
-        raise ConfigError(f"task file {path} sets nothing (no key in any of "
-                          f"{', '.join(f'[{s}]' for s in SECTIONS)}); set at least one, or name a task "
-                          f"in tasks/ (e.g. store_procedural)")
+        raise ConfigError(
+            f"task file {path} sets nothing (no key in any of "
+            f"{', '.join(f'[{s}]' for s in SECTIONS)}); set at least one, or name a task "
+            f"in tasks/ (e.g. store_procedural)"
+        )
 
 
-def load_task(name_or_path: str | Path, overrides: Iterable[str | Override] = (),
-              check_resources: bool = True) -> Task:
+def load_task(
+    name_or_path: str | Path, overrides: Iterable[str | Override] = (), check_resources: bool = True
+) -> Task:
     """Load and validate a task by name (``tasks/<name>.toml``) or path, with overrides
     (:class:`~fiasco_sim.config.Override`, or ``--set`` strings, parsed here).
 

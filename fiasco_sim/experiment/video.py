@@ -54,7 +54,9 @@ class FrameComposer:
         self._diag: NavCommand | None = None
 
     # ----------------------------------------------------------------- events
-    def note_collection(self, container: int, class_id: int, n: int, predicted: int | None = None) -> None:
+    def note_collection(
+        self, container: int, class_id: int, n: int, predicted: int | None = None
+    ) -> None:
         self._emptied.add(int(container))
         self._collected.add(int(class_id))
         self._event = (self.env.time, int(n), int(class_id), predicted)
@@ -70,16 +72,21 @@ class FrameComposer:
         """Containers are restocked: draw them in colour again."""
         self._emptied.clear()
 
-    def compose(self, ep: Any, log: Any, ordering: np.ndarray, detections: Any = None) -> np.ndarray:
+    def compose(
+        self, ep: Any, log: Any, ordering: np.ndarray, detections: Any = None
+    ) -> np.ndarray:
         """The current frame, uint8 (MAP_SIZE, HEAD_SIZE[0] + MAP_SIZE, 3)."""
         return self._compose(ep, log, ordering, self._diag, detections)
 
-
     # ----------------------------------------------------------------- drawing
     def _px(self, xy: np.ndarray) -> tuple[int, int]:
-        return int(round(self._origin[0] + self._scale * xy[0])), int(round(self._origin[1] - self._scale * xy[1]))
+        return int(round(self._origin[0] + self._scale * xy[0])), int(
+            round(self._origin[1] - self._scale * xy[1])
+        )
 
-    def _compose(self, ep: Any, log: Any, ordering: np.ndarray, diag: NavCommand | None, detections: Any) -> np.ndarray:
+    def _compose(
+        self, ep: Any, log: Any, ordering: np.ndarray, diag: NavCommand | None, detections: Any
+    ) -> np.ndarray:
         import cv2
 
         sim = self.env.sim
@@ -88,13 +95,23 @@ class FrameComposer:
             for box, text in detections:
                 x0, y0, x1, y1 = (int(v) for v in box)
                 cv2.rectangle(head, (x0, y0), (x1, y1), (255, 255, 0), 1)
-                cv2.putText(head, text, (x0, max(10, y0 - 3)), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (255, 255, 0), 1)
+                cv2.putText(
+                    head,
+                    text,
+                    (x0, max(10, y0 - 3)),
+                    cv2.FONT_HERSHEY_SIMPLEX,
+                    0.35,
+                    (255, 255, 0),
+                    1,
+                )
         top = self._map.copy()
         quartile = _quartiles(ordering)
         positions = self.env.container_positions()
         classes = self.env.container_classes()
         for k, (p, c) in enumerate(zip(positions, classes, strict=True)):
-            colour = EMPTY_COLOUR if k in self._emptied else QUARTILE_COLOURS[quartile.get(int(c), 3)]
+            colour = (
+                EMPTY_COLOUR if k in self._emptied else QUARTILE_COLOURS[quartile.get(int(c), 3)]
+            )
             cv2.circle(top, self._px(p), 4, colour, -1)
         if len(self._trail) > 1:
             pts = np.array([self._px(p) for p in self._trail[-4000:]], dtype=np.int32)
@@ -108,38 +125,63 @@ class FrameComposer:
             path = diag.path
             if path is not None and len(path) > 1:
                 world = _odom_to_world(np.asarray(path), self.env.odometry_pose(), pose)
-                cv2.polylines(top, [np.array([self._px(p) for p in world], np.int32)], False, (0, 255, 0), 2)
+                cv2.polylines(
+                    top, [np.array([self._px(p) for p in world], np.int32)], False, (0, 255, 0), 2
+                )
             else:
-                for force, colour in ((diag.item_force, (255, 0, 255)), (diag.obstacle_force, (0, 255, 255))):
+                for force, colour in (
+                    (diag.item_force, (255, 0, 255)),
+                    (diag.obstacle_force, (0, 255, 255)),
+                ):
                     if force is not None and np.hypot(*force) > 1e-6:
                         f = np.asarray(force, dtype=float)
                         f = f / max(np.hypot(*f), 1e-9) * min(2.0, 0.5 + np.hypot(*f))
-                        cv2.arrowedLine(top, centre, self._px(pose[:2] + f), colour, 2, tipLength=0.3)
+                        cv2.arrowedLine(
+                            top, centre, self._px(pose[:2] + f), colour, 2, tipLength=0.3
+                        )
             target = diag.target_position
             if target is not None:
-                world = _odom_to_world(np.asarray(target)[None, :], self.env.odometry_pose(), pose)[0]
+                world = _odom_to_world(np.asarray(target)[None, :], self.env.odometry_pose(), pose)[
+                    0
+                ]
                 cv2.drawMarker(top, self._px(world), (0, 255, 0), cv2.MARKER_CROSS, 12, 2)
         _inset(top, log)
         canvas = np.zeros((MAP_SIZE, HEAD_SIZE[0] + MAP_SIZE, 3), dtype=np.uint8)
-        canvas[:HEAD_SIZE[1], :HEAD_SIZE[0]] = head
-        canvas[:, HEAD_SIZE[0]:] = top
-        lines = [f"t = {self.env.time:7.1f} s", f"{ep.learner_config.learner} / {ep.learner_config.acs}",
-                 f"nav {ep.navigation.mode}", f"accuracy {100 * ep.last_accuracy:.1f} %",
-                 f"distance {log.distance_driven_m:.0f} m"]
+        canvas[: HEAD_SIZE[1], : HEAD_SIZE[0]] = head
+        canvas[:, HEAD_SIZE[0] :] = top
+        lines = [
+            f"t = {self.env.time:7.1f} s",
+            f"{ep.learner_config.learner} / {ep.learner_config.acs}",
+            f"nav {ep.navigation.mode}",
+            f"accuracy {100 * ep.last_accuracy:.1f} %",
+            f"distance {log.distance_driven_m:.0f} m",
+        ]
         if diag is not None:
             lines.append(f"state {diag.state}")
         spent = ep.navigator.time_in_state
-        escaping, exploring = (spent.get(s, 0.0) for s in (CommandState.ESCAPE, CommandState.EXPLORE))
+        escaping, exploring = (
+            spent.get(s, 0.0) for s in (CommandState.ESCAPE, CommandState.EXPLORE)
+        )
         lines.append(f"escaping {escaping:.0f} s  exploring {exploring:.0f} s")
         lines.append(f"classes collected {len(self._collected)}")
         if self._event is not None:
             t, n, cls, predicted = self._event
             lines.append(f"t={t:.0f}s: {n} x {ep.class_name(cls)}"[:40])
             if predicted is not None:
-                lines.append(f"  (predicted {ep.class_name(predicted) if predicted >= 0 else '?'})"[:40])
+                lines.append(
+                    f"  (predicted {ep.class_name(predicted) if predicted >= 0 else '?'})"[:40]
+                )
         for i, text in enumerate(lines):
-            cv2.putText(canvas, text, (8, HEAD_SIZE[1] + 24 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
-                        (230, 230, 230), 1, cv2.LINE_AA)
+            cv2.putText(
+                canvas,
+                text,
+                (8, HEAD_SIZE[1] + 24 + 22 * i),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.5,
+                (230, 230, 230),
+                1,
+                cv2.LINE_AA,
+            )
         return canvas
 
 
@@ -160,15 +202,29 @@ class VideoRecorder(FrameComposer):
         self._next = 0.0
         self.n_frames = 0
         try:
-            self._writer = imageio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264",
-                                              quality=7, macro_block_size=8, pixelformat="yuv420p")
+            self._writer = imageio.get_writer(
+                self._tmp,
+                format="FFMPEG",
+                fps=self.fps,
+                codec="libx264",
+                quality=7,
+                macro_block_size=8,
+                pixelformat="yuv420p",
+            )
             super().__init__(env)
         except BaseException:
             self.abort()
             raise
 
-    def maybe_frame(self, ep: Any, log: Any, ordering: np.ndarray, diag: NavCommand | None = None, force: bool = False,
-                    detections: Any = None) -> None:
+    def maybe_frame(
+        self,
+        ep: Any,
+        log: Any,
+        ordering: np.ndarray,
+        diag: NavCommand | None = None,
+        force: bool = False,
+        detections: Any = None,
+    ) -> None:
         """Add a frame if one is due (every 1/fps simulated seconds) or ``force``."""
         now = self.env.time
         self.track()
@@ -218,12 +274,16 @@ def _inset(img: np.ndarray, log: Any) -> None:
     w, h, pad = 150, 80, 8
     x0, y0 = img.shape[1] - w - pad, img.shape[0] - h - pad
     cv2.rectangle(img, (x0, y0), (x0 + w, y0 + h), (20, 20, 20), -1)
-    cv2.putText(img, "accuracy", (x0 + 4, y0 + 12), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (220, 220, 220), 1)
+    cv2.putText(
+        img, "accuracy", (x0 + 4, y0 + 12), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (220, 220, 220), 1
+    )
     acc = list(log.curve_accuracy)
     if len(acc) < 1:
         return
     n = max(len(acc) - 1, 1)
-    pts = np.array([[x0 + 4 + (w - 8) * i / n, y0 + h - 4 - (h - 20) * a] for i, a in enumerate(acc)], np.int32)
+    pts = np.array(
+        [[x0 + 4 + (w - 8) * i / n, y0 + h - 4 - (h - 20) * a] for i, a in enumerate(acc)], np.int32
+    )
     if len(pts) > 1:
         cv2.polylines(img, [pts], False, (80, 220, 80), 1, cv2.LINE_AA)
     cv2.circle(img, tuple(int(v) for v in pts[-1]), 2, (80, 220, 80), -1)

@@ -53,8 +53,16 @@ from fiasco_sim.learning.strategy_registry import make_strategy, register_strate
 from fiasco_sim.learning.validation import label_key
 from fiasco_sim.seeding import derive_rng
 
-__all__ = ["STRATEGIES", "BaseStrategy", "RedistrictStrategy", "StatisticStrategy", "Strategy",
-           "UniformStrategy", "learner_statistics", "make_strategy"]
+__all__ = [
+    "STRATEGIES",
+    "BaseStrategy",
+    "RedistrictStrategy",
+    "StatisticStrategy",
+    "Strategy",
+    "UniformStrategy",
+    "learner_statistics",
+    "make_strategy",
+]
 
 #: the paper's strategies (the registry holds these and every other: ``strategy_names()``)
 STRATEGIES = (
@@ -80,7 +88,9 @@ def check_classes(classes: object) -> list[object]:
     """The labels to rank as hashable keys (a one-line FiascoError for an empty, 2-D or duplicated list)."""
     arr = np.asarray(classes)
     if arr.ndim != 1 or arr.size == 0:
-        raise FiascoError(f"classes to rank must be a non-empty 1-D list of labels, got shape {arr.shape}")
+        raise FiascoError(
+            f"classes to rank must be a non-empty 1-D list of labels, got shape {arr.shape}"
+        )
     keys = [label_key(c) for c in arr]
     if len(set(keys)) != len(keys):
         raise FiascoError("classes to rank contain duplicate labels")
@@ -98,14 +108,22 @@ class BaseStrategy:
 
     def __init__(self, random_state: int | None = 0) -> None:
         if random_state is not None and (
-            isinstance(random_state, bool) or not isinstance(random_state, (int, np.integer)) or random_state < 0
+            isinstance(random_state, bool)
+            or not isinstance(random_state, (int, np.integer))
+            or random_state < 0
         ):
-            raise FiascoError(f"random_state must be a non-negative int or None, got {random_state!r}")
+            raise FiascoError(
+                f"random_state must be a non-negative int or None, got {random_state!r}"
+            )
         self.random_state = 0 if random_state is None else int(random_state)
         self._rng = derive_rng(int(self.random_state), "acs", self.name)
 
-    def rank(self, learner: object, classes: Sequence[object] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray:
+    def rank(
+        self,
+        learner: object,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None = None,
+    ) -> np.ndarray:
         raise NotImplementedError
 
     def _order(self, keys: list[object], primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
@@ -137,20 +155,30 @@ class StatisticStrategy(BaseStrategy):
 
     def __init__(self, name: str, random_state: int | None = 0, unseen: str = "first") -> None:
         if name not in _STATISTIC_RULES:
-            raise FiascoError(f"{name!r} is not a statistic strategy; choose one of {', '.join(_STATISTIC_RULES)}")
+            raise FiascoError(
+                f"{name!r} is not a statistic strategy; choose one of {', '.join(_STATISTIC_RULES)}"
+            )
         if unseen not in UNSEEN_RULES:
-            raise FiascoError(f"unknown unseen rule {unseen!r}; choose one of {', '.join(UNSEEN_RULES)}")
+            raise FiascoError(
+                f"unknown unseen rule {unseen!r}; choose one of {', '.join(UNSEEN_RULES)}"
+            )
         self.name = name
         self.unseen = unseen
         self.statistic, self.sign = _STATISTIC_RULES[name]
         super().__init__(random_state)
 
-    def rank(self, learner: object, classes: Sequence[object] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray:
+    def rank(
+        self,
+        learner: object,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None = None,
+    ) -> np.ndarray:
         return self.rank_statistics(learner_statistics(learner, self.statistic), classes)
 
     def rank_statistics(
-        self, table: Mapping[object, ClassStatistics | Mapping[str, float] | float], classes: Sequence[object] | np.ndarray
+        self,
+        table: Mapping[object, ClassStatistics | Mapping[str, float] | float],
+        classes: Sequence[object] | np.ndarray,
     ) -> np.ndarray:
         """Rank ``classes`` from a table label -> statistics (ClassStatistics, dict or the number itself)."""
         keys = check_classes(classes)
@@ -226,7 +254,10 @@ def learner_statistics(learner: object, statistic: str) -> dict[object, ClassSta
             return {}  # an unfitted learner: every class is unseen
         raise FiascoError(f"cannot rank classes from a {type(learner).__name__}: not a learner")
     if statistic == "class_weight":
-        return {label_key(c): float(n) for c, n in zip(learner.classes_, _class_counts(learner), strict=True)}
+        return {
+            label_key(c): float(n)
+            for c, n in zip(learner.classes_, _class_counts(learner), strict=True)
+        }
     raise FiascoError(
         f"{statistic} needs cluster statistics, which {type(learner).__name__} does not keep; "
         "use FIAScoClassifier or BatchSVMClassifier(distance_threshold=D), or the strategies "
@@ -249,15 +280,22 @@ class UniformStrategy(BaseStrategy):
 
     name = "uniform"
 
-    def rank(self, learner: object, classes: Sequence[object] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray:
+    def rank(
+        self,
+        learner: object,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None = None,
+    ) -> np.ndarray:
         keys = check_classes(classes)
         zeros = np.zeros(len(keys))
         return self._order(keys, zeros, zeros)
 
 
-@register_strategy("redistrict", options={"n_folds": (3, [Interval(int, 2, None, closed="left")])},
-                   needs=[("training_data",)])
+@register_strategy(
+    "redistrict",
+    options={"n_folds": (3, [Interval(int, 2, None, closed="left")])},
+    needs=[("training_data",)],
+)
 class RedistrictStrategy(BaseStrategy):
     """Redistricting (Lomasky et al., 2007) for :class:`~fiasco_sim.learning.baselines.BatchSVMClassifier`.
 
@@ -277,12 +315,18 @@ class RedistrictStrategy(BaseStrategy):
             raise FiascoError(f"redistrict needs n_folds >= 2, got {n_folds}")
         self.n_folds = n_folds
 
-    def rank(self, learner: object, classes: Sequence[object] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray:
+    def rank(
+        self,
+        learner: object,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None = None,
+    ) -> np.ndarray:
         keys = check_classes(classes)
         return self.rank_scores(self.scores(learner), keys)
 
-    def rank_scores(self, scores: Mapping[object, float], classes: Sequence[object] | np.ndarray) -> np.ndarray:
+    def rank_scores(
+        self, scores: Mapping[object, float], classes: Sequence[object] | np.ndarray
+    ) -> np.ndarray:
         """Rank ``classes`` from a table label -> redistricting score (higher: more wanted)."""
         keys = check_classes(classes)
         scores = {label_key(k): float(v) for k, v in scores.items()}
@@ -318,7 +362,11 @@ class RedistrictStrategy(BaseStrategy):
             train_X, train_y = X[:n_old][~held], old_y[~held]
             before = _fit_predict(learner, train_X, train_y, X[:n_old][held], classes)
             after = _fit_predict(
-                learner, np.concatenate([train_X, new_X]), np.concatenate([train_y, new_y]), X[:n_old][held], classes
+                learner,
+                np.concatenate([train_X, new_X]),
+                np.concatenate([train_y, new_y]),
+                X[:n_old][held],
+                classes,
             )
             changed[held] = before != after
         for c in old_classes:
@@ -326,7 +374,11 @@ class RedistrictStrategy(BaseStrategy):
         return result
 
 
-def _fit_predict(learner: object, X: np.ndarray, y: np.ndarray, X_test: np.ndarray, classes: np.ndarray) -> np.ndarray:
+def _fit_predict(
+    learner: object, X: np.ndarray, y: np.ndarray, X_test: np.ndarray, classes: np.ndarray
+) -> np.ndarray:
     present, index = np.unique(y, return_inverse=True)
-    svm = LinearSVM(C=getattr(learner, "C", 1.0), solver=getattr(learner, "solver", "auto")).fit(X, index, n_classes=present.size)
+    svm = LinearSVM(C=getattr(learner, "C", 1.0), solver=getattr(learner, "solver", "auto")).fit(
+        X, index, n_classes=present.size
+    )
     return present[svm.predict(X_test)]

@@ -43,7 +43,9 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
         if classes is not None:
             unknown = np.setdiff1d(y, np.asarray(classes))
             if unknown.size:
-                raise FiascoError(f"labels {unknown[:5].tolist()} of y are not in the given classes")
+                raise FiascoError(
+                    f"labels {unknown[:5].tolist()} of y are not in the given classes"
+                )
         self._check_params()
         if not hasattr(self, "classes_"):
             self._reset()
@@ -86,7 +88,9 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
         check_fitted(self)
         pos = int(np.searchsorted(self.classes_, label))
         if pos >= self.classes_.size or self.classes_[pos] != label:
-            raise FiascoError(f"unknown class label {label!r}: {type(self).__name__} has not seen it")
+            raise FiascoError(
+                f"unknown class label {label!r}: {type(self).__name__} has not seen it"
+            )
         return pos
 
     # -- subclass hooks -----------------------------------------------------------------------
@@ -126,8 +130,11 @@ class LinearSVMHead:
         X = check_features(X, getattr(self, "n_features_in_", None))
         labels = np.asarray(y)
         index = np.searchsorted(self.classes_, labels)
-        if labels.shape != (X.shape[0],) or np.any(index >= self.classes_.size) \
-                or not np.array_equal(self.classes_[np.minimum(index, self.classes_.size - 1)], labels):
+        if (
+            labels.shape != (X.shape[0],)
+            or np.any(index >= self.classes_.size)
+            or not np.array_equal(self.classes_[np.minimum(index, self.classes_.size - 1)], labels)
+        ):
             raise FiascoError("margins needs one label from classes_ per row of X")
         svm = self.svm_
         if svm._single is not None or self.classes_.size < 2:
@@ -139,6 +146,8 @@ class LinearSVMHead:
             scores[rows, index] = -np.inf
             return own - scores.max(axis=1)
         signed, _ = _signed_pairs(self.classes_.size)
-        toward = svm.pair_decisions(np.asarray(X, dtype=np.float64)) * signed[:, index].T  # (n, n_pairs)
+        toward = (
+            svm.pair_decisions(np.asarray(X, dtype=np.float64)) * signed[:, index].T
+        )  # (n, n_pairs)
         toward[signed[:, index].T == 0] = np.inf
         return toward.min(axis=1)

@@ -23,8 +23,13 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
     ACS strategies can rank classes for the batch learner too.
     """
 
-    def __init__(self, C: float = 1.0, solver: str = "auto", distance_threshold: float | None = None,
-                 variance_update: str = "welford") -> None:
+    def __init__(
+        self,
+        C: float = 1.0,
+        solver: str = "auto",
+        distance_threshold: float | None = None,
+        variance_update: str = "welford",
+    ) -> None:
         self.C = C
         self.solver = solver
         self.distance_threshold = distance_threshold
@@ -34,8 +39,10 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
         "C": [Interval(float, 0, None, closed="neither")],
         "solver": [Options(lambda: SOLVERS, "SVM solver")],
-        "distance_threshold": [Interval(float, 0, None, closed="neither", text="> 0 (the distance threshold D)"),
-                               None],
+        "distance_threshold": [
+            Interval(float, 0, None, closed="neither", text="> 0 (the distance threshold D)"),
+            None,
+        ],
         "variance_update": [Options(lambda: VARIANCE_UPDATES, "variance_update")],
     }
 
@@ -43,10 +50,14 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
         check_values(self, self._parameter_constraints)
 
     def _reset(self) -> None:
-        self.X_ = np.empty((0, self.n_features_in_ if hasattr(self, "n_features_in_") else 0), dtype=np.float32)
+        self.X_ = np.empty(
+            (0, self.n_features_in_ if hasattr(self, "n_features_in_") else 0), dtype=np.float32
+        )
         self.y_ = np.empty(0)
         if self.distance_threshold is not None:
-            self.cluster_space_ = ClusterSpace(self.distance_threshold, variance_update=self.variance_update)
+            self.cluster_space_ = ClusterSpace(
+                self.distance_threshold, variance_update=self.variance_update
+            )
 
     def _update(self, X: np.ndarray, y_index: np.ndarray, old_classes: np.ndarray) -> None:
         labels = self.classes_[y_index]
@@ -57,7 +68,9 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
             self.cluster_space_.add(X, labels)
         # the classes without new vectors keep their rows, so their pairs are reused (same solution)
         self.svm_ = LinearSVM(C=self.C, solver=self.solver).fit(
-            self.X_, np.searchsorted(self.classes_, self.y_), n_classes=self.classes_.size,
+            self.X_,
+            np.searchsorted(self.classes_, self.y_),
+            n_classes=self.classes_.size,
             previous=getattr(self, "svm_", None),
         )
 
@@ -66,7 +79,9 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
         """Bytes held: every stored feature vector and label plus the SVM weights."""
         if not hasattr(self, "X_"):
             return 0
-        held = int(self.X_.nbytes + self.y_.nbytes) + (self.svm_.nbytes if hasattr(self, "svm_") else 0)
+        held = int(self.X_.nbytes + self.y_.nbytes) + (
+            self.svm_.nbytes if hasattr(self, "svm_") else 0
+        )
         return held + (self.cluster_space_.nbytes if isinstance(self, HasClusterSpace) else 0)
 
 
@@ -95,7 +110,11 @@ class NearestClassMeanClassifier(IncrementalClassifier):
 
     def _class_scores(self, X: np.ndarray) -> np.ndarray:
         """Negative squared Euclidean distance to every class mean."""
-        d2 = (X * X).sum(1)[:, None] - 2 * X @ self.means_.T + (self.means_ * self.means_).sum(1)[None, :]
+        d2 = (
+            (X * X).sum(1)[:, None]
+            - 2 * X @ self.means_.T
+            + (self.means_ * self.means_).sum(1)[None, :]
+        )
         return -d2
 
     @property

@@ -48,7 +48,9 @@ class ThresholdCalibration:
         return "\n".join(lines)
 
 
-def median_nearest_neighbour_distance(X: np.ndarray, y: np.ndarray, max_per_class: int = 200) -> float:
+def median_nearest_neighbour_distance(
+    X: np.ndarray, y: np.ndarray, max_per_class: int = 200
+) -> float:
     """Median over vectors of the distance to the nearest other vector of the same class."""
     dists = []
     for c in np.unique(y):
@@ -60,7 +62,9 @@ def median_nearest_neighbour_distance(X: np.ndarray, y: np.ndarray, max_per_clas
         np.fill_diagonal(d2, np.inf)
         dists.append(np.sqrt(np.maximum(d2.min(1), 0.0)))
     if not dists:
-        raise FiascoError("threshold calibration needs at least one class with 2 or more training vectors")
+        raise FiascoError(
+            "threshold calibration needs at least one class with 2 or more training vectors"
+        )
     return float(np.median(np.concatenate(dists)))
 
 
@@ -102,19 +106,27 @@ def calibrate_threshold(
             is_val[rng.choice(idx, n_val, replace=False)] = True
     X_train, y_train, X_val, y_val = X[~is_val], y[~is_val], X[is_val], y[is_val]
     if X_val.shape[0] == 0:
-        raise FiascoError("threshold calibration needs classes with 2 or more examples to hold some out")
+        raise FiascoError(
+            "threshold calibration needs classes with 2 or more examples to hold some out"
+        )
     reference = median_nearest_neighbour_distance(X_train, y_train)
     if grid is None:
         if reference <= 0:
-            raise FiascoError("training vectors of each class coincide; give an absolute grid of D values")
+            raise FiascoError(
+                "training vectors of each class coincide; give an absolute grid of D values"
+            )
         grid = [r * reference for r in relative_grid]
     grid = sorted(float(d) for d in grid)
     if not grid or grid[0] <= 0:
         raise FiascoError(f"the D grid must hold positive values, got {grid}")
-    groups = np.array_split(derive_rng(random_state, "calibration", "increments").permutation(classes), n_increments)
+    groups = np.array_split(
+        derive_rng(random_state, "calibration", "increments").permutation(classes), n_increments
+    )
     rows = []
     for d in tqdm(grid, desc="calibrating D", disable=not progress):
-        learner = FIAScoClassifier(distance_threshold=d, n_pseudo=n_pseudo, C=C, random_state=random_state)
+        learner = FIAScoClassifier(
+            distance_threshold=d, n_pseudo=n_pseudo, C=C, random_state=random_state
+        )
         for group in groups:
             mask = np.isin(y_train, group)
             if mask.any():

@@ -104,7 +104,7 @@ def adapted_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature
         return _eval_logits(torch, attn, protos, queries, temperature, Qp, Kp, Vp, lse_p, FU, scale)
     out = []
     for start in range(0, queries.shape[0], QUERY_CHUNK):
-        q = queries[start:start + QUERY_CHUNK]
+        q = queries[start : start + QUERY_CHUNK]
         qq, kq, vq = attn.w_q(q), attn.w_k(q), attn.w_v(q)
         a_pq = (kq @ Qp.T) * scale  # (c, P): prototype i attending to the query
         lam = torch.sigmoid(lse_p[None, :] - a_pq)[..., None]  # (c, P, 1)
@@ -120,7 +120,9 @@ def adapted_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature
     return torch.cat(out, dim=0)
 
 
-def _query_side(torch: Any, attn: Any, q: Any, Qp: Any, Kp: Any, Vp: Any, scale: float) -> tuple[Any, Any, Any]:
+def _query_side(
+    torch: Any, attn: Any, q: Any, Qp: Any, Kp: Any, Vp: Any, scale: float
+) -> tuple[Any, Any, Any]:
     """For queries q: λ-logits a_pq (c, P), fc(v_q) (c, d) and the adapted query (c, d)."""
     F = torch.nn.functional
     qq, kq, vq = attn.w_q(q), attn.w_k(q), attn.w_v(q)
@@ -132,8 +134,19 @@ def _query_side(torch: Any, attn: Any, q: Any, Qp: Any, Kp: Any, Vp: Any, scale:
     return a_pq, Fv, hq
 
 
-def _eval_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature: float, Qp: Any, Kp: Any,
-                 Vp: Any, lse_p: Any, FU: Any, scale: float) -> Any:
+def _eval_logits(
+    torch: Any,
+    attn: Any,
+    protos: Any,
+    queries: Any,
+    temperature: float,
+    Qp: Any,
+    Kp: Any,
+    Vp: Any,
+    lse_p: Any,
+    FU: Any,
+    scale: float,
+) -> Any:
     """Logits without dropout and without the (n, P, d) tensor: LayerNorm and cosine from dot products.
 
     The pre-norm adapted prototype is ``h = α_i − μ β_i + μ v`` with α_i = p_i + b + fc(ū_i),
@@ -152,22 +165,37 @@ def _eval_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature: 
     Agb, Bgb = A @ gb, B @ gb  # (P,)
     out = []
     for start in range(0, queries.shape[0], QUERY_CHUNK):
-        q = queries[start:start + QUERY_CHUNK]
+        q = queries[start : start + QUERY_CHUNK]
         a_pq, Fv, hq = _query_side(torch, attn, q, Qp, Kp, Vp, scale)
         mu = 1 - torch.sigmoid(lse_p[None, :] - a_pq)  # (c, P)
         V = Fv - Fv.mean(1, keepdim=True)  # centred v (c, d)
         # variance of h over d (population, as LayerNorm)
-        var = (A2[None] + mu**2 * (B2[None] + (V * V).sum(1, keepdim=True)) - 2 * mu * ABu[None]
-               + 2 * mu * (V @ A.T) - 2 * mu**2 * (V @ B.T)) / d
+        var = (
+            A2[None]
+            + mu**2 * (B2[None] + (V * V).sum(1, keepdim=True))
+            - 2 * mu * ABu[None]
+            + 2 * mu * (V @ A.T)
+            - 2 * mu**2 * (V @ B.T)
+        ) / d
         inv = 1.0 / torch.sqrt(var.clamp_min(0) + eps)
         gq = hq * g  # (c, d)
-        dot = inv * (gq @ A.T - mu * (gq @ B.T) + mu * (gq * V).sum(1, keepdim=True)) + (hq @ beta_ln)[:, None]
+        dot = (
+            inv * (gq @ A.T - mu * (gq @ B.T) + mu * (gq * V).sum(1, keepdim=True))
+            + (hq @ beta_ln)[:, None]
+        )
         Vg2 = V * g2
-        wsq = (AA[None] + mu**2 * (BB[None] + (V * Vg2).sum(1, keepdim=True)) - 2 * mu * AB[None]
-               + 2 * mu * (Vg2 @ A.T) - 2 * mu**2 * (Vg2 @ B.T))
+        wsq = (
+            AA[None]
+            + mu**2 * (BB[None] + (V * Vg2).sum(1, keepdim=True))
+            - 2 * mu * AB[None]
+            + 2 * mu * (Vg2 @ A.T)
+            - 2 * mu**2 * (Vg2 @ B.T)
+        )
         lin = Agb[None] - mu * Bgb[None] + mu * (V @ gb)[:, None]
         norm2 = inv**2 * wsq + 2 * inv * lin + (beta_ln @ beta_ln)
-        cos = dot / (torch.sqrt(norm2.clamp_min(1e-16)) * hq.norm(dim=1, keepdim=True).clamp_min(1e-8))
+        cos = dot / (
+            torch.sqrt(norm2.clamp_min(1e-16)) * hq.norm(dim=1, keepdim=True).clamp_min(1e-8)
+        )
         out.append(temperature * cos)
     return torch.cat(out, dim=0)
 
@@ -263,7 +291,12 @@ class CECClassifier(PrototypeHeadClassifier):
         usable = [c for c in range(n_base) if pools[c].numel() >= shot]
         if len(usable) < 2 or not any(pools[c].numel() > shot for c in usable):
             return 0  # no episode has a query: the graph model stays as initialised, unused
-        opt = sgd(torch, list(self.attention_.parameters()), float(self.graph_lr), float(self.weight_decay))
+        opt = sgd(
+            torch,
+            list(self.attention_.parameters()),
+            float(self.graph_lr),
+            float(self.weight_decay),
+        )
         self.attention_.train()
         way = min(int(self.episode_way), len(usable))
         usable_t = torch.tensor(usable)
@@ -274,13 +307,15 @@ class CECClassifier(PrototypeHeadClassifier):
             for j, c in enumerate(classes.tolist()):
                 pool = pools[c][torch.randperm(pools[c].numel())]
                 protos.append(E[pool[:shot]].mean(0))
-                q = pool[shot:shot + n_query]
+                q = pool[shot : shot + n_query]
                 queries.append(E[q])
                 labels.append(torch.full((q.numel(),), j, dtype=torch.long))
             Q = torch.cat(queries)
             if Q.shape[0] == 0:
                 continue
-            logits = adapted_logits(torch, self.attention_, torch.stack(protos), Q, float(self.temperature))
+            logits = adapted_logits(
+                torch, self.attention_, torch.stack(protos), Q, float(self.temperature)
+            )
             loss = F.cross_entropy(logits, torch.cat(labels))
             opt.zero_grad()
             loss.backward()

@@ -52,12 +52,23 @@ class ClassStatistics:
 
     @classmethod
     def from_numbers(
-        cls, class_weight: int, mean_cluster_weight: float, mean_cluster_variance: float, n_clusters: int | None = None
+        cls,
+        class_weight: int,
+        mean_cluster_weight: float,
+        mean_cluster_variance: float,
+        n_clusters: int | None = None,
     ) -> ClassStatistics:
         """Statistics from plain numbers (no arrays), e.g. to test a ranking by hand."""
         if n_clusters is None:
-            n_clusters = max(1, round(class_weight / mean_cluster_weight)) if mean_cluster_weight > 0 else 0
-        return cls(int(class_weight), int(n_clusters), float(mean_cluster_weight), float(mean_cluster_variance))
+            n_clusters = (
+                max(1, round(class_weight / mean_cluster_weight)) if mean_cluster_weight > 0 else 0
+            )
+        return cls(
+            int(class_weight),
+            int(n_clusters),
+            float(mean_cluster_weight),
+            float(mean_cluster_variance),
+        )
 
 
 class _ClassClusters:
@@ -132,11 +143,17 @@ class ClusterSpace:
     2
     """
 
-    def __init__(self, distance_threshold: float, n_features: int | None = None,
-                 variance_update: str = "welford") -> None:
+    def __init__(
+        self,
+        distance_threshold: float,
+        n_features: int | None = None,
+        variance_update: str = "welford",
+    ) -> None:
         self.distance_threshold = check_positive(distance_threshold, "distance_threshold D")
         if variance_update not in VARIANCE_UPDATES:
-            raise FiascoError(f"unknown variance_update {variance_update!r}; choose one of {', '.join(VARIANCE_UPDATES)}")
+            raise FiascoError(
+                f"unknown variance_update {variance_update!r}; choose one of {', '.join(VARIANCE_UPDATES)}"
+            )
         self.variance_update = variance_update
         self.n_features = n_features
         self._classes: dict[object, _ClassClusters] = {}
@@ -156,7 +173,9 @@ class ClusterSpace:
             key = label_key(label)
             clusters = self._classes.get(key)
             if clusters is None:
-                clusters = self._classes[key] = _ClassClusters(dim, self.variance_update == "published")
+                clusters = self._classes[key] = _ClassClusters(
+                    dim, self.variance_update == "published"
+                )
             if clusters.n == 0:
                 clusters.open(x)
                 continue
@@ -204,7 +223,9 @@ class ClusterSpace:
         clusters = self._classes.get(label_key(label))
         if clusters is None:
             known = ", ".join(map(repr, list(self._classes)[:10]))
-            raise FiascoError(f"unknown class label {label!r}: the cluster space has not seen it (seen: {known}...)")
+            raise FiascoError(
+                f"unknown class label {label!r}: the cluster space has not seen it (seen: {known}...)"
+            )
         return clusters
 
     def clusters_of(self, label: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

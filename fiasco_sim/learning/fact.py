@@ -94,7 +94,11 @@ class FACTClassifier(PrototypeHeadClassifier):
         check_int(self.top_k, "top_k")
         check_positive(self.alpha, "alpha")
         check_fraction(self.eta, "eta")
-        if isinstance(self.balance, bool) or not isinstance(self.balance, (int, float)) or not self.balance >= 0:
+        if (
+            isinstance(self.balance, bool)
+            or not isinstance(self.balance, (int, float))
+            or not self.balance >= 0
+        ):
             raise FiascoError(f"balance must be a number >= 0, got {self.balance!r}")
 
     def _train_first_session(self, torch: Any, Z: Any, y: Any) -> None:
@@ -107,7 +111,7 @@ class FACTClassifier(PrototypeHeadClassifier):
         # virtual classes each assigned to MASKNUM random real classes (FACT's ``mask``)
         mask = torch.zeros(n_base, n_base + V, dtype=torch.bool)
         for v in range(V):
-            picked = torch.randperm(n_base)[:min(MASKNUM, n_base)]
+            picked = torch.randperm(n_base)[: min(MASKNUM, n_base)]
             mask[picked, n_base + v] = True
         empty = ~mask[:, n_base:].any(1)
         mask[empty, n_base:] = True  # a class no virtual class picked may use any of them
@@ -136,7 +140,9 @@ class FACTClassifier(PrototypeHeadClassifier):
                         new = torch.argmax(mixed[:, n_base:], dim=-1) + n_base
                         old = torch.argmax(mixed[:, :n_base], dim=-1)
                         loss3 = F.cross_entropy(mixed, new)
-                        loss4 = F.cross_entropy(mixed.masked_fill(F.one_hot(new, n_base + V).bool(), -1e9), old)
+                        loss4 = F.cross_entropy(
+                            mixed.masked_fill(F.one_hot(new, n_base + V).bool(), -1e9), old
+                        )
                     else:
                         loss3 = loss4 = torch.zeros(())
                     loss = loss + balance * (loss2 + loss3 + loss4)
@@ -163,4 +169,6 @@ class FACTClassifier(PrototypeHeadClassifier):
 
     def _method_nbytes(self) -> int:
         v = getattr(self, "virtual_", None)
-        return super()._method_nbytes() + (int(v.numel() * v.element_size()) if v is not None else 0)
+        return super()._method_nbytes() + (
+            int(v.numel() * v.element_size()) if v is not None else 0
+        )

@@ -76,7 +76,11 @@ PSEUDO_RULES = ("weighted", "published")
 
 
 def draw_pseudo_exemplars(
-    space: ClusterSpace, labels: list[object], n_pseudo: int, rng: np.random.Generator, rule: str = "weighted"
+    space: ClusterSpace,
+    labels: list[object],
+    n_pseudo: int,
+    rng: np.random.Generator,
+    rule: str = "weighted",
 ) -> tuple[np.ndarray, list[object], np.ndarray]:
     """Pseudo-exemplars of ``labels``: ``(X (n, d) float64, labels, counts per label)``.
 
@@ -87,7 +91,9 @@ def draw_pseudo_exemplars(
     if not labels:
         return np.empty((0, space.n_features or 0)), [], np.empty(0, dtype=np.int64)
     if rule not in PSEUDO_RULES:
-        raise FiascoError(f"unknown pseudo-exemplar rule {rule!r}; choose one of {', '.join(PSEUDO_RULES)}")
+        raise FiascoError(
+            f"unknown pseudo-exemplar rule {rule!r}; choose one of {', '.join(PSEUDO_RULES)}"
+        )
     allocate = allocate_pseudo_exemplars if rule == "weighted" else allocate_published
     centres, scales, counts = [], [], []
     for label in labels:
@@ -143,23 +149,31 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
     #: the hyper-parameters' ranges (:mod:`fiasco_sim.constraints`, as the config sections declare
     #: theirs); a bad value is a one-line error naming the parameter at the first fit
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
-        "distance_threshold": [Interval(float, 0, None, closed="neither", text="> 0 (the distance threshold D)")],
+        "distance_threshold": [
+            Interval(float, 0, None, closed="neither", text="> 0 (the distance threshold D)")
+        ],
         "n_pseudo": [Interval(int, 1, None, closed="left", text="an integer >= 1 (N_P)")],
         "C": [Interval(float, 0, None, closed="neither")],
         "solver": [Options(lambda: SOLVERS, "SVM solver")],
-        "random_state": [Interval(int, 0, None, closed="left", text="a non-negative int or None"), None],
+        "random_state": [
+            Interval(int, 0, None, closed="left", text="a non-negative int or None"),
+            None,
+        ],
         "pseudo_exemplars": [Options(lambda: PSEUDO_RULES, "pseudo_exemplars rule")],
         "variance_update": [Options(lambda: VARIANCE_UPDATES, "variance_update")],
     }
 
     def _check_params(self) -> None:
         check_values(self, self._parameter_constraints)
-        if isinstance(self, HasClusterSpace) and \
-                self.cluster_space_.distance_threshold != float(self.distance_threshold):
+        if isinstance(self, HasClusterSpace) and self.cluster_space_.distance_threshold != float(
+            self.distance_threshold
+        ):
             raise FiascoError("distance_threshold changed after fitting; call fit() to start over")
 
     def _reset(self) -> None:
-        self.cluster_space_ = ClusterSpace(self.distance_threshold, variance_update=self.variance_update)
+        self.cluster_space_ = ClusterSpace(
+            self.distance_threshold, variance_update=self.variance_update
+        )
 
     def _update(self, X: np.ndarray, y_index: np.ndarray, old_classes: np.ndarray) -> None:
         t0 = time.perf_counter()
@@ -170,7 +184,9 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
         P_index = np.repeat(np.searchsorted(self.classes_, old_classes), counts)
         t2 = time.perf_counter()
         self.svm_ = LinearSVM(C=self.C, solver=self.solver).fit(
-            np.concatenate([P, X]), np.concatenate([P_index, y_index]), n_classes=self.classes_.size,
+            np.concatenate([P, X]),
+            np.concatenate([P_index, y_index]),
+            n_classes=self.classes_.size,
             previous=getattr(self, "svm_", None),
         )
         t3 = time.perf_counter()
@@ -185,19 +201,27 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
         its last draw reuses them (the same rows it would draw again) instead of drawing anew."""
         seed = 0 if self.random_state is None else int(self.random_state)
         space = self.cluster_space_
-        kept: dict[object, tuple[tuple[int, int, str], np.ndarray]] = getattr(self, "pseudo_exemplars_", {})
+        kept: dict[object, tuple[tuple[int, int, str], np.ndarray]] = getattr(
+            self, "pseudo_exemplars_", {}
+        )
         now: dict[object, tuple[tuple[int, int, str], np.ndarray]] = {}
         for label in labels.tolist():
             key = (space.version_of(label), int(self.n_pseudo), str(self.pseudo_exemplars))
             hit = kept.get(label)
             if hit is None or hit[0] != key:
                 rng = derive_rng(seed, "fiasco", "pseudo_exemplars", str(label), key[0])
-                rows = draw_pseudo_exemplars(space, [label], self.n_pseudo, rng, self.pseudo_exemplars)[0]
+                rows = draw_pseudo_exemplars(
+                    space, [label], self.n_pseudo, rng, self.pseudo_exemplars
+                )[0]
                 hit = (key, rows)
             now[label] = hit
         self.pseudo_exemplars_ = now
         d = space.n_features or 0
-        P = np.concatenate([now[label][1] for label in labels.tolist()]) if labels.size else np.empty((0, d))
+        P = (
+            np.concatenate([now[label][1] for label in labels.tolist()])
+            if labels.size
+            else np.empty((0, d))
+        )
         counts = np.asarray([now[label][1].shape[0] for label in labels.tolist()], dtype=np.int64)
         return P, counts
 

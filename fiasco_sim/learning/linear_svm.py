@@ -46,7 +46,9 @@ GRAM_LIMIT = 10000
 # libsvm's kernel cache for a pair's problem (scikit-learn's SVC default; it changes no result)
 _CACHE_MB = 200.0
 
-_serials = itertools.count()  # a unique number for every fitted pair (what test-set signs are cached by)
+_serials = (
+    itertools.count()
+)  # a unique number for every fitted pair (what test-set signs are cached by)
 
 
 def array_digest(a: np.ndarray) -> bytes:
@@ -80,7 +82,9 @@ class LinearSVM:
     With one class only, the model predicts that class (an SVM needs two).
     """
 
-    def __init__(self, C: float = 1.0, solver: str = "auto", tol: float = 1e-3, max_iter: int = -1) -> None:
+    def __init__(
+        self, C: float = 1.0, solver: str = "auto", tol: float = 1e-3, max_iter: int = -1
+    ) -> None:
         if solver not in SOLVERS:
             raise FiascoError(f"unknown SVM solver {solver!r}; choose one of {', '.join(SOLVERS)}")
         self.C = C
@@ -98,14 +102,25 @@ class LinearSVM:
     _pair_index: dict[tuple[bytes, bytes], int]
     _gram_diag: dict[bytes, np.ndarray]
 
-    def fit(self, X: np.ndarray, y: np.ndarray, n_classes: int | None = None,
-            previous: LinearSVM | None = None) -> LinearSVM:
+    def fit(
+        self,
+        X: np.ndarray,
+        y: np.ndarray,
+        n_classes: int | None = None,
+        previous: LinearSVM | None = None,
+    ) -> LinearSVM:
         """Fit on ``(X, y)``; with ``previous`` (an earlier fit of the same C, solver and
         tolerance) take over its pairs whose two classes' rows are unchanged (same solution)."""
         y = np.asarray(y, dtype=np.int64)
-        self._coef32: np.ndarray | None = None  # float32 copy of coef_ for pair_wins, made on first use
-        self._pair_ids: np.ndarray | None = None  # serial number of every pair's fit (None: no pair cache)
-        self._wins: tuple[bytes, np.ndarray, np.ndarray] | None = None  # (digest, signs, pair ids) of pair_wins
+        self._coef32: np.ndarray | None = (
+            None  # float32 copy of coef_ for pair_wins, made on first use
+        )
+        self._pair_ids: np.ndarray | None = (
+            None  # serial number of every pair's fit (None: no pair cache)
+        )
+        self._wins: tuple[bytes, np.ndarray, np.ndarray] | None = (
+            None  # (digest, signs, pair ids) of pair_wins
+        )
         self.n_classes_ = int(n_classes if n_classes is not None else y.max() + 1)
         present = np.unique(y)
         if present.size < 2:
@@ -115,7 +130,9 @@ class LinearSVM:
             return self
         self._single = None
         if present.size != self.n_classes_:
-            raise FiascoError(f"SVM training data covers {present.size} of {self.n_classes_} classes")
+            raise FiascoError(
+                f"SVM training data covers {present.size} of {self.n_classes_} classes"
+            )
         solver = self.solver
         if solver == "auto":
             solver = "gram" if X.shape[0] <= GRAM_LIMIT else "svc"
@@ -123,13 +140,17 @@ class LinearSVM:
         with warnings.catch_warnings():
             # y holds class indices by construction; few-shot data (more classes than half the
             # examples) makes scikit-learn guess "regression" and warn on every update.
-            warnings.filterwarnings("ignore", message="The number of unique classes is greater than 50%")
+            warnings.filterwarnings(
+                "ignore", message="The number of unique classes is greater than 50%"
+            )
             if solver == "liblinear":
                 return self._fit_liblinear(X, y)
             return self._fit_pairs(X, y, solver, previous)
 
     def _fit_liblinear(self, X: np.ndarray, y: np.ndarray) -> LinearSVM:
-        model = LinearSVC(C=self.C, tol=self.tol * 1e-1, max_iter=max(self.max_iter, 1000), dual="auto")
+        model = LinearSVC(
+            C=self.C, tol=self.tol * 1e-1, max_iter=max(self.max_iter, 1000), dual="auto"
+        )
         model.fit(X, y)
         self.coef_ = model.coef_.astype(np.float64)
         self.intercept_ = model.intercept_.astype(np.float64)
@@ -138,7 +159,9 @@ class LinearSVM:
             self.intercept_ = np.concatenate([-self.intercept_, self.intercept_])
         return self
 
-    def _fit_pairs(self, X: np.ndarray, y: np.ndarray, solver: str, previous: LinearSVM | None) -> LinearSVM:
+    def _fit_pairs(
+        self, X: np.ndarray, y: np.ndarray, solver: str, previous: LinearSVM | None
+    ) -> LinearSVM:
         """Every class pair as its own two-class libsvm problem, reusing ``previous``'s unchanged pairs."""
         n, d = self.n_classes_, X.shape[1]
         order = np.argsort(y, kind="stable")  # each class's rows, in their order in X
@@ -147,7 +170,11 @@ class LinearSVM:
         rows = [slice(int(bounds[c]), int(bounds[c + 1])) for c in range(n)]
         keys = [array_digest(Xs[r]) for r in rows]
         self._config = (solver, float(self.C), float(self.tol), int(self.max_iter), d)
-        old = previous if previous is not None and getattr(previous, "_config", None) == self._config else None
+        old = (
+            previous
+            if previous is not None and getattr(previous, "_config", None) == self._config
+            else None
+        )
         old_pairs: dict[tuple[bytes, bytes], int] = old._pair_index if old is not None else {}
         old_diag: dict[bytes, np.ndarray] = old._gram_diag if old is not None else {}
         first, second = np.triu_indices(n, k=1)
@@ -168,18 +195,29 @@ class LinearSVM:
         for c in fresh:
             at[c] = slice(k, k + rows[c].stop - rows[c].start)
             k = at[c].stop
-        if len(fresh) == n:  # every class: the full Gram matrix (syrk, half the products of gram_rows)
+        if (
+            len(fresh) == n
+        ):  # every class: the full Gram matrix (syrk, half the products of gram_rows)
             R = Xs @ Xs.T
         else:
-            R = gram_rows(np.concatenate([Xs[rows[c]] for c in fresh]), Xs) if fresh else np.empty((0, Xs.shape[0]))
+            R = (
+                gram_rows(np.concatenate([Xs[rows[c]] for c in fresh]), Xs)
+                if fresh
+                else np.empty((0, Xs.shape[0]))
+            )
 
-        def block(a: int, b: int) -> np.ndarray:  # Gram entries of class a's rows (rows) x class b's (columns)
+        def block(
+            a: int, b: int
+        ) -> np.ndarray:  # Gram entries of class a's rows (rows) x class b's (columns)
             if a == b and a not in at:
                 return old_diag[keys[a]]
             return R[at[a], rows[b]] if a in at else R[at[b], rows[a]].T
 
         self._gram_diag = {keys[c]: block(c, c) for c in range(n)} if gram else {}
-        index = {(keys[a], keys[b]): p for p, (a, b) in enumerate(zip(first.tolist(), second.tolist(), strict=True))}
+        index = {
+            (keys[a], keys[b]): p
+            for p, (a, b) in enumerate(zip(first.tolist(), second.tolist(), strict=True))
+        }
         coef = np.empty((first.size, d))
         intercept = np.empty(first.size)
         ids = np.empty(first.size, dtype=np.int64)
@@ -187,20 +225,30 @@ class LinearSVM:
         if kept:
             assert old is not None and old._pair_ids is not None
             new_at, old_at = np.array(kept).T
-            coef[new_at], intercept[new_at], ids[new_at] = old.coef_[old_at], old.intercept_[old_at], old._pair_ids[old_at]
+            coef[new_at], intercept[new_at], ids[new_at] = (
+                old.coef_[old_at],
+                old.intercept_[old_at],
+                old._pair_ids[old_at],
+            )
         # each class's dual coefficients (over all its rows, 0 off the support vectors) per refitted pair
         duals: dict[int, list[tuple[int, np.ndarray]]] = {}
-        _libsvm.set_verbosity_wrap(0)  # libsvm's global print switch (SVC.fit sets it at every call too)
+        _libsvm.set_verbosity_wrap(
+            0
+        )  # libsvm's global print switch (SVC.fit sets it at every call too)
         if gram and len(fresh) == n and len(todo) == first.size:
             # Nothing to reuse: one multi-class libsvm call solves the same pair problems (the same
             # code, svm_train_one on each pair's points, reading the same kernel entries) without
             # a call's overhead per pair; its duals are split per pair below like the others.
-            self._fit_all_pairs(R, y[order].astype(np.float64), bounds, first, second, duals, intercept)
+            self._fit_all_pairs(
+                R, y[order].astype(np.float64), bounds, first, second, duals, intercept
+            )
             for p in todo:
                 ids[p] = next(_serials)
         for p in [] if duals else todo:
             a, b = int(first[p]), int(second[p])
-            alpha_a, alpha_b, intercept[p] = self._fit_pair(Xs[rows[a]], Xs[rows[b]], block, a, b, gram)
+            alpha_a, alpha_b, intercept[p] = self._fit_pair(
+                Xs[rows[a]], Xs[rows[b]], block, a, b, gram
+            )
             duals.setdefault(a, []).append((p, alpha_a))
             duals.setdefault(b, []).append((p, alpha_b))
             ids[p] = next(_serials)
@@ -209,7 +257,9 @@ class LinearSVM:
         # weights are recovered. Rows padded to a multiple of 4, so that every row is summed by
         # the same BLAS kernel, whatever the number of pairs refitted (see gram_rows).
         parts: dict[tuple[int, int], np.ndarray] = {}
-        with threadpool_limits(1, user_api="blas"):  # small products: threads only add hand-off latency
+        with threadpool_limits(
+            1, user_api="blas"
+        ):  # small products: threads only add hand-off latency
             for c, entries in duals.items():
                 A = np.zeros((len(entries) + (-len(entries)) % 4, rows[c].stop - rows[c].start))
                 for j, (_, alpha) in enumerate(entries):
@@ -222,26 +272,53 @@ class LinearSVM:
         self.coef_, self.intercept_, self._pair_ids, self._pair_index = coef, intercept, ids, index
         self.n_refit_pairs_ = len(todo)  # pairs fitted by this call (the others were reused)
         if old is not None and old._wins is not None:
-            self._wins = old._wins  # its signs of reused pairs stay valid (pair_wins checks the ids)
+            self._wins = (
+                old._wins
+            )  # its signs of reused pairs stay valid (pair_wins checks the ids)
         return self
 
-    def _fit_all_pairs(self, K: np.ndarray, y: np.ndarray, bounds: np.ndarray, first: np.ndarray, second: np.ndarray,
-                       duals: dict[int, list[tuple[int, np.ndarray]]], intercept: np.ndarray) -> None:
+    def _fit_all_pairs(
+        self,
+        K: np.ndarray,
+        y: np.ndarray,
+        bounds: np.ndarray,
+        first: np.ndarray,
+        second: np.ndarray,
+        duals: dict[int, list[tuple[int, np.ndarray]]],
+        intercept: np.ndarray,
+    ) -> None:
         """Every pair at once (libsvm's multi-class training on the class-sorted Gram matrix ``K``),
         filling ``duals`` and ``intercept`` as :meth:`_fit_pair` does pair by pair."""
-        support, _, n_sv, dual, icpt, *_ = _libsvm.fit(K, y, svm_type=0, kernel="precomputed", C=float(self.C),
-                                                     tol=float(self.tol), cache_size=_CACHE_MB,
-                                                     max_iter=int(self.max_iter))
+        support, _, n_sv, dual, icpt, *_ = _libsvm.fit(
+            K,
+            y,
+            svm_type=0,
+            kernel="precomputed",
+            C=float(self.C),
+            tol=float(self.tol),
+            cache_size=_CACHE_MB,
+            max_iter=int(self.max_iter),
+        )
         loc = np.concatenate([[0], np.cumsum(n_sv)])
         for p, (a, b) in enumerate(zip(first.tolist(), second.tolist(), strict=True)):
-            for c, row in ((a, b - 1), (b, a)):  # class c's coefficients in pair (a, b): row of dual
+            for c, row in (
+                (a, b - 1),
+                (b, a),
+            ):  # class c's coefficients in pair (a, b): row of dual
                 alpha = np.zeros(int(bounds[c + 1] - bounds[c]))
-                alpha[support[loc[c]:loc[c + 1]] - bounds[c]] = dual[row, loc[c]:loc[c + 1]]
+                alpha[support[loc[c] : loc[c + 1]] - bounds[c]] = dual[row, loc[c] : loc[c + 1]]
                 duals.setdefault(c, []).append((p, alpha))
             intercept[p] = icpt[p]
 
-    def _fit_pair(self, Xa: np.ndarray, Xb: np.ndarray, block: Callable[[int, int], np.ndarray], a: int, b: int,
-                  gram: bool) -> tuple[np.ndarray, np.ndarray, float]:
+    def _fit_pair(
+        self,
+        Xa: np.ndarray,
+        Xb: np.ndarray,
+        block: Callable[[int, int], np.ndarray],
+        a: int,
+        b: int,
+        gram: bool,
+    ) -> tuple[np.ndarray, np.ndarray, float]:
         """Pair (a, b) as a two-class libsvm problem: the dual coefficients over a's rows and over
         b's rows (0 off the support vectors) and the intercept, positive favouring a — libsvm's
         own convention, as in its multi-class model (scikit-learn flips a two-class SVC's signs)."""
@@ -256,9 +333,16 @@ class LinearSVM:
             kernel = "precomputed"
         else:
             data, kernel = np.concatenate([Xa, Xb]), "linear"
-        support, _, _, dual, rho, *_ = _libsvm.fit(data, y, svm_type=0, kernel=kernel, C=float(self.C),
-                                                   tol=float(self.tol), cache_size=_CACHE_MB,
-                                                   max_iter=int(self.max_iter))
+        support, _, _, dual, rho, *_ = _libsvm.fit(
+            data,
+            y,
+            svm_type=0,
+            kernel=kernel,
+            C=float(self.C),
+            tol=float(self.tol),
+            cache_size=_CACHE_MB,
+            max_iter=int(self.max_iter),
+        )
         alpha = np.zeros(na + nb)
         alpha[support] = dual[0]
         return alpha[:na], alpha[na:], float(rho[0])
@@ -336,7 +420,9 @@ class LinearSVM:
         return int(diag + (wins[1].nbytes if wins is not None else 0))
 
 
-def _signed_pairs(n_classes: int, dtype: type[np.floating] = np.float64) -> tuple[np.ndarray, np.ndarray]:
+def _signed_pairs(
+    n_classes: int, dtype: type[np.floating] = np.float64
+) -> tuple[np.ndarray, np.ndarray]:
     """(n_pairs, n_classes) matrix with +1 at each pair's first class and −1 at its second, and
     the votes every class gets when it always wins as the second class of its pairs."""
     first, second = np.triu_indices(n_classes, k=1)
@@ -367,8 +453,13 @@ def _pair_votes(dec: np.ndarray, n_classes: int) -> tuple[np.ndarray, np.ndarray
 _RECHECK_CHUNK = 4096
 
 
-def positive_products(X: np.ndarray, W: np.ndarray, b: np.ndarray, W32: np.ndarray | None = None,
-                      W_norm: np.ndarray | None = None) -> np.ndarray:
+def positive_products(
+    X: np.ndarray,
+    W: np.ndarray,
+    b: np.ndarray,
+    W32: np.ndarray | None = None,
+    W_norm: np.ndarray | None = None,
+) -> np.ndarray:
     """The signs of ``X @ W.T + b > 0`` as float64 gives them, at about the cost of a float32 product.
 
     Evaluating a fitted SVM on the test set multiplies thousands of test features with
@@ -387,7 +478,9 @@ def positive_products(X: np.ndarray, W: np.ndarray, b: np.ndarray, W32: np.ndarr
     with np.errstate(over="ignore", invalid="ignore"):  # overflowing entries are rechecked below
         approx = X64.astype(np.float32) @ W32.T
         approx += b.astype(np.float32)
-    margin = np.multiply.outer((gamma * np.linalg.norm(X64, axis=1)).astype(np.float32), W_norm.astype(np.float32))
+    margin = np.multiply.outer(
+        (gamma * np.linalg.norm(X64, axis=1)).astype(np.float32), W_norm.astype(np.float32)
+    )
     margin += (4.0 * u * np.abs(b)).astype(np.float32)
     wins = approx > 0
     np.abs(approx, out=approx)

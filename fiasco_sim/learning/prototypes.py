@@ -87,7 +87,7 @@ def batches(n: int, batch_size: int) -> Iterator[Any]:
 
     order = torch.randperm(n)
     for start in range(0, n, batch_size):
-        yield order[start:start + batch_size]
+        yield order[start : start + batch_size]
 
 
 def check_int(value: object, name: str, minimum: int = 1) -> int:
@@ -97,7 +97,11 @@ def check_int(value: object, name: str, minimum: int = 1) -> int:
 
 
 def check_fraction(value: object, name: str, *, closed_low: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(float(value)):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Real)
+        or not np.isfinite(float(value))
+    ):
         raise FiascoError(f"{name} must be a number in [0, 1], got {value!r}")
     v = float(value)
     if not (0.0 <= v <= 1.0) or (not closed_low and v == 0.0):
@@ -121,13 +125,21 @@ class PrototypeHeadClassifier(IncrementalClassifier):
         check_int(self.batch_size, "batch_size")
         check_positive(self.lr, "lr")
         check_positive(self.temperature, "temperature")
-        if isinstance(self.weight_decay, bool) or not isinstance(self.weight_decay, numbers.Real) \
-                or not np.isfinite(float(self.weight_decay)) or self.weight_decay < 0:
-            raise FiascoError(f"weight_decay must be a finite number >= 0, got {self.weight_decay!r}")
+        if (
+            isinstance(self.weight_decay, bool)
+            or not isinstance(self.weight_decay, numbers.Real)
+            or not np.isfinite(float(self.weight_decay))
+            or self.weight_decay < 0
+        ):
+            raise FiascoError(
+                f"weight_decay must be a finite number >= 0, got {self.weight_decay!r}"
+            )
         if self.distance_threshold is not None:
             check_positive(self.distance_threshold, "distance_threshold D")
         rs = self.random_state
-        if rs is not None and (isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or rs < 0):
+        if rs is not None and (
+            isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or rs < 0
+        ):
             raise FiascoError(f"random_state must be a non-negative int or None, got {rs!r}")
 
     def _seed(self, *names: str | int) -> int:
@@ -216,7 +228,9 @@ class PrototypeHeadClassifier(IncrementalClassifier):
     @property
     def nbytes(self) -> int:
         """All bytes held: the model plus the optional ACS cluster space."""
-        return self.model_nbytes + (self.cluster_space_.nbytes if isinstance(self, HasClusterSpace) else 0)
+        return self.model_nbytes + (
+            self.cluster_space_.nbytes if isinstance(self, HasClusterSpace) else 0
+        )
 
 
 def sgd(torch: Any, params: Any, lr: float, weight_decay: float) -> Any:

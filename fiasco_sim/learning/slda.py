@@ -33,7 +33,11 @@ from fiasco_sim.learning.validation import check_positive
 
 def check_shrinkage(value: object) -> float:
     """ε in (0, 1]: 0 would leave Σ singular with fewer examples than dimensions."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(float(value)):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Real)
+        or not np.isfinite(float(value))
+    ):
         raise FiascoError(f"shrinkage must be a number in (0, 1], got {value!r}")
     if not 0.0 < float(value) <= 1.0:
         raise FiascoError(f"shrinkage must be in (0, 1], got {value!r}")
@@ -126,10 +130,14 @@ class StreamingLDAClassifier(IncrementalClassifier):
         if not hasattr(self, "scatter_"):
             return 0
         held = self.scatter_.nbytes + self.sums_.nbytes + self.counts_.nbytes
-        held += sum(getattr(self, a).nbytes for a in ("coef_", "intercept_", "means_") if hasattr(self, a))
+        held += sum(
+            getattr(self, a).nbytes for a in ("coef_", "intercept_", "means_") if hasattr(self, a)
+        )
         return int(held)
 
     @property
     def nbytes(self) -> int:
         """All bytes held: the model plus the optional ACS cluster space."""
-        return self.model_nbytes + (self.cluster_space_.nbytes if isinstance(self, HasClusterSpace) else 0)
+        return self.model_nbytes + (
+            self.cluster_space_.nbytes if isinstance(self, HasClusterSpace) else 0
+        )

@@ -59,20 +59,28 @@ class StrategySpec:
     #: options -> needs / feedback of a strategy that depends on others (combined, bandit)
     resolve: Callable[[dict[str, Any]], tuple[tuple[tuple[str, ...], ...], bool]] | None = None
 
-    def settings(self, options: Mapping[str, Any] | None = None, prefix: str = "learner.acs_options") -> dict[str, Any]:
+    def settings(
+        self, options: Mapping[str, Any] | None = None, prefix: str = "learner.acs_options"
+    ) -> dict[str, Any]:
         """The strategy's settings: defaults updated by ``options``, validated (ConfigError naming the key)."""
         given = dict(options or {})
         unknown = sorted(set(given) - set(self.options))
         if unknown:
             known = ", ".join(sorted(self.options)) or "none"
-            raise ConfigError(f"{prefix}.{unknown[0]}: strategy {self.name} has no such setting (settings: {known})")
+            raise ConfigError(
+                f"{prefix}.{unknown[0]}: strategy {self.name} has no such setting (settings: {known})"
+            )
         values = {k: given.get(k, default) for k, (default, _) in self.options.items()}
-        check_values(SimpleNamespace(**values), {k: c for k, (_, c) in self.options.items()}, prefix)
+        check_values(
+            SimpleNamespace(**values), {k: c for k, (_, c) in self.options.items()}, prefix
+        )
         if self.check_options is not None:
             self.check_options(values, prefix)
         return values
 
-    def requirements(self, options: Mapping[str, Any] | None = None) -> tuple[tuple[tuple[str, ...], ...], bool]:
+    def requirements(
+        self, options: Mapping[str, Any] | None = None
+    ) -> tuple[tuple[tuple[str, ...], ...], bool]:
         """(needs, uses_feedback) with ``options`` (a combination's depend on its members)."""
         if self.resolve is None:
             return self.needs, self.uses_feedback
@@ -83,29 +91,46 @@ _REGISTRY: dict[str, StrategySpec] = {}
 _LOADED = False
 
 
-def register_strategy(name: str, *, options: OptionTable | None = None,
-                      needs: Sequence[Sequence[str]] = (), uses_feedback: bool = False,
-                      reads_test_set: bool = False, in_all: bool | None = None,
-                      check_options: Callable[[dict[str, Any], str], None] | None = None,
-                      resolve: Callable[[dict[str, Any]], tuple[tuple[tuple[str, ...], ...], bool]] | None = None,
-                      ) -> Callable[[type[T]], type[T]]:
+def register_strategy(
+    name: str,
+    *,
+    options: OptionTable | None = None,
+    needs: Sequence[Sequence[str]] = (),
+    uses_feedback: bool = False,
+    reads_test_set: bool = False,
+    in_all: bool | None = None,
+    check_options: Callable[[dict[str, Any], str], None] | None = None,
+    resolve: Callable[[dict[str, Any]], tuple[tuple[tuple[str, ...], ...], bool]] | None = None,
+) -> Callable[[type[T]], type[T]]:
     """Class decorator: register the strategy class under ``name`` (module docstring)."""
     from fiasco_sim.contracts import CAPABILITIES
 
     groups = tuple(tuple(g) for g in needs)
     bad = [c for g in groups for c in g if c not in CAPABILITIES]
     if bad or any(not g for g in groups):
-        raise FiascoError(f"strategy {name}: unknown learner capability {bad[0] if bad else '(empty group)'}; "
-                          f"choose from {', '.join(CAPABILITIES)}")
+        raise FiascoError(
+            f"strategy {name}: unknown learner capability {bad[0] if bad else '(empty group)'}; "
+            f"choose from {', '.join(CAPABILITIES)}"
+        )
     if not name or not name.replace("_", "").isalnum():
         raise FiascoError(f"strategy name {name!r} must be a non-empty word (letters, digits, _)")
 
     def decorate(cls: type[T]) -> type[T]:
         if name in _REGISTRY and _REGISTRY[name].cls is not cls:
-            raise FiascoError(f"strategy {name!r} is registered twice ({_REGISTRY[name].cls.__name__}, {cls.__name__})")
+            raise FiascoError(
+                f"strategy {name!r} is registered twice ({_REGISTRY[name].cls.__name__}, {cls.__name__})"
+            )
         _REGISTRY[name] = StrategySpec(
-            name, cls, dict(options or {}), groups, uses_feedback, reads_test_set,
-            (not reads_test_set) if in_all is None else (in_all and not reads_test_set), check_options, resolve)
+            name,
+            cls,
+            dict(options or {}),
+            groups,
+            uses_feedback,
+            reads_test_set,
+            (not reads_test_set) if in_all is None else (in_all and not reads_test_set),
+            check_options,
+            resolve,
+        )
         return cls
 
     return decorate
@@ -131,7 +156,9 @@ def strategy_spec(name: str) -> StrategySpec:
     """The registered strategy ``name`` (FiascoError listing the names if there is none)."""
     _load()
     if name not in _REGISTRY:
-        raise FiascoError(f"unknown ACS strategy {name!r}; choose one of {', '.join(strategy_names(every=True))}")
+        raise FiascoError(
+            f"unknown ACS strategy {name!r}; choose one of {', '.join(strategy_names(every=True))}"
+        )
     return _REGISTRY[name]
 
 

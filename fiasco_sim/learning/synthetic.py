@@ -55,13 +55,19 @@ class SyntheticFeatures:
     def nuisance_basis(self) -> np.ndarray:
         """The (nuisance_rank, dim) directions of shared within-class variation."""
         rng = derive_rng(self.seed, "synthetic", "nuisance")
-        return rng.normal(0.0, 1.0, (self.nuisance_rank, self.dim)) * (self.coarse_scale / np.sqrt(self.dim)) * 8.0
+        return (
+            rng.normal(0.0, 1.0, (self.nuisance_rank, self.dim))
+            * (self.coarse_scale / np.sqrt(self.dim))
+            * 8.0
+        )
 
     def sample(self, labels: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Feature vectors (float32, non-negative) for the given class labels."""
         labels = np.asarray(labels, dtype=np.int64)
         if labels.size and (labels.min() < 0 or labels.max() >= self.n_classes):
-            raise FiascoError(f"labels must lie in [0, {self.n_classes}), got {labels.min()}..{labels.max()}")
+            raise FiascoError(
+                f"labels must lie in [0, {self.n_classes}), got {labels.min()}..{labels.max()}"
+            )
         means = self.class_means
         x = means[labels] + rng.normal(0.0, self.spread, (labels.size, self.dim))
         if self.nuisance_rank > 0:

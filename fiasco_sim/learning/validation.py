@@ -14,7 +14,9 @@ def check_features(X: object, n_features: int | None = None, *, what: str = "X")
     try:
         arr = np.asarray(X, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise FiascoError(f"{what} must be a numeric (n_samples, n_features) array: {exc}") from None
+        raise FiascoError(
+            f"{what} must be a numeric (n_samples, n_features) array: {exc}"
+        ) from None
     if arr.ndim != 2:
         raise FiascoError(f"{what} must be 2-D (n_samples, n_features), got shape {arr.shape}")
     if arr.shape[0] == 0:
@@ -44,7 +46,9 @@ def check_labels(y: object, n_samples: int, *, what: str = "y") -> np.ndarray:
         if not np.isfinite(arr).all():
             raise FiascoError(f"{what} contains NaN or inf labels")
         if not np.all(arr == np.round(arr)):
-            raise FiascoError(f"{what} must hold class labels (integers or strings), got non-integer floats")
+            raise FiascoError(
+                f"{what} must hold class labels (integers or strings), got non-integer floats"
+            )
         arr = arr.astype(np.int64)
     elif arr.dtype.kind == "b":
         arr = arr.astype(np.int64)
@@ -55,7 +59,11 @@ def check_labels(y: object, n_samples: int, *, what: str = "y") -> np.ndarray:
 
 def check_positive(value: object, name: str) -> float:
     """A finite number > 0 (e.g. the distance threshold D)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(float(value)):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Real)
+        or not np.isfinite(float(value))
+    ):
         raise FiascoError(f"{name} must be a finite positive number, got {value!r}")
     if float(value) <= 0:
         raise FiascoError(f"{name} must be > 0, got {value!r}")
@@ -90,4 +98,6 @@ def check_fitted(estimator: object, attribute: str = "classes_") -> None:
     """Raise :class:`NotFittedFiascoError` naming the estimator when it has not been fitted."""
     if not hasattr(estimator, attribute):
         name = type(estimator).__name__
-        raise NotFittedFiascoError(f"{name} is not fitted yet: call partial_fit(X, y) or fit(X, y) first")
+        raise NotFittedFiascoError(
+            f"{name} is not fitted yet: call partial_fit(X, y) or fit(X, y) first"
+        )

@@ -84,7 +84,9 @@ def _certified(k: int, r: int, cost: float) -> bool:
     return bool(np.all(k * gap > delta * n * (1.0 + 1e-6) + 1e-9))
 
 
-def _graph(free: np.ndarray, k: int, r: int) -> Any:  # a tcod.path.CustomGraph (tcod is untyped here)
+def _graph(
+    free: np.ndarray, k: int, r: int
+) -> Any:  # a tcod.path.CustomGraph (tcod is untyped here)
     """tcod graph: orthogonal steps cost K into free cells, diagonals R where no corner is cut."""
     import tcod.path
 
@@ -98,14 +100,15 @@ def _graph(free: np.ndarray, k: int, r: int) -> Any:  # a tcod.path.CustomGraph 
         ok = np.zeros((nx, ny), dtype=np.int8)
         xs = slice(max(0, -dx), nx - max(0, dx))  # x with x+dx inside
         ys = slice(max(0, -dy), ny - max(0, dy))
-        ok[xs, ys] = free[xs.start + dx:xs.stop + dx, ys] & free[xs, ys.start + dy:ys.stop + dy]
+        ok[xs, ys] = free[xs.start + dx : xs.stop + dx, ys] & free[xs, ys.start + dy : ys.stop + dy]
         graph.add_edge((dx, dy), r, cost=cost, condition=ok)
     graph.set_heuristic(cardinal=k, diagonal=r)
     return graph
 
 
-def _search(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int], k: int,
-            r: int) -> tuple[np.ndarray, int, int, int] | None:
+def _search(
+    free: np.ndarray, start: tuple[int, int], goal: tuple[int, int], k: int, r: int
+) -> tuple[np.ndarray, int, int, int] | None:
     """One tcod A*: (cells, orthogonal steps, diagonal steps, reached cells), or None."""
     import tcod.path
 
@@ -162,13 +165,17 @@ def astar(blocked: np.ndarray, start: Sequence[int], goal: Sequence[int]) -> Gri
         # distance passes R·(this path's cost + 2 steps).
         finer = _scale_for(cost + 3.0)
         if finer is None or finer[0] <= scale[0]:
-            raise FiascoError(f"A* path of cost {cost:.1f} cells is too long for exact 32-bit search")
+            raise FiascoError(
+                f"A* path of cost {cost:.1f} cells is too long for exact 32-bit search"
+            )
         scale = finer
         found = _search(free, s, g, *scale)
         assert found is not None  # the goal is reachable: the first search reached it
         cost = found[1] + found[2] * SQRT2
         if not _certified(*scale, cost):
-            raise FiascoError(f"A* path of cost {cost:.1f} cells is too long for exact 32-bit search")
+            raise FiascoError(
+                f"A* path of cost {cost:.1f} cells is too long for exact 32-bit search"
+            )
     cells, orthogonal, diagonal, reached = found
     return GridPath(cells, float(cost), reached)
 
@@ -184,7 +191,9 @@ def path_cost(cells: np.ndarray) -> float:
     return float(np.sum(np.where(steps.sum(axis=1) == 2, SQRT2, 1.0)))
 
 
-def shortcut_path(points: np.ndarray, segment_free: Callable[[np.ndarray, np.ndarray], bool]) -> np.ndarray:
+def shortcut_path(
+    points: np.ndarray, segment_free: Callable[[np.ndarray, np.ndarray], bool]
+) -> np.ndarray:
     """Drop waypoints while the straight segment from the last kept point stays free.
 
     Greedy forward extension (about one segment check per waypoint); the result is a
@@ -205,7 +214,9 @@ def shortcut_path(points: np.ndarray, segment_free: Callable[[np.ndarray, np.nda
     return np.asarray(out)
 
 
-def plan_astar(grid: OccupancyGrid, start: Vector, goal: Vector, shortcut: bool = True) -> np.ndarray | None:
+def plan_astar(
+    grid: OccupancyGrid, start: Vector, goal: Vector, shortcut: bool = True
+) -> np.ndarray | None:
     """World-coordinate A* path on an :class:`~fiasco_sim.navigation.occupancy.OccupancyGrid`.
 
     The path runs start → cell centres → goal; with ``shortcut`` the waypoints are thinned by

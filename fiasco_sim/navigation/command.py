@@ -19,8 +19,9 @@ from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.potential_field import EscapePhase
 
 
-def items_in_odometry_frame(true_pose: Vector, odom_pose: Vector,
-                            world_points: np.ndarray) -> np.ndarray:
+def items_in_odometry_frame(
+    true_pose: Vector, odom_pose: Vector, world_points: np.ndarray
+) -> np.ndarray:
     """Where the robot believes items are: sensed relative to its true pose, placed by odometry.
 
     The sensors measure items relative to the robot (true geometry); the robot can only
@@ -58,12 +59,19 @@ class Observation:
         pose = np.asarray(self.pose, dtype=np.float64).ravel()
         if pose.size < 3 or not np.isfinite(pose[:3]).all():
             raise FiascoError(f"observation pose must be a finite (x, y, yaw), got {self.pose!r}")
-        pos = (np.asarray(self.item_positions, dtype=np.float64).reshape(-1, 2)
-               if np.size(self.item_positions) else np.zeros((0, 2)))
+        pos = (
+            np.asarray(self.item_positions, dtype=np.float64).reshape(-1, 2)
+            if np.size(self.item_positions)
+            else np.zeros((0, 2))
+        )
         classes = np.asarray(self.item_classes).ravel()
         if classes.size != pos.shape[0]:
-            raise FiascoError(f"observation has {pos.shape[0]} item positions but {classes.size} classes")
-        ids = np.arange(pos.shape[0]) if self.item_ids is None else np.asarray(self.item_ids).ravel()
+            raise FiascoError(
+                f"observation has {pos.shape[0]} item positions but {classes.size} classes"
+            )
+        ids = (
+            np.arange(pos.shape[0]) if self.item_ids is None else np.asarray(self.item_ids).ravel()
+        )
         if ids.size != pos.shape[0]:
             raise FiascoError(f"observation has {pos.shape[0]} item positions but {ids.size} ids")
         d = np.asarray(self.scan_distances, dtype=np.float64).ravel()

@@ -93,17 +93,44 @@ class NavigationConfig:
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
         "force_table": [Options(_force_tables, "force table")],
-        **{name: [_POSITIVE] for name in (
-            "d_far", "d_close", "repulsion_range", "escape_radius", "escape_time", "escape_out_time",
-            "scan_max_range", "planner_time", "max_linear_speed", "max_angular_speed",
-            "lookahead", "arrival_tolerance", "scan_turn_speed", "stuck_window", "stuck_distance",
-            "explore_cell", "explore_radius", "field_cell",
-        )},
-        "cell_size": [Interval(float, 0, 1.0, closed="right", text="a positive number of at most 1 m")],
-        **{name: [_NON_NEGATIVE] for name in (
-            "repulsion_gain", "robot_radius", "planning_margin", "safety_distance", "escape_out_distance",
-            "escape_retreat", "explore_distance_cost",
-        )},
+        **{
+            name: [_POSITIVE]
+            for name in (
+                "d_far",
+                "d_close",
+                "repulsion_range",
+                "escape_radius",
+                "escape_time",
+                "escape_out_time",
+                "scan_max_range",
+                "planner_time",
+                "max_linear_speed",
+                "max_angular_speed",
+                "lookahead",
+                "arrival_tolerance",
+                "scan_turn_speed",
+                "stuck_window",
+                "stuck_distance",
+                "explore_cell",
+                "explore_radius",
+                "field_cell",
+            )
+        },
+        "cell_size": [
+            Interval(float, 0, 1.0, closed="right", text="a positive number of at most 1 m")
+        ],
+        **{
+            name: [_NON_NEGATIVE]
+            for name in (
+                "repulsion_gain",
+                "robot_radius",
+                "planning_margin",
+                "safety_distance",
+                "escape_out_distance",
+                "escape_retreat",
+                "explore_distance_cost",
+            )
+        },
         "escape_exclusion_deg": [Interval(float, 0, 180, closed="left")],
     }
 
@@ -112,4 +139,6 @@ class NavigationConfig:
         check_constraints(self, prefix)
         p = f"{prefix}." if prefix else ""
         if self.d_close >= self.d_far:
-            raise ConfigError(f"{p}d_close: must be smaller than d_far ({self.d_far}), got {self.d_close}")
+            raise ConfigError(
+                f"{p}d_close: must be smaller than d_far ({self.d_far}), got {self.d_close}"
+            )

@@ -92,26 +92,42 @@ class ModeContext:
     planning grid (diagnostics); ``leg`` the path being followed, or None.
     """
 
-    def __init__(self, config: NavigationConfig, rng: np.random.Generator,
-                 forces: Mapping[int, float] | None = None,
-                 prior_map: PriorMap | None = None) -> None:
+    def __init__(
+        self,
+        config: NavigationConfig,
+        rng: np.random.Generator,
+        forces: Mapping[int, float] | None = None,
+        prior_map: PriorMap | None = None,
+    ) -> None:
         self.config = config
         self.rng = rng
         self.forces = forces or {}
         self.prior_map = prior_map if config.use_prior_map else None
         self.escape = LocalMinimumEscape(
-            config.escape_radius, config.escape_time, config.escape_out_time,
-            math.radians(config.escape_exclusion_deg), rng,
+            config.escape_radius,
+            config.escape_time,
+            config.escape_out_time,
+            math.radians(config.escape_exclusion_deg),
+            rng,
             planner=self.plan_on_map if config.escape_planned else None,
-            out_distance=config.escape_out_distance or (
-                config.d_far if config.escape_retreat == 0 else config.explore_radius),
-            speed=config.max_linear_speed, lookahead=config.lookahead,
+            out_distance=config.escape_out_distance
+            or (config.d_far if config.escape_retreat == 0 else config.explore_radius),
+            speed=config.max_linear_speed,
+            lookahead=config.lookahead,
             retreat=config.escape_retreat,
         )
         self.stuck = StuckDetector(config.stuck_window, config.stuck_distance)
-        self.counters = {"escapes": 0, "escape_plans": 0, "escape_plan_failures": 0,
-                         "plans": 0, "plan_failures": 0, "replans_stuck": 0,
-                         "safety_stops": 0, "arrivals": 0, "explore_goals": 0}
+        self.counters = {
+            "escapes": 0,
+            "escape_plans": 0,
+            "escape_plan_failures": 0,
+            "plans": 0,
+            "plan_failures": 0,
+            "replans_stuck": 0,
+            "safety_stops": 0,
+            "arrivals": 0,
+            "explore_goals": 0,
+        }
         self.explorer: Explorer | None = None
         self.geodesic: GeodesicField | None = None
         self.memory = ScanMemory(40)
@@ -152,20 +168,40 @@ class ModeContext:
         cfg = self.config
         kw = dict(speed=cfg.max_linear_speed, lookahead=cfg.lookahead, arrival=cfg.d_close)
         if self.prior_map is not None and self.prior_map.bounds is not None:
-            fine = self.prior_map.grid(max(cfg.cell_size, 0.1), cfg.robot_radius + cfg.planning_margin)
-            return Explorer.over_area(fine.is_free_world, fine.extent, cfg.explore_cell,
-                                      cfg.explore_radius, self.rng, cfg.explore_distance_cost,
-                                      planner=self.plan_on_map, **kw)
+            fine = self.prior_map.grid(
+                max(cfg.cell_size, 0.1), cfg.robot_radius + cfg.planning_margin
+            )
+            return Explorer.over_area(
+                fine.is_free_world,
+                fine.extent,
+                cfg.explore_cell,
+                cfg.explore_radius,
+                self.rng,
+                cfg.explore_distance_cost,
+                planner=self.plan_on_map,
+                **kw,
+            )
         half = 2.0 * cfg.d_far
         bounds = (start[0] - half, start[1] - half, start[0] + half, start[1] + half)
-        return Explorer.over_area(lambda p: np.ones(len(p), dtype=bool), bounds, cfg.explore_cell,
-                                  cfg.explore_radius, self.rng, cfg.explore_distance_cost, **kw)
+        return Explorer.over_area(
+            lambda p: np.ones(len(p), dtype=bool),
+            bounds,
+            cfg.explore_cell,
+            cfg.explore_radius,
+            self.rng,
+            cfg.explore_distance_cost,
+            **kw,
+        )
 
     def _make_geodesic(self) -> GeodesicField | None:
         """Path distances for the field's sources (``field_distance = "geodesic"`` and a prior
         map with bounds), else None (straight-line field)."""
         cfg = self.config
-        if cfg.field_distance != "geodesic" or self.prior_map is None or self.prior_map.bounds is None:
+        if (
+            cfg.field_distance != "geodesic"
+            or self.prior_map is None
+            or self.prior_map.bounds is None
+        ):
             return None
         fine = self.prior_map.grid(max(cfg.cell_size, 0.1), cfg.robot_radius + cfg.planning_margin)
         return GeodesicField.over_area(fine.is_free_world, fine.extent, cfg.field_cell, cfg.d_close)
@@ -190,8 +226,11 @@ class ModeContext:
             return None
         values = self._item_values(obs)
         dist = np.hypot(*(obs.item_positions - obs.pose[:2]).T)
-        score = np.where((values < 0) & (dist <= self.config.d_far),
-                         -values / np.maximum(dist, EPS_DISTANCE), -np.inf)
+        score = np.where(
+            (values < 0) & (dist <= self.config.d_far),
+            -values / np.maximum(dist, EPS_DISTANCE),
+            -np.inf,
+        )
         if self._last_reached is not None:
             score = np.where(obs.item_ids == self._last_reached, -np.inf, score)
         k = int(np.argmax(score))
@@ -206,8 +245,10 @@ class ModeContext:
 
     def arrived(self, obs: Observation, target: Target | None) -> bool:
         """True if the robot is within d_close of ``target``."""
-        return target is not None and \
-            float(np.hypot(*(target[1] - obs.pose[:2]))) <= self.config.d_close
+        return (
+            target is not None
+            and float(np.hypot(*(target[1] - obs.pose[:2]))) <= self.config.d_close
+        )
 
     def reached(self, item: int | None) -> None:
         """The robot is at ``item``: :meth:`choose_target` skips it until the next leg."""
@@ -221,8 +262,14 @@ class ModeContext:
             f_items = item_force(obs.pose, obs.item_positions, values, cfg.d_far)
         else:
             f_items = self._geodesic_item_force(obs, values)
-        f_obs = obstacle_force(obs.pose[2], obs.scan_distances, obs.scan_angles,
-                               cfg.repulsion_gain, cfg.repulsion_range, offset=cfg.robot_radius)
+        f_obs = obstacle_force(
+            obs.pose[2],
+            obs.scan_distances,
+            obs.scan_angles,
+            cfg.repulsion_gain,
+            cfg.repulsion_range,
+            offset=cfg.robot_radius,
+        )
         return f_items, f_obs
 
     def _geodesic_item_force(self, obs: Observation, values: np.ndarray) -> np.ndarray:
@@ -246,7 +293,9 @@ class ModeContext:
         if use.size == 0:
             return force
         assert self.geodesic is not None and obs.item_ids is not None
-        unit, dist = self.geodesic.directions(obs.pose[:2], obs.item_ids[use], obs.item_positions[use])
+        unit, dist = self.geodesic.directions(
+            obs.pose[:2], obs.item_ids[use], obs.item_positions[use]
+        )
         ok = np.isfinite(dist)
         strength = -values[use][ok] / np.maximum(dist[ok], EPS_DISTANCE)
         if strength.size and cfg.field_attraction == "strongest":
@@ -271,7 +320,9 @@ class ModeContext:
             return 0.0, 0.0, 0.0
         v = force_world * (cfg.max_linear_speed / max(norm, FIELD_SATURATION))
         vx, vy = world_to_robot(v, yaw)
-        wz = heading_rate(math.atan2(v[1], v[0]), yaw, cfg.max_angular_speed) if norm > 0.05 else 0.0
+        wz = (
+            heading_rate(math.atan2(v[1], v[0]), yaw, cfg.max_angular_speed) if norm > 0.05 else 0.0
+        )
         return vx, vy, wz
 
     # ----------------------------------------------------------------- escape and exploration
@@ -312,15 +363,20 @@ class ModeContext:
                 grid.integrate_scan(pose, d, a, cfg.scan_max_range)
         else:
             grid = OccupancyGrid.from_scans(
-                scans, cfg.cell_size, radius, cfg.scan_max_range, center=center,
+                scans,
+                cfg.cell_size,
+                radius,
+                cfg.scan_max_range,
+                center=center,
                 half_extent=max(cfg.d_far, cfg.scan_max_range) + 1.0,
                 unknown_is_free=cfg.unknown_is_free,
             )
         self.grid = grid
         return grid
 
-    def plan(self, grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray,
-             planner: str) -> np.ndarray | None:
+    def plan(
+        self, grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray, planner: str
+    ) -> np.ndarray | None:
         """A path start → goal on ``grid`` with ``planner`` (``astar``, else OMPL), the start
         snapped to a free cell nearby; None (counted) if there is none."""
         cfg = self.config
@@ -358,15 +414,23 @@ class ModeContext:
                 grid.integrate_scan(pose, d, a, cfg.scan_max_range)
         elif scans:
             grid = OccupancyGrid.from_scans(
-                scans, cell, radius, cfg.scan_max_range, center=start,
+                scans,
+                cell,
+                radius,
+                cfg.scan_max_range,
+                center=start,
                 half_extent=max(cfg.d_far, cfg.scan_max_range) + 1.0,
-                unknown_is_free=cfg.unknown_is_free)
+                unknown_is_free=cfg.unknown_is_free,
+            )
         else:
             return None
         self.counters["escape_plans"] += 1
         xmin, ymin, xmax, ymax = grid.extent
-        goal = np.clip(np.asarray(goal, dtype=np.float64)[:2],
-                       [xmin + cell, ymin + cell], [xmax - cell, ymax - cell])
+        goal = np.clip(
+            np.asarray(goal, dtype=np.float64)[:2],
+            [xmin + cell, ymin + cell],
+            [xmax - cell, ymax - cell],
+        )
         g = grid.nearest_free_cell(goal, max(cfg.d_far, 2.0))
         s = grid.nearest_free_cell(start, 4.0 * cfg.robot_radius + cell)
         path = None
@@ -379,8 +443,9 @@ class ModeContext:
             self.counters["escape_plan_failures"] += 1
         return path
 
-    def goal_near(self, grid: OccupancyGrid, target: np.ndarray,
-                  robot: np.ndarray) -> np.ndarray | None:
+    def goal_near(
+        self, grid: OccupancyGrid, target: np.ndarray, robot: np.ndarray
+    ) -> np.ndarray | None:
         """Where to plan to for ``target``: the free cell nearest to it.
 
         When that cell is within reach (arriving there is within d_close) this is the final
@@ -392,8 +457,10 @@ class ModeContext:
         # answers gives the nearest free cell of the whole grid (first in cell order on ties)
         xmin, ymin, xmax, ymax = grid.extent
         tx, ty = float(target[0]), float(target[1])
-        whole = math.hypot(max(abs(tx - xmin), abs(tx - xmax)),
-                           max(abs(ty - ymin), abs(ty - ymax))) + grid.cell_size
+        whole = (
+            math.hypot(max(abs(tx - xmin), abs(tx - xmax)), max(abs(ty - ymin), abs(ty - ymax)))
+            + grid.cell_size
+        )
         reach = 1.0
         while True:
             cell = grid.nearest_free_cell(target, min(reach, whole))
@@ -414,10 +481,17 @@ class ModeContext:
         cfg = self.config
         to = target[1] - path[-1]
         heading = math.atan2(to[1], to[0]) if np.hypot(*to) > 1e-6 else None
-        follower = PathFollower(path, cfg.max_linear_speed, cfg.max_angular_speed, cfg.lookahead,
-                                cfg.arrival_tolerance, final_heading=heading)
-        self.leg = PathLeg(follower, target,
-                           now + 3.0 * follower.length / cfg.max_linear_speed + 10.0)
+        follower = PathFollower(
+            path,
+            cfg.max_linear_speed,
+            cfg.max_angular_speed,
+            cfg.lookahead,
+            cfg.arrival_tolerance,
+            final_heading=heading,
+        )
+        self.leg = PathLeg(
+            follower, target, now + 3.0 * follower.length / cfg.max_linear_speed + 10.0
+        )
         self.stuck.reset()
 
     def follow_leg(self, obs: Observation, state: CommandState) -> tuple[NavCommand, bool]:
@@ -428,8 +502,17 @@ class ModeContext:
         fc = leg.follower.command(obs.pose)
         stuck = self.stuck.update(obs.time, obs.pose[:2], not fc.arrived)
         tid, tpos = leg.target
-        cmd = NavCommand(fc.vx, fc.vy, fc.wz, state, tid, tpos, False, path=leg.follower.path,
-                         escape_phase=self.escape.phase)
+        cmd = NavCommand(
+            fc.vx,
+            fc.vy,
+            fc.wz,
+            state,
+            tid,
+            tpos,
+            False,
+            path=leg.follower.path,
+            escape_phase=self.escape.phase,
+        )
         ended = True
         if fc.arrived:
             cmd.arrived = tid is not None and self.arrived(obs, leg.target)

@@ -191,9 +191,15 @@ def relocation_goal(
     cell qualifies.
     """
     xy = np.asarray(position, dtype=np.float64)[:2]
-    grid = OccupancyGrid.from_scans(scans, config.cell_size, config.robot_radius, config.scan_max_range,
-                                    center=xy, half_extent=config.scan_max_range + 1.0,
-                                    unknown_is_free=False)
+    grid = OccupancyGrid.from_scans(
+        scans,
+        config.cell_size,
+        config.robot_radius,
+        config.scan_max_range,
+        center=xy,
+        half_extent=config.scan_max_range + 1.0,
+        unknown_is_free=False,
+    )
     cx, cy = grid.cell_centers()
     free = (grid.state == 1) & ~grid.blocked
     dist = np.hypot(cx - xy[0], cy - xy[1])
@@ -223,5 +229,14 @@ def relocate(
     if goal is None:
         return None
     nav.reset(robot.odometry_pose(), robot.time)
-    return navigate_to(robot, nav, -1, goal, pull_class, max_time, on_step,
-                       reach=max(cfg.arrival_tolerance, 0.3), odometry_target=True)
+    return navigate_to(
+        robot,
+        nav,
+        -1,
+        goal,
+        pull_class,
+        max_time,
+        on_step,
+        reach=max(cfg.arrival_tolerance, 0.3),
+        odometry_target=True,
+    )

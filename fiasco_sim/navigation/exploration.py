@@ -37,6 +37,7 @@ if TYPE_CHECKING:
 #: Plans a world path (n, 2) from a start to (near) a goal, or returns None.
 PathPlanner = Callable[[np.ndarray, np.ndarray], "np.ndarray | None"]
 
+
 class VisitMap:
     """Seconds the robot spent within ``radius`` of each cell of a coarse grid.
 
@@ -63,7 +64,9 @@ class VisitMap:
 
     def cell_of(self, xy: Vector) -> tuple[int, int]:
         """The (possibly out-of-bounds) cell holding world point ``xy``."""
-        c = np.floor((np.asarray(xy, dtype=np.float64)[:2] - self.origin) / self.cell).astype(np.int64)
+        c = np.floor((np.asarray(xy, dtype=np.float64)[:2] - self.origin) / self.cell).astype(
+            np.int64
+        )
         return int(c[0]), int(c[1])
 
     def cell_centers(self) -> tuple[np.ndarray, np.ndarray]:
@@ -77,7 +80,7 @@ class VisitMap:
         if i0 >= i1 or j0 >= j1:
             return
         # one window add: cells outside the disc get + 0.0, which leaves them unchanged
-        disc = self._disc[i0 - (ci - r):i1 - (ci - r), j0 - (cj - r):j1 - (cj - r)]
+        disc = self._disc[i0 - (ci - r) : i1 - (ci - r), j0 - (cj - r) : j1 - (cj - r)]
         self.counts[i0:i1, j0:j1] += disc * float(seconds)
 
 
@@ -119,8 +122,14 @@ class Explorer:
 
     @classmethod
     def over_area(
-        cls, area_free: Callable[[np.ndarray], np.ndarray], bounds: Sequence[float], cell: float, radius: float,
-        rng: np.random.Generator, distance_cost: float, **kw: Any,
+        cls,
+        area_free: Callable[[np.ndarray], np.ndarray],
+        bounds: Sequence[float],
+        cell: float,
+        radius: float,
+        rng: np.random.Generator,
+        distance_cost: float,
+        **kw: Any,
     ) -> Explorer:
         """An explorer over ``bounds`` = (xmin, ymin, xmax, ymax); ``area_free`` maps world points
         (n, 2) to whether a robot centre may stand there (e.g. the prior map's planning grid)."""
@@ -148,7 +157,11 @@ class Explorer:
         cx, cy = self.visits.cell_centers()
         d = np.hypot(cx[ii, jj] - xy[0], cy[ii, jj] - xy[1])
         k = int(np.argmin(d))
-        return int(ii[k]) * ny + int(jj[k]) if d[k] <= 2.0 * self.visits.cell + self.visits.radius else None
+        return (
+            int(ii[k]) * ny + int(jj[k])
+            if d[k] <= 2.0 * self.visits.cell + self.visits.radius
+            else None
+        )
 
     def choose_goal(self, position: Vector) -> np.ndarray | None:
         """The least-visited reachable place (module docstring), or None if there is none."""
@@ -180,7 +193,9 @@ class Explorer:
         from fiasco_sim.navigation.path_following import PathFollower
 
         pos = np.asarray(position, dtype=np.float64)[:2]
-        if self.goal is not None and (time > self._deadline or np.hypot(*(self.goal - pos)) <= self.arrival):
+        if self.goal is not None and (
+            time > self._deadline or np.hypot(*(self.goal - pos)) <= self.arrival
+        ):
             self.stop()
         for _ in range(tries):
             if self.goal is not None:

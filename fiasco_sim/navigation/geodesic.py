@@ -31,20 +31,29 @@ from fiasco_sim.errors import FiascoError
 _SQRT2 = math.sqrt(2.0)
 
 
-def cell_centers(origin: Vector, shape: Sequence[int], cell: float) -> tuple[np.ndarray, np.ndarray]:
+def cell_centers(
+    origin: Vector, shape: Sequence[int], cell: float
+) -> tuple[np.ndarray, np.ndarray]:
     """World x and y of every cell centre of a grid ([ix, iy]) whose cell (0, 0) starts at ``origin``."""
     xs = float(origin[0]) + (np.arange(int(shape[0])) + 0.5) * cell
     ys = float(origin[1]) + (np.arange(int(shape[1])) + 0.5) * cell
     return np.meshgrid(xs, ys, indexing="ij")
 
 
-def free_cells(area_free: Callable[[np.ndarray], np.ndarray], bounds: Sequence[float], cell: float) -> np.ndarray:
+def free_cells(
+    area_free: Callable[[np.ndarray], np.ndarray], bounds: Sequence[float], cell: float
+) -> np.ndarray:
     """A coarse grid over ``bounds`` (xmin, ymin, xmax, ymax): True where ``area_free`` (world
     points (n, 2) → bool) says a robot centre may stand at the cell centre."""
     xmin, ymin, xmax, ymax = (float(v) for v in bounds)
-    shape = (max(1, int(math.ceil((xmax - xmin) / cell))), max(1, int(math.ceil((ymax - ymin) / cell))))
+    shape = (
+        max(1, int(math.ceil((xmax - xmin) / cell))),
+        max(1, int(math.ceil((ymax - ymin) / cell))),
+    )
     cx, cy = cell_centers((xmin, ymin), shape, cell)
-    return np.asarray(area_free(np.stack([cx.ravel(), cy.ravel()], axis=-1)), dtype=bool).reshape(shape)
+    return np.asarray(area_free(np.stack([cx.ravel(), cy.ravel()], axis=-1)), dtype=bool).reshape(
+        shape
+    )
 
 
 def grid_graph(free: np.ndarray) -> csr_matrix:
@@ -60,14 +69,19 @@ def grid_graph(free: np.ndarray) -> csr_matrix:
         dst = (slice(si + di, si + di + ni), slice(sj + dj, sj + dj + nj))
         ok = free[src] & free[dst]
         if di and dj:
-            ok &= free[si + di:si + di + ni, sj:sj + nj] & free[si:si + ni, sj + dj:sj + dj + nj]
+            ok &= (
+                free[si + di : si + di + ni, sj : sj + nj]
+                & free[si : si + ni, sj + dj : sj + dj + nj]
+            )
         s, d = index[src][ok], index[dst][ok]
         w = np.full(s.size, _SQRT2 if (di and dj) else 1.0)
         rows += [s, d]
         cols += [d, s]
         costs += [w, w]
     n = nx * ny
-    return coo_matrix((np.concatenate(costs), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+    return coo_matrix(
+        (np.concatenate(costs), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    ).tocsr()
 
 
 class GeodesicField:
@@ -75,7 +89,9 @@ class GeodesicField:
 
     def __init__(self, free: np.ndarray, origin: Vector, cell: float, reach: float) -> None:
         if free.ndim != 2 or free.size == 0:
-            raise FiascoError(f"geodesic field needs a non-empty 2-D free mask, got shape {free.shape}")
+            raise FiascoError(
+                f"geodesic field needs a non-empty 2-D free mask, got shape {free.shape}"
+            )
         self.free = np.asarray(free, dtype=bool)
         self.origin = np.asarray(origin, dtype=np.float64)[:2].copy()
         self.cell = float(cell)
@@ -93,8 +109,13 @@ class GeodesicField:
         self._win = (di[keep], dj[keep])
 
     @classmethod
-    def over_area(cls, area_free: Callable[[np.ndarray], np.ndarray], bounds: Sequence[float], cell: float,
-                  reach: float) -> GeodesicField:
+    def over_area(
+        cls,
+        area_free: Callable[[np.ndarray], np.ndarray],
+        bounds: Sequence[float],
+        cell: float,
+        reach: float,
+    ) -> GeodesicField:
         """A field over ``bounds`` (xmin, ymin, xmax, ymax), free where ``area_free`` says so at
         the coarse cell centres."""
         return cls(free_cells(area_free, bounds, cell), bounds[:2], cell, reach)
@@ -105,7 +126,9 @@ class GeodesicField:
         sources = np.flatnonzero((self.free & (around <= self.reach)).ravel())
         if sources.size == 0:  # the coarse grid shows no free cell within reach: the nearest ones
             free_d = np.where(self.free, around, np.inf).ravel()
-            sources = np.flatnonzero(free_d <= min(float(free_d.min()) + self.cell, 3.0 * self.reach))
+            sources = np.flatnonzero(
+                free_d <= min(float(free_d.min()) + self.cell, 3.0 * self.reach)
+            )
         if sources.size == 0:
             return np.full(self.free.shape, np.inf, dtype=np.float32)
         dist = dijkstra(self._graph, indices=sources, min_only=True).reshape(self.free.shape)
@@ -118,7 +141,9 @@ class GeodesicField:
             slot = len(self._slot)
             if slot == self._stack.shape[0]:  # grow by doubling
                 grow = max(8, slot)
-                self._stack = np.concatenate([self._stack, np.empty((grow, *self.free.shape), np.float32)])
+                self._stack = np.concatenate(
+                    [self._stack, np.empty((grow, *self.free.shape), np.float32)]
+                )
                 self._stack_pos = np.concatenate([self._stack_pos, np.zeros((grow, 2))])
             self._slot[item_id] = slot
         self._stack[slot] = self._compute(position)
@@ -133,18 +158,23 @@ class GeodesicField:
         known = slots >= 0
         fresh = np.zeros(slots.shape, dtype=bool)
         if known.any():
-            fresh[known] = np.hypot(*(self._stack_pos[slots[known]] - positions[known]).T) <= 0.5 * self.cell
+            fresh[known] = (
+                np.hypot(*(self._stack_pos[slots[known]] - positions[known]).T) <= 0.5 * self.cell
+            )
         for k in np.flatnonzero(~fresh):
             slots[k] = self._store(int(item_ids[k]), positions[k])
         return slots
 
     def _field(self, item_id: int, position: np.ndarray) -> np.ndarray:
         """Path distance (m) from every cell to the reach region of the item (inf: unreachable)."""
-        slot = self._slots(np.array([int(item_id)]), np.asarray(position, dtype=np.float64).reshape(1, 2))[0]
+        slot = self._slots(
+            np.array([int(item_id)]), np.asarray(position, dtype=np.float64).reshape(1, 2)
+        )[0]
         return self._stack[slot]
 
-    def directions(self, robot: Vector, item_ids: np.ndarray, positions: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray]:
+    def directions(
+        self, robot: Vector, item_ids: np.ndarray, positions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Per item: the unit direction (n, 2) of the first path step from ``robot`` and the
         path length to the item (path to its reach region + ``reach``; inf if unreachable).
 
@@ -175,11 +205,15 @@ class GeodesicField:
         step = np.hypot(self._cx[wi, wj] - pos[0], self._cy[wi, wj] - pos[1])
         slots = self._slots(ids[far], pts[far])
         here = self._stack[slots, ci, cj].astype(np.float64)
-        keep = here > self.cell  # at the reach region's edge the straight line finishes the approach
+        keep = (
+            here > self.cell
+        )  # at the reach region's edge the straight line finishes the approach
         far, slots, here = far[keep], slots[keep], here[keep]
         if far.size == 0:
             return unit, dist
-        cand = self._stack[slots[:, None], wi[None, :], wj[None, :]] + step  # path length via each nearby cell
+        cand = (
+            self._stack[slots[:, None], wi[None, :], wj[None, :]] + step
+        )  # path length via each nearby cell
         j = np.argmin(cand, axis=1)
         best = cand[np.arange(far.size), j]
         finite_here = np.isfinite(here)
@@ -187,7 +221,9 @@ class GeodesicField:
         dist[far[lost]] = np.where(finite_here[lost], here[lost] + self.reach, math.inf)
         go = ~lost
         k, jg = far[go], j[go]
-        to = np.stack([self._cx[wi[jg], wj[jg]] - pos[0], self._cy[wi[jg], wj[jg]] - pos[1]], axis=-1)
+        to = np.stack(
+            [self._cx[wi[jg], wj[jg]] - pos[0], self._cy[wi[jg], wj[jg]] - pos[1]], axis=-1
+        )
         unit[k] = to / np.maximum(np.hypot(to[:, 0], to[:, 1]), 1e-9)[:, None]
         dist[k] = np.minimum(best[go], np.where(finite_here[go], here[go], best[go])) + self.reach
         return unit, dist

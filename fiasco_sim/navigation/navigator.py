@@ -128,8 +128,9 @@ class Navigator:
     def forces(self, forces: Mapping[int, float]) -> None:
         self.context.forces = forces
 
-    def set_ordering(self, ordering: Sequence[int] | np.ndarray,
-                     table: str | None = None) -> dict[int, float]:
+    def set_ordering(
+        self, ordering: Sequence[int] | np.ndarray, table: str | None = None
+    ) -> dict[int, float]:
         """Set the class forces from an ACS ordering (most wanted first) and a named table."""
         self.forces = quartile_forces(ordering, table or self.config.force_table)
         return dict(self.forces)
@@ -157,8 +158,10 @@ class Navigator:
             self.reset(obs.pose, obs.time)
         chosen: Target | None = None
         if target is not None:
-            chosen = (None if target[0] is None else int(target[0]),
-                      np.asarray(target[1], dtype=np.float64)[:2])
+            chosen = (
+                None if target[0] is None else int(target[0]),
+                np.asarray(target[1], dtype=np.float64)[:2],
+            )
         if self._last_step is not None:
             # the previous command ran from its step until now
             dt = obs.time - self._last_step[0]

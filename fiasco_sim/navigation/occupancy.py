@@ -50,7 +50,11 @@ class OccupancyGrid:
     # ----------------------------------------------------------------- construction
     @classmethod
     def around(
-        cls, center: Vector, half_extent: float, cell_size: float, robot_radius: float = 0.0,
+        cls,
+        center: Vector,
+        half_extent: float,
+        cell_size: float,
+        robot_radius: float = 0.0,
         unknown_is_free: bool = True,
     ) -> OccupancyGrid:
         """An empty (all unknown) square grid of half-side ``half_extent`` centred on ``center``."""
@@ -74,8 +78,13 @@ class OccupancyGrid:
         """
         xmin, ymin, xmax, ymax = (float(v) for v in bounds)
         if not (xmax > xmin and ymax > ymin):
-            raise FiascoError(f"bounds must be (xmin, ymin, xmax, ymax) with max > min, got {tuple(bounds)}")
-        shape = (int(math.ceil((xmax - xmin) / cell_size)), int(math.ceil((ymax - ymin) / cell_size)))
+            raise FiascoError(
+                f"bounds must be (xmin, ymin, xmax, ymax) with max > min, got {tuple(bounds)}"
+            )
+        shape = (
+            int(math.ceil((xmax - xmin) / cell_size)),
+            int(math.ceil((ymax - ymin) / cell_size)),
+        )
         grid = cls((xmin, ymin), shape, cell_size, robot_radius, unknown_is_free=True)
         grid.state[:] = FREE
         cx, cy = grid.cell_centers()
@@ -133,7 +142,9 @@ class OccupancyGrid:
         grid = cls.around(
             first[:2] if center is None else center,
             (max_range + 1.0) if half_extent is None else half_extent,
-            cell_size, robot_radius, unknown_is_free,
+            cell_size,
+            robot_radius,
+            unknown_is_free,
         )
         for pose, d, a in scans:
             grid.integrate_scan(pose, d, a, max_range)
@@ -141,7 +152,9 @@ class OccupancyGrid:
 
     def copy(self) -> OccupancyGrid:
         """An independent copy (cell states and settings)."""
-        out = OccupancyGrid(self.origin, self.shape, self.cell_size, self.robot_radius, self.unknown_is_free)
+        out = OccupancyGrid(
+            self.origin, self.shape, self.cell_size, self.robot_radius, self.unknown_is_free
+        )
         out.state[:] = self.state
         out._clearance = self._clearance
         out._blocked = self._blocked  # shared: ``blocked`` never writes into it
@@ -179,11 +192,17 @@ class OccupancyGrid:
     def extent(self) -> tuple[float, float, float, float]:
         """(xmin, ymin, xmax, ymax) of the grid in world coordinates."""
         nx, ny = self.shape
-        return (float(self.origin[0]), float(self.origin[1]),
-                float(self.origin[0] + nx * self.cell_size), float(self.origin[1] + ny * self.cell_size))
+        return (
+            float(self.origin[0]),
+            float(self.origin[1]),
+            float(self.origin[0] + nx * self.cell_size),
+            float(self.origin[1] + ny * self.cell_size),
+        )
 
     # ----------------------------------------------------------------- scans
-    def integrate_scan(self, pose: Vector, distances: np.ndarray, angles: np.ndarray, max_range: float) -> None:
+    def integrate_scan(
+        self, pose: Vector, distances: np.ndarray, angles: np.ndarray, max_range: float
+    ) -> None:
         """Ray-mark one scan: cells along each beam become FREE, the hit cell OCCUPIED.
 
         Readings ≥ ``max_range``, non-finite or ≤ 0 count as "no hit": the beam is free up to
@@ -221,7 +240,9 @@ class OccupancyGrid:
                 self._pending.append(fresh)
                 self._clearance = None
 
-    def _mark_hits(self, x: float, y: float, world: np.ndarray, d: np.ndarray, hit: np.ndarray) -> np.ndarray:
+    def _mark_hits(
+        self, x: float, y: float, world: np.ndarray, d: np.ndarray, hit: np.ndarray
+    ) -> np.ndarray:
         """Mark the beams' hit cells OCCUPIED; the cells that were not before."""
         ends = np.stack([x + np.cos(world[hit]) * d[hit], y + np.sin(world[hit]) * d[hit]], axis=-1)
         ec = self.world_to_cell(ends)
@@ -292,7 +313,7 @@ class OccupancyGrid:
         hi = np.clip(cell + r + 1, 0, [nx, ny])
         if np.any(hi <= lo):
             return None
-        window = ~self.blocked[lo[0]:hi[0], lo[1]:hi[1]]
+        window = ~self.blocked[lo[0] : hi[0], lo[1] : hi[1]]
         ii, jj = np.nonzero(window)
         if ii.size == 0:
             return None

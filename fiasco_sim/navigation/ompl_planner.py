@@ -83,9 +83,13 @@ class OMPLPlanner:
         if planner not in PLANNERS:
             raise FiascoError(f"unknown planner {planner!r} (known: {', '.join(PLANNERS)})")
         if not (time_budget > 0 and math.isfinite(time_budget)):
-            raise FiascoError(f"planner time budget must be a positive number of seconds, got {time_budget!r}")
+            raise FiascoError(
+                f"planner time budget must be a positive number of seconds, got {time_budget!r}"
+            )
         if not 0 < resolution_cells <= 0.5:
-            raise FiascoError(f"motion check resolution must be in (0, 0.5] cells, got {resolution_cells}")
+            raise FiascoError(
+                f"motion check resolution must be in (0, 0.5] cells, got {resolution_cells}"
+            )
         ob, og, _ = _ompl()
         self.grid = grid
         self.planner_name = planner
@@ -132,7 +136,9 @@ class OMPLPlanner:
             planner = og.PRMstar(self.si)
         return planner
 
-    def plan(self, start: Vector, goal: Vector, time_budget: float | None = None) -> PlanResult | None:
+    def plan(
+        self, start: Vector, goal: Vector, time_budget: float | None = None
+    ) -> PlanResult | None:
         """Path from world point ``start`` to ``goal``; None if unsolved or not valid."""
         ob, og = self._ob, self._og
         start = np.asarray(start, dtype=np.float64)[:2]
@@ -162,7 +168,9 @@ class OMPLPlanner:
         if self.simplify:
             og.PathSimplifier(self.si).simplifyMax(path)
         elapsed = time.perf_counter() - t0
-        pts = np.array([[path.getState(i)[0], path.getState(i)[1]] for i in range(path.getStateCount())])
+        pts = np.array(
+            [[path.getState(i)[0], path.getState(i)[1]] for i in range(path.getStateCount())]
+        )
         if not np.allclose(pts[0], start):
             pts = np.vstack([start, pts])
         if not np.allclose(pts[-1], goal):
@@ -182,7 +190,7 @@ class OMPLPlanner:
         nx, ny = grid.shape
         lo = np.clip(cell - 2, 0, [nx, ny])
         hi = np.clip(cell + 3, 0, [nx, ny])
-        ii, jj = np.nonzero(~self._strict[lo[0]:hi[0], lo[1]:hi[1]])
+        ii, jj = np.nonzero(~self._strict[lo[0] : hi[0], lo[1] : hi[1]])
         if ii.size == 0:
             return None
         cand = grid.cell_to_world(np.stack([ii + lo[0], jj + lo[1]], axis=-1))

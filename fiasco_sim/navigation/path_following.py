@@ -28,7 +28,9 @@ def world_to_robot(v_world: np.ndarray, yaw: float) -> tuple[float, float]:
 
 def heading_rate(desired: float, yaw: float, max_rate: float, gain: float = 2.0) -> float:
     """Proportional yaw-rate command towards ``desired``, clipped to ±max_rate."""
-    return float(min(max(gain * wrap_angle(desired - yaw), -max_rate), max_rate))  # np.clip, without its overhead
+    return float(
+        min(max(gain * wrap_angle(desired - yaw), -max_rate), max_rate)
+    )  # np.clip, without its overhead
 
 
 @dataclass
@@ -56,7 +58,9 @@ class PathFollower:
     ) -> None:
         pts = np.asarray(path, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[0] < 1 or pts.shape[1] < 2 or not np.isfinite(pts).all():
-            raise FiascoError(f"a path is a finite (n, 2) array of world points, got shape {pts.shape}")
+            raise FiascoError(
+                f"a path is a finite (n, 2) array of world points, got shape {pts.shape}"
+            )
         pts = pts[:, :2]
         keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9])
         self.path = pts[keep]
@@ -94,9 +98,11 @@ class PathFollower:
         if k1 <= k0:
             return self.progress
         a = self.path[k0:k1]
-        d = self.path[k0 + 1:k1 + 1] - a
+        d = self.path[k0 + 1 : k1 + 1] - a
         seg_len = self.seg_len[k0:k1]
-        t = np.minimum(np.maximum(np.einsum("ij,ij->i", p - a, d) / np.maximum(seg_len**2, 1e-18), 0.0), 1.0)
+        t = np.minimum(
+            np.maximum(np.einsum("ij,ij->i", p - a, d) / np.maximum(seg_len**2, 1e-18), 0.0), 1.0
+        )
         closest = a + t[:, None] * d
         dist = np.hypot(*(closest - p).T)
         s = self.cum[k0:k1] + t * seg_len
@@ -116,13 +122,21 @@ class PathFollower:
         dist_goal = float(np.hypot(*to_goal))
         target = self.point_at(self.progress + self.lookahead)
         if dist_goal <= self.tolerance:
-            wz = 0.0 if self.final_heading is None else heading_rate(self.final_heading, yaw, self.max_angular_speed)
+            wz = (
+                0.0
+                if self.final_heading is None
+                else heading_rate(self.final_heading, yaw, self.max_angular_speed)
+            )
             return FollowCommand(0.0, 0.0, wz, True, self.progress, goal.copy())
         if self.length - self.progress <= self.lookahead:
             target = goal
         direction = target - p
         norm = float(np.hypot(*direction))
-        speed = self.max_speed * min(1.0, dist_goal / self.slow_radius) if self.slow_radius > 0 else self.max_speed
+        speed = (
+            self.max_speed * min(1.0, dist_goal / self.slow_radius)
+            if self.slow_radius > 0
+            else self.max_speed
+        )
         speed = max(speed, min(self.max_speed, 0.05))
         v_world = direction / norm * speed if norm > 1e-9 else np.zeros(2)
         vx, vy = world_to_robot(v_world, yaw)
@@ -195,7 +209,9 @@ class ScanTurn:
     def add(self, pose: Vector, distances: np.ndarray, angles: np.ndarray) -> None:
         """Record one scan (copies) taken at odometry ``pose`` and count the yaw swept since the last."""
         pose = np.array(pose, dtype=np.float64)
-        self.scans.append((pose, np.array(distances, dtype=np.float64), np.array(angles, dtype=np.float64)))
+        self.scans.append(
+            (pose, np.array(distances, dtype=np.float64), np.array(angles, dtype=np.float64))
+        )
         if self._last_yaw is not None:
             self.turned += abs(math.remainder(pose[2] - self._last_yaw, 2.0 * math.pi))
         self._last_yaw = float(pose[2])

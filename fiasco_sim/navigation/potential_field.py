@@ -45,7 +45,9 @@ def force_table(name: str) -> tuple[float, float, float, float]:
     try:
         return FORCE_TABLES[name]
     except KeyError:
-        raise FiascoError(f"unknown force table {name!r} (known: {', '.join(FORCE_TABLES)})") from None
+        raise FiascoError(
+            f"unknown force table {name!r} (known: {', '.join(FORCE_TABLES)})"
+        ) from None
 
 
 def quartile_of_rank(n_classes: int) -> np.ndarray:
@@ -64,7 +66,9 @@ def quartile_of_rank(n_classes: int) -> np.ndarray:
     return quartile
 
 
-def quartile_forces(ordering: Sequence[int] | np.ndarray, table: str | Sequence[float]) -> dict[int, float]:
+def quartile_forces(
+    ordering: Sequence[int] | np.ndarray, table: str | Sequence[float]
+) -> dict[int, float]:
     """Map each class of an ACS ``ordering`` (most wanted first) to its quartile force value."""
     values = force_table(table) if isinstance(table, str) else tuple(float(v) for v in table)
     if len(values) != 4:
@@ -99,7 +103,9 @@ class ForceLookup:
         return out
 
 
-def class_force_values(classes: np.ndarray, forces: Mapping[int, float], default: float = 0.0) -> np.ndarray:
+def class_force_values(
+    classes: np.ndarray, forces: Mapping[int, float], default: float = 0.0
+) -> np.ndarray:
     """Force value of each item from its class id (classes not in ``forces`` get ``default``)."""
     return ForceLookup(forces)(classes, default)
 
@@ -266,8 +272,12 @@ class LocalMinimumEscape:
         the anchor for ``limit`` seconds (the next :meth:`update` would start an escape)."""
         st = self.state
         pos = np.asarray(position, dtype=np.float64)[:2]
-        return st.phase == EscapePhase.IDLE and st.anchor is not None and \
-            float(np.hypot(*(pos - st.anchor))) <= self.radius and time - st.anchor_time >= self.limit
+        return (
+            st.phase == EscapePhase.IDLE
+            and st.anchor is not None
+            and float(np.hypot(*(pos - st.anchor))) <= self.radius
+            and time - st.anchor_time >= self.limit
+        )
 
     def _trail_point(self, pos: np.ndarray) -> np.ndarray:
         """The trail point ``retreat`` metres (along the trail) back from ``pos``; the start if
@@ -299,7 +309,9 @@ class LocalMinimumEscape:
             return
         self.path = np.asarray(path, dtype=np.float64)
         self._follower = PathFollower(self.path, self.speed, 1.0, self.lookahead, self.radius)
-        self._deadline = time + max(min_time, 2.0 * self._follower.length / max(self.speed, 1e-6) + 10.0)
+        self._deadline = time + max(
+            min_time, 2.0 * self._follower.length / max(self.speed, 1e-6) + 10.0
+        )
 
     def _path_direction(self, pos: np.ndarray) -> np.ndarray | None:
         """Unit direction towards the lookahead point of the current path; None at its end."""
@@ -332,11 +344,17 @@ class LocalMinimumEscape:
             st.stuck_at = pos.copy()
             self.home = self._trail_point(pos) if self.retreat > 0 else self.start.copy()
             offset = pos - self.home
-            st.came_from = float(math.atan2(offset[1], offset[0])) if np.hypot(*offset) > self.radius else st.heading
+            st.came_from = (
+                float(math.atan2(offset[1], offset[0]))
+                if np.hypot(*offset) > self.radius
+                else st.heading
+            )
             st.phase, st.phase_start, st.count = EscapePhase.RETURNING, float(time), st.count + 1
             if np.hypot(*offset) > self.radius:
                 # back along the trail: a short leg, so a short timeout (to the start: generous)
-                self._plan_leg(pos, self.home, time, 0.0 if self.retreat > 0 else self.return_timeout)
+                self._plan_leg(
+                    pos, self.home, time, 0.0 if self.retreat > 0 else self.return_timeout
+                )
         if st.phase == EscapePhase.RETURNING:
             offset = self.home - pos
             dist = float(np.hypot(*offset))
@@ -351,7 +369,9 @@ class LocalMinimumEscape:
             st.phase, st.phase_start = EscapePhase.HEADING_OUT, float(time)
             self._clear_path()
             if self.out_distance > 0:
-                goal = self.home + self.out_distance * np.array([math.cos(st.heading), math.sin(st.heading)])
+                goal = self.home + self.out_distance * np.array(
+                    [math.cos(st.heading), math.sin(st.heading)]
+                )
                 self._plan_leg(pos, goal, time, self.out_time)
         if st.phase == EscapePhase.HEADING_OUT:
             if self._follower is not None:
@@ -366,5 +386,3 @@ class LocalMinimumEscape:
             self._trail.append(pos.copy())
             self._clear_path()
         return None
-
-

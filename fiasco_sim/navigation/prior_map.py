@@ -27,10 +27,19 @@ def _box_tuple(box: Any, robot_height: float) -> tuple[float, float, float, floa
     no obstacle: None.
     """
     if hasattr(box, "center") and hasattr(box, "half"):
-        if len(box.center) >= 3 and len(box.half) >= 3 and float(box.center[2]) - float(box.half[2]) >= robot_height:
+        if (
+            len(box.center) >= 3
+            and len(box.half) >= 3
+            and float(box.center[2]) - float(box.half[2]) >= robot_height
+        ):
             return None
-        return (float(box.center[0]), float(box.center[1]), float(box.half[0]), float(box.half[1]),
-                float(getattr(box, "yaw", 0.0)))
+        return (
+            float(box.center[0]),
+            float(box.center[1]),
+            float(box.half[0]),
+            float(box.half[1]),
+            float(getattr(box, "yaw", 0.0)),
+        )
     b = [float(v) for v in box]
     if len(b) == 4:
         b.append(0.0)
@@ -42,8 +51,9 @@ def _box_tuple(box: Any, robot_height: float) -> tuple[float, float, float, floa
 class PriorMap:
     """Rectangular footprints (n, 5) = (cx, cy, half_x, half_y, yaw) in the world frame."""
 
-    def __init__(self, boxes: Iterable[Any], bounds: Sequence[float] | None = None,
-                 robot_height: float = 1.3) -> None:
+    def __init__(
+        self, boxes: Iterable[Any], bounds: Sequence[float] | None = None, robot_height: float = 1.3
+    ) -> None:
         """``bounds`` = (xmin, ymin, xmax, ymax) of the mapped area: inside it, space not
         covered by a footprint is known free (planners may use it before seeing it). Boxes
         may be objects with ``center``/``half``/``yaw`` (e.g. ``world.layouts.Box``) or
@@ -53,8 +63,11 @@ class PriorMap:
         if not np.isfinite(self.boxes).all() or (self.boxes[:, 2:4] < 0).any():
             raise FiascoError("prior map footprints must be finite with non-negative half sizes")
         self.bounds = None if bounds is None else tuple(float(v) for v in bounds)
-        if self.bounds is not None and not (len(self.bounds) == 4 and self.bounds[2] > self.bounds[0]
-                                            and self.bounds[3] > self.bounds[1]):
+        if self.bounds is not None and not (
+            len(self.bounds) == 4
+            and self.bounds[2] > self.bounds[0]
+            and self.bounds[3] > self.bounds[1]
+        ):
             raise FiascoError(f"prior map bounds must be (xmin, ymin, xmax, ymax), got {bounds!r}")
         self._grids: dict[tuple[float, float], Any] = {}
         self._cos = np.cos(self.boxes[:, 4])
@@ -74,7 +87,11 @@ class PriorMap:
             margin = 2.0 * cell_size
             xmin, ymin, xmax, ymax = self.bounds
             grid = OccupancyGrid.from_boxes(
-                self.boxes, (xmin - margin, ymin - margin, xmax + margin, ymax + margin), cell_size, robot_radius)
+                self.boxes,
+                (xmin - margin, ymin - margin, xmax + margin, ymax + margin),
+                cell_size,
+                robot_radius,
+            )
             grid.blocked  # noqa: B018  (computed once here; the copies share it and add their scans' cells)
             self._grids[key] = grid
         return self._grids[key].copy()
@@ -119,4 +136,3 @@ def merge_scans(real: np.ndarray, virtual: np.ndarray) -> np.ndarray:
     real = np.asarray(real, dtype=np.float64)
     ok = np.isfinite(real) & (real >= 0)
     return np.where(ok, np.minimum(real, virtual), virtual)
-

@@ -39,7 +39,9 @@ UNKNOWN = -1
 UNSEEN = -2
 
 
-def associate(points: np.ndarray, slots: np.ndarray, slot_container: np.ndarray, gate: float) -> np.ndarray:
+def associate(
+    points: np.ndarray, slots: np.ndarray, slot_container: np.ndarray, gate: float
+) -> np.ndarray:
     """Container index (or -1) of each point: the container of the nearest slot within ``gate``
     (distance in the plane: x, y)."""
     pts = np.asarray(points, dtype=np.float64)
@@ -59,9 +61,13 @@ def associate(points: np.ndarray, slots: np.ndarray, slot_container: np.ndarray,
 class ContainerBelief:
     """Per-container class belief fused from classified views (module docstring)."""
 
-    def __init__(self, n_containers: int, max_views: int = 6, new_view_distance: float = 1.0) -> None:
+    def __init__(
+        self, n_containers: int, max_views: int = 6, new_view_distance: float = 1.0
+    ) -> None:
         if n_containers < 0 or max_views < 1 or not new_view_distance >= 0:
-            raise FiascoError("belief needs n_containers >= 0, max_views >= 1 and new_view_distance >= 0")
+            raise FiascoError(
+                "belief needs n_containers >= 0, max_views >= 1 and new_view_distance >= 0"
+            )
         n = int(n_containers)
         self.max_views = int(max_views)
         self.new_view_distance = float(new_view_distance)
@@ -103,8 +109,14 @@ class ContainerBelief:
         here = np.asarray(place, dtype=np.float64)[:2]
         return bool(min(float(np.hypot(*(p - here))) for p in places) >= self.new_view_distance)
 
-    def add_view(self, container: int, feature: np.ndarray, place: np.ndarray, predicted: int,
-                 novel: bool = False) -> None:
+    def add_view(
+        self,
+        container: int,
+        feature: np.ndarray,
+        place: np.ndarray,
+        predicted: int,
+        novel: bool = False,
+    ) -> None:
         """Store one classified view (the oldest goes once ``max_views`` are kept) and re-vote;
         ``novel``: the novelty test found the view unlike anything learned."""
         c = int(container)
@@ -126,8 +138,11 @@ class ContainerBelief:
         """The robot took everything from ``container``: it knows it is empty."""
         self.stocked[int(container)] = False
 
-    def reclassify(self, predict: Callable[[np.ndarray], np.ndarray],
-                   novel: Callable[[np.ndarray], np.ndarray] | None = None) -> int:
+    def reclassify(
+        self,
+        predict: Callable[[np.ndarray], np.ndarray],
+        novel: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> int:
         """Re-predict every stored view with ``predict`` (one batch) and, with ``novel``
         (``X -> bool``), re-test its novelty (none: no view is novel); re-vote; returns the
         number of views predicted."""
@@ -138,8 +153,11 @@ class ContainerBelief:
         labels = np.asarray(predict(X), dtype=np.int64).reshape(-1)
         if labels.shape[0] != len(rows):
             raise FiascoError(f"predict returned {labels.shape[0]} labels for {len(rows)} views")
-        flags = (np.zeros(len(rows), dtype=bool) if novel is None
-                 else np.asarray(novel(X), dtype=bool).reshape(-1))
+        flags = (
+            np.zeros(len(rows), dtype=bool)
+            if novel is None
+            else np.asarray(novel(X), dtype=bool).reshape(-1)
+        )
         if flags.shape[0] != len(rows):
             raise FiascoError(f"novelty test returned {flags.shape[0]} flags for {len(rows)} views")
         for (c, k), label, flag in zip(rows, labels, flags, strict=True):
@@ -154,7 +172,11 @@ class ContainerBelief:
         if n_views and 2 * n_novel > n_views:  # mostly novel: a class the learner has not learned
             self.believed[c], self.confidence[c] = UNSEEN, n_novel / n_views
             return
-        preds = [p for p, new in zip(self._predicted[c], self._novel[c], strict=True) if p >= 0 and not new]
+        preds = [
+            p
+            for p, new in zip(self._predicted[c], self._novel[c], strict=True)
+            if p >= 0 and not new
+        ]
         if not preds:
             self.believed[c], self.confidence[c] = UNKNOWN, 0.0
             return

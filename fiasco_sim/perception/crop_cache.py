@@ -36,7 +36,9 @@ def pose_bucket(
     pan wrap so that -180° and +180° share a bucket.
     """
     if len(pose) != 3 or len(head) != 2:
-        raise FiascoError(f"pose_bucket needs pose (x, y, yaw) and head (pan, tilt), got {pose}, {head}")
+        raise FiascoError(
+            f"pose_bucket needs pose (x, y, yaw) and head (pan, tilt), got {pose}, {head}"
+        )
     if metres <= 0 or degrees <= 0:
         raise FiascoError("pose bucket sizes must be positive")
     x, y, yaw = (float(v) for v in pose)
@@ -111,7 +113,11 @@ class CropFeatureCache:
         if "__key__" in arrays:
             raise FiascoError("'__key__' is reserved in crop cache entries")
         key = cache_key(**parts)
-        write_npz(self.path_for(key), __key__=np.asarray(key), **{k: np.asarray(v) for k, v in arrays.items()})
+        write_npz(
+            self.path_for(key),
+            __key__=np.asarray(key),
+            **{k: np.asarray(v) for k, v in arrays.items()},
+        )
 
     def get_or_compute(
         self, parts: Mapping[str, Any], compute: Callable[[], Mapping[str, np.ndarray]]

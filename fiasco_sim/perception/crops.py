@@ -24,10 +24,14 @@ DEFAULT_PADDING = 0.15
 MIN_CROP_SIDE = 8
 
 
-def square_boxes(boxes: Any, frame_shape: Sequence[int], padding: float = DEFAULT_PADDING) -> np.ndarray:
+def square_boxes(
+    boxes: Any, frame_shape: Sequence[int], padding: float = DEFAULT_PADDING
+) -> np.ndarray:
     """Integer (n, 4) square crop windows around ``boxes``, padded, inside an HxW frame."""
     if not (math.isfinite(padding) and 0.0 <= padding <= 2.0):
-        raise FiascoError(f"crop padding must be between 0 and 2 (fraction of the box side), got {padding}")
+        raise FiascoError(
+            f"crop padding must be between 0 and 2 (fraction of the box side), got {padding}"
+        )
     h, w = int(frame_shape[0]), int(frame_shape[1])
     b = as_boxes(boxes)
     out = np.zeros((len(b), 4), dtype=np.int64)
@@ -113,7 +117,13 @@ class ItemViews:
 
     @staticmethod
     def empty() -> ItemViews:
-        return ItemViews([], np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 5)), np.zeros(0, np.int64))
+        return ItemViews(
+            [],
+            np.zeros(0, np.int64),
+            np.zeros(0, np.int64),
+            np.zeros((0, 5)),
+            np.zeros(0, np.int64),
+        )
 
     @staticmethod
     def concat(parts: Sequence[ItemViews]) -> ItemViews:
@@ -121,8 +131,10 @@ class ItemViews:
         if not parts:
             return ItemViews.empty()
         return ItemViews(
-            [c for p in parts for c in p.crops], np.concatenate([p.item_ids for p in parts]),
-            np.concatenate([p.labels for p in parts]), np.concatenate([p.poses for p in parts]),
+            [c for p in parts for c in p.crops],
+            np.concatenate([p.item_ids for p in parts]),
+            np.concatenate([p.labels for p in parts]),
+            np.concatenate([p.poses for p in parts]),
             np.concatenate([p.pixels for p in parts]),
         )
 
@@ -149,8 +161,16 @@ def item_target(sim: Any, item_id: int) -> np.ndarray:
 
 
 def view_item(
-    sim: Any, item_id: int, pose: Vector, *, width: int = 320, height: int = 240,
-    padding: float = DEFAULT_PADDING, min_pixels: int = 50, pan_offset: float = 0.0, tilt_offset: float = 0.0,
+    sim: Any,
+    item_id: int,
+    pose: Vector,
+    *,
+    width: int = 320,
+    height: int = 240,
+    padding: float = DEFAULT_PADDING,
+    min_pixels: int = 50,
+    pan_offset: float = 0.0,
+    tilt_offset: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, int] | None:
     """Put the robot at ``pose``, aim the head at the item, render; ``(crop, pose5, pixels)`` or None.
 
@@ -170,12 +190,21 @@ def view_item(
     crops, kept = extract_crops(rgb, found.boxes, padding)
     if not crops:
         return None
-    return crops[0], np.concatenate([np.asarray(sim.true_pose(), float), np.asarray(sim.head(), float)]), int(found.pixels[0])
+    return (
+        crops[0],
+        np.concatenate([np.asarray(sim.true_pose(), float), np.asarray(sim.head(), float)]),
+        int(found.pixels[0]),
+    )
 
 
 def approach_crops(
-    sim: Any, item_id: int, config: ApproachConfig | None = None, *, seed: int = 0,
-    start: Vector | None = None, scene: Any = None,
+    sim: Any,
+    item_id: int,
+    config: ApproachConfig | None = None,
+    *,
+    seed: int = 0,
+    start: Vector | None = None,
+    scene: Any = None,
 ) -> ItemViews:
     """Crops of one item seen from positions along the robot's approach to it (camera mode).
 
@@ -204,13 +233,25 @@ def approach_crops(
         if scene is not None and not pose_is_free(scene, xy):
             continue
         yaw = math.atan2(target[1] - xy[1], target[0] - xy[0])
-        got = view_item(sim, item_id, (xy[0], xy[1], yaw), width=config.width, height=config.height,
-                        padding=config.padding, min_pixels=config.min_pixels)
+        got = view_item(
+            sim,
+            item_id,
+            (xy[0], xy[1], yaw),
+            width=config.width,
+            height=config.height,
+            padding=config.padding,
+            min_pixels=config.min_pixels,
+        )
         if got is not None:
             views.append(got)
     if not views:
         return ItemViews.empty()
     crops, poses, pixels = zip(*views, strict=True)
     n = len(crops)
-    return ItemViews(list(crops), np.full(n, item.id, np.int64), np.full(n, item.class_id, np.int64),
-                     np.stack(poses), np.asarray(pixels, np.int64))
+    return ItemViews(
+        list(crops),
+        np.full(n, item.id, np.int64),
+        np.full(n, item.class_id, np.int64),
+        np.stack(poses),
+        np.asarray(pixels, np.int64),
+    )

@@ -51,7 +51,9 @@ def check_frames(frames: Any) -> np.ndarray:
     if arr.ndim == 3:
         arr = arr[None]
     if arr.ndim != 4 or arr.shape[-1] != 3 or arr.dtype != np.uint8:
-        raise FiascoError(f"expected uint8 frames of shape (B, H, W, 3), got {arr.shape} {arr.dtype}")
+        raise FiascoError(
+            f"expected uint8 frames of shape (B, H, W, 3), got {arr.shape} {arr.dtype}"
+        )
     return arr
 
 
@@ -102,7 +104,9 @@ def nms(boxes: Any, scores: Any, iou_threshold: float = 0.45) -> np.ndarray:
     return np.asarray([kept for kept, _ in groups], dtype=np.int64)
 
 
-def weighted_nms(boxes: Any, scores: Any, iou_threshold: float = 0.45) -> tuple[np.ndarray, np.ndarray]:
+def weighted_nms(
+    boxes: Any, scores: Any, iou_threshold: float = 0.45
+) -> tuple[np.ndarray, np.ndarray]:
     """Greedy NMS with box voting: each kept box becomes the score-weighted mean of itself and
     the boxes it suppresses (IoU > ``iou_threshold``); its score stays the highest one.
 
@@ -186,7 +190,9 @@ class FrameTruth:
         if ign.size == 0 and len(self.boxes):
             ign = np.zeros(len(self.boxes), dtype=bool)
         if len(ign) != len(self.boxes):
-            raise FiascoError(f"ignore flags ({len(ign)}) do not match ground-truth boxes ({len(self.boxes)})")
+            raise FiascoError(
+                f"ignore flags ({len(ign)}) do not match ground-truth boxes ({len(self.boxes)})"
+            )
         self.ignore = ign
 
 
@@ -209,7 +215,10 @@ class DetectionMetrics:
 
 
 def match_frame(
-    det_boxes: np.ndarray, det_scores: np.ndarray, truth: FrameTruth, iou_threshold: float,
+    det_boxes: np.ndarray,
+    det_scores: np.ndarray,
+    truth: FrameTruth,
+    iou_threshold: float,
     min_area: float = 0.0,
 ) -> np.ndarray:
     """Per detection: 1 true positive, 0 false positive, -1 ignored (hit an ignored truth box,
@@ -268,7 +277,9 @@ def evaluate_detections(
     to find.
     """
     if len(predictions) != len(truths):
-        raise FiascoError(f"got predictions for {len(predictions)} frames but truth for {len(truths)}")
+        raise FiascoError(
+            f"got predictions for {len(predictions)} frames but truth for {len(truths)}"
+        )
     all_scores, all_tp = [], []
     n_truth = 0
     for (boxes, scores), truth in zip(predictions, truths, strict=True):

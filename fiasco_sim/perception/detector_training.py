@@ -46,12 +46,16 @@ class DetectorDataset:
 
     frames: np.ndarray  # (N, H, W, 3) uint8
     boxes: list[np.ndarray]  # per frame (n, 4)
-    ignore: list[np.ndarray] = field(default_factory=list)  # per frame (n,) bool: too small to count
+    ignore: list[np.ndarray] = field(
+        default_factory=list
+    )  # per frame (n,) bool: too small to count
     sources: list[str] = field(default_factory=list)  # per frame e.g. "lab/procedural/seed3"
 
     def __post_init__(self) -> None:
         if self.frames.ndim != 4 or self.frames.shape[-1] != 3 or self.frames.dtype != np.uint8:
-            raise FiascoError(f"detector frames must be uint8 (N, H, W, 3), got {self.frames.shape} {self.frames.dtype}")
+            raise FiascoError(
+                f"detector frames must be uint8 (N, H, W, 3), got {self.frames.shape} {self.frames.dtype}"
+            )
         if len(self.boxes) != len(self.frames):
             raise FiascoError(f"{len(self.frames)} frames but {len(self.boxes)} box lists")
         self.boxes = [as_boxes(b) for b in self.boxes]
@@ -66,7 +70,10 @@ class DetectorDataset:
     def subset(self, idx: Sequence[int] | np.ndarray) -> DetectorDataset:
         idx = np.asarray(idx, dtype=np.int64)
         return DetectorDataset(
-            self.frames[idx], [self.boxes[i] for i in idx], [self.ignore[i] for i in idx], [self.sources[i] for i in idx]
+            self.frames[idx],
+            [self.boxes[i] for i in idx],
+            [self.ignore[i] for i in idx],
+            [self.sources[i] for i in idx],
         )
 
     @staticmethod
@@ -97,7 +104,9 @@ class TrainConfig:
 
     def validate(self) -> TrainConfig:
         if self.epochs < 1 or self.batch_size < 1:
-            raise FiascoError(f"epochs and batch_size must be >= 1, got {self.epochs}, {self.batch_size}")
+            raise FiascoError(
+                f"epochs and batch_size must be >= 1, got {self.epochs}, {self.batch_size}"
+            )
         if not self.lr > 0:
             raise FiascoError(f"lr must be positive, got {self.lr}")
         return self
@@ -120,7 +129,11 @@ def giou_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 
 
 def detection_loss(
-    raw: torch.Tensor, pos: torch.Tensor, target: torch.Tensor, config: GridConfig, train: TrainConfig
+    raw: torch.Tensor,
+    pos: torch.Tensor,
+    target: torch.Tensor,
+    config: GridConfig,
+    train: TrainConfig,
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Focal objectness loss + weighted GIoU box loss for a batch; (loss, parts)."""
     b = raw.shape[0]
@@ -186,7 +199,9 @@ def train_grid_detector(
         opt = torch.optim.AdamW(net.parameters(), lr=train.lr, weight_decay=train.weight_decay)
         steps_per_epoch = math.ceil(len(dataset) / train.batch_size)
         total = steps_per_epoch * train.epochs
-        sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=train.lr, total_steps=total, pct_start=0.15)
+        sched = torch.optim.lr_scheduler.OneCycleLR(
+            opt, max_lr=train.lr, total_steps=total, pct_start=0.15
+        )
         bar = tqdm(total=total, desc="train detector", disable=not progress, unit="batch")
         for epoch in range(train.epochs):
             net.train()
@@ -255,8 +270,11 @@ class SceneSpec:
         from fiasco_sim.world.config import WorldConfig
 
         common: dict[str, Any] = {
-            "layout": self.layout, "texture_source": self.texture_source, "seed": int(self.seed),
-            "items_per_container": (3, 4) if self.layout == "lab" else (3, 7), "textures_per_class": 2,
+            "layout": self.layout,
+            "texture_source": self.texture_source,
+            "seed": int(self.seed),
+            "items_per_container": (3, 4) if self.layout == "lab" else (3, 7),
+            "textures_per_class": 2,
         }
         if self.texture_source == "grocery":
             common["grocery_root"] = grocery_root
@@ -291,7 +309,8 @@ def default_scene_specs(split: str, grocery_root: str | None = None) -> list[Sce
     by_split: dict[str, dict[str, tuple[int, ...]]] = {
         "train": {"procedural": (0, 1, 2, 3, 4), "grocery": (0, 1, 2)},
         "val": {"procedural": (50, 51), "grocery": (50, 51)},
-        "eval": {"procedural": (100, 101), "grocery": (100, 101)}}
+        "eval": {"procedural": (100, 101), "grocery": (100, 101)},
+    }
     seeds = by_split[split]
     proc = {"train": (0, 1, 2, 3, 4), "val": (5, 6), "eval": (7, 8)}[split]
     out = []
@@ -323,12 +342,22 @@ def head_camera_pose(sim: Any) -> tuple[np.ndarray, np.ndarray, float]:
     import mujoco
 
     cam = next(
-        (i for i in range(sim.model.ncam) if (mujoco.mj_id2name(sim.model, mujoco.mjtObj.mjOBJ_CAMERA, i) or "").endswith("head_camera")),
+        (
+            i
+            for i in range(sim.model.ncam)
+            if (mujoco.mj_id2name(sim.model, mujoco.mjtObj.mjOBJ_CAMERA, i) or "").endswith(
+                "head_camera"
+            )
+        ),
         None,
     )
     if cam is None:
         raise FiascoError("the scene has no head camera")
-    return sim.data.cam_xpos[cam].copy(), sim.data.cam_xmat[cam].reshape(3, 3).copy(), float(sim.model.cam_fovy[cam])
+    return (
+        sim.data.cam_xpos[cam].copy(),
+        sim.data.cam_xmat[cam].reshape(3, 3).copy(),
+        float(sim.model.cam_fovy[cam]),
+    )
 
 
 def aim_head(sim: Any, target: Vector, pan_offset: float = 0.0, tilt_offset: float = 0.0) -> None:
@@ -410,7 +439,9 @@ def render_frames(
             pose, target, item_id = view
             sim.set_pose(*pose)
             aim_head(sim, target, rng.uniform(-0.25, 0.25), rng.uniform(-0.15, 0.15))
-            found = item_boxes(sim.item_mask(sim.render_head(width, height, "segmentation")), min_label_pixels)
+            found = item_boxes(
+                sim.item_mask(sim.render_head(width, height, "segmentation")), min_label_pixels
+            )
             if item_id not in found.ids and rng.random() < 0.9:
                 continue
             frames[k] = sim.render_head(width, height, "rgb")
@@ -433,26 +464,47 @@ def render_dataset(
 ) -> DetectorDataset:
     """About ``n_frames`` frames split evenly over ``specs`` (each scene rendered in turn)."""
     if n_frames < len(specs):
-        raise FiascoError(f"need at least one frame per scene: {n_frames} frames for {len(specs)} scenes")
-    per = [n_frames // len(specs) + (1 if i < n_frames % len(specs) else 0) for i in range(len(specs))]
+        raise FiascoError(
+            f"need at least one frame per scene: {n_frames} frames for {len(specs)} scenes"
+        )
+    per = [
+        n_frames // len(specs) + (1 if i < n_frames % len(specs) else 0) for i in range(len(specs))
+    ]
     bar = tqdm(total=n_frames, desc="render frames", unit="frame", disable=not progress)
     try:
-        parts = [render_frames(s, n, seed, grocery_root=grocery_root, progress=bar, min_label_pixels=min_label_pixels)
-                 for s, n in zip(specs, per, strict=True)]
+        parts = [
+            render_frames(
+                s,
+                n,
+                seed,
+                grocery_root=grocery_root,
+                progress=bar,
+                min_label_pixels=min_label_pixels,
+            )
+            for s, n in zip(specs, per, strict=True)
+        ]
     finally:
         bar.close()
     return DetectorDataset.concat(parts)
 
 
-def detector_metrics(detector: GridDetector | OnnxDetector, dataset: DetectorDataset, *, batch_size: int = 16,
-                     iou_threshold: float = 0.5, score_threshold: float | None = None) -> dict[str, Any]:
+def detector_metrics(
+    detector: GridDetector | OnnxDetector,
+    dataset: DetectorDataset,
+    *,
+    batch_size: int = 16,
+    iou_threshold: float = 0.5,
+    score_threshold: float | None = None,
+) -> dict[str, Any]:
     """Precision/recall at the detector's threshold and AP (mAP@0.5, one class) on ``dataset``,
     overall and per texture source (frames' ``sources``)."""
     from fiasco_sim.perception.detection import FrameTruth, evaluate_detections
 
     preds = []
     for start in range(0, len(dataset), batch_size):
-        preds += detector.predict_arrays(dataset.frames[start : start + batch_size], score_threshold=0.01)
+        preds += detector.predict_arrays(
+            dataset.frames[start : start + batch_size], score_threshold=0.01
+        )
     thr = detector.score_threshold if score_threshold is None else float(score_threshold)
     truths = [FrameTruth(b, g) for b, g in zip(dataset.boxes, dataset.ignore, strict=True)]
     groups: dict[str, list[int]] = {"all": list(range(len(dataset)))}
@@ -463,14 +515,24 @@ def detector_metrics(detector: GridDetector | OnnxDetector, dataset: DetectorDat
             groups.setdefault(f"{parts[0]}/{parts[1]}", []).append(i)
     out: dict[str, Any] = {}
     for name, idx in groups.items():
-        m = evaluate_detections([preds[i] for i in idx], [truths[i] for i in idx], iou_threshold, thr,
-                                min_area=MIN_COUNTED_PIXELS)
+        m = evaluate_detections(
+            [preds[i] for i in idx],
+            [truths[i] for i in idx],
+            iou_threshold,
+            thr,
+            min_area=MIN_COUNTED_PIXELS,
+        )
         out[name] = {**m.as_dict(), "frames": len(idx)}
     return out
 
 
-def choose_score_threshold(detector: GridDetector, dataset: DetectorDataset, *, min_precision: float = 0.8,
-                           min_recall: float = 0.9) -> float:
+def choose_score_threshold(
+    detector: GridDetector,
+    dataset: DetectorDataset,
+    *,
+    min_precision: float = 0.8,
+    min_recall: float = 0.9,
+) -> float:
     """The score threshold (0.05 steps) with the largest worst-case margin to the targets.
 
     For each layout and texture source of ``dataset`` (frames' ``sources``, e.g.
@@ -493,8 +555,13 @@ def choose_score_threshold(detector: GridDetector, dataset: DetectorDataset, *, 
     for thr in np.round(np.arange(0.05, 0.951, 0.05), 2):
         margin = np.inf
         for idx in groups.values():
-            m = evaluate_detections([preds[i] for i in idx], [truths[i] for i in idx], 0.5, float(thr),
-                                    min_area=MIN_COUNTED_PIXELS)
+            m = evaluate_detections(
+                [preds[i] for i in idx],
+                [truths[i] for i in idx],
+                0.5,
+                float(thr),
+                min_area=MIN_COUNTED_PIXELS,
+            )
             margin = min(margin, m.precision - min_precision, m.recall - min_recall)
         if margin > best_margin + 1e-9:
             best_margin, best_thr = margin, round(float(thr), 2)

@@ -64,7 +64,9 @@ def bank_key(dataset: _Dataset, backbone: _Backbone) -> dict[str, Any]:
     }
 
 
-def bank_path(dataset: _Dataset, backbone: _Backbone, cache_dir: str | os.PathLike[str] | None = None) -> Path:
+def bank_path(
+    dataset: _Dataset, backbone: _Backbone, cache_dir: str | os.PathLike[str] | None = None
+) -> Path:
     """Where the feature bank of ``dataset`` under ``backbone`` lives."""
     from fiasco_sim.settings import cache_dir as default_cache_dir
 
@@ -77,7 +79,9 @@ def _key_text(key: dict[str, Any]) -> str:
     return json.dumps(key, sort_keys=True, separators=(",", ":"))
 
 
-def _read(path: Path, key_text: str, n: int, dim: int, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray] | str:
+def _read(
+    path: Path, key_text: str, n: int, dim: int, labels: np.ndarray
+) -> tuple[np.ndarray, np.ndarray] | str:
     """The cached arrays, or a string saying why the file is unusable."""
     try:
         with np.load(path, allow_pickle=False) as data:
@@ -97,8 +101,14 @@ def _read(path: Path, key_text: str, n: int, dim: int, labels: np.ndarray) -> tu
     return X, y
 
 
-def feature_bank(dataset: _Dataset, backbone: _Backbone, *, cache_dir: str | os.PathLike[str] | None = None,
-                 progress: bool = True, batch_size: int = 32) -> tuple[np.ndarray, np.ndarray]:
+def feature_bank(
+    dataset: _Dataset,
+    backbone: _Backbone,
+    *,
+    cache_dir: str | os.PathLike[str] | None = None,
+    progress: bool = True,
+    batch_size: int = 32,
+) -> tuple[np.ndarray, np.ndarray]:
     """Features ``X`` (float32, (n, dim)) and fine labels ``y`` (int64, (n,)) of ``dataset``.
 
     Read from the cache when a valid file exists; otherwise extracted (tqdm progress bar when
@@ -114,11 +124,21 @@ def feature_bank(dataset: _Dataset, backbone: _Backbone, *, cache_dir: str | os.
         cached = _read(path, key_text, n, dim, labels)
         if not isinstance(cached, str):
             return cached
-        warnings.warn(f"feature cache {path} is unusable ({cached}); rebuilding it", CacheWarning, stacklevel=2)
-    X = np.asarray(backbone.extract(dataset, batch_size=batch_size, progress=progress), dtype=np.float32)
+        warnings.warn(
+            f"feature cache {path} is unusable ({cached}); rebuilding it",
+            CacheWarning,
+            stacklevel=2,
+        )
+    X = np.asarray(
+        backbone.extract(dataset, batch_size=batch_size, progress=progress), dtype=np.float32
+    )
     if X.shape != (n, dim):
-        raise FiascoError(f"backbone {backbone.name} returned features of shape {X.shape}, expected {(n, dim)}")
+        raise FiascoError(
+            f"backbone {backbone.name} returned features of shape {X.shape}, expected {(n, dim)}"
+        )
     if not np.isfinite(X).all():
-        raise FiascoError(f"backbone {backbone.name} produced non-finite features for {dataset.cache_key}")
+        raise FiascoError(
+            f"backbone {backbone.name} produced non-finite features for {dataset.cache_key}"
+        )
     write_npz(path, X=X, y=labels.copy(), key=np.array(key_text))
     return X, labels.copy()

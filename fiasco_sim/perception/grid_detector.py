@@ -50,7 +50,9 @@ class GridConfig:
     input_height: int = 240
     widths: tuple[int, ...] = (8, 16, 32, 48, 64)  # strides 2, 4, 8, 16, 32
     neck: int = 32
-    center_fraction: float = 0.5  # cells whose centre lies in this central part of a box are positive
+    center_fraction: float = (
+        0.5  # cells whose centre lies in this central part of a box are positive
+    )
 
     @property
     def stride(self) -> int:
@@ -63,7 +65,9 @@ class GridConfig:
 
     def validate(self) -> GridConfig:
         if self.input_width % 8 or self.input_height % 8:
-            raise FiascoError(f"grid detector input {self.input_width}x{self.input_height} must be a multiple of 8")
+            raise FiascoError(
+                f"grid detector input {self.input_width}x{self.input_height} must be a multiple of 8"
+            )
         if len(self.widths) != 5 or any(int(w) < 1 for w in self.widths):
             raise FiascoError(f"grid detector needs 5 positive stage widths, got {self.widths}")
         if not 0.0 < self.center_fraction <= 1.0:
@@ -86,7 +90,11 @@ class GridNet(nn.Module):
         self.stages = nn.ModuleList()
         cin = 3
         for cout in w:
-            self.stages.append(nn.Sequential(_conv(cin, cout, 2), _conv(cout, cout, 1)) if cout >= 48 else _conv(cin, cout, 2))
+            self.stages.append(
+                nn.Sequential(_conv(cin, cout, 2), _conv(cout, cout, 1))
+                if cout >= 48
+                else _conv(cin, cout, 2)
+            )
             cin = cout
         n = config.neck
         self.lateral = nn.ModuleList([nn.Conv2d(c, n, 1) for c in w[2:]])
@@ -126,8 +134,13 @@ def decode(raw: torch.Tensor, config: GridConfig) -> tuple[torch.Tensor, torch.T
     centres = cell_centres(config).to(raw.device)
     dist = torch.exp(flat[..., 1:5].clamp(-6.0, 6.0)) * config.stride
     boxes = torch.stack(
-        [centres[:, 0] - dist[..., 0], centres[:, 1] - dist[..., 1],
-         centres[:, 0] + dist[..., 2], centres[:, 1] + dist[..., 3]], dim=-1,
+        [
+            centres[:, 0] - dist[..., 0],
+            centres[:, 1] - dist[..., 1],
+            centres[:, 0] + dist[..., 2],
+            centres[:, 1] + dist[..., 3],
+        ],
+        dim=-1,
     )
     return boxes, torch.sigmoid(flat[..., 0])
 
@@ -154,8 +167,12 @@ def assign_targets(boxes: np.ndarray, config: GridConfig) -> tuple[np.ndarray, n
         cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
         hw, hh = (x1 - x0) * f / 2, (y1 - y0) * f / 2
         inside = (
-            (np.abs(centres[:, 0] - cx) <= hw) & (np.abs(centres[:, 1] - cy) <= hh)
-            & (centres[:, 0] > x0) & (centres[:, 0] < x1) & (centres[:, 1] > y0) & (centres[:, 1] < y1)
+            (np.abs(centres[:, 0] - cx) <= hw)
+            & (np.abs(centres[:, 1] - cy) <= hh)
+            & (centres[:, 0] > x0)
+            & (centres[:, 0] < x1)
+            & (centres[:, 1] > y0)
+            & (centres[:, 1] < y1)
         )
         ci = min(cols - 1, max(0, int(cx // config.stride)))
         ri = min(rows - 1, max(0, int(cy // config.stride)))
@@ -180,13 +197,21 @@ def resize_frames(frames: list[np.ndarray] | np.ndarray, height: int, width: int
         arr = arr[None]
     x = torch.from_numpy(np.ascontiguousarray(arr)).permute(0, 3, 1, 2).float().div_(255.0)
     if x.shape[-2:] != (height, width):
-        x = F.interpolate(x, size=(height, width), mode="bilinear", align_corners=False, antialias=True)
+        x = F.interpolate(
+            x, size=(height, width), mode="bilinear", align_corners=False, antialias=True
+        )
     return x
 
 
 def finish_boxes(
-    boxes: np.ndarray, scores: np.ndarray, scale_xy: tuple[float, float], frame_hw: tuple[int, int],
-    score_threshold: float, iou_threshold: float, box_voting: bool, max_detections: int,
+    boxes: np.ndarray,
+    scores: np.ndarray,
+    scale_xy: tuple[float, float],
+    frame_hw: tuple[int, int],
+    score_threshold: float,
+    iou_threshold: float,
+    box_voting: bool,
+    max_detections: int,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One frame's candidate boxes (cells, 4) in network-input pixels and scores (cells,) ->
     the kept boxes in frame pixels and their scores: threshold, scale, clip to the frame, drop
@@ -241,14 +266,21 @@ class GridDetector:
         self.max_detections = int(max_detections)
         self.threads = threads
         # Box voting (weighted NMS) is the default of weights trained with it in mind.
-        self.box_voting = bool(meta.get("box_voting", False)) if box_voting is None else bool(box_voting)
+        self.box_voting = (
+            bool(meta.get("box_voting", False)) if box_voting is None else bool(box_voting)
+        )
         self.meta = meta
         self.weights_hash = weights_hash
 
     @classmethod
     def load(
-        cls, weights: str | Path | None = None, *, score_threshold: float | None = None,
-        iou_threshold: float | None = None, max_detections: int = 50, threads: int | None = None,
+        cls,
+        weights: str | Path | None = None,
+        *,
+        score_threshold: float | None = None,
+        iou_threshold: float | None = None,
+        max_detections: int = 50,
+        threads: int | None = None,
         box_voting: bool | None = None,
     ) -> GridDetector:
         """The detector from a weights file (default: the one shipped in ``fiasco_sim/data``)."""
@@ -256,11 +288,21 @@ class GridDetector:
         net, config, meta, digest = load_weights(path)
         if iou_threshold is None:
             iou_threshold = float(meta.get("nms_iou", 0.45))
-        return cls(net, config, meta=meta, weights_hash=digest, score_threshold=score_threshold,
-                   iou_threshold=iou_threshold, max_detections=max_detections, threads=threads,
-                   box_voting=box_voting)
+        return cls(
+            net,
+            config,
+            meta=meta,
+            weights_hash=digest,
+            score_threshold=score_threshold,
+            iou_threshold=iou_threshold,
+            max_detections=max_detections,
+            threads=threads,
+            box_voting=box_voting,
+        )
 
-    def predict_arrays(self, frames: list[np.ndarray] | np.ndarray, score_threshold: float | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    def predict_arrays(
+        self, frames: list[np.ndarray] | np.ndarray, score_threshold: float | None = None
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
         """Boxes (n, 4) in frame pixels and scores (n,) per frame, after thresholding and NMS."""
         thr = self.score_threshold if score_threshold is None else float(score_threshold)
         arr = check_frames(frames)
@@ -268,8 +310,19 @@ class GridDetector:
         sx, sy = w / self.config.input_width, h / self.config.input_height
         with torch_threads(self.threads), torch.inference_mode():
             boxes, scores = decode(self.net(preprocess(arr, self.config)), self.config)
-        return [finish_boxes(b, s, (sx, sy), (h, w), thr, self.iou_threshold, self.box_voting, self.max_detections)
-                for b, s in zip(boxes.numpy(), scores.numpy(), strict=True)]
+        return [
+            finish_boxes(
+                b,
+                s,
+                (sx, sy),
+                (h, w),
+                thr,
+                self.iou_threshold,
+                self.box_voting,
+                self.max_detections,
+            )
+            for b, s in zip(boxes.numpy(), scores.numpy(), strict=True)
+        ]
 
     def detect(self, rgb: np.ndarray, seg: np.ndarray | None = None) -> list[Detection]:
         """Class-agnostic detections in ``rgb``; with ``seg`` (item-id map) each names its item."""
@@ -278,7 +331,9 @@ class GridDetector:
         return detections_from_arrays(boxes, scores, seg)
 
 
-def save_weights(path: str | Path, net: GridNet, config: GridConfig, meta: dict[str, Any] | None = None) -> str:
+def save_weights(
+    path: str | Path, net: GridNet, config: GridConfig, meta: dict[str, Any] | None = None
+) -> str:
     """Write a weights file atomically; returns its sha256."""
     from fiasco_sim.storage import atomic_path
 
@@ -329,7 +384,9 @@ def load_weights(path: str | Path) -> tuple[GridNet, GridConfig, dict[str, Any],
             f"grid detector weights file {path} is unreadable or corrupt ({type(exc).__name__}); {hint}"
         ) from None
     if not isinstance(payload, dict) or payload.get("format") != WEIGHTS_FORMAT:
-        raise MissingResourceError(f"{path} is not a grid detector weights file (format tag missing); {hint}")
+        raise MissingResourceError(
+            f"{path} is not a grid detector weights file (format tag missing); {hint}"
+        )
     if payload.get("version") != WEIGHTS_VERSION:
         raise MissingResourceError(
             f"grid detector weights {path} have version {payload.get('version')!r}, expected {WEIGHTS_VERSION}; {hint}"
@@ -342,5 +399,7 @@ def load_weights(path: str | Path) -> tuple[GridNet, GridConfig, dict[str, Any],
         net.load_state_dict(payload["state_dict"], strict=True)
     except (KeyError, TypeError, RuntimeError, FiascoError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise MissingResourceError(f"grid detector weights {path} do not match the model: {first[:200]}") from None
+        raise MissingResourceError(
+            f"grid detector weights {path} do not match the model: {first[:200]}"
+        ) from None
     return net.eval(), config, dict(payload.get("meta") or {}), hashlib.sha256(raw).hexdigest()

@@ -61,7 +61,9 @@ def decode_yolo_output(
     if out.ndim == 3 and out.shape[0] == 1:
         out = out[0]
     if out.ndim != 2 or out.shape[0] < 5:
-        raise FiascoError(f"ONNX detector output must have shape (1, 4+nc, N), got {np.shape(output)}")
+        raise FiascoError(
+            f"ONNX detector output must have shape (1, 4+nc, N), got {np.shape(output)}"
+        )
     cx, cy, bw, bh = out[:4]
     scores = out[4:].max(axis=0)
     keep = scores >= score_threshold
@@ -95,8 +97,10 @@ class OnnxDetector:
         box_voting: bool | None = None,
     ) -> None:
         if model is None:
-            raise FiascoError("the onnx detector needs a model file: make_detector('onnx', model='yolo.onnx') "
-                              "(in a task: detector.onnx_path)")
+            raise FiascoError(
+                "the onnx detector needs a model file: make_detector('onnx', model='yolo.onnx') "
+                "(in a task: detector.onnx_path)"
+            )
         path = Path(model)
         try:
             import onnxruntime as ort
@@ -129,18 +133,34 @@ class OnnxDetector:
             ) from None
         inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
         if len(inputs) != 1:
-            raise MissingResourceError(f"ONNX model {path} must have one image input, got {len(inputs)}")
+            raise MissingResourceError(
+                f"ONNX model {path} must have one image input, got {len(inputs)}"
+            )
         shape = list(inputs[0].shape)
         fixed = lambda d: isinstance(d, int)  # noqa: E731  (symbolic dims are strings or None)
-        if (len(shape) != 4 or not all(fixed(s) for s in shape[1:]) or shape[1] != 3
-                or (fixed(shape[0]) and shape[0] != 1) or min(shape[2:]) < 8):
-            raise MissingResourceError(f"ONNX model {path} must have a fixed (1, 3, H, W) input, got {shape}")
+        if (
+            len(shape) != 4
+            or not all(fixed(s) for s in shape[1:])
+            or shape[1] != 3
+            or (fixed(shape[0]) and shape[0] != 1)
+            or min(shape[2:]) < 8
+        ):
+            raise MissingResourceError(
+                f"ONNX model {path} must have a fixed (1, 3, H, W) input, got {shape}"
+            )
         if "float" not in str(inputs[0].type):
-            raise MissingResourceError(f"ONNX model {path} must take a float image input, got {inputs[0].type}")
+            raise MissingResourceError(
+                f"ONNX model {path} must take a float image input, got {inputs[0].type}"
+            )
         oshape = list(outputs[0].shape)
-        if (len(oshape) != 3 or (fixed(oshape[0]) and oshape[0] != 1)
-                or (fixed(oshape[1]) and oshape[1] < 5)):
-            raise MissingResourceError(f"ONNX model {path} must output (1, 4+nc, N) boxes and scores, got {oshape}")
+        if (
+            len(oshape) != 3
+            or (fixed(oshape[0]) and oshape[0] != 1)
+            or (fixed(oshape[1]) and oshape[1] < 5)
+        ):
+            raise MissingResourceError(
+                f"ONNX model {path} must output (1, 4+nc, N) boxes and scores, got {oshape}"
+            )
         self.meta = dict(self.session.get_modelmeta().custom_metadata_map)
         defaults = _meta_defaults(self.meta, path)
         self.preprocess: str = defaults["preprocess"]
@@ -148,11 +168,17 @@ class OnnxDetector:
         self.input_height, self.input_width = int(shape[2]), int(shape[3])
         self.path = path
         self.weights_hash = hashlib.sha256(raw).hexdigest()
-        self.score_threshold = float(defaults["score_threshold"] if score_threshold is None else score_threshold)
-        self.iou_threshold = float(defaults["iou_threshold"] if iou_threshold is None else iou_threshold)
+        self.score_threshold = float(
+            defaults["score_threshold"] if score_threshold is None else score_threshold
+        )
+        self.iou_threshold = float(
+            defaults["iou_threshold"] if iou_threshold is None else iou_threshold
+        )
         self.box_voting = bool(defaults["box_voting"] if box_voting is None else box_voting)
         if not 0.0 <= self.score_threshold <= 1.0 or not 0.0 <= self.iou_threshold <= 1.0:
-            raise FiascoError(f"score and IoU thresholds must be in [0, 1], got {self.score_threshold}, {self.iou_threshold}")
+            raise FiascoError(
+                f"score and IoU thresholds must be in [0, 1], got {self.score_threshold}, {self.iou_threshold}"
+            )
         self.max_detections = int(max_detections)
         self.threads = int(threads)
 
@@ -163,8 +189,9 @@ class OnnxDetector:
             raise FiascoError(f"ONNX detector output must have shape (1, 4+nc, N), got {out.shape}")
         return out
 
-    def predict_arrays(self, frames: list[np.ndarray] | np.ndarray,
-                       score_threshold: float | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    def predict_arrays(
+        self, frames: list[np.ndarray] | np.ndarray, score_threshold: float | None = None
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
         """Boxes (n, 4) in frame pixels and scores (n,) per frame (as ``GridDetector.predict_arrays``)."""
         thr = self.score_threshold if score_threshold is None else float(score_threshold)
         arr = check_frames(frames)
@@ -180,8 +207,16 @@ class OnnxDetector:
             cx, cy, bw, bh = out[:4]
             boxes = np.stack([cx - bw / 2, cy - bh / 2, cx + bw / 2, cy + bh / 2], axis=1)
             scale = (w / self.input_width, h / self.input_height)
-            return finish_boxes(boxes, out[4:].max(axis=0), scale, (h, w), thr, self.iou_threshold,
-                                self.box_voting, self.max_detections)
+            return finish_boxes(
+                boxes,
+                out[4:].max(axis=0),
+                scale,
+                (h, w),
+                thr,
+                self.iou_threshold,
+                self.box_voting,
+                self.max_detections,
+            )
         img, scale_lb, px, py = letterbox(rgb, self.input_height, self.input_width)
         x = img.astype(np.float32).transpose(2, 0, 1)[None] / 255.0
         if self.box_voting:  # every candidate above the threshold, then NMS with box voting
@@ -189,7 +224,9 @@ class OnnxDetector:
             boxes, scores = weighted_nms(boxes, scores, self.iou_threshold)
             boxes, scores = boxes[: self.max_detections], scores[: self.max_detections]
         else:
-            boxes, scores = decode_yolo_output(self._run(x), thr, self.iou_threshold, self.max_detections)
+            boxes, scores = decode_yolo_output(
+                self._run(x), thr, self.iou_threshold, self.max_detections
+            )
         boxes = (boxes - (px, py, px, py)) / scale_lb
         boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]], 0, w)
         boxes[:, [1, 3]] = np.clip(boxes[:, [1, 3]], 0, h)
@@ -206,20 +243,33 @@ def _meta_defaults(meta: dict[str, str], path: Path) -> dict[str, Any]:
     """Resize mode and decoding defaults from a model's ``fiasco.*`` metadata (ultralytics
     defaults when it has none)."""
     if "fiasco.format" not in meta:
-        return {"preprocess": "letterbox", "score_threshold": 0.25, "iou_threshold": 0.45, "box_voting": False}
+        return {
+            "preprocess": "letterbox",
+            "score_threshold": 0.25,
+            "iou_threshold": 0.45,
+            "box_voting": False,
+        }
     from fiasco_sim.perception.onnx_export import ONNX_FORMAT, ONNX_FORMAT_VERSION
 
-    if meta.get("fiasco.format") != ONNX_FORMAT or meta.get("fiasco.version") != str(ONNX_FORMAT_VERSION):
+    if meta.get("fiasco.format") != ONNX_FORMAT or meta.get("fiasco.version") != str(
+        ONNX_FORMAT_VERSION
+    ):
         raise MissingResourceError(
             f"ONNX model {path} has fiasco metadata {meta.get('fiasco.format')!r} version "
             f"{meta.get('fiasco.version')!r}, expected {ONNX_FORMAT!r} version {ONNX_FORMAT_VERSION}; "
             "re-export it with `fiasco-sim detector export`"
         )
     try:
-        return {"preprocess": {"stretch": "stretch", "letterbox": "letterbox"}[meta["fiasco.preprocess"]],
-                "score_threshold": float(meta["fiasco.score_threshold"]),
-                "iou_threshold": float(meta["fiasco.nms_iou"]),
-                "box_voting": {"true": True, "false": False}[meta["fiasco.box_voting"]]}
+        return {
+            "preprocess": {"stretch": "stretch", "letterbox": "letterbox"}[
+                meta["fiasco.preprocess"]
+            ],
+            "score_threshold": float(meta["fiasco.score_threshold"]),
+            "iou_threshold": float(meta["fiasco.nms_iou"]),
+            "box_voting": {"true": True, "false": False}[meta["fiasco.box_voting"]],
+        }
     except (KeyError, ValueError) as exc:
-        raise MissingResourceError(f"ONNX model {path} has bad fiasco metadata ({exc}); "
-                                   "re-export it with `fiasco-sim detector export`") from None
+        raise MissingResourceError(
+            f"ONNX model {path} has bad fiasco metadata ({exc}); "
+            "re-export it with `fiasco-sim detector export`"
+        ) from None

@@ -90,8 +90,16 @@ def export_grid_onnx(out: str | Path, weights: str | Path | None = None) -> dict
     # The exporter reports its stages on stdout; the command prints its own summary.
     with contextlib.redirect_stdout(io.StringIO()), torch.no_grad():
         program = torch.onnx.export(
-            module, (example,), None, dynamo=True, external_data=False, opset_version=OPSET,
-            input_names=[INPUT_NAME], output_names=[OUTPUT_NAME], optimize=True, verbose=False,
+            module,
+            (example,),
+            None,
+            dynamo=True,
+            external_data=False,
+            opset_version=OPSET,
+            input_names=[INPUT_NAME],
+            output_names=[OUTPUT_NAME],
+            optimize=True,
+            verbose=False,
         )
     if program is None:  # only a legacy (non-dynamo) export to a file returns None
         raise FiascoError("ONNX export produced no program")
@@ -107,11 +115,15 @@ def export_grid_onnx(out: str | Path, weights: str | Path | None = None) -> dict
         "fiasco.weights_sha256": digest,
     }
     onnx.helper.set_model_props(model, props)
-    model.doc_string = "fiasco-sim grid detector: output0 (1, 5, cells) = cx, cy, w, h, score in input pixels"
+    model.doc_string = (
+        "fiasco-sim grid detector: output0 (1, 5, cells) = cx, cy, w, h, score in input pixels"
+    )
     try:
         onnx.checker.check_model(model, full_check=True)
     except Exception as exc:  # pragma: no cover - an exporter bug, not a user error
-        raise FiascoError(f"the exported ONNX model fails onnx.checker: {str(exc).splitlines()[0][:200]}") from None
+        raise FiascoError(
+            f"the exported ONNX model fails onnx.checker: {str(exc).splitlines()[0][:200]}"
+        ) from None
     data = model.SerializeToString()
     diff = _self_check(data, module, example.shape)
     from fiasco_sim.storage import atomic_path
@@ -120,10 +132,15 @@ def export_grid_onnx(out: str | Path, weights: str | Path | None = None) -> dict
     with atomic_path(path) as tmp:
         Path(tmp).write_bytes(data)
     return {
-        "path": str(path), "sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data),
-        "weights": str(wpath), "weights_sha256": digest, "opset": OPSET,
+        "path": str(path),
+        "sha256": hashlib.sha256(data).hexdigest(),
+        "bytes": len(data),
+        "weights": str(wpath),
+        "weights_sha256": digest,
+        "opset": OPSET,
         "input": [1, 3, config.input_height, config.input_width],
-        "output": [1, 5, config.grid_size[0] * config.grid_size[1]], "max_abs_diff": diff,
+        "output": [1, 5, config.grid_size[0] * config.grid_size[1]],
+        "max_abs_diff": diff,
     }
 
 
@@ -131,6 +148,7 @@ def _strip_export_traces(model: Any) -> None:
     """Drop the exporter's per-node debug metadata (``pkg.torch.onnx.*``: source stack traces
     with absolute paths and source lines, FX node text, module names): with it, the same
     weights gave different files from different checkouts or after an unrelated code edit."""
+
     def clean(items: Any) -> None:
         for item in items:
             if hasattr(item, "metadata_props"):
@@ -165,6 +183,8 @@ def _self_check(data: bytes, module: GridExport, shape: torch.Size) -> float | N
         want = module(torch.from_numpy(x)).numpy()
     diff = float(np.max(np.abs(got - want))) if got.shape == want.shape else float("inf")
     if not diff <= MAX_SELF_CHECK_DIFF:
-        raise FiascoError(f"the exported ONNX model does not reproduce torch (max |diff| {diff:.3g} > "
-                          f"{MAX_SELF_CHECK_DIFF}); not written")
+        raise FiascoError(
+            f"the exported ONNX model does not reproduce torch (max |diff| {diff:.3g} > "
+            f"{MAX_SELF_CHECK_DIFF}); not written"
+        )
     return diff

@@ -81,7 +81,9 @@ class OracleDetector:
             raise FiascoError("the oracle detector needs the segmentation render (seg=item-id map)")
         seg = check_item_map(seg)
         if rgb is not None and np.shape(rgb)[:2] != seg.shape:
-            raise FiascoError(f"rgb frame {np.shape(rgb)[:2]} and segmentation {seg.shape} differ in size")
+            raise FiascoError(
+                f"rgb frame {np.shape(rgb)[:2]} and segmentation {seg.shape} differ in size"
+            )
         found = item_boxes(seg, self.min_pixels)
         return [
             Detection(as_box(box), 1.0, int(i))

@@ -32,8 +32,13 @@ def focal_length(height: int, fovy_degrees: float) -> float:
     return (height / 2.0) / math.tan(math.radians(fovy_degrees) / 2.0)
 
 
-def box_depths(boxes: Any, depth: np.ndarray, max_depth: float,
-               central: float = CENTRAL_FRACTION, quantile: float = DEPTH_QUANTILE) -> np.ndarray:
+def box_depths(
+    boxes: Any,
+    depth: np.ndarray,
+    max_depth: float,
+    central: float = CENTRAL_FRACTION,
+    quantile: float = DEPTH_QUANTILE,
+) -> np.ndarray:
     """Per box: the ``quantile`` of the valid depths (0 < d <= ``max_depth``) in its central
     part; NaN where none is valid."""
     b = as_boxes(boxes)
@@ -56,8 +61,14 @@ def box_depths(boxes: Any, depth: np.ndarray, max_depth: float,
     return out
 
 
-def back_project(boxes: Any, depth: np.ndarray, fovy_degrees: float, position: Any, rotation: Any,
-                 max_depth: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
+def back_project(
+    boxes: Any,
+    depth: np.ndarray,
+    fovy_degrees: float,
+    position: Any,
+    rotation: Any,
+    max_depth: float = 30.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """World points (n, 3) of the box centres at their item depth, and a validity mask (n,)
     (False where the box has no valid depth; its point is NaN)."""
     b = as_boxes(boxes)

@@ -52,9 +52,13 @@ class TestViewConfig:
             raise FiascoError("test views need views_per_item, max_tries and min_pixels >= 1")
         lo, hi = self.distance
         if not 0 < lo <= hi:
-            raise FiascoError(f"test view distance range must satisfy 0 < min <= max, got {self.distance}")
+            raise FiascoError(
+                f"test view distance range must satisfy 0 < min <= max, got {self.distance}"
+            )
         if not 0 < self.light[0] <= self.light[1]:
-            raise FiascoError(f"test view light range must be positive and ordered, got {self.light}")
+            raise FiascoError(
+                f"test view light range must be positive and ordered, got {self.light}"
+            )
         return self
 
 
@@ -79,8 +83,15 @@ def _container_of(scene: Any, item: Any) -> Any:
     return next(c for c in scene.containers if c.id == item.container)
 
 
-def item_views(scene: Any, sim: Any, item_ids: Sequence[int], config: TestViewConfig, seed: int,
-               stream: str = "test_views", progress: bool = False) -> ItemViews:
+def item_views(
+    scene: Any,
+    sim: Any,
+    item_ids: Sequence[int],
+    config: TestViewConfig,
+    seed: int,
+    stream: str = "test_views",
+    progress: bool = False,
+) -> ItemViews:
     """Seeded random views of ``item_ids`` (see the module docstring); an item may give fewer
     views than asked when it is hidden from every drawn pose."""
     from fiasco_sim.perception.detector_training import pose_is_free
@@ -98,7 +109,9 @@ def item_views(scene: Any, sim: Any, item_ids: Sequence[int], config: TestViewCo
         poses: list[Any] = []
         pixels: list[int] = []
         tries = 0
-        while len(crops) < config.views_per_item and tries < config.max_tries * config.views_per_item:
+        while (
+            len(crops) < config.views_per_item and tries < config.max_tries * config.views_per_item
+        ):
             tries += 1
             d = rng.uniform(*config.distance)
             bearing = container.approach[2] + rng.uniform(-config.bearing, config.bearing)
@@ -109,9 +122,17 @@ def item_views(scene: Any, sim: Any, item_ids: Sequence[int], config: TestViewCo
                 continue
             yaw = math.atan2(item.position[1] - xy[1], item.position[0] - xy[0])
             with light_scale(sim.model, light):
-                got = view_item(sim, item.id, (xy[0], xy[1], yaw), width=config.width, height=config.height,
-                                padding=config.padding, min_pixels=config.min_pixels,
-                                pan_offset=pan_off, tilt_offset=tilt_off)
+                got = view_item(
+                    sim,
+                    item.id,
+                    (xy[0], xy[1], yaw),
+                    width=config.width,
+                    height=config.height,
+                    padding=config.padding,
+                    min_pixels=config.min_pixels,
+                    pan_offset=pan_off,
+                    tilt_offset=tilt_off,
+                )
             if got is None:
                 continue
             crops.append(got[0])
@@ -119,8 +140,15 @@ def item_views(scene: Any, sim: Any, item_ids: Sequence[int], config: TestViewCo
             pixels.append(got[2])
         if crops:
             n = len(crops)
-            parts.append(ItemViews(crops, np.full(n, item.id, np.int64), np.full(n, item.fine_id, np.int64),
-                                   np.stack(poses), np.asarray(pixels, np.int64)))
+            parts.append(
+                ItemViews(
+                    crops,
+                    np.full(n, item.id, np.int64),
+                    np.full(n, item.fine_id, np.int64),
+                    np.stack(poses),
+                    np.asarray(pixels, np.int64),
+                )
+            )
     return ItemViews.concat(parts)
 
 
@@ -129,8 +157,13 @@ def test_items(scene: Any) -> list[int]:
     return [it.id for it in scene.items if it.test]
 
 
-def camera_test_views(scene: Any, sim: Any, config: TestViewConfig | None = None, seed: int = 0,
-                      progress: bool = False) -> ItemViews:
+def camera_test_views(
+    scene: Any,
+    sim: Any,
+    config: TestViewConfig | None = None,
+    seed: int = 0,
+    progress: bool = False,
+) -> ItemViews:
     """The camera-mode test set of a scene: crops and labels of its held-out items."""
     items = test_items(scene)
     if not items:
@@ -138,8 +171,14 @@ def camera_test_views(scene: Any, sim: Any, config: TestViewConfig | None = None
     return item_views(scene, sim, items, config or TestViewConfig(), seed, "test_views", progress)
 
 
-def camera_training_views(scene: Any, sim: Any, config: ApproachConfig | None = None, seed: int = 0,
-                          items: Sequence[int] | None = None, progress: bool = False) -> ItemViews:
+def camera_training_views(
+    scene: Any,
+    sim: Any,
+    config: ApproachConfig | None = None,
+    seed: int = 0,
+    items: Sequence[int] | None = None,
+    progress: bool = False,
+) -> ItemViews:
     """Camera-mode training crops: each (non-test) item seen along an approach from its container's
     approach point backwards (:func:`~fiasco_sim.perception.crops.approach_crops`)."""
     config = config or ApproachConfig()
@@ -150,7 +189,11 @@ def camera_training_views(scene: Any, sim: Any, config: ApproachConfig | None = 
     for item_id in tqdm(ids, desc="approach views", unit="item", disable=not progress):
         item = by_id[int(item_id)]
         c = _container_of(scene, item)
-        start = (item.position[0] - far * math.cos(c.approach[2]), item.position[1] - far * math.sin(c.approach[2]), c.approach[2])
+        start = (
+            item.position[0] - far * math.cos(c.approach[2]),
+            item.position[1] - far * math.sin(c.approach[2]),
+            c.approach[2],
+        )
         parts.append(approach_crops(sim, item.id, config, seed=seed, start=start, scene=scene))
     return ItemViews.concat(parts)
 
@@ -161,8 +204,16 @@ def views_features(views: ItemViews, backbone: Any, batch_size: int = 32) -> np.
 
 
 def cached_view_features(
-    kind: str, scene: Any, sim: Any, scene_key: str, backbone: Any, *, seed: int = 0,
-    config: TestViewConfig | ApproachConfig | None = None, cache: Any = None, progress: bool = False,
+    kind: str,
+    scene: Any,
+    sim: Any,
+    scene_key: str,
+    backbone: Any,
+    *,
+    seed: int = 0,
+    config: TestViewConfig | ApproachConfig | None = None,
+    cache: Any = None,
+    progress: bool = False,
 ) -> dict[str, np.ndarray]:
     """Features + labels + item ids of ``kind`` = ``test`` or ``train`` views, through the crop cache.
 
@@ -177,8 +228,12 @@ def cached_view_features(
     if config is None:
         config = TestViewConfig() if kind == "test" else ApproachConfig()
     parts = {
-        "kind": f"{kind}_views", "scene": scene_key, "seed": int(seed), "config": asdict(config),
-        "backbone": backbone.name, "weights": backbone.weights_hash,
+        "kind": f"{kind}_views",
+        "scene": scene_key,
+        "seed": int(seed),
+        "config": asdict(config),
+        "backbone": backbone.name,
+        "weights": backbone.weights_hash,
         "preprocessing": getattr(backbone, "preprocessing", None),
     }
 
@@ -187,15 +242,26 @@ def cached_view_features(
             views = camera_test_views(scene, sim, config, seed, progress)  # type: ignore[arg-type]
         else:
             views = camera_training_views(scene, sim, config, seed, progress=progress)  # type: ignore[arg-type]
-        return {"features": views_features(views, backbone), "labels": views.labels,
-                "item_ids": views.item_ids, "poses": views.poses, "pixels": views.pixels}
+        return {
+            "features": views_features(views, backbone),
+            "labels": views.labels,
+            "item_ids": views.item_ids,
+            "poses": views.poses,
+            "pixels": views.pixels,
+        }
 
     return cache.get_or_compute(parts, compute)
 
 
 def camera_svm_upper_bound(
-    task: Any, backbone: Any, *, seed: int = 0, train_config: ApproachConfig | None = None,
-    test_config: TestViewConfig | None = None, cache: Any = None, progress: bool = False,
+    task: Any,
+    backbone: Any,
+    *,
+    seed: int = 0,
+    train_config: ApproachConfig | None = None,
+    test_config: TestViewConfig | None = None,
+    cache: Any = None,
+    progress: bool = False,
 ) -> dict[str, Any]:
     """Linear-SVM accuracy on a task's camera-mode test views, trained on camera-mode crops of
     every (non-test) item of every class at once: the upper bound of an incremental learner
@@ -213,10 +279,28 @@ def camera_svm_upper_bound(
     scene = build_scene(task.world)
     key = f"{task.name}/world-seed{scene.seed}/{scene.texture_source}"
     with RobotSim(scene) as sim:
-        train = cached_view_features("train", scene, sim, key, backbone, seed=seed, config=train_config,
-                                     cache=cache, progress=progress)
-        test = cached_view_features("test", scene, sim, key, backbone, seed=seed, config=test_config,
-                                    cache=cache, progress=progress)
+        train = cached_view_features(
+            "train",
+            scene,
+            sim,
+            key,
+            backbone,
+            seed=seed,
+            config=train_config,
+            cache=cache,
+            progress=progress,
+        )
+        test = cached_view_features(
+            "test",
+            scene,
+            sim,
+            key,
+            backbone,
+            seed=seed,
+            config=test_config,
+            cache=cache,
+            progress=progress,
+        )
     if len(train["labels"]) == 0 or len(test["labels"]) == 0:
         raise FiascoError(f"task {task.name}: no camera-mode crops rendered (items never visible?)")
     clf = make_pipeline(StandardScaler(), LinearSVC(C=0.01, max_iter=5000, random_state=seed))
@@ -224,10 +308,16 @@ def camera_svm_upper_bound(
     pred = clf.predict(test["features"])
     seen = np.isin(test["labels"], np.unique(train["labels"]))
     return {
-        "task": task.name, "backbone": backbone.name, "classes": int(len(np.unique(train["labels"]))),
-        "train_crops": int(len(train["labels"])), "test_views": int(len(test["labels"])),
+        "task": task.name,
+        "backbone": backbone.name,
+        "classes": int(len(np.unique(train["labels"]))),
+        "train_crops": int(len(train["labels"])),
+        "test_views": int(len(test["labels"])),
         "test_items": int(len(np.unique(test["item_ids"]))),
         "accuracy": float(np.mean(pred == test["labels"])),
-        "accuracy_seen_classes": float(np.mean(pred[seen] == test["labels"][seen])) if seen.any() else float("nan"),
-        "median_train_pixels": float(np.median(train["pixels"])), "median_test_pixels": float(np.median(test["pixels"])),
+        "accuracy_seen_classes": float(np.mean(pred[seen] == test["labels"][seen]))
+        if seen.any()
+        else float("nan"),
+        "median_train_pixels": float(np.median(train["pixels"])),
+        "median_test_pixels": float(np.median(test["pixels"])),
     }

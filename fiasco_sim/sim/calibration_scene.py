@@ -37,8 +37,12 @@ class CalibrationScene:
 
     mjcf_model: Any
     items: list[dict[str, Any]] = field(default_factory=list)
-    bounds: tuple[float, float, float, float] = (-ROOM_HALF - WALL_THICKNESS, -ROOM_HALF - WALL_THICKNESS,
-                                                 ROOM_HALF + WALL_THICKNESS, ROOM_HALF + WALL_THICKNESS)
+    bounds: tuple[float, float, float, float] = (
+        -ROOM_HALF - WALL_THICKNESS,
+        -ROOM_HALF - WALL_THICKNESS,
+        ROOM_HALF + WALL_THICKNESS,
+        ROOM_HALF + WALL_THICKNESS,
+    )
     start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
     buildings: tuple[Any, ...] = ()  # one room, no doorways to cull behind
 
@@ -62,10 +66,21 @@ def calibration_scene(n_items: int = 4) -> CalibrationScene:
     arena = mjcf.RootElement(model="calibration")
     arena.visual.headlight.ambient = (0.3, 0.3, 0.3)
     arena.visual.headlight.diffuse = (0.4, 0.4, 0.4)
-    arena.worldbody.add("light", name="sun", pos=(0, 0, 4), dir=(0, 0, -1), directional=True,
-                        diffuse=(0.6, 0.6, 0.6))
-    arena.worldbody.add("geom", name="floor", type="plane", size=(ROOM_HALF + 1, ROOM_HALF + 1, 0.1),
-                        rgba=(0.55, 0.55, 0.5, 1))
+    arena.worldbody.add(
+        "light",
+        name="sun",
+        pos=(0, 0, 4),
+        dir=(0, 0, -1),
+        directional=True,
+        diffuse=(0.6, 0.6, 0.6),
+    )
+    arena.worldbody.add(
+        "geom",
+        name="floor",
+        type="plane",
+        size=(ROOM_HALF + 1, ROOM_HALF + 1, 0.1),
+        rgba=(0.55, 0.55, 0.5, 1),
+    )
     h, t = ROOM_HALF, WALL_THICKNESS
     walls = {
         "wall_east": ((h + t, 0, WALL_HEIGHT / 2), (t, h + 2 * t, WALL_HEIGHT / 2)),
@@ -74,28 +89,57 @@ def calibration_scene(n_items: int = 4) -> CalibrationScene:
         "wall_south": ((0, -h - t, WALL_HEIGHT / 2), (h + 2 * t, t, WALL_HEIGHT / 2)),
     }
     for name, (pos, size) in walls.items():
-        arena.worldbody.add("geom", name=name, type="box", pos=pos, size=size, rgba=(0.8, 0.78, 0.72, 1))
+        arena.worldbody.add(
+            "geom", name=name, type="box", pos=pos, size=size, rgba=(0.8, 0.78, 0.72, 1)
+        )
     table = arena.worldbody.add("body", name="table", pos=(*TABLE_CENTER, 0))
     top_half = 0.02
-    table.add("geom", name="table_top", type="box", size=(*TABLE_HALF, top_half),
-              pos=(0, 0, TABLE_HEIGHT - top_half), rgba=(0.45, 0.3, 0.2, 1))
+    table.add(
+        "geom",
+        name="table_top",
+        type="box",
+        size=(*TABLE_HALF, top_half),
+        pos=(0, 0, TABLE_HEIGHT - top_half),
+        rgba=(0.45, 0.3, 0.2, 1),
+    )
     leg_h = (TABLE_HEIGHT - 2 * top_half) / 2
     for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
-        table.add("geom", name=f"table_leg_{i}", type="box", size=(0.03, 0.03, leg_h),
-                  pos=(sx * (TABLE_HALF[0] - 0.05), sy * (TABLE_HALF[1] - 0.05), leg_h),
-                  rgba=(0.3, 0.2, 0.15, 1))
+        table.add(
+            "geom",
+            name=f"table_leg_{i}",
+            type="box",
+            size=(0.03, 0.03, leg_h),
+            pos=(sx * (TABLE_HALF[0] - 0.05), sy * (TABLE_HALF[1] - 0.05), leg_h),
+            rgba=(0.3, 0.2, 0.15, 1),
+        )
     items = []
     n_items = int(np.clip(n_items, 1, len(ITEM_COLOURS)))
     ys = np.linspace(-0.4, 0.4, n_items)
     for i in range(n_items):
         body = arena.worldbody.add(
-            "body", name=f"item_{i}",
-            pos=(TABLE_CENTER[0] + 0.2, TABLE_CENTER[1] + ys[i], TABLE_HEIGHT + ITEM_HALF + 0.001))
+            "body",
+            name=f"item_{i}",
+            pos=(TABLE_CENTER[0] + 0.2, TABLE_CENTER[1] + ys[i], TABLE_HEIGHT + ITEM_HALF + 0.001),
+        )
         body.add("freejoint", name=f"item_{i}_free")
-        body.add("geom", name=f"item_{i}_geom", type="box", size=(ITEM_HALF, ITEM_HALF, ITEM_HALF),
-                 mass=0.2, rgba=(*ITEM_COLOURS[i], 1))
-        items.append({"id": i, "class_id": 10 + (i % 2), "class_name": f"class_{10 + (i % 2)}",
-                      "container": "table", "geom_names": [f"item_{i}_geom"], "body_name": f"item_{i}"})
+        body.add(
+            "geom",
+            name=f"item_{i}_geom",
+            type="box",
+            size=(ITEM_HALF, ITEM_HALF, ITEM_HALF),
+            mass=0.2,
+            rgba=(*ITEM_COLOURS[i], 1),
+        )
+        items.append(
+            {
+                "id": i,
+                "class_id": 10 + (i % 2),
+                "class_name": f"class_{10 + (i % 2)}",
+                "container": "table",
+                "geom_names": [f"item_{i}_geom"],
+                "body_name": f"item_{i}",
+            }
+        )
     robot = mjcf.from_path(str(MODELS_DIR / "robot" / "robot.xml"))
     arena.attach(robot)
     return CalibrationScene(mjcf_model=arena, items=items)

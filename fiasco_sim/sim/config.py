@@ -71,15 +71,39 @@ class SimConfig:
     names, several times faster physics; body names of static items are gone)."""
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
-        "timestep": [Interval(float, 0, 0.05, closed="right",
-                              text="a positive number of at most 0.05 s (coarser steps break contacts)")],
-        **{name: [_POSITIVE] for name in ("control_period", "max_linear_speed", "max_angular_speed",
-                                          "range_max", "znear")},
-        **{name: [_NON_NEGATIVE] for name in ("odometry_translation_noise", "odometry_heading_noise",
-                                              "odometry_rotation_noise", "range_noise")},
+        "timestep": [
+            Interval(
+                float,
+                0,
+                0.05,
+                closed="right",
+                text="a positive number of at most 0.05 s (coarser steps break contacts)",
+            )
+        ],
+        **{
+            name: [_POSITIVE]
+            for name in (
+                "control_period",
+                "max_linear_speed",
+                "max_angular_speed",
+                "range_max",
+                "znear",
+            )
+        },
+        **{
+            name: [_NON_NEGATIVE]
+            for name in (
+                "odometry_translation_noise",
+                "odometry_heading_noise",
+                "odometry_rotation_noise",
+                "range_noise",
+            )
+        },
         "head_fovy": [Interval(float, 1.0, 170.0, text="between 1 and 170 degrees")],
-        **{name: [_PIXELS] for name in ("camera_width", "camera_height", "top_size", "video_width",
-                                        "video_height")},
+        **{
+            name: [_PIXELS]
+            for name in ("camera_width", "camera_height", "top_size", "video_width", "video_height")
+        },
         "video_fps": [Interval(int, 1, 120, text="between 1 and 120")],
         "video_offsamples": [Interval(int, 0, 16, text="between 0 and 16")],
     }

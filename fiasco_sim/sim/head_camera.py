@@ -34,7 +34,9 @@ class HeadCamera:
     Setting it up writes the config's ``head_fovy`` and ``znear`` into the model.
     """
 
-    def __init__(self, refs: RobotReferences, config: SimConfig, rooms: Sequence[Room] = ()) -> None:
+    def __init__(
+        self, refs: RobotReferences, config: SimConfig, rooms: Sequence[Room] = ()
+    ) -> None:
         model = refs.model
         self.model = model
         self.camera_id = refs.camera_id("head_camera")
@@ -62,9 +64,11 @@ class HeadCamera:
         radius = model.geom_rbound
         half_v = math.radians(float(model.cam_fovy[cam])) / 2
         half_h = math.atan(math.tan(half_v) * width / height)
-        outside = (forward < -radius) | (
-            np.abs(local[:, 0]) * math.cos(half_h) - forward * math.sin(half_h) > radius) | (
-            np.abs(local[:, 1]) * math.cos(half_v) - forward * math.sin(half_v) > radius)
+        outside = (
+            (forward < -radius)
+            | (np.abs(local[:, 0]) * math.cos(half_h) - forward * math.sin(half_h) > radius)
+            | (np.abs(local[:, 1]) * math.cos(half_v) - forward * math.sin(half_v) > radius)
+        )
         if self._rooms:
             if self._portals is None:
                 static = (model.body_weldid[model.geom_bodyid] == 0) & self._cullable
@@ -73,8 +77,14 @@ class HeadCamera:
         outside &= self._cullable
         return outside
 
-    def update_scene(self, renderer: mujoco.Renderer, data: mujoco.MjData, width: int, height: int,
-                     scene_option: mujoco.MjvOption) -> None:
+    def update_scene(
+        self,
+        renderer: mujoco.Renderer,
+        data: mujoco.MjData,
+        width: int,
+        height: int,
+        scene_option: mujoco.MjvOption,
+    ) -> None:
         """Fill ``renderer``'s (``width`` x ``height``) scene from the head camera, culled
         when ``frustum_culling``."""
         groups = self.model.geom_group

@@ -75,11 +75,18 @@ def resolve_items(model: Any, records: Iterable[Any]) -> list[SimItem]:
             body_id = int(model.geom_bodyid[geom_ids[0]])
         if not geom_ids:
             raise FiascoError(f"scene item {item_id}: its body has no geoms")
-        items.append(SimItem(
-            id=item_id, class_id=int(class_id), class_name=class_name,
-            container=container if container is None or isinstance(container, (int, str)) else str(container),
-            body_id=int(body_id), geom_ids=tuple(geom_ids),
-        ))
+        items.append(
+            SimItem(
+                id=item_id,
+                class_id=int(class_id),
+                class_name=class_name,
+                container=container
+                if container is None or isinstance(container, (int, str))
+                else str(container),
+                body_id=int(body_id),
+                geom_ids=tuple(geom_ids),
+            )
+        )
     ids = [item.id for item in items]
     if len(set(ids)) != len(ids):
         raise FiascoError("scene items: item ids are not unique")

@@ -20,8 +20,13 @@ class Odometry:
     to rounding.
     """
 
-    def __init__(self, translation_noise: float, heading_noise: float, rotation_noise: float,
-                 rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        translation_noise: float,
+        heading_noise: float,
+        rotation_noise: float,
+        rng: np.random.Generator,
+    ) -> None:
         self.translation_noise = float(translation_noise)
         self.heading_noise = float(heading_noise)
         self.rotation_noise = float(rotation_noise)
@@ -45,7 +50,10 @@ class Odometry:
                 root_ds = math.sqrt(ds)
                 dx += self.translation_noise * root_ds * e[0]
                 dy += self.translation_noise * root_ds * e[1]
-                dyaw += math.sqrt(self.heading_noise**2 * ds + self.rotation_noise**2 * abs(dyaw)) * e[2]
+                dyaw += (
+                    math.sqrt(self.heading_noise**2 * ds + self.rotation_noise**2 * abs(dyaw))
+                    * e[2]
+                )
             self.distance += ds
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         self.x += c * dx - s * dy

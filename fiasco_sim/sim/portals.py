@@ -37,8 +37,13 @@ class Room:
 class PortalCuller:
     """Which static geoms a camera cannot see because they sit in a room it is not in."""
 
-    def __init__(self, rooms: Sequence[Room], geom_xpos: np.ndarray, geom_rbound: np.ndarray,
-                 static: np.ndarray) -> None:
+    def __init__(
+        self,
+        rooms: Sequence[Room],
+        geom_xpos: np.ndarray,
+        geom_rbound: np.ndarray,
+        static: np.ndarray,
+    ) -> None:
         self.rooms = list(rooms)
         self._members: list[np.ndarray] = []
         for room in self.rooms:
@@ -76,12 +81,14 @@ class PortalCuller:
         tangent = np.array([-room.door_normal[1], room.door_normal[0]])
         c2 = room.door_center
         w = room.door_half_width
-        corners = np.array([
-            [*(c2 + w * tangent), 0.0],
-            [*(c2 + w * tangent), room.door_height],
-            [*(c2 - w * tangent), room.door_height],
-            [*(c2 - w * tangent), 0.0],
-        ])
+        corners = np.array(
+            [
+                [*(c2 + w * tangent), 0.0],
+                [*(c2 + w * tangent), room.door_height],
+                [*(c2 - w * tangent), room.door_height],
+                [*(c2 - w * tangent), 0.0],
+            ]
+        )
         middle = corners.mean(axis=0)
         rel = self._pos[members] - camera
         radius = self._radius[members]
@@ -114,8 +121,17 @@ def rooms_from_scene(buildings: Sequence[Any]) -> list[Room]:
         door = np.asarray(b.door, dtype=float)
         normal = door - center
         normal /= np.linalg.norm(normal)
-        rooms.append(Room(center=center, axes=axes, half=(float(b.half[0]), float(b.half[1])),
-                          door_center=door, door_normal=normal, door_half_width=dims.door_width / 2,
-                          door_height=dims.lintel_bottom, wall_height=dims.height,
-                          wall_half_thickness=dims.thickness / 2))
+        rooms.append(
+            Room(
+                center=center,
+                axes=axes,
+                half=(float(b.half[0]), float(b.half[1])),
+                door_center=door,
+                door_normal=normal,
+                door_half_width=dims.door_width / 2,
+                door_height=dims.lintel_bottom,
+                wall_height=dims.height,
+                wall_half_thickness=dims.thickness / 2,
+            )
+        )
     return rooms

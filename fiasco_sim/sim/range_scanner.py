@@ -33,7 +33,9 @@ N_RANGE_BEAMS = 60
 #: sim's renders show it like group 0).
 OFF_SCAN_GROUP = 3
 #: The groups the rays test: all but :data:`OFF_SCAN_GROUP`.
-SCANNED_GROUPS = np.array([int(g != OFF_SCAN_GROUP) for g in range(mujoco.mjNGROUP)], dtype=np.uint8)
+SCANNED_GROUPS = np.array(
+    [int(g != OFF_SCAN_GROUP) for g in range(mujoco.mjNGROUP)], dtype=np.uint8
+)
 
 
 class RangeScanner:
@@ -63,7 +65,9 @@ class RangeScanner:
         self._angles.flags.writeable = False
         bodies = set(model.site_bodyid[self.site_ids].tolist())
         if len(bodies) != 1 or np.ptp(model.site_pos[self.site_ids], axis=0).max() > 1e-9:
-            raise FiascoError("robot range sites range_00..range_59 must share one body and one origin")
+            raise FiascoError(
+                "robot range sites range_00..range_59 must share one body and one origin"
+            )
         self.body_id = int(bodies.pop())
         self.off_plane = self._group_off_plane_geoms(refs)
         """Mask over geoms: static geoms moved to :data:`OFF_SCAN_GROUP` (the rays skip them)."""
@@ -81,7 +85,10 @@ class RangeScanner:
         planar = {int(model.jnt_dofadr[j]) for j in range(model.njnt)} & set(refs.base_dof)
         body = self.body_id
         while body != 0:
-            joints = range(int(model.body_jntadr[body]), int(model.body_jntadr[body]) + int(model.body_jntnum[body]))
+            joints = range(
+                int(model.body_jntadr[body]),
+                int(model.body_jntadr[body]) + int(model.body_jntnum[body]),
+            )
             if any(int(model.jnt_dofadr[j]) not in planar for j in joints):
                 return moved
             body = int(model.body_parentid[body])
@@ -92,13 +99,21 @@ class RangeScanner:
         if tilt > 1e-9:
             return moved
         height = float(data.site_xpos[self.site_ids[0], 2])
-        band = tilt * self.config.range_max + 1e-6  # how far a beam's height can stray, plus a margin
+        band = (
+            tilt * self.config.range_max + 1e-6
+        )  # how far a beam's height can stray, plus a margin
         rot = data.geom_xmat.reshape(-1, 3, 3)
-        centre_z = data.geom_xpos[:, 2] + np.einsum("gj,gj->g", rot[:, 2, :], model.geom_aabb[:, :3])
+        centre_z = data.geom_xpos[:, 2] + np.einsum(
+            "gj,gj->g", rot[:, 2, :], model.geom_aabb[:, :3]
+        )
         half_z = np.einsum("gj,gj->g", np.abs(rot[:, 2, :]), model.geom_aabb[:, 3:])
         static = model.body_weldid[model.geom_bodyid] == 0
-        moved = (static & (model.geom_group == 0) & (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE)
-                 & ((centre_z - half_z > height + band) | (centre_z + half_z < height - band)))
+        moved = (
+            static
+            & (model.geom_group == 0)
+            & (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE)
+            & ((centre_z - half_z > height + band) | (centre_z + half_z < height - band))
+        )
         model.geom_group[moved] = OFF_SCAN_GROUP
         return moved
 
@@ -125,14 +140,28 @@ class RangeScanner:
         rmax = self.config.range_max
         origin = data.site_xpos[self.site_ids[0]].copy()
         beams = data.site_xmat[self.site_ids][:, 2::3].ravel()  # each site's z axis
-        mujoco.mj_multiRay(self.model, data, origin, beams, SCANNED_GROUPS, 1, self.body_id,
-                           self._geomid, self._dist, None, N_RANGE_BEAMS, rmax)
+        mujoco.mj_multiRay(
+            self.model,
+            data,
+            origin,
+            beams,
+            SCANNED_GROUPS,
+            1,
+            self.body_id,
+            self._geomid,
+            self._dist,
+            None,
+            N_RANGE_BEAMS,
+            rmax,
+        )
         raw = self._dist.copy()
         hit = raw >= 0
         distances = np.where(hit, raw, rmax)
         if self.config.range_noise > 0:
             if self._rng is None:
-                raise FiascoError("RangeScanner: range_noise is set but no noise stream was given (reseed)")
+                raise FiascoError(
+                    "RangeScanner: range_noise is set but no noise stream was given (reseed)"
+                )
             noise = self._rng.standard_normal(distances.size) * self.config.range_noise
             distances = np.where(hit & (raw < rmax), distances + noise, distances)
         return np.clip(distances, 0.0, rmax), self._angles.copy()

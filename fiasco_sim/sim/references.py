@@ -23,7 +23,9 @@ from fiasco_sim.errors import FiascoError
 
 ARM_JOINTS = ("shoulder_pitch", "shoulder_roll", "elbow")
 ARM_SIDES = ("left", "right")
-ACTUATED_JOINTS = ("head_pan", "head_tilt") + tuple(f"{side}_{j}" for side in ARM_SIDES for j in ARM_JOINTS)
+ACTUATED_JOINTS = ("head_pan", "head_tilt") + tuple(
+    f"{side}_{j}" for side in ARM_SIDES for j in ARM_JOINTS
+)
 
 
 def find_prefix(model: mujoco.MjModel) -> str:
@@ -31,7 +33,9 @@ def find_prefix(model: mujoco.MjModel) -> str:
     joint_names = [model.joint(i).name for i in range(model.njnt)]
     prefixes = [n[: -len("base_x")] for n in joint_names if n.endswith("base_x")]
     if len(prefixes) != 1:
-        raise FiascoError("the scene must contain exactly one robot (a joint named '<prefix>base_x')")
+        raise FiascoError(
+            "the scene must contain exactly one robot (a joint named '<prefix>base_x')"
+        )
     return prefixes[0]
 
 
@@ -100,15 +104,22 @@ class RobotReferences:
         offsets = {side: model.body_pos[id_of(B, f"{side}_upper_arm")].copy() for side in ARM_SIDES}
         base_z = scratch.xpos[base_body][2]
         return cls(
-            model=model, prefix=prefix,
+            model=model,
+            prefix=prefix,
             base_qpos=base_qpos,  # type: ignore[arg-type]
             base_dof=tuple(int(model.jnt_dofadr[j]) for j in base_joints),  # type: ignore[arg-type]
             base_act=base_act,  # type: ignore[arg-type]
-            joint_qpos=joint_qpos, joint_dof=joint_dof, actuator=actuator, base_body=base_body,
-            robot_bodies=in_robot, robot_geom=in_robot[model.geom_bodyid] & collides,
+            joint_qpos=joint_qpos,
+            joint_dof=joint_dof,
+            actuator=actuator,
+            base_body=base_body,
+            robot_bodies=in_robot,
+            robot_geom=in_robot[model.geom_bodyid] & collides,
             obstacle_geom=static & collides & (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE),
-            frame_xy=scratch.xpos[base_body][:2].copy(), frame_yaw=math.atan2(xmat[1, 0], xmat[0, 0]),
-            shoulder_offset=offsets, shoulder_height={s: base_z + off[2] for s, off in offsets.items()},
+            frame_xy=scratch.xpos[base_body][:2].copy(),
+            frame_yaw=math.atan2(xmat[1, 0], xmat[0, 0]),
+            shoulder_offset=offsets,
+            shoulder_height={s: base_z + off[2] for s, off in offsets.items()},
         )
 
     # ------------------------------------------------------------------ named readers

@@ -24,8 +24,14 @@ Quality = Literal["fast", "video"]
 class RendererPool:
     """Renderers for one model, cached per quality and size; :meth:`close` frees them all."""
 
-    def __init__(self, model: mujoco.MjModel, *, video_offsamples: int = 4,
-                 video_shadows: bool = True, video_reflections: bool = False) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        *,
+        video_offsamples: int = 4,
+        video_shadows: bool = True,
+        video_reflections: bool = False,
+    ) -> None:
         self.model = model
         self.video_offsamples = int(video_offsamples)
         self.video_shadows = bool(video_shadows)
@@ -55,8 +61,9 @@ class RendererPool:
             # almost nothing on screen but costs vertices on every box.
             vq.numquads = 1
         try:
-            renderer = mujoco.Renderer(model, height=height, width=width,
-                                       max_geom=max(10000, 2 * int(model.ngeom) + 1000))
+            renderer = mujoco.Renderer(
+                model, height=height, width=width, max_geom=max(10000, 2 * int(model.ngeom) + 1000)
+            )
         finally:
             vq.offsamples, vq.numquads = saved
         flags = renderer.scene.flags

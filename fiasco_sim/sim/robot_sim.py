@@ -142,17 +142,25 @@ def _unpack_scene(scene: mujoco.MjModel | SimScene, fuse_static: bool) -> _Scene
     if isinstance(scene, mujoco.MjModel):
         return _SceneParts(scene, [], None, None, [])
     if not isinstance(scene, SimScene):
-        raise FiascoError(f"RobotSim needs a mujoco.MjModel or a scene with compile(), got {type(scene).__name__}")
+        raise FiascoError(
+            f"RobotSim needs a mujoco.MjModel or a scene with compile(), got {type(scene).__name__}"
+        )
     model = _compile_fused(scene) if fuse_static else scene.compile()
     if not isinstance(model, mujoco.MjModel):
         raise FiascoError(f"scene.compile() returned {type(model).__name__}, not a MuJoCo model")
-    return _SceneParts(model, list(scene.items or []), scene.bounds, scene.start_pose, list(scene.buildings or []))
+    return _SceneParts(
+        model, list(scene.items or []), scene.bounds, scene.start_pose, list(scene.buildings or [])
+    )
 
 
 def _as_pose(pose: Any) -> tuple[float, float, float] | None:
     if pose is None:
         return None
-    values = [pose[k] for k in ("x", "y", "yaw")] if isinstance(pose, dict) else list(np.asarray(pose, float).ravel())
+    values = (
+        [pose[k] for k in ("x", "y", "yaw")]
+        if isinstance(pose, dict)
+        else list(np.asarray(pose, float).ravel())
+    )
     if len(values) == 2:
         values.append(0.0)
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
@@ -176,8 +184,13 @@ def _finite(name: str, *values: float) -> list[float]:
 class RobotSim:
     """The robot in a scene: ``reset``, drive, step, sense, render. Close it (or use ``with``)."""
 
-    def __init__(self, scene: mujoco.MjModel | SimScene, config: SimConfig | None = None, seed: int = 0,
-                 items: Iterable[Any] | None = None) -> None:
+    def __init__(
+        self,
+        scene: mujoco.MjModel | SimScene,
+        config: SimConfig | None = None,
+        seed: int = 0,
+        items: Iterable[Any] | None = None,
+    ) -> None:
         self._closed = True  # until the renderers exist: close() / __del__ have nothing to free
         self._pool: RendererPool | None = None
         self.config = config if config is not None else SimConfig()
@@ -199,9 +212,12 @@ class RobotSim:
         self._setup_references()
         self._setup_components(records, parts.bounds, parts.buildings)
         self._start = _as_pose(parts.start_pose)
-        self._pool = RendererPool(model, video_offsamples=self.config.video_offsamples,
-                                  video_shadows=self.config.video_shadows,
-                                  video_reflections=self.config.video_reflections)
+        self._pool = RendererPool(
+            model,
+            video_offsamples=self.config.video_offsamples,
+            video_shadows=self.config.video_shadows,
+            video_reflections=self.config.video_reflections,
+        )
         self._closed = False
         # Sensor rays and other debug drawings stay out of every image.
         # Groups 0-2 as MuJoCo shows them, and the static geoms the range scanner set apart.
@@ -233,7 +249,9 @@ class RobotSim:
         """Items and the geom -> item / class tables that decode segmentation renders."""
         self.top_view = TopView(model, layout_bounds(model, bounds))
         """The orthographic map view of the layout (:meth:`render_top` renders it)."""
-        self._obstacle_geom = refs.obstacle_geom & ~self.segmentation.item_geom  # bumping an item is not a collision
+        self._obstacle_geom = (
+            refs.obstacle_geom & ~self.segmentation.item_geom
+        )  # bumping an item is not a collision
 
     @classmethod
     def from_task(cls, task: Any, seed: int | None = None) -> RobotSim:
@@ -286,8 +304,12 @@ class RobotSim:
         mujoco.mj_resetData(model, data)
         self._command = (0.0, 0.0, 0.0)
         cfg = self.config
-        self._odometry = Odometry(cfg.odometry_translation_noise, cfg.odometry_heading_noise,
-                                  cfg.odometry_rotation_noise, derive_rng(self.seed, "sim", "odometry"))
+        self._odometry = Odometry(
+            cfg.odometry_translation_noise,
+            cfg.odometry_heading_noise,
+            cfg.odometry_rotation_noise,
+            derive_rng(self.seed, "sim", "odometry"),
+        )
         self.range_scanner.reseed(derive_rng(self.seed, "sim", "range"))
         self._contacts: set[tuple[int, int]] = set()
         self.collision_events = 0
@@ -322,8 +344,11 @@ class RobotSim:
         q = self.data.qpos
         qx, qy, qyaw = q[self._base_qpos[0]], q[self._base_qpos[1]], q[self._base_qpos[2]]
         c, s = math.cos(self.references.frame_yaw), math.sin(self.references.frame_yaw)
-        return (self.references.frame_xy[0] + c * qx - s * qy, self.references.frame_xy[1] + s * qx + c * qy,
-                wrap_angle(self.references.frame_yaw + qyaw))
+        return (
+            self.references.frame_xy[0] + c * qx - s * qy,
+            self.references.frame_xy[1] + s * qx + c * qy,
+            wrap_angle(self.references.frame_yaw + qyaw),
+        )
 
     def true_pose(self) -> np.ndarray:
         """The robot's true ``np.array([x, y, yaw])`` (for scoring; navigation gets odometry)."""
@@ -383,8 +408,9 @@ class RobotSim:
             mujoco.mj_forward(model, data)
             self._kinematics_time = data.time
 
-    def point_at(self, xyz: Vector, arm: Literal["auto", "left", "right"] = "auto",
-                 instant: bool = False) -> str:
+    def point_at(
+        self, xyz: Vector, arm: Literal["auto", "left", "right"] = "auto", instant: bool = False
+    ) -> str:
         """Point an arm (straight, elbow at zero) at the world point ``xyz``; returns the arm.
 
         ``auto`` uses the arm on the target's side. Directions outside the shoulder's range
@@ -401,7 +427,13 @@ class RobotSim:
         local = np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])
         side = arm if arm != "auto" else ("left" if local[1] >= 0 else "right")
         offset = self.references.shoulder_offset[side]
-        d = np.array([local[0] - offset[0], local[1] - offset[1], target[2] - self.references.shoulder_height[side]])
+        d = np.array(
+            [
+                local[0] - offset[0],
+                local[1] - offset[1],
+                target[2] - self.references.shoulder_height[side],
+            ]
+        )
         norm = np.linalg.norm(d)
         if norm < 1e-9:
             raise FiascoError("point_at: the target is at the shoulder")
@@ -409,8 +441,10 @@ class RobotSim:
         # Arm direction with pitch p (about -y) then roll r (about x): (sin p cos r, sin r, -cos p cos r).
         roll = math.asin(max(-1.0, min(1.0, d[1])))
         pitch = math.atan2(d[0], -d[2])
-        self._set_joints({f"{side}_shoulder_pitch": pitch, f"{side}_shoulder_roll": roll,
-                          f"{side}_elbow": 0.0}, instant)
+        self._set_joints(
+            {f"{side}_shoulder_pitch": pitch, f"{side}_shoulder_roll": roll, f"{side}_elbow": 0.0},
+            instant,
+        )
         return side
 
     def hand_position(self, side: Literal["left", "right"]) -> np.ndarray:
@@ -525,7 +559,9 @@ class RobotSim:
         return self.data.geom_xpos[self.segmentation.main_geoms].copy()
 
     # ------------------------------------------------------------------ rendering
-    def _size(self, width: int | None, height: int | None, default: tuple[int, int]) -> tuple[int, int]:
+    def _size(
+        self, width: int | None, height: int | None, default: tuple[int, int]
+    ) -> tuple[int, int]:
         w = default[0] if width is None else width
         h = default[1] if height is None else height
         for name, v in (("width", w), ("height", h)):
@@ -533,8 +569,13 @@ class RobotSim:
                 raise FiascoError(f"render {name} must be an integer between 8 and 4096, got {v!r}")
         return int(w), int(h)
 
-    def render_head(self, width: int | None = None, height: int | None = None,
-                    kind: RenderKind = "rgb", quality: Literal["fast", "video"] = "fast") -> np.ndarray:
+    def render_head(
+        self,
+        width: int | None = None,
+        height: int | None = None,
+        kind: RenderKind = "rgb",
+        quality: Literal["fast", "video"] = "fast",
+    ) -> np.ndarray:
         """The head camera's view: ``rgb`` uint8 (h, w, 3), ``depth`` float32 metres (h, w),
         or ``segmentation`` int32 geom ids (h, w), -1 where no geom is seen."""
         self._check_open()
@@ -547,9 +588,14 @@ class RobotSim:
         self.head_camera.update_scene(renderer, self.data, w, h, self._scene_option)
         return read_pixels(renderer, kind)
 
-    def render_top(self, width: int | None = None, height: int | None = None,
-                   kind: RenderKind = "rgb", quality: Literal["fast", "video"] = "fast",
-                   margin: float = 0.5) -> np.ndarray:
+    def render_top(
+        self,
+        width: int | None = None,
+        height: int | None = None,
+        kind: RenderKind = "rgb",
+        quality: Literal["fast", "video"] = "fast",
+        margin: float = 0.5,
+    ) -> np.ndarray:
         """Orthographic top-down view of the whole layout (image up = +y, right = +x).
 
         :meth:`top_view_transform` maps world (x, y) to pixels of this view.
@@ -563,8 +609,9 @@ class RobotSim:
         self.top_view.update_scene(renderer, self.data, w, h, margin, self._scene_option)
         return read_pixels(renderer, kind)
 
-    def top_view_transform(self, width: int | None = None, height: int | None = None,
-                           margin: float = 0.5) -> tuple[np.ndarray, float]:
+    def top_view_transform(
+        self, width: int | None = None, height: int | None = None, margin: float = 0.5
+    ) -> tuple[np.ndarray, float]:
         """``(origin_xy, pixels_per_metre)`` of :meth:`render_top`: pixel ``(u, v)`` of world
         ``(x, y)`` is ``(u0 + s * x, v0 - s * y)`` with ``origin_xy = (u0, v0)``."""
         side = self.config.top_size

@@ -69,7 +69,9 @@ class SegmentationIndex:
         """``seg`` as an array, after checking it is a segmentation render of this model."""
         seg = np.asarray(seg)
         if seg.ndim != 2 or not np.issubdtype(seg.dtype, np.integer):
-            raise FiascoError(f"expected a (h, w) integer segmentation render, got {seg.dtype} {seg.shape}")
+            raise FiascoError(
+                f"expected a (h, w) integer segmentation render, got {seg.dtype} {seg.shape}"
+            )
         if seg.size and seg.max() >= self.n_geoms:
             raise FiascoError("segmentation holds geom ids this scene does not have")
         return seg

@@ -63,8 +63,15 @@ class TopView:
         scale = height / span
         return np.array([width / 2 - scale * center[0], height / 2 + scale * center[1]]), scale
 
-    def update_scene(self, renderer: mujoco.Renderer, data: mujoco.MjData, width: int, height: int,
-                     margin: float, scene_option: mujoco.MjvOption) -> None:
+    def update_scene(
+        self,
+        renderer: mujoco.Renderer,
+        data: mujoco.MjData,
+        width: int,
+        height: int,
+        margin: float,
+        scene_option: mujoco.MjvOption,
+    ) -> None:
         """Fill ``renderer``'s scene with the top view (the model's lights are restored after)."""
         center, span = self.frame(width, height, margin)
         cam = self.camera
@@ -75,8 +82,13 @@ class TopView:
         cam.elevation = -90.0
         cam.azimuth = 90.0
         glob, headlight = self.model.vis.global_, self.model.vis.headlight
-        saved = (float(glob.fovy), int(headlight.active), headlight.ambient.copy(),
-                 headlight.diffuse.copy(), headlight.specular.copy())
+        saved = (
+            float(glob.fovy),
+            int(headlight.active),
+            headlight.ambient.copy(),
+            headlight.diffuse.copy(),
+            headlight.specular.copy(),
+        )
         glob.fovy = span  # an orthographic free camera's fovy is the view height in metres
         # A headlight straight overhead adds to the scene's lights on every horizontal
         # surface: light the map mostly by flat ambient light so it neither washes out nor darkens.

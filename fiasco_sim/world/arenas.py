@@ -32,7 +32,9 @@ from fiasco_sim.world.layouts import Box, Building, FloorPlan, Place, lab_plan, 
 from fiasco_sim.world.parts import WORLD_GROUP, add_box, add_table
 from fiasco_sim.world.placement import footprint, grid, lab_grid, lab_places, store_assignment
 
-Cells = tuple[list[tuple[float, float]], bool]  # item centres on a surface (local x, y), turned by 90 deg
+Cells = tuple[
+    list[tuple[float, float]], bool
+]  # item centres on a surface (local x, y), turned by 90 deg
 
 
 class Arena(ABC):
@@ -133,9 +135,13 @@ class Arena(ABC):
 
     def _check_generated(self) -> None:
         if self._seed is None:
-            raise ConfigError(f"{type(self).__name__}: call regenerate(seed) before reading its containers")
+            raise ConfigError(
+                f"{type(self).__name__}: call regenerate(seed) before reading its containers"
+            )
 
-    def _set_containers(self, seed: int, places: list[Place], labels: list[int], counts: list[int]) -> None:
+    def _set_containers(
+        self, seed: int, places: list[Place], labels: list[int], counts: list[int]
+    ) -> None:
         self._seed, self._places, self._labels, self._counts = int(seed), places, labels, counts
 
 
@@ -156,7 +162,9 @@ def arena_class(layout: str) -> type[Arena]:
     try:
         return ARENAS[layout]
     except KeyError:
-        raise ConfigError(f"world.layout: unknown layout {layout!r} (known: {', '.join(sorted(ARENAS))})") from None
+        raise ConfigError(
+            f"world.layout: unknown layout {layout!r} (known: {', '.join(sorted(ARENAS))})"
+        ) from None
 
 
 def make_arena(config: WorldConfig, catalog: Catalog) -> Arena:
@@ -184,19 +192,32 @@ class StoreArena(Arena):
 
     def _build(self) -> FloorPlan:
         if len(self._catalog) > self._config.n_containers:
-            raise ConfigError(f"world.n_classes: {len(self._catalog)} classes but only "
-                              f"{self._config.n_containers} containers")
+            raise ConfigError(
+                f"world.n_classes: {len(self._catalog)} classes but only "
+                f"{self._config.n_containers} containers"
+            )
         return store_plan(self._config.n_containers)
 
     def regenerate(self, random_state: int) -> None:
         count_rng = derive_rng(random_state, "world", "counts")
         labels = store_assignment(self._catalog, self._plan, random_state)
         places = list(self._plan.places)
-        self._set_containers(random_state, places, labels, [_count(count_rng, self._config) for _ in places])
+        self._set_containers(
+            random_state, places, labels, [_count(count_rng, self._config) for _ in places]
+        )
 
     def add_fixtures(self, root: Any) -> None:
-        root.worldbody.add("geom", name="plaza", type="cylinder", size=[3.0, 0.001], pos=[0, 0, 0.001],
-                           material="path", contype=0, conaffinity=0, group=WORLD_GROUP)
+        root.worldbody.add(
+            "geom",
+            name="plaza",
+            type="cylinder",
+            size=[3.0, 0.001],
+            pos=[0, 0, 0.001],
+            material="path",
+            contype=0,
+            conaffinity=0,
+            group=WORLD_GROUP,
+        )
         for box in self._plan.furniture:
             add_box(root.worldbody, box, "container")
 
@@ -224,7 +245,9 @@ class LabArena(Arena):
     def regenerate(self, random_state: int) -> None:
         count_rng = derive_rng(random_state, "world", "counts")
         drawn = {c.fine_id: _count(count_rng, self._config) for c in self._catalog.classes}
-        places, labels = lab_places(self._catalog, self._plan, drawn, self._config.cloth, self._config.size_jitter)
+        places, labels = lab_places(
+            self._catalog, self._plan, drawn, self._config.cloth, self._config.size_jitter
+        )
         self._set_containers(random_state, places, labels, [drawn[f] for f in labels])
 
     def add_fixtures(self, root: Any) -> None:
@@ -238,4 +261,10 @@ class LabArena(Arena):
     def check_fits(cls, config: WorldConfig, catalog: Catalog) -> None:
         most = config.items_per_container[1]
         plan = lab_plan(config.n_tables, config.cloth)
-        lab_places(catalog, plan, {c.fine_id: most for c in catalog.classes}, config.cloth, config.size_jitter)
+        lab_places(
+            catalog,
+            plan,
+            {c.fine_id: most for c in catalog.classes},
+            config.cloth,
+            config.size_jitter,
+        )

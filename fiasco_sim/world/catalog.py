@@ -36,21 +36,49 @@ PROCEDURAL_DEFAULT_CLASSES = {"all": 81, "produce": 41}
 # Grocery Store coarse classes -> (item template, scale of the template). Sizes follow the
 # real products: melons and cabbages are big, garlic and mushrooms small.
 GROCERY_SHAPES: dict[str, tuple[str, float]] = {
-    "Apple": ("fruit_sphere", 1.0), "Avocado": ("fruit_ellipsoid", 1.0), "Banana": ("vegetable_capsule", 1.0),
-    "Kiwi": ("fruit_ellipsoid", 0.8), "Lemon": ("fruit_ellipsoid", 0.95), "Lime": ("fruit_sphere", 0.8),
-    "Mango": ("fruit_ellipsoid", 1.2), "Melon": ("fruit_sphere", 1.6), "Nectarine": ("fruit_sphere", 0.9),
-    "Orange": ("fruit_sphere", 1.0), "Papaya": ("fruit_ellipsoid", 1.5), "Passion-Fruit": ("fruit_sphere", 0.8),
-    "Peach": ("fruit_sphere", 0.95), "Pear": ("fruit_ellipsoid", 1.1), "Pineapple": ("fruit_ellipsoid", 1.6),
-    "Plum": ("fruit_sphere", 0.75), "Pomegranate": ("fruit_sphere", 1.1), "Red-Grapefruit": ("fruit_sphere", 1.3),
+    "Apple": ("fruit_sphere", 1.0),
+    "Avocado": ("fruit_ellipsoid", 1.0),
+    "Banana": ("vegetable_capsule", 1.0),
+    "Kiwi": ("fruit_ellipsoid", 0.8),
+    "Lemon": ("fruit_ellipsoid", 0.95),
+    "Lime": ("fruit_sphere", 0.8),
+    "Mango": ("fruit_ellipsoid", 1.2),
+    "Melon": ("fruit_sphere", 1.6),
+    "Nectarine": ("fruit_sphere", 0.9),
+    "Orange": ("fruit_sphere", 1.0),
+    "Papaya": ("fruit_ellipsoid", 1.5),
+    "Passion-Fruit": ("fruit_sphere", 0.8),
+    "Peach": ("fruit_sphere", 0.95),
+    "Pear": ("fruit_ellipsoid", 1.1),
+    "Pineapple": ("fruit_ellipsoid", 1.6),
+    "Plum": ("fruit_sphere", 0.75),
+    "Pomegranate": ("fruit_sphere", 1.1),
+    "Red-Grapefruit": ("fruit_sphere", 1.3),
     "Satsumas": ("fruit_sphere", 0.85),
-    "Juice": ("box", 1.0), "Milk": ("box", 1.0), "Oatghurt": ("box", 0.85), "Oat-Milk": ("box", 1.0),
-    "Sour-Cream": ("can", 0.9), "Sour-Milk": ("box", 1.0), "Soyghurt": ("can", 1.0), "Soy-Milk": ("box", 1.0),
+    "Juice": ("box", 1.0),
+    "Milk": ("box", 1.0),
+    "Oatghurt": ("box", 0.85),
+    "Oat-Milk": ("box", 1.0),
+    "Sour-Cream": ("can", 0.9),
+    "Sour-Milk": ("box", 1.0),
+    "Soyghurt": ("can", 1.0),
+    "Soy-Milk": ("box", 1.0),
     "Yoghurt": ("box", 0.85),
-    "Asparagus": ("vegetable_capsule", 0.9), "Aubergine": ("fruit_ellipsoid", 1.5), "Cabbage": ("fruit_sphere", 1.6),
-    "Carrots": ("vegetable_capsule", 0.85), "Cucumber": ("vegetable_capsule", 1.2), "Garlic": ("fruit_sphere", 0.7),
-    "Ginger": ("fruit_ellipsoid", 0.9), "Leek": ("vegetable_capsule", 1.4), "Mushroom": ("fruit_sphere", 0.6),
-    "Onion": ("fruit_sphere", 1.0), "Pepper": ("fruit_ellipsoid", 1.1), "Potato": ("fruit_ellipsoid", 1.0),
-    "Red-Beet": ("fruit_sphere", 0.9), "Tomato": ("fruit_sphere", 0.9), "Zucchini": ("vegetable_capsule", 1.2),
+    "Asparagus": ("vegetable_capsule", 0.9),
+    "Aubergine": ("fruit_ellipsoid", 1.5),
+    "Cabbage": ("fruit_sphere", 1.6),
+    "Carrots": ("vegetable_capsule", 0.85),
+    "Cucumber": ("vegetable_capsule", 1.2),
+    "Garlic": ("fruit_sphere", 0.7),
+    "Ginger": ("fruit_ellipsoid", 0.9),
+    "Leek": ("vegetable_capsule", 1.4),
+    "Mushroom": ("fruit_sphere", 0.6),
+    "Onion": ("fruit_sphere", 1.0),
+    "Pepper": ("fruit_ellipsoid", 1.1),
+    "Potato": ("fruit_ellipsoid", 1.0),
+    "Red-Beet": ("fruit_sphere", 0.9),
+    "Tomato": ("fruit_sphere", 0.9),
+    "Zucchini": ("vegetable_capsule", 1.2),
 }
 
 
@@ -78,7 +106,9 @@ class Texture:
 
 
 def _texture(image: np.ndarray, source: str) -> Texture:
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[:, :, ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    ok, buf = cv2.imencode(
+        ".png", np.ascontiguousarray(image[:, :, ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    )
     if not ok:
         raise FiascoError(f"could not encode texture {source} as PNG")
     image.setflags(write=False)
@@ -88,8 +118,14 @@ def _texture(image: np.ndarray, source: str) -> Texture:
 class Catalog:
     """The task's classes and their texture variants (see the module docstring)."""
 
-    def __init__(self, config: WorldConfig, classes: tuple[ItemClass, ...], source: str,
-                 procedural: ProceduralGrocery | None = None, root: Path | None = None) -> None:
+    def __init__(
+        self,
+        config: WorldConfig,
+        classes: tuple[ItemClass, ...],
+        source: str,
+        procedural: ProceduralGrocery | None = None,
+        root: Path | None = None,
+    ) -> None:
         self.config = config
         self.classes = classes
         self.source = source
@@ -129,11 +165,17 @@ class Catalog:
             for k in range(n):
                 instance = SPLIT_OFFSETS[split] + k
                 image = self.procedural.texture(fine_id, instance, (size, size))
-                out.append(_texture(image, f"procedural:{self.procedural.seed}:{fine_id}:{split}:{instance}"))
+                out.append(
+                    _texture(
+                        image, f"procedural:{self.procedural.seed}:{fine_id}:{split}:{instance}"
+                    )
+                )
             return out
         photos = self._split_photos(split).get(int(fine_id), [])
         if not photos:
-            raise MissingResourceError(f"Grocery Store {split} split has no photos of class {fine_id}")
+            raise MissingResourceError(
+                f"Grocery Store {split} split has no photos of class {fine_id}"
+            )
         rng = derive_rng(seed, "world", "photos", split, int(fine_id))
         picks = rng.choice(len(photos), size=min(n, len(photos)), replace=False)
         out = []
@@ -173,11 +215,13 @@ def _square(image: np.ndarray, size: int) -> np.ndarray:
     h, w = image.shape[:2]
     s = min(h, w)
     y0, x0 = (h - s) // 2, (w - s) // 2
-    crop = image[y0:y0 + s, x0:x0 + s]
+    crop = image[y0 : y0 + s, x0 : x0 + s]
     return np.ascontiguousarray(cv2.resize(crop, (size, size), interpolation=cv2.INTER_AREA))
 
 
-def _select(config: WorldConfig, names: list[str], eligible: list[int], default_n: int, prefix: str) -> list[int]:
+def _select(
+    config: WorldConfig, names: list[str], eligible: list[int], default_n: int, prefix: str
+) -> list[int]:
     """Fine ids chosen by ``classes`` (names) or the first ``n_classes`` eligible ids."""
     key = f"{prefix}." if prefix else ""
     if config.classes:
@@ -189,7 +233,9 @@ def _select(config: WorldConfig, names: list[str], eligible: list[int], default_
                 hint = f" (did you mean {', '.join(close)}?)" if close else ""
                 raise ConfigError(f"{key}classes: unknown class {name!r}{hint}")
             if index[name] not in eligible:
-                raise ConfigError(f"{key}classes: {name!r} is not in class_subset {config.class_subset!r}")
+                raise ConfigError(
+                    f"{key}classes: {name!r} is not in class_subset {config.class_subset!r}"
+                )
             chosen.append(index[name])
         return sorted(chosen)
     n = config.n_classes if config.n_classes is not None else default_n
@@ -211,9 +257,17 @@ def resolve_catalog(config: WorldConfig, prefix: str = "world") -> Catalog:
     Catalogs (and the textures they made) are reused for configs that agree on the class and
     texture keys, so building a world for many seeds in one process encodes each texture once.
     """
-    cache_key = (config.texture_source, config.grocery_root, config.class_subset, config.n_classes,
-                 config.classes, config.procedural_seed, config.textures_per_class, config.texture_size,
-                 os.environ.get(GROCERY_ENV) if config.texture_source == "grocery" else None)
+    cache_key = (
+        config.texture_source,
+        config.grocery_root,
+        config.class_subset,
+        config.n_classes,
+        config.classes,
+        config.procedural_seed,
+        config.textures_per_class,
+        config.texture_size,
+        os.environ.get(GROCERY_ENV) if config.texture_source == "grocery" else None,
+    )
     if cache_key in _CATALOGS:
         return _CATALOGS[cache_key]
     catalog = _resolve_catalog(config, prefix)
@@ -234,7 +288,9 @@ def _resolve_catalog(config: WorldConfig, prefix: str) -> Catalog:
             # catalog asks for the largest sensible generator and selects from it.
             gen_n = max(wanted, 1)
             if config.classes:  # names may be any slot: take the whole generator
-                gen_n = VARIETIES_PER_KIND * sum(families is None or k.family in families for k in _KINDS)
+                gen_n = VARIETIES_PER_KIND * sum(
+                    families is None or k.family in families for k in _KINDS
+                )
             generator = ProceduralGrocery(gen_n, config.procedural_seed, families)
         except FiascoError as exc:
             raise ConfigError(f"{key}n_classes: {exc}") from exc
@@ -242,8 +298,15 @@ def _resolve_catalog(config: WorldConfig, prefix: str) -> Catalog:
         eligible = list(range(len(names)))
         ids = _select(config, names, eligible, default_n, prefix)
         classes = tuple(
-            ItemClass(c.fine_id, c.name, c.coarse_id, c.coarse_name, SHAPE_ALIASES.get(c.shape, c.shape),
-                      _procedural_scale(c.shape, c.extent), c.family in ("fruit", "vegetable"))
+            ItemClass(
+                c.fine_id,
+                c.name,
+                c.coarse_id,
+                c.coarse_name,
+                SHAPE_ALIASES.get(c.shape, c.shape),
+                _procedural_scale(c.shape, c.extent),
+                c.family in ("fruit", "vegetable"),
+            )
             for c in (generator.classes[i] for i in ids)
         )
         return Catalog(config, classes, "procedural", procedural=generator)
@@ -253,14 +316,20 @@ def _resolve_catalog(config: WorldConfig, prefix: str) -> Catalog:
         raise ConfigError(f"{key}grocery_root: {exc}") from exc
     assert root is not None
     class_names, coarse_of, coarse_names, iconic = read_class_table(root)
-    produce = [i for i, p in enumerate(iconic) if "/Fruit/" in p.as_posix() or "/Vegetables/" in p.as_posix()]
+    produce = [
+        i
+        for i, p in enumerate(iconic)
+        if "/Fruit/" in p.as_posix() or "/Vegetables/" in p.as_posix()
+    ]
     eligible = produce if config.class_subset == "produce" else list(range(len(class_names)))
     ids = _select(config, class_names, eligible, len(eligible), prefix)
     grocery_classes = []
     for i in ids:
         coarse = coarse_names[coarse_of[i]]
         shape, scale = GROCERY_SHAPES.get(coarse, ("box", 1.0))
-        grocery_classes.append(ItemClass(i, class_names[i], coarse_of[i], coarse, shape, scale, i in produce))
+        grocery_classes.append(
+            ItemClass(i, class_names[i], coarse_of[i], coarse, shape, scale, i in produce)
+        )
     return Catalog(config, tuple(grocery_classes), "grocery", root=root)
 
 

@@ -44,11 +44,16 @@ class ClutterPlan:
 
     def summary(self) -> dict[str, Any]:
         """Counts for the scene's description (``fiasco-sim scene render`` prints them)."""
-        return {"mixed_containers": len(self.mixed), "misplaced_items": int(self.misplaced),
-                "occluders": sum(o is not None for o in self.occluders)}
+        return {
+            "mixed_containers": len(self.mixed),
+            "misplaced_items": int(self.misplaced),
+            "occluders": sum(o is not None for o in self.occluders),
+        }
 
 
-def plan_clutter(config: ClutterConfig, labels: list[int], counts: list[int], rng: np.random.Generator) -> ClutterPlan:
+def plan_clutter(
+    config: ClutterConfig, labels: list[int], counts: list[int], rng: np.random.Generator
+) -> ClutterPlan:
     """The clutter of containers with classes ``labels`` and item counts ``counts``."""
     n = len(labels)
     item_classes = [[int(lab)] * int(cnt) for lab, cnt in zip(labels, counts, strict=True)]
@@ -56,19 +61,27 @@ def plan_clutter(config: ClutterConfig, labels: list[int], counts: list[int], rn
     mixed: list[int] = []
     if config.mixed > 0 and len(present) > 1:
         lo, hi = config.mixed_classes
-        for c in sorted(int(i) for i in rng.choice(n, size=int(round(config.mixed * n)), replace=False)):
+        for c in sorted(
+            int(i) for i in rng.choice(n, size=int(round(config.mixed * n)), replace=False)
+        ):
             k = min(int(rng.integers(lo, hi + 1)), int(counts[c]), len(present))
             if k < 2:
                 continue
             others = [p for p in present if p != labels[c]]
-            classes = [int(labels[c]), *(int(x) for x in rng.choice(others, size=k - 1, replace=False))]
+            classes = [
+                int(labels[c]),
+                *(int(x) for x in rng.choice(others, size=k - 1, replace=False)),
+            ]
             item_classes[c] = [classes[i % k] for i in range(int(counts[c]))]
             mixed.append(c)
     misplaced = 0
     total = int(sum(counts))
     if config.misplaced > 0 and len(present) > 1:
         starts = np.cumsum([0, *counts])
-        for flat in sorted(int(i) for i in rng.choice(total, size=int(round(config.misplaced * total)), replace=False)):
+        for flat in sorted(
+            int(i)
+            for i in rng.choice(total, size=int(round(config.misplaced * total)), replace=False)
+        ):
             c = int(np.searchsorted(starts, flat, side="right") - 1)
             k = flat - int(starts[c])
             donors = [d for d in range(n) if labels[d] != item_classes[c][k]]
@@ -76,7 +89,9 @@ def plan_clutter(config: ClutterConfig, labels: list[int], counts: list[int], rn
             misplaced += 1
     occluders: list[Occluder | None] = [None] * n
     if config.occluders > 0:
-        for c in sorted(int(i) for i in rng.choice(n, size=int(round(config.occluders * n)), replace=False)):
+        for c in sorted(
+            int(i) for i in rng.choice(n, size=int(round(config.occluders * n)), replace=False)
+        ):
             share = float(rng.uniform(*OCCLUDER_LENGTH))  # of the edge's length
             offset = float(rng.uniform(-(1 - share), 1 - share))
             occluders[c] = Occluder(offset, share, float(config.occluder_height))

@@ -118,6 +118,7 @@ class WorldConfig:
 
     def validate(self, prefix: str = "world") -> None:
         """Check the constraint table, then the rules between keys; raise :class:`ConfigError` naming the key."""
+
         def key(name: str) -> str:
             return f"{prefix}.{name}" if prefix else name
 
@@ -130,7 +131,9 @@ class WorldConfig:
         if self.layout == "store":
             most = N_BUILDINGS * MAX_CONTAINERS_PER_BUILDING
             if not N_BUILDINGS <= self.n_containers <= most:
-                raise ConfigError(f"{key('n_containers')}: must be in {N_BUILDINGS}..{most} for the store, got {self.n_containers}")
+                raise ConfigError(
+                    f"{key('n_containers')}: must be in {N_BUILDINGS}..{most} for the store, got {self.n_containers}"
+                )
             n = len(self.classes) or self.n_classes
             if n is not None and n > self.n_containers:
                 which = "classes" if self.classes else "n_classes"
@@ -139,4 +142,4 @@ class WorldConfig:
                     f"({key('n_containers')}); every class needs a container"
                 )
         if self.texture_source == "procedural" and self.grocery_root is not None:
-            raise ConfigError(f"{key('grocery_root')}: only used with texture_source = \"grocery\"")
+            raise ConfigError(f'{key("grocery_root")}: only used with texture_source = "grocery"')

@@ -98,8 +98,9 @@ def _to_world(origin: tuple[float, float], yaw: float, x: float, y: float) -> tu
     return origin[0] + c * x - s * y, origin[1] + s * x + c * y
 
 
-def _room_walls(name: str, center: tuple[float, float], yaw: float, half: tuple[float, float],
-                door: bool) -> list[Box]:
+def _room_walls(
+    name: str, center: tuple[float, float], yaw: float, half: tuple[float, float], door: bool
+) -> list[Box]:
     """Four walls around a room (inside half size ``half``); a doorway in the local -y wall."""
     dims = wall_dims()
     t, h = dims.thickness, dims.height
@@ -107,8 +108,15 @@ def _room_walls(name: str, center: tuple[float, float], yaw: float, half: tuple[
     z = h / 2
     walls = []
 
-    def add(label: str, lx: float, ly: float, half_x: float, half_y: float, half_z: float = h / 2,
-            cz: float = z) -> None:
+    def add(
+        label: str,
+        lx: float,
+        ly: float,
+        half_x: float,
+        half_y: float,
+        half_z: float = h / 2,
+        cz: float = z,
+    ) -> None:
         wx, wy = _to_world(center, yaw, lx, ly)
         walls.append(Box(f"{name}_{label}", "wall", (wx, wy, cz), (half_x, half_y, half_z), yaw))
 
@@ -130,8 +138,10 @@ def _room_walls(name: str, center: tuple[float, float], yaw: float, half: tuple[
 def _plaza_corner_walls(buildings: list[Building], side: float, t: float) -> list[Box]:
     """One wall per pair of neighbouring buildings, joining the nearest ends of their door walls."""
     h = wall_dims().height
-    ends = [np.array([_to_world(b.center, b.yaw, sx * (side + t), -side - t / 2) for sx in (-1.0, 1.0)])
-            for b in buildings]
+    ends = [
+        np.array([_to_world(b.center, b.yaw, sx * (side + t), -side - t / 2) for sx in (-1.0, 1.0)])
+        for b in buildings
+    ]
     walls = []
     for b, here in enumerate(ends):
         there = ends[(b + 1) % len(ends)]
@@ -140,8 +150,15 @@ def _plaza_corner_walls(buildings: list[Building], side: float, t: float) -> lis
         a, c = here[i], there[j]
         mid = (a + c) / 2
         yaw = math.atan2(c[1] - a[1], c[0] - a[0])
-        walls.append(Box(f"plaza_corner{b}", "wall", (float(mid[0]), float(mid[1]), h / 2),
-                         (float(gaps[i, j]) / 2 + t / 2, t / 2, h / 2), yaw))
+        walls.append(
+            Box(
+                f"plaza_corner{b}",
+                "wall",
+                (float(mid[0]), float(mid[1]), h / 2),
+                (float(gaps[i, j]) / 2 + t / 2, t / 2, h / 2),
+                yaw,
+            )
+        )
     return walls
 
 
@@ -158,14 +175,24 @@ def store_plan(n_containers: int) -> FloorPlan:
     path_len = STORE_BUILDING_DISTANCE - side - STORE_PLAZA_RADIUS
     for b in range(4):
         theta = b * math.pi / 2  # east, north, west, south
-        center = (STORE_BUILDING_DISTANCE * math.cos(theta), STORE_BUILDING_DISTANCE * math.sin(theta))
+        center = (
+            STORE_BUILDING_DISTANCE * math.cos(theta),
+            STORE_BUILDING_DISTANCE * math.sin(theta),
+        )
         yaw = theta - math.pi / 2  # local +y points away from the start point
         door = _to_world(center, yaw, 0.0, -side - t / 2)
         plan.buildings.append(Building(b, center, yaw, (side, side), door))
         plan.walls += _room_walls(f"building{b}", center, yaw, (side, side), door=True)
         mid = STORE_PLAZA_RADIUS + path_len / 2
-        plan.decor.append(Box(f"path{b}", "path", (mid * math.cos(theta), mid * math.sin(theta), 0.001),
-                              (path_len / 2 + 0.2, wall_dims().door_width / 2, 0.001), wrap_angle(theta)))
+        plan.decor.append(
+            Box(
+                f"path{b}",
+                "path",
+                (mid * math.cos(theta), mid * math.sin(theta), 0.001),
+                (path_len / 2 + 0.2, wall_dims().door_width / 2, 0.001),
+                wrap_angle(theta),
+            )
+        )
         n = per[b]
         rows = math.ceil(n / STORE_COLUMNS)
         k = 0
@@ -177,10 +204,24 @@ def store_plan(n_containers: int) -> FloorPlan:
                 wx, wy = _to_world(center, yaw, lx, ly)
                 ax, ay = _to_world(center, yaw, lx, ly - cab_half[1] - APPROACH_CLEARANCE)
                 name = f"container_{sum(per[:b]) + k:03d}"
-                plan.furniture.append(Box(name, "container", (wx, wy, top / 2), (cab_half[0], cab_half[1], top / 2),
-                                          wrap_angle(yaw)))
-                plan.places.append(Place((wx, wy, top), wrap_angle(yaw), (cab_half[0] - 0.02, cab_half[1] - 0.02),
-                                         (ax, ay, wrap_angle(yaw + math.pi / 2)), b))
+                plan.furniture.append(
+                    Box(
+                        name,
+                        "container",
+                        (wx, wy, top / 2),
+                        (cab_half[0], cab_half[1], top / 2),
+                        wrap_angle(yaw),
+                    )
+                )
+                plan.places.append(
+                    Place(
+                        (wx, wy, top),
+                        wrap_angle(yaw),
+                        (cab_half[0] - 0.02, cab_half[1] - 0.02),
+                        (ax, ay, wrap_angle(yaw + math.pi / 2)),
+                        b,
+                    )
+                )
                 k += 1
     plan.walls += _plaza_corner_walls(plan.buildings, side, t)
     reach = STORE_BUILDING_DISTANCE + side + t
@@ -215,13 +256,22 @@ def lab_plan(n_tables: int, cloth: bool) -> FloorPlan:
     exclude = () if cloth else ("cloth",)
     lo, hi = table.bounds(exclude)
     half = ((hi[0] - lo[0]) / 2, (hi[1] - lo[1]) / 2, hi[2] / 2)
-    plan = FloorPlan("lab", [Building(0, (0.0, 0.0), 0.0, (LAB_ROOM[0] / 2, LAB_ROOM[1] / 2), None)])
+    plan = FloorPlan(
+        "lab", [Building(0, (0.0, 0.0), 0.0, (LAB_ROOM[0] / 2, LAB_ROOM[1] / 2), None)]
+    )
     plan.walls = _room_walls("lab", (0.0, 0.0), 0.0, (LAB_ROOM[0] / 2, LAB_ROOM[1] / 2), door=False)
     for i, (xy, yaw) in enumerate(lab_table_slots()[:n_tables]):
         plan.tables.append((xy, yaw))
-        plan.furniture.append(Box(f"table_{i}", "table", (xy[0], xy[1], half[2]), half, wrap_angle(yaw)))
+        plan.furniture.append(
+            Box(f"table_{i}", "table", (xy[0], xy[1], half[2]), half, wrap_angle(yaw))
+        )
     t = wall_dims().thickness
-    plan.bounds = (-LAB_ROOM[0] / 2 - t, -LAB_ROOM[1] / 2 - t, LAB_ROOM[0] / 2 + t, LAB_ROOM[1] / 2 + t)
+    plan.bounds = (
+        -LAB_ROOM[0] / 2 - t,
+        -LAB_ROOM[1] / 2 - t,
+        LAB_ROOM[0] / 2 + t,
+        LAB_ROOM[1] / 2 + t,
+    )
     plan.start = (0.0, 0.0, 0.0)
     return plan
 

@@ -25,12 +25,22 @@ def fmt(values: Sequence[float] | np.ndarray) -> list[float]:
 
 def add_box(parent: Any, box: Box, material: str, **kw: Any) -> None:
     """A box geom for ``box`` under ``parent`` (a wall, cabinet or visual-only path)."""
-    parent.add("geom", name=box.name, type="box", size=fmt(box.half), pos=fmt(box.center),
-               euler=[0, 0, round(box.yaw, 6)], material=material, group=WORLD_GROUP, **kw)
+    parent.add(
+        "geom",
+        name=box.name,
+        type="box",
+        size=fmt(box.half),
+        pos=fmt(box.center),
+        euler=[0, 0, round(box.yaw, 6)],
+        material=material,
+        group=WORLD_GROUP,
+        **kw,
+    )
 
 
-def add_geom(body: Any, spec: GeomSpec, name: str, scale: float, material: str | None,
-             contacts: bool = True) -> None:
+def add_geom(
+    body: Any, spec: GeomSpec, name: str, scale: float, material: str | None, contacts: bool = True
+) -> None:
     """One template geom, scaled, under ``body``; ``material`` or else the template's colour.
 
     ``contacts=False`` makes it a visual and ray-cast geom only (``contype = conaffinity =
@@ -45,15 +55,23 @@ def add_geom(body: Any, spec: GeomSpec, name: str, scale: float, material: str |
         kw["material"] = material
     else:
         kw["rgba"] = list(spec.rgba)
-    body.add("geom", name=name, type=spec.type, size=fmt(np.array(spec.size) * scale),
-             pos=fmt(np.array(spec.pos) * scale), group=WORLD_GROUP, **kw)
+    body.add(
+        "geom",
+        name=name,
+        type=spec.type,
+        size=fmt(np.array(spec.size) * scale),
+        pos=fmt(np.array(spec.pos) * scale),
+        group=WORLD_GROUP,
+        **kw,
+    )
 
 
 def add_table(root: Any, name: str, xy: tuple[float, float], yaw: float, cloth: bool) -> None:
     """A lab table (``furniture/table`` template) as a static body, with or without its cloth."""
     table = load_template("furniture", "table", "table")
-    body = root.worldbody.add("body", name=name, pos=[round(xy[0], 6), round(xy[1], 6), 0],
-                              euler=[0, 0, round(yaw, 6)])
+    body = root.worldbody.add(
+        "body", name=name, pos=[round(xy[0], 6), round(xy[1], 6), 0], euler=[0, 0, round(yaw, 6)]
+    )
     for g in table.geoms:
         if g.name == "cloth" and not cloth:
             continue

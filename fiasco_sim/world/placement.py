@@ -29,7 +29,9 @@ ITEM_GAP = 0.02  # free space between neighbouring items on a surface (m)
 YAW_JITTER = 0.2  # round items stand with a random yaw in +-YAW_JITTER (rad), long ones less
 
 
-def group_classes(classes: Sequence[ItemClass], capacities: Sequence[int], rng: np.random.Generator) -> list[list[int]]:
+def group_classes(
+    classes: Sequence[ItemClass], capacities: Sequence[int], rng: np.random.Generator
+) -> list[list[int]]:
     """Split classes into buildings by coarse category, balanced greedily.
 
     Coarse groups go, largest first, to the building with the fewest classes so far that still
@@ -59,7 +61,9 @@ def group_classes(classes: Sequence[ItemClass], capacities: Sequence[int], rng: 
 
 def store_assignment(catalog: Catalog, plan: FloorPlan, seed: int) -> list[int]:
     """Fine id per store container: each class of a building once, the rest drawn at random."""
-    per_building = [[i for i, p in enumerate(plan.places) if p.group == b] for b in range(N_BUILDINGS)]
+    per_building = [
+        [i for i, p in enumerate(plan.places) if p.group == b] for b in range(N_BUILDINGS)
+    ]
     rng = derive_rng(seed, "world", "assignment")
     groups = group_classes(catalog.classes, [len(p) for p in per_building], rng)
     assignment = [-1] * len(plan.places)
@@ -69,7 +73,11 @@ def store_assignment(catalog: Catalog, plan: FloorPlan, seed: int) -> list[int]:
         members = groups[b]
         if not members:
             members = [int(rng.choice([c.fine_id for c in catalog.classes]))]
-        extra: Any = rng.choice(members, size=len(places) - len(members), replace=True) if len(places) > len(members) else []
+        extra: Any = (
+            rng.choice(members, size=len(places) - len(members), replace=True)
+            if len(places) > len(members)
+            else []
+        )
         labels = list(members) + [int(x) for x in extra]
         for place, fid in zip(rng.permutation(places), rng.permutation(labels), strict=True):
             assignment[int(place)] = int(fid)
@@ -82,11 +90,14 @@ def footprint(cls: ItemClass, jitter: float) -> tuple[float, float]:
     return float(ext[0]) + ITEM_GAP, float(ext[1]) + ITEM_GAP
 
 
-def grid(n: int, half: tuple[float, float], cell: tuple[float, float], what: str) -> tuple[list[tuple[float, float]], bool]:
+def grid(
+    n: int, half: tuple[float, float], cell: tuple[float, float], what: str
+) -> tuple[list[tuple[float, float]], bool]:
     """``n`` cell centres spread evenly over a surface of half size ``half`` (front rows first).
 
     Items are turned by 90 degrees (second value True) when more of them fit that way.
     """
+
     def capacity(cx: float, cy: float) -> tuple[int, int]:
         return int((2 * half[0]) // cx), int((2 * half[1]) // cy)
 
@@ -128,7 +139,9 @@ def lab_patch_width(n: int, cell: tuple[float, float], half_y: float) -> float:
     return cell[0] if n == 1 else (lab_rows(n) + 0.5) * cell[0]
 
 
-def lab_grid(n: int, half: tuple[float, float], cell: tuple[float, float]) -> tuple[list[tuple[float, float]], bool]:
+def lab_grid(
+    n: int, half: tuple[float, float], cell: tuple[float, float]
+) -> tuple[list[tuple[float, float]], bool]:
     """Cell centres of a lab patch: a front row at the table's room-side edge and a back row,
     shifted by half a cell, at its far edge, so that from the room the back items show
     between and above the front ones (items one behind the other would hide each other)."""
@@ -146,11 +159,15 @@ def lab_grid(n: int, half: tuple[float, float], cell: tuple[float, float]) -> tu
     return cells, turned
 
 
-def _pack(widths: Sequence[float], n_tables: int, length: float, target: float | None) -> list[int] | None:
+def _pack(
+    widths: Sequence[float], n_tables: int, length: float, target: float | None
+) -> list[int] | None:
     """Table index per block, in order; a table is closed when full (or past ``target``)."""
     table, used, out = 0, 0.0, []
     for w in widths:
-        if used > 0 and (used + w > length + 1e-9 or (target is not None and used >= target - 1e-9)):
+        if used > 0 and (
+            used + w > length + 1e-9 or (target is not None and used >= target - 1e-9)
+        ):
             table, used = table + 1, 0.0
         if table >= n_tables or w > length + 1e-9:
             return None
@@ -159,8 +176,9 @@ def _pack(widths: Sequence[float], n_tables: int, length: float, target: float |
     return out
 
 
-def lab_places(catalog: Catalog, plan: FloorPlan, counts: dict[int, int], cloth: bool,
-               jitter: float) -> tuple[list[Place], list[int]]:
+def lab_places(
+    catalog: Catalog, plan: FloorPlan, counts: dict[int, int], cloth: bool, jitter: float
+) -> tuple[list[Place], list[int]]:
     """One patch per class along the tables, classes ordered by coarse label (then fine id).
 
     Patches are spread evenly over the tables (each table takes about its share of the total
@@ -174,9 +192,13 @@ def lab_places(catalog: Catalog, plan: FloorPlan, counts: dict[int, int], cloth:
         cell = footprint(cls, jitter)
         widths.append(lab_patch_width(counts[cls.fine_id], cell, hy))
         if widths[-1] > 2 * hx or 2 * cell[1] > 2 * hy:
-            raise ConfigError(f"world.items_per_container: {counts[cls.fine_id]} items of {cls.name} do not fit on a lab table")
+            raise ConfigError(
+                f"world.items_per_container: {counts[cls.fine_id]} items of {cls.name} do not fit on a lab table"
+            )
     n_tables = len(plan.tables)
-    tables = _pack(widths, n_tables, 2 * hx, sum(widths) / n_tables) or _pack(widths, n_tables, 2 * hx, None)
+    tables = _pack(widths, n_tables, 2 * hx, sum(widths) / n_tables) or _pack(
+        widths, n_tables, 2 * hx, None
+    )
     if tables is None:
         raise ConfigError(
             f"world.n_tables: {len(catalog)} classes with up to {max(counts.values())} items each do not fit "

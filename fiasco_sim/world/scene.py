@@ -163,6 +163,7 @@ class Scene:
 
 # --------------------------------------------------------------------------- MJCF
 
+
 def _xyz(values: Vector, digits: int | None = None) -> tuple[float, float, float]:
     """Three values as floats (rounded to ``digits`` when given)."""
     x, y, z = (float(v) if digits is None else round(float(v), digits) for v in values)
@@ -173,7 +174,9 @@ def _new_root(layout: str, bounds: tuple[float, float, float, float]) -> mjcf.Ro
     root = mjcf.RootElement(model=f"fiasco_{layout}")
     root.compiler.angle = "radian"
     root.option.integrator = "implicitfast"
-    root.visual.quality.numslices = 8  # cheap spheres / cylinders for software rendering (videos may raise it)
+    root.visual.quality.numslices = (
+        8  # cheap spheres / cylinders for software rendering (videos may raise it)
+    )
     root.visual.quality.numstacks = 5
     getattr(root.visual, "global").offwidth = 1280
     getattr(root.visual, "global").offheight = 960
@@ -181,13 +184,40 @@ def _new_root(layout: str, bounds: tuple[float, float, float, float]) -> mjcf.Ro
     root.visual.headlight.diffuse = [0.5, 0.5, 0.5]
     span = max(bounds[2] - bounds[0], bounds[3] - bounds[1])
     root.statistic.extent = round(span, 3)
-    root.statistic.center = [round((bounds[0] + bounds[2]) / 2, 3), round((bounds[1] + bounds[3]) / 2, 3), 0.5]
+    root.statistic.center = [
+        round((bounds[0] + bounds[2]) / 2, 3),
+        round((bounds[1] + bounds[3]) / 2, 3),
+        0.5,
+    ]
     a = root.asset
-    a.add("texture", name="floor_tex", type="2d", builtin="checker", rgb1=[0.55, 0.55, 0.52],
-          rgb2=[0.5, 0.5, 0.47], width=256, height=256)
-    a.add("texture", name="sky", type="skybox", builtin="gradient", rgb1=[0.75, 0.82, 0.9],
-          rgb2=[0.95, 0.95, 0.95], width=64, height=64)
-    a.add("material", name="floor", texture="floor_tex", texrepeat=[1, 1], texuniform=True, reflectance=0)
+    a.add(
+        "texture",
+        name="floor_tex",
+        type="2d",
+        builtin="checker",
+        rgb1=[0.55, 0.55, 0.52],
+        rgb2=[0.5, 0.5, 0.47],
+        width=256,
+        height=256,
+    )
+    a.add(
+        "texture",
+        name="sky",
+        type="skybox",
+        builtin="gradient",
+        rgb1=[0.75, 0.82, 0.9],
+        rgb2=[0.95, 0.95, 0.95],
+        width=64,
+        height=64,
+    )
+    a.add(
+        "material",
+        name="floor",
+        texture="floor_tex",
+        texrepeat=[1, 1],
+        texuniform=True,
+        reflectance=0,
+    )
     wall_rgba = list(wall_dims().rgba)
     a.add("material", name="wall", rgba=wall_rgba)
     shelf = load_template("furniture", "shelf", "container").geom("cabinet")
@@ -196,15 +226,35 @@ def _new_root(layout: str, bounds: tuple[float, float, float, float]) -> mjcf.Ro
     wb = root.worldbody
     # size[2] is the plane's render grid spacing: a fine grid over 40 m costs more than all
     # items together in software rendering, so keep it coarse.
-    half = [round((bounds[2] - bounds[0]) / 2 + 2, 3), round((bounds[3] - bounds[1]) / 2 + 2, 3), 2.0]
-    wb.add("geom", name="floor", type="plane", size=half, material="floor", group=WORLD_GROUP,
-           pos=[round((bounds[0] + bounds[2]) / 2, 3), round((bounds[1] + bounds[3]) / 2, 3), 0])
-    wb.add("light", name="sun", directional=True, pos=[0, 0, 10], dir=[0.3, 0.2, -1], castshadow=False,
-           diffuse=[0.55, 0.55, 0.55])
+    half = [
+        round((bounds[2] - bounds[0]) / 2 + 2, 3),
+        round((bounds[3] - bounds[1]) / 2 + 2, 3),
+        2.0,
+    ]
+    wb.add(
+        "geom",
+        name="floor",
+        type="plane",
+        size=half,
+        material="floor",
+        group=WORLD_GROUP,
+        pos=[round((bounds[0] + bounds[2]) / 2, 3), round((bounds[1] + bounds[3]) / 2, 3), 0],
+    )
+    wb.add(
+        "light",
+        name="sun",
+        directional=True,
+        pos=[0, 0, 10],
+        dir=[0.3, 0.2, -1],
+        castshadow=False,
+        diffuse=[0.55, 0.55, 0.55],
+    )
     return root
 
 
-def _attach_robot(root: mjcf.RootElement, robot: str | Path | mjcf.RootElement, start: tuple[float, float, float]) -> str:
+def _attach_robot(
+    root: mjcf.RootElement, robot: str | Path | mjcf.RootElement, start: tuple[float, float, float]
+) -> str:
     """Attach the robot at the origin (its planar joints are world x / y / yaw) and add a
     ``start`` keyframe with the base at the start pose."""
     if isinstance(robot, mjcf.RootElement):
@@ -227,8 +277,13 @@ def _attach_robot(root: mjcf.RootElement, robot: str | Path | mjcf.RootElement, 
     return ROBOT_PREFIX
 
 
-def build_scene(config: WorldConfig, seed: int | None = None, *,
-                robot: str | Path | mjcf.RootElement | None = None, catalog: Catalog | None = None) -> Scene:
+def build_scene(
+    config: WorldConfig,
+    seed: int | None = None,
+    *,
+    robot: str | Path | mjcf.RootElement | None = None,
+    catalog: Catalog | None = None,
+) -> Scene:
     """Compose the world of ``config`` for ``seed`` (default: ``config.seed``).
 
     ``robot`` replaces ``models/robot/robot.xml`` (a path or an MJCF root); with
@@ -271,22 +326,32 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
     if config.clutter.active:  # its own stream: without clutter every other draw is as before
         from fiasco_sim.world.clutter import plan_clutter
 
-        plan = plan_clutter(config.clutter, arena.labels, arena.counts, derive_rng(seed, "world", "clutter"))
+        plan = plan_clutter(
+            config.clutter, arena.labels, arena.counts, derive_rng(seed, "world", "clutter")
+        )
     items: list[ItemInfo] = []
     containers: list[ContainerInfo] = []
-    for cid, (place, fid, n) in enumerate(zip(arena.places, arena.labels, arena.counts, strict=True)):
+    for cid, (place, fid, n) in enumerate(
+        zip(arena.places, arena.labels, arena.counts, strict=True)
+    ):
         cls = classes[fid]
         item_fids = plan.item_classes[cid] if plan is not None else [fid] * n
         cell = footprint(cls, config.size_jitter)
-        if plan is not None and len(set(item_fids)) > 1:  # the largest footprint of the classes it holds
+        if (
+            plan is not None and len(set(item_fids)) > 1
+        ):  # the largest footprint of the classes it holds
             cells_of = [footprint(classes[f], config.size_jitter) for f in sorted(set(item_fids))]
             cell = (max(x for x, _ in cells_of), max(y for _, y in cells_of))
         try:
             cells, turned = arena.item_cells(n, place, cell, cls)
-        except ConfigError:  # the largest cell does not fit n times: the container's own class's cell
+        except (
+            ConfigError
+        ):  # the largest cell does not fit n times: the container's own class's cell
             cells, turned = arena.item_cells(n, place, footprint(cls, config.size_jitter), cls)
         n_test = int(math.floor(n * config.test_fraction + 0.5))  # round half up
-        test_set = set(int(i) for i in item_rng.choice(n, size=n_test, replace=False)) if n_test else set()
+        test_set = (
+            set(int(i) for i in item_rng.choice(n, size=n_test, replace=False)) if n_test else set()
+        )
         c, s = math.cos(place.yaw), math.sin(place.yaw)
         ids = []
         for k, (lx, ly) in enumerate(cells):
@@ -299,32 +364,83 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
             test = k in test_set
             options = variants(item_fid, "test" if test else "train")
             name_mat, source = options[int(item_rng.integers(len(options)))]
-            scale = item_cls.scale * (1.0 + float(item_rng.uniform(-config.size_jitter, config.size_jitter)))
-            yaw = wrap_angle(place.yaw + (math.pi / 2 if turned else 0.0) + float(item_rng.uniform(-yaw_jitter, yaw_jitter)))
-            pos = (place.center[0] + c * lx - s * ly, place.center[1] + s * lx + c * ly, place.center[2] + 0.0005)
+            scale = item_cls.scale * (
+                1.0 + float(item_rng.uniform(-config.size_jitter, config.size_jitter))
+            )
+            yaw = wrap_angle(
+                place.yaw
+                + (math.pi / 2 if turned else 0.0)
+                + float(item_rng.uniform(-yaw_jitter, yaw_jitter))
+            )
+            pos = (
+                place.center[0] + c * lx - s * ly,
+                place.center[1] + s * lx + c * ly,
+                place.center[2] + 0.0005,
+            )
             body_name = f"item_{item_id:04d}"
             body = wb.add("body", name=body_name, pos=fmt(pos), euler=[0, 0, round(yaw, 6)])
             geom_names = []
             for g in template.geoms:
                 gname = f"{body_name}_{g.name}"
-                add_geom(body, g, gname, scale, name_mat if g.name == "body" else None, contacts=False)
+                add_geom(
+                    body, g, gname, scale, name_mat if g.name == "body" else None, contacts=False
+                )
                 geom_names.append(gname)
-            items.append(ItemInfo(item_id, item_fid, item_cls.name, item_cls.coarse_id, item_cls.coarse_name, cid,
-                                  body_name, tuple(geom_names), _xyz(pos, 6), round(yaw, 6), item_cls.shape,
-                                  test, source))
+            items.append(
+                ItemInfo(
+                    item_id,
+                    item_fid,
+                    item_cls.name,
+                    item_cls.coarse_id,
+                    item_cls.coarse_name,
+                    cid,
+                    body_name,
+                    tuple(geom_names),
+                    _xyz(pos, 6),
+                    round(yaw, 6),
+                    item_cls.shape,
+                    test,
+                    source,
+                )
+            )
             ids.append(item_id)
         occluder = plan.occluders[cid] if plan is not None else None
-        if occluder is not None:  # a board along the front edge (local -y), hiding part of the items
+        if (
+            occluder is not None
+        ):  # a board along the front edge (local -y), hiding part of the items
             lx, ly = occluder.offset * place.half[0], -place.half[1] - 0.006
-            wb.add("geom", name=f"occluder_{cid:03d}", type="box",
-                   size=fmt([occluder.half_length * place.half[0], 0.005, occluder.height / 2]),
-                   pos=fmt([place.center[0] + c * lx - s * ly, place.center[1] + s * lx + c * ly,
-                            place.center[2] + occluder.height / 2]),
-                   euler=[0, 0, round(place.yaw, 6)], rgba=[0.55, 0.4, 0.25, 1], contype=0, conaffinity=0,
-                   group=WORLD_GROUP)
-        containers.append(ContainerInfo(cid, f"container_{cid:03d}", fid, cls.name, cls.coarse_id,
-                                        _xyz(place.center, 6), round(place.yaw, 6),
-                                        _xyz(place.approach, 6), place.group, tuple(ids)))
+            wb.add(
+                "geom",
+                name=f"occluder_{cid:03d}",
+                type="box",
+                size=fmt([occluder.half_length * place.half[0], 0.005, occluder.height / 2]),
+                pos=fmt(
+                    [
+                        place.center[0] + c * lx - s * ly,
+                        place.center[1] + s * lx + c * ly,
+                        place.center[2] + occluder.height / 2,
+                    ]
+                ),
+                euler=[0, 0, round(place.yaw, 6)],
+                rgba=[0.55, 0.4, 0.25, 1],
+                contype=0,
+                conaffinity=0,
+                group=WORLD_GROUP,
+            )
+        containers.append(
+            ContainerInfo(
+                cid,
+                f"container_{cid:03d}",
+                fid,
+                cls.name,
+                cls.coarse_id,
+                _xyz(place.center, 6),
+                round(place.yaw, 6),
+                _xyz(place.approach, 6),
+                place.group,
+                tuple(ids),
+            )
+        )
 
     prefix = None
     if config.robot:
@@ -334,10 +450,20 @@ def build_scene(config: WorldConfig, seed: int | None = None, *,
         gen = catalog.procedural
         proc = {"n_classes": gen.n_classes, "seed": gen.seed, "families": list(gen.families)}
     return Scene(
-        mjcf_model=root, config=config, seed=seed, layout=arena.name,
-        classes=tuple(sorted(catalog.classes, key=lambda c: c.fine_id)), items=tuple(items),
-        containers=tuple(containers), buildings=tuple(arena.buildings), walls=tuple(arena.walls),
-        furniture=tuple(arena.furniture), bounds=bounds, start_pose=_xyz(start),
-        robot_prefix=prefix, texture_source=catalog.source, procedural=proc,
+        mjcf_model=root,
+        config=config,
+        seed=seed,
+        layout=arena.name,
+        classes=tuple(sorted(catalog.classes, key=lambda c: c.fine_id)),
+        items=tuple(items),
+        containers=tuple(containers),
+        buildings=tuple(arena.buildings),
+        walls=tuple(arena.walls),
+        furniture=tuple(arena.furniture),
+        bounds=bounds,
+        start_pose=_xyz(start),
+        robot_prefix=prefix,
+        texture_source=catalog.source,
+        procedural=proc,
         clutter=plan.summary() if plan is not None else None,
     )

@@ -28,8 +28,15 @@ class WallOcclusion:
             cz, hz = float(w.center[2]), float(w.half[2])
             if cz - hz >= eye_height:
                 continue  # a lintel above the camera
-            rows.append((float(w.center[0]), float(w.center[1]), float(w.half[0]), float(w.half[1]),
-                         float(getattr(w, "yaw", 0.0))))
+            rows.append(
+                (
+                    float(w.center[0]),
+                    float(w.center[1]),
+                    float(w.half[0]),
+                    float(w.half[1]),
+                    float(getattr(w, "yaw", 0.0)),
+                )
+            )
         b = np.array(rows, dtype=np.float64).reshape(-1, 5)
         self._c = b[:, :2]
         self._h = b[:, 2:4]

@@ -18,10 +18,22 @@ import numpy as np
 from fiasco_sim.errors import MissingResourceError
 from fiasco_sim.settings import MODELS_DIR
 
-ITEM_SHAPES = ("box", "can", "bottle", "fruit_sphere", "fruit_ellipsoid", "vegetable_capsule", "bag")
+ITEM_SHAPES = (
+    "box",
+    "can",
+    "bottle",
+    "fruit_sphere",
+    "fruit_ellipsoid",
+    "vegetable_capsule",
+    "bag",
+)
 """Item template names (files ``models/items/<name>.xml``)."""
 
-SHAPE_ALIASES = {"sphere": "fruit_sphere", "ellipsoid": "fruit_ellipsoid", "capsule": "vegetable_capsule"}
+SHAPE_ALIASES = {
+    "sphere": "fruit_sphere",
+    "ellipsoid": "fruit_ellipsoid",
+    "capsule": "vegetable_capsule",
+}
 """Shape kinds of :class:`fiasco_sim.datasets.procedural.ClassInfo` -> item template names."""
 
 
@@ -109,15 +121,17 @@ def load_template(kind: str, name: str, body: str) -> Template:
         raise MissingResourceError(f"{path}: no body named {body!r}")
     geoms = []
     for g in node.iter("geom"):
-        geoms.append(GeomSpec(
-            name=g.get("name", ""),
-            type=g.get("type", "sphere"),
-            size=_floats(g.get("size")) or (0.0,),
-            pos=_floats(g.get("pos"), (0.0, 0.0, 0.0)),  # type: ignore[arg-type]
-            euler=_floats(g.get("euler")),  # type: ignore[arg-type]
-            rgba=_floats(g.get("rgba"), (0.5, 0.5, 0.5, 1.0)),  # type: ignore[arg-type]
-            mass=float(mass) if (mass := g.get("mass")) is not None else None,
-        ))
+        geoms.append(
+            GeomSpec(
+                name=g.get("name", ""),
+                type=g.get("type", "sphere"),
+                size=_floats(g.get("size")) or (0.0,),
+                pos=_floats(g.get("pos"), (0.0, 0.0, 0.0)),  # type: ignore[arg-type]
+                euler=_floats(g.get("euler")),  # type: ignore[arg-type]
+                rgba=_floats(g.get("rgba"), (0.5, 0.5, 0.5, 1.0)),  # type: ignore[arg-type]
+                mass=float(mass) if (mass := g.get("mass")) is not None else None,
+            )
+        )
     return Template(name=name, path=path, geoms=tuple(geoms))
 
 
@@ -125,7 +139,9 @@ def item_template(shape: str) -> Template:
     """The item template for a shape name (``box``, ``can``, ``sphere`` / ``fruit_sphere`` ...)."""
     name = SHAPE_ALIASES.get(shape, shape)
     if name not in ITEM_SHAPES:
-        raise MissingResourceError(f"no item template for shape {shape!r}; known: {', '.join(ITEM_SHAPES)}")
+        raise MissingResourceError(
+            f"no item template for shape {shape!r}; known: {', '.join(ITEM_SHAPES)}"
+        )
     return load_template("items", name, "item")
 
 

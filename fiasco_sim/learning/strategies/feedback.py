@@ -48,8 +48,14 @@ from fiasco_sim.learning.acs import BaseStrategy, check_classes
 from fiasco_sim.learning.strategy_registry import register_strategy
 from fiasco_sim.learning.validation import label_key
 
-__all__ = ["HighConfusionStrategy", "HighPrequentialErrorStrategy", "LearningProgressStrategy",
-           "LowMarginStrategy", "learned_classes", "prequential_counts"]
+__all__ = [
+    "HighConfusionStrategy",
+    "HighPrequentialErrorStrategy",
+    "LearningProgressStrategy",
+    "LowMarginStrategy",
+    "learned_classes",
+    "prequential_counts",
+]
 
 
 def learned_classes(learner: Any) -> set[object]:
@@ -58,11 +64,18 @@ def learned_classes(learner: Any) -> set[object]:
     return set() if classes is None else {label_key(c) for c in np.asarray(classes)}
 
 
-def prequential_counts(context: StrategyContext | None, decay: float = 1.0) -> dict[str, dict[object, float]]:
+def prequential_counts(
+    context: StrategyContext | None, decay: float = 1.0
+) -> dict[str, dict[object, float]]:
     """Decay-weighted per-class counts of the context's feedback: ``n`` (examples of the class),
     ``wrong`` (of them predicted wrong), ``predicted`` (examples predicted as the class) and
     ``false_positive`` (predicted as the class, truly another)."""
-    out: dict[str, dict[object, float]] = {"n": {}, "wrong": {}, "predicted": {}, "false_positive": {}}
+    out: dict[str, dict[object, float]] = {
+        "n": {},
+        "wrong": {},
+        "predicted": {},
+        "false_positive": {},
+    }
     if context is None or not context.feedback:
         return out
     latest = max(f.step for f in context.feedback)
@@ -73,12 +86,15 @@ def prequential_counts(context: StrategyContext | None, decay: float = 1.0) -> d
         for c, n in zip(*np.unique(labels, return_counts=True), strict=True):
             k = label_key(c)
             out["n"][k] = out["n"].get(k, 0.0) + w * int(n)
-            out["wrong"][k] = out["wrong"].get(k, 0.0) + w * int(np.count_nonzero(wrong & (labels == c)))
+            out["wrong"][k] = out["wrong"].get(k, 0.0) + w * int(
+                np.count_nonzero(wrong & (labels == c))
+            )
         for c, n in zip(*np.unique(pred, return_counts=True), strict=True):
             k = label_key(c)
             out["predicted"][k] = out["predicted"].get(k, 0.0) + w * int(n)
-            out["false_positive"][k] = out["false_positive"].get(k, 0.0) \
-                + w * int(np.count_nonzero(wrong & (pred == c)))
+            out["false_positive"][k] = out["false_positive"].get(k, 0.0) + w * int(
+                np.count_nonzero(wrong & (pred == c))
+            )
     return out
 
 
@@ -86,26 +102,41 @@ class _TwoPositive:
     """Two finite numbers > 0 (a Beta prior's alpha and beta)."""
 
     def holds(self, value: Any) -> bool:
-        return (isinstance(value, (list, tuple)) and len(value) == 2
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v > 0
-                        for v in value))
+        return (
+            isinstance(value, (list, tuple))
+            and len(value) == 2
+            and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v > 0
+                for v in value
+            )
+        )
 
     def describe(self, value: Any) -> str:
         return "two numbers > 0 (Beta alpha, beta)"
 
 
 _DECAY: tuple[Any, list[Any]] = (0.5, [Interval(float, 0, 1, closed="right")])
-_PRIOR_OPTIONS: dict[str, tuple[Any, list[Any]]] = {"prior": ((1.0, 1.0), [_TwoPositive()]), "decay": _DECAY}
+_PRIOR_OPTIONS: dict[str, tuple[Any, list[Any]]] = {
+    "prior": ((1.0, 1.0), [_TwoPositive()]),
+    "decay": _DECAY,
+}
 
 
 class _ScoredStrategy(BaseStrategy):
     """Unseen classes first, then the highest score; ties by the seeded draw."""
 
-    def _rank_scores(self, learner: Any, classes: Sequence[object] | np.ndarray,
-                     score: dict[object, float], group: dict[object, float] | None = None) -> np.ndarray:
+    def _rank_scores(
+        self,
+        learner: Any,
+        classes: Sequence[object] | np.ndarray,
+        score: dict[object, float],
+        group: dict[object, float] | None = None,
+    ) -> np.ndarray:
         keys = check_classes(classes)
         seen = learned_classes(learner)
-        primary = np.array([0.0 if k not in seen else 1.0 + (group or {}).get(k, 0.0) for k in keys])
+        primary = np.array(
+            [0.0 if k not in seen else 1.0 + (group or {}).get(k, 0.0) for k in keys]
+        )
         secondary = np.array([-score.get(k, 0.0) if k in seen else 0.0 for k in keys])
         return self._order(keys, primary, secondary)
 
@@ -115,16 +146,23 @@ class _PrequentialScoredStrategy(_ScoredStrategy):
 
     uses_feedback = True
 
-    def __init__(self, random_state: int | None = 0, prior: Sequence[float] = (1.0, 1.0), decay: float = 0.5) -> None:
+    def __init__(
+        self, random_state: int | None = 0, prior: Sequence[float] = (1.0, 1.0), decay: float = 0.5
+    ) -> None:
         super().__init__(random_state)
         self.prior, self.decay = (float(prior[0]), float(prior[1])), float(decay)
 
-    def scores(self, learner: Any, classes: Sequence[object] | np.ndarray,
-               context: StrategyContext | None) -> dict[object, float]:
+    def scores(
+        self, learner: Any, classes: Sequence[object] | np.ndarray, context: StrategyContext | None
+    ) -> dict[object, float]:
         raise NotImplementedError
 
-    def rank(self, learner: Any, classes: Sequence[object] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray:
+    def rank(
+        self,
+        learner: Any,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None = None,
+    ) -> np.ndarray:
         return self._rank_scores(learner, classes, self.scores(learner, classes, context))
 
 
@@ -136,11 +174,15 @@ class HighPrequentialErrorStrategy(_PrequentialScoredStrategy):
     name = "high_prequential_error"
     uses_feedback = True
 
-    def scores(self, learner: Any, classes: Sequence[object] | np.ndarray,
-               context: StrategyContext | None) -> dict[object, float]:
+    def scores(
+        self, learner: Any, classes: Sequence[object] | np.ndarray, context: StrategyContext | None
+    ) -> dict[object, float]:
         counts = prequential_counts(context, self.decay)
         a, b = self.prior
-        return {k: (a + counts["wrong"].get(k, 0.0)) / (a + b + counts["n"].get(k, 0.0)) for k in check_classes(classes)}
+        return {
+            k: (a + counts["wrong"].get(k, 0.0)) / (a + b + counts["n"].get(k, 0.0))
+            for k in check_classes(classes)
+        }
 
 
 @register_strategy("high_confusion", options=_PRIOR_OPTIONS, uses_feedback=True)
@@ -150,8 +192,9 @@ class HighConfusionStrategy(_PrequentialScoredStrategy):
     name = "high_confusion"
     uses_feedback = True
 
-    def scores(self, learner: Any, classes: Sequence[object] | np.ndarray,
-               context: StrategyContext | None) -> dict[object, float]:
+    def scores(
+        self, learner: Any, classes: Sequence[object] | np.ndarray, context: StrategyContext | None
+    ) -> dict[object, float]:
         counts = prequential_counts(context, self.decay)
         a, b = self.prior
         out = {}
@@ -165,7 +208,7 @@ class HighConfusionStrategy(_PrequentialScoredStrategy):
 def class_error_history(context: StrategyContext | None) -> dict[object, list[float]]:
     """Per class, its prequential error in each feedback batch that held it (oldest first)."""
     out: dict[object, list[float]] = {}
-    for f in (context.feedback if context is not None else ()):
+    for f in context.feedback if context is not None else ():
         labels, pred = np.asarray(f.labels), np.asarray(f.predictions)
         for c in np.unique(labels):
             mine = labels == c
@@ -173,10 +216,14 @@ def class_error_history(context: StrategyContext | None) -> dict[object, list[fl
     return out
 
 
-@register_strategy("learning_progress", uses_feedback=True, options={
-    "window": (2, [Interval(int, 1, None, closed="left")]),
-    "direction": ("least", [Options(lambda: ("least", "most"), "learning-progress direction")]),
-})
+@register_strategy(
+    "learning_progress",
+    uses_feedback=True,
+    options={
+        "window": (2, [Interval(int, 1, None, closed="left")]),
+        "direction": ("least", [Options(lambda: ("least", "most"), "learning-progress direction")]),
+    },
+)
 class LearningProgressStrategy(_ScoredStrategy):
     """Classes whose prequential error fell the least over the last ``window`` collections first
     (``direction="most"``: fell the most first); module docstring."""
@@ -184,10 +231,14 @@ class LearningProgressStrategy(_ScoredStrategy):
     name = "learning_progress"
     uses_feedback = True
 
-    def __init__(self, random_state: int | None = 0, window: int = 2, direction: str = "least") -> None:
+    def __init__(
+        self, random_state: int | None = 0, window: int = 2, direction: str = "least"
+    ) -> None:
         super().__init__(random_state)
         if direction not in ("least", "most"):
-            raise FiascoError(f"learning_progress direction must be 'least' or 'most', got {direction!r}")
+            raise FiascoError(
+                f"learning_progress direction must be 'least' or 'most', got {direction!r}"
+            )
         self.window, self.direction = int(window), direction
 
     def progress(self, context: StrategyContext | None) -> dict[object, float]:
@@ -198,16 +249,24 @@ class LearningProgressStrategy(_ScoredStrategy):
                 out[k] = errors[max(0, len(errors) - 1 - self.window)] - errors[-1]
         return out
 
-    def rank(self, learner: Any, classes: Sequence[object] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray:
+    def rank(
+        self,
+        learner: Any,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None = None,
+    ) -> np.ndarray:
         progress = self.progress(context)
         sign = -1.0 if self.direction == "least" else 1.0
         keys = check_classes(classes)
-        known = {k: 1.0 for k in keys if k in progress}  # classes with a progress measure come after the others
+        known = {
+            k: 1.0 for k in keys if k in progress
+        }  # classes with a progress measure come after the others
         return self._rank_scores(learner, keys, {k: sign * v for k, v in progress.items()}, known)
 
 
-@register_strategy("low_margin", needs=[("margins", "decision_function"), ("cluster_space", "training_data")])
+@register_strategy(
+    "low_margin", needs=[("margins", "decision_function"), ("cluster_space", "training_data")]
+)
 class LowMarginStrategy(_ScoredStrategy):
     """Lowest mean decision margin of each class on its own centroids (or stored points) first."""
 
@@ -219,8 +278,10 @@ class LowMarginStrategy(_ScoredStrategy):
             return {}
         classes = np.asarray(learner.classes_)
         if not isinstance(learner, (HasMargins, HasDecisionFunction)):
-            raise FiascoError(f"low_margin needs a learner with margins or decision_function; "
-                              f"{type(learner).__name__} has neither")
+            raise FiascoError(
+                f"low_margin needs a learner with margins or decision_function; "
+                f"{type(learner).__name__} has neither"
+            )
         if isinstance(learner, HasClusterSpace):
             parts = [learner.cluster_space_.clusters_of(c)[:2] for c in classes]
             points = np.concatenate([p[0] for p in parts])
@@ -230,8 +291,10 @@ class LowMarginStrategy(_ScoredStrategy):
             points, owner = learner.X_, np.searchsorted(classes, learner.y_)
             weights = np.ones(points.shape[0])
         else:
-            raise FiascoError(f"low_margin needs the learner's cluster space or stored data; "
-                              f"{type(learner).__name__} keeps neither (use FIAScoClassifier or BatchSVMClassifier)")
+            raise FiascoError(
+                f"low_margin needs the learner's cluster space or stored data; "
+                f"{type(learner).__name__} keeps neither (use FIAScoClassifier or BatchSVMClassifier)"
+            )
         if classes.size < 2:
             return {label_key(classes[0]): 0.0}
         if isinstance(learner, HasMargins):
@@ -245,9 +308,17 @@ class LowMarginStrategy(_ScoredStrategy):
         out = {}
         for i, c in enumerate(classes):
             mine = owner == i
-            out[label_key(c)] = float(np.average(margin[mine], weights=weights[mine])) if mine.any() else 0.0
+            out[label_key(c)] = (
+                float(np.average(margin[mine], weights=weights[mine])) if mine.any() else 0.0
+            )
         return out
 
-    def rank(self, learner: Any, classes: Sequence[object] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray:
-        return self._rank_scores(learner, classes, {k: -v for k, v in self.margins(learner).items()})
+    def rank(
+        self,
+        learner: Any,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None = None,
+    ) -> np.ndarray:
+        return self._rank_scores(
+            learner, classes, {k: -v for k, v in self.margins(learner).items()}
+        )

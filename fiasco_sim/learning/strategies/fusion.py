@@ -52,8 +52,13 @@ class _Members:
         if not isinstance(value, (list, tuple)) or not value or len(set(value)) != len(value):
             return False
         names = strategy_names(every=True)
-        return all(isinstance(v, str) and v in names and v not in _COMPOSITES
-                   and not strategy_spec(v).reads_test_set for v in value)
+        return all(
+            isinstance(v, str)
+            and v in names
+            and v not in _COMPOSITES
+            and not strategy_spec(v).reads_test_set
+            for v in value
+        )
 
     def describe(self, value: Any) -> str:
         allowed = [n for n in strategy_names() if n not in _COMPOSITES]
@@ -62,10 +67,18 @@ class _Members:
 
 def _check_weights(values: dict[str, Any], prefix: str) -> None:
     weights, members = values["weights"], values["members"]
-    if len(weights) != len(members) or any(isinstance(w, bool) or not isinstance(w, (int, float))
-                                           or not math.isfinite(w) or w < 0 for w in weights) or sum(weights) <= 0:
-        raise ConfigError(f"{prefix}.weights: must be one number >= 0 per member ({len(members)}), not all 0, "
-                          f"got {list(weights)!r}")
+    if (
+        len(weights) != len(members)
+        or any(
+            isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0
+            for w in weights
+        )
+        or sum(weights) <= 0
+    ):
+        raise ConfigError(
+            f"{prefix}.weights: must be one number >= 0 per member ({len(members)}), not all 0, "
+            f"got {list(weights)!r}"
+        )
 
 
 def _member_requirements(values: dict[str, Any]) -> tuple[tuple[tuple[str, ...], ...], bool]:
@@ -82,27 +95,41 @@ class _Composite(BaseStrategy):
     def __init__(self, random_state: int | None, members: Sequence[str]) -> None:
         super().__init__(random_state)
         self.members = [str(m) for m in members]
-        self._strategies = [make_strategy(m, int(derive_rng(self.random_state, "acs", self.name, m).integers(2**31)))
-                            for m in self.members]
+        self._strategies = [
+            make_strategy(
+                m, int(derive_rng(self.random_state, "acs", self.name, m).integers(2**31))
+            )
+            for m in self.members
+        ]
         self.uses_feedback = any(s.uses_feedback for s in self._strategies)
 
 
-@register_strategy("combined", options={
-    "members": (("low_class_weight", "high_prequential_error"), [_Members()]),
-    "weights": ((1.0, 1.0), [Finite()]),
-}, check_options=_check_weights, resolve=_member_requirements)
+@register_strategy(
+    "combined",
+    options={
+        "members": (("low_class_weight", "high_prequential_error"), [_Members()]),
+        "weights": ((1.0, 1.0), [Finite()]),
+    },
+    check_options=_check_weights,
+    resolve=_member_requirements,
+)
 class CombinedStrategy(_Composite):
     """Weighted fusion of the normalised ranks of registered strategies (module docstring)."""
 
     name = "combined"
 
-    def __init__(self, random_state: int | None = 0, members: Sequence[str] = ("low_class_weight", "high_prequential_error"),
-                 weights: Sequence[float] = (1.0, 1.0)) -> None:
+    def __init__(
+        self,
+        random_state: int | None = 0,
+        members: Sequence[str] = ("low_class_weight", "high_prequential_error"),
+        weights: Sequence[float] = (1.0, 1.0),
+    ) -> None:
         super().__init__(random_state, members)
         self.weights = [float(w) for w in weights]
 
-    def fused(self, learner: Any, classes: Sequence[object] | np.ndarray,
-              context: StrategyContext | None) -> dict[object, float]:
+    def fused(
+        self, learner: Any, classes: Sequence[object] | np.ndarray, context: StrategyContext | None
+    ) -> dict[object, float]:
         """The fused normalised rank of every class (0: every member wants it most)."""
         keys = check_classes(classes)
         n = len(keys)
@@ -113,27 +140,47 @@ class CombinedStrategy(_Composite):
                 total[label_key(c)] += w * (p / (n - 1) if n > 1 else 0.0)
         return {k: v / sum(self.weights) for k, v in total.items()}
 
-    def rank(self, learner: Any, classes: Sequence[object] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray:
+    def rank(
+        self,
+        learner: Any,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None = None,
+    ) -> np.ndarray:
         fused = self.fused(learner, classes, context)
         keys = check_classes(classes)
         return self._order(keys, np.zeros(len(keys)), np.array([fused[k] for k in keys]))
 
 
-@register_strategy("bandit", options={
-    "members": (("low_class_weight", "high_prequential_error", "high_confusion", "low_margin"), [_Members()]),
-    "policy": ("thompson", [Options(lambda: ("thompson", "ucb"), "bandit policy")]),
-    "ucb_c": (1.0, [Interval(float, 0, None, closed="left")]),
-}, resolve=lambda values: (_member_requirements(values)[0], True))
+@register_strategy(
+    "bandit",
+    options={
+        "members": (
+            ("low_class_weight", "high_prequential_error", "high_confusion", "low_margin"),
+            [_Members()],
+        ),
+        "policy": ("thompson", [Options(lambda: ("thompson", "ucb"), "bandit policy")]),
+        "ucb_c": (1.0, [Interval(float, 0, None, closed="left")]),
+    },
+    resolve=lambda values: (_member_requirements(values)[0], True),
+)
 class BanditStrategy(_Composite):
     """Picks one member strategy per ranking by Thompson sampling or UCB (module docstring)."""
 
     name = "bandit"
     uses_feedback = True
 
-    def __init__(self, random_state: int | None = 0,
-                 members: Sequence[str] = ("low_class_weight", "high_prequential_error", "high_confusion", "low_margin"),
-                 policy: str = "thompson", ucb_c: float = 1.0) -> None:
+    def __init__(
+        self,
+        random_state: int | None = 0,
+        members: Sequence[str] = (
+            "low_class_weight",
+            "high_prequential_error",
+            "high_confusion",
+            "low_margin",
+        ),
+        policy: str = "thompson",
+        ucb_c: float = 1.0,
+    ) -> None:
         super().__init__(random_state, members)
         self.uses_feedback = True
         self.policy, self.ucb_c = policy, float(ucb_c)
@@ -178,11 +225,18 @@ class BanditStrategy(_Composite):
     def choice_record(self) -> dict[str, list[Any]]:
         """Per ranking (the first at the episode's start, then one per interval or request): the
         feedback batches seen and the member followed (``ReportsChoices``, for the record)."""
-        return {"members": list(self.members), "feedback_seen": [seen for seen, _ in self.choices],
-                "member": [self.members[m] for _, m in self.choices]}
+        return {
+            "members": list(self.members),
+            "feedback_seen": [seen for seen, _ in self.choices],
+            "member": [self.members[m] for _, m in self.choices],
+        }
 
-    def rank(self, learner: Any, classes: Sequence[object] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray:
+    def rank(
+        self,
+        learner: Any,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None = None,
+    ) -> np.ndarray:
         member = self.pick(context)
         self.choices.append((len(context.feedback) if context is not None else 0, member))
         return np.asarray(self._strategies[member].rank(learner, classes, context))

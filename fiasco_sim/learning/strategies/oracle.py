@@ -32,11 +32,14 @@ class OracleGainStrategy(BaseStrategy):
     name = "oracle_gain"
     reads_test_set = True
 
-    def scores(self, learner: Any, classes: Sequence[object] | np.ndarray,
-               context: StrategyContext | None) -> dict[object, float]:
+    def scores(
+        self, learner: Any, classes: Sequence[object] | np.ndarray, context: StrategyContext | None
+    ) -> dict[object, float]:
         """``n_c · (1 - a_c)`` of every class of ``classes``."""
         if context is None or context.test_X is None or context.test_y is None:
-            raise FiascoError("oracle_gain reads the test set: its context must carry test_X and test_y")
+            raise FiascoError(
+                "oracle_gain reads the test set: its context must carry test_X and test_y"
+            )
         keys = check_classes(classes)
         test_y = np.asarray(context.test_y)
         pred = np.asarray(learner.predict(context.test_X)) if learned_classes(learner) else None
@@ -47,8 +50,12 @@ class OracleGainStrategy(BaseStrategy):
             out[label_key(k)] = float(np.count_nonzero(mine) - right)
         return out
 
-    def rank(self, learner: Any, classes: Sequence[object] | np.ndarray,
-             context: StrategyContext | None = None) -> np.ndarray:
+    def rank(
+        self,
+        learner: Any,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None = None,
+    ) -> np.ndarray:
         scores = self.scores(learner, classes, context)
         keys = check_classes(classes)
         return self._order(keys, np.zeros(len(keys)), np.array([-scores[k] for k in keys]))

@@ -39,6 +39,16 @@ class FieldMode(NavigationMode):
                 state, force = CommandState.EXPLORE, FIELD_SATURATION * heading + f_obs
                 path = ctx.exploring.path
         vx, vy, wz = ctx.drive(force, obs.pose[2])
-        return NavCommand(vx, vy, wz, state, None if chosen is None else chosen[0],
-                          None if chosen is None else chosen[1], ctx.arrived(obs, chosen),
-                          f_items, f_obs, path, ctx.escape.phase)
+        return NavCommand(
+            vx,
+            vy,
+            wz,
+            state,
+            None if chosen is None else chosen[0],
+            None if chosen is None else chosen[1],
+            ctx.arrived(obs, chosen),
+            f_items,
+            f_obs,
+            path,
+            ctx.escape.phase,
+        )

@@ -64,9 +64,12 @@ class HybridMode(NavigationMode):
             ctx.memory.remember(obs)
             return self._follow(obs)
         chosen = ctx.target_or_choice(obs, target)
-        trigger = chosen is not None and not ctx.arrived(obs, chosen) and \
-            obs.time >= self._cooldown_until and \
-            (ctx.escape.in_minimum(obs.pose[:2], obs.time) or self._target_blocked(obs, chosen))
+        trigger = (
+            chosen is not None
+            and not ctx.arrived(obs, chosen)
+            and obs.time >= self._cooldown_until
+            and (ctx.escape.in_minimum(obs.pose[:2], obs.time) or self._target_blocked(obs, chosen))
+        )
         if trigger and chosen is not None:  # (a trigger needs a chosen target)
             grid = ctx.grid_from(ctx.memory.scans_with(obs), obs.pose[:2])
             goal = ctx.goal_near(grid, chosen[1], obs.pose[:2])
