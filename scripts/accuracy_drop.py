@@ -1,11 +1,11 @@
 """Why accuracy falls after the first interval when 81 classes start one-shot (docs/reproduction.md).
 
 Offline, on the store_grocery feature bank (official split): train on one photo of each of the
-81 classes, then add 9 photos of each of 10 random classes (about the first interval's 92 examples of
-10 classes), and compare test accuracy before and after — over all classes, over the 10
-collected classes and over the 71 others — for the batch SVM (C = 1 and 0.01, with and
-without class-balanced weights), FIASco and the nearest class mean, which has no SVM at all;
-and, as a control, the batch SVM given as many new examples spread evenly over all classes.
+81 classes, then add 9 photos of each of 10 random classes (about the first interval's 92 examples
+of 10 classes), and compare test accuracy before and after — over all classes, over the 10 collected
+classes and over the 71 others — for the batch SVM (C = 1 and 0.01, with and without class-balanced
+weights), FIASco and the nearest class mean, which has no SVM at all; and, as a control, the batch
+SVM given as many new examples spread evenly over all classes.
 
     FIASCO_THREADS=1 nice -n 10 .venv/bin/python scripts/accuracy_drop.py
 """

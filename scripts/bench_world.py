@@ -3,8 +3,8 @@
 Prints a table of medians over several runs, each in a fresh scene (the Grocery Store list
 files are parsed once per process and then cached; ``first`` is the first run's total, which
 includes that, and the texture encoding that later builds of the same classes reuse;
-``1st cpu`` is its CPU time). ``total`` is wall-clock, ``cpu`` the process CPU time of the same work: on a
-shared, oversubscribed machine the wall time is inflated and the CPU time is the better
+``1st cpu`` is its CPU time). ``total`` is wall-clock, ``cpu`` the process CPU time of the same
+work: on a shared, oversubscribed machine the wall time is inflated and the CPU time is the better
 estimate of what a quiet machine gives.
 
     .venv/bin/python scripts/bench_world.py                  # all four tasks (grocery ones need FIASCO_GROCERY_ROOT)

@@ -105,7 +105,8 @@ def test_back_projection_recovers_a_point_in_front_of_a_turned_camera() -> None:
     h, w, fovy = 240, 320, 60.0
     f = focal_length(h, fovy)
     assert f == pytest.approx(120 / math.tan(math.radians(30)))
-    # camera at (1, 2, 1.2) looking along world +x (camera -z = world +x), image x = world -y, y = world z
+    # camera at (1, 2, 1.2) looking along world +x (camera -z = world +x), image x = world -y, y =
+    # world z
     rot = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     target = np.array([4.0, 1.5, 0.9])  # 3 m ahead, 0.5 m right, 0.3 m below the camera
     pos = np.array([1.0, 2.0, 1.2])

@@ -280,7 +280,7 @@ def test_prior_map_skips_boxes_above_the_robot_and_builds_a_grid():
         PriorMap([], bounds=(1, 1, 0, 0))
 
 
-# ------------------------------------------------------------------ closed loop (navigation.episode)
+# ------------------------------------------------------ closed loop (navigation.episode)
 
 
 class DiscRobot:
@@ -399,7 +399,8 @@ def test_relocate_and_navigate_to_stop_within_reach(mode):
     from fiasco_sim.navigation.episode import navigate_to, relocate
 
     cfg = NavigationConfig(mode=mode, robot_radius=0.25, d_far=12.0, cell_size=0.05)
-    # odometry is off by a fixed 0.3 m: an odometry goal is reached by odometry, a world target by truth
+    # odometry is off by a fixed 0.3 m: an odometry goal is reached by odometry, a world target by
+    # truth
     robot = DiscRobot(DiscWorld(ROOM, (-3.2, -3.2, 3.2, 3.2)), (-1.0, 0.0, 0.0), offset=(0.3, 0.0))
     nav = make_navigator(cfg, np.random.default_rng(0))
     nav.set_ordering([0, 1])

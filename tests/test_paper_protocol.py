@@ -22,7 +22,8 @@ def test_published_initial_counts_sum_to_the_classes_seeded_and_uneven(n: int) -
     counts = [published_initial_counts(n, n, np.random.default_rng(s)) for s in range(5)]
     for c in counts:
         assert c.sum() == n and c.min() >= 0
-        # uneven: weights 1..10 give counts 0, 1 and 2 (10/445 * 81 rounds to 2), each for several classes
+        # uneven: weights 1..10 give counts 0, 1 and 2 (10/445 * 81 rounds to 2), each for several
+        # classes
         assert (
             {0, 1, 2} <= set(c.tolist())
             and c.max() <= 3

@@ -83,7 +83,8 @@ def test_oracle_boxes_lie_inside_projected_boxes_in_a_store_scene() -> None:
             clipped = np.concatenate(
                 [np.maximum(proj[:2], frame[:2]), np.minimum(proj[2:], frame[2:])]
             )
-            # Visible pixels never fall outside the projected bounding box (1 px rasterisation slack).
+            # Visible pixels never fall outside the projected bounding box (1 px rasterisation
+            # slack).
             assert np.all(np.asarray(det.box[:2]) >= clipped[:2] - 1.5), (det, clipped)
             assert np.all(np.asarray(det.box[2:]) <= clipped[2:] + 1.5), (det, clipped)
         best = max(box_iou([d.box], [projected_box(sim, d.item_id, w, h)])[0, 0] for d in dets)

@@ -89,7 +89,8 @@ def test_range_scan_matches_wall_distances(sim: RobotSim) -> None:
         tx = (ROOM_HALF - x0) / c if c > 1e-9 else (-ROOM_HALF - x0) / c if c < -1e-9 else math.inf
         ty = (ROOM_HALF - y0) / s if s > 1e-9 else (-ROOM_HALF - y0) / s if s < -1e-9 else math.inf
         expected = min(tx, ty)
-        # Beams crossing the table's leg region may stop earlier; every beam ends at or before its wall.
+        # Beams crossing the table's leg region may stop earlier; every beam ends at or before its
+        # wall.
         assert d <= min(expected, sim.config.range_max) + 1e-6
         hits_table_region = (
             abs(math.atan2(TABLE_CENTER[1] - y0, TABLE_CENTER[0] - x0) - theta) % (2 * math.pi)

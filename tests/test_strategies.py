@@ -211,7 +211,8 @@ def test_high_prequential_error_is_the_beta_posterior_mean() -> None:
 
 
 def test_decay_forgets_old_batches() -> None:
-    # class 0 was all wrong long ago and all right lately: with decay it is wanted less than with none
+    # class 0 was all wrong long ago and all right lately: with decay it is wanted less than with
+    # none
     ctx = _context([([0, 0], [1, 1]), ([1], [1]), ([1], [1]), ([0, 0], [0, 0])])
     learner = _Learned([0, 1])
     plain = make_strategy("high_prequential_error", 0, decay=1.0).scores(learner, ctx.classes, ctx)
