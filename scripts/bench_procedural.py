@@ -1,7 +1,6 @@
 """Benchmark the procedural grocery generator: speed, and how hard its classes are to learn.
 
-    .venv/bin/python scripts/bench_procedural.py [--learn] [--n-classes 40] [--train 15] \
-        [--test 10]
+    .venv/bin/python scripts/bench_procedural.py [--learn] [--n-classes 40] [--train 15] [--test 10]
 
 Speed: images/s on one core (median of 5 runs). ``--learn``: linear SVM accuracy on colour
 histograms and (if its weights are installed) on ImageNet backbone features, for fine and coarse
