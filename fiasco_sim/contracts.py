@@ -36,6 +36,7 @@ __all__ = [
     "HasClassCounts",
     "HasClusterSpace",
     "HasDecisionFunction",
+    "HasExtraTestSets",
     "HasMargins",
     "InstanceSource",
     "Learner",
@@ -271,6 +272,16 @@ class InstanceSource(Protocol):
     ) -> np.ndarray: ...
 
     def remaining(self, class_id: int) -> int | None: ...
+
+
+@runtime_checkable
+class HasExtraTestSets(Protocol):
+    """An instance source with more test sets than its own: ``test_set_name`` names its own
+    (the record's ``curve``); ``extra_tests`` maps a name to ``(X, y)`` evaluated through the
+    same learner at every evaluation (the camera source's dataset photos, issue 24)."""
+
+    test_set_name: str
+    extra_tests: Mapping[str, tuple[np.ndarray, np.ndarray]]
 
 
 @runtime_checkable

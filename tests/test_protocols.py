@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
@@ -220,6 +221,16 @@ def test_camera_mode_episode(tmp_path) -> None:
     assert record["labels"]["source"] == "camera"
     assert record["extra"]["n_test"] > 0
     assert sum(record["examples_per_class"].values()) > 0
+    # the dataset's test photos of the scene's classes go through the same learner, named apart
+    extra = record["extra"]
+    assert extra["curve_name"] == "rendered_views"
+    photos = extra["test_curves"]["dataset_photos"]
+    assert photos["x"] == record["curve"]["x"] and len(photos["accuracy"]) == len(photos["x"])
+    assert photos["n_test"] > 0 and all(0.0 <= a <= 1.0 for a in photos["accuracy"])
+    assert photos["average_incremental_accuracy"] == pytest.approx(
+        float(np.mean(photos["accuracy"]))
+    )
+    assert photos["accuracy"] != record["curve"]["accuracy"]  # another test set, not a copy
 
 
 @pytest.mark.slow

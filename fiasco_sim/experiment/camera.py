@@ -6,7 +6,10 @@ container's training items in turn (head aimed at each, small seeded head offset
 item is viewed again) and crops each visible item around its segmentation box; each crop
 is one example. Detections (request protocol) are classified from the crop of their box in
 the search frame. The test set is perception's fixed, seeded set of rendered views of the
-held-out (``test``-flagged) items, cached by scene, seed and backbone.
+held-out (``test``-flagged) items, cached by scene, seed and backbone. Beside it, the dataset's
+test photos of the scene's classes (the same split a ``dataset`` run tests on) go through the
+same learner at every evaluation, so a camera run's curve can be put beside a dataset run's:
+``extra.test_curves.dataset_photos`` in the record (its ``curve`` is ``rendered_views``).
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ class CameraInstances:
     """Examples and test set from rendered head-camera crops (see the module docstring)."""
 
     needs_rgb = True
+    #: the name of the record's ``curve`` (``HasExtraTestSets``)
+    test_set_name = "rendered_views"
 
     def __init__(
         self,
@@ -44,7 +49,10 @@ class CameraInstances:
         scene_key: str,
         test_per_class: int | None = None,
         progress: bool = False,
+        photos: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
+        """``photos``: the dataset's test photos of the scene's classes ``(X, y)`` (features of
+        the same backbone), evaluated beside the rendered views as ``dataset_photos``."""
         from fiasco_sim.perception.test_views import cached_view_features
 
         self.scene = scene
@@ -66,6 +74,9 @@ class CameraInstances:
             keep = np.concatenate([np.flatnonzero(y == c)[:test_per_class] for c in np.unique(y)])
             X, y = X[np.sort(keep)], y[np.sort(keep)]
         self.test_X, self.test_y = X, y
+        self.extra_tests: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        if photos is not None:
+            self.extra_tests["dataset_photos"] = photos
         self.classes_without_test = sorted(set(self.classes.tolist()) - set(np.unique(y).tolist()))
         test_ids = {it.id for it in scene.items if it.test}
         self._train_items = [
@@ -177,7 +188,14 @@ def scene_key(task_name: str, scene: Scene, sim_config: SimConfig) -> str:
 def camera_source(inputs: SourceInputs) -> CameraInstances:
     """The ``camera`` source of a run: crops of the robot's own views, test views cached by
     :func:`scene_key` (the task name, scene and sim config)."""
+    from fiasco_sim.experiment.features import dataset_instances
+    from fiasco_sim.seeding import derive_rng
+
     run, world = inputs.run, inputs.world
+    pool = inputs.pool
+    if pool is None:  # its own stream: the source's is not touched (same examples as before)
+        rng = derive_rng(run.seed, "episode", "dataset_photos")
+        pool = dataset_instances(world.catalog, run.protocol, world.backbone, rng, inputs.progress)
     return CameraInstances(
         world.scene,
         inputs.env,
@@ -186,4 +204,5 @@ def camera_source(inputs: SourceInputs) -> CameraInstances:
         scene_key(run.task_name, world.scene, run.task.sim),
         run.protocol.test_per_class,
         progress=inputs.progress,
+        photos=(pool.test_X, pool.test_y),
     )

@@ -114,7 +114,7 @@ class Episode:
         navigator reset and first video frame. Returns the first ACS ordering."""
         self.initial_training(log)  # before the reset: camera mode renders the initial views
         self.env.reset()
-        log.add_point(x0, self.evaluate())
+        self.evaluate_at(log, x0)
         ordering = self.rank()
         self.navigator_reset(self.env.odometry_pose(), ordering)
         self.frame(log, ordering, force=True)
@@ -198,6 +198,21 @@ class Episode:
         """Accuracy on the fixed test set of all scene classes (unseen classes count as wrong)."""
         self.last_accuracy = accuracy(self.learner, self.instances.test_X, self.instances.test_y)
         return self.last_accuracy
+
+    def evaluate_at(self, log: EpisodeLog, x: float) -> float:
+        """Evaluate, add the point to the record's curve and, for a source with extra test sets
+        (``HasExtraTestSets``), one point to each named curve of ``extra.test_curves``."""
+        from fiasco_sim.contracts import HasExtraTestSets
+
+        acc = self.evaluate()
+        log.add_point(x, acc)
+        if isinstance(self.instances, HasExtraTestSets):
+            curves = log.extra.setdefault("test_curves", {})
+            for name, (X, y) in self.instances.extra_tests.items():
+                curve = curves.setdefault(name, {"n_test": int(y.size), "x": [], "accuracy": []})
+                curve["x"].append(log.curve_x[-1])
+                curve["accuracy"].append(accuracy(self.learner, X, y))
+        return acc
 
     def rank(self) -> np.ndarray:
         """The ACS ordering of every scene class, most wanted first, from the learner and the

@@ -238,8 +238,7 @@ class IntervalRun:
             self.perception is not None
         ):  # the interval's counts, then the belief follows the new learner
             self.perception.end_interval()
-        acc = ep.evaluate()
-        log.add_point(env.time, acc)
+        acc = ep.evaluate_at(log, env.time)
         log.add_collected(env.time, len({int(self.classes[c]) for c in self.visited}))
         self.ordering = ep.rank()
         ep.set_ordering(self.ordering)

@@ -88,7 +88,7 @@ def run_request(ep: Episode) -> EpisodeLog:
                 ordering = ep.rank()
                 ep.set_ordering(ordering)
         if r % proto.eval_every == 0 or r == proto.n_requests:
-            log.add_point(r, ep.evaluate())
+            ep.evaluate_at(log, r)
             log.add_collected(r, len(fetched_classes))
         ep.progress(r, proto.n_requests, log)
     log.sim_time_s = env.time

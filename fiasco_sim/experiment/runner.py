@@ -171,8 +171,8 @@ def build_episode(
             video=recorder,
             detector=detector if detector is not None else _detector(run),
             on_progress=on_progress,
-            navigator=navigator,
-        )  # type: ignore[arg-type]  # None: Episode makes the configured one
+            navigator=navigator,  # type: ignore[arg-type]  # None: Episode makes the configured one
+        )
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -182,6 +182,9 @@ def build_episode(
 
 def finish_log(run: ResolvedRun, world: EpisodeWorld, parts: EpisodeParts, log: EpisodeLog) -> None:
     """Add what the record keeps beside the protocol's own log (D, test size, clusters, backbone)."""
+    import numpy as np
+
+    from fiasco_sim.contracts import HasExtraTestSets
     from fiasco_sim.experiment.learners import distance_threshold, records_distance_threshold
 
     if records_distance_threshold(run.learner):
@@ -189,6 +192,11 @@ def finish_log(run: ResolvedRun, world: EpisodeWorld, parts: EpisodeParts, log: 
             distance_threshold(run.learner, world.family, parts.pool)
         )
     log.extra["n_test"] = int(len(parts.instances.test_y))
+    if isinstance(parts.instances, HasExtraTestSets):  # name the curves; summarise the extra ones
+        log.extra["curve_name"] = parts.instances.test_set_name
+        for curve in log.extra.get("test_curves", {}).values():
+            curve["average_incremental_accuracy"] = float(np.mean(curve["accuracy"]))
+            curve["final_accuracy"] = float(curve["accuracy"][-1])
     log.extra["split"] = run.protocol.split
     log.extra.update(cluster_summary(parts.ep.learner))
     log.extra["backbone"] = world.backbone.name
