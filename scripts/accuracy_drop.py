@@ -1,4 +1,4 @@
-"""Why accuracy falls after the first interval when 81 classes start one-shot (docs/reproduction.md).
+"""Why accuracy falls after the first interval if 81 classes start one-shot (docs/reproduction.md).
 
 Offline, on the store_grocery feature bank (official split): train on one photo of each of the
 81 classes, then add 9 photos of each of 10 random classes (about the first interval's 92 examples
@@ -50,7 +50,8 @@ def main() -> None:
             for m in (slice(None), mask, ~mask)
         ]
         print(
-            f"| {name} | {parts[0]} → {parts[3]} | {parts[1]} → {parts[4]} | {parts[2]} → {parts[5]} |"
+            f"| {name} | {parts[0]} → {parts[3]} | {parts[1]} → {parts[4]} | "
+            f"{parts[2]} → {parts[5]} |"
         )
 
     print("| learner | all 81 classes % | the 10 collected % | the 71 others % |")

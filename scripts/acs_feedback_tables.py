@@ -1,13 +1,14 @@
 """Table and summary.csv of the ACS-feedback study (issue 25, docs/experiments.md).
 
-    .venv/bin/python scripts/acs_feedback_tables.py OUT [--csv docs/results/acs_feedback_<task>/summary.csv]
+    .venv/bin/python scripts/acs_feedback_tables.py OUT [--csv CSV]
 
 OUT is a sweep folder (``OUT/runs/*/record.json``, FIASco × strategies × seeds of one task).
 Prints per strategy: seeds, average incremental and final accuracy (mean ± 95 % CI, t over the
 seeds), the paired difference against ``low_class_weight`` (same seeds: same split, initial
 set, stocks and layout; mean ± 95 % CI over the seeds both have), classes collected at the end
-and the accuracy at 10 simulated minutes (the curve point at x = 600 s). ``--csv`` writes the
-same per strategy (one row) and per run (one row each) for docs/results.
+and the accuracy at 10 simulated minutes (the curve point at x = 600 s). ``--csv CSV`` writes
+the same per strategy (one row) and per run (one row each) to CSV (for docs/results:
+docs/results/acs_feedback_<task>/summary.csv).
 """
 
 from __future__ import annotations
@@ -52,8 +53,10 @@ def main() -> None:
     base = by.get(BASELINE, {})
     order = [BASELINE] + sorted(k for k in by if k != BASELINE)
     print(
-        "| ACS | seeds | avg. incr. acc. % (95% CI) | final acc. % (95% CI) | paired Δ AIA vs lcw, points (95% CI; seeds) "
-        "| paired Δ final vs lcw | classes collected (min–max) | acc. at 10 min % | classes at 10 min |"
+        "| ACS | seeds | avg. incr. acc. % (95% CI) | final acc. % (95% CI) | "
+        "paired Δ AIA vs lcw, points (95% CI; seeds) "
+        "| paired Δ final vs lcw | classes collected (min–max) | acc. at 10 min % "
+        "| classes at 10 min |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
     rows = []
@@ -76,8 +79,10 @@ def main() -> None:
         paired = "–" if acs == BASELINE else f"{fmt(d_aia)} ({len(common)})"
         paired_f = "–" if acs == BASELINE else fmt(d_fin)
         print(
-            f"| {acs} | {','.join(map(str, seeds))} | {fmt(aia)} | {fmt(fin)} | {paired} | {paired_f} | "
-            f"{int(np.min(collected))}–{int(np.max(collected))} | {fmt(ten)} | {np.mean(ten_classes):.1f} |"
+            f"| {acs} | {','.join(map(str, seeds))} | {fmt(aia)} | {fmt(fin)} | "
+            f"{paired} | {paired_f} | "
+            f"{int(np.min(collected))}–{int(np.max(collected))} | {fmt(ten)} | "
+            f"{np.mean(ten_classes):.1f} |"
         )
         m_aia, _, h_aia = mean_std_ci(aia)
         m_fin, _, h_fin = mean_std_ci(fin)

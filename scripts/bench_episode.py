@@ -10,11 +10,12 @@ camera mode >= 10x. The machine this runs on may be shared: say so next to the f
     .venv/bin/python scripts/bench_episode.py                       # both modes
     .venv/bin/python scripts/bench_episode.py --modes dataset --repeats 3
     .venv/bin/python scripts/bench_episode.py --set sim.timestep=0.02 --set sim.control_period=0.1
-    .venv/bin/python scripts/bench_episode.py --modes dataset --repeats 1 --breakdown   # where the time goes
+    .venv/bin/python scripts/bench_episode.py --modes dataset --repeats 1 --breakdown
 
-``--breakdown`` times the episode's parts (learner update and evaluation, navigator, physics,
-range scan, ...) with a clock around each call — a few percent of overhead, far less than a
-profiler's — and prints each part's share of the episode (median run).
+``--breakdown`` shows where the time goes: it times the episode's parts (learner update and
+evaluation, navigator, physics, range scan, ...) with a clock around each call — a few percent
+of overhead, far less than a profiler's — and prints each part's share of the episode (median
+run).
 """
 
 from __future__ import annotations
@@ -145,7 +146,8 @@ class PartClock:
                 )
         rest = episode_s - top
         rows.append(
-            f"| the rest (control loop, sensing, logging) | {rest:.1f} | | | {100 * rest / episode_s:.1f} % |"
+            f"| the rest (control loop, sensing, logging) | {rest:.1f} | | | "
+            f"{100 * rest / episode_s:.1f} % |"
         )
         return rows
 
@@ -209,7 +211,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((mode, task, n, sim_time, med, statistics.median(setup), sim_time / med))
     print()
     print(
-        "| mode | task | intervals | simulated s | episode wall s (median) | setup s | x real time |"
+        "| mode | task | intervals | simulated s | episode wall s (median) | "
+        "setup s | x real time |"
     )
     print("|---|---|---|---|---|---|---|")
     for mode, task, n, sim_time, med, setup, speed in rows:

@@ -7,7 +7,8 @@ random Box actions without and with the head camera, the potential-field policy
 (``scripts/gym_field_policy.py``, its own cost included), and ``AsyncVectorEnv`` with 2 envs
 (spawned, headless; steps/s counts the env-steps of both).
 
-    FIASCO_THREADS=1 python scripts/bench_gym.py [ENV_ID] [--steps 600] [--repeats 3] [--set KEY=VALUE ...]
+    FIASCO_THREADS=1 python scripts/bench_gym.py [ENV_ID] [--steps 600] [--repeats 3]
+                                                 [--set KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -147,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
         f"MUJOCO_GL={os.environ.get('MUJOCO_GL')} FIASCO_THREADS={os.environ.get('FIASCO_THREADS')}"
     )
     print(
-        "| configuration | steps/s (median) | steps/s (each repeat) | reset (s) | interval-end step (s) |"
+        "| configuration | steps/s (median) | steps/s (each repeat) | reset (s) | "
+        "interval-end step (s) |"
     )
     print("|---|---:|---|---:|---:|")
     for name, r in rows:

@@ -1,6 +1,7 @@
 """Benchmark the learners: SVM solver candidates, and update time / bytes held as a run grows.
 
-    .venv/bin/python scripts/bench_learner.py [--part solvers grocery cifar streaming] [--quick] [--threads 2]
+    .venv/bin/python scripts/bench_learner.py [--part solvers grocery cifar streaming]
+                                              [--quick] [--threads 2]
 
 Parts (1280-d synthetic, non-negative, CNN-like features from ``SyntheticFeatures``):
 
@@ -58,7 +59,8 @@ def median_time(fn: Callable[[], object], repeats: int) -> tuple[float, object]:
 
 
 def torch_ovr_l2svm(X, y, n_classes, C=1.0, warm=None, max_iter=100):  # type: ignore[no-untyped-def]
-    """Candidate: one-vs-rest squared-hinge linear SVM (LinearSVC's loss) by full-batch L-BFGS in torch."""
+    """Candidate: one-vs-rest squared-hinge linear SVM (LinearSVC's loss) by full-batch L-BFGS in
+    torch."""
     import torch
 
     Xt = torch.as_tensor(X, dtype=torch.float32)
@@ -107,8 +109,8 @@ def bench_solvers(args: argparse.Namespace) -> None:
     space = copy.deepcopy(model.cluster_space_)
     space.add(X_new, y_new)
     print(
-        f"\n## SVM solvers: one FIASco update, 81 classes x 40 pseudo-exemplars + 60 new (D={args.grocery_D}, "
-        f"{space.n_clusters} clusters)"
+        f"\n## SVM solvers: one FIASco update, 81 classes x 40 pseudo-exemplars + 60 new "
+        f"(D={args.grocery_D}, {space.n_clusters} clusters)"
     )
     results = {}
     for n_pseudo in (40, 20, 10):
@@ -192,7 +194,8 @@ def bench_solvers(args: argparse.Namespace) -> None:
 
     t, m = median_time(whole_update, args.repeats)
     print(
-        f"\nwhole FIASco update (clusters + pseudo-exemplars + SVM, N_P=40, {m.n_pseudo_exemplars_} pseudo + 60 new): "
+        f"\nwhole FIASco update (clusters + pseudo-exemplars + SVM, N_P=40, "
+        f"{m.n_pseudo_exemplars_} pseudo + 60 new): "
         f"median {t:.3f} s wall, {statistics.median(CPU_TIMES):.3f} s CPU; parts of the last: "
         + ", ".join(f"{k} {v:.3f} s" for k, v in m.timing_.items())
     )
@@ -236,10 +239,12 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
     learners["batch SVM"] = BatchSVMClassifier()
     X_test, y_test = gen.dataset(10, np.random.default_rng(args.seed + 1))
     print(
-        f"\n## {scale} scale: {n_classes} classes, 1280-d, {len(plan)} updates to {sum(p.size for p in plan)} examples, D={D}"
+        f"\n## {scale} scale: {n_classes} classes, 1280-d, {len(plan)} updates to "
+        f"{sum(p.size for p in plan)} examples, D={D}"
     )
     print(
-        "| update | examples | classes seen | learner | update wall s (median) | CPU s | MB held | clusters (their MB) | test acc (seen) |"
+        "| update | examples | classes seen | learner | update wall s (median) | CPU s | MB held | "
+        "clusters (their MB) | test acc (seen) |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
     seen_examples = 0
@@ -262,8 +267,10 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
                     t, cpu = learner.last_update_seconds_, learner.last_update_cpu_seconds_
                     mask = np.isin(y_test, learner.classes_)
                     print(
-                        f"| {step} | {seen_examples} | {learner.classes_.size} | {name} (one fit on all) | {t:.3f} | "
-                        f"{cpu:.3f} | {learner.nbytes / 1e6:.1f} | - | {learner.score(X_test[mask], y_test[mask]):.3f} |",
+                        f"| {step} | {seen_examples} | {learner.classes_.size} | "
+                        f"{name} (one fit on all) | {t:.3f} | "
+                        f"{cpu:.3f} | {learner.nbytes / 1e6:.1f} | - | "
+                        f"{learner.score(X_test[mask], y_test[mask]):.3f} |",
                         flush=True,
                     )
                 continue
@@ -286,8 +293,8 @@ def bench_growth(args: argparse.Namespace, scale: str) -> None:
                     else "-"
                 )
                 print(
-                    f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | {t:.3f} | {cpu:.3f} | "
-                    f"{learner.nbytes / 1e6:.1f} | {clusters} | {acc:.3f} |",
+                    f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | {t:.3f} | "
+                    f"{cpu:.3f} | {learner.nbytes / 1e6:.1f} | {clusters} | {acc:.3f} |",
                     flush=True,
                 )
 
@@ -323,12 +330,12 @@ def bench_streaming(args: argparse.Namespace) -> None:
     X_test, y_test = gen.dataset(10, np.random.default_rng(args.seed + 1))
     checkpoints = {1, 2, 5, 10, 20, len(plan)}
     print(
-        f"\n## streaming learners, grocery-scale plan: {n_classes} classes, 1280-d, {len(plan)} updates to "
-        f"{sum(p.size for p in plan)} examples"
+        f"\n## streaming learners, grocery-scale plan: {n_classes} classes, 1280-d, "
+        f"{len(plan)} updates to {sum(p.size for p in plan)} examples"
     )
     print(
-        "| update | examples | classes seen | learner | update wall s | CPU s | MB held | test acc (seen) | "
-        "predict 810 s |"
+        "| update | examples | classes seen | learner | update wall s | CPU s | MB held | "
+        "test acc (seen) | predict 810 s |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
     seen_examples = 0
@@ -347,8 +354,10 @@ def bench_streaming(args: argparse.Namespace) -> None:
                 t_pred = time.perf_counter() - t
                 acc = float(np.mean(pred[mask] == y_test[mask]))
                 print(
-                    f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | {learner.last_update_seconds_:.3f} | "
-                    f"{learner.last_update_cpu_seconds_:.3f} | {learner.nbytes / 1e6:.2f} | {acc:.3f} | {t_pred:.3f} |",
+                    f"| {step} | {seen_examples} | {learner.classes_.size} | {name} | "
+                    f"{learner.last_update_seconds_:.3f} | "
+                    f"{learner.last_update_cpu_seconds_:.3f} | {learner.nbytes / 1e6:.2f} | "
+                    f"{acc:.3f} | {t_pred:.3f} |",
                     flush=True,
                 )
     print("\nslowest later update (wall s): " + ", ".join(f"{k} {v:.3f}" for k, v in worst.items()))
@@ -388,7 +397,8 @@ def main() -> None:
     args = parser.parse_args()
     _set_threads(args.threads)
     print(
-        f"# bench_learner: threads={args.threads}, repeats={args.repeats}, seed={args.seed}, cores={os.cpu_count()}"
+        f"# bench_learner: threads={args.threads}, repeats={args.repeats}, seed={args.seed}, "
+        f"cores={os.cpu_count()}"
     )
     if "solvers" in args.part:
         bench_solvers(args)

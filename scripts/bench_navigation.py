@@ -1,4 +1,6 @@
-"""Navigation benchmark: A* vs scipy's Dijkstra and networkx, OMPL planners on the lab map, field step cost, episodes.
+"""Navigation benchmark: A* vs scipy's Dijkstra and networkx, OMPL, field step cost, episodes.
+
+The OMPL planners are timed on the lab map.
 
 Prints tables of medians over several runs. The machine is shared and noisy: treat the
 figures as order-of-magnitude, and compare rows measured in the same invocation.
@@ -97,13 +99,16 @@ def bench_astar(reps: int) -> None:
     from scipy.sparse.csgraph import dijkstra
 
     print(
-        "\n## A* (tcod, exact) vs scipy Dijkstra from the start to every cell (graph prebuilt) and networkx A*"
+        "\n## A* (tcod, exact) vs scipy Dijkstra from the start to every cell (graph prebuilt) "
+        "and networkx A*"
     )
     print(
-        "(start (0,0) -> goal (n-1,n-1); 25% clutter + 4 walls with gaps; 1500x1500: 25% clutter only)"
+        "(start (0,0) -> goal (n-1,n-1); 25% clutter + 4 walls with gaps; "
+        "1500x1500: 25% clutter only)"
     )
     print(
-        f"{'grid':>9} {'A* (s)':>8} {'Dijkstra (s)':>13} {'A*/Dijkstra':>12} {'graph build (s)':>16} "
+        f"{'grid':>9} {'A* (s)':>8} {'Dijkstra (s)':>13} {'A*/Dijkstra':>12} "
+        f"{'graph build (s)':>16} "
         f"{'networkx (s)':>13} {'cost':>9} {'scipy cost':>11} {'nx cost':>9} {'reached':>8}"
     )
     rng = np.random.default_rng(0)
@@ -135,8 +140,10 @@ def bench_astar(reps: int) -> None:
                 g.edges[a, b]["weight"] for a, b in zip(nx_path[:-1], nx_path[1:], strict=True)
             )
         print(
-            f"{n:>4}x{n:<4} {t_ours:>8.4f} {t_dij:>13.4f} {t_ours / t_dij:>12.2f} {t_build:>16.4f} "
-            f"{t_nx:>13.4f} {cost:>9.2f} {sp_cost:>11.2f} {nx_cost:>9.2f} {res.expanded if res else 0:>8}"
+            f"{n:>4}x{n:<4} {t_ours:>8.4f} {t_dij:>13.4f} {t_ours / t_dij:>12.2f} "
+            f"{t_build:>16.4f} "
+            f"{t_nx:>13.4f} {cost:>9.2f} {sp_cost:>11.2f} {nx_cost:>9.2f} "
+            f"{res.expanded if res else 0:>8}"
         )
     print(
         "(A*: tcod's C pathfinder per call, graph masks included; reached = cells given a distance)"
@@ -157,11 +164,12 @@ def bench_astar_store(reps: int, n_goals: int = 10) -> None:
     scene = build_scene(task.world, seed=0)
     prior = PriorMap(list(scene.walls) + list(scene.furniture), bounds=scene.bounds)
     print(
-        f"\n## A* on the store_procedural prior grid (0.4 m inflation): start (0, 0) -> {n_goals} seeded "
-        f"reachable cells; medians"
+        f"\n## A* on the store_procedural prior grid (0.4 m inflation): start (0, 0) -> "
+        f"{n_goals} seeded reachable cells; medians"
     )
     print(
-        f"{'cells':>6} {'grid':>9} {'A* (s)':>8} {'Dijkstra (s)':>13} {'A*/Dijkstra':>12} {'median cost':>12}"
+        f"{'cells':>6} {'grid':>9} {'A* (s)':>8} {'Dijkstra (s)':>13} {'A*/Dijkstra':>12} "
+        f"{'median cost':>12}"
     )
     rng = np.random.default_rng(0)
     for cell in (0.1, 0.05):
@@ -214,10 +222,12 @@ def lab_grid(
 
 def bench_ompl(reps: int) -> None:
     print(
-        "\n## OMPL on the lab map (9 m x 7 m, 8 tables, 5 cm cells, inflated 0.4 m); time budget 1 s"
+        "\n## OMPL on the lab map (9 m x 7 m, 8 tables, 5 cm cells, inflated 0.4 m); "
+        "time budget 1 s"
     )
     print(
-        f"{'planner':>11} {'median solve (ms)':>18} {'p90 (ms)':>9} {'solved':>7} {'median length (m)':>18}"
+        f"{'planner':>11} {'median solve (ms)':>18} {'p90 (ms)':>9} {'solved':>7} "
+        f"{'median length (m)':>18}"
     )
     seed_ompl(0)
     grid, queries = lab_grid()
@@ -236,11 +246,13 @@ def bench_ompl(reps: int) -> None:
                     lengths.append(res.length)
         p90 = float(np.percentile(times, 90))
         print(
-            f"{name:>11} {1e3 * statistics.median(times):>18.1f} {1e3 * p90:>9.1f} {solved:>3}/{total:<3} "
+            f"{name:>11} {1e3 * statistics.median(times):>18.1f} {1e3 * p90:>9.1f} "
+            f"{solved:>3}/{total:<3} "
             f"{statistics.median(lengths) if lengths else float('nan'):>18.2f}"
         )
     print(
-        "(rrtstar / prmstar are anytime planners: they use their whole budget, 0.25 s here, to improve the path)"
+        "(rrtstar / prmstar are anytime planners: they use their whole budget, 0.25 s here, "
+        "to improve the path)"
     )
 
 
@@ -303,8 +315,8 @@ def bench_episodes(task_name: str, n_targets: int, drift: float) -> None:
     )
     d_far = 20.0 if task.world.layout == "store" else task.navigation.d_far
     print(
-        f"\n## Navigation-only episode on {task_name}: {len(targets)} containers (seeded), drift {drift}, "
-        f"d_far {d_far} m, 150 s limit per target"
+        f"\n## Navigation-only episode on {task_name}: {len(targets)} containers (seeded), "
+        f"drift {drift}, d_far {d_far} m, 150 s limit per target"
     )
     print(
         f"{'mode':>16} {'reached':>8} {'sim time (s)':>13} {'distance (m)':>13} {'collisions':>11} "

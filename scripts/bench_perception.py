@@ -138,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     med = statistics.median
     print(
         f"threads {args.threads}; backbone {backbone.name} (input {backbone.input_size}); "
-        f"detector weights {detector.weights_hash[:12]}; median of {args.repeats} runs of {args.frames} frames"
+        f"detector weights {detector.weights_hash[:12]}; "
+        f"median of {args.repeats} runs of {args.frames} frames"
     )
     print(f"{'measure':<36} {'median':>10} {'min':>10} {'max':>10}")
     rows = [
@@ -160,8 +161,9 @@ def main(argv: list[str] | None = None) -> int:
         import onnxruntime
 
         print(
-            f"onnx detector: {onnx_det.path} (onnxruntime {onnxruntime.__version__}, {onnx_det.threads} intra-op "
-            f"threads); largest box difference to torch on these frames {onnx_diff:.2g} px"
+            f"onnx detector: {onnx_det.path} (onnxruntime {onnxruntime.__version__}, "
+            f"{onnx_det.threads} intra-op threads); "
+            f"largest box difference to torch on these frames {onnx_diff:.2g} px"
         )
     print(f"load average at the end: {os.getloadavg()[0]:.1f} (machine shared: figures are noisy)")
     return 0

@@ -99,10 +99,12 @@ def main() -> None:
         print(f"(backbone skipped: {exc})")
     chance_f, chance_c = 1 / gen.n_classes, 1 / gen.n_coarse
     print(
-        f"\n{gen.n_classes} fine / {gen.n_coarse} coarse classes, {args.train} train + {args.test} test photos per class"
+        f"\n{gen.n_classes} fine / {gen.n_coarse} coarse classes, "
+        f"{args.train} train + {args.test} test photos per class"
     )
     print(
-        f"| features | fine acc (chance {chance_f:.3f}) | coarse acc (chance {chance_c:.3f}) | fine errors within the right coarse class |"
+        f"| features | fine acc (chance {chance_f:.3f}) | coarse acc (chance {chance_c:.3f}) | "
+        "fine errors within the right coarse class |"
     )
     print("|---|---|---|---|")
     for name, (xtr, xte) in feats.items():

@@ -43,7 +43,10 @@ def frame_rate(render, frames: int, runs: int) -> str:
             render()
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
-    return f"{frames / statistics.median(walls):4.0f} fps ({1000 * statistics.median(cpus) / frames:5.1f} ms CPU)"
+    return (
+        f"{frames / statistics.median(walls):4.0f} fps "
+        f"({1000 * statistics.median(cpus) / frames:5.1f} ms CPU)"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -163,7 +166,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     width = max(len(k) for k, _ in rows)
     print(
-        f"{'measure':<{width}}  median of {args.runs} runs; head views: start | container {container.id}"
+        f"{'measure':<{width}}  median of {args.runs} runs; "
+        f"head views: start | container {container.id}"
     )
     print("-" * (width + 30))
     for key, value in rows:

@@ -5,9 +5,9 @@ files are parsed once per process and then cached; ``first`` is the first run's 
 includes that, and the texture encoding that later builds of the same classes reuse;
 ``1st cpu`` is its CPU time). ``total`` is wall-clock, ``cpu`` the process CPU time of the same
 work: on a shared, oversubscribed machine the wall time is inflated and the CPU time is the better
-estimate of what a quiet machine gives.
+estimate of what a quiet machine gives. The grocery tasks need FIASCO_GROCERY_ROOT.
 
-    .venv/bin/python scripts/bench_world.py                  # all four tasks (grocery ones need FIASCO_GROCERY_ROOT)
+    .venv/bin/python scripts/bench_world.py                  # all four tasks
     .venv/bin/python scripts/bench_world.py --runs 7 lab_procedural
 """
 
@@ -37,7 +37,8 @@ def main(argv: list[str] | None = None) -> int:
     from fiasco_sim.world import build_scene
 
     header = (
-        f"{'task':<18} {'build_scene':>11} {'to_xml':>8} {'compile':>8} {'total':>8} {'cpu':>8} {'first':>8} {'1st cpu':>8} "
+        f"{'task':<18} {'build_scene':>11} {'to_xml':>8} {'compile':>8} {'total':>8} {'cpu':>8} "
+        f"{'first':>8} {'1st cpu':>8} "
         f"{'geoms':>6} {'items':>6} {'textures':>8}"
     )
     print(header)
@@ -61,7 +62,8 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((t1 - t0, t2 - t1, t3 - t2, t3 - t0, time.process_time() - c0))
         med = [statistics.median(r[i] for r in rows) for i in range(5)]
         print(
-            f"{name:<18} {med[0]:>10.2f}s {med[1]:>7.2f}s {med[2]:>7.2f}s {med[3]:>7.2f}s {med[4]:>7.2f}s {rows[0][3]:>7.2f}s {rows[0][4]:>7.2f}s "
+            f"{name:<18} {med[0]:>10.2f}s {med[1]:>7.2f}s {med[2]:>7.2f}s {med[3]:>7.2f}s "
+            f"{med[4]:>7.2f}s {rows[0][3]:>7.2f}s {rows[0][4]:>7.2f}s "
             f"{model.ngeom:>6} {len(scene.items):>6} {model.ntex:>8}"
         )
     return 0

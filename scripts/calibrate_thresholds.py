@@ -1,6 +1,7 @@
 """Calibrate FIASco's distance threshold D per backbone (and dataset family) by validation.
 
-    nice .venv/bin/python scripts/calibrate_thresholds.py [--backbones mobilenet_v2 efficientnet_lite0]
+    nice .venv/bin/python scripts/calibrate_thresholds.py
+                                 [--backbones mobilenet_v2 efficientnet_lite0]
 
 For each backbone: features of the Grocery Store *train* split (and of the procedural train
 pool the ``fscil`` command uses by default: 40 classes x 15 images), then
@@ -62,8 +63,9 @@ def main() -> None:
                 progress=True,
             )
             print(
-                f"\n{name} on {dname} train (seed {args.seed}, {X.shape[0]} vectors, reference distance "
-                f"{cal.reference_distance:.3f}, {time.perf_counter() - t0:.0f}s):"
+                f"\n{name} on {dname} train (seed {args.seed}, {X.shape[0]} vectors, "
+                f"reference distance {cal.reference_distance:.3f}, "
+                f"{time.perf_counter() - t0:.0f}s):"
             )
             print(cal.format_table(), flush=True)
             chosen[(name, dname)] = cal.threshold

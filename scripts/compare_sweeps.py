@@ -57,8 +57,8 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             d = a - b
             line = (
-                f"  {name}: before {b.mean():.2f} ± {sd(b):.2f}, after {a.mean():.2f} ± {sd(a):.2f}, "
-                f"Δ {d.mean():+.3f}"
+                f"  {name}: before {b.mean():.2f} ± {sd(b):.2f}, "
+                f"after {a.mean():.2f} ± {sd(a):.2f}, Δ {d.mean():+.3f}"
             )
             if d.size > 1:
                 h = float(stats.t.ppf(0.975, d.size - 1)) * sd(d) / np.sqrt(d.size)

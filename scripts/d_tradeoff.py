@@ -6,7 +6,7 @@ of the store's 81 classes: the official train split, 90:10 stratified per seed i
 and validation (the test split is not touched). FIASco (both pseudo-exemplar rules) for every
 D of the grid; the batch SVM, which does not depend on D, as a reference.
 
-    FIASCO_THREADS=1 nice -n 10 .venv/bin/python scripts/d_tradeoff.py --seeds 2 --out docs/figures/d_tradeoff.png
+    FIASCO_THREADS=1 nice .venv/bin/python scripts/d_tradeoff.py --out docs/figures/d_tradeoff.png
 """
 
 from __future__ import annotations
@@ -87,7 +87,8 @@ def main() -> None:
         d = choose_threshold(sub, 0.01)
         at = [r for r in sub if r["D"] == d]
         print(
-            f"fiasco_{rule}: chosen D = {d}, mean cluster weight {np.mean([r['mean_cluster_weight'] for r in at]):.2f}, "
+            f"fiasco_{rule}: chosen D = {d}, "
+            f"mean cluster weight {np.mean([r['mean_cluster_weight'] for r in at]):.2f}, "
             f"singleton share {np.mean([r['singleton_fraction'] for r in at]):.3f}"
         )
 

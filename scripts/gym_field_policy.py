@@ -11,7 +11,8 @@ the study's navigator draws from (``derive_rng(seed, "episode", "navigation")``)
 of this policy must reproduce ``fiasco-sim run``'s collections and curve for the same task,
 overrides and seed; ``--compare`` runs both and says whether they match.
 
-    python scripts/gym_field_policy.py fiasco/LabGrocery-v0 --seed 2 --set protocol.n_intervals=2 --compare
+    ENV_ID=fiasco/LabGrocery-v0
+    python scripts/gym_field_policy.py $ENV_ID --seed 2 --set protocol.n_intervals=2 --compare
 """
 
 from __future__ import annotations
@@ -140,8 +141,10 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         env.close()
     print(
-        f"{args.env_id} seed {seed}: return {total:.2f} in {steps} steps ({steps / wall:.0f} steps/s), "
-        f"collections {log.extra['container_collections']}, final accuracy {log.curve_accuracy[-1]:.3f}"
+        f"{args.env_id} seed {seed}: return {total:.2f} in {steps} steps "
+        f"({steps / wall:.0f} steps/s), "
+        f"collections {log.extra['container_collections']}, "
+        f"final accuracy {log.curve_accuracy[-1]:.3f}"
     )
     if not args.compare:
         return 0

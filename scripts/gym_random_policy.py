@@ -1,6 +1,6 @@
 """Random agents in the Gymnasium environment: uniform Box actions, or the discrete wrapper.
 
-    python scripts/gym_random_policy.py fiasco/StoreProcedural-v0 --episodes 2 --set protocol.n_intervals=2
+    python scripts/gym_random_policy.py --episodes 2 --set protocol.n_intervals=2
     python scripts/gym_random_policy.py fiasco/LabGrocery-v0 --discrete --camera 64x48
 
 Prints one line per episode: return, steps, collections, final accuracy and steps per second.
@@ -64,8 +64,10 @@ def main(argv: list[str] | None = None) -> int:
             wall = time.perf_counter() - start
             log = env.unwrapped.log
             print(
-                f"episode {episode} (seed {info['episode_seed']}): return {total:.2f}, {steps} steps, "
-                f"collections {log.extra['container_collections']}, final accuracy {info['accuracy']:.3f}, "
+                f"episode {episode} (seed {info['episode_seed']}): return {total:.2f}, "
+                f"{steps} steps, "
+                f"collections {log.extra['container_collections']}, "
+                f"final accuracy {info['accuracy']:.3f}, "
                 f"{steps / wall:.0f} steps/s"
             )
     finally:

@@ -95,13 +95,15 @@ def main() -> None:
         norms = np.linalg.norm(Xtr, axis=1)
         n_twin, top1, top5 = imagenet_check(bb, grocery("val", args.grocery_root))
         print(
-            f"{spec_name}: ImageNet head on {n_twin} val images of fruit/veg with an ImageNet twin: "
+            f"{spec_name}: ImageNet head on {n_twin} val images of fruit/veg "
+            "with an ImageNet twin: "
             f"top-1 {top1:.3f}, top-5 {top5:.3f}",
             flush=True,
         )
         rows.append((spec_name, acc["val"], acc["test"], t_feat, t_fit, float(np.median(norms))))
         print(
-            f"{spec_name}: val {acc['val']:.4f} test {acc['test']:.4f} (features {t_feat:.0f}s, fit {t_fit:.1f}s)",
+            f"{spec_name}: val {acc['val']:.4f} test {acc['test']:.4f} "
+            f"(features {t_feat:.0f}s, fit {t_fit:.1f}s)",
             flush=True,
         )
     print("\n| backbone | val acc | test acc | feature time (s) | SVC fit (s) | median ||x|| |")

@@ -1,6 +1,7 @@
 """Tables and figures of docs/reproduction.md from the records of scripts/reproduction_runs.sh.
 
-    .venv/bin/python scripts/reproduction_tables.py OUT [--figures docs/figures] [--name NAME --title TITLE]
+    .venv/bin/python scripts/reproduction_tables.py OUT [--figures docs/figures]
+                                                    [--name NAME --title TITLE]
 
 Prints the paper-preset table (average incremental and final accuracy, mean ± 95 % CI over
 seeds, learner × strategy; every ``grid*`` folder under OUT), the paired comparisons of the
@@ -48,7 +49,8 @@ def main() -> None:
     args = parser.parse_args()
     grid = [r for d in sorted(args.out.glob("grid*")) for r in records(d)]
     print(
-        "| learner | ACS | seeds | avg. incr. acc. % (95% CI) | final acc. % (95% CI) | train s/update | "
+        "| learner | ACS | seeds | avg. incr. acc. % (95% CI) | final acc. % (95% CI) | "
+        "train s/update | "
         "mean cluster weight | singleton share | classes collected (min–max) |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
@@ -59,7 +61,8 @@ def main() -> None:
             key=lambda r: r["seed"],
         )
         print(
-            f"| {learner} | {acs} | {len(rs)} | {pct([r['average_incremental_accuracy'] for r in rs])} | "
+            f"| {learner} | {acs} | {len(rs)} | "
+            f"{pct([r['average_incremental_accuracy'] for r in rs])} | "
             f"{pct([r['final_accuracy'] for r in rs])} | "
             f"{np.mean([r['timings']['train_time_per_update_s'] for r in rs]):.3f} | "
             f"{np.mean([r['extra'].get('mean_cluster_weight', np.nan) for r in rs]):.2f} | "
@@ -72,7 +75,8 @@ def main() -> None:
         for key in keys
     }
     print(
-        "| comparison (paired by seed) | seeds | Δ avg. incr. acc. (points, 95% CI) | Δ final acc. (points, 95% CI) |"
+        "| comparison (paired by seed) | seeds | Δ avg. incr. acc. (points, 95% CI) | "
+        "Δ final acc. (points, 95% CI) |"
     )
     print("|---|---|---|---|")
     for (learner, acs), rs in sorted(by_key.items()):
@@ -85,7 +89,8 @@ def main() -> None:
             paired_row([f"{learner} − fiasco ({acs})"], rs, by_key[("fiasco", acs)])
     print()
     print(
-        "| switched back to | ACS | seeds | Δ avg. incr. acc. (points, 95% CI) | Δ final acc. (points, 95% CI) |"
+        "| switched back to | ACS | seeds | Δ avg. incr. acc. (points, 95% CI) | "
+        "Δ final acc. (points, 95% CI) |"
     )
     print("|---|---|---|---|---|")
     ablation = args.out / "ablation"

@@ -1,11 +1,12 @@
-"""Update cost over a long episode-like stream, offline (docs/reproduction.md, docs/figures/update_cost_long.png).
+"""Update cost over a long episode-like stream, offline (docs/reproduction.md).
 
 Replays one seeded episode-like stream (scripts/d_tradeoff.py's: published initial set, then
 N intervals of 4–9 collections of 5–9 examples, photos used once) on the Grocery feature
 bank of the store's 81 classes and times every update of FIASco (both pseudo-exemplar rules,
-at D) and of the batch SVM retrain. CPU seconds of the process (load-independent) and wall.
+at D) and of the batch SVM retrain. CPU seconds of the process (load-independent) and wall;
+the figure is docs/figures/update_cost_long.png.
 
-    FIASCO_THREADS=1 nice -n 10 .venv/bin/python scripts/update_cost_long.py --intervals 90 --D 10.19
+    FIASCO_THREADS=1 nice .venv/bin/python scripts/update_cost_long.py --intervals 90 --D 10.19
 """
 
 from __future__ import annotations
