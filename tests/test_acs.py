@@ -50,7 +50,8 @@ def test_paper_ordering_example(name: str, first: str) -> None:
 
 
 def test_paper_example_from_a_real_cluster_space() -> None:
-    """Build A (one cluster of 4, variance 0.5) and B (two clusters of 3 and 4, mean variance 1.3)."""
+    """Build A (one cluster of 4, variance 0.5) and B (two clusters of 3 and 4, mean
+    variance 1.3)."""
     model = FIAScoClassifier(distance_threshold=10.0, n_pseudo=4)
     s = np.sqrt(0.5)  # ±s around a centre: population variance 0.5 in every dimension
     a = np.array([[s, s], [-s, -s], [s, -s], [-s, s]])

@@ -1,4 +1,4 @@
-"""``[world.clutter]``: misplaced items, mixed containers, shelf occluders — seeded and validated."""
+"""``[world.clutter]``: misplaced items, mixed containers, shelf occluders; seeded and validated."""
 
 from __future__ import annotations
 

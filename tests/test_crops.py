@@ -1,4 +1,4 @@
-"""Crops from boxes, crop features, the crop feature cache, and the oracle on hand-made item maps."""
+"""Crops from boxes, crop features, the crop feature cache and the oracle on hand-made item maps."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Detector interface, NMS, box IoU, metrics, the grid detector's training loop and weights files."""
+"""Detector interface, NMS, box IoU, metrics, the grid detector's training loop, weights files."""
 
 from __future__ import annotations
 

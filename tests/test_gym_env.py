@@ -170,7 +170,8 @@ def test_episode_is_the_interval_protocol(store_env) -> None:
 
 def test_normalized_actions_are_the_physical_ones_over_the_speed_limits(store_env) -> None:
     """The default [-1, 1] box is scaled in the env: 0.5 of the turn limit (1.5 rad/s) moves the
-    robot as 0.75 rad/s does in the physical box (the navigator's units, action_scale="physical")."""
+    robot as 0.75 rad/s does in the physical box (the navigator's units,
+    action_scale="physical")."""
     physical = FiascoEnv("store_procedural", action_scale="physical", **STORE)
     try:
         np.testing.assert_allclose(physical.action_space.high, [1.0, 1.0, 1.5])

@@ -21,13 +21,17 @@ ROOT = Path(__file__).resolve().parents[1]
 def _lint_imports(root: Path) -> subprocess.CompletedProcess[str]:
     if importlib.util.find_spec("importlinter") is None:
         pytest.fail(
-            "import-linter is not installed: pip install -e '.[dev]' (the layer check is part of the suite)"
+            "import-linter is not installed: pip install -e '.[dev]' "
+            "(the layer check is part of the suite)"
         )
     env = {
         **os.environ,
         "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]),
     }
-    code = "import sys; from importlinter.cli import lint_imports_command; sys.exit(lint_imports_command())"
+    code = (
+        "import sys; from importlinter.cli import lint_imports_command; "
+        "sys.exit(lint_imports_command())"
+    )
     return subprocess.run(
         [sys.executable, "-c", code, "--no-cache"],
         cwd=root,

@@ -31,7 +31,8 @@ def _learners(seed: int = 0) -> dict[str, object]:
 
 
 def _stream(n_sessions: int = 3, ways: int = 4, shots: int = 8, seed: int = 0):
-    """Gaussian blobs (class means ~ N(0, 0.4²) per dimension, unit noise): separable but not trivially."""
+    """Gaussian blobs (class means ~ N(0, 0.4²) per dimension, unit noise): separable but not
+    trivially."""
     rng = np.random.default_rng(seed)
     n_classes = n_sessions * ways
     means = rng.normal(0, 0.4, (n_classes, DIM))
@@ -315,7 +316,8 @@ def test_traditional_fscil_setting_base_session_then_ways():
     "learner, acs", [("slda", "uniform"), ("cec", "uniform"), ("fact", "low_cluster_variance")]
 )
 def test_short_episode_with_the_new_learners(tmp_path, learner, acs):
-    """An interval episode end to end: the initial set is the first session, intervals add classes."""
+    """An interval episode end to end: the initial set is the first session, intervals add
+    classes."""
     pytest.importorskip("torch")
     from test_protocols import INTERVAL, run_cli
 

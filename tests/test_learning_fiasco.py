@@ -1,4 +1,4 @@
-"""FIASco learner and the baselines: pseudo-exemplars, determinism, accuracy, bad input, sklearn API."""
+"""FIASco and the baselines: pseudo-exemplars, determinism, accuracy, bad input, sklearn API."""
 
 from __future__ import annotations
 
@@ -300,7 +300,8 @@ def test_predict_before_fit(cls: type) -> None:
 
 
 def test_pseudo_exemplar_stream_per_seed_and_update() -> None:
-    """Each update draws from its own stream of the seed: same seed same draws, other seed others."""
+    """Each update draws from its own stream of the seed: same seed same draws, other seed
+    others."""
     from fiasco_sim.seeding import derive_rng
 
     space = ClusterSpace(distance_threshold=100.0)

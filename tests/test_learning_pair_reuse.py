@@ -1,8 +1,9 @@
-"""Reuse of unchanged one-vs-one pairs (issue 23, decision 1): exact, invalidated by content, not shared.
+"""Reuse of unchanged one-vs-one pairs: exact, invalidated by content, not shared.
 
-``LinearSVM.fit(previous=...)`` keeps every pair whose two classes have the same rows and refits
-the others; the result must equal a fit from scratch bit for bit (the batch SVM's records must
-not change). FIASco keeps the pseudo-exemplars of classes whose clusters did not change.
+Issue 23, decision 1: ``LinearSVM.fit(previous=...)`` keeps every pair whose two classes have the
+same rows and refits the others; the result must equal a fit from scratch bit for bit (the batch
+SVM's records must not change). FIASco keeps the pseudo-exemplars of classes whose clusters did
+not change.
 """
 
 from __future__ import annotations
@@ -49,7 +50,8 @@ def test_gram_rows_equal_the_full_gram_matrix_entry_for_entry() -> None:
 @pytest.mark.parametrize("solver", ["gram", "svc"])
 def test_reused_pairs_equal_a_fit_from_scratch(solver: str) -> None:
     """Over several growing updates, the chained fit (reusing pairs) and a fresh fit agree exactly:
-    weights, intercepts, decision values and predictions; and they predict like SVC(kernel=linear)."""
+    weights, intercepts, decision values and predictions; and they predict like
+    SVC(kernel=linear)."""
     X_test = np.maximum(np.random.default_rng(9).normal(size=(300, D)), 0.0) * 1.5
     X, y = np.empty((0, D), np.float32), np.empty(0, np.int64)
     previous = None

@@ -284,7 +284,8 @@ def test_prior_map_skips_boxes_above_the_robot_and_builds_a_grid():
 
 
 class DiscRobot:
-    """A :class:`DiscWorld` behind navigation's ``LegRobot`` interface (odometry = truth + ``offset``)."""
+    """A :class:`DiscWorld` behind navigation's ``LegRobot`` interface (odometry = truth +
+    ``offset``)."""
 
     def __init__(self, world, pose, offset=(0.0, 0.0)):
         self.world, self.pose, self.offset = (

@@ -103,7 +103,8 @@ def test_classes_and_instances_differ(gen: ProceduralGrocery) -> None:
 
 
 def test_hierarchy_in_colour_histograms(gen: ProceduralGrocery) -> None:
-    """Instances of a class < fine classes of one coarse kind < other coarse kinds (mean distances)."""
+    """Instances of a class < fine classes of one coarse kind < other coarse kinds (mean
+    distances)."""
     n = 5
     tex = np.array(
         [[_hist(gen.texture(f, i, (48, 48))) for i in range(n)] for f in range(gen.n_classes)]

@@ -11,7 +11,8 @@ PROBE = (
     "import json, os, warnings\n"
     "warnings.simplefilter('error')\n"
     "import fiasco_sim.gl as gl\n"
-    "print(json.dumps({k: os.environ.get(k) for k in ('MUJOCO_GL', 'PYOPENGL_PLATFORM', 'LP_NUM_THREADS')}"
+    "print(json.dumps({k: os.environ.get(k) for k in "
+    "('MUJOCO_GL', 'PYOPENGL_PLATFORM', 'LP_NUM_THREADS')}"
     " | {'backend': gl.BACKEND, 'renderer': gl.gl_info()['renderer']}))\n"
 )
 
@@ -60,7 +61,8 @@ def test_exit_with_open_renderers_is_clean() -> None:
         "from fiasco_sim.sim.calibration_scene import calibration_scene\n"
         "kept = RobotSim(calibration_scene(n_items=1))\n"
         "kept.render_head(32, 24); kept.render_top(32, 32, quality='video')\n"
-        "dropped = RobotSim(calibration_scene(n_items=1)); dropped.render_head(32, 24); del dropped\n"
+        "dropped = RobotSim(calibration_scene(n_items=1)); "
+        "dropped.render_head(32, 24); del dropped\n"
         "print('done')\n"
     )
     out = _run(code, FIASCO_THREADS="1")
@@ -78,7 +80,10 @@ def test_missing_egl_library_falls_back_to_osmesa(monkeypatch) -> None:
 
     monkeypatch.setattr(ctypes, "CDLL", no_library)
     assert gl._egl_context_works() is False
-    code = "import os, fiasco_sim.gl as gl\nprint(gl.BACKEND, os.environ['MUJOCO_GL'], os.environ['PYOPENGL_PLATFORM'])\n"
+    code = (
+        "import os, fiasco_sim.gl as gl\n"
+        "print(gl.BACKEND, os.environ['MUJOCO_GL'], os.environ['PYOPENGL_PLATFORM'])\n"
+    )
     out = _run(code, FIASCO_EGL_LIBRARY="libEGL_does_not_exist.so")
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["osmesa", "osmesa", "osmesa"]

@@ -269,7 +269,8 @@ def test_report_cli_writes_table_and_figures(tmp_path, monkeypatch, capsys) -> N
 
 @pytest.mark.slow
 def test_sweep_cli_with_real_episodes(tmp_path) -> None:
-    """The sweep command on real (tiny) episodes: a record per run, summary rows per configuration."""
+    """The sweep command on real (tiny) episodes: a record per run, summary rows per
+    configuration."""
     import torch
 
     from fiasco_sim.cli import main

@@ -197,7 +197,9 @@ class _Cluster:
                 if len(alive) == {n} or time.monotonic() > deadline:
                     break
                 time.sleep(0.5)
-            print(json.dumps([{{"ip": n["NodeManagerAddress"], "resources": n["Resources"]}} for n in alive]))
+            print(json.dumps([
+                {{"ip": n["NodeManagerAddress"], "resources": n["Resources"]}} for n in alive
+            ]))
         """)
         out = subprocess.run(
             [sys.executable, "-c", script],

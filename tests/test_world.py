@@ -1,4 +1,4 @@
-"""World: model files, scene builder (store / lab layouts), determinism, export, grocery textures."""
+"""World: model files, scene builder (store/lab layouts), determinism, export, grocery textures."""
 
 # ruff: noqa: I001  (fiasco_sim.gl must be imported before mujoco)
 from __future__ import annotations
