@@ -252,7 +252,7 @@ def _collect(nav, pose, seconds, items, classes, dt=0.1):
     return int((~left).sum()), escaping
 
 
-def test_geodesic_field_following_the_strongest_source_collects_without_the_stalls_of_the_summed_pulls(  # noqa: E501 (docs/navigation.md cites the name)
+def test_strongest_source_field_collects_without_the_stalls_of_the_summed_pulls(
     store,
 ):
     # from a container's approach point, six other containers of its building attract; summed,
