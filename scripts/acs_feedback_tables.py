@@ -8,7 +8,9 @@ seeds), the paired difference against ``low_class_weight`` (same seeds: same spl
 set, stocks and layout; mean ± 95 % CI over the seeds both have), classes collected at the end
 and the accuracy at 10 simulated minutes (the curve point at x = 600 s). ``--csv CSV`` writes
 the same per strategy (one row) and per run (one row each) to CSV (for docs/results:
-docs/results/acs_feedback_<task>/summary.csv).
+docs/results/acs_feedback_<task>/summary.csv). ``--figure PNG`` draws the paired differences
+(average incremental and final accuracy, mean and 95 % CI per strategy). For ``bandit`` runs it
+also prints how often each member was followed (``extra.strategy_choices``).
 """
 
 from __future__ import annotations
@@ -41,10 +43,60 @@ def fmt(values: list[float]) -> str:
     )
 
 
+def print_bandit_choices(runs: dict[int, dict]) -> None:
+    """How often the bandit followed each member, over its runs' rankings (and per run)."""
+    per_run = {s: r["extra"].get("strategy_choices") for s, r in sorted(runs.items())}
+    per_run = {s: c for s, c in per_run.items() if c}
+    if not per_run:
+        return
+    members = next(iter(per_run.values()))["members"]
+    total = {m: 0 for m in members}
+    for c in per_run.values():
+        for m in c["member"]:
+            total[m] += 1
+    n = sum(total.values())
+    shares = ", ".join(f"{m} {100 * k / n:.0f} %" for m, k in total.items())
+    print(f"\nbandit: {n} rankings over {len(per_run)} runs; followed {shares}")
+    for s, c in per_run.items():
+        print(f"  seed {s}: " + " ".join(m[:4] for m in c["member"]))
+
+
+def paired_figure(rows: list[dict], path: Path, title: str) -> None:
+    """Paired differences against low class weight, one row per strategy, with 95 % CIs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in rows if r["acs"] != BASELINE and r["paired_seeds"] > 0]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 0.45 * len(rows) + 1.6), sharey=True)
+    y = np.arange(len(rows))[::-1]
+    for ax, key, label in (
+        (axes[0], "aia", "average incremental accuracy"),
+        (axes[1], "final", "final accuracy"),
+    ):
+        m = np.array([100 * r[f"paired_delta_{key}_vs_lcw"] for r in rows])
+        h = np.array([100 * r[f"paired_delta_{key}_ci95"] for r in rows])
+        ax.errorbar(m, y, xerr=np.nan_to_num(h), fmt="o", color="tab:blue", capsize=3)
+        ax.axvline(0.0, color="0.3", lw=1)
+        if key == "aia":
+            ax.axvline(2.0, color="tab:green", lw=1, ls="--", label="the issue's goal (+2)")
+            ax.legend(loc="lower right", fontsize=8)
+        ax.set_xlabel(f"Δ {label} vs low class weight (points)")
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].set_yticks(y, [f"{r['acs']} ({r['paired_seeds']})" for r in rows])
+    fig.suptitle(f"{title}: paired differences, mean and 95 % CI (seeds)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("out", type=Path)
     parser.add_argument("--csv", type=Path, default=None)
+    parser.add_argument("--figure", type=Path, default=None)
     args = parser.parse_args()
     rs = collect_records(args.out)
     by: dict[str, dict[int, dict]] = {}
@@ -108,6 +160,10 @@ def main() -> None:
                 "classes_at_10min_mean": float(np.mean(ten_classes)),
             }
         )
+    print_bandit_choices(by.get("bandit", {}))
+    if args.figure is not None:
+        paired_figure(rows, args.figure, title=rs[0]["task"])
+        print(f"wrote {args.figure}")
     if args.csv is not None:
         args.csv.parent.mkdir(parents=True, exist_ok=True)
         with args.csv.open("w", newline="") as f:
