@@ -6,11 +6,20 @@ import abc
 import hashlib
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Protocol, runtime_checkable
 
 import cv2
 import numpy as np
 
 from fiasco_sim.errors import FiascoError, MissingResourceError
+
+
+@runtime_checkable
+class HasImagePaths(Protocol):
+    """A dataset that knows the file of each image (:class:`FolderImages`, a subset of one)."""
+
+    @property
+    def paths(self) -> Sequence[Path]: ...
 
 
 class LabelledImages(abc.ABC):
@@ -115,7 +124,7 @@ class SubsetImages(LabelledImages):
     @property
     def paths(self) -> list[Path]:
         """File paths of the images, when the parent has them."""
-        parent_paths = getattr(self.parent, "paths", None)
+        parent_paths = self.parent.paths if isinstance(self.parent, HasImagePaths) else None
         if parent_paths is None:
             raise AttributeError("paths")
         return [parent_paths[int(j)] for j in self.indices]

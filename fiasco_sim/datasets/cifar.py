@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import pickle
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,7 @@ from fiasco_sim.errors import FiascoError, MissingResourceError
 CIFAR_SPLITS = ("train", "test")
 
 
-def _unpickle(path: Path) -> dict[str, Any]:
+def _unpickle(path: Path) -> dict[str, Any]:  # the pickle's arrays and lists, as stored
     if not path.is_file():
         raise MissingResourceError(f"CIFAR-100 file not found: {path}")
     try:
@@ -28,7 +29,7 @@ def _unpickle(path: Path) -> dict[str, Any]:
     return {k.decode() if isinstance(k, bytes) else k: v for k, v in obj.items()}
 
 
-def _names(values: Any) -> list[str]:
+def _names(values: Iterable[object]) -> list[str]:
     return [v.decode() if isinstance(v, bytes) else str(v) for v in values]
 
 

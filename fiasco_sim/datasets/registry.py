@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 from fiasco_sim.datasets.base import LabelledImages
 from fiasco_sim.errors import FiascoError
@@ -63,7 +62,12 @@ DATASET_NAMES = tuple(_LOADERS)
 
 
 def load_dataset(
-    name: str, split: str = "train", *, test_fraction: float = 0.1, split_seed: int = 0, **kw: Any
+    name: str,
+    split: str = "train",
+    *,
+    test_fraction: float = 0.1,
+    split_seed: int = 0,
+    **kw: object,
 ) -> LabelledImages:
     """Load ``split`` of dataset ``name`` (keyword arguments go to its loader).
 
@@ -88,7 +92,7 @@ def load_dataset(
 
 
 def _call(
-    loader: Callable[..., LabelledImages], name: str, split: str, kw: dict[str, Any]
+    loader: Callable[..., LabelledImages], name: str, split: str, kw: dict[str, object]
 ) -> LabelledImages:
     try:
         return loader(split, **kw)

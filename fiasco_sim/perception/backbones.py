@@ -22,12 +22,15 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from fiasco_sim.errors import FiascoError, MissingResourceError
 from fiasco_sim.threads import torch_threads
+
+if TYPE_CHECKING:
+    import torch
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -217,22 +220,29 @@ def file_sha256(path: Path) -> str:
     return _HASH_CACHE[key]
 
 
-def _build_network(name: str) -> Any:
+def _build_network(name: str) -> torch.nn.Module:
     """The full ImageNet classifier of ``name`` with freshly initialised weights."""
     if name == "efficientnet_lite0":
         from efficientnet_lite_pytorch import EfficientNet
 
-        return EfficientNet.from_name("efficientnet-lite0")
+        net: torch.nn.Module = EfficientNet.from_name("efficientnet-lite0")
+        return net
     import torchvision.models as tvm
 
-    return getattr(tvm, name)(weights=None)
+    builders: dict[str, Callable[..., torch.nn.Module]] = {
+        "mobilenet_v2": tvm.mobilenet_v2,
+        "resnet18": tvm.resnet18,
+        "resnet34": tvm.resnet34,
+        "resnet50": tvm.resnet50,
+    }
+    return builders[name](weights=None)
 
 
 class _PooledFeatures:
     """Callable turning a normalised batch into pooled features (classifier input)."""
 
     def __init__(self, name: str, net: Any) -> None:
-        import torch
+        # the net's parts are reached by each architecture's own names (features, layer1, ...)
 
         self.name = name
         self.net = net
@@ -248,12 +258,12 @@ class _PooledFeatures:
 
             self._trunk = resnet_trunk
 
-    def __call__(self, x: Any) -> Any:
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
         import torch
 
         return torch.flatten(torch.nn.functional.adaptive_avg_pool2d(self._trunk(x), 1), 1)
 
-    def classifier(self, features: Any) -> Any:
+    def classifier(self, features: torch.Tensor) -> torch.Tensor:
         """ImageNet logits from pooled features (dropout is identity in eval mode)."""
         if self.name == "mobilenet_v2":
             return self.net.classifier(features)
@@ -262,7 +272,7 @@ class _PooledFeatures:
         return self.net.fc(features)
 
 
-def _load_state_dict(path: Path, name: str) -> dict[str, Any]:
+def _load_state_dict(path: Path, name: str) -> dict[str, torch.Tensor]:
     import torch
 
     if not path.is_file():
@@ -312,7 +322,7 @@ class Backbone:
         return f"Backbone({self.name!r}, dim={self.dim}, weights={self.weights_hash[:12]})"
 
     @property
-    def preprocessing(self) -> dict[str, Any]:
+    def preprocessing(self) -> dict[str, object]:
         """How images become network input (part of every feature-cache key)."""
         return {
             "resize_shorter_side": self.spec.resize_size,
@@ -324,7 +334,7 @@ class Backbone:
             "pooling": "global-average",
         }
 
-    def _prepare(self, image: Any, index: int) -> Any:
+    def _prepare(self, image: np.ndarray, index: int) -> torch.Tensor:
         """One uint8 HxWx3 RGB image -> normalised float tensor 3 x S x S."""
         import torch
         import torchvision.transforms.v2.functional as TF
@@ -348,8 +358,10 @@ class Backbone:
 
     def _batches(
         self, images: ImageSource | Sequence[np.ndarray], batch_size: int
-    ) -> Iterator[tuple[int, list[Any]]]:
-        load: Callable[[int], Any] = images.load if hasattr(images, "load") else images.__getitem__
+    ) -> Iterator[tuple[int, list[torch.Tensor]]]:
+        load: Callable[[int], np.ndarray] = (
+            images.load if hasattr(images, "load") else images.__getitem__
+        )
         n = len(images)
         for start in range(0, n, batch_size):
             stop = min(n, start + batch_size)

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
-from fiasco_sim.constraints import FilePath, check_constraints
+from fiasco_sim.constraints import Constraint, FilePath, check_constraints
 
 
 @dataclass(frozen=True)
@@ -19,7 +19,7 @@ class DetectorConfig:
 
     onnx_path: str | None = None
 
-    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+    _parameter_constraints: ClassVar[dict[str, list[Constraint | None]]] = {
         "onnx_path": [FilePath(), None],
     }
 

@@ -15,7 +15,6 @@ import math
 import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -52,7 +51,7 @@ def pose_bucket(
     return (round(x / metres), round(y / metres), ang(yaw, True), ang(pan, True), ang(tilt, False))
 
 
-def cache_key(**parts: Any) -> str:
+def cache_key(**parts: object) -> str:
     """A stable sha256 of the key parts (JSON with sorted keys; tuples as lists)."""
     try:
         text = json.dumps({"v": CACHE_VERSION, **parts}, sort_keys=True, default=_plain)
@@ -61,7 +60,7 @@ def cache_key(**parts: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _plain(o: Any) -> Any:
+def _plain(o: object) -> object:
     if isinstance(o, np.integer):
         return int(o)
     if isinstance(o, np.floating):
@@ -90,7 +89,7 @@ class CropFeatureCache:
     def path_for(self, key: str) -> Path:
         return self.root / key[:2] / f"{key}.npz"
 
-    def load(self, parts: Mapping[str, Any]) -> dict[str, np.ndarray] | None:
+    def load(self, parts: Mapping[str, object]) -> dict[str, np.ndarray] | None:
         """The stored arrays for ``parts``, or None when absent, corrupt or stale (then removed)."""
         key = cache_key(**parts)
         path = self.path_for(key)
@@ -108,7 +107,7 @@ class CropFeatureCache:
             return None
         return arrays
 
-    def store(self, parts: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> None:
+    def store(self, parts: Mapping[str, object], arrays: Mapping[str, np.ndarray]) -> None:
         """Write ``arrays`` for ``parts`` atomically."""
         if "__key__" in arrays:
             raise FiascoError("'__key__' is reserved in crop cache entries")
@@ -120,7 +119,7 @@ class CropFeatureCache:
         )
 
     def get_or_compute(
-        self, parts: Mapping[str, Any], compute: Callable[[], Mapping[str, np.ndarray]]
+        self, parts: Mapping[str, object], compute: Callable[[], Mapping[str, np.ndarray]]
     ) -> dict[str, np.ndarray]:
         """Cached arrays for ``parts``; computed (and stored) on a miss."""
         if self.enabled:

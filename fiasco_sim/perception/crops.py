@@ -12,20 +12,26 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.perception.detection import as_boxes, check_rgb
+
+if TYPE_CHECKING:
+    from fiasco_sim.perception.backbones import Backbone
+    from fiasco_sim.sim.robot_sim import RobotSim
+    from fiasco_sim.world.scene import Scene
 
 DEFAULT_PADDING = 0.15
 MIN_CROP_SIDE = 8
 
 
 def square_boxes(
-    boxes: Any, frame_shape: Sequence[int], padding: float = DEFAULT_PADDING
+    boxes: ArrayLike, frame_shape: Sequence[int], padding: float = DEFAULT_PADDING
 ) -> np.ndarray:
     """Integer (n, 4) square crop windows around ``boxes``, padded, inside an HxW frame."""
     if not (math.isfinite(padding) and 0.0 <= padding <= 2.0):
@@ -53,7 +59,10 @@ def square_boxes(
 
 
 def extract_crops(
-    rgb: np.ndarray, boxes: Any, padding: float = DEFAULT_PADDING, min_side: int = MIN_CROP_SIDE
+    rgb: np.ndarray,
+    boxes: ArrayLike,
+    padding: float = DEFAULT_PADDING,
+    min_side: int = MIN_CROP_SIDE,
 ) -> tuple[list[np.ndarray], np.ndarray]:
     """Crops (uint8 arrays) of ``boxes`` in ``rgb`` and the indices of the boxes they came from.
 
@@ -70,7 +79,9 @@ def extract_crops(
     return crops, np.asarray(kept, dtype=np.int64)
 
 
-def crop_features(backbone: Any, crops: Sequence[np.ndarray], batch_size: int = 32) -> np.ndarray:
+def crop_features(
+    backbone: Backbone, crops: Sequence[np.ndarray], batch_size: int = 32
+) -> np.ndarray:
     """Backbone features (n, dim) float32 of crops, batched; (0, dim) when there are none."""
     if len(crops) == 0:
         return np.zeros((0, backbone.dim), dtype=np.float32)
@@ -139,7 +150,7 @@ class ItemViews:
         )
 
 
-def item_world_aabb(sim: Any, item_id: int) -> tuple[np.ndarray, np.ndarray]:
+def item_world_aabb(sim: RobotSim, item_id: int) -> tuple[np.ndarray, np.ndarray]:
     """World-frame axis-aligned box ``(lo, hi)`` around the item's geoms (from their local AABBs).
 
     Works from geoms, not the item's body: the sim may fuse static bodies into the world.
@@ -154,14 +165,14 @@ def item_world_aabb(sim: Any, item_id: int) -> tuple[np.ndarray, np.ndarray]:
     return np.min(los, axis=0), np.max(his, axis=0)
 
 
-def item_target(sim: Any, item_id: int) -> np.ndarray:
+def item_target(sim: RobotSim, item_id: int) -> np.ndarray:
     """The world point to look at for an item: the centre of its world bounding box."""
     lo, hi = item_world_aabb(sim, item_id)
     return (lo + hi) / 2
 
 
 def view_item(
-    sim: Any,
+    sim: RobotSim,
     item_id: int,
     pose: Vector,
     *,
@@ -198,13 +209,13 @@ def view_item(
 
 
 def approach_crops(
-    sim: Any,
+    sim: RobotSim,
     item_id: int,
     config: ApproachConfig | None = None,
     *,
     seed: int = 0,
     start: Vector | None = None,
-    scene: Any = None,
+    scene: Scene | None = None,
 ) -> ItemViews:
     """Crops of one item seen from positions along the robot's approach to it (camera mode).
 

@@ -17,24 +17,24 @@ range). AP is the area under the all-point interpolated precision/recall curve.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 # the detector contract's types (defined in fiasco_sim.contracts), re-exported for perception
 from fiasco_sim.contracts import Box, Detection, Detector  # noqa: F401
 from fiasco_sim.errors import FiascoError
 
 
-def as_box(values: Any) -> Box:
+def as_box(values: Iterable[float]) -> Box:
     """Four numbers as a :data:`Box` of floats."""
     x0, y0, x1, y1 = (float(v) for v in values)
     return x0, y0, x1, y1
 
 
-def check_rgb(rgb: Any) -> np.ndarray:
+def check_rgb(rgb: ArrayLike) -> np.ndarray:
     """``rgb`` as a uint8 HxWx3 array, or a one-line error saying what it is instead."""
     arr = np.asarray(rgb)
     if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[0] < 1 or arr.shape[1] < 1:
@@ -44,7 +44,7 @@ def check_rgb(rgb: Any) -> np.ndarray:
     return arr
 
 
-def check_frames(frames: Any) -> np.ndarray:
+def check_frames(frames: ArrayLike) -> np.ndarray:
     """A batch of uint8 RGB frames ``(B, H, W, 3)`` (one frame ``(H, W, 3)`` becomes a batch of
     one); anything else is a one-line :class:`FiascoError`."""
     arr = frames if isinstance(frames, np.ndarray) else np.asarray(frames)
@@ -57,7 +57,7 @@ def check_frames(frames: Any) -> np.ndarray:
     return arr
 
 
-def as_boxes(boxes: Any) -> np.ndarray:
+def as_boxes(boxes: ArrayLike) -> np.ndarray:
     """Boxes as a float64 (n, 4) array; rejects other shapes and x1 < x0 / y1 < y0."""
     arr = np.asarray(boxes, dtype=np.float64)
     if arr.size == 0:
@@ -73,13 +73,13 @@ def as_boxes(boxes: Any) -> np.ndarray:
     return arr
 
 
-def box_area(boxes: Any) -> np.ndarray:
+def box_area(boxes: ArrayLike) -> np.ndarray:
     """Areas of (n, 4) boxes."""
     b = as_boxes(boxes)
     return (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
 
 
-def box_iou(a: Any, b: Any) -> np.ndarray:
+def box_iou(a: ArrayLike, b: ArrayLike) -> np.ndarray:
     """Pairwise IoU matrix (len(a), len(b)) of two box sets; 0 where the union is empty."""
     a, b = as_boxes(a), as_boxes(b)
     if len(a) == 0 or len(b) == 0:
@@ -94,7 +94,7 @@ def box_iou(a: Any, b: Any) -> np.ndarray:
         return np.where(union > 0, inter / union, 0.0)
 
 
-def nms(boxes: Any, scores: Any, iou_threshold: float = 0.45) -> np.ndarray:
+def nms(boxes: ArrayLike, scores: ArrayLike, iou_threshold: float = 0.45) -> np.ndarray:
     """Indices of the boxes kept by greedy non-maximum suppression, highest score first.
 
     A box is dropped when its IoU with an already kept, higher-scoring box exceeds
@@ -105,7 +105,7 @@ def nms(boxes: Any, scores: Any, iou_threshold: float = 0.45) -> np.ndarray:
 
 
 def weighted_nms(
-    boxes: Any, scores: Any, iou_threshold: float = 0.45
+    boxes: ArrayLike, scores: ArrayLike, iou_threshold: float = 0.45
 ) -> tuple[np.ndarray, np.ndarray]:
     """Greedy NMS with box voting: each kept box becomes the score-weighted mean of itself and
     the boxes it suppresses (IoU > ``iou_threshold``); its score stays the highest one.
@@ -121,7 +121,7 @@ def weighted_nms(
 
 
 def _greedy_groups(
-    boxes: Any, scores: Any, iou_threshold: float, caller: str
+    boxes: ArrayLike, scores: ArrayLike, iou_threshold: float, caller: str
 ) -> tuple[np.ndarray, np.ndarray, list[tuple[int, np.ndarray]]]:
     """The greedy NMS pass shared by :func:`nms` and :func:`weighted_nms`.
 
@@ -211,7 +211,7 @@ class DetectionMetrics:
     score_threshold: float
 
     def as_dict(self) -> dict[str, float | int]:
-        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+        return asdict(self)
 
 
 def match_frame(

@@ -15,7 +15,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NotRequired, Protocol, TypedDict
 
 import numpy as np
 import torch
@@ -38,6 +38,27 @@ from fiasco_sim.seeding import derive_rng
 
 if TYPE_CHECKING:
     from fiasco_sim.perception.onnx_detector import OnnxDetector
+    from fiasco_sim.sim.robot_sim import RobotSim
+    from fiasco_sim.world.config import WorldConfig
+    from fiasco_sim.world.layouts import Box
+    from fiasco_sim.world.scene import Scene
+
+
+class TrainHistory(TypedDict):
+    """What :func:`train_grid_detector` reports: per-epoch mean losses (``loss``, ``obj``,
+    ``box``), the number of frames, the epoch it stopped early after (only when it did) and the
+    training seconds (set when training ends)."""
+
+    epochs: list[dict[str, float]]
+    frames: int
+    stopped_early: NotRequired[int]
+    seconds: NotRequired[float]
+
+
+class Progress(Protocol):
+    """A progress bar :func:`render_frames` advances by one per frame (a ``tqdm`` bar)."""
+
+    def update(self, n: int = 1) -> object: ...
 
 
 @dataclass
@@ -171,7 +192,7 @@ def train_grid_detector(
     *,
     progress: bool = True,
     time_limit_s: float | None = None,
-) -> tuple[GridDetector, dict[str, Any]]:
+) -> tuple[GridDetector, TrainHistory]:
     """Train a grid detector on ``dataset`` (frames at the config's input size).
 
     Seeded by ``train.seed`` (initialisation, batch order, augmentation). Stops early, after a
@@ -191,7 +212,7 @@ def train_grid_detector(
     flipped = DetectorDataset(dataset.frames, [_flip_targets(b, w) for b in dataset.boxes])
     pos, tgt = _targets(dataset, config)
     pos_f, tgt_f = _targets(flipped, config) if train.flip else (pos, tgt)
-    history: dict[str, Any] = {"epochs": [], "frames": len(dataset)}
+    history: TrainHistory = {"epochs": [], "frames": len(dataset)}
     start = time.perf_counter()
     with torch_threads(train.threads):
         torch.manual_seed(int(rng.integers(2**31)))
@@ -261,7 +282,7 @@ class SceneSpec:
     def tag(self) -> str:
         return f"{self.layout}/{self.texture_source}/seed{self.seed}/proc{self.procedural_seed}"
 
-    def world_config(self, grocery_root: str | None = None) -> Any:
+    def world_config(self, grocery_root: str | None = None) -> WorldConfig:
         """The :class:`~fiasco_sim.world.config.WorldConfig` of this scene.
 
         Smaller than the experiments' defaults (fewer containers) so a scene builds in about
@@ -269,7 +290,7 @@ class SceneSpec:
         """
         from fiasco_sim.world.config import WorldConfig
 
-        common: dict[str, Any] = {
+        common: dict[str, Any] = {  # keyword arguments of WorldConfig, of several types
             "layout": self.layout,
             "texture_source": self.texture_source,
             "seed": int(self.seed),
@@ -321,7 +342,7 @@ def default_scene_specs(split: str, grocery_root: str | None = None) -> list[Sce
     return out
 
 
-def _point_box_distance(xy: np.ndarray, box: Any) -> float:
+def _point_box_distance(xy: np.ndarray, box: Box) -> float:
     c, s = math.cos(box.yaw), math.sin(box.yaw)
     d = xy - np.asarray(box.center[:2])
     local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
@@ -329,7 +350,7 @@ def _point_box_distance(xy: np.ndarray, box: Any) -> float:
     return float(np.linalg.norm(np.clip(excess, 0, None)) + min(0.0, float(excess.max())))
 
 
-def pose_is_free(scene: Any, xy: np.ndarray, radius: float = ROBOT_RADIUS) -> bool:
+def pose_is_free(scene: Scene, xy: np.ndarray, radius: float = ROBOT_RADIUS) -> bool:
     """True when a base of ``radius`` at ``xy`` is inside the free space, clear of walls and furniture."""
     xmin, ymin, xmax, ymax = scene.bounds
     if not (xmin + radius <= xy[0] <= xmax - radius and ymin + radius <= xy[1] <= ymax - radius):
@@ -337,7 +358,7 @@ def pose_is_free(scene: Any, xy: np.ndarray, radius: float = ROBOT_RADIUS) -> bo
     return all(_point_box_distance(xy, b) >= radius for b in (*scene.walls, *scene.furniture))
 
 
-def head_camera_pose(sim: Any) -> tuple[np.ndarray, np.ndarray, float]:
+def head_camera_pose(sim: RobotSim) -> tuple[np.ndarray, np.ndarray, float]:
     """World position (3,), rotation matrix (3, 3) and vertical fov (degrees) of the head camera."""
     import mujoco
 
@@ -360,7 +381,9 @@ def head_camera_pose(sim: Any) -> tuple[np.ndarray, np.ndarray, float]:
     )
 
 
-def aim_head(sim: Any, target: Vector, pan_offset: float = 0.0, tilt_offset: float = 0.0) -> None:
+def aim_head(
+    sim: RobotSim, target: Vector, pan_offset: float = 0.0, tilt_offset: float = 0.0
+) -> None:
     """Point the head camera at world point ``target`` (two fixed-point passes), plus offsets."""
     target = np.asarray(target, dtype=np.float64)
     pan, tilt = 0.0, 0.0
@@ -376,7 +399,7 @@ def aim_head(sim: Any, target: Vector, pan_offset: float = 0.0, tilt_offset: flo
 
 
 def sample_view(
-    scene: Any, rng: np.random.Generator, max_tries: int = 50
+    scene: Scene, rng: np.random.Generator, max_tries: int = 50
 ) -> tuple[tuple[float, float, float], np.ndarray, int] | None:
     """A random free robot pose looking roughly at a random container, and the point it looks at.
 
@@ -411,7 +434,7 @@ def render_frames(
     width: int = 320,
     height: int = 240,
     grocery_root: str | None = None,
-    progress: Any = None,
+    progress: Progress | None = None,
     min_label_pixels: int = MIN_LABEL_PIXELS,
 ) -> DetectorDataset:
     """``n_frames`` auto-labelled head-camera frames of one randomised scene.
@@ -495,7 +518,7 @@ def detector_metrics(
     batch_size: int = 16,
     iou_threshold: float = 0.5,
     score_threshold: float | None = None,
-) -> dict[str, Any]:
+) -> dict[str, dict[str, float | int]]:
     """Precision/recall at the detector's threshold and AP (mAP@0.5, one class) on ``dataset``,
     overall and per texture source (frames' ``sources``)."""
     from fiasco_sim.perception.detection import FrameTruth, evaluate_detections
@@ -513,7 +536,7 @@ def detector_metrics(
         if len(parts) >= 2:
             groups.setdefault(parts[1], []).append(i)
             groups.setdefault(f"{parts[0]}/{parts[1]}", []).append(i)
-    out: dict[str, Any] = {}
+    out: dict[str, dict[str, float | int]] = {}
     for name, idx in groups.items():
         m = evaluate_detections(
             [preds[i] for i in idx],

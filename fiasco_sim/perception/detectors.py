@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Callable
-from typing import Any
 
 from fiasco_sim.contracts import Detector
 from fiasco_sim.errors import FiascoError
@@ -31,7 +30,7 @@ def register_detector(name: str, loader: Callable[[], DetectorFactory]) -> None:
     DETECTORS[name] = loader
 
 
-def make_detector(name: str, **kwargs: Any) -> Detector:
+def make_detector(name: str, **kwargs: object) -> Detector:
     """A detector by name (:data:`DETECTORS`): ``oracle`` (segmentation), ``grid`` (shipped torch
     model), ``onnx`` (a user's model file); options the factory does not take are a one-line error."""
     if name not in DETECTORS:

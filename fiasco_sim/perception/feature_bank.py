@@ -13,13 +13,17 @@ import hashlib
 import json
 import os
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.storage import write_npz
+
+if TYPE_CHECKING:
+    from fiasco_sim.perception.backbones import ImageSource
 
 #: Bump when the file layout or the meaning of the stored arrays changes.
 FORMAT_VERSION = 1
@@ -41,16 +45,21 @@ class _Backbone(Protocol):
     weights_hash: str
 
     @property
-    def preprocessing(self) -> dict[str, Any]: ...
+    def preprocessing(self) -> dict[str, object]: ...
 
-    def extract(self, images: Any, batch_size: int = 32, progress: bool = False) -> np.ndarray: ...
+    def extract(
+        self,
+        images: ImageSource | Sequence[np.ndarray],
+        batch_size: int = 32,
+        progress: bool = False,
+    ) -> np.ndarray: ...
 
 
 class CacheWarning(UserWarning):
     """A feature-cache file was unusable and is being rebuilt."""
 
 
-def bank_key(dataset: _Dataset, backbone: _Backbone) -> dict[str, Any]:
+def bank_key(dataset: _Dataset, backbone: _Backbone) -> dict[str, object]:
     """The full description of a feature bank (stored in the file, hashed into its name)."""
     return {
         "format": FORMAT_VERSION,
@@ -75,7 +84,7 @@ def bank_path(
     return base / "features" / f"{backbone.name}-{digest}.npz"
 
 
-def _key_text(key: dict[str, Any]) -> str:
+def _key_text(key: dict[str, object]) -> str:
     return json.dumps(key, sort_keys=True, separators=(",", ":"))
 
 

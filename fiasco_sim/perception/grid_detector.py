@@ -17,6 +17,7 @@ Weights files are ``torch.save`` dicts ``{"format", "version", "config", "state_
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -332,7 +333,10 @@ class GridDetector:
 
 
 def save_weights(
-    path: str | Path, net: GridNet, config: GridConfig, meta: dict[str, Any] | None = None
+    path: str | Path,
+    net: GridNet,
+    config: GridConfig,
+    meta: Mapping[str, object] | None = None,
 ) -> str:
     """Write a weights file atomically; returns its sha256."""
     from fiasco_sim.storage import atomic_path
@@ -349,7 +353,7 @@ def save_weights(
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def _plain(obj: Any) -> Any:
+def _plain(obj: object) -> object:
     """Meta data as plain str/int/float/bool/list/dict (what ``weights_only`` loading accepts)."""
     if isinstance(obj, dict):
         return {str(k): _plain(v) for k, v in obj.items()}

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 
@@ -37,6 +37,15 @@ from fiasco_sim.perception.detection import (
 )
 
 ONNX_HINT = "pip install 'fiasco-sim[onnx]'"
+
+
+class _Decoding(TypedDict):
+    """A model's resize mode and decoding defaults (:func:`_meta_defaults`)."""
+
+    preprocess: str
+    score_threshold: float
+    iou_threshold: float
+    box_voting: bool
 
 
 def letterbox(rgb: np.ndarray, height: int, width: int) -> tuple[np.ndarray, float, float, float]:
@@ -183,7 +192,7 @@ class OnnxDetector:
         self.threads = int(threads)
 
     def _run(self, x: np.ndarray) -> np.ndarray:
-        output: Any = self.session.run(None, {self.input_name: x})[0]
+        output: object = self.session.run(None, {self.input_name: x})[0]
         out = np.asarray(output)
         if out.ndim != 3 or out.shape[0] != 1 or out.shape[1] < 5:
             raise FiascoError(f"ONNX detector output must have shape (1, 4+nc, N), got {out.shape}")
@@ -239,7 +248,7 @@ class OnnxDetector:
         return detections_from_arrays(boxes, scores, seg)
 
 
-def _meta_defaults(meta: dict[str, str], path: Path) -> dict[str, Any]:
+def _meta_defaults(meta: dict[str, str], path: Path) -> _Decoding:
     """Resize mode and decoding defaults from a model's ``fiasco.*`` metadata (ultralytics
     defaults when it has none)."""
     if "fiasco.format" not in meta:

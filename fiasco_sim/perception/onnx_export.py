@@ -21,8 +21,10 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import io
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 import torch
@@ -37,6 +39,9 @@ from fiasco_sim.perception.grid_detector import (
     load_weights,
 )
 
+if TYPE_CHECKING:
+    from onnx import ModelProto
+
 ONNX_FORMAT = "fiasco-grid-detector-onnx"
 ONNX_FORMAT_VERSION = 1
 OPSET = 18
@@ -44,6 +49,20 @@ INPUT_NAME = "images"
 OUTPUT_NAME = "output0"
 EXTRA_HINT = "pip install 'fiasco-sim[onnx]'"
 MAX_SELF_CHECK_DIFF = 1e-2  # pixels / score units; float rounding gives ~1e-4 on 320x240
+
+
+class ExportInfo(TypedDict):
+    """What :func:`export_grid_onnx` wrote (``fiasco-sim detector export`` prints it)."""
+
+    path: str
+    sha256: str
+    bytes: int
+    weights: str
+    weights_sha256: str
+    opset: int
+    input: list[int]
+    output: list[int]
+    max_abs_diff: float | None
 
 
 class GridExport(nn.Module):
@@ -63,7 +82,7 @@ class GridExport(nn.Module):
         return torch.stack([cx, cy, w, h, scores], dim=1)
 
 
-def _require(module: str) -> Any:
+def _require(module: str) -> ModuleType:
     import importlib
 
     try:
@@ -74,7 +93,7 @@ def _require(module: str) -> Any:
         ) from None
 
 
-def export_grid_onnx(out: str | Path, weights: str | Path | None = None) -> dict[str, Any]:
+def export_grid_onnx(out: str | Path, weights: str | Path | None = None) -> ExportInfo:
     """Export the grid detector of ``weights`` (default: the shipped file) to ``out``.
 
     Returns what was written: path, sha256, size, weights hash, opset and (when onnxruntime is
@@ -144,12 +163,12 @@ def export_grid_onnx(out: str | Path, weights: str | Path | None = None) -> dict
     }
 
 
-def _strip_export_traces(model: Any) -> None:
+def _strip_export_traces(model: ModelProto) -> None:
     """Drop the exporter's per-node debug metadata (``pkg.torch.onnx.*``: source stack traces
     with absolute paths and source lines, FX node text, module names): with it, the same
     weights gave different files from different checkouts or after an unrelated code edit."""
 
-    def clean(items: Any) -> None:
+    def clean(items: Iterable[object]) -> None:
         for item in items:
             if hasattr(item, "metadata_props"):
                 keep = [p for p in item.metadata_props if not p.key.startswith("pkg.torch.onnx.")]

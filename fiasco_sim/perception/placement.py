@@ -12,9 +12,9 @@ padding around a small item (the shelf, the wall behind it) does not pull the po
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.perception.detection import as_boxes
@@ -33,7 +33,7 @@ def focal_length(height: int, fovy_degrees: float) -> float:
 
 
 def box_depths(
-    boxes: Any,
+    boxes: ArrayLike,
     depth: np.ndarray,
     max_depth: float,
     central: float = CENTRAL_FRACTION,
@@ -62,11 +62,11 @@ def box_depths(
 
 
 def back_project(
-    boxes: Any,
+    boxes: ArrayLike,
     depth: np.ndarray,
     fovy_degrees: float,
-    position: Any,
-    rotation: Any,
+    position: ArrayLike,
+    rotation: ArrayLike,
     max_depth: float = 30.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """World points (n, 3) of the box centres at their item depth, and a validity mask (n,)

@@ -13,7 +13,7 @@ import contextlib
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -28,6 +28,43 @@ from fiasco_sim.perception.crops import (
     view_item,
 )
 from fiasco_sim.seeding import derive_rng
+
+if TYPE_CHECKING:
+    from fiasco_sim.perception.backbones import Backbone
+    from fiasco_sim.perception.crop_cache import CropFeatureCache
+    from fiasco_sim.sim.robot_sim import RobotSim
+    from fiasco_sim.world.config import WorldConfig
+    from fiasco_sim.world.scene import ContainerInfo, ItemInfo, Scene
+
+
+class _Headlight(Protocol):
+    diffuse: np.ndarray
+    ambient: np.ndarray
+
+
+class _Visual(Protocol):
+    @property
+    def headlight(self) -> _Headlight: ...
+
+
+class LitModel(Protocol):
+    """What :func:`light_scale` changes of a ``mujoco.MjModel``: its lights' diffuse colours
+    and the headlight."""
+
+    light_diffuse: np.ndarray
+
+    @property
+    def vis(self) -> _Visual: ...
+
+
+class ViewTask(Protocol):
+    """What :func:`camera_svm_upper_bound` reads of a task (``experiment.task.Task``)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def world(self) -> WorldConfig: ...
 
 
 @dataclass(frozen=True)
@@ -63,7 +100,7 @@ class TestViewConfig:
 
 
 @contextlib.contextmanager
-def light_scale(model: Any, factor: float) -> Iterator[None]:
+def light_scale(model: LitModel, factor: float) -> Iterator[None]:
     """Scale every light's diffuse colour and the headlight by ``factor`` inside the block."""
     diffuse = model.light_diffuse.copy()
     head_d = model.vis.headlight.diffuse.copy()
@@ -79,13 +116,13 @@ def light_scale(model: Any, factor: float) -> Iterator[None]:
         model.vis.headlight.ambient[:] = head_a
 
 
-def _container_of(scene: Any, item: Any) -> Any:
+def _container_of(scene: Scene, item: ItemInfo) -> ContainerInfo:
     return next(c for c in scene.containers if c.id == item.container)
 
 
 def item_views(
-    scene: Any,
-    sim: Any,
+    scene: Scene,
+    sim: RobotSim,
     item_ids: Sequence[int],
     config: TestViewConfig,
     seed: int,
@@ -106,7 +143,7 @@ def item_views(
         container = _container_of(scene, item)
         rng = derive_rng(seed, stream, int(item_id))
         crops: list[np.ndarray] = []
-        poses: list[Any] = []
+        poses: list[np.ndarray] = []
         pixels: list[int] = []
         tries = 0
         while (
@@ -152,14 +189,14 @@ def item_views(
     return ItemViews.concat(parts)
 
 
-def test_items(scene: Any) -> list[int]:
+def test_items(scene: Scene) -> list[int]:
     """Ids of the held-out (``test``-flagged) items of a scene."""
     return [it.id for it in scene.items if it.test]
 
 
 def camera_test_views(
-    scene: Any,
-    sim: Any,
+    scene: Scene,
+    sim: RobotSim,
     config: TestViewConfig | None = None,
     seed: int = 0,
     progress: bool = False,
@@ -172,8 +209,8 @@ def camera_test_views(
 
 
 def camera_training_views(
-    scene: Any,
-    sim: Any,
+    scene: Scene,
+    sim: RobotSim,
     config: ApproachConfig | None = None,
     seed: int = 0,
     items: Sequence[int] | None = None,
@@ -198,21 +235,21 @@ def camera_training_views(
     return ItemViews.concat(parts)
 
 
-def views_features(views: ItemViews, backbone: Any, batch_size: int = 32) -> np.ndarray:
+def views_features(views: ItemViews, backbone: Backbone, batch_size: int = 32) -> np.ndarray:
     """Backbone features of a set of views (n, dim)."""
     return crop_features(backbone, views.crops, batch_size)
 
 
 def cached_view_features(
     kind: str,
-    scene: Any,
-    sim: Any,
+    scene: Scene,
+    sim: RobotSim,
     scene_key: str,
-    backbone: Any,
+    backbone: Backbone,
     *,
     seed: int = 0,
     config: TestViewConfig | ApproachConfig | None = None,
-    cache: Any = None,
+    cache: CropFeatureCache | None = None,
     progress: bool = False,
 ) -> dict[str, np.ndarray]:
     """Features + labels + item ids of ``kind`` = ``test`` or ``train`` views, through the crop cache.
@@ -227,14 +264,14 @@ def cached_view_features(
     cache = cache or CropFeatureCache()
     if config is None:
         config = TestViewConfig() if kind == "test" else ApproachConfig()
-    parts = {
+    parts: dict[str, object] = {
         "kind": f"{kind}_views",
         "scene": scene_key,
         "seed": int(seed),
         "config": asdict(config),
         "backbone": backbone.name,
         "weights": backbone.weights_hash,
-        "preprocessing": getattr(backbone, "preprocessing", None),
+        "preprocessing": backbone.preprocessing,
     }
 
     def compute() -> dict[str, np.ndarray]:
@@ -254,15 +291,15 @@ def cached_view_features(
 
 
 def camera_svm_upper_bound(
-    task: Any,
-    backbone: Any,
+    task: ViewTask,
+    backbone: Backbone,
     *,
     seed: int = 0,
     train_config: ApproachConfig | None = None,
     test_config: TestViewConfig | None = None,
-    cache: Any = None,
+    cache: CropFeatureCache | None = None,
     progress: bool = False,
-) -> dict[str, Any]:
+) -> dict[str, object]:
     """Linear-SVM accuracy on a task's camera-mode test views, trained on camera-mode crops of
     every (non-test) item of every class at once: the upper bound of an incremental learner
     that sees the same crops.

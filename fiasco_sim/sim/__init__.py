@@ -13,6 +13,8 @@ from fiasco_sim.sim.config import SimConfig
 __all__ = ["RobotSim", "SimConfig"]
 
 
+# untyped on purpose: code that imports RobotSim from here (envs, commands) does not pass mypy
+# against the real class yet (issue 22); import it from fiasco_sim.sim.robot_sim for the type
 def __getattr__(name: str) -> Any:
     if name == "RobotSim":
         from fiasco_sim.sim.robot_sim import RobotSim

@@ -14,12 +14,17 @@ from __future__ import annotations
 import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from fiasco_sim.settings import MODELS_DIR
+
+if TYPE_CHECKING:
+    from dm_control import mjcf
+
+    from fiasco_sim.world.layouts import Building
 
 ROOM_HALF = 4.0
 WALL_THICKNESS = 0.1
@@ -35,8 +40,8 @@ ITEM_COLOURS = ((0.9, 0.2, 0.1), (0.1, 0.7, 0.2), (0.1, 0.3, 0.9), (0.9, 0.8, 0.
 class CalibrationScene:
     """Compiled model plus the metadata :class:`~fiasco_sim.sim.RobotSim` reads."""
 
-    mjcf_model: Any
-    items: list[dict[str, Any]] = field(default_factory=list)
+    mjcf_model: mjcf.RootElement
+    items: list[dict[str, object]] = field(default_factory=list)
     bounds: tuple[float, float, float, float] = (
         -ROOM_HALF - WALL_THICKNESS,
         -ROOM_HALF - WALL_THICKNESS,
@@ -44,7 +49,7 @@ class CalibrationScene:
         ROOM_HALF + WALL_THICKNESS,
     )
     start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    buildings: tuple[Any, ...] = ()  # one room, no doorways to cull behind
+    buildings: tuple[Building, ...] = ()  # one room, no doorways to cull behind
 
     def to_xml(self) -> str:
         """The scene's MJCF text."""

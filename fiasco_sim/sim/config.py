@@ -6,9 +6,9 @@ Importing this module does not import MuJoCo, so task files validate quickly.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
-from fiasco_sim.constraints import Interval, check_constraints
+from fiasco_sim.constraints import Constraint, Interval, check_constraints
 from fiasco_sim.errors import ConfigError
 
 _POSITIVE = Interval(float, 0, None, closed="neither", text="a positive number")
@@ -70,7 +70,7 @@ class SimConfig:
     """Compile the scene with static bodies fused into the world (same geometry and geom
     names, several times faster physics; body names of static items are gone)."""
 
-    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+    _parameter_constraints: ClassVar[dict[str, list[Constraint | None]]] = {
         "timestep": [
             Interval(
                 float,

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+
+if TYPE_CHECKING:
+    import mujoco
 
 
 @dataclass(frozen=True)
@@ -28,16 +31,18 @@ class SimItem:
     geom_ids: tuple[int, ...]
 
 
-def _field(record: Any, *names: str, default: Any = None) -> Any:
+def _field(record: object, *names: str, default: object = None) -> Any:
+    # the value has whatever type the record holds; the caller converts it
     for name in names:
         if isinstance(record, Mapping) and name in record:
             return record[name]
         if hasattr(record, name):
+            # records are mappings or any object with these attribute names (ItemInfo, ...)
             return getattr(record, name)
     return default
 
 
-def resolve_items(model: Any, records: Iterable[Any]) -> list[SimItem]:
+def resolve_items(model: mujoco.MjModel, records: Iterable[object]) -> list[SimItem]:
     """Turn scene item metadata into :class:`SimItem` s with geom and body ids of ``model``.
 
     Each record (mapping or object) needs an ``id``, a class (``class_id`` / ``fine_id`` /

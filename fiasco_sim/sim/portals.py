@@ -14,9 +14,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from fiasco_sim.world.layouts import Building
 
 
 @dataclass(frozen=True)
@@ -105,9 +108,9 @@ class PortalCuller:
         return outside
 
 
-def rooms_from_scene(buildings: Sequence[Any]) -> list[Room]:
+def rooms_from_scene(buildings: Sequence[Building]) -> list[Room]:
     """Rooms of the world's building metadata (``Building`` with a doorway); [] if none."""
-    with_doors = [b for b in buildings if getattr(b, "door", None) is not None]
+    with_doors = [b for b in buildings if b.door is not None]
     if not with_doors:
         return []
     from fiasco_sim.world.templates import wall_dims

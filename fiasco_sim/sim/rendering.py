@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 
-from typing import Any, Literal
+from collections.abc import Sequence
+from typing import Literal
 
 import mujoco
+import numpy as np
 
 Quality = Literal["fast", "video"]
 
@@ -86,24 +88,27 @@ class RendererPool:
         return len(self._renderers)
 
 
-def scene_option(**flags: Any) -> mujoco.MjvOption:
+def scene_option(
+    *,
+    geomgroup: Sequence[int] | None = None,
+    sitegroup: Sequence[int] | None = None,
+    **vis_flags: int,
+) -> mujoco.MjvOption:
     """An ``MjvOption`` with MuJoCo's defaults and the named ``mjVIS_*`` / geom-group changes."""
     option = mujoco.MjvOption()
-    for name, value in flags.items():
-        if name == "geomgroup":
-            option.geomgroup[:] = value
-        elif name == "sitegroup":
-            option.sitegroup[:] = value
-        else:
-            option.flags[getattr(mujoco.mjtVisFlag, name)] = int(value)
+    if geomgroup is not None:
+        option.geomgroup[:] = geomgroup
+    if sitegroup is not None:
+        option.sitegroup[:] = sitegroup
+    for name, value in vis_flags.items():
+        # the flag named by the keyword (mjVIS_RANGEFINDER, ...): MuJoCo's enum member by name
+        option.flags[getattr(mujoco.mjtVisFlag, name)] = int(value)
     return option
 
 
-def read_pixels(renderer: mujoco.Renderer, kind: str) -> Any:
+def read_pixels(renderer: mujoco.Renderer, kind: str) -> np.ndarray:
     """Render the scene last updated into ``renderer``: ``rgb`` uint8 (h, w, 3), ``depth``
     float32 metres (h, w), or ``segmentation`` int32 geom ids (h, w), -1 where no geom is seen."""
-    import numpy as np
-
     if kind == "rgb":
         return renderer.render()
     if kind == "depth":

@@ -37,7 +37,7 @@ import math
 import weakref
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Literal, Protocol, runtime_checkable
 
 import mujoco
 import numpy as np
@@ -56,6 +56,10 @@ from fiasco_sim.sim.references import RobotReferences
 from fiasco_sim.sim.rendering import RendererPool, read_pixels, scene_option
 from fiasco_sim.sim.segmentation import SegmentationIndex
 from fiasco_sim.sim.top_view import TopView, layout_bounds
+
+if TYPE_CHECKING:
+    from fiasco_sim.world.config import WorldConfig
+    from fiasco_sim.world.layouts import Building
 
 RenderKind = Literal["rgb", "depth", "segmentation"]
 
@@ -107,7 +111,7 @@ class SimScene(Protocol):
     used to skip geoms hidden behind walls when rendering)."""
 
     @property
-    def items(self) -> Sequence[Any]: ...
+    def items(self) -> Sequence[object]: ...
 
     @property
     def bounds(self) -> tuple[float, float, float, float] | None: ...
@@ -116,7 +120,7 @@ class SimScene(Protocol):
     def start_pose(self) -> tuple[float, float, float] | None: ...
 
     @property
-    def buildings(self) -> Sequence[Any]: ...
+    def buildings(self) -> Sequence[Building]: ...
 
     def to_xml(self) -> str: ...
 
@@ -125,15 +129,26 @@ class SimScene(Protocol):
     def compile(self) -> mujoco.MjModel: ...
 
 
+class SimTask(Protocol):
+    """What :meth:`RobotSim.from_task` reads of a task (``experiment.task.Task``, whose every
+    section is always set): its ``world`` and ``sim`` sections."""
+
+    @property
+    def world(self) -> WorldConfig: ...
+
+    @property
+    def sim(self) -> SimConfig | None: ...
+
+
 @dataclass(frozen=True)
 class _SceneParts:
     """A scene as :class:`RobotSim` uses it: the compiled model and the metadata it reads."""
 
     model: mujoco.MjModel
-    items: list[Any]
+    items: list[object]
     bounds: tuple[float, float, float, float] | None
     start_pose: tuple[float, float, float] | None
-    buildings: list[Any]
+    buildings: list[Building]
 
 
 def _unpack_scene(scene: mujoco.MjModel | SimScene, fuse_static: bool) -> _SceneParts:
@@ -153,7 +168,7 @@ def _unpack_scene(scene: mujoco.MjModel | SimScene, fuse_static: bool) -> _Scene
     )
 
 
-def _as_pose(pose: Any) -> tuple[float, float, float] | None:
+def _as_pose(pose: object) -> tuple[float, float, float] | None:
     if pose is None:
         return None
     values = (
@@ -189,7 +204,7 @@ class RobotSim:
         scene: mujoco.MjModel | SimScene,
         config: SimConfig | None = None,
         seed: int = 0,
-        items: Iterable[Any] | None = None,
+        items: Iterable[object] | None = None,
     ) -> None:
         self._closed = True  # until the renderers exist: close() / __del__ have nothing to free
         self._pool: RendererPool | None = None
@@ -237,7 +252,12 @@ class RobotSim:
         self._base_act = list(refs.base_act)
         self._robot_geom = refs.robot_geom
 
-    def _setup_components(self, records: list[Any], bounds: Any, buildings: list[Any]) -> None:
+    def _setup_components(
+        self,
+        records: list[object],
+        bounds: tuple[float, float, float, float] | None,
+        buildings: list[Building],
+    ) -> None:
         """Build the sensors from the references: range scanner, head camera, segmentation
         index (items), top view."""
         refs, model = self.references, self.model
@@ -254,7 +274,7 @@ class RobotSim:
         )  # bumping an item is not a collision
 
     @classmethod
-    def from_task(cls, task: Any, seed: int | None = None) -> RobotSim:
+    def from_task(cls, task: SimTask, seed: int | None = None) -> RobotSim:
         """Build the task's scene (``fiasco_sim.world.build_scene``) and a sim on it.
 
         ``seed`` (default: the world's seed) seeds both the layout and the sim's noise streams.
@@ -262,7 +282,7 @@ class RobotSim:
         from fiasco_sim.world import build_scene
 
         scene = build_scene(task.world, seed=seed)
-        sim_config = getattr(task, "sim", None) or SimConfig()
+        sim_config = task.sim or SimConfig()
         return cls(scene, sim_config, seed=int(scene.seed if seed is None else seed))
 
     # ------------------------------------------------------------------ handles
@@ -410,7 +430,7 @@ class RobotSim:
 
     def point_at(
         self, xyz: Vector, arm: Literal["auto", "left", "right"] = "auto", instant: bool = False
-    ) -> str:
+    ) -> Literal["left", "right"]:
         """Point an arm (straight, elbow at zero) at the world point ``xyz``; returns the arm.
 
         ``auto`` uses the arm on the target's side. Directions outside the shoulder's range

@@ -9,12 +9,15 @@ built once from the scene's item metadata.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.sim.items import SimItem, geom_lookup, resolve_items
+
+if TYPE_CHECKING:
+    import mujoco
 
 
 class SegmentationIndex:
@@ -27,7 +30,7 @@ class SegmentationIndex:
     (boolean mask over geoms that draw an item).
     """
 
-    def __init__(self, model: Any, records: Iterable[Any]) -> None:
+    def __init__(self, model: mujoco.MjModel, records: Iterable[object]) -> None:
         self.n_geoms = int(model.ngeom)
         self.items: list[SimItem] = resolve_items(model, records)
         item_of_geom, class_of_geom = geom_lookup(self.n_geoms, self.items)

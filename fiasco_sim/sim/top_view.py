@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 
-from typing import Any
-
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from fiasco_sim.errors import FiascoError
 
@@ -16,7 +15,7 @@ TOP_VIEW_AMBIENT = 0.45  # headlight of the top-down map view (see TopView.updat
 TOP_VIEW_DIFFUSE = 0.15
 
 
-def layout_bounds(model: mujoco.MjModel, bounds: Any = None) -> np.ndarray:
+def layout_bounds(model: mujoco.MjModel, bounds: ArrayLike | None = None) -> np.ndarray:
     """``[xmin, ymin, xmax, ymax]`` of the layout: ``bounds`` (scene metadata) when given,
     else the extent of the model's non-plane geoms."""
     if bounds is not None:

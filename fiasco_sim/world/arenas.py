@@ -22,15 +22,18 @@ Plain geometry and seeded choices: no MuJoCo import (MJCF elements are passed in
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, ClassVar, TypeVar
+from typing import TYPE_CHECKING, ClassVar, TypeVar
 
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.world.catalog import Catalog, ItemClass
 from fiasco_sim.world.config import N_BUILDINGS, WorldConfig
 from fiasco_sim.world.layouts import Box, Building, FloorPlan, Place, lab_plan, store_plan
-from fiasco_sim.world.parts import WORLD_GROUP, add_box, add_table
+from fiasco_sim.world.parts import WORLD_GROUP, MjcfRoot, add_box, add_table
 from fiasco_sim.world.placement import footprint, grid, lab_grid, lab_places, store_assignment
+
+if TYPE_CHECKING:
+    import numpy as np
 
 Cells = tuple[
     list[tuple[float, float]], bool
@@ -64,7 +67,7 @@ class Arena(ABC):
         (each draw from its own named stream of it, so the same seed gives the same world)."""
 
     @abstractmethod
-    def add_fixtures(self, root: Any) -> None:
+    def add_fixtures(self, root: MjcfRoot) -> None:
         """Add the layout's furniture (and layout-only decoration) to the MJCF ``root``."""
 
     @abstractmethod
@@ -178,7 +181,7 @@ def check_fits(config: WorldConfig, catalog: Catalog) -> None:
     arena_class(config.layout).check_fits(config, catalog)
 
 
-def _count(rng: Any, config: WorldConfig) -> int:
+def _count(rng: np.random.Generator, config: WorldConfig) -> int:
     lo, hi = config.items_per_container
     return int(rng.integers(lo, hi + 1))
 
@@ -206,7 +209,7 @@ class StoreArena(Arena):
             random_state, places, labels, [_count(count_rng, self._config) for _ in places]
         )
 
-    def add_fixtures(self, root: Any) -> None:
+    def add_fixtures(self, root: MjcfRoot) -> None:
         root.worldbody.add(
             "geom",
             name="plaza",
@@ -250,7 +253,7 @@ class LabArena(Arena):
         )
         self._set_containers(random_state, places, labels, [drawn[f] for f in labels])
 
-    def add_fixtures(self, root: Any) -> None:
+    def add_fixtures(self, root: MjcfRoot) -> None:
         for i, (xy, yaw) in enumerate(self._plan.tables):
             add_table(root, f"table_{i}", xy, yaw, self._config.cloth)
 

@@ -13,7 +13,6 @@ items (which, from which other container's class), then occluders (which, how lo
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -42,7 +41,7 @@ class ClutterPlan:
     mixed: list[int] = field(default_factory=list)
     misplaced: int = 0
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self) -> dict[str, int]:
         """Counts for the scene's description (``fiasco-sim scene render`` prints them)."""
         return {
             "mixed_containers": len(self.mixed),

@@ -6,9 +6,9 @@ Importing this module does not import MuJoCo, so task files validate quickly.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import ClassVar, Literal
 
-from fiasco_sim.constraints import Finite, Interval, Pair, check_constraints
+from fiasco_sim.constraints import Constraint, Finite, Interval, Pair, check_constraints
 from fiasco_sim.errors import ConfigError
 
 N_BUILDINGS = 4
@@ -42,7 +42,7 @@ class ClutterConfig:
     occluders: float = 0.0
     occluder_height: float = 0.1
 
-    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+    _parameter_constraints: ClassVar[dict[str, list[Constraint | None]]] = {
         "misplaced": [_FRACTION],
         "mixed": [_FRACTION],
         "occluders": [_FRACTION],
@@ -103,7 +103,7 @@ class WorldConfig:
     clutter: ClutterConfig = ClutterConfig()
     """Misplaced items, mixed containers and shelf occluders (default: none)."""
 
-    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+    _parameter_constraints: ClassVar[dict[str, list[Constraint | None]]] = {
         "n_classes": [Interval(int, 2, None, closed="left"), None],
         "procedural_seed": [Interval(int, 0, None, closed="left")],
         "seed": [Interval(int, 0, None, closed="left")],

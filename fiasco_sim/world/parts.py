@@ -8,7 +8,7 @@ same layout writes the same XML.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Protocol
 
 import numpy as np
 
@@ -18,12 +18,25 @@ from fiasco_sim.world.templates import GeomSpec, load_template
 WORLD_GROUP = 0  # geom group of floor, walls, furniture and items (the robot uses 1-2)
 
 
+class MjcfElement(Protocol):
+    """What these functions use of a ``dm_control.mjcf`` element: ``add`` a child element."""
+
+    def add(self, element_name: str, **attributes: object) -> MjcfElement: ...
+
+
+class MjcfRoot(Protocol):
+    """What these functions use of a ``dm_control.mjcf.RootElement``: its ``worldbody``."""
+
+    @property
+    def worldbody(self) -> MjcfElement: ...
+
+
 def fmt(values: Sequence[float] | np.ndarray) -> list[float]:
     """``values`` rounded to 6 decimals, as a list (MJCF attribute)."""
     return [round(float(v), 6) for v in values]
 
 
-def add_box(parent: Any, box: Box, material: str, **kw: Any) -> None:
+def add_box(parent: MjcfElement, box: Box, material: str, **kw: object) -> None:
     """A box geom for ``box`` under ``parent`` (a wall, cabinet or visual-only path)."""
     parent.add(
         "geom",
@@ -39,14 +52,19 @@ def add_box(parent: Any, box: Box, material: str, **kw: Any) -> None:
 
 
 def add_geom(
-    body: Any, spec: GeomSpec, name: str, scale: float, material: str | None, contacts: bool = True
+    body: MjcfElement,
+    spec: GeomSpec,
+    name: str,
+    scale: float,
+    material: str | None,
+    contacts: bool = True,
 ) -> None:
     """One template geom, scaled, under ``body``; ``material`` or else the template's colour.
 
     ``contacts=False`` makes it a visual and ray-cast geom only (``contype = conaffinity =
     0``): MuJoCo's collision detection never pairs it with anything.
     """
-    kw: dict[str, Any] = {}
+    kw: dict[str, object] = {}
     if not contacts:
         kw.update(contype=0, conaffinity=0)
     if spec.euler is not None:
@@ -66,7 +84,7 @@ def add_geom(
     )
 
 
-def add_table(root: Any, name: str, xy: tuple[float, float], yaw: float, cloth: bool) -> None:
+def add_table(root: MjcfRoot, name: str, xy: tuple[float, float], yaw: float, cloth: bool) -> None:
     """A lab table (``furniture/table`` template) as a static body, with or without its cloth."""
     table = load_template("furniture", "table", "table")
     body = root.worldbody.add(

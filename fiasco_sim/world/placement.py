@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
@@ -73,7 +72,7 @@ def store_assignment(catalog: Catalog, plan: FloorPlan, seed: int) -> list[int]:
         members = groups[b]
         if not members:
             members = [int(rng.choice([c.fine_id for c in catalog.classes]))]
-        extra: Any = (
+        extra: np.ndarray | list[int] = (
             rng.choice(members, size=len(places) - len(members), replace=True)
             if len(places) > len(members)
             else []

@@ -22,7 +22,6 @@ import fiasco_sim.gl  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
 
 import mujoco
 import numpy as np
@@ -99,8 +98,8 @@ class Scene:
     start_pose: tuple[float, float, float]
     robot_prefix: str | None
     texture_source: str
-    procedural: dict[str, Any] | None = None  # generator args (n_classes, seed, families)
-    clutter: dict[str, Any] | None = None  # what world.clutter did (None: no clutter)
+    procedural: dict[str, object] | None = None  # generator args (n_classes, seed, families)
+    clutter: dict[str, int] | None = None  # what world.clutter did (None: no clutter)
     _xml: str | None = field(default=None, repr=False)
 
     def to_xml(self) -> str:
@@ -142,7 +141,7 @@ class Scene:
                 out[gid] = item.id
         return out
 
-    def metadata(self) -> dict[str, Any]:
+    def metadata(self) -> dict[str, object]:
         """JSON-friendly description of the scene (no MJCF)."""
         return {
             "layout": self.layout,
@@ -178,8 +177,10 @@ def _new_root(layout: str, bounds: tuple[float, float, float, float]) -> mjcf.Ro
         8  # cheap spheres / cylinders for software rendering (videos may raise it)
     )
     root.visual.quality.numstacks = 5
-    getattr(root.visual, "global").offwidth = 1280
-    getattr(root.visual, "global").offheight = 960
+    # ``global`` is a Python keyword, so MJCF's <visual><global> is reached by name
+    visual_global = getattr(root.visual, "global")
+    visual_global.offwidth = 1280
+    visual_global.offheight = 960
     root.visual.headlight.ambient = [0.35, 0.35, 0.35]
     root.visual.headlight.diffuse = [0.5, 0.5, 0.5]
     span = max(bounds[2] - bounds[0], bounds[3] - bounds[1])

@@ -11,9 +11,12 @@ tables do not block: items stand on and between them at the camera's height.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from fiasco_sim.world.layouts import Box
 
 #: Height (m) up to which a wall must reach to block the view: the head camera's (~1.2 m).
 EYE_HEIGHT = 1.2
@@ -22,7 +25,7 @@ EYE_HEIGHT = 1.2
 class WallOcclusion:
     """Vectorised segment-vs-rotated-box test against the walls' footprints."""
 
-    def __init__(self, walls: Iterable[Any], eye_height: float = EYE_HEIGHT) -> None:
+    def __init__(self, walls: Iterable[Box], eye_height: float = EYE_HEIGHT) -> None:
         rows = []
         for w in walls:
             cz, hz = float(w.center[2]), float(w.half[2])
@@ -34,7 +37,7 @@ class WallOcclusion:
                     float(w.center[1]),
                     float(w.half[0]),
                     float(w.half[1]),
-                    float(getattr(w, "yaw", 0.0)),
+                    float(w.yaw),
                 )
             )
         b = np.array(rows, dtype=np.float64).reshape(-1, 5)
