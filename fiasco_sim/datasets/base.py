@@ -42,7 +42,8 @@ class LabelledImages(abc.ABC):
         self.coarse_labels = np.asarray(coarse_labels, dtype=np.int64).reshape(-1)
         if self.labels.shape != self.coarse_labels.shape:
             raise FiascoError(
-                f"labels ({self.labels.size}) and coarse_labels ({self.coarse_labels.size}) differ in length"
+                f"labels ({self.labels.size}) and coarse_labels ({self.coarse_labels.size}) "
+                "differ in length"
             )
         self.class_names = tuple(str(n) for n in class_names)
         self.coarse_names = tuple(str(n) for n in coarse_names)
@@ -50,7 +51,8 @@ class LabelledImages(abc.ABC):
             self.labels.min() < 0 or self.labels.max() >= len(self.class_names)
         ):
             raise FiascoError(
-                f"fine labels must lie in [0, {len(self.class_names)}), got {self.labels.min()}..{self.labels.max()}"
+                f"fine labels must lie in [0, {len(self.class_names)}), "
+                f"got {self.labels.min()}..{self.labels.max()}"
             )
         if self.coarse_labels.size and (
             self.coarse_labels.min() < 0 or self.coarse_labels.max() >= len(self.coarse_names)
@@ -62,7 +64,10 @@ class LabelledImages(abc.ABC):
         return int(self.labels.size)
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}({self.cache_key!r}, n={len(self)}, classes={len(self.class_names)})"
+        return (
+            f"{type(self).__name__}({self.cache_key!r}, n={len(self)}, "
+            f"classes={len(self.class_names)})"
+        )
 
     @property
     def n_classes(self) -> int:
@@ -187,7 +192,8 @@ def file_digest(path: Path, n: int = 16) -> str:
 
 
 class ConcatImages(LabelledImages):
-    """Several datasets with the same class names, one after another (e.g. pooled official splits)."""
+    """Several datasets with the same class names, one after another (e.g. pooled official
+    splits)."""
 
     def __init__(self, parts: Sequence[LabelledImages]) -> None:
         parts = list(parts)

@@ -56,7 +56,8 @@ def load_cifar100(root: str | os.PathLike[str], split: str = "train") -> ArrayIm
         raise FiascoError(f"{base / split}: 'data' must be (n, 3072) uint8 rows, got {data.shape}")
     if fine.shape != (data.shape[0],) or coarse.shape != (data.shape[0],):
         raise FiascoError(
-            f"{base / split}: {data.shape[0]} images but {fine.size} fine / {coarse.size} coarse labels"
+            f"{base / split}: {data.shape[0]} images but {fine.size} fine / "
+            f"{coarse.size} coarse labels"
         )
     images = np.ascontiguousarray(data.reshape(-1, 3, 32, 32).transpose(0, 2, 3, 1))
     key = f"cifar100:{base.resolve()}:{split}:{file_digest(base / split)}"

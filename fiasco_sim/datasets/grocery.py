@@ -47,7 +47,8 @@ class GroceryImages(FileImages):
 
 
 def read_class_table(root: Path) -> tuple[list[str], list[int], list[str], list[Path]]:
-    """Parse ``dataset/classes.csv``: fine names, coarse id per fine id, coarse names, iconic paths."""
+    """Parse ``dataset/classes.csv``: fine names, coarse id per fine id, coarse names, iconic
+    paths."""
     path = root / "dataset" / "classes.csv"
     if not path.is_file():
         raise MissingResourceError(f"Grocery Store class table not found: {path}")
@@ -117,13 +118,15 @@ def load_grocery(
                 rel, fid, cid = parts[0], int(parts[1]), int(parts[2])
             except (IndexError, ValueError) as exc:
                 raise FiascoError(
-                    f"{list_file}:{lineno}: expected 'path, fine id, coarse id', got {line.strip()!r}"
+                    f"{list_file}:{lineno}: expected 'path, fine id, coarse id', "
+                    f"got {line.strip()!r}"
                 ) from exc
             if not 0 <= fid < len(class_names):
                 raise FiascoError(f"{list_file}:{lineno}: fine id {fid} not in classes.csv")
             if coarse_of[fid] != cid:
                 raise FiascoError(
-                    f"{list_file}:{lineno}: coarse id {cid} disagrees with classes.csv ({coarse_of[fid]})"
+                    f"{list_file}:{lineno}: coarse id {cid} disagrees with classes.csv "
+                    f"({coarse_of[fid]})"
                 )
             paths.append(base / "dataset" / rel)
             labels.append(fid)

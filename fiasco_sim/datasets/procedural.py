@@ -370,7 +370,8 @@ def _interleaved_kinds(families: Sequence[str]) -> tuple[_Kind, ...]:
 
 
 def _slots(kinds: Sequence[_Kind]) -> list[tuple[int, int]]:
-    """(kind index, variety) in fine-id order: two varieties of every kind first, then one per round."""
+    """(kind index, variety) in fine-id order: two varieties of every kind first, then one per
+    round."""
     slots = [(k, v) for k in range(len(kinds)) for v in (0, 1)]
     for v in range(2, VARIETIES_PER_KIND):
         slots.extend((k, v) for k in range(len(kinds)))
@@ -678,7 +679,8 @@ def _label_face(
 
 
 def _art(look: _Look, rng: np.random.Generator, h: int, w: int) -> np.ndarray:
-    """The surface art of one instance at (h, w), float32 RGB in [0, 1] (no lighting, no background)."""
+    """The surface art of one instance at (h, w), float32 RGB in [0, 1] (no lighting, no
+    background)."""
     kind = look.kind
     if kind.family in PRODUCE_FAMILIES:
         return _skin_art(look, rng, h, w)
@@ -755,7 +757,8 @@ class ProceduralGrocery:
             or not 1 <= n_classes <= len(slots)
         ):
             raise FiascoError(
-                f"n_classes must be an integer in [1, {len(slots)}] for families {', '.join(fams)}, got {n_classes!r}"
+                f"n_classes must be an integer in [1, {len(slots)}] for families "
+                f"{', '.join(fams)}, got {n_classes!r}"
             )
         self.n_classes = int(n_classes)
         self.seed = int(seed)
@@ -784,7 +787,10 @@ class ProceduralGrocery:
         self.n_coarse = len(self.coarse_names)
 
     def __repr__(self) -> str:
-        return f"ProceduralGrocery(n_classes={self.n_classes}, seed={self.seed}, families={self.families})"
+        return (
+            f"ProceduralGrocery(n_classes={self.n_classes}, seed={self.seed}, "
+            f"families={self.families})"
+        )
 
     @property
     def coarse_labels(self) -> np.ndarray:
@@ -829,7 +835,8 @@ class ProceduralGrocery:
         )
 
     def palette(self, fine_id: int) -> dict[str, tuple[float, ...]]:
-        """Class colours (RGB in [0, 1]) for untextured item parts: ``base``, ``second``, ``accent``, ``cap``."""
+        """Class colours (RGB in [0, 1]) for untextured item parts: ``base``, ``second``,
+        ``accent``, ``cap``."""
         look = self._look(self._check_fine(fine_id))
         return {
             "base": tuple(float(x) for x in _hsv_rgb(*look.hsv)),
@@ -969,7 +976,8 @@ class ProceduralGrocery:
         ph: int,
         pw: int,
     ) -> None:
-        """Fill ``mask`` with the shape's outline and paint shape details (rims, caps, stems) on ``obj``."""
+        """Fill ``mask`` with the shape's outline and paint shape details (rims, caps, stems) on
+        ``obj``."""
         sc = 16
         aa = dict(lineType=cv2.LINE_AA, shift=4)
         P = lambda pts: (np.asarray(pts, dtype=np.float64) * sc).astype(np.int32)  # noqa: E731

@@ -183,7 +183,8 @@ def view_item(
     pan_offset: float = 0.0,
     tilt_offset: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, int] | None:
-    """Put the robot at ``pose``, aim the head at the item, render; ``(crop, pose5, pixels)`` or None.
+    """Put the robot at ``pose``, aim the head at the item, render; ``(crop, pose5, pixels)``
+    or None.
 
     The crop is the padded square around the item's box from the segmentation render (the
     oracle box). None when fewer than ``min_pixels`` of the item are visible.

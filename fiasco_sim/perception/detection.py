@@ -148,7 +148,8 @@ def _greedy_groups(
 def detections_from_arrays(
     boxes: np.ndarray, scores: np.ndarray, seg: np.ndarray | None = None, min_overlap: float = 0.3
 ) -> list[Detection]:
-    """Wrap arrays as :class:`Detection` objects, naming the item each box hits when ``seg`` is given."""
+    """Wrap arrays as :class:`Detection` objects, naming the item each box hits when ``seg`` is
+    given."""
     out = []
     for box, score in zip(as_boxes(boxes), np.asarray(scores).reshape(-1), strict=True):
         item = item_in_box(seg, box, min_overlap) if seg is not None else None

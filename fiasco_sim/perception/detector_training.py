@@ -75,7 +75,8 @@ class DetectorDataset:
     def __post_init__(self) -> None:
         if self.frames.ndim != 4 or self.frames.shape[-1] != 3 or self.frames.dtype != np.uint8:
             raise FiascoError(
-                f"detector frames must be uint8 (N, H, W, 3), got {self.frames.shape} {self.frames.dtype}"
+                "detector frames must be uint8 (N, H, W, 3), "
+                f"got {self.frames.shape} {self.frames.dtype}"
             )
         if len(self.boxes) != len(self.frames):
             raise FiascoError(f"{len(self.frames)} frames but {len(self.boxes)} box lists")
@@ -204,7 +205,8 @@ def train_grid_detector(
     h, w = dataset.frames.shape[1:3]
     if (w, h) != (config.input_width, config.input_height):
         raise FiascoError(
-            f"training frames are {w}x{h} but the detector input is {config.input_width}x{config.input_height}"
+            f"training frames are {w}x{h} but the detector input is "
+            f"{config.input_width}x{config.input_height}"
         )
     if len(dataset) == 0:
         raise FiascoError("no training frames")
@@ -307,7 +309,8 @@ class SceneSpec:
 
 
 def texture_sources(grocery_root: str | None = None) -> tuple[str, ...]:
-    """``("procedural", "grocery")`` when the Grocery dataset is present, else ``("procedural",)``."""
+    """``("procedural", "grocery")`` when the Grocery dataset is present, else
+    ``("procedural",)``."""
     from fiasco_sim.settings import grocery_root as find_root
 
     return ("procedural", "grocery") if find_root(grocery_root, required=False) else ("procedural",)
@@ -351,7 +354,8 @@ def _point_box_distance(xy: np.ndarray, box: Box) -> float:
 
 
 def pose_is_free(scene: Scene, xy: np.ndarray, radius: float = ROBOT_RADIUS) -> bool:
-    """True when a base of ``radius`` at ``xy`` is inside the free space, clear of walls and furniture."""
+    """True when a base of ``radius`` at ``xy`` is inside the free space, clear of walls and
+    furniture."""
     xmin, ymin, xmax, ymax = scene.bounds
     if not (xmin + radius <= xy[0] <= xmax - radius and ymin + radius <= xy[1] <= ymax - radius):
         return False
@@ -441,8 +445,9 @@ def render_frames(
 
     Labels are the oracle boxes of every item with ≥ ``min_label_pixels`` visible pixels;
     those under :data:`MIN_COUNTED_PIXELS` are flagged ``ignore`` (evaluation frames use
-    ``min_label_pixels=1``, so a detection of a barely visible item is never a false positive). A view whose target item is
-    hidden (e.g. behind a wall) is redrawn, except one in ten kept as a background example.
+    ``min_label_pixels=1``, so a detection of a barely visible item is never a false positive).
+    A view whose target item is hidden (e.g. behind a wall) is redrawn, except one in ten kept
+    as a background example.
     """
     from fiasco_sim.perception.oracle_detector import item_boxes
     from fiasco_sim.sim.robot_sim import RobotSim

@@ -1,4 +1,5 @@
-"""The detector registry: detector name -> how to build it (``protocol.detector``, ``make_detector``).
+"""The detector registry: detector name -> how to build it (``protocol.detector``,
+``make_detector``).
 
 A detector module does not register itself on import: the ``grid`` and ``onnx`` detectors
 import torch / onnxruntime, which ``oracle`` runs must not pay for. Each entry is a *loader*
@@ -32,7 +33,8 @@ def register_detector(name: str, loader: Callable[[], DetectorFactory]) -> None:
 
 def make_detector(name: str, **kwargs: object) -> Detector:
     """A detector by name (:data:`DETECTORS`): ``oracle`` (segmentation), ``grid`` (shipped torch
-    model), ``onnx`` (a user's model file); options the factory does not take are a one-line error."""
+    model), ``onnx`` (a user's model file); options the factory does not take are a one-line
+    error."""
     if name not in DETECTORS:
         raise FiascoError(f"unknown detector {name!r}; choose one of: {', '.join(DETECTORS)}")
     factory = DETECTORS[name]()

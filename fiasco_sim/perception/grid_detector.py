@@ -67,7 +67,8 @@ class GridConfig:
     def validate(self) -> GridConfig:
         if self.input_width % 8 or self.input_height % 8:
             raise FiascoError(
-                f"grid detector input {self.input_width}x{self.input_height} must be a multiple of 8"
+                f"grid detector input {self.input_width}x{self.input_height} "
+                "must be a multiple of 8"
             )
         if len(self.widths) != 5 or any(int(w) < 1 for w in self.widths):
             raise FiascoError(f"grid detector needs 5 positive stage widths, got {self.widths}")
@@ -385,7 +386,8 @@ def load_weights(path: str | Path) -> tuple[GridNet, GridConfig, dict[str, Any],
         payload = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as exc:
         raise MissingResourceError(
-            f"grid detector weights file {path} is unreadable or corrupt ({type(exc).__name__}); {hint}"
+            f"grid detector weights file {path} is unreadable or corrupt "
+            f"({type(exc).__name__}); {hint}"
         ) from None
     if not isinstance(payload, dict) or payload.get("format") != WEIGHTS_FORMAT:
         raise MissingResourceError(
@@ -393,7 +395,8 @@ def load_weights(path: str | Path) -> tuple[GridNet, GridConfig, dict[str, Any],
         )
     if payload.get("version") != WEIGHTS_VERSION:
         raise MissingResourceError(
-            f"grid detector weights {path} have version {payload.get('version')!r}, expected {WEIGHTS_VERSION}; {hint}"
+            f"grid detector weights {path} have version {payload.get('version')!r}, "
+            f"expected {WEIGHTS_VERSION}; {hint}"
         )
     try:
         cfg = dict(payload["config"])

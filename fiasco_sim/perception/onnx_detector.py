@@ -137,8 +137,8 @@ class OnnxDetector:
         except Exception as exc:
             first = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else ""
             raise MissingResourceError(
-                f"ONNX model {path} could not be loaded (not an ONNX file, or corrupt): {type(exc).__name__}"
-                + (f": {first}" if first else "")
+                f"ONNX model {path} could not be loaded (not an ONNX file, or corrupt): "
+                f"{type(exc).__name__}" + (f": {first}" if first else "")
             ) from None
         inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
         if len(inputs) != 1:
@@ -186,7 +186,8 @@ class OnnxDetector:
         self.box_voting = bool(defaults["box_voting"] if box_voting is None else box_voting)
         if not 0.0 <= self.score_threshold <= 1.0 or not 0.0 <= self.iou_threshold <= 1.0:
             raise FiascoError(
-                f"score and IoU thresholds must be in [0, 1], got {self.score_threshold}, {self.iou_threshold}"
+                "score and IoU thresholds must be in [0, 1], "
+                f"got {self.score_threshold}, {self.iou_threshold}"
             )
         self.max_detections = int(max_detections)
         self.threads = int(threads)
@@ -201,7 +202,8 @@ class OnnxDetector:
     def predict_arrays(
         self, frames: list[np.ndarray] | np.ndarray, score_threshold: float | None = None
     ) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Boxes (n, 4) in frame pixels and scores (n,) per frame (as ``GridDetector.predict_arrays``)."""
+        """Boxes (n, 4) in frame pixels and scores (n,) per frame (as
+        ``GridDetector.predict_arrays``)."""
         thr = self.score_threshold if score_threshold is None else float(score_threshold)
         arr = check_frames(frames)
         return [self._predict(frame, thr) for frame in arr]
@@ -265,7 +267,8 @@ def _meta_defaults(meta: dict[str, str], path: Path) -> _Decoding:
     ):
         raise MissingResourceError(
             f"ONNX model {path} has fiasco metadata {meta.get('fiasco.format')!r} version "
-            f"{meta.get('fiasco.version')!r}, expected {ONNX_FORMAT!r} version {ONNX_FORMAT_VERSION}; "
+            f"{meta.get('fiasco.version')!r}, expected {ONNX_FORMAT!r} "
+            f"version {ONNX_FORMAT_VERSION}; "
             "re-export it with `fiasco-sim detector export`"
         )
     try:

@@ -11,8 +11,8 @@ sha256 of the weights it came from, so ``OnnxDetector`` decodes exactly as ``Gri
 The exporter is torch's ``torch.export``-based one (``dynamo=True``, via onnxscript): offline,
 and byte-for-byte deterministic for the same weights and torch/onnxscript versions once its
 per-node debug metadata (stack traces naming this checkout's paths) is stripped (the legacy
-TorchScript exporter is deprecated). Weights are embedded (no external-data file). The file is checked with
-``onnx.checker`` and written atomically. Needs the ``onnx`` extra (onnx, onnxscript;
+TorchScript exporter is deprecated). Weights are embedded (no external-data file). The file is
+checked with ``onnx.checker`` and written atomically. Needs the ``onnx`` extra (onnx, onnxscript;
 onnxruntime to run it): ``pip install 'fiasco-sim[onnx]'``.
 """
 

@@ -20,7 +20,8 @@ DEFAULT_MIN_PIXELS = 50
 
 @dataclass(frozen=True)
 class ItemBoxes:
-    """Visible items of one frame: ids (n,), boxes (n, 4) x0y0x1y1 (x1/y1 exclusive), pixel counts (n,)."""
+    """Visible items of one frame: ids (n,), boxes (n, 4) x0y0x1y1 (x1/y1 exclusive), pixel
+    counts (n,)."""
 
     ids: np.ndarray
     boxes: np.ndarray
@@ -34,7 +35,8 @@ def check_item_map(seg: object) -> np.ndarray:
         arr = arr[..., 0]
     if arr.ndim != 2 or not np.issubdtype(arr.dtype, np.integer):
         raise FiascoError(
-            f"expected an item-id map of shape (H, W) with integer ids (-1 = no item), got {arr.shape} {arr.dtype}"
+            "expected an item-id map of shape (H, W) with integer ids (-1 = no item), "
+            f"got {arr.shape} {arr.dtype}"
         )
     return arr
 
@@ -66,7 +68,8 @@ def item_boxes(seg: np.ndarray, min_pixels: int = 1) -> ItemBoxes:
 
 
 class OracleDetector:
-    """Detections straight from the item-id map: one per item with ≥ ``min_pixels`` visible pixels."""
+    """Detections straight from the item-id map: one per item with ≥ ``min_pixels`` visible
+    pixels."""
 
     name = "oracle"
 

@@ -1,4 +1,5 @@
-"""Where a detection is in the world: its box and the depth image, back-projected through the camera.
+"""Where a detection is in the world: its box and the depth image, back-projected through the
+camera.
 
 Plain numpy (no MuJoCo): the caller passes the camera's world position and orientation (MuJoCo's
 ``cam_xpos`` / ``cam_xmat``, the columns of ``rotation`` being the camera's x, y, z axes in the

@@ -252,7 +252,8 @@ def cached_view_features(
     cache: CropFeatureCache | None = None,
     progress: bool = False,
 ) -> dict[str, np.ndarray]:
-    """Features + labels + item ids of ``kind`` = ``test`` or ``train`` views, through the crop cache.
+    """Features + labels + item ids of ``kind`` = ``test`` or ``train`` views, through the crop
+    cache.
 
     The cache key holds ``scene_key`` (e.g. ``"lab_grocery/seed0"``: whatever identifies the
     scene), the view kind, seed and settings, and the backbone's name and weights hash.
@@ -304,7 +305,8 @@ def camera_svm_upper_bound(
     every (non-test) item of every class at once: the upper bound of an incremental learner
     that sees the same crops.
 
-    ``task`` is a loaded :class:`~fiasco_sim.experiment.task.Task`. Features go through the crop cache.
+    ``task`` is a loaded :class:`~fiasco_sim.experiment.task.Task`. Features go through the crop
+    cache.
     """
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler

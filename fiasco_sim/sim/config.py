@@ -109,12 +109,14 @@ class SimConfig:
     }
 
     def validate(self, prefix: str = "sim") -> None:
-        """Check the constraint table, then the rules between keys; raise :class:`ConfigError` naming the key."""
+        """Check the constraint table, then the rules between keys; raise :class:`ConfigError`
+        naming the key."""
         check_constraints(self, prefix)
         if self.control_period < self.timestep:
             key = f"{prefix}.control_period" if prefix else "control_period"
             raise ConfigError(
-                f"{key}: must be at least one physics step ({self.timestep} s), got {self.control_period}"
+                f"{key}: must be at least one physics step ({self.timestep} s), "
+                f"got {self.control_period}"
             )
 
     @property

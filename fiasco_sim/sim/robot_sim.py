@@ -458,7 +458,8 @@ class RobotSim:
         if norm < 1e-9:
             raise FiascoError("point_at: the target is at the shoulder")
         d /= norm
-        # Arm direction with pitch p (about -y) then roll r (about x): (sin p cos r, sin r, -cos p cos r).
+        # Arm direction with pitch p (about -y) then roll r (about x):
+        # (sin p cos r, sin r, -cos p cos r).
         roll = math.asin(max(-1.0, min(1.0, d[1])))
         pitch = math.atan2(d[0], -d[2])
         self._set_joints(

@@ -72,7 +72,8 @@ class Arena(ABC):
 
     @abstractmethod
     def item_cells(self, n: int, place: Place, cell: tuple[float, float], cls: ItemClass) -> Cells:
-        """Centres (container frame) of ``n`` items of ``cls`` with footprint ``cell`` on ``place``."""
+        """Centres (container frame) of ``n`` items of ``cls`` with footprint ``cell`` on
+        ``place``."""
 
     @classmethod
     @abstractmethod

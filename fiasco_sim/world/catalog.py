@@ -1,4 +1,5 @@
-"""The classes a world holds and their textures, from the procedural generator or Grocery Store photos.
+"""The classes a world holds and their textures, from the procedural generator or Grocery Store
+photos.
 
 A :class:`Catalog` lists the task's classes (original fine / coarse ids of the source, so the
 world agrees with the offline datasets) with the item template each uses, and makes the
@@ -189,7 +190,8 @@ class Catalog:
 
 @functools.lru_cache(maxsize=8)
 def _photos_by_class(root: str, split: str) -> dict[int, list[str]]:
-    """Photo paths (relative to ``dataset/``) per fine id of a split, from the dataset's list file."""
+    """Photo paths (relative to ``dataset/``) per fine id of a split, from the dataset's list
+    file."""
     images = load_grocery(root, split)
     base = images.root / "dataset"
     per_class: dict[int, list[str]] = {}
@@ -241,7 +243,8 @@ def _select(
     n = config.n_classes if config.n_classes is not None else default_n
     if n > len(eligible):
         raise ConfigError(
-            f"{key}n_classes: {n} classes requested but the {config.texture_source} source has only "
+            f"{key}n_classes: {n} classes requested but the {config.texture_source} source "
+            "has only "
             f"{len(eligible)} in class_subset {config.class_subset!r}"
         )
     return eligible[:n]

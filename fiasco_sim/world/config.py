@@ -117,7 +117,8 @@ class WorldConfig:
     }
 
     def validate(self, prefix: str = "world") -> None:
-        """Check the constraint table, then the rules between keys; raise :class:`ConfigError` naming the key."""
+        """Check the constraint table, then the rules between keys; raise :class:`ConfigError`
+        naming the key."""
 
         def key(name: str) -> str:
             return f"{prefix}.{name}" if prefix else name
@@ -132,7 +133,8 @@ class WorldConfig:
             most = N_BUILDINGS * MAX_CONTAINERS_PER_BUILDING
             if not N_BUILDINGS <= self.n_containers <= most:
                 raise ConfigError(
-                    f"{key('n_containers')}: must be in {N_BUILDINGS}..{most} for the store, got {self.n_containers}"
+                    f"{key('n_containers')}: must be in {N_BUILDINGS}..{most} for the store, "
+                    f"got {self.n_containers}"
                 )
             n = len(self.classes) or self.n_classes
             if n is not None and n > self.n_containers:

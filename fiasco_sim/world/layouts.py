@@ -1,4 +1,5 @@
-"""Floor plans of the two layouts, as plain geometry (no MuJoCo): rooms, walls, furniture, container places.
+"""Floor plans of the two layouts, as plain geometry (no MuJoCo): rooms, walls, furniture,
+container places.
 
 ``store`` (the paper's simulation map): four square buildings, 12 m x 12 m inside, whose
 centres lie 13 m east, north, west and south of the start point at the origin. Each has a

@@ -192,7 +192,8 @@ def lab_places(
         widths.append(lab_patch_width(counts[cls.fine_id], cell, hy))
         if widths[-1] > 2 * hx or 2 * cell[1] > 2 * hy:
             raise ConfigError(
-                f"world.items_per_container: {counts[cls.fine_id]} items of {cls.name} do not fit on a lab table"
+                f"world.items_per_container: {counts[cls.fine_id]} items of {cls.name} "
+                "do not fit on a lab table"
             )
     n_tables = len(plan.tables)
     tables = _pack(widths, n_tables, 2 * hx, sum(widths) / n_tables) or _pack(
@@ -200,7 +201,8 @@ def lab_places(
     )
     if tables is None:
         raise ConfigError(
-            f"world.n_tables: {len(catalog)} classes with up to {max(counts.values())} items each do not fit "
+            f"world.n_tables: {len(catalog)} classes with up to {max(counts.values())} "
+            "items each do not fit "
             f"on {n_tables} tables; raise n_tables (max 8) or lower items_per_container"
         )
     used = [sum(w for w, t in zip(widths, tables, strict=True) if t == k) for k in range(n_tables)]

@@ -1,4 +1,5 @@
-"""Scene builder: a task's world (layout, classes, textures, items, robot) composed with ``dm_control.mjcf``.
+"""Scene builder: a task's world (layout, classes, textures, items, robot) composed with
+``dm_control.mjcf``.
 
 :func:`build_scene` is seeded: the same config and seed give the identical XML and assets.
 The layout comes from its arena (:mod:`fiasco_sim.world.arenas`, looked up by
