@@ -243,8 +243,8 @@ class _PooledFeatures:
     """Callable turning a normalised batch into pooled features (classifier input)."""
 
     def __init__(self, name: str, net: Any) -> None:
-        # the net's parts are reached by each architecture's own names (features, layer1, ...)
-
+        # ``net`` is untyped: its parts are reached by each architecture's own names
+        # (``features``, ``extract_features``, ``layer1``, ...) that torch.nn.Module lacks
         self.name = name
         self.net = net
         if name == "mobilenet_v2":
