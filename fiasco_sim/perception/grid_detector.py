@@ -250,6 +250,7 @@ class GridDetector:
         max_detections: int = 50,
         threads: int | None = None,
         box_voting: bool | None = None,
+        # the weights file's metadata: plain JSON-like values, read back with float() / bool()
         meta: dict[str, Any] | None = None,
         weights_hash: str = "untrained",
     ) -> None:
