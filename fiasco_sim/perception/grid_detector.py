@@ -17,6 +17,7 @@ Weights files are ``torch.save`` dicts ``{"format", "version", "config", "state_
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -66,7 +67,8 @@ class GridConfig:
     def validate(self) -> GridConfig:
         if self.input_width % 8 or self.input_height % 8:
             raise FiascoError(
-                f"grid detector input {self.input_width}x{self.input_height} must be a multiple of 8"
+                f"grid detector input {self.input_width}x{self.input_height} "
+                "must be a multiple of 8"
             )
         if len(self.widths) != 5 or any(int(w) < 1 for w in self.widths):
             raise FiascoError(f"grid detector needs 5 positive stage widths, got {self.widths}")
@@ -248,6 +250,7 @@ class GridDetector:
         max_detections: int = 50,
         threads: int | None = None,
         box_voting: bool | None = None,
+        # the weights file's metadata: plain JSON-like values, read back with float() / bool()
         meta: dict[str, Any] | None = None,
         weights_hash: str = "untrained",
     ) -> None:
@@ -332,7 +335,10 @@ class GridDetector:
 
 
 def save_weights(
-    path: str | Path, net: GridNet, config: GridConfig, meta: dict[str, Any] | None = None
+    path: str | Path,
+    net: GridNet,
+    config: GridConfig,
+    meta: Mapping[str, object] | None = None,
 ) -> str:
     """Write a weights file atomically; returns its sha256."""
     from fiasco_sim.storage import atomic_path
@@ -349,7 +355,7 @@ def save_weights(
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def _plain(obj: Any) -> Any:
+def _plain(obj: object) -> object:
     """Meta data as plain str/int/float/bool/list/dict (what ``weights_only`` loading accepts)."""
     if isinstance(obj, dict):
         return {str(k): _plain(v) for k, v in obj.items()}
@@ -381,7 +387,8 @@ def load_weights(path: str | Path) -> tuple[GridNet, GridConfig, dict[str, Any],
         payload = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as exc:
         raise MissingResourceError(
-            f"grid detector weights file {path} is unreadable or corrupt ({type(exc).__name__}); {hint}"
+            f"grid detector weights file {path} is unreadable or corrupt "
+            f"({type(exc).__name__}); {hint}"
         ) from None
     if not isinstance(payload, dict) or payload.get("format") != WEIGHTS_FORMAT:
         raise MissingResourceError(
@@ -389,7 +396,8 @@ def load_weights(path: str | Path) -> tuple[GridNet, GridConfig, dict[str, Any],
         )
     if payload.get("version") != WEIGHTS_VERSION:
         raise MissingResourceError(
-            f"grid detector weights {path} have version {payload.get('version')!r}, expected {WEIGHTS_VERSION}; {hint}"
+            f"grid detector weights {path} have version {payload.get('version')!r}, "
+            f"expected {WEIGHTS_VERSION}; {hint}"
         )
     try:
         cfg = dict(payload["config"])

@@ -6,9 +6,9 @@ Importing this module does not import MuJoCo, so task files validate quickly.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
-from fiasco_sim.constraints import Interval, check_constraints
+from fiasco_sim.constraints import Constraint, Interval, check_constraints
 from fiasco_sim.errors import ConfigError
 
 _POSITIVE = Interval(float, 0, None, closed="neither", text="a positive number")
@@ -70,7 +70,7 @@ class SimConfig:
     """Compile the scene with static bodies fused into the world (same geometry and geom
     names, several times faster physics; body names of static items are gone)."""
 
-    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+    _parameter_constraints: ClassVar[dict[str, list[Constraint | None]]] = {
         "timestep": [
             Interval(
                 float,
@@ -109,12 +109,14 @@ class SimConfig:
     }
 
     def validate(self, prefix: str = "sim") -> None:
-        """Check the constraint table, then the rules between keys; raise :class:`ConfigError` naming the key."""
+        """Check the constraint table, then the rules between keys; raise :class:`ConfigError`
+        naming the key."""
         check_constraints(self, prefix)
         if self.control_period < self.timestep:
             key = f"{prefix}.control_period" if prefix else "control_period"
             raise ConfigError(
-                f"{key}: must be at least one physics step ({self.timestep} s), got {self.control_period}"
+                f"{key}: must be at least one physics step ({self.timestep} s), "
+                f"got {self.control_period}"
             )
 
     @property
