@@ -9,13 +9,14 @@ rejects unknown keys and wrong types with an error that names the dotted key
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import tomllib
 import types
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar, cast, runtime_checkable
 
 import numpy as np
 
@@ -23,8 +24,30 @@ from fiasco_sim.errors import ConfigError, MissingResourceError
 
 T = TypeVar("T")
 
+#: a TOML value, what an override's value is (``--set`` reads any; :meth:`Override.of` makes
+#: plain data)
+TomlValue = (
+    bool
+    | int
+    | float
+    | str
+    | datetime.date
+    | datetime.time
+    | Sequence["TomlValue"]
+    | Mapping[str, "TomlValue"]
+)
+#: plain TOML data (bool, int, float, str or a list of them): what :func:`toml_value` writes
+PlainValue = bool | int | float | str | list["PlainValue"]
 
-def load_toml(path: str | Path) -> dict[str, Any]:
+
+@runtime_checkable
+class _Validates(Protocol):
+    """A config section that checks its value ranges after construction."""
+
+    def validate(self, prefix: str) -> None: ...
+
+
+def load_toml(path: str | Path) -> dict[str, object]:
     """Read a TOML file; a missing or malformed file is a one-line error naming it."""
     path = Path(path)
     try:
@@ -40,15 +63,16 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
 
 
-def _type_name(tp: Any) -> str:
+def _type_name(tp: object) -> str:
+    # a type hint of any kind (a class, a typing form, a GenericAlias): only some have a __name__
     return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
 
 
-def _coerce(value: Any, tp: Any, key: str) -> Any:
+def _coerce(value: object, tp: object, key: str) -> object:
     """Check ``value`` against type ``tp``; ints are accepted for floats, tuples from lists."""
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
-    if tp is Any:
+    if tp is Any:  # a field that takes any value
         return value
     if origin is typing.Literal:
         if value not in args:
@@ -112,7 +136,7 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
     return value
 
 
-def from_mapping(cls: type[T], data: Mapping[str, Any], prefix: str = "") -> T:
+def from_mapping(cls: type[T], data: Mapping[str, object], prefix: str = "") -> T:
     """Build dataclass ``cls`` from ``data``: unknown keys and bad types name the dotted key.
 
     After construction, a ``validate()`` method on ``cls`` (if any) checks value ranges; it
@@ -141,24 +165,24 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], prefix: str = "") -> T:
     if missing:
         raise ConfigError(f"missing key {prefix + '.' if prefix else ''}{missing[0]}")
     obj = cls(**kwargs)
-    validate = getattr(obj, "validate", None)
-    if callable(validate):
-        validate(prefix)
+    if isinstance(obj, _Validates):
+        obj.validate(prefix)
     return obj
 
 
-def to_dict(obj: Any) -> dict[str, Any]:
+def to_dict(obj: object) -> dict[str, object]:
     """A dataclass config as a plain, JSON-friendly dict (tuples become lists)."""
 
-    def plain(v: Any) -> Any:
+    def plain(v: object) -> object:
         if dataclasses.is_dataclass(v) and not isinstance(v, type):
             # a field marked omit_if_empty is left out while empty (a setting added later keeps
             # earlier records' configs unchanged)
-            return {
-                f.name: plain(getattr(v, f.name))
-                for f in dataclasses.fields(v)
-                if not (f.metadata.get("omit_if_empty") and not getattr(v, f.name))
-            }
+            out: dict[str, object] = {}
+            for f in dataclasses.fields(v):
+                value = getattr(v, f.name)  # the dataclass's fields, read by their names
+                if not (f.metadata.get("omit_if_empty") and not value):
+                    out[f.name] = plain(value)
+            return out
         if isinstance(v, (list, tuple)):
             return [plain(x) for x in v]
         if isinstance(v, dict):
@@ -167,7 +191,7 @@ def to_dict(obj: Any) -> dict[str, Any]:
             return str(v)
         return v
 
-    return plain(obj)
+    return cast("dict[str, object]", plain(obj))  # a dataclass becomes a dict
 
 
 @dataclass(frozen=True)
@@ -179,7 +203,7 @@ class Override:
     parsed once, at the edge (:meth:`parse`); code and mappings build them from values (:meth:`of`)."""
 
     path: tuple[str, ...]
-    value: Any
+    value: TomlValue
     text: str
 
     @property
@@ -204,7 +228,7 @@ class Override:
         return cls(tuple(key.split(".")), value, text)
 
     @classmethod
-    def of(cls, key: str, value: Any) -> Override:
+    def of(cls, key: str, value: object) -> Override:
         """The override ``key = value`` from a Python value (numpy scalars and tuples become
         plain TOML data, as they would through their text); ``None`` is an error."""
         if not key or any(not part for part in key.split(".")):
@@ -213,7 +237,7 @@ class Override:
         return cls(tuple(key.split(".")), plain, f"{key}={toml_value(plain)}")
 
 
-def _plain(value: Any) -> Any:
+def _plain(value: object) -> PlainValue:
     """``value`` as the TOML data its :func:`toml_value` text reads back as."""
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
@@ -228,7 +252,7 @@ def _plain(value: Any) -> Any:
     return value if isinstance(value, str) else str(value)
 
 
-def toml_value(value: Any) -> str:
+def toml_value(value: object) -> str:
     """A plain value (bool, int, float, str, list) as TOML text (the one writer of override text)."""
     value = _plain(value)
     if isinstance(value, bool):
@@ -254,7 +278,7 @@ def as_overrides(items: Iterable[str | Override]) -> tuple[Override, ...]:
     return tuple(out)
 
 
-def apply_overrides(data: dict[str, Any], overrides: Iterable[Override]) -> dict[str, Any]:
+def apply_overrides(data: dict[str, object], overrides: Iterable[Override]) -> dict[str, object]:
     """Return a copy of nested ``data`` with each override's key set to its value."""
     import copy
 

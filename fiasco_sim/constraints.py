@@ -16,11 +16,12 @@ built in code.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
-from typing import Any, ClassVar, Literal, Protocol
+from typing import ClassVar, Literal, Protocol, TypeGuard, runtime_checkable
 
 import numpy as np
 
@@ -32,6 +33,7 @@ __all__ = [
     "Interval",
     "Options",
     "Pair",
+    "ConstraintTable",
     "check_constraints",
     "check_values",
 ]
@@ -40,16 +42,21 @@ __all__ = [
 class Constraint(Protocol):
     """What a table entry is: a test of a value and the words of the error when it fails."""
 
-    def holds(self, value: Any) -> bool: ...
+    def holds(self, value: object) -> bool: ...
 
-    def describe(self, value: Any) -> str: ...
+    def describe(self, value: object) -> str: ...
 
 
-def _is_int(value: Any) -> bool:
+#: a ``_parameter_constraints`` table: field name -> the constraints one of which its value must
+#: satisfy (``None`` in the list allows ``None``)
+ConstraintTable = dict[str, list[Constraint | None]]
+
+
+def _is_int(value: object) -> TypeGuard[numbers.Integral]:
     return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
 
 
-def _is_number(value: Any) -> bool:
+def _is_number(value: object) -> TypeGuard[numbers.Real]:
     """A finite real (numpy scalars too: learners' hyper-parameters may be numpy numbers)."""
     return (
         isinstance(value, numbers.Real)
@@ -78,16 +85,18 @@ class Interval:
     text: str | None = None
     unit: str = ""
 
-    def holds(self, value: Any) -> bool:
-        if not (_is_int(value) if self.kind is int else _is_number(value)):
+    def holds(self, value: object) -> bool:
+        kind_ok = _is_int(value) if self.kind is int else _is_number(value)
+        if not (kind_ok and isinstance(value, numbers.Real)):
             return False
         left = self.closed in ("both", "left")
         right = self.closed in ("both", "right")
-        if self.low is not None and not (value >= self.low if left else value > self.low):
+        # value >= low (> low), as numbers.Real declares only < and <= (value is finite)
+        if self.low is not None and (value < self.low if left else value <= self.low):
             return False
         return self.high is None or (value <= self.high if right else value < self.high)
 
-    def describe(self, value: Any) -> str:
+    def describe(self, value: object) -> str:
         if self.text is not None:
             return self.text
         unit = f" {self.unit}" if self.unit else ""
@@ -96,7 +105,8 @@ class Interval:
         if self.low is not None and self.high is not None:
             if self.kind is int and left and right:
                 return f"in {_fmt(self.low)}..{_fmt(self.high)}{unit}"
-            return f"in {'[' if left else '('}{_fmt(self.low)}, {_fmt(self.high)}{']' if right else ')'}{unit}"
+            opening, closing = "[" if left else "(", "]" if right else ")"
+            return f"in {opening}{_fmt(self.low)}, {_fmt(self.high)}{closing}{unit}"
         if self.low is not None:
             return f"{'>=' if left else '>'} {_fmt(self.low)}{unit}"
         if self.high is not None:
@@ -111,7 +121,7 @@ class Pair:
     low: int
     high: int | None = None
 
-    def holds(self, value: Any) -> bool:
+    def holds(self, value: object) -> bool:
         if not (
             isinstance(value, (tuple, list)) and len(value) == 2 and all(_is_int(v) for v in value)
         ):
@@ -119,7 +129,7 @@ class Pair:
         lo, hi = value
         return self.low <= lo <= hi and (self.high is None or hi <= self.high)
 
-    def describe(self, value: Any) -> str:
+    def describe(self, value: object) -> str:
         upper = f" <= {self.high}" if self.high is not None else ""
         got = (
             f"[{value[0]}, {value[1]}]"
@@ -133,10 +143,10 @@ class Pair:
 class Finite:
     """A sequence of finite numbers."""
 
-    def holds(self, value: Any) -> bool:
+    def holds(self, value: object) -> bool:
         return isinstance(value, (tuple, list)) and all(_is_number(v) for v in value)
 
-    def describe(self, value: Any) -> str:
+    def describe(self, value: object) -> str:
         return "finite numbers"
 
 
@@ -145,10 +155,10 @@ class FilePath:
     """A file path: a string that is not empty or blank (whether the file exists is checked
     where it is used)."""
 
-    def holds(self, value: Any) -> bool:
+    def holds(self, value: object) -> bool:
         return isinstance(value, str) and bool(value.strip())
 
-    def describe(self, value: Any) -> str:
+    def describe(self, value: object) -> str:
         return "a file path"
 
 
@@ -160,14 +170,14 @@ class Options:
     names: Callable[[], Sequence[str]]
     what: str
 
-    def holds(self, value: Any) -> bool:
+    def holds(self, value: object) -> bool:
         return value in self.names()
 
-    def describe(self, value: Any) -> str:
+    def describe(self, value: object) -> str:
         return f"unknown {self.what} {value!r}; choose one of: {', '.join(self.names())}"
 
 
-def _message(key: str, constraint: Any, value: Any) -> str:
+def _message(key: str, constraint: Constraint, value: object) -> str:
     if isinstance(constraint, Options):
         return f"{key}: {constraint.describe(value)}"
     if isinstance(constraint, Pair):
@@ -176,17 +186,20 @@ def _message(key: str, constraint: Any, value: Any) -> str:
     return f"{key}: must be {constraint.describe(value)}, got {got!r}"
 
 
+@runtime_checkable
 class HasConstraints(Protocol):
     """A config section with a declared constraint table."""
 
-    _parameter_constraints: ClassVar[dict[str, list[Any]]]
+    _parameter_constraints: ClassVar[ConstraintTable]
 
 
-def check_constraints(config: Any, prefix: str = "") -> None:
+def check_constraints(config: object, prefix: str = "") -> None:
     """Check every field of dataclass ``config`` named in its class's ``_parameter_constraints``
     table; the first value that satisfies none of its constraints is a ConfigError naming
     ``prefix.field``. A table entry naming no field is a programming error (ValueError)."""
-    table: dict[str, list[Any]] = type(config)._parameter_constraints
+    if not (dataclasses.is_dataclass(config) and isinstance(config, HasConstraints)):
+        raise TypeError(f"{type(config).__name__} is not a dataclass with _parameter_constraints")
+    table = type(config)._parameter_constraints
     names = {f.name for f in fields(config)}
     unknown = sorted(set(table) - names)
     if unknown:
@@ -196,9 +209,10 @@ def check_constraints(config: Any, prefix: str = "") -> None:
     check_values(config, table, prefix)
 
 
-def check_values(values: object, table: dict[str, list[Any]], prefix: str = "") -> None:
+def check_values(values: object, table: ConstraintTable, prefix: str = "") -> None:
     """Check the attributes of ``values`` named in ``table`` (see :func:`check_constraints`)."""
     for name, allowed in table.items():
+        # the table names the attributes to check: reading them by name is what it is for
         value = getattr(values, name)
         if value is None and None in allowed:
             continue

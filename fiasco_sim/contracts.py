@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 if TYPE_CHECKING:
     from fiasco_sim.navigation.navigator import NavCommand, Observation
@@ -29,6 +30,8 @@ if TYPE_CHECKING:
 __all__ = [
     "CAPABILITIES",
     "Box",
+    "ClusterSpaceView",
+    "ClusterStatistics",
     "NO_PREDICTION",
     "Detection",
     "Detector",
@@ -89,15 +92,17 @@ class Learner(Protocol):
 
     classes_: np.ndarray
 
-    def fit(self, X: Any, y: Any) -> Learner: ...
+    def fit(self, X: ArrayLike, y: ArrayLike) -> Learner: ...
 
-    def partial_fit(self, X: Any, y: Any, classes: Any = None) -> Learner: ...
+    def partial_fit(
+        self, X: ArrayLike, y: ArrayLike, classes: ArrayLike | None = None
+    ) -> Learner: ...
 
-    def predict(self, X: Any) -> np.ndarray: ...
+    def predict(self, X: ArrayLike) -> np.ndarray: ...
 
-    def get_params(self, deep: bool = True) -> dict[str, Any]: ...
+    def get_params(self, deep: bool = True) -> dict[str, object]: ...
 
-    def set_params(self, **params: Any) -> Learner: ...
+    def set_params(self, **params: object) -> Learner: ...
 
 
 # ------------------------------------------------------------------ learner capabilities
@@ -108,13 +113,54 @@ class Learner(Protocol):
 
 
 @runtime_checkable
+class ClusterStatistics(Protocol):
+    """One class's clusters summarised, as the ACS strategies read them
+    (``learning.clusters.ClassStatistics``)."""
+
+    @property
+    def class_weight(self) -> int: ...
+
+    @property
+    def n_clusters(self) -> int: ...
+
+    @property
+    def mean_cluster_weight(self) -> float: ...
+
+    @property
+    def mean_cluster_variance(self) -> float: ...
+
+
+class ClusterSpaceView(Protocol):
+    """What callers read of a learner's Agg-Var cluster space (``learning.clusters.ClusterSpace``;
+    not named here: contracts sits below learning in the layers)."""
+
+    @property
+    def distance_threshold(self) -> float: ...
+
+    @property
+    def classes(self) -> list[object]:
+        """Labels seen so far, in order of first appearance."""
+
+    @property
+    def n_clusters(self) -> int: ...
+
+    @property
+    def nbytes(self) -> int: ...
+
+    def clusters_of(self, label: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(centroids (k, d), weights (k,), variances (k, d))`` of one class."""
+
+    def class_statistics(self) -> Mapping[object, ClusterStatistics]:
+        """Statistics of every seen class, keyed by label (order of first appearance)."""
+
+
+@runtime_checkable
 class HasClusterSpace(Protocol):
     """Keeps an Agg-Var cluster space (``cluster_space_``) of the classes it learned: FIASco,
     the batch SVM, and SLDA / CEC / FACT built with a ``distance_threshold``. The cluster
     statistics ACS strategies read it; it covers exactly the classes of ``classes_``."""
 
-    # a learning.clusters.ClusterSpace; not named here: contracts sits below learning in the layers
-    cluster_space_: Any
+    cluster_space_: ClusterSpaceView
 
 
 @runtime_checkable
@@ -138,7 +184,7 @@ class StoresTrainingData(Protocol):
 class HasDecisionFunction(Protocol):
     """Scores every class: ``decision_function(X)`` is ``(n, len(classes_))``, higher likelier."""
 
-    def decision_function(self, X: Any) -> np.ndarray: ...
+    def decision_function(self, X: ArrayLike) -> np.ndarray: ...
 
 
 @runtime_checkable
@@ -147,7 +193,7 @@ class HasMargins(Protocol):
     (positive: classified as the label with room to spare; the SVM learners, one-vs-one: the
     smallest pairwise decision value in the label's favour)."""
 
-    def margins(self, X: Any, y: Any) -> np.ndarray: ...
+    def margins(self, X: ArrayLike, y: ArrayLike) -> np.ndarray: ...
 
 
 @runtime_checkable
@@ -225,8 +271,8 @@ class Strategy(Protocol):
 
     def rank(
         self,
-        learner: Any,
-        classes: Sequence[Any] | np.ndarray,
+        learner: Learner,
+        classes: Sequence[object] | np.ndarray,
         context: StrategyContext | None = None,
     ) -> np.ndarray: ...
 
@@ -236,7 +282,7 @@ class ReportsChoices(Protocol):
     """A strategy that makes a choice per ranking the record should show (the bandit's member):
     ``choice_record()`` is a JSON-ready dict the episode copies to ``extra.strategy_choices``."""
 
-    def choice_record(self) -> dict[str, list[Any]]: ...
+    def choice_record(self) -> dict[str, list[object]]: ...
 
 
 #: the name the experiment layer used before strategies had a context
@@ -264,10 +310,12 @@ class InstanceSource(Protocol):
 
     def initial_examples(self, class_id: int, n: int) -> np.ndarray: ...
 
+    # env: the episode's environment (an experiment-layer type, which contracts may not name);
+    # rgb: the search frame where needs_rgb, else None. Each source types them as it needs.
     def examples(self, env: Any, container: int, class_id: int, n: int) -> np.ndarray: ...
 
     def detection_features(
-        self, env: Any, container: int, class_id: int, rgb: Any, box: Any
+        self, env: Any, container: int, class_id: int, rgb: Any, box: Box
     ) -> np.ndarray: ...
 
     def remaining(self, class_id: int) -> int | None: ...
@@ -287,14 +335,16 @@ class Navigator(Protocol):
     counters: dict[str, int]
     time_in_state: dict[str, float]
 
-    def reset(self, pose: Any, time: float = 0.0) -> None: ...
+    def reset(self, pose: Sequence[float] | np.ndarray, time: float = 0.0) -> None: ...
 
     def set_ordering(
         self, ordering: Sequence[int] | np.ndarray, table: str | None = None
     ) -> dict[int, float]: ...
 
     def step(
-        self, obs: Observation, target: tuple[int | None, Any] | None = None
+        self,
+        obs: Observation,
+        target: tuple[int | None, Sequence[float] | np.ndarray] | None = None,
     ) -> NavCommand: ...
 
     @property

@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from fiasco_sim.contracts import HasClusterSpace
+from fiasco_sim.contracts import ClusterSpaceView, HasClusterSpace
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.navigation.command import CommandState
 from fiasco_sim.perception.belief import UNSEEN, ContainerBelief, associate
@@ -60,7 +60,6 @@ from fiasco_sim.perception.placement import back_project
 if TYPE_CHECKING:
     from fiasco_sim.experiment.environment import HeadView
     from fiasco_sim.experiment.episode import Episode
-    from fiasco_sim.learning.clusters import ClusterSpace
 
 #: head pan angles (rad, + left of the base's heading) of the scan, one per look, repeated
 SCAN_PANS = (0.0, 0.5, 1.0, 0.5, 0.0, -0.5, -1.0, -0.5)
@@ -95,7 +94,7 @@ _COUNTS = (
 NOVELTY_SCAN = (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0)
 
 
-def cluster_space(learner: object) -> ClusterSpace | None:
+def cluster_space(learner: object) -> ClusterSpaceView | None:
     """The learner's Agg-Var cluster space, or None (a learner without one, or not fitted yet):
     the one place the perceived field reads it, through the ``HasClusterSpace`` capability."""
     return learner.cluster_space_ if isinstance(learner, HasClusterSpace) else None

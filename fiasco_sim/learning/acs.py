@@ -34,22 +34,23 @@ is the base any strategy may share: validated seed, its own stream, seeded tie-b
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from fiasco_sim.constraints import Interval, Options
 from fiasco_sim.contracts import (
+    ClusterStatistics,
     HasClassCounts,
     HasClusterSpace,
+    Learner,
     StoresTrainingData,
     StrategyContext,
 )
 from fiasco_sim.errors import FiascoError
-from fiasco_sim.learning.clusters import ClassStatistics
 from fiasco_sim.learning.linear_svm import LinearSVM
-from fiasco_sim.learning.strategy_registry import make_strategy, register_strategy
+from fiasco_sim.learning.strategy_registry import Option, make_strategy, register_strategy
 from fiasco_sim.learning.validation import label_key
 from fiasco_sim.seeding import derive_rng
 
@@ -120,7 +121,7 @@ class BaseStrategy:
 
     def rank(
         self,
-        learner: object,
+        learner: Learner,
         classes: Sequence[object] | np.ndarray,
         context: StrategyContext | None = None,
     ) -> np.ndarray:
@@ -145,7 +146,7 @@ class BaseStrategy:
 #: the base class's earlier name
 Strategy = BaseStrategy
 
-_UNSEEN = {"unseen": ("first", [Options(lambda: UNSEEN_RULES, "unseen rule")])}
+_UNSEEN: dict[str, Option] = {"unseen": ("first", [Options(lambda: UNSEEN_RULES, "unseen rule")])}
 _CLASS_COUNTS = ("cluster_space", "class_counts", "training_data")
 
 
@@ -169,7 +170,7 @@ class StatisticStrategy(BaseStrategy):
 
     def rank(
         self,
-        learner: object,
+        learner: Learner,
         classes: Sequence[object] | np.ndarray,
         context: StrategyContext | None = None,
     ) -> np.ndarray:
@@ -177,7 +178,7 @@ class StatisticStrategy(BaseStrategy):
 
     def rank_statistics(
         self,
-        table: Mapping[object, ClassStatistics | Mapping[str, float] | float],
+        table: Mapping[object, ClusterStatistics | Mapping[str, float] | float],
         classes: Sequence[object] | np.ndarray,
     ) -> np.ndarray:
         """Rank ``classes`` from a table label -> statistics (ClassStatistics, dict or the number itself)."""
@@ -230,9 +231,20 @@ class HighClusterVarianceStrategy(StatisticStrategy):
         super().__init__("high_cluster_variance", random_state, unseen)
 
 
-def _statistic_value(entry: object, statistic: str) -> float:
-    if isinstance(entry, ClassStatistics):
-        value = getattr(entry, statistic)
+#: how each statistic of :data:`_STATISTIC_RULES` is read from a class's cluster statistics
+_STATISTIC_FIELDS: dict[str, Callable[[ClusterStatistics], float]] = {
+    "class_weight": lambda s: s.class_weight,
+    "n_clusters": lambda s: s.n_clusters,
+    "mean_cluster_weight": lambda s: s.mean_cluster_weight,
+    "mean_cluster_variance": lambda s: s.mean_cluster_variance,
+}
+
+
+def _statistic_value(
+    entry: ClusterStatistics | Mapping[str, float] | float, statistic: str
+) -> float:
+    if isinstance(entry, ClusterStatistics):
+        value = _STATISTIC_FIELDS[statistic](entry)
     elif isinstance(entry, Mapping):
         if statistic not in entry:
             raise FiascoError(f"statistics entry lacks {statistic!r} (has {sorted(entry)})")
@@ -245,7 +257,7 @@ def _statistic_value(entry: object, statistic: str) -> float:
     return value
 
 
-def learner_statistics(learner: object, statistic: str) -> dict[object, ClassStatistics | float]:
+def learner_statistics(learner: object, statistic: str) -> dict[object, ClusterStatistics | float]:
     """The per-class table a statistic strategy reads from ``learner`` (empty before any fit)."""
     if isinstance(learner, HasClusterSpace):
         return dict(learner.cluster_space_.class_statistics())
@@ -256,7 +268,9 @@ def learner_statistics(learner: object, statistic: str) -> dict[object, ClassSta
     if statistic == "class_weight":
         return {
             label_key(c): float(n)
-            for c, n in zip(learner.classes_, _class_counts(learner), strict=True)
+            for c, n in zip(
+                learner.classes_, _class_counts(learner, np.asarray(learner.classes_)), strict=True
+            )
         }
     raise FiascoError(
         f"{statistic} needs cluster statistics, which {type(learner).__name__} does not keep; "
@@ -265,8 +279,8 @@ def learner_statistics(learner: object, statistic: str) -> dict[object, ClassSta
     )
 
 
-def _class_counts(learner: Any) -> np.ndarray:
-    classes = np.asarray(learner.classes_)
+def _class_counts(learner: object, classes: np.ndarray) -> np.ndarray:
+    """Examples learned per class of ``classes`` (the learner's ``classes_``)."""
     if isinstance(learner, HasClassCounts):
         return np.asarray(learner.counts_)
     if isinstance(learner, StoresTrainingData):
@@ -282,7 +296,7 @@ class UniformStrategy(BaseStrategy):
 
     def rank(
         self,
-        learner: object,
+        learner: Learner,
         classes: Sequence[object] | np.ndarray,
         context: StrategyContext | None = None,
     ) -> np.ndarray:
@@ -317,7 +331,7 @@ class RedistrictStrategy(BaseStrategy):
 
     def rank(
         self,
-        learner: object,
+        learner: Learner,
         classes: Sequence[object] | np.ndarray,
         context: StrategyContext | None = None,
     ) -> np.ndarray:
@@ -334,7 +348,7 @@ class RedistrictStrategy(BaseStrategy):
         values = np.array([-scores[k] if s else 0.0 for k, s in zip(keys, seen, strict=True)])
         return self._order(keys, seen.astype(np.float64), values)
 
-    def scores(self, learner: Any) -> dict[object, float]:
+    def scores(self, learner: object) -> dict[object, float]:
         """Redistricting score of every class the learner has seen."""
         if not hasattr(learner, "classes_"):
             return {}
@@ -374,11 +388,20 @@ class RedistrictStrategy(BaseStrategy):
         return result
 
 
+@runtime_checkable
+class _SVMParameters(Protocol):
+    """A learner with a linear SVM's hyper-parameters (the batch SVM)."""
+
+    C: float
+    solver: str
+
+
 def _fit_predict(
     learner: object, X: np.ndarray, y: np.ndarray, X_test: np.ndarray, classes: np.ndarray
 ) -> np.ndarray:
     present, index = np.unique(y, return_inverse=True)
-    svm = LinearSVM(C=getattr(learner, "C", 1.0), solver=getattr(learner, "solver", "auto")).fit(
-        X, index, n_classes=present.size
+    C, solver = (
+        (learner.C, learner.solver) if isinstance(learner, _SVMParameters) else (1.0, "auto")
     )
+    svm = LinearSVM(C=C, solver=solver).fit(X, index, n_classes=present.size)
     return present[svm.predict(X_test)]

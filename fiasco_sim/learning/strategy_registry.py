@@ -32,15 +32,24 @@ import pkgutil
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import SimpleNamespace
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
-from fiasco_sim.constraints import check_values
+from fiasco_sim.constraints import Constraint, check_values
 from fiasco_sim.errors import ConfigError, FiascoError
+
+if TYPE_CHECKING:
+    from fiasco_sim.contracts import Strategy
 
 T = TypeVar("T")
 
+#: one setting of a strategy: (default, constraints; ``None`` among them allows ``None``)
+Option = tuple[object, list[Constraint | None]]
 #: a validated option table: option name -> (default, constraints)
-OptionTable = Mapping[str, tuple[Any, list[Any]]]
+OptionTable = Mapping[str, Option]
+#: a strategy's settings by name, as validated
+Settings = dict[str, object]
+#: settings -> (needs, uses_feedback) of a strategy that depends on others
+Resolver = Callable[[Settings], tuple[tuple[tuple[str, ...], ...], bool]]
 
 
 @dataclass(frozen=True)
@@ -50,18 +59,18 @@ class StrategySpec:
 
     name: str
     cls: type
-    options: dict[str, tuple[Any, list[Any]]] = field(default_factory=dict)
+    options: dict[str, Option] = field(default_factory=dict)
     needs: tuple[tuple[str, ...], ...] = ()
     uses_feedback: bool = False
     reads_test_set: bool = False
     in_all: bool = True
-    check_options: Callable[[dict[str, Any], str], None] | None = None
+    check_options: Callable[[Settings, str], None] | None = None
     #: options -> needs / feedback of a strategy that depends on others (combined, bandit)
-    resolve: Callable[[dict[str, Any]], tuple[tuple[tuple[str, ...], ...], bool]] | None = None
+    resolve: Resolver | None = None
 
     def settings(
-        self, options: Mapping[str, Any] | None = None, prefix: str = "learner.acs_options"
-    ) -> dict[str, Any]:
+        self, options: Mapping[str, object] | None = None, prefix: str = "learner.acs_options"
+    ) -> Settings:
         """The strategy's settings: defaults updated by ``options``, validated (ConfigError naming the key)."""
         given = dict(options or {})
         unknown = sorted(set(given) - set(self.options))
@@ -79,7 +88,7 @@ class StrategySpec:
         return values
 
     def requirements(
-        self, options: Mapping[str, Any] | None = None
+        self, options: Mapping[str, object] | None = None
     ) -> tuple[tuple[tuple[str, ...], ...], bool]:
         """(needs, uses_feedback) with ``options`` (a combination's depend on its members)."""
         if self.resolve is None:
@@ -99,8 +108,8 @@ def register_strategy(
     uses_feedback: bool = False,
     reads_test_set: bool = False,
     in_all: bool | None = None,
-    check_options: Callable[[dict[str, Any], str], None] | None = None,
-    resolve: Callable[[dict[str, Any]], tuple[tuple[tuple[str, ...], ...], bool]] | None = None,
+    check_options: Callable[[Settings, str], None] | None = None,
+    resolve: Resolver | None = None,
 ) -> Callable[[type[T]], type[T]]:
     """Class decorator: register the strategy class under ``name`` (module docstring)."""
     from fiasco_sim.contracts import CAPABILITIES
@@ -169,7 +178,7 @@ def strategy_names(every: bool = False) -> tuple[str, ...]:
     return tuple(n for n, s in _REGISTRY.items() if every or s.in_all)
 
 
-def make_strategy(name: str, random_state: int | None = 0, **options: Any) -> Any:
+def make_strategy(name: str, random_state: int | None = 0, **options: object) -> Strategy:
     """The strategy ``name`` with its settings ``options`` (validated), seeded by ``random_state``."""
     spec = strategy_spec(name)
     settings = spec.settings(options, prefix="acs_options")

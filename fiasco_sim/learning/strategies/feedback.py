@@ -31,7 +31,6 @@ strategy's seeded draw.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
@@ -40,12 +39,13 @@ from fiasco_sim.contracts import (
     HasClusterSpace,
     HasDecisionFunction,
     HasMargins,
+    Learner,
     StoresTrainingData,
     StrategyContext,
 )
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.acs import BaseStrategy, check_classes
-from fiasco_sim.learning.strategy_registry import register_strategy
+from fiasco_sim.learning.strategy_registry import Option, register_strategy
 from fiasco_sim.learning.validation import label_key
 
 __all__ = [
@@ -58,7 +58,7 @@ __all__ = [
 ]
 
 
-def learned_classes(learner: Any) -> set[object]:
+def learned_classes(learner: object) -> set[object]:
     """The classes ``learner`` has learned (its ``classes_``; none before the first fit)."""
     classes = getattr(learner, "classes_", None)  # the Learner contract: no classes_ until fitted
     return set() if classes is None else {label_key(c) for c in np.asarray(classes)}
@@ -101,7 +101,7 @@ def prequential_counts(
 class _TwoPositive:
     """Two finite numbers > 0 (a Beta prior's alpha and beta)."""
 
-    def holds(self, value: Any) -> bool:
+    def holds(self, value: object) -> bool:
         return (
             isinstance(value, (list, tuple))
             and len(value) == 2
@@ -111,12 +111,12 @@ class _TwoPositive:
             )
         )
 
-    def describe(self, value: Any) -> str:
+    def describe(self, value: object) -> str:
         return "two numbers > 0 (Beta alpha, beta)"
 
 
-_DECAY: tuple[Any, list[Any]] = (0.5, [Interval(float, 0, 1, closed="right")])
-_PRIOR_OPTIONS: dict[str, tuple[Any, list[Any]]] = {
+_DECAY: Option = (0.5, [Interval(float, 0, 1, closed="right")])
+_PRIOR_OPTIONS: dict[str, Option] = {
     "prior": ((1.0, 1.0), [_TwoPositive()]),
     "decay": _DECAY,
 }
@@ -127,7 +127,7 @@ class _ScoredStrategy(BaseStrategy):
 
     def _rank_scores(
         self,
-        learner: Any,
+        learner: Learner,
         classes: Sequence[object] | np.ndarray,
         score: dict[object, float],
         group: dict[object, float] | None = None,
@@ -153,13 +153,16 @@ class _PrequentialScoredStrategy(_ScoredStrategy):
         self.prior, self.decay = (float(prior[0]), float(prior[1])), float(decay)
 
     def scores(
-        self, learner: Any, classes: Sequence[object] | np.ndarray, context: StrategyContext | None
+        self,
+        learner: Learner,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None,
     ) -> dict[object, float]:
         raise NotImplementedError
 
     def rank(
         self,
-        learner: Any,
+        learner: Learner,
         classes: Sequence[object] | np.ndarray,
         context: StrategyContext | None = None,
     ) -> np.ndarray:
@@ -175,7 +178,10 @@ class HighPrequentialErrorStrategy(_PrequentialScoredStrategy):
     uses_feedback = True
 
     def scores(
-        self, learner: Any, classes: Sequence[object] | np.ndarray, context: StrategyContext | None
+        self,
+        learner: Learner,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None,
     ) -> dict[object, float]:
         counts = prequential_counts(context, self.decay)
         a, b = self.prior
@@ -193,7 +199,10 @@ class HighConfusionStrategy(_PrequentialScoredStrategy):
     uses_feedback = True
 
     def scores(
-        self, learner: Any, classes: Sequence[object] | np.ndarray, context: StrategyContext | None
+        self,
+        learner: Learner,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None,
     ) -> dict[object, float]:
         counts = prequential_counts(context, self.decay)
         a, b = self.prior
@@ -251,7 +260,7 @@ class LearningProgressStrategy(_ScoredStrategy):
 
     def rank(
         self,
-        learner: Any,
+        learner: Learner,
         classes: Sequence[object] | np.ndarray,
         context: StrategyContext | None = None,
     ) -> np.ndarray:
@@ -272,7 +281,7 @@ class LowMarginStrategy(_ScoredStrategy):
 
     name = "low_margin"
 
-    def margins(self, learner: Any) -> dict[object, float]:
+    def margins(self, learner: Learner) -> dict[object, float]:
         """Mean margin of every learned class (own score minus the best other)."""
         if not learned_classes(learner):
             return {}
@@ -315,7 +324,7 @@ class LowMarginStrategy(_ScoredStrategy):
 
     def rank(
         self,
-        learner: Any,
+        learner: Learner,
         classes: Sequence[object] | np.ndarray,
         context: StrategyContext | None = None,
     ) -> np.ndarray:

@@ -23,15 +23,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
 from fiasco_sim.constraints import Finite, Interval, Options
-from fiasco_sim.contracts import StrategyContext
+from fiasco_sim.contracts import Learner, StrategyContext
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.learning.acs import BaseStrategy, check_classes
 from fiasco_sim.learning.strategy_registry import (
+    Settings,
     make_strategy,
     register_strategy,
     strategy_names,
@@ -48,7 +48,7 @@ _COMPOSITES = ("combined", "bandit")
 class _Members:
     """A non-empty list of distinct registered strategy names, none composite nor reading the test set."""
 
-    def holds(self, value: Any) -> bool:
+    def holds(self, value: object) -> bool:
         if not isinstance(value, (list, tuple)) or not value or len(set(value)) != len(value):
             return False
         names = strategy_names(every=True)
@@ -60,13 +60,15 @@ class _Members:
             for v in value
         )
 
-    def describe(self, value: Any) -> str:
+    def describe(self, value: object) -> str:
         allowed = [n for n in strategy_names() if n not in _COMPOSITES]
         return f"a non-empty list of distinct strategies from {', '.join(allowed)}"
 
 
-def _check_weights(values: dict[str, Any], prefix: str) -> None:
+def _check_weights(values: Settings, prefix: str) -> None:
     weights, members = values["weights"], values["members"]
+    # both passed their constraints (Finite, _Members) before this check runs
+    assert isinstance(weights, (list, tuple)) and isinstance(members, (list, tuple))
     if (
         len(weights) != len(members)
         or any(
@@ -81,10 +83,12 @@ def _check_weights(values: dict[str, Any], prefix: str) -> None:
         )
 
 
-def _member_requirements(values: dict[str, Any]) -> tuple[tuple[tuple[str, ...], ...], bool]:
+def _member_requirements(values: Settings) -> tuple[tuple[tuple[str, ...], ...], bool]:
     needs: list[tuple[str, ...]] = []
     feedback = False
-    for name in values["members"]:
+    members = values["members"]
+    assert isinstance(members, (list, tuple))  # passed _Members before the needs are resolved
+    for name in members:
         spec_needs, spec_feedback = strategy_spec(name).requirements()
         needs += [g for g in spec_needs if g not in needs]
         feedback = feedback or spec_feedback
@@ -128,7 +132,10 @@ class CombinedStrategy(_Composite):
         self.weights = [float(w) for w in weights]
 
     def fused(
-        self, learner: Any, classes: Sequence[object] | np.ndarray, context: StrategyContext | None
+        self,
+        learner: Learner,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None,
     ) -> dict[object, float]:
         """The fused normalised rank of every class (0: every member wants it most)."""
         keys = check_classes(classes)
@@ -142,7 +149,7 @@ class CombinedStrategy(_Composite):
 
     def rank(
         self,
-        learner: Any,
+        learner: Learner,
         classes: Sequence[object] | np.ndarray,
         context: StrategyContext | None = None,
     ) -> np.ndarray:
@@ -222,7 +229,7 @@ class BanditStrategy(_Composite):
         best = np.flatnonzero(value == value.max())
         return int(best[self._rng.integers(best.size)])
 
-    def choice_record(self) -> dict[str, list[Any]]:
+    def choice_record(self) -> dict[str, list[object]]:
         """Per ranking (the first at the episode's start, then one per interval or request): the
         feedback batches seen and the member followed (``ReportsChoices``, for the record)."""
         return {
@@ -233,7 +240,7 @@ class BanditStrategy(_Composite):
 
     def rank(
         self,
-        learner: Any,
+        learner: Learner,
         classes: Sequence[object] | np.ndarray,
         context: StrategyContext | None = None,
     ) -> np.ndarray:

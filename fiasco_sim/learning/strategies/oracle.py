@@ -11,11 +11,10 @@ order over the episode. Registered with ``reads_test_set``: the episode hands it
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
-from fiasco_sim.contracts import StrategyContext
+from fiasco_sim.contracts import Learner, StrategyContext
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.acs import BaseStrategy, check_classes
 from fiasco_sim.learning.strategies.feedback import learned_classes
@@ -33,7 +32,10 @@ class OracleGainStrategy(BaseStrategy):
     reads_test_set = True
 
     def scores(
-        self, learner: Any, classes: Sequence[object] | np.ndarray, context: StrategyContext | None
+        self,
+        learner: Learner,
+        classes: Sequence[object] | np.ndarray,
+        context: StrategyContext | None,
     ) -> dict[object, float]:
         """``n_c · (1 - a_c)`` of every class of ``classes``."""
         if context is None or context.test_X is None or context.test_y is None:
@@ -52,7 +54,7 @@ class OracleGainStrategy(BaseStrategy):
 
     def rank(
         self,
-        learner: Any,
+        learner: Learner,
         classes: Sequence[object] | np.ndarray,
         context: StrategyContext | None = None,
     ) -> np.ndarray:
