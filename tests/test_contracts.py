@@ -40,15 +40,15 @@ LEARNER_CASES = {
     ),
     "batch_svm": (BatchSVMClassifier(), {"C": -1.0, "solver": "nonsense"}, {}),
     "ncm": (NearestClassMeanClassifier(), {}, {}),
-    "slda": (StreamingLDAClassifier(), {"shrinkage": 0.0}, {}),
+    "slda": (StreamingLDAClassifier(), {"shrinkage": 0.0, "distance_threshold": -1.0}, {}),
     "cec": (
         CECClassifier(hidden_dim=8, epochs=2, episodes=1, random_state=0),
-        {"epochs": 0},
+        {"epochs": 0, "episode_way": 1, "dropout": 1.0},
         TORCH_DEPARTURES,
     ),
     "fact": (
         FACTClassifier(hidden_dim=8, epochs=2, random_state=0),
-        {"n_virtual": 0},
+        {"n_virtual": 0, "eta": 1.5, "balance": -1.0},
         TORCH_DEPARTURES,
     ),
 }

@@ -192,20 +192,64 @@ def test_cec_attention_factorisation_equals_plain_self_attention():
 @pytest.mark.parametrize(
     "learner, message",
     [
-        (StreamingLDAClassifier(shrinkage=0.0), "shrinkage must be in"),
-        (StreamingLDAClassifier(shrinkage=2.0), "shrinkage must be in"),
-        (CECClassifier(epochs=0), "epochs must be an integer >= 1"),
-        (CECClassifier(episode_way=1), "episode_way must be an integer >= 2"),
-        (CECClassifier(dropout=1.0), "dropout must be < 1"),
-        (FACTClassifier(lr=-1.0), "lr must be > 0"),
-        (FACTClassifier(n_virtual=0), "n_virtual must be an integer >= 1"),
-        (FACTClassifier(eta=1.5), "eta must be in"),
+        (StreamingLDAClassifier(shrinkage=0.0), "shrinkage: must be in (0, 1], got 0.0"),
+        (StreamingLDAClassifier(shrinkage=2.0), "shrinkage: must be in (0, 1], got 2.0"),
+        (CECClassifier(epochs=0), "epochs: must be an integer >= 1, got 0"),
+        (CECClassifier(episode_way=1), "episode_way: must be an integer >= 2, got 1"),
+        (CECClassifier(dropout=1.0), "dropout: must be in [0, 1), got 1.0"),
+        (FACTClassifier(lr=-1.0), "lr: must be > 0, got -1.0"),
+        (FACTClassifier(n_virtual=0), "n_virtual: must be an integer >= 1, got 0"),
+        (FACTClassifier(eta=1.5), "eta: must be in [0, 1], got 1.5"),
     ],
 )
 def test_bad_hyper_parameters_raise_one_line_errors(learner, message):
     X = np.ones((4, 3))
-    with pytest.raises(FiascoError, match=message) as err:
+    with pytest.raises(FiascoError) as err:
         learner.fit(X, [0, 0, 1, 1])
+    assert str(err.value) == message
+
+
+#: a value out of range (or of the wrong kind) for every hyper-parameter of SLDA, CEC and FACT
+BAD_VALUES = {
+    "shrinkage": 0.0,
+    "distance_threshold": 0.0,
+    "hidden_dim": 0,
+    "epochs": 2.5,
+    "batch_size": 0,
+    "lr": 0.0,
+    "weight_decay": -1e-4,
+    "temperature": float("nan"),
+    "random_state": -1,
+    "attention_dim": True,
+    "episodes": -1,
+    "episode_way": 1,
+    "episode_shot": 0,
+    "episode_query": "10",
+    "graph_lr": float("inf"),
+    "dropout": -0.1,
+    "n_virtual": 0,
+    "top_k": 0,
+    "alpha": 0.0,
+    "eta": 1.01,
+    "balance": -0.5,
+}
+
+
+@pytest.mark.parametrize(
+    "cls, name",
+    [
+        (cls, name)
+        for cls in (StreamingLDAClassifier, CECClassifier, FACTClassifier)
+        for name in sorted(cls().get_params())
+    ],
+)
+def test_every_hyper_parameter_is_checked_by_name(cls, name):
+    assert name in BAD_VALUES, f"{cls.__name__}.{name} has no bad value to test"
+    learner = cls(**{name: BAD_VALUES[name]})
+    with pytest.raises(FiascoError) as err:
+        learner.fit(np.ones((4, 3)), [0, 0, 1, 1])
+    assert str(err.value).startswith(f"{name}: must be "), str(err.value)
+    assert f"got {BAD_VALUES[name]!r}" in str(err.value)
     assert "\n" not in str(err.value)
 
 

@@ -41,26 +41,42 @@ counts. No training vectors (the first session's embeddings only during its ``pa
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, ClassVar, Protocol
 
 import numpy as np
 
-from fiasco_sim.errors import FiascoError
+from fiasco_sim.constraints import ConstraintTable, Interval
 from fiasco_sim.learning.prototypes import (
+    POSITIVE,
     PrototypeHeadClassifier,
+    TorchModule,
     batches,
-    check_fraction,
-    check_int,
     cosine_logits,
+    count,
     make_head,
     sgd,
 )
-from fiasco_sim.learning.validation import check_positive
+
+if TYPE_CHECKING:
+    from types import ModuleType
+
+    from torch import Tensor, nn
 
 QUERY_CHUNK = 64  # queries adapted at once at inference (chunk × prototypes × d floats)
 
 
-def make_attention(dim: int, attention_dim: int, dropout: float) -> Any:
+class GraphAttentionModule(TorchModule, Protocol):
+    """The graph attention model of :func:`make_attention` (a torch ``nn.Module``)."""
+
+    w_q: nn.Linear
+    w_k: nn.Linear
+    w_v: nn.Linear
+    fc: nn.Linear
+    norm: nn.LayerNorm
+    dropout: nn.Dropout
+
+
+def make_attention(dim: int, attention_dim: int, dropout: float) -> GraphAttentionModule:
     """CEC's one-head ``MultiHeadAttention(1, d, d_k, d_v)`` with d_k = d_v = ``attention_dim``:
     W_q, W_k, W_v (d → d_k, no bias), fc (d_v → d), LayerNorm(d)."""
     from torch import nn
@@ -82,7 +98,13 @@ def make_attention(dim: int, attention_dim: int, dropout: float) -> Any:
     return GraphAttention()
 
 
-def adapted_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature: float) -> Any:
+def adapted_logits(
+    torch: ModuleType,
+    attn: GraphAttentionModule,
+    protos: Tensor,
+    queries: Tensor,
+    temperature: float,
+) -> Tensor:
     """``temperature · cos(query', proto'_k)`` (n, P) after self-attention over {P prototypes, query}.
 
     For each query the graph has P + 1 nodes. Node i's attention output is a softmax-weighted
@@ -121,8 +143,14 @@ def adapted_logits(torch: Any, attn: Any, protos: Any, queries: Any, temperature
 
 
 def _query_side(
-    torch: Any, attn: Any, q: Any, Qp: Any, Kp: Any, Vp: Any, scale: float
-) -> tuple[Any, Any, Any]:
+    torch: ModuleType,
+    attn: GraphAttentionModule,
+    q: Tensor,
+    Qp: Tensor,
+    Kp: Tensor,
+    Vp: Tensor,
+    scale: float,
+) -> tuple[Tensor, Tensor, Tensor]:
     """For queries q: λ-logits a_pq (c, P), fc(v_q) (c, d) and the adapted query (c, d)."""
     F = torch.nn.functional
     qq, kq, vq = attn.w_q(q), attn.w_k(q), attn.w_v(q)
@@ -135,18 +163,18 @@ def _query_side(
 
 
 def _eval_logits(
-    torch: Any,
-    attn: Any,
-    protos: Any,
-    queries: Any,
+    torch: ModuleType,
+    attn: GraphAttentionModule,
+    protos: Tensor,
+    queries: Tensor,
     temperature: float,
-    Qp: Any,
-    Kp: Any,
-    Vp: Any,
-    lse_p: Any,
-    FU: Any,
+    Qp: Tensor,
+    Kp: Tensor,
+    Vp: Tensor,
+    lse_p: Tensor,
+    FU: Tensor,
     scale: float,
-) -> Any:
+) -> Tensor:
     """Logits without dropout and without the (n, P, d) tensor: LayerNorm and cosine from dot products.
 
     The pre-norm adapted prototype is ``h = α_i − μ β_i + μ v`` with α_i = p_i + b + fc(ū_i),
@@ -239,19 +267,20 @@ class CECClassifier(PrototypeHeadClassifier):
         self.random_state = random_state
         self.distance_threshold = distance_threshold
 
-    def _check_params(self) -> None:
-        self._check_common()
-        check_int(self.attention_dim, "attention_dim")
-        check_int(self.episodes, "episodes", minimum=0)
-        check_int(self.episode_way, "episode_way", minimum=2)
-        check_int(self.episode_shot, "episode_shot")
-        check_int(self.episode_query, "episode_query")
-        check_positive(self.graph_lr, "graph_lr")
-        check_fraction(self.dropout, "dropout")
-        if float(self.dropout) >= 1.0:
-            raise FiascoError(f"dropout must be < 1, got {self.dropout!r}")
+    #: the shared table plus CEC's graph-model parameters (checked at every fit)
+    _parameter_constraints: ClassVar[ConstraintTable] = {
+        **PrototypeHeadClassifier._parameter_constraints,
+        "attention_dim": [count()],
+        "episodes": [count(0)],
+        "episode_way": [count(2)],
+        "episode_shot": [count()],
+        "episode_query": [count()],
+        "graph_lr": [POSITIVE],
+        "dropout": [Interval(float, 0, 1, closed="left")],
+    }
+    attention_: GraphAttentionModule
 
-    def _train_first_session(self, torch: Any, Z: Any, y: Any) -> None:
+    def _train_first_session(self, torch: ModuleType, Z: Tensor, y: Tensor) -> None:
         F = torch.nn.functional
         n_base = int(y.max()) + 1
         e = int(Z.shape[1])
@@ -283,7 +312,7 @@ class CECClassifier(PrototypeHeadClassifier):
         for p in self.attention_.parameters():
             p.requires_grad_(False)
 
-    def _train_graph(self, torch: Any, E: Any, y: Any, n_base: int) -> int:
+    def _train_graph(self, torch: ModuleType, E: Tensor, y: Tensor, n_base: int) -> int:
         """Pseudo-incremental episodes; returns how many were trained (0: too few examples)."""
         F = torch.nn.functional
         shot, n_query = int(self.episode_shot), int(self.episode_query)
@@ -323,11 +352,12 @@ class CECClassifier(PrototypeHeadClassifier):
             trained += 1
         return trained
 
-    def _scores(self, torch: Any, E: Any) -> Any:
+    def _scores(self, torch: ModuleType, E: Tensor) -> Tensor:
         protos = torch.from_numpy(self.prototypes.astype(np.float32))
         if self.n_episodes_trained_ == 0:
             return cosine_logits(E, protos, float(self.temperature))
         return adapted_logits(torch, self.attention_, protos, E, float(self.temperature))
 
     def _method_nbytes(self) -> int:
-        return super()._method_nbytes() + self._torch_nbytes(getattr(self, "attention_", None))
+        attention = self.attention_ if hasattr(self, "attention_") else None
+        return super()._method_nbytes() + self._torch_nbytes(attention)

@@ -34,21 +34,25 @@ per-class embedding sums and counts. No training vectors.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from fiasco_sim.errors import FiascoError
+from fiasco_sim.constraints import ConstraintTable, Interval
 from fiasco_sim.learning.prototypes import (
+    POSITIVE,
     PrototypeHeadClassifier,
     batches,
-    check_fraction,
-    check_int,
     cosine_logits,
+    count,
     make_head,
     sgd,
 )
-from fiasco_sim.learning.validation import check_positive
+
+if TYPE_CHECKING:
+    from types import ModuleType
+
+    from torch import Tensor
 
 MASKNUM = 3  # virtual classes assigned to each real class for L2 (FACT's fscil_trainer)
 
@@ -88,20 +92,18 @@ class FACTClassifier(PrototypeHeadClassifier):
         self.random_state = random_state
         self.distance_threshold = distance_threshold
 
-    def _check_params(self) -> None:
-        self._check_common()
-        check_int(self.n_virtual, "n_virtual")
-        check_int(self.top_k, "top_k")
-        check_positive(self.alpha, "alpha")
-        check_fraction(self.eta, "eta")
-        if (
-            isinstance(self.balance, bool)
-            or not isinstance(self.balance, (int, float))
-            or not self.balance >= 0
-        ):
-            raise FiascoError(f"balance must be a number >= 0, got {self.balance!r}")
+    #: the shared table plus FACT's virtual-class parameters (checked at every fit)
+    _parameter_constraints: ClassVar[ConstraintTable] = {
+        **PrototypeHeadClassifier._parameter_constraints,
+        "n_virtual": [count()],
+        "top_k": [count()],
+        "alpha": [POSITIVE],
+        "eta": [Interval(float, 0, 1)],
+        "balance": [Interval(float, 0, None, closed="left")],
+    }
+    virtual_: Tensor
 
-    def _train_first_session(self, torch: Any, Z: Any, y: Any) -> None:
+    def _train_first_session(self, torch: ModuleType, Z: Tensor, y: Tensor) -> None:
         F = torch.nn.functional
         n_base = int(y.max()) + 1
         V = int(self.n_virtual)
@@ -152,7 +154,7 @@ class FACTClassifier(PrototypeHeadClassifier):
             sched.step()
         self.virtual_ = F.normalize(fc.detach()[n_base:], dim=-1).clone()
 
-    def _scores(self, torch: Any, E: Any) -> Any:
+    def _scores(self, torch: ModuleType, E: Tensor) -> Tensor:
         F = torch.nn.functional
         protos = torch.from_numpy(self.prototypes.astype(np.float32))
         logits2 = cosine_logits(E, protos, float(self.temperature))
@@ -168,7 +170,7 @@ class FACTClassifier(PrototypeHeadClassifier):
         return eta * F.softmax(logits1, dim=1) + (1 - eta) * F.softmax(logits2, dim=1)
 
     def _method_nbytes(self) -> int:
-        v = getattr(self, "virtual_", None)
+        v = self.virtual_ if hasattr(self, "virtual_") else None
         return super()._method_nbytes() + (
             int(v.numel() * v.element_size()) if v is not None else 0
         )

@@ -19,24 +19,50 @@ same seed gives bit-identical predictions and the caller's torch state is left u
 
 from __future__ import annotations
 
-import numbers
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import TYPE_CHECKING, ClassVar, Protocol
 
 import numpy as np
 
+from fiasco_sim.constraints import ConstraintTable, Interval, check_values
 from fiasco_sim.contracts import HasClusterSpace
-from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.base import IncrementalClassifier
 from fiasco_sim.learning.clusters import ClusterSpace
-from fiasco_sim.learning.validation import check_positive
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.threads import torch_threads
 
+if TYPE_CHECKING:  # torch is imported where it runs (oracle runs never pay for it)
+    from types import ModuleType
+
+    from torch import Tensor
+    from torch.optim import Optimizer
+
+
+class TorchModule(Protocol):
+    """What the learners use of a torch ``nn.Module`` they built (its tensors, its mode)."""
+
+    training: bool
+
+    def parameters(self) -> Iterator[Tensor]: ...
+
+    def buffers(self) -> Iterator[Tensor]: ...
+
+    def train(self) -> object: ...
+
+    def eval(self) -> object: ...
+
+
+class EmbeddingHead(TorchModule, Protocol):
+    """The residual embedding MLP of :func:`make_head`."""
+
+    def __call__(self, x: Tensor) -> Tensor: ...
+
+    def mixed(self, x: Tensor, perm: Tensor, lam: float) -> Tensor: ...
+
 
 @contextmanager
-def torch_session(seed: int) -> Iterator[Any]:
+def torch_session(seed: int) -> Iterator[ModuleType]:
     """One CPU thread, deterministic algorithms, global RNG seeded with ``seed``; all restored after."""
     import torch
 
@@ -51,7 +77,7 @@ def torch_session(seed: int) -> Iterator[Any]:
             torch.use_deterministic_algorithms(deterministic)
 
 
-def make_head(n_features: int, hidden_dim: int) -> Any:
+def make_head(n_features: int, hidden_dim: int) -> EmbeddingHead:
     """The residual embedding MLP ``e = z + post(relu(pre(z)))`` with ``post`` zero-initialised."""
     from torch import nn
 
@@ -63,10 +89,11 @@ def make_head(n_features: int, hidden_dim: int) -> Any:
             nn.init.zeros_(self.post.weight)
             nn.init.zeros_(self.post.bias)
 
-        def forward(self, x: Any) -> Any:
-            return x + self.post(self.pre(x))
+        def forward(self, x: Tensor) -> Tensor:
+            out: Tensor = x + self.post(self.pre(x))
+            return out
 
-        def mixed(self, x: Any, perm: Any, lam: float) -> Any:
+        def mixed(self, x: Tensor, perm: Tensor, lam: float) -> Tensor:
             """Manifold mixup at the hidden layer (the residual input is mixed alike)."""
             h = self.pre(x)
             return lam * x + (1 - lam) * x[perm] + self.post(lam * h + (1 - lam) * h[perm])
@@ -74,14 +101,14 @@ def make_head(n_features: int, hidden_dim: int) -> Any:
     return EmbeddingHead()
 
 
-def cosine_logits(E: Any, W: Any, temperature: float) -> Any:
+def cosine_logits(E: Tensor, W: Tensor, temperature: float) -> Tensor:
     """``temperature · cos(E_i, W_k)`` (n, K)."""
     import torch.nn.functional as F
 
     return temperature * F.normalize(E, dim=-1) @ F.normalize(W, dim=-1).T
 
 
-def batches(n: int, batch_size: int) -> Iterator[Any]:
+def batches(n: int, batch_size: int) -> Iterator[Tensor]:
     """Shuffled index batches of ``range(n)`` from torch's (seeded) global RNG."""
     import torch
 
@@ -90,23 +117,18 @@ def batches(n: int, batch_size: int) -> Iterator[Any]:
         yield order[start : start + batch_size]
 
 
-def check_int(value: object, name: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise FiascoError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+def count(minimum: int = 1) -> Interval:
+    """An integer hyper-parameter >= ``minimum`` (epochs, dimensions, sizes)."""
+    return Interval(int, minimum, None, closed="left", text=f"an integer >= {minimum}")
 
 
-def check_fraction(value: object, name: str, *, closed_low: bool = True) -> float:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, numbers.Real)
-        or not np.isfinite(float(value))
-    ):
-        raise FiascoError(f"{name} must be a number in [0, 1], got {value!r}")
-    v = float(value)
-    if not (0.0 <= v <= 1.0) or (not closed_low and v == 0.0):
-        raise FiascoError(f"{name} must be in {'[' if closed_low else '('}0, 1], got {value!r}")
-    return v
+#: positive real hyper-parameters (learning rates, temperatures)
+POSITIVE = Interval(float, 0, None, closed="neither")
+#: the ACS cluster space's threshold, None for none (SLDA, CEC, FACT)
+DISTANCE_THRESHOLD: list[Interval | None] = [
+    Interval(float, 0, None, closed="neither", text="> 0 (the distance threshold D)"),
+    None,
+]
 
 
 class PrototypeHeadClassifier(IncrementalClassifier):
@@ -118,29 +140,34 @@ class PrototypeHeadClassifier(IncrementalClassifier):
     """
 
     method = ""
+    hidden_dim: int
+    epochs: int
+    batch_size: int
+    lr: float
+    weight_decay: float
+    temperature: float
+    random_state: int | None
+    distance_threshold: float | None
+    head_: EmbeddingHead
 
-    def _check_common(self) -> None:
-        check_int(self.hidden_dim, "hidden_dim")
-        check_int(self.epochs, "epochs")
-        check_int(self.batch_size, "batch_size")
-        check_positive(self.lr, "lr")
-        check_positive(self.temperature, "temperature")
-        if (
-            isinstance(self.weight_decay, bool)
-            or not isinstance(self.weight_decay, numbers.Real)
-            or not np.isfinite(float(self.weight_decay))
-            or self.weight_decay < 0
-        ):
-            raise FiascoError(
-                f"weight_decay must be a finite number >= 0, got {self.weight_decay!r}"
-            )
-        if self.distance_threshold is not None:
-            check_positive(self.distance_threshold, "distance_threshold D")
-        rs = self.random_state
-        if rs is not None and (
-            isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or rs < 0
-        ):
-            raise FiascoError(f"random_state must be a non-negative int or None, got {rs!r}")
+    #: the hyper-parameters both methods share (:mod:`fiasco_sim.constraints`); a subclass's
+    #: table extends it. A bad value is a one-line error naming the parameter at the first fit.
+    _parameter_constraints: ClassVar[ConstraintTable] = {
+        "hidden_dim": [count()],
+        "epochs": [count()],
+        "batch_size": [count()],
+        "lr": [POSITIVE],
+        "temperature": [POSITIVE],
+        "weight_decay": [Interval(float, 0, None, closed="left", text="a finite number >= 0")],
+        "distance_threshold": [*DISTANCE_THRESHOLD],
+        "random_state": [
+            Interval(int, 0, None, closed="left", text="a non-negative int or None"),
+            None,
+        ],
+    }
+
+    def _check_params(self) -> None:
+        check_values(self, self._parameter_constraints)
 
     def _seed(self, *names: str | int) -> int:
         seed = 0 if self.random_state is None else int(self.random_state)
@@ -199,14 +226,14 @@ class PrototypeHeadClassifier(IncrementalClassifier):
             return self._scores(torch, E).double().numpy()
 
     # -- subclass hooks --------------------------------------------------------------------
-    def _train_first_session(self, torch: Any, Z: Any, y: Any) -> None:
+    def _train_first_session(self, torch: ModuleType, Z: Tensor, y: Tensor) -> None:
         raise NotImplementedError
 
-    def _scores(self, torch: Any, E: Any) -> Any:
+    def _scores(self, torch: ModuleType, E: Tensor) -> Tensor:
         raise NotImplementedError
 
     # -- memory ------------------------------------------------------------------------------
-    def _torch_nbytes(self, *modules: Any) -> int:
+    def _torch_nbytes(self, *modules: TorchModule | None) -> int:
         total = 0
         for m in modules:
             if m is None:
@@ -223,7 +250,7 @@ class PrototypeHeadClassifier(IncrementalClassifier):
         return int(self.sums_.nbytes + self.counts_.nbytes) + self._method_nbytes()
 
     def _method_nbytes(self) -> int:
-        return self._torch_nbytes(getattr(self, "head_", None))
+        return self._torch_nbytes(self.head_ if hasattr(self, "head_") else None)
 
     @property
     def nbytes(self) -> int:
@@ -233,6 +260,9 @@ class PrototypeHeadClassifier(IncrementalClassifier):
         )
 
 
-def sgd(torch: Any, params: Any, lr: float, weight_decay: float) -> Any:
+def sgd(torch: ModuleType, params: Iterable[Tensor], lr: float, weight_decay: float) -> Optimizer:
     """SGD with Nesterov momentum 0.9 (the optimiser of both codes' base sessions)."""
-    return torch.optim.SGD(params, lr=lr, momentum=0.9, nesterov=True, weight_decay=weight_decay)
+    optimiser: Optimizer = torch.optim.SGD(
+        params, lr=lr, momentum=0.9, nesterov=True, weight_decay=weight_decay
+    )
+    return optimiser

@@ -19,29 +19,16 @@ weights. No training vectors are kept; memory is constant in the number of examp
 
 from __future__ import annotations
 
-import numbers
+from typing import ClassVar
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+from fiasco_sim.constraints import ConstraintTable, Interval, check_values
 from fiasco_sim.contracts import HasClusterSpace
-from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.base import IncrementalClassifier
 from fiasco_sim.learning.clusters import ClusterSpace
-from fiasco_sim.learning.validation import check_positive
-
-
-def check_shrinkage(value: object) -> float:
-    """ε in (0, 1]: 0 would leave Σ singular with fewer examples than dimensions."""
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, numbers.Real)
-        or not np.isfinite(float(value))
-    ):
-        raise FiascoError(f"shrinkage must be a number in (0, 1], got {value!r}")
-    if not 0.0 < float(value) <= 1.0:
-        raise FiascoError(f"shrinkage must be in (0, 1], got {value!r}")
-    return float(value)
+from fiasco_sim.learning.prototypes import DISTANCE_THRESHOLD
 
 
 class StreamingLDAClassifier(IncrementalClassifier):
@@ -58,10 +45,15 @@ class StreamingLDAClassifier(IncrementalClassifier):
         self.shrinkage = shrinkage
         self.distance_threshold = distance_threshold
 
+    #: the hyper-parameters' ranges (:mod:`fiasco_sim.constraints`), checked at every fit; ε in
+    #: (0, 1]: 0 would leave Σ singular with fewer examples than dimensions
+    _parameter_constraints: ClassVar[ConstraintTable] = {
+        "shrinkage": [Interval(float, 0, 1, closed="right")],
+        "distance_threshold": [*DISTANCE_THRESHOLD],
+    }
+
     def _check_params(self) -> None:
-        check_shrinkage(self.shrinkage)
-        if self.distance_threshold is not None:
-            check_positive(self.distance_threshold, "distance_threshold D")
+        check_values(self, self._parameter_constraints)
 
     def _reset(self) -> None:
         d = self.n_features_in_ if hasattr(self, "n_features_in_") else 0
@@ -130,9 +122,8 @@ class StreamingLDAClassifier(IncrementalClassifier):
         if not hasattr(self, "scatter_"):
             return 0
         held = self.scatter_.nbytes + self.sums_.nbytes + self.counts_.nbytes
-        held += sum(
-            getattr(self, a).nbytes for a in ("coef_", "intercept_", "means_") if hasattr(self, a)
-        )
+        if hasattr(self, "coef_"):  # coef_, intercept_ and means_ are set together (_refresh)
+            held += self.coef_.nbytes + self.intercept_.nbytes + self.means_.nbytes
         return int(held)
 
     @property
