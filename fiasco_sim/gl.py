@@ -30,7 +30,6 @@ import os
 import subprocess
 import sys
 import warnings
-from typing import Any
 
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.settings import default_threads
@@ -203,14 +202,14 @@ def choose_backend() -> str:
 BACKEND = choose_backend()
 
 
-def gl_info() -> dict[str, Any]:
+def gl_info() -> dict[str, str | None]:
     """The active backend and the GL vendor / renderer / version of an offscreen context.
 
     Creates a tiny ``mujoco.GLContext``, reads the strings with PyOpenGL, and frees it. Any
     failure is reported in the ``error`` entry rather than raised, so ``fiasco-sim info``
     always prints.
     """
-    info: dict[str, Any] = {
+    info: dict[str, str | None] = {
         "backend": os.environ.get("MUJOCO_GL", BACKEND),
         "pyopengl_platform": os.environ.get("PYOPENGL_PLATFORM"),
         "lp_num_threads": os.environ.get("LP_NUM_THREADS"),

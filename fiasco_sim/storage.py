@@ -94,9 +94,14 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike[str], mode: str = "w", **kwargs: Any) -> Iterator[IO[Any]]:
+def atomic_open(
+    path: str | os.PathLike[str],
+    mode: str = "w",
+    encoding: str | None = None,
+    newline: str | None = None,
+) -> Iterator[IO[Any]]:  # IO[str] or IO[bytes], as ``mode`` says
     """Open a temporary file for writing; it replaces ``path`` only if the block succeeds."""
-    with atomic_path(path) as tmp, open(tmp, mode, **kwargs) as fh:
+    with atomic_path(path) as tmp, open(tmp, mode, encoding=encoding, newline=newline) as fh:
         yield fh
 
 
@@ -132,7 +137,7 @@ def _check_writable(directory: Path, shown: Path, option: str) -> None:
         raise FiascoError(f"{option} {str(shown)!r}: directory {str(existing)!r} is not writable")
 
 
-def write_json(path: str | os.PathLike[str], obj: Any) -> None:
+def write_json(path: str | os.PathLike[str], obj: object) -> None:
     """Write ``obj`` as indented JSON, atomically."""
     with atomic_open(path, "w", encoding="utf-8") as fh:
         json.dump(obj, fh, indent=2, sort_keys=False, default=_json_default)
@@ -140,7 +145,7 @@ def write_json(path: str | os.PathLike[str], obj: Any) -> None:
 
 
 def write_csv(
-    path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]], columns: Sequence[str]
+    path: str | os.PathLike[str], rows: Iterable[Mapping[str, object]], columns: Sequence[str]
 ) -> Path:
     """Write ``rows`` as CSV with the header ``columns``, atomically.
 
@@ -148,7 +153,7 @@ def write_csv(
     row lacks is left empty and keys outside ``columns`` are ignored.
     """
 
-    def cell(value: Any) -> Any:
+    def cell(value: object) -> object:
         return f"{value:.6f}" if isinstance(value, float) else value
 
     with atomic_open(path, "w", newline="", encoding="utf-8") as fh:
@@ -165,7 +170,7 @@ def write_npz(path: str | os.PathLike[str], **arrays: np.ndarray) -> None:
         np.savez(fh, **arrays)  # type: ignore[arg-type]  # (numpy's stub types **kwds as its allow_pickle flag)
 
 
-def _json_default(o: Any) -> Any:
+def _json_default(o: object) -> object:
     if isinstance(o, np.integer):
         return int(o)
     if isinstance(o, np.floating):

@@ -7,7 +7,7 @@ Subclasses implement ``_reset()``, ``_update(X, y_index, old_classes)`` and
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
@@ -83,7 +83,7 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
     def _predict_index(self, X: np.ndarray) -> np.ndarray:
         return np.argmax(self._class_scores(X), axis=1)
 
-    def class_index(self, label: Any) -> int:
+    def class_index(self, label: int | str | np.generic) -> int:
         """Index of ``label`` in ``classes_`` (FiascoError if the learner never saw it)."""
         check_fitted(self)
         pos = int(np.searchsorted(self.classes_, label))

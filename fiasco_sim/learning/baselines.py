@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
-from fiasco_sim.constraints import Interval, Options, check_values
+from fiasco_sim.constraints import ConstraintTable, Interval, Options, check_values
 from fiasco_sim.contracts import HasClusterSpace
 from fiasco_sim.learning.base import IncrementalClassifier, LinearSVMHead
 from fiasco_sim.learning.clusters import VARIANCE_UPDATES, ClusterSpace
@@ -36,7 +36,7 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
         self.variance_update = variance_update
 
     #: the hyper-parameters' ranges (:mod:`fiasco_sim.constraints`), checked at every fit
-    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+    _parameter_constraints: ClassVar[ConstraintTable] = {
         "C": [Interval(float, 0, None, closed="neither")],
         "solver": [Options(lambda: SOLVERS, "SVM solver")],
         "distance_threshold": [

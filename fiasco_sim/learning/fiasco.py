@@ -23,11 +23,11 @@ every pair of two such classes (``LinearSVM.fit(previous=...)``: the same soluti
 from __future__ import annotations
 
 import time
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
-from fiasco_sim.constraints import Interval, Options, check_values
+from fiasco_sim.constraints import ConstraintTable, Interval, Options, check_values
 from fiasco_sim.contracts import HasClusterSpace
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.learning.base import IncrementalClassifier, LinearSVMHead
@@ -148,7 +148,7 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
 
     #: the hyper-parameters' ranges (:mod:`fiasco_sim.constraints`, as the config sections declare
     #: theirs); a bad value is a one-line error naming the parameter at the first fit
-    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+    _parameter_constraints: ClassVar[ConstraintTable] = {
         "distance_threshold": [
             Interval(float, 0, None, closed="neither", text="> 0 (the distance threshold D)")
         ],

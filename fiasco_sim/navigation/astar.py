@@ -25,7 +25,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
@@ -34,6 +34,8 @@ from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 
 if TYPE_CHECKING:
+    import tcod.path
+
     from fiasco_sim.navigation.occupancy import OccupancyGrid
 
 SQRT2 = math.sqrt(2.0)
@@ -84,9 +86,7 @@ def _certified(k: int, r: int, cost: float) -> bool:
     return bool(np.all(k * gap > delta * n * (1.0 + 1e-6) + 1e-9))
 
 
-def _graph(
-    free: np.ndarray, k: int, r: int
-) -> Any:  # a tcod.path.CustomGraph (tcod is untyped here)
+def _graph(free: np.ndarray, k: int, r: int) -> tcod.path.CustomGraph:
     """tcod graph: orthogonal steps cost K into free cells, diagonals R where no corner is cut."""
     import tcod.path
 

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import ClassVar, Literal
 
-from fiasco_sim.constraints import Interval, Options, check_constraints
+from fiasco_sim.constraints import ConstraintTable, Interval, Options, check_constraints
 from fiasco_sim.errors import ConfigError
 
 _POSITIVE = Interval(float, 0, None, closed="neither", text="a positive number")
@@ -91,7 +91,7 @@ class NavigationConfig:
     stuck_window: float = 4.0
     stuck_distance: float = 0.1
 
-    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+    _parameter_constraints: ClassVar[ConstraintTable] = {
         "force_table": [Options(_force_tables, "force table")],
         **{
             name: [_POSITIVE]

@@ -166,7 +166,6 @@ class ModeContext:
         """The explorer over the prior map's area (goals by path distance on its free space), or
         without a map over a square around the start, driving straight."""
         cfg = self.config
-        kw = dict(speed=cfg.max_linear_speed, lookahead=cfg.lookahead, arrival=cfg.d_close)
         if self.prior_map is not None and self.prior_map.bounds is not None:
             fine = self.prior_map.grid(
                 max(cfg.cell_size, 0.1), cfg.robot_radius + cfg.planning_margin
@@ -179,7 +178,9 @@ class ModeContext:
                 self.rng,
                 cfg.explore_distance_cost,
                 planner=self.plan_on_map,
-                **kw,
+                speed=cfg.max_linear_speed,
+                lookahead=cfg.lookahead,
+                arrival=cfg.d_close,
             )
         half = 2.0 * cfg.d_far
         bounds = (start[0] - half, start[1] - half, start[0] + half, start[1] + half)
@@ -190,7 +191,9 @@ class ModeContext:
             cfg.explore_radius,
             self.rng,
             cfg.explore_distance_cost,
-            **kw,
+            speed=cfg.max_linear_speed,
+            lookahead=cfg.lookahead,
+            arrival=cfg.d_close,
         )
 
     def _make_geodesic(self) -> GeodesicField | None:

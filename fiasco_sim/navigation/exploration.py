@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
@@ -129,12 +129,24 @@ class Explorer:
         radius: float,
         rng: np.random.Generator,
         distance_cost: float,
-        **kw: Any,
+        planner: PathPlanner | None = None,
+        speed: float = 0.5,
+        lookahead: float = 0.35,
+        arrival: float = 1.0,
     ) -> Explorer:
         """An explorer over ``bounds`` = (xmin, ymin, xmax, ymax); ``area_free`` maps world points
         (n, 2) to whether a robot centre may stand there (e.g. the prior map's planning grid)."""
         free = free_cells(area_free, bounds, cell)
-        return cls(VisitMap(bounds[:2], free.shape, cell, radius), free, rng, distance_cost, **kw)
+        return cls(
+            VisitMap(bounds[:2], free.shape, cell, radius),
+            free,
+            rng,
+            distance_cost,
+            planner=planner,
+            speed=speed,
+            lookahead=lookahead,
+            arrival=arrival,
+        )
 
     # ------------------------------------------------------------------ state
     def record(self, xy: Vector, seconds: float) -> None:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from scipy import ndimage
@@ -35,11 +35,31 @@ from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.occupancy import OccupancyGrid
 
+if TYPE_CHECKING:
+    from types import ModuleType
+
 PLANNERS = ("rrtconnect", "rrtstar", "prmstar")
 _seeded = False
 
 
-def _ompl() -> tuple[Any, Any, Any]:  # OMPL's base, geometric and util modules (untyped)
+class _State(Protocol):
+    """An OMPL real-vector state: its coordinates by index."""
+
+    def __getitem__(self, i: int) -> float: ...
+
+
+class _Planner(Protocol):
+    """What :meth:`OMPLPlanner.plan` calls of an OMPL planner (OMPL's bindings are untyped)."""
+
+    def setProblemDefinition(self, pdef: object) -> None: ...
+
+    def setup(self) -> None: ...
+
+    def solve(self, seconds: float) -> object: ...
+
+
+def _ompl() -> tuple[ModuleType, ModuleType, ModuleType]:
+    """OMPL's base, geometric and util modules (its log level set to errors only)."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -113,7 +133,7 @@ class OMPLPlanner:
         ox, oy = float(grid.origin[0]), float(grid.origin[1])
         inv = 1.0 / grid.cell_size
 
-        def valid(state: Any) -> bool:
+        def valid(state: _State) -> bool:
             ix = int((state[0] - ox) * inv)
             iy = int((state[1] - oy) * inv)
             return 0 <= ix < nx and 0 <= iy < ny and free[ix * ny + iy]
@@ -126,7 +146,7 @@ class OMPLPlanner:
         self._ob, self._og = ob, og
         self.space, self.si = space, si
 
-    def _make_planner(self) -> Any:  # an OMPL planner (untyped)
+    def _make_planner(self) -> _Planner:
         og = self._og
         if self.planner_name == "rrtconnect":
             planner = og.RRTConnect(self.si)

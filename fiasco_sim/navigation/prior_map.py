@@ -11,7 +11,7 @@ With drift the virtual scan is placed wrongly, as a map would be on a real robot
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -20,13 +20,34 @@ from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.occupancy import OccupancyGrid
 
 
-def _box_tuple(box: Any, robot_height: float) -> tuple[float, float, float, float, float] | None:
+@runtime_checkable
+class Footprint(Protocol):
+    """A box object: centre and half sizes, (x, y) or (x, y, z) (e.g. ``world.layouts.Box``)."""
+
+    @property
+    def center(self) -> Sequence[float]: ...
+
+    @property
+    def half(self) -> Sequence[float]: ...
+
+
+@runtime_checkable
+class _Yawed(Protocol):
+    """A footprint turned by ``yaw`` (rad; a footprint without one is axis-aligned)."""
+
+    @property
+    def yaw(self) -> float: ...
+
+
+def _box_tuple(
+    box: Footprint | Sequence[float], robot_height: float
+) -> tuple[float, float, float, float, float] | None:
     """(cx, cy, half_x, half_y, yaw) from a tuple or an object with center/half/yaw.
 
     A 3-D box (center and half with z) entirely above ``robot_height`` (a door lintel) is
     no obstacle: None.
     """
-    if hasattr(box, "center") and hasattr(box, "half"):
+    if isinstance(box, Footprint):
         if (
             len(box.center) >= 3
             and len(box.half) >= 3
@@ -38,21 +59,25 @@ def _box_tuple(box: Any, robot_height: float) -> tuple[float, float, float, floa
             float(box.center[1]),
             float(box.half[0]),
             float(box.half[1]),
-            float(getattr(box, "yaw", 0.0)),
+            float(box.yaw) if isinstance(box, _Yawed) else 0.0,
         )
     b = [float(v) for v in box]
     if len(b) == 4:
         b.append(0.0)
     if len(b) != 5:
         raise FiascoError(f"a footprint is (cx, cy, half_x, half_y[, yaw]), got {len(b)} values")
-    return tuple(b)  # type: ignore[return-value]
+    cx, cy, half_x, half_y, yaw = b
+    return cx, cy, half_x, half_y, yaw
 
 
 class PriorMap:
     """Rectangular footprints (n, 5) = (cx, cy, half_x, half_y, yaw) in the world frame."""
 
     def __init__(
-        self, boxes: Iterable[Any], bounds: Sequence[float] | None = None, robot_height: float = 1.3
+        self,
+        boxes: Iterable[Footprint | Sequence[float]],
+        bounds: Sequence[float] | None = None,
+        robot_height: float = 1.3,
     ) -> None:
         """``bounds`` = (xmin, ymin, xmax, ymax) of the mapped area: inside it, space not
         covered by a footprint is known free (planners may use it before seeing it). Boxes
@@ -69,7 +94,7 @@ class PriorMap:
             and self.bounds[3] > self.bounds[1]
         ):
             raise FiascoError(f"prior map bounds must be (xmin, ymin, xmax, ymax), got {bounds!r}")
-        self._grids: dict[tuple[float, float], Any] = {}
+        self._grids: dict[tuple[float, float], OccupancyGrid] = {}
         self._cos = np.cos(self.boxes[:, 4])
         self._sin = np.sin(self.boxes[:, 4])
         self._radius = np.hypot(self.boxes[:, 2], self.boxes[:, 3])
