@@ -27,14 +27,15 @@ import functools
 import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from fiasco_sim.errors import FiascoError
 
 if TYPE_CHECKING:
-    from fiasco_sim.contracts import Detector, InstanceSource, Learner, Navigator
+    from fiasco_sim.contracts import Detector, InstanceSource, Learner, Navigator, Strategy
 
 __all__ = [
     "SKLEARN_DEPARTURES",
@@ -119,7 +120,7 @@ def _blobs(
 def check_learner(
     learner: Learner,
     *,
-    invalid_params: Mapping[str, Any] | None = None,
+    invalid_params: Mapping[str, object] | None = None,
     sklearn: bool = True,
     expected_failed_checks: Mapping[str, str] | None = None,
     min_train_accuracy: float = 0.8,
@@ -135,7 +136,7 @@ def check_learner(
     each must hold once it is fitted, and every capability it has (declared or not) must keep
     its promise (cluster space and counts cover ``classes_``, stored data and timings add up).
     """
-    from fiasco_sim.contracts import CAPABILITIES
+    from fiasco_sim.contracts import CAPABILITIES, HasDecisionFunction
 
     unknown = [c for c in capabilities if c not in CAPABILITIES]
     if unknown:
@@ -148,7 +149,7 @@ def check_learner(
 
     contract = "learner"
     try:
-        est: Any = clone(learner)
+        est: Learner = clone(learner)
     except Exception as exc:  # noqa: BLE001
         raise _fail(learner, contract, f"clone(get_params()) failed: {exc}") from None
     X, y = _blobs()
@@ -189,7 +190,7 @@ def check_learner(
             contract,
             f"training accuracy {accuracy:.2f} on separable blobs is below {min_train_accuracy}",
         )
-    twin: Any = clone(learner)
+    twin: Learner = clone(learner)
     twin.partial_fit(X[first], y[first])
     twin.partial_fit(X[second], y[second])
     if not np.array_equal(twin.predict(X), pred):
@@ -198,7 +199,7 @@ def check_learner(
             contract,
             "two clones fed the same increments predict differently (not deterministic)",
         )
-    if hasattr(est, "decision_function"):
+    if isinstance(est, HasDecisionFunction) and isinstance(twin, HasDecisionFunction):
         a, b = np.asarray(est.decision_function(X)), np.asarray(twin.decision_function(X))
         if not np.array_equal(a, b):
             raise _fail(learner, contract, "two clones fed the same increments score differently")
@@ -214,7 +215,7 @@ def check_learner(
     est.fit(X[second], y[second])
     _check_classes(learner, est, [1, 2], "after fit (fit must forget earlier increments)")
     for name, value in (invalid_params or {}).items():
-        bad: Any = clone(learner).set_params(**{name: value})
+        bad: Learner = clone(learner).set_params(**{name: value})
         _expect_error(
             learner,
             contract,
@@ -226,7 +227,7 @@ def check_learner(
         _sklearn_checks(learner, {**SKLEARN_DEPARTURES, **(expected_failed_checks or {})})
 
 
-def _check_capabilities(learner: object, est: Any, n_learned: int, n_before: int) -> None:
+def _check_capabilities(learner: object, est: Learner, n_learned: int, n_before: int) -> None:
     """Every capability ``est`` has keeps its promise, ``n_learned`` examples in (``n_before``
     of them before the latest increment)."""
     from fiasco_sim.contracts import (
@@ -276,8 +277,7 @@ def _check_capabilities(learner: object, est: Any, n_learned: int, n_before: int
             raise _fail(
                 learner, contract, f"margins returned shape {margin.shape} or non-finite values"
             )
-        model: Any = est
-        if np.any(np.asarray(model.predict(X[keep]))[margin > 0] != y[keep][margin > 0]):
+        if np.any(np.asarray(est.predict(X[keep]))[margin > 0] != y[keep][margin > 0]):
             raise _fail(learner, contract, "a positive margin for a row not predicted as its label")
     if isinstance(est, TimedUpdate):
         times = (est.last_update_seconds_, est.last_update_cpu_seconds_)
@@ -285,13 +285,15 @@ def _check_capabilities(learner: object, est: Any, n_learned: int, n_before: int
             raise _fail(learner, contract, f"update timings {times} are not finite seconds >= 0")
 
 
-def _check_classes(learner: object, est: Any, expected: list[int], when: str) -> None:
-    classes = getattr(est, "classes_", None)
+def _check_classes(learner: object, est: Learner, expected: list[int], when: str) -> None:
+    classes = est.classes_ if hasattr(est, "classes_") else None  # the contract: set once fitted
     if classes is None or not np.array_equal(np.asarray(classes), expected):
         raise _fail(learner, "learner", f"classes_ is {classes!r} {when}, expected {expected}")
 
 
-def _check_predictions(learner: object, est: Any, X: np.ndarray) -> np.ndarray:
+def _check_predictions(learner: object, est: Learner, X: np.ndarray) -> np.ndarray:
+    from fiasco_sim.contracts import HasDecisionFunction
+
     pred = np.asarray(est.predict(X))
     if pred.shape != (X.shape[0],):
         raise _fail(
@@ -299,7 +301,7 @@ def _check_predictions(learner: object, est: Any, X: np.ndarray) -> np.ndarray:
         )
     if not np.isin(pred, est.classes_).all():
         raise _fail(learner, "learner", "predict returned labels that are not in classes_")
-    if hasattr(est, "decision_function"):
+    if isinstance(est, HasDecisionFunction):
         scores = np.asarray(est.decision_function(X))
         if scores.shape != (X.shape[0], est.classes_.size):
             raise _fail(
@@ -335,7 +337,7 @@ def _sklearn_checks(learner: object, expected: Mapping[str, str]) -> None:
 def check_instance_source(
     source: InstanceSource,
     *,
-    env: Any = None,
+    env: object = None,
     container: int = 0,
     twin: InstanceSource | None = None,
 ) -> None:
@@ -510,7 +512,7 @@ def check_detector(
 # --------------------------------------------------------------------------------- navigators
 
 
-def _observations(n_steps: int, dt: float) -> tuple[Any, np.ndarray, np.ndarray]:
+def _observations(n_steps: int, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A room-free world: 72 max-range beams, four items of classes 0..3 around the start."""
     angles = np.linspace(-math.pi, math.pi, 72, endpoint=False)
     positions = np.array([[3.0, 0.5], [-2.0, 2.5], [1.0, -3.0], [4.5, 4.0]])
@@ -544,7 +546,7 @@ def check_navigator(
     angles, positions, classes = _observations(n_steps, dt)
     ordering = [2, 0, 3, 1]
 
-    def drive(nav: Any) -> list[tuple[float, float, float, str]]:
+    def drive(nav: Navigator) -> list[tuple[float, float, float, str]]:
         pose = np.zeros(3)
         nav.reset(pose, 0.0)
         forces = nav.set_ordering(ordering)
@@ -650,33 +652,35 @@ class _BareLearner:
 
         self._inner = NearestClassMeanClassifier()
 
-    def fit(self, X: Any, y: Any) -> _BareLearner:
+    def fit(self, X: ArrayLike, y: ArrayLike) -> _BareLearner:
         self._inner.fit(X, y)
         self.classes_ = self._inner.classes_
         return self
 
-    def partial_fit(self, X: Any, y: Any, classes: Any = None) -> _BareLearner:
+    def partial_fit(
+        self, X: ArrayLike, y: ArrayLike, classes: ArrayLike | None = None
+    ) -> _BareLearner:
         self._inner.partial_fit(X, y, classes)
         self.classes_ = self._inner.classes_
         return self
 
-    def predict(self, X: Any) -> np.ndarray:
+    def predict(self, X: ArrayLike) -> np.ndarray:
         return self._inner.predict(X)
 
-    def get_params(self, deep: bool = True) -> dict[str, Any]:
+    def get_params(self, deep: bool = True) -> dict[str, object]:
         return {}
 
-    def set_params(self, **params: Any) -> _BareLearner:
+    def set_params(self, **params: object) -> _BareLearner:
         return self
 
 
 def _strategy_episode(
-    make: Callable[[], Any],
-    learner: Any,
+    make: Callable[[], Strategy],
+    learner: Learner,
     test: tuple[np.ndarray, np.ndarray],
     rounds: int,
     seed: int,
-) -> list[list[Any]]:
+) -> list[list[object]]:
     """A small closed loop: rank, collect 4 examples of each of the 3 most wanted classes,
     predict them (prequential feedback), learn them; the orderings of every round."""
     from fiasco_sim.contracts import Feedback, StrategyContext
@@ -711,9 +715,9 @@ def _strategy_episode(
 
 
 def check_strategy(
-    strategy: str | Callable[[int], Any],
+    strategy: str | Callable[[int], Strategy],
     *,
-    learner: Callable[[], Any] | None = None,
+    learner: Callable[[], Learner] | None = None,
     seed: int = 0,
     rounds: int = 4,
 ) -> None:
@@ -733,10 +737,10 @@ def check_strategy(
     from fiasco_sim.learning.strategy_registry import make_strategy, strategy_spec
 
     spec = strategy_spec(strategy) if isinstance(strategy, str) else None
-    build: Callable[[int], Any]
+    build: Callable[[int], Strategy]
     if isinstance(strategy, str):
 
-        def build(s: int) -> Any:
+        def build(s: int) -> Strategy:
             return make_strategy(strategy, s)
     else:
         build = strategy
@@ -760,7 +764,7 @@ def check_strategy(
     if spec is not None and reads and spec.in_all:
         raise _fail(probe, contract, "reads the test set but is in --acs all")
 
-    def make_learner() -> Any:
+    def make_learner() -> Learner:
         return learner() if learner is not None else BatchSVMClassifier(distance_threshold=3.0)
 
     gen = SyntheticFeatures(n_classes=8, dim=12, fine_scale=1.0, seed=seed + 1)
@@ -772,7 +776,7 @@ def check_strategy(
         permuted = rng.permutation(test_y)
     redrawn = gen.sample(test_y, rng) + rng.normal(0.0, 3.0, test_X.shape)
 
-    def episode(test: tuple[np.ndarray, np.ndarray]) -> list[list[Any]]:
+    def episode(test: tuple[np.ndarray, np.ndarray]) -> list[list[object]]:
         try:
             return _strategy_episode(lambda: build(seed), make_learner(), test, rounds, seed)
         except ContractError:

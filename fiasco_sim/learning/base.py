@@ -38,7 +38,7 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
         grows as labels arrive; when given, every label of ``y`` must be in it.
         """
         start, start_cpu = time.perf_counter(), time.process_time()
-        X = check_features(X, getattr(self, "n_features_in_", None))
+        X = check_features(X, self.n_features_in_ if hasattr(self, "n_features_in_") else None)
         y = check_labels(y, X.shape[0])
         if classes is not None:
             unknown = np.setdiff1d(y, np.asarray(classes))
@@ -112,6 +112,7 @@ class LinearSVMHead:
 
     svm_: LinearSVM
     classes_: np.ndarray
+    n_features_in_: int
 
     def _class_scores(self, X: np.ndarray) -> np.ndarray:
         return self.svm_.decision_function(X)
@@ -127,7 +128,7 @@ class LinearSVMHead:
         from fiasco_sim.learning.linear_svm import _signed_pairs
 
         check_fitted(self)
-        X = check_features(X, getattr(self, "n_features_in_", None))
+        X = check_features(X, self.n_features_in_)  # set with classes_ (partial_fit)
         labels = np.asarray(y)
         index = np.searchsorted(self.classes_, labels)
         if (

@@ -71,7 +71,7 @@ class BatchSVMClassifier(LinearSVMHead, IncrementalClassifier):
             self.X_,
             np.searchsorted(self.classes_, self.y_),
             n_classes=self.classes_.size,
-            previous=getattr(self, "svm_", None),
+            previous=self.svm_ if hasattr(self, "svm_") else None,
         )
 
     @property

@@ -86,14 +86,20 @@ class _ClassClusters:
 
     def _grow(self) -> None:
         cap = 2 * self.count.shape[0]
-        for name in ("shift", "rel_mean", "m2"):
-            old = getattr(self, name)
-            new = np.empty((cap, old.shape[1]))
-            new[: self.n] = old[: self.n]
-            setattr(self, name, new)
+        self.shift, self.rel_mean, self.m2 = (
+            self._grown(self.shift, cap),
+            self._grown(self.rel_mean, cap),
+            self._grown(self.m2, cap),
+        )
         count = np.empty(cap, dtype=np.int64)
         count[: self.n] = self.count[: self.n]
         self.count = count
+
+    def _grown(self, old: np.ndarray, cap: int) -> np.ndarray:
+        """``old``'s first ``n`` rows in a new array of ``cap`` rows."""
+        new = np.empty((cap, old.shape[1]))
+        new[: self.n] = old[: self.n]
+        return new
 
     def open(self, x: np.ndarray) -> None:
         if self.n == self.count.shape[0]:

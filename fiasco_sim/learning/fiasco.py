@@ -146,6 +146,9 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
         self.pseudo_exemplars = pseudo_exemplars
         self.variance_update = variance_update
 
+    #: label -> ((cluster version, N_P, rule), rows): each old class's kept pseudo-exemplars
+    pseudo_exemplars_: dict[object, tuple[tuple[int, int, str], np.ndarray]]
+
     #: the hyper-parameters' ranges (:mod:`fiasco_sim.constraints`, as the config sections declare
     #: theirs); a bad value is a one-line error naming the parameter at the first fit
     _parameter_constraints: ClassVar[ConstraintTable] = {
@@ -187,7 +190,7 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
             np.concatenate([P, X]),
             np.concatenate([P_index, y_index]),
             n_classes=self.classes_.size,
-            previous=getattr(self, "svm_", None),
+            previous=self.svm_ if hasattr(self, "svm_") else None,
         )
         t3 = time.perf_counter()
         self.n_pseudo_exemplars_ = int(P.shape[0])
@@ -201,8 +204,8 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
         its last draw reuses them (the same rows it would draw again) instead of drawing anew."""
         seed = 0 if self.random_state is None else int(self.random_state)
         space = self.cluster_space_
-        kept: dict[object, tuple[tuple[int, int, str], np.ndarray]] = getattr(
-            self, "pseudo_exemplars_", {}
+        kept: dict[object, tuple[tuple[int, int, str], np.ndarray]] = (
+            self.pseudo_exemplars_ if hasattr(self, "pseudo_exemplars_") else {}
         )
         now: dict[object, tuple[tuple[int, int, str], np.ndarray]] = {}
         for label in labels.tolist():
@@ -236,5 +239,6 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
     def cache_nbytes(self) -> int:
         """Bytes of what is kept only to save work: the kept pseudo-exemplars (recomputable
         from the clusters and the seed) and the SVM's pair caches (:attr:`LinearSVM.cache_nbytes`)."""
-        kept = sum(rows.nbytes for _, rows in getattr(self, "pseudo_exemplars_", {}).values())
+        held = self.pseudo_exemplars_ if hasattr(self, "pseudo_exemplars_") else {}
+        kept = sum(rows.nbytes for _, rows in held.values())
         return int(kept) + (self.svm_.cache_nbytes if hasattr(self, "svm_") else 0)

@@ -92,15 +92,20 @@ class LinearSVM:
         self.tol = tol
         self.max_iter = max_iter
         self.n_classes_ = 0
+        # the caches (module docstring); fit resets them, and weights may be set by hand
+        self._coef32: np.ndarray | None = None  # float32 copy of coef_ for pair_wins, on first use
+        self._pair_ids: np.ndarray | None = None  # every pair's fit serial (None: no pair cache)
+        self._wins: tuple[bytes, np.ndarray, np.ndarray] | None = None  # pair_wins' last signs
+        self._config: tuple[str, float, float, int, int] | None = None  # what pair reuse matches
+        # each class's own Gram block (``gram`` solver) by its key
+        self._gram_diag: dict[bytes, np.ndarray] = {}
 
     # The pair weights (n_pairs, d) and intercepts (n_pairs,) of one-vs-one, in libsvm's order
     # (0,1), (0,2), ..., (1,2), ...; or (n_classes, d) one-vs-rest weights for liblinear.
     coef_: np.ndarray
     intercept_: np.ndarray
-    # the caches (see the module docstring): each pair's place in coef_ by its two class keys, and
-    # each class's own Gram block (``gram`` solver) by its key
+    # the caches (see the module docstring): each pair's place in coef_ by its two class keys
     _pair_index: dict[tuple[bytes, bytes], int]
-    _gram_diag: dict[bytes, np.ndarray]
 
     def fit(
         self,
@@ -112,15 +117,9 @@ class LinearSVM:
         """Fit on ``(X, y)``; with ``previous`` (an earlier fit of the same C, solver and
         tolerance) take over its pairs whose two classes' rows are unchanged (same solution)."""
         y = np.asarray(y, dtype=np.int64)
-        self._coef32: np.ndarray | None = (
-            None  # float32 copy of coef_ for pair_wins, made on first use
-        )
-        self._pair_ids: np.ndarray | None = (
-            None  # serial number of every pair's fit (None: no pair cache)
-        )
-        self._wins: tuple[bytes, np.ndarray, np.ndarray] | None = (
-            None  # (digest, signs, pair ids) of pair_wins
-        )
+        self._coef32 = None  # float32 copy of coef_ for pair_wins, made on first use
+        self._pair_ids = None  # serial number of every pair's fit (None: no pair cache)
+        self._wins = None  # (digest, signs, pair ids) of pair_wins
         self.n_classes_ = int(n_classes if n_classes is not None else y.max() + 1)
         present = np.unique(y)
         if present.size < 2:
@@ -170,11 +169,7 @@ class LinearSVM:
         rows = [slice(int(bounds[c]), int(bounds[c + 1])) for c in range(n)]
         keys = [array_digest(Xs[r]) for r in rows]
         self._config = (solver, float(self.C), float(self.tol), int(self.max_iter), d)
-        old = (
-            previous
-            if previous is not None and getattr(previous, "_config", None) == self._config
-            else None
-        )
+        old = previous if previous is not None and previous._config == self._config else None
         old_pairs: dict[tuple[bytes, bytes], int] = old._pair_index if old is not None else {}
         old_diag: dict[bytes, np.ndarray] = old._gram_diag if old is not None else {}
         first, second = np.triu_indices(n, k=1)
@@ -361,9 +356,9 @@ class LinearSVM:
         The signs on the last array seen (same digest) are kept: for the same ``X`` again —
         the fixed test set, after a refit with ``previous`` — only the columns of pairs fitted
         since are computed."""
-        ids = getattr(self, "_pair_ids", None)
+        ids = self._pair_ids
         if ids is None:  # no pair cache (liblinear, or weights set by hand)
-            if getattr(self, "_coef32", None) is None:
+            if self._coef32 is None:
                 self._coef32 = self.coef_.astype(np.float32)
                 self._coef_norm = np.linalg.norm(self.coef_, axis=1)
             return positive_products(X, self.coef_, self.intercept_, self._coef32, self._coef_norm)
@@ -415,8 +410,8 @@ class LinearSVM:
     @property
     def cache_nbytes(self) -> int:
         """Bytes kept only for reuse: the classes' Gram blocks and the last test-set signs."""
-        diag = sum(g.nbytes for g in getattr(self, "_gram_diag", {}).values())
-        wins = getattr(self, "_wins", None)
+        diag = sum(g.nbytes for g in self._gram_diag.values())
+        wins = self._wins
         return int(diag + (wins[1].nbytes if wins is not None else 0))
 
 

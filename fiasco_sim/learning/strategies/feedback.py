@@ -31,6 +31,7 @@ strategy's seeded draw.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -58,9 +59,17 @@ __all__ = [
 ]
 
 
+@runtime_checkable
+class _Fitted(Protocol):
+    """A learner after its first increment (the Learner contract: ``classes_`` only then)."""
+
+    classes_: np.ndarray
+
+
 def learned_classes(learner: object) -> set[object]:
     """The classes ``learner`` has learned (its ``classes_``; none before the first fit)."""
-    classes = getattr(learner, "classes_", None)  # the Learner contract: no classes_ until fitted
+    # the Learner contract: no classes_ until fitted
+    classes = learner.classes_ if isinstance(learner, _Fitted) else None
     return set() if classes is None else {label_key(c) for c in np.asarray(classes)}
 
 
