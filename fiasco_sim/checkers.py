@@ -81,28 +81,45 @@ def _expect_error(
 # ---------------------------------------------------------------------------------- learners
 
 #: scikit-learn estimator checks the project's learners fail on purpose, with the reason
-#: (passed to ``check_estimator(expected_failed_checks=...)``; any other failure breaks the contract).
+#: (passed to ``check_estimator(expected_failed_checks=...)``; any other failure breaks the
+#: contract).
 SKLEARN_DEPARTURES: dict[str, str] = {
-    "check_n_features_in_after_fitting": "a width mismatch is a one-line FiascoError in the project's words",
+    "check_n_features_in_after_fitting": (
+        "a width mismatch is a one-line FiascoError in the project's words"
+    ),
     "check_complex_data": "bad input is a one-line FiascoError in the project's words",
     "check_dtype_object": "bad input is a one-line FiascoError in the project's words",
-    "check_estimators_empty_data_messages": "bad input is a one-line FiascoError in the project's words",
+    "check_estimators_empty_data_messages": (
+        "bad input is a one-line FiascoError in the project's words"
+    ),
     "check_fit2d_predict1d": "bad input is a one-line FiascoError in the project's words",
     "check_requires_y_none": "bad input is a one-line FiascoError in the project's words",
-    "check_classifiers_regression_target": "bad labels are a one-line FiascoError in the project's words",
+    "check_classifiers_regression_target": (
+        "bad labels are a one-line FiascoError in the project's words"
+    ),
     "check_supervised_y_2d": "a column y is accepted without a DataConversionWarning",
     "check_estimator_sparse_tag": "features are dense vectors; sparse input is not supported",
     "check_estimator_sparse_array": "features are dense vectors; sparse input is not supported",
     "check_estimator_sparse_matrix": "features are dense vectors; sparse input is not supported",
-    "check_classifiers_classes": "decision_function is (n, n_classes) also for two classes (one score per class)",
-    "check_classifiers_train": "decision_function is (n, n_classes) also for two classes (one score per class)",
+    "check_classifiers_classes": (
+        "decision_function is (n, n_classes) also for two classes (one score per class)"
+    ),
+    "check_classifiers_train": (
+        "decision_function is (n, n_classes) also for two classes (one score per class)"
+    ),
 }
 
 #: further departures of the torch learners (CEC, FACT)
 TORCH_DEPARTURES: dict[str, str] = {
-    "check_estimators_pickle": "the torch head is a class made inside make_head (learning/prototypes.py)",
-    "check_methods_subset_invariance": "float32 torch batches differ from single rows in the last digits",
-    "check_methods_sample_order_invariance": "float32 torch batches differ in the last digits when reordered",
+    "check_estimators_pickle": (
+        "the torch head is a class made inside make_head (learning/prototypes.py)"
+    ),
+    "check_methods_subset_invariance": (
+        "float32 torch batches differ from single rows in the last digits"
+    ),
+    "check_methods_sample_order_invariance": (
+        "float32 torch batches differ in the last digits when reordered"
+    ),
 }
 
 
@@ -327,7 +344,8 @@ def _sklearn_checks(learner: object, expected: Mapping[str, str]) -> None:
             learner,
             "learner (scikit-learn API)",
             f"{', '.join(names)} failed ({first['check_name']}: "
-            f"{type(first['exception']).__name__}: {str(first['exception']).splitlines()[0][:200]})",
+            f"{type(first['exception']).__name__}: "
+            f"{str(first['exception']).splitlines()[0][:200]})",
         )
 
 

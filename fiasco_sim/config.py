@@ -200,7 +200,8 @@ class Override:
     ``value`` (plain TOML data: bool, int, float, str or a list of them) and ``text``, the
     ``section.key=value`` form a record keeps (as typed after ``--set``, or rendered by
     :func:`toml_value`). Overrides travel as these, not as text: the CLI's ``--set`` strings are
-    parsed once, at the edge (:meth:`parse`); code and mappings build them from values (:meth:`of`)."""
+    parsed once, at the edge (:meth:`parse`); code and mappings build them from values
+    (:meth:`of`)."""
 
     path: tuple[str, ...]
     value: TomlValue
@@ -253,7 +254,8 @@ def _plain(value: object) -> PlainValue:
 
 
 def toml_value(value: object) -> str:
-    """A plain value (bool, int, float, str, list) as TOML text (the one writer of override text)."""
+    """A plain value (bool, int, float, str, list) as TOML text (the one writer of override
+    text)."""
     value = _plain(value)
     if isinstance(value, bool):
         return "true" if value else "false"

@@ -33,7 +33,8 @@ def derive_rng(seed: int | np.random.SeedSequence, *names: str | int) -> np.rand
 
 
 def as_generator(random_state: SeedLike) -> np.random.Generator:
-    """Turn an int / SeedSequence / Generator / None into a Generator (None: seed 0, deterministic)."""
+    """Turn an int / SeedSequence / Generator / None into a Generator (None: seed 0,
+    deterministic)."""
     if isinstance(random_state, np.random.Generator):
         return random_state
     if random_state is None:
@@ -49,5 +50,6 @@ def as_generator(random_state: SeedLike) -> np.random.Generator:
     from fiasco_sim.errors import FiascoError
 
     raise FiascoError(
-        f"random_state must be an int, numpy Generator or SeedSequence, got {type(random_state).__name__}"
+        "random_state must be an int, numpy Generator or SeedSequence, got "
+        f"{type(random_state).__name__}"
     )

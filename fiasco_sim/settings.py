@@ -41,7 +41,8 @@ def grocery_root(
         return root.parent
     if required:
         raise MissingResourceError(
-            f"Grocery Store dataset not found at {root} (no dataset/train.txt there): {GROCERY_HINT}"
+            f"Grocery Store dataset not found at {root} (no dataset/train.txt there): "
+            f"{GROCERY_HINT}"
         )
     return None
 

@@ -86,7 +86,8 @@ UNSEEN_RULES = ("first", "extreme")
 
 
 def check_classes(classes: object) -> list[object]:
-    """The labels to rank as hashable keys (a one-line FiascoError for an empty, 2-D or duplicated list)."""
+    """The labels to rank as hashable keys (a one-line FiascoError for an empty, 2-D or duplicated
+    list)."""
     arr = np.asarray(classes)
     if arr.ndim != 1 or arr.size == 0:
         raise FiascoError(
@@ -128,7 +129,8 @@ class BaseStrategy:
         raise NotImplementedError
 
     def _order(self, keys: list[object], primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
-        """Sort by ``primary`` then ``secondary`` ascending; remaining ties by a fresh random draw."""
+        """Sort by ``primary`` then ``secondary`` ascending; remaining ties by a fresh random
+        draw."""
         tie_break = self._rng.random(len(keys))
         order = np.lexsort((tie_break, secondary, primary))
         out = np.empty(len(keys), dtype=object)
@@ -151,8 +153,8 @@ _CLASS_COUNTS = ("cluster_space", "class_counts", "training_data")
 
 
 class StatisticStrategy(BaseStrategy):
-    """Order by one class statistic (low or high first); unseen classes first, or (``unseen="extreme"``)
-    valued like the extreme seen class."""
+    """Order by one class statistic (low or high first); unseen classes first, or
+    (``unseen="extreme"``) valued like the extreme seen class."""
 
     def __init__(self, name: str, random_state: int | None = 0, unseen: str = "first") -> None:
         if name not in _STATISTIC_RULES:
@@ -181,7 +183,8 @@ class StatisticStrategy(BaseStrategy):
         table: Mapping[object, ClusterStatistics | Mapping[str, float] | float],
         classes: Sequence[object] | np.ndarray,
     ) -> np.ndarray:
-        """Rank ``classes`` from a table label -> statistics (ClassStatistics, dict or the number itself)."""
+        """Rank ``classes`` from a table label -> statistics (ClassStatistics, dict or the number
+        itself)."""
         keys = check_classes(classes)
         table = {label_key(k): v for k, v in table.items()}
         seen = np.array([k in table for k in keys])
@@ -192,7 +195,8 @@ class StatisticStrategy(BaseStrategy):
         if self.unseen == "extreme":
             positive = values[seen & (values > 0)]
             fix = float(positive.min()) if positive.size else 0.0
-            # the published code: an unseen class (and a zero-variance one) gets the smallest positive seen value
+            # the published code: an unseen class (and a zero-variance one) gets the smallest
+            # positive seen value
             replace = ~seen | (values <= 0) if "variance" in self.statistic else ~seen
             values = np.where(replace, fix, values)
             return self._order(keys, np.zeros(len(keys)), self.sign * values)
@@ -311,7 +315,8 @@ class UniformStrategy(BaseStrategy):
     needs=[("training_data",)],
 )
 class RedistrictStrategy(BaseStrategy):
-    """Redistricting (Lomasky et al., 2007) for :class:`~fiasco_sim.learning.baselines.BatchSVMClassifier`.
+    """Redistricting (Lomasky et al., 2007) for
+    :class:`~fiasco_sim.learning.baselines.BatchSVMClassifier`.
 
     Let O be the examples stored before the latest ``partial_fit`` and B the latest batch. O is
     split into ``n_folds`` seeded folds; for each fold F two linear SVMs (the learner's C and

@@ -69,7 +69,8 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
         return self
 
     def decision_function(self, X: object) -> np.ndarray:
-        """Per-class scores ``(n_samples, n_classes)`` in the order of ``classes_`` (higher: likelier)."""
+        """Per-class scores ``(n_samples, n_classes)`` in the order of ``classes_`` (higher:
+        likelier)."""
         check_fitted(self)
         X = check_features(X, self.n_features_in_)
         return self._class_scores(X)

@@ -1,4 +1,5 @@
-"""Baseline learners with the FIASco API: batch SVM (the paper's "SVM" rows) and nearest class mean."""
+"""Baseline learners with the FIASco API: batch SVM (the paper's "SVM" rows) and nearest class
+mean."""
 
 from __future__ import annotations
 

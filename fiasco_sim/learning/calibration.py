@@ -43,7 +43,8 @@ class ThresholdCalibration:
         for row in self.table:
             mark = " *" if row["threshold"] == self.threshold else ""
             lines.append(
-                f"{row['threshold']:7.3f} {row['relative']:6.2f} {row['accuracy']:8.4f} {int(row['clusters']):9d}{mark}"
+                f"{row['threshold']:7.3f} {row['relative']:6.2f} {row['accuracy']:8.4f} "
+                f"{int(row['clusters']):9d}{mark}"
             )
         return "\n".join(lines)
 

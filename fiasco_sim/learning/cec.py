@@ -1,4 +1,5 @@
-"""CEC (Zhang et al., CVPR 2021, "Few-Shot Incremental Learning with Continually Evolved Classifiers").
+"""CEC (Zhang et al., CVPR 2021, "Few-Shot Incremental Learning with Continually Evolved
+Classifiers").
 
 Re-implemented on frozen features after ``icoz69/CEC-CVPR2021`` (``models/base`` pre-training,
 ``models/cec``):
@@ -105,7 +106,8 @@ def adapted_logits(
     queries: Tensor,
     temperature: float,
 ) -> Tensor:
-    """``temperature · cos(query', proto'_k)`` (n, P) after self-attention over {P prototypes, query}.
+    """``temperature · cos(query', proto'_k)`` (n, P) after self-attention over {P prototypes,
+    query}.
 
     For each query the graph has P + 1 nodes. Node i's attention output is a softmax-weighted
     mean of the value vectors; split into the P prototype keys and the query key it is
@@ -175,7 +177,8 @@ def _eval_logits(
     FU: Tensor,
     scale: float,
 ) -> Tensor:
-    """Logits without dropout and without the (n, P, d) tensor: LayerNorm and cosine from dot products.
+    """Logits without dropout and without the (n, P, d) tensor: LayerNorm and cosine from dot
+    products.
 
     The pre-norm adapted prototype is ``h = α_i − μ β_i + μ v`` with α_i = p_i + b + fc(ū_i),
     β_i = fc(ū_i), v = fc(v_q), μ = 1 − λ. Its mean, variance, γ-weighted dot product with the

@@ -158,7 +158,8 @@ class ClusterSpace:
         self.distance_threshold = check_positive(distance_threshold, "distance_threshold D")
         if variance_update not in VARIANCE_UPDATES:
             raise FiascoError(
-                f"unknown variance_update {variance_update!r}; choose one of {', '.join(VARIANCE_UPDATES)}"
+                f"unknown variance_update {variance_update!r}; choose one of "
+                f"{', '.join(VARIANCE_UPDATES)}"
             )
         self.variance_update = variance_update
         self.n_features = n_features
@@ -197,7 +198,8 @@ class ClusterSpace:
             self._label_kind = kind
         elif kind != self._label_kind and "object" not in (kind, self._label_kind):
             raise FiascoError(
-                f"labels are {kind}s but earlier batches used {self._label_kind}s; use one label type"
+                f"labels are {kind}s but earlier batches used {self._label_kind}s; use one label "
+                "type"
             )
 
     # -- reading --------------------------------------------------------------------------
@@ -230,7 +232,8 @@ class ClusterSpace:
         if clusters is None:
             known = ", ".join(map(repr, list(self._classes)[:10]))
             raise FiascoError(
-                f"unknown class label {label!r}: the cluster space has not seen it (seen: {known}...)"
+                f"unknown class label {label!r}: the cluster space has not seen it (seen: "
+                f"{known}...)"
             )
         return clusters
 

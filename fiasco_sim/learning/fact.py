@@ -1,4 +1,5 @@
-"""FACT (Zhou et al., CVPR 2022, "Forward Compatible Few-Shot Class-Incremental Learning") on frozen features.
+"""FACT (Zhou et al., CVPR 2022, "Forward Compatible Few-Shot Class-Incremental Learning") on frozen
+features.
 
 First session (``zhoudw-zdw/CVPR22-Fact`` ``models/fact``, re-implemented on an MLP head):
 
@@ -58,7 +59,8 @@ MASKNUM = 3  # virtual classes assigned to each real class for L2 (FACT's fscil_
 
 
 class FACTClassifier(PrototypeHeadClassifier):
-    """FACT: forward-compatible training with virtual prototypes, then a class-mean cosine classifier."""
+    """FACT: forward-compatible training with virtual prototypes, then a class-mean cosine
+    classifier."""
 
     method = "fact"
 

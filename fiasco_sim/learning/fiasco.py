@@ -37,7 +37,8 @@ from fiasco_sim.seeding import derive_rng
 
 
 def allocate_pseudo_exemplars(weights: np.ndarray, n_pseudo: int) -> np.ndarray:
-    """Split ``n_pseudo`` among clusters in proportion to ``weights``; the counts sum to ``n_pseudo``.
+    """Split ``n_pseudo`` among clusters in proportion to ``weights``; the counts sum to
+    ``n_pseudo``.
 
     Largest-remainder (Hamilton) rounding: each cluster gets ⌊N_P·wᵢ/W⌋, and the left-over
     units go one each to the clusters with the largest fractional parts (ties: heavier cluster
@@ -238,7 +239,8 @@ class FIAScoClassifier(LinearSVMHead, IncrementalClassifier):
     @property
     def cache_nbytes(self) -> int:
         """Bytes of what is kept only to save work: the kept pseudo-exemplars (recomputable
-        from the clusters and the seed) and the SVM's pair caches (:attr:`LinearSVM.cache_nbytes`)."""
+        from the clusters and the seed) and the SVM's pair caches
+        (:attr:`LinearSVM.cache_nbytes`)."""
         held = self.pseudo_exemplars_ if hasattr(self, "pseudo_exemplars_") else {}
         kept = sum(rows.nbytes for _, rows in held.values())
         return int(kept) + (self.svm_.cache_nbytes if hasattr(self, "svm_") else 0)

@@ -40,7 +40,8 @@ from fiasco_sim.errors import FiascoError
 SOLVERS = ("auto", "gram", "svc", "liblinear")
 
 # ``auto`` uses ``gram`` up to this many training examples (the float64 Gram matrix of 10,000
-# is 800 MB; peak RSS ~1.2 GB) and ``svc`` (libsvm evaluating the linear kernel itself, exact too) beyond.
+# is 800 MB; peak RSS ~1.2 GB) and ``svc`` (libsvm evaluating the linear kernel itself, exact too)
+# beyond.
 GRAM_LIMIT = 10000
 
 # libsvm's kernel cache for a pair's problem (scikit-learn's SVC default; it changes no result)
@@ -52,7 +53,8 @@ _serials = (
 
 
 def array_digest(a: np.ndarray) -> bytes:
-    """SHA-256 of an array's dtype, shape and bytes: the content key of the pair and test-set caches."""
+    """SHA-256 of an array's dtype, shape and bytes: the content key of the pair and test-set
+    caches."""
     a = np.ascontiguousarray(a)
     h = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
     h.update(a.reshape(-1).view(np.uint8).data)
@@ -161,7 +163,8 @@ class LinearSVM:
     def _fit_pairs(
         self, X: np.ndarray, y: np.ndarray, solver: str, previous: LinearSVM | None
     ) -> LinearSVM:
-        """Every class pair as its own two-class libsvm problem, reusing ``previous``'s unchanged pairs."""
+        """Every class pair as its own two-class libsvm problem, reusing ``previous``'s unchanged
+        pairs."""
         n, d = self.n_classes_, X.shape[1]
         order = np.argsort(y, kind="stable")  # each class's rows, in their order in X
         Xs = np.ascontiguousarray(np.asarray(X, dtype=np.float64)[order])
@@ -225,7 +228,8 @@ class LinearSVM:
                 old.intercept_[old_at],
                 old._pair_ids[old_at],
             )
-        # each class's dual coefficients (over all its rows, 0 off the support vectors) per refitted pair
+        # each class's dual coefficients (over all its rows, 0 off the support vectors) per refitted
+        # pair
         duals: dict[int, list[tuple[int, np.ndarray]]] = {}
         _libsvm.set_verbosity_wrap(
             0
@@ -455,7 +459,8 @@ def positive_products(
     W32: np.ndarray | None = None,
     W_norm: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The signs of ``X @ W.T + b > 0`` as float64 gives them, at about the cost of a float32 product.
+    """The signs of ``X @ W.T + b > 0`` as float64 gives them, at about the cost of a float32
+    product.
 
     Evaluating a fitted SVM on the test set multiplies thousands of test features with
     thousands of pair weights; only the signs decide the votes. The float32 value differs from

@@ -5,12 +5,12 @@ an episode the initial set), then keep it fixed. The head is a residual two-laye
 L2-normalised frozen features z: ``e = z + post(ReLU(pre(z)))`` (``d → hidden_dim → d``,
 ``post`` zero-initialised, so training starts from the pretrained features — the analogue of
 both papers fine-tuning an ImageNet-pretrained backbone on CUB rather than training from
-scratch; the hidden layer is FACT's manifold-mixup point). Every class is represented by the mean of its embedded
-training vectors (both codes' ``replace_base_fc`` for the first session's classes and
-``update_fc_avg`` for later ones); a class that returns in a later batch updates its running
-mean. The learner therefore keeps, per class, the float64 sum of its embeddings and a count
-(d + 1 numbers), plus the head's parameters: no training vectors. The first
-session's vectors are held only during the ``partial_fit`` call that trains on them.
+scratch; the hidden layer is FACT's manifold-mixup point). Every class is represented by the
+mean of its embedded training vectors (both codes' ``replace_base_fc`` for the first session's
+classes and ``update_fc_avg`` for later ones); a class that returns in a later batch updates its
+running mean. The learner therefore keeps, per class, the float64 sum of its embeddings and a
+count (d + 1 numbers), plus the head's parameters: no training vectors. The first session's
+vectors are held only during the ``partial_fit`` call that trains on them.
 
 Torch runs on the CPU with one thread, deterministic algorithms, and a global RNG forked and
 seeded from ``derive_rng(random_state, <method>, ...)`` for the duration of each call, so the
@@ -63,7 +63,8 @@ class EmbeddingHead(TorchModule, Protocol):
 
 @contextmanager
 def torch_session(seed: int) -> Iterator[ModuleType]:
-    """One CPU thread, deterministic algorithms, global RNG seeded with ``seed``; all restored after."""
+    """One CPU thread, deterministic algorithms, global RNG seeded with ``seed``; all restored
+    after."""
     import torch
 
     deterministic = torch.are_deterministic_algorithms_enabled()

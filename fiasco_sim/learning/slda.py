@@ -1,4 +1,5 @@
-"""Deep streaming linear discriminant analysis (SLDA; Hayes & Kanan, CVPR-W 2020) on frozen features.
+"""Deep streaming linear discriminant analysis (SLDA; Hayes & Kanan, CVPR-W 2020) on frozen
+features.
 
 The model is a Gaussian class-conditional classifier with one covariance shared by all classes:
 class means μ_k and the pooled within-class covariance Σ, and the score of class k is the LDA
@@ -118,7 +119,8 @@ class StreamingLDAClassifier(IncrementalClassifier):
 
     @property
     def model_nbytes(self) -> int:
-        """Bytes of the model: scatter, class sums/counts, discriminant weights (no training data)."""
+        """Bytes of the model: scatter, class sums/counts, discriminant weights (no training
+        data)."""
         if not hasattr(self, "scatter_"):
             return 0
         held = self.scatter_.nbytes + self.sums_.nbytes + self.counts_.nbytes

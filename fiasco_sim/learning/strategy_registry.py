@@ -71,13 +71,15 @@ class StrategySpec:
     def settings(
         self, options: Mapping[str, object] | None = None, prefix: str = "learner.acs_options"
     ) -> Settings:
-        """The strategy's settings: defaults updated by ``options``, validated (ConfigError naming the key)."""
+        """The strategy's settings: defaults updated by ``options``, validated (ConfigError naming
+        the key)."""
         given = dict(options or {})
         unknown = sorted(set(given) - set(self.options))
         if unknown:
             known = ", ".join(sorted(self.options)) or "none"
             raise ConfigError(
-                f"{prefix}.{unknown[0]}: strategy {self.name} has no such setting (settings: {known})"
+                f"{prefix}.{unknown[0]}: strategy {self.name} has no such setting (settings: "
+                f"{known})"
             )
         values = {k: given.get(k, default) for k, (default, _) in self.options.items()}
         check_values(
@@ -127,7 +129,8 @@ def register_strategy(
     def decorate(cls: type[T]) -> type[T]:
         if name in _REGISTRY and _REGISTRY[name].cls is not cls:
             raise FiascoError(
-                f"strategy {name!r} is registered twice ({_REGISTRY[name].cls.__name__}, {cls.__name__})"
+                f"strategy {name!r} is registered twice ({_REGISTRY[name].cls.__name__}, "
+                f"{cls.__name__})"
             )
         _REGISTRY[name] = StrategySpec(
             name,
@@ -146,7 +149,8 @@ def register_strategy(
 
 
 def _load() -> None:
-    """Import every module that registers strategies (once): the paper's, the package's, plugins'."""
+    """Import every module that registers strategies (once): the paper's, the package's,
+    plugins'."""
     global _LOADED
     if _LOADED:
         return
@@ -172,14 +176,15 @@ def strategy_spec(name: str) -> StrategySpec:
 
 
 def strategy_names(every: bool = False) -> tuple[str, ...]:
-    """Registered strategy names in registration order: those of ``--acs all`` (``every``: all of them,
-    the test-set ceiling included)."""
+    """Registered strategy names in registration order: those of ``--acs all`` (``every``: all of
+    them, the test-set ceiling included)."""
     _load()
     return tuple(n for n, s in _REGISTRY.items() if every or s.in_all)
 
 
 def make_strategy(name: str, random_state: int | None = 0, **options: object) -> Strategy:
-    """The strategy ``name`` with its settings ``options`` (validated), seeded by ``random_state``."""
+    """The strategy ``name`` with its settings ``options`` (validated), seeded by
+    ``random_state``."""
     spec = strategy_spec(name)
     settings = spec.settings(options, prefix="acs_options")
     return spec.cls(random_state, **settings)

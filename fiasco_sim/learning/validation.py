@@ -1,4 +1,5 @@
-"""Input checks shared by the learners: bad arrays become one-line FiascoErrors, not numpy tracebacks."""
+"""Input checks shared by the learners: bad arrays become one-line FiascoErrors, not numpy
+tracebacks."""
 
 from __future__ import annotations
 
@@ -25,7 +26,8 @@ def check_features(X: object, n_features: int | None = None, *, what: str = "X")
         raise FiascoError(f"{what} has 0 features")
     if n_features is not None and arr.shape[1] != n_features:
         raise FiascoError(
-            f"{what} has {arr.shape[1]} features per sample, but the learner was trained on {n_features}"
+            f"{what} has {arr.shape[1]} features per sample, but the learner was trained on "
+            f"{n_features}"
         )
     if not np.isfinite(arr).all():
         bad = int(np.count_nonzero(~np.isfinite(arr).all(axis=1)))

@@ -34,7 +34,8 @@ _SQRT2 = math.sqrt(2.0)
 def cell_centers(
     origin: Vector, shape: Sequence[int], cell: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """World x and y of every cell centre of a grid ([ix, iy]) whose cell (0, 0) starts at ``origin``."""
+    """World x and y of every cell centre of a grid ([ix, iy]) whose cell (0, 0) starts at
+    ``origin``."""
     xs = float(origin[0]) + (np.arange(int(shape[0])) + 0.5) * cell
     ys = float(origin[1]) + (np.arange(int(shape[1])) + 0.5) * cell
     return np.meshgrid(xs, ys, indexing="ij")
@@ -152,7 +153,8 @@ class GeodesicField:
 
     def _slots(self, item_ids: np.ndarray, positions: np.ndarray) -> np.ndarray:
         """The slots of the items' fields, computing those never seen or seen more than half a
-        cell away from where their field was built (odometry drift moves what the robot believes)."""
+        cell away from where their field was built (odometry drift moves what the robot
+        believes)."""
         get = self._slot.get
         slots = np.array([get(i, -1) for i in item_ids.tolist()], dtype=np.int64)
         known = slots >= 0

@@ -207,7 +207,8 @@ class ScanTurn:
         return self.turned >= 2.0 * math.pi
 
     def add(self, pose: Vector, distances: np.ndarray, angles: np.ndarray) -> None:
-        """Record one scan (copies) taken at odometry ``pose`` and count the yaw swept since the last."""
+        """Record one scan (copies) taken at odometry ``pose`` and count the yaw swept since the
+        last."""
         pose = np.array(pose, dtype=np.float64)
         self.scans.append(
             (pose, np.array(distances, dtype=np.float64), np.array(angles, dtype=np.float64))

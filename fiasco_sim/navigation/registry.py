@@ -47,7 +47,8 @@ def make_navigator(
     forces: Mapping[int, float] | None = None,
     prior_map: PriorMap | None = None,
 ) -> Navigator:
-    """The navigator for ``config.mode`` (its registered mode), ready for :meth:`Navigator.reset`."""
+    """The navigator for ``config.mode`` (its registered mode), ready for
+    :meth:`Navigator.reset`."""
     if not isinstance(config, NavigationConfig):
         raise FiascoError(f"a navigator needs a NavigationConfig, got {type(config).__name__}")
     try:

@@ -311,7 +311,8 @@ class LowMarginStrategy(_ScoredStrategy):
         else:
             raise FiascoError(
                 f"low_margin needs the learner's cluster space or stored data; "
-                f"{type(learner).__name__} keeps neither (use FIAScoClassifier or BatchSVMClassifier)"
+                f"{type(learner).__name__} keeps neither (use FIAScoClassifier or "
+                "BatchSVMClassifier)"
             )
         if classes.size < 2:
             return {label_key(classes[0]): 0.0}

@@ -46,7 +46,8 @@ _COMPOSITES = ("combined", "bandit")
 
 
 class _Members:
-    """A non-empty list of distinct registered strategy names, none composite nor reading the test set."""
+    """A non-empty list of distinct registered strategy names, none composite nor reading the test
+    set."""
 
     def holds(self, value: object) -> bool:
         if not isinstance(value, (list, tuple)) or not value or len(set(value)) != len(value):
