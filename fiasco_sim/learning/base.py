@@ -7,7 +7,7 @@ Subclasses implement ``_reset()``, ``_update(X, y_index, old_classes)`` and
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
@@ -38,7 +38,7 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
         grows as labels arrive; when given, every label of ``y`` must be in it.
         """
         start, start_cpu = time.perf_counter(), time.process_time()
-        X = check_features(X, getattr(self, "n_features_in_", None))
+        X = check_features(X, self.n_features_in_ if hasattr(self, "n_features_in_") else None)
         y = check_labels(y, X.shape[0])
         if classes is not None:
             unknown = np.setdiff1d(y, np.asarray(classes))
@@ -69,7 +69,8 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
         return self
 
     def decision_function(self, X: object) -> np.ndarray:
-        """Per-class scores ``(n_samples, n_classes)`` in the order of ``classes_`` (higher: likelier)."""
+        """Per-class scores ``(n_samples, n_classes)`` in the order of ``classes_`` (higher:
+        likelier)."""
         check_fitted(self)
         X = check_features(X, self.n_features_in_)
         return self._class_scores(X)
@@ -83,7 +84,7 @@ class IncrementalClassifier(ClassifierMixin, BaseEstimator):
     def _predict_index(self, X: np.ndarray) -> np.ndarray:
         return np.argmax(self._class_scores(X), axis=1)
 
-    def class_index(self, label: Any) -> int:
+    def class_index(self, label: int | str | np.generic) -> int:
         """Index of ``label`` in ``classes_`` (FiascoError if the learner never saw it)."""
         check_fitted(self)
         pos = int(np.searchsorted(self.classes_, label))
@@ -112,6 +113,7 @@ class LinearSVMHead:
 
     svm_: LinearSVM
     classes_: np.ndarray
+    n_features_in_: int
 
     def _class_scores(self, X: np.ndarray) -> np.ndarray:
         return self.svm_.decision_function(X)
@@ -127,7 +129,7 @@ class LinearSVMHead:
         from fiasco_sim.learning.linear_svm import _signed_pairs
 
         check_fitted(self)
-        X = check_features(X, getattr(self, "n_features_in_", None))
+        X = check_features(X, self.n_features_in_)  # set with classes_ (partial_fit)
         labels = np.asarray(y)
         index = np.searchsorted(self.classes_, labels)
         if (

@@ -86,14 +86,20 @@ class _ClassClusters:
 
     def _grow(self) -> None:
         cap = 2 * self.count.shape[0]
-        for name in ("shift", "rel_mean", "m2"):
-            old = getattr(self, name)
-            new = np.empty((cap, old.shape[1]))
-            new[: self.n] = old[: self.n]
-            setattr(self, name, new)
+        self.shift, self.rel_mean, self.m2 = (
+            self._grown(self.shift, cap),
+            self._grown(self.rel_mean, cap),
+            self._grown(self.m2, cap),
+        )
         count = np.empty(cap, dtype=np.int64)
         count[: self.n] = self.count[: self.n]
         self.count = count
+
+    def _grown(self, old: np.ndarray, cap: int) -> np.ndarray:
+        """``old``'s first ``n`` rows in a new array of ``cap`` rows."""
+        new = np.empty((cap, old.shape[1]))
+        new[: self.n] = old[: self.n]
+        return new
 
     def open(self, x: np.ndarray) -> None:
         if self.n == self.count.shape[0]:
@@ -152,7 +158,8 @@ class ClusterSpace:
         self.distance_threshold = check_positive(distance_threshold, "distance_threshold D")
         if variance_update not in VARIANCE_UPDATES:
             raise FiascoError(
-                f"unknown variance_update {variance_update!r}; choose one of {', '.join(VARIANCE_UPDATES)}"
+                f"unknown variance_update {variance_update!r}; choose one of "
+                f"{', '.join(VARIANCE_UPDATES)}"
             )
         self.variance_update = variance_update
         self.n_features = n_features
@@ -191,7 +198,8 @@ class ClusterSpace:
             self._label_kind = kind
         elif kind != self._label_kind and "object" not in (kind, self._label_kind):
             raise FiascoError(
-                f"labels are {kind}s but earlier batches used {self._label_kind}s; use one label type"
+                f"labels are {kind}s but earlier batches used {self._label_kind}s; use one label "
+                "type"
             )
 
     # -- reading --------------------------------------------------------------------------
@@ -224,7 +232,8 @@ class ClusterSpace:
         if clusters is None:
             known = ", ".join(map(repr, list(self._classes)[:10]))
             raise FiascoError(
-                f"unknown class label {label!r}: the cluster space has not seen it (seen: {known}...)"
+                f"unknown class label {label!r}: the cluster space has not seen it (seen: "
+                f"{known}...)"
             )
         return clusters
 

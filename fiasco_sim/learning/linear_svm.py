@@ -40,7 +40,8 @@ from fiasco_sim.errors import FiascoError
 SOLVERS = ("auto", "gram", "svc", "liblinear")
 
 # ``auto`` uses ``gram`` up to this many training examples (the float64 Gram matrix of 10,000
-# is 800 MB; peak RSS ~1.2 GB) and ``svc`` (libsvm evaluating the linear kernel itself, exact too) beyond.
+# is 800 MB; peak RSS ~1.2 GB) and ``svc`` (libsvm evaluating the linear kernel itself, exact too)
+# beyond.
 GRAM_LIMIT = 10000
 
 # libsvm's kernel cache for a pair's problem (scikit-learn's SVC default; it changes no result)
@@ -52,7 +53,8 @@ _serials = (
 
 
 def array_digest(a: np.ndarray) -> bytes:
-    """SHA-256 of an array's dtype, shape and bytes: the content key of the pair and test-set caches."""
+    """SHA-256 of an array's dtype, shape and bytes: the content key of the pair and test-set
+    caches."""
     a = np.ascontiguousarray(a)
     h = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
     h.update(a.reshape(-1).view(np.uint8).data)
@@ -92,15 +94,20 @@ class LinearSVM:
         self.tol = tol
         self.max_iter = max_iter
         self.n_classes_ = 0
+        # the caches (module docstring); fit resets them, and weights may be set by hand
+        self._coef32: np.ndarray | None = None  # float32 copy of coef_ for pair_wins, on first use
+        self._pair_ids: np.ndarray | None = None  # every pair's fit serial (None: no pair cache)
+        self._wins: tuple[bytes, np.ndarray, np.ndarray] | None = None  # pair_wins' last signs
+        self._config: tuple[str, float, float, int, int] | None = None  # what pair reuse matches
+        # each class's own Gram block (``gram`` solver) by its key
+        self._gram_diag: dict[bytes, np.ndarray] = {}
 
     # The pair weights (n_pairs, d) and intercepts (n_pairs,) of one-vs-one, in libsvm's order
     # (0,1), (0,2), ..., (1,2), ...; or (n_classes, d) one-vs-rest weights for liblinear.
     coef_: np.ndarray
     intercept_: np.ndarray
-    # the caches (see the module docstring): each pair's place in coef_ by its two class keys, and
-    # each class's own Gram block (``gram`` solver) by its key
+    # the caches (see the module docstring): each pair's place in coef_ by its two class keys
     _pair_index: dict[tuple[bytes, bytes], int]
-    _gram_diag: dict[bytes, np.ndarray]
 
     def fit(
         self,
@@ -112,15 +119,9 @@ class LinearSVM:
         """Fit on ``(X, y)``; with ``previous`` (an earlier fit of the same C, solver and
         tolerance) take over its pairs whose two classes' rows are unchanged (same solution)."""
         y = np.asarray(y, dtype=np.int64)
-        self._coef32: np.ndarray | None = (
-            None  # float32 copy of coef_ for pair_wins, made on first use
-        )
-        self._pair_ids: np.ndarray | None = (
-            None  # serial number of every pair's fit (None: no pair cache)
-        )
-        self._wins: tuple[bytes, np.ndarray, np.ndarray] | None = (
-            None  # (digest, signs, pair ids) of pair_wins
-        )
+        self._coef32 = None  # float32 copy of coef_ for pair_wins, made on first use
+        self._pair_ids = None  # serial number of every pair's fit (None: no pair cache)
+        self._wins = None  # (digest, signs, pair ids) of pair_wins
         self.n_classes_ = int(n_classes if n_classes is not None else y.max() + 1)
         present = np.unique(y)
         if present.size < 2:
@@ -162,7 +163,8 @@ class LinearSVM:
     def _fit_pairs(
         self, X: np.ndarray, y: np.ndarray, solver: str, previous: LinearSVM | None
     ) -> LinearSVM:
-        """Every class pair as its own two-class libsvm problem, reusing ``previous``'s unchanged pairs."""
+        """Every class pair as its own two-class libsvm problem, reusing ``previous``'s unchanged
+        pairs."""
         n, d = self.n_classes_, X.shape[1]
         order = np.argsort(y, kind="stable")  # each class's rows, in their order in X
         Xs = np.ascontiguousarray(np.asarray(X, dtype=np.float64)[order])
@@ -170,11 +172,7 @@ class LinearSVM:
         rows = [slice(int(bounds[c]), int(bounds[c + 1])) for c in range(n)]
         keys = [array_digest(Xs[r]) for r in rows]
         self._config = (solver, float(self.C), float(self.tol), int(self.max_iter), d)
-        old = (
-            previous
-            if previous is not None and getattr(previous, "_config", None) == self._config
-            else None
-        )
+        old = previous if previous is not None and previous._config == self._config else None
         old_pairs: dict[tuple[bytes, bytes], int] = old._pair_index if old is not None else {}
         old_diag: dict[bytes, np.ndarray] = old._gram_diag if old is not None else {}
         first, second = np.triu_indices(n, k=1)
@@ -230,7 +228,8 @@ class LinearSVM:
                 old.intercept_[old_at],
                 old._pair_ids[old_at],
             )
-        # each class's dual coefficients (over all its rows, 0 off the support vectors) per refitted pair
+        # each class's dual coefficients (over all its rows, 0 off the support vectors) per refitted
+        # pair
         duals: dict[int, list[tuple[int, np.ndarray]]] = {}
         _libsvm.set_verbosity_wrap(
             0
@@ -361,9 +360,9 @@ class LinearSVM:
         The signs on the last array seen (same digest) are kept: for the same ``X`` again —
         the fixed test set, after a refit with ``previous`` — only the columns of pairs fitted
         since are computed."""
-        ids = getattr(self, "_pair_ids", None)
+        ids = self._pair_ids
         if ids is None:  # no pair cache (liblinear, or weights set by hand)
-            if getattr(self, "_coef32", None) is None:
+            if self._coef32 is None:
                 self._coef32 = self.coef_.astype(np.float32)
                 self._coef_norm = np.linalg.norm(self.coef_, axis=1)
             return positive_products(X, self.coef_, self.intercept_, self._coef32, self._coef_norm)
@@ -415,8 +414,8 @@ class LinearSVM:
     @property
     def cache_nbytes(self) -> int:
         """Bytes kept only for reuse: the classes' Gram blocks and the last test-set signs."""
-        diag = sum(g.nbytes for g in getattr(self, "_gram_diag", {}).values())
-        wins = getattr(self, "_wins", None)
+        diag = sum(g.nbytes for g in self._gram_diag.values())
+        wins = self._wins
         return int(diag + (wins[1].nbytes if wins is not None else 0))
 
 
@@ -460,7 +459,8 @@ def positive_products(
     W32: np.ndarray | None = None,
     W_norm: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The signs of ``X @ W.T + b > 0`` as float64 gives them, at about the cost of a float32 product.
+    """The signs of ``X @ W.T + b > 0`` as float64 gives them, at about the cost of a float32
+    product.
 
     Evaluating a fitted SVM on the test set multiplies thousands of test features with
     thousands of pair weights; only the signs decide the votes. The float32 value differs from
