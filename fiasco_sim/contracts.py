@@ -42,6 +42,7 @@ __all__ = [
     "Navigator",
     "Ranker",
     "ReportsChoices",
+    "Robot",
     "StoresTrainingData",
     "Strategy",
     "StrategyContext",
@@ -299,3 +300,40 @@ class Navigator(Protocol):
 
     @property
     def forces(self) -> Mapping[int, float]: ...
+
+
+# ------------------------------------------------------------------------------------------
+# The robot (added by the typexp helper; issue 22 item 3): the one interface the protocols and
+# the navigation legs drive. Kept in this block on its own.
+
+
+@runtime_checkable
+class Robot(Protocol):
+    """What a protocol or a navigation leg needs of the simulated robot: the clock, the poses,
+    the range scan, the base command held for one control period, the collision count, a reset.
+
+    :class:`~fiasco_sim.sim.RobotSim` fits it, and so does the protocols' environment
+    (:class:`~fiasco_sim.experiment.environment.SimEnvironment`, which passes every call on to
+    its ``RobotSim``); :mod:`fiasco_sim.navigation.episode` drives nothing else, so it never
+    imports MuJoCo. Poses are ``np.array([x, y, yaw])``: ``true_pose`` scores the outcome,
+    ``odometry_pose`` (dead reckoning, with drift) is what navigation sees. ``range_scan`` is
+    ``(distances, angles)``. ``set_base_velocity`` commands the base in the robot frame (m/s
+    forward, m/s left, rad/s), held until changed; ``step_control`` advances one control period.
+    """
+
+    @property
+    def time(self) -> float: ...
+
+    def true_pose(self) -> np.ndarray: ...
+
+    def odometry_pose(self) -> np.ndarray: ...
+
+    def range_scan(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def set_base_velocity(self, vx: float, vy: float, wz: float) -> None: ...
+
+    def step_control(self) -> None: ...
+
+    def collision_count(self) -> int: ...
+
+    def reset(self) -> None: ...

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +20,7 @@ if TYPE_CHECKING:
     from fiasco_sim.navigation.prior_map import PriorMap
     from fiasco_sim.sim import RobotSim
     from fiasco_sim.world.scene import Scene
+    from fiasco_sim.world.sight import WallOcclusion
 
 
 @dataclass
@@ -45,7 +46,10 @@ class HeadView:
 
 
 class SimEnvironment:
-    """Wraps a :class:`~fiasco_sim.sim.RobotSim` for the protocols (drive, sense, containers)."""
+    """Wraps a :class:`~fiasco_sim.sim.RobotSim` for the protocols (drive, sense, containers).
+
+    Its robot part is the :class:`~fiasco_sim.contracts.Robot` the navigation legs drive (each
+    call passed on to the ``RobotSim``); :meth:`act` adds holding a command for a duration."""
 
     def __init__(self, sim: RobotSim, scene: Scene | None = None) -> None:
         """``scene`` (the world scene ``sim`` was built from) gives the navigator its prior
@@ -78,7 +82,7 @@ class SimEnvironment:
         }
         self.control_dt = float(sim.config.control_period)
         self._timestep = float(sim.model.opt.timestep)
-        self._occlusion: Any = None
+        self._occlusion: WallOcclusion | None = None
 
     def prior_map(self) -> PriorMap | None:
         """The scene's walls and furniture as a navigation ``PriorMap`` (None without a scene)."""
@@ -200,11 +204,11 @@ class SimEnvironment:
         return float(math.hypot(after[0] - before[0], after[1] - before[1]))
 
     def set_base_velocity(self, vx: float, vy: float, wz: float) -> None:
-        """Command the base (robot frame); held until changed (navigation's ``LegRobot``)."""
+        """Command the base (robot frame); held until changed (:class:`~fiasco_sim.contracts.Robot`)."""
         self.sim.set_base_velocity(vx, vy, wz)
 
     def step_control(self) -> None:
-        """Advance one control period (navigation's ``LegRobot``)."""
+        """Advance one control period (:class:`~fiasco_sim.contracts.Robot`)."""
         self.sim.step_control()
 
     def stop(self) -> None:

@@ -1,8 +1,9 @@
 """Closed-loop navigation on a simulated robot: drive legs, scan turns and relocations.
 
-Works with any object that has the ``RobotSim`` interface (:class:`LegRobot`: ``time``,
-``true_pose()``, ``odometry_pose()``, ``range_scan()``, ``set_base_velocity``,
-``step_control()``, ``collision_count()``), so this module never imports MuJoCo. The
+Works with any :class:`~fiasco_sim.contracts.Robot` (``time``, ``true_pose()``,
+``odometry_pose()``, ``range_scan()``, ``set_base_velocity``, ``step_control()``,
+``collision_count()``): ``RobotSim`` or the protocols' ``SimEnvironment``, so this module
+never imports MuJoCo. The
 navigator only sees odometry: the pose, and the target sensed relative to the true pose but
 placed in the odometry frame (:func:`items_in_odometry_frame`). The true pose only scores
 the outcome.
@@ -19,11 +20,10 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
-
 import numpy as np
 
 from fiasco_sim.arrays import Vector
+from fiasco_sim.contracts import Robot
 from fiasco_sim.navigation.config import NavigationConfig
 from fiasco_sim.navigation.navigator import (
     NavCommand,
@@ -38,25 +38,6 @@ from fiasco_sim.navigation.path_following import ScanTurn
 RELOCATION_RANGE = (1.5, 4.0)
 #: If no known-free cell lies in that ring, the nearest ring this far out (m) is used.
 RELOCATION_FALLBACK = 0.5
-
-
-class LegRobot(Protocol):
-    """What the closed loop needs of a robot (``RobotSim`` or the protocols' environment)."""
-
-    @property
-    def time(self) -> float: ...
-
-    def true_pose(self) -> np.ndarray: ...
-
-    def odometry_pose(self) -> np.ndarray: ...
-
-    def range_scan(self) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def set_base_velocity(self, vx: float, vy: float, wz: float) -> None: ...
-
-    def step_control(self) -> None: ...
-
-    def collision_count(self) -> int: ...
 
 
 #: Called after every control step: (observation, command, true distance moved in m); the
@@ -80,7 +61,7 @@ class LegOutcome:
     odometry_error: float  # |odometry − true| position at the end (m)
 
 
-def control_step(robot: LegRobot, command: Sequence[float]) -> float:
+def control_step(robot: Robot, command: Sequence[float]) -> float:
     """Hold a robot-frame command ``(vx, vy, wz)`` for one control period; the true distance moved (m)."""
     before = robot.true_pose()
     robot.set_base_velocity(*command)
@@ -90,7 +71,7 @@ def control_step(robot: LegRobot, command: Sequence[float]) -> float:
 
 
 def navigate_to(
-    sim: LegRobot,
+    sim: Robot,
     nav: Navigator,
     target_id: int,
     target_world: Vector,
@@ -160,7 +141,7 @@ def navigate_to(
     )
 
 
-def scan_turn(robot: LegRobot, speed: float, on_step: StepHook | None = None) -> ScanTurn:
+def scan_turn(robot: Robot, speed: float, on_step: StepHook | None = None) -> ScanTurn:
     """Turn once in place at ``speed`` rad/s, recording (odometry pose, distances, angles) every
     control step, until 2π is swept or :attr:`ScanTurn.time_limit` passes; then stop."""
     turn = ScanTurn(speed)
@@ -213,7 +194,7 @@ def relocation_goal(
 
 
 def relocate(
-    robot: LegRobot,
+    robot: Robot,
     nav: Navigator,
     rng: np.random.Generator,
     pull_class: int,
