@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
@@ -12,7 +12,19 @@ from fiasco_sim.errors import FiascoError
 
 if TYPE_CHECKING:
     from fiasco_sim.perception.detection import Detector
-    from fiasco_sim.perception.detector_training import DetectorDataset
+    from fiasco_sim.perception.detector_training import DetectorDataset, SceneSpec
+    from fiasco_sim.perception.grid_detector import GridDetector
+
+
+class Calibration(TypedDict):
+    """What :func:`_calibrate_on_validation` chose and measured (kept in the weights' metadata)."""
+
+    score_threshold: float
+    box_voting: bool
+    nms_iou: float
+    validation_scenes: list[str]
+    validation_frames: int
+    validation: dict[str, float]
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -214,8 +226,8 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def _calibrate_on_validation(
-    det: Any, val: DetectorDataset, val_specs: Sequence[Any], threads: int
-) -> dict[str, Any]:
+    det: GridDetector, val: DetectorDataset, val_specs: Sequence[SceneSpec], threads: int
+) -> Calibration:
     """Turn on box voting, pick the score threshold on the validation frames and measure
     there; returns the weights-file metadata that records it (shared by train and calibrate)."""
     from fiasco_sim.perception.detector_training import choose_score_threshold, detector_metrics
@@ -317,15 +329,16 @@ def run_eval(args: argparse.Namespace) -> int:
             [(b, np.ones(len(b))) for b in data.boxes],
             [FrameTruth(b, g) for b, g in zip(data.boxes, data.ignore, strict=True)],
         )
-        results: dict[str, Any] = {"all": {**m.as_dict(), "frames": len(data)}}
+        results: dict[str, dict[str, float]] = {"all": {**m.as_dict(), "frames": len(data)}}
     else:
         with torch_threads(threads):
             results = detector_metrics(det, data)
     print(f"held-out scenes: {', '.join(s.tag for s in specs)}")
     print(f"{'frames':<22} {'n':>5} {'items':>6} {'precision':>9} {'recall':>7} {'mAP@0.5':>8}")
-    for name, m in results.items():
+    for name, row in results.items():
         print(
-            f"{name:<22} {m['frames']:>5} {m['n_truth']:>6} {m['precision']:>9.3f} {m['recall']:>7.3f} {m['ap']:>8.3f}"
+            f"{name:<22} {row['frames']:>5} {row['n_truth']:>6} {row['precision']:>9.3f} "
+            f"{row['recall']:>7.3f} {row['ap']:>8.3f}"
         )
     if args.json:
         write_json(

@@ -6,7 +6,7 @@ import argparse
 import json
 import os
 from importlib import metadata
-from typing import Any
+from typing import TypedDict
 
 PACKAGES = (
     "fiasco-sim",
@@ -20,7 +20,7 @@ PACKAGES = (
 )
 
 
-def add_parser(subparsers: Any) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser(
         "info",
         help="versions, GL backend and renderer, threads",
@@ -31,7 +31,26 @@ def add_parser(subparsers: Any) -> None:
     p.set_defaults(func=_info)
 
 
-def collect_info() -> dict[str, Any]:
+class ThreadInfo(TypedDict):
+    """The thread settings ``fiasco-sim info`` reports."""
+
+    fiasco_threads: int
+    torch: int | None
+    LP_NUM_THREADS: str | None
+    OMP_NUM_THREADS: str | None
+    cpu_count: int | None
+    cpus_usable: int
+
+
+class Info(TypedDict):
+    """Everything ``fiasco-sim info`` reports."""
+
+    versions: dict[str, str | None]
+    gl: dict[str, object]
+    threads: ThreadInfo
+
+
+def collect_info() -> Info:
     """Everything ``fiasco-sim info`` reports, as plain data."""
     from fiasco_sim.gl import gl_info
     from fiasco_sim.settings import default_threads
@@ -72,7 +91,9 @@ def _info(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
-    rows = [(name, version or "not installed") for name, version in info["versions"].items()]
+    rows: list[tuple[str, object]] = [
+        (name, version or "not installed") for name, version in info["versions"].items()
+    ]
     gl = info["gl"]
     rows += [
         ("GL backend (MUJOCO_GL)", gl["backend"]),

@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from fiasco_sim.errors import FiascoError
+
+if TYPE_CHECKING:
+    from tqdm import tqdm as Bar
+
+    from fiasco_sim.experiment.record import EpisodeLog
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
@@ -28,7 +33,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def add_parser(subparsers: Any) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser(
         "run",
         help="run one episode and write its record",
@@ -91,14 +96,14 @@ def _run(args: argparse.Namespace) -> int:
     run_id = f"{run.task_name}-{labels['source']}-{labels['learner']}-{labels['acs']}-{labels['nav']}-s{run.seed}"
     out = check_output_dir(args.out if args.out is not None else Path("runs") / run_id, "--out")
     entry = protocol_entry(run.protocol.protocol)
-    bars: list[Any] = []  # the episode's bar, started once the setup (with its own bars) is done
+    bars: list[Bar] = []  # the episode's bar, started once the setup (with its own bars) is done
 
     def start() -> None:
         bars.append(
             tqdm(total=entry.length(run.protocol), desc=run_id, unit=entry.unit, disable=args.quiet)
         )
 
-    def progress(done: int, _total: int, log: Any) -> None:
+    def progress(done: int, _total: int, log: EpisodeLog) -> None:
         bar = bars[0]
         bar.update(done - bar.n)
         if log.curve_accuracy:

@@ -5,12 +5,21 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from fiasco_sim.errors import FiascoError
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
-def add_parser(subparsers: Any) -> None:
+    import numpy as np
+
+    from fiasco_sim.experiment.task import Task
+    from fiasco_sim.sim.robot_sim import RobotSim
+    from fiasco_sim.world.scene import Scene
+
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser(
         "scene",
         help="render or export a task's scene",
@@ -125,7 +134,7 @@ def _floats(text: str, n: int, option: str) -> list[float]:
     return values
 
 
-def _build(args: argparse.Namespace) -> tuple[Any, Any]:
+def _build(args: argparse.Namespace) -> tuple[Task, Scene]:
     from fiasco_sim.config import as_overrides
     from fiasco_sim.experiment.task import load_task
     from fiasco_sim.world import build_scene
@@ -136,7 +145,7 @@ def _build(args: argparse.Namespace) -> tuple[Any, Any]:
     return task, build_scene(task.world, seed=args.seed)
 
 
-def _false_colour(image: Any, kind: str) -> Any:
+def _false_colour(image: np.ndarray, kind: str) -> np.ndarray:
     """Depth as a grey ramp (near = bright), segmentation ids as stable pseudo-random colours."""
     import numpy as np
 
@@ -216,7 +225,7 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
-def look_down_tilt(sim: Any, target: Any) -> float:
+def look_down_tilt(sim: RobotSim, target: Sequence[float] | np.ndarray) -> float:
     """Head tilt (rad, + down) that centres the world point ``target`` in the head camera,
     for the robot's current pose (the head pivots 1.13 m above the floor)."""
     import numpy as np

@@ -5,13 +5,12 @@ from __future__ import annotations
 import argparse
 import typing
 from pathlib import Path
-from typing import Any
 
 from fiasco_sim.commands.run import add_run_options
 from fiasco_sim.errors import FiascoError
 
 
-def add_parser(subparsers: Any) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser(
         "sweep",
         help="run a grid of episodes (learner x ACS x navigation x seed) in parallel",

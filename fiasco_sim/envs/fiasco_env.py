@@ -14,13 +14,29 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 import fiasco_sim.gl  # noqa: F401  (chooses MUJOCO_GL before MuJoCo is imported)
 from fiasco_sim.config import Override, as_overrides
 from fiasco_sim.errors import ConfigError, FiascoError
+
+if TYPE_CHECKING:
+    from fiasco_sim.experiment.assembly import EpisodeParts
+    from fiasco_sim.experiment.environment import SimEnvironment
+    from fiasco_sim.experiment.episode import Detections, Episode
+    from fiasco_sim.experiment.interval import IntervalRun
+    from fiasco_sim.experiment.record import EpisodeLog
+    from fiasco_sim.navigation.config import NavigationConfig
+    from fiasco_sim.navigation.navigator import NavCommand, Observation
+    from fiasco_sim.navigation.prior_map import PriorMap
+
+#: Task overrides in the forms :func:`task_overrides` accepts.
+Overrides = str | Sequence[str | Override] | Mapping[str, object] | None
+#: An observation of :class:`FiascoEnv` (the keys of :data:`OBS_KEYS`, and ``camera``).
+Obs = dict[str, np.ndarray]
 
 try:
     import gymnasium as gym
@@ -34,7 +50,7 @@ COORD_BOUND = 1.0e6
 OBS_KEYS = ("pose", "scan", "observed", "container_xy", "desire", "clock")
 
 
-def task_overrides(overrides: Any = None, **dotted: Any) -> list[Override]:
+def task_overrides(overrides: Overrides = None, **dotted: object) -> list[Override]:
     """Task overrides in every accepted form as :class:`~fiasco_sim.config.Override` objects.
 
     ``overrides`` is a sequence of ``"section.key=value"`` strings (as ``fiasco-sim run --set``)
@@ -66,14 +82,14 @@ def task_overrides(overrides: Any = None, **dotted: Any) -> list[Override]:
     return out
 
 
-def override_strings(overrides: Any = None, **dotted: Any) -> list[str]:
+def override_strings(overrides: Overrides = None, **dotted: object) -> list[str]:
     """The overrides of :func:`task_overrides` as ``--set`` strings ``section.key=value`` (what
     a record keeps under ``config.overrides``)."""
     return [o.text for o in task_overrides(overrides, **dotted)]
 
 
-def _flatten(data: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    items: list[tuple[str, Any]] = []
+def _flatten(data: Mapping[str, object], prefix: str = "") -> list[tuple[str, object]]:
+    items: list[tuple[str, object]] = []
     for key, value in data.items():
         name = f"{prefix}{key}"
         if isinstance(value, Mapping):
@@ -88,13 +104,13 @@ class AgentNavigator:
     protocol sets at each re-ranking (the same quartile table as the potential field), so the
     observation and the reward can read them, and never commands anything."""
 
-    def __init__(self, config: Any) -> None:
+    def __init__(self, config: NavigationConfig) -> None:
         self.config = config
         self.forces: dict[int, float] = {}
         self.counters: dict[str, int] = {}
         self.time_in_state: dict[str, float] = {}
 
-    def reset(self, pose: Any, time: float = 0.0) -> None:
+    def reset(self, pose: ArrayLike, time: float = 0.0) -> None:
         """Nothing to reset (the agent keeps its own state)."""
 
     def set_ordering(
@@ -105,7 +121,9 @@ class AgentNavigator:
         self.forces = quartile_forces(ordering, table or self.config.force_table)
         return dict(self.forces)
 
-    def step(self, obs: Any, target: Any = None) -> Any:
+    def step(
+        self, obs: Observation, target: tuple[int | None, ArrayLike] | None = None
+    ) -> NavCommand:
         """Never called: the agent's action drives the robot (the environment calls
         ``IntervalRun.advance`` with it), so there is no navigator command."""
         raise FiascoError("AgentNavigator never commands: the agent's action drives the robot")
@@ -120,7 +138,7 @@ class AgentNavigator:
 class _LiveFrames:
     """The video's frame composer for ``render()``: tracks the episode, writes nothing."""
 
-    def __init__(self, env: Any) -> None:
+    def __init__(self, env: SimEnvironment) -> None:
         from fiasco_sim.experiment.video import FrameComposer
 
         self.composer = FrameComposer(env)
@@ -135,12 +153,12 @@ class _LiveFrames:
 
     def maybe_frame(
         self,
-        ep: Any,
-        log: Any,
+        ep: Episode,
+        log: EpisodeLog,
         ordering: np.ndarray,
-        diag: Any = None,
+        diag: NavCommand | None = None,
         force: bool = False,
-        detections: Any = None,
+        detections: Detections | None = None,
     ) -> None:
         self.composer.track(diag)
 
@@ -153,6 +171,7 @@ class _LiveFrames:
 ACTION_SCALES = ("normalized", "physical")
 
 
+# gymnasium types its Dict space as Space[dict[str, Space]], so the env's ObsType is left open
 class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
     """One episode of the interval protocol of a task, driven by the agent's base velocity.
 
@@ -171,11 +190,11 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         self,
         task: str = "store_procedural",
         *,
-        overrides: Any = None,
+        overrides: Overrides = None,
         camera_size: tuple[int, int] | None = None,
         render_mode: str | None = None,
         action_scale: str = "normalized",
-        **overrides_by_key: Any,
+        **overrides_by_key: object,
     ) -> None:
         from fiasco_sim.experiment.runner import build_world, resolve
         from fiasco_sim.sim import RobotSim
@@ -209,8 +228,8 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         )
         self.action_space, self.observation_space = self._spaces()
         self.episode_seed: int | None = None
-        self.interval_run: Any = None
-        self.parts: Any = None
+        self.interval_run: IntervalRun | None = None
+        self.parts: EpisodeParts | None = None
         self._agent_nav: AgentNavigator | None = None
 
     # ----------------------------------------------------------------- spaces
@@ -228,7 +247,7 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         table = force_table(self.run.navigation.force_table)
         lo_f, hi_f = min(min(table), 0.0), max(max(table), 0.0)
         n = self.n_containers
-        obs: dict[str, spaces.Space[Any]] = {
+        obs: dict[str, spaces.Space[np.ndarray]] = {
             "pose": spaces.Box(-COORD_BOUND, COORD_BOUND, (3,), np.float64),
             "scan": spaces.Box(0.0, float(sim_cfg.range_max), (len(self.scan_angles),), np.float64),
             "observed": spaces.MultiBinary(n),
@@ -247,7 +266,7 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         return action, spaces.Dict(obs)
 
     @property
-    def navigation_config(self) -> Any:
+    def navigation_config(self) -> NavigationConfig:
         """The task's ``[navigation]`` settings (``d_far``, ``d_close``, the force table, ...)."""
         return self.run.navigation
 
@@ -258,7 +277,7 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
 
         return float(max(abs(v) for v in force_table(self.run.navigation.force_table)))
 
-    def prior_map(self) -> Any:
+    def prior_map(self) -> PriorMap:
         """The scene's walls and furniture as a navigation ``PriorMap`` (what the study's navigator gets)."""
         from fiasco_sim.navigation.prior_map import PriorMap
 
@@ -266,14 +285,14 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         return PriorMap(list(scene.walls) + list(scene.furniture), bounds=scene.bounds)
 
     @property
-    def log(self) -> Any:
+    def log(self) -> EpisodeLog | None:
         """The episode's :class:`~fiasco_sim.experiment.record.EpisodeLog` (curve, examples per class)."""
         return None if self.interval_run is None else self.interval_run.log
 
     # ----------------------------------------------------------------- gym API
     def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[dict[str, Any], dict[str, Any]]:
+        self, *, seed: int | None = None, options: dict[str, object] | None = None
+    ) -> tuple[Obs, dict[str, object]]:
         """Start an episode. ``seed`` is the run seed (as ``fiasco-sim run --seed``); without one
         the first episode uses the task's ``protocol.seed`` and later ones draw theirs from
         ``np_random``. Every stream of the episode derives from it (docs/gym.md)."""
@@ -316,7 +335,7 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         info["interval_ended"] = False
         return self._observation(), info
 
-    def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+    def step(self, action: ArrayLike) -> tuple[Obs, float, bool, bool, dict[str, object]]:
         """Hold ``action`` = (vx, vy, wz) (robot frame; clipped to the action space, then times
         :attr:`action_units` (the speed limits when normalized) in m/s and rad/s, then clipped by
         the robot to its speed limits) for one control step."""
@@ -344,6 +363,7 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         if terminated:  # the log gets what the protocol and the runner add at the end
             from fiasco_sim.experiment.runner import finish_log
 
+            assert self.parts is not None
             finish_log(self._episode_run, self.world, self.parts, run.end())
         self._view = run.observe()
         info = self._info(len(outcome.collections), sum(c.n for c in outcome.collections))
@@ -361,15 +381,16 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         return self._frames.composer.compose(run.ep, run.log, run.ordering)
 
     def close(self) -> None:
+        # close() may run on an env whose __init__ failed before the simulation existed
         sim = getattr(self, "sim", None)
         if sim is not None:
             sim.close()
             self.sim = None
 
     # ----------------------------------------------------------------- helpers
-    def _observation(self) -> dict[str, Any]:
+    def _observation(self) -> Obs:
         view, run = self._view, self.interval_run
-        assert self._agent_nav is not None
+        assert self._agent_nav is not None and run is not None
         n = self.n_containers
         observed = np.zeros(n, dtype=np.int8)
         xy = np.zeros((n, 2), dtype=np.float64)
@@ -383,7 +404,7 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
             if run.done
             else max(0.0, min(run.t_end - view.time, float(run.ep.protocol.interval_s)))
         )
-        obs: dict[str, Any] = {
+        obs: Obs = {
             "pose": np.array(view.pose, dtype=np.float64),
             "scan": np.array(view.scan[0], dtype=np.float64),
             "observed": observed,
@@ -397,8 +418,9 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
             ).copy()
         return obs
 
-    def _info(self, collections: int, examples: int) -> dict[str, Any]:
+    def _info(self, collections: int, examples: int) -> dict[str, object]:
         run = self.interval_run
+        assert run is not None
         log = run.log
         return {
             "time": float(self._view.time),
@@ -412,7 +434,7 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         }
 
 
-def _camera_size(size: Any) -> tuple[int, int] | None:
+def _camera_size(size: tuple[int, int] | None) -> tuple[int, int] | None:
     if size is None:
         return None
     try:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import SupportsInt
 
 import gymnasium as gym
 import numpy as np
@@ -42,7 +42,7 @@ class DiscreteActions(gym.ActionWrapper):
         )
         self.action_space = spaces.Discrete(len(DISCRETE_ACTIONS))
 
-    def action(self, action: Any) -> np.ndarray:
+    def action(self, action: SupportsInt) -> np.ndarray:
         k = int(action)
         if not 0 <= k < len(self._commands):
             raise ConfigError(

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -63,7 +63,7 @@ class ResolvedRun:
     navigation: NavigationConfig
     overrides: tuple[Override, ...]  # as given (the record keeps their text)
 
-    def labels(self) -> dict[str, Any]:
+    def labels(self) -> dict[str, str]:
         return {
             "protocol": self.protocol.protocol,
             "learner": self.learner.learner,

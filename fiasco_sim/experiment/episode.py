@@ -10,10 +10,11 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Protocol, cast
 
 import numpy as np
 
+from fiasco_sim.contracts import Box
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.experiment.instances import accuracy, initial_set
 from fiasco_sim.experiment.record import EpisodeLog
@@ -33,6 +34,10 @@ if TYPE_CHECKING:
     from fiasco_sim.navigation.navigator import NavCommand
 
 
+#: What a request search shows in the head view: each detection's box and predicted label.
+Detections = Sequence[tuple[Box, str]]
+
+
 class FrameSink(Protocol):
     """What the episode tells a video (:class:`~fiasco_sim.experiment.video.VideoRecorder`, or
     the Gymnasium environment's live frames): collections, interval starts, frames; ``abort``
@@ -46,12 +51,12 @@ class FrameSink(Protocol):
 
     def maybe_frame(
         self,
-        ep: Any,
-        log: Any,
+        ep: Episode,
+        log: EpisodeLog,
         ordering: np.ndarray,
-        diag: Any = None,
+        diag: NavCommand | None = None,
         force: bool = False,
-        detections: Any = None,
+        detections: Detections | None = None,
     ) -> None: ...
 
     def abort(self) -> None: ...
@@ -170,7 +175,7 @@ class Episode:
         start = time.perf_counter()
         self.learner.partial_fit(X, y)
         elapsed = time.perf_counter() - start
-        n_total = (log.updates[-1]["n_total"] if log.updates else 0) + int(X.shape[0])
+        n_total = (int(log.updates[-1]["n_total"]) if log.updates else 0) + int(X.shape[0])
         log.add_update(
             x,
             int(X.shape[0]),
@@ -189,7 +194,10 @@ class Episode:
         else:
             pred = np.full(y.shape, NO_PREDICTION, dtype=y.dtype)
         self.feedback.append(Feedback(len(self.feedback) + 1, float(x), y.copy(), pred))
-        entry = log.extra.setdefault("prequential", {"x": [], "n": [], "accuracy": []})
+        entry = cast(
+            dict[str, list[float]],
+            log.extra.setdefault("prequential", {"x": [], "n": [], "accuracy": []}),
+        )
         entry["x"].append(float(x))
         entry["n"].append(int(y.size))
         entry["accuracy"].append(float(np.mean(pred == y)))
@@ -279,7 +287,7 @@ class Episode:
         ordering: np.ndarray,
         diag: NavCommand | None = None,
         force: bool = False,
-        detections: Any = None,
+        detections: Detections | None = None,
     ) -> None:
         if self.video is not None:
             self.video.maybe_frame(self, log, ordering, diag, force=force, detections=detections)

@@ -5,9 +5,10 @@ Matplotlib with the non-interactive Agg backend; every figure is written atomica
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +22,14 @@ from fiasco_sim.experiment.aggregate import (
 from fiasco_sim.experiment.record import curve_arrays
 from fiasco_sim.storage import atomic_path
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from fiasco_sim.experiment.record import Record
+
+#: A matplotlib colour (red, green, blue, alpha in [0, 1]).
+Rgba = tuple[float, float, float, float]
+
 _STYLE = {
     "font.family": "serif",
     "font.size": 9,
@@ -33,7 +42,7 @@ _STYLE = {
 }
 
 
-def _pyplot() -> Any:
+def _pyplot() -> ModuleType:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -42,7 +51,7 @@ def _pyplot() -> Any:
     return plt
 
 
-def _x_axis(records: Sequence[Mapping[str, Any]], x: np.ndarray) -> tuple[np.ndarray, str]:
+def _x_axis(records: Sequence[Record], x: np.ndarray) -> tuple[np.ndarray, str]:
     unit = records[0]["curve"]["x_unit"]
     if unit == "s":
         return x / 60.0, "simulated time (min)"
@@ -54,7 +63,7 @@ _DASHES = ("-", "--", ":", "-.")
 
 def _line_styles(
     keys: Sequence[tuple[str, ...]], varying: Sequence[int]
-) -> dict[tuple[str, ...], tuple[Any, str]]:
+) -> dict[tuple[str, ...], tuple[Rgba, str]]:
     """Colour and line style per configuration. When the learner varies together with other
     fields, the learner picks the line style and the other fields the colour, so the same
     strategy under FIASco and the batch SVM shares a colour; otherwise each configuration
@@ -67,7 +76,7 @@ def _line_styles(
     colour_keys = sorted({tuple(k[i] for i in rest) for k in keys})
     learners = sorted({k[learner] for k in keys})
     cmap = colormaps["tab10" if len(colour_keys) <= 10 else "tab20"]
-    out = {}
+    out: dict[tuple[str, ...], tuple[Rgba, str]] = {}
     for k in keys:
         colour = cmap(colour_keys.index(tuple(k[i] for i in rest)) % cmap.N)
         dashes = _DASHES[learners.index(k[learner]) % len(_DASHES)] if by_learner else "-"
@@ -75,16 +84,12 @@ def _line_styles(
     return out
 
 
-def accuracy_figure(
-    records: Sequence[Mapping[str, Any]], path: str | Path, title: str | None = None
-) -> Path:
+def accuracy_figure(records: Sequence[Record], path: str | Path, title: str | None = None) -> Path:
     """Accuracy vs simulated time (or requests): mean over seeds ±1 σ, one line per configuration."""
     return _curve_figure(records, path, "accuracy", "test accuracy (%)", 100.0, title)
 
 
-def collected_figure(
-    records: Sequence[Mapping[str, Any]], path: str | Path, title: str | None = None
-) -> Path:
+def collected_figure(records: Sequence[Record], path: str | Path, title: str | None = None) -> Path:
     """Distinct classes collected vs simulated time (or requests): mean ±1 σ per configuration
     (records without the ``classes_collected`` curve, i.e. older than it, are left out)."""
     with_curve = [r for r in records if "classes_collected" in r["curve"]]
@@ -94,7 +99,7 @@ def collected_figure(
 
 
 def _curve_figure(
-    records: Sequence[Mapping[str, Any]],
+    records: Sequence[Record],
     path: str | Path,
     curve: str,
     ylabel: str,
@@ -132,10 +137,10 @@ def _curve_figure(
         return _save(fig, path)
 
 
-def cost_figure(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
+def cost_figure(records: Sequence[Record], path: str | Path) -> Path:
     """Train time per update vs simulated time (or requests): FIASco vs batch SVM, mean ±1 σ."""
     plt = _pyplot()
-    by_learner: dict[str, list[Mapping[str, Any]]] = {}
+    by_learner: dict[str, list[Record]] = {}
     for r in records:
         if r["updates"] and r["timings"]["train_times_s"]:
             by_learner.setdefault(str(r["labels"]["learner"]), []).append(r)
@@ -169,7 +174,7 @@ def cost_figure(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
         return _save(fig, path)
 
 
-def _save(fig: Any, path: str | Path) -> Path:
+def _save(fig: Figure, path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     path = Path(path)

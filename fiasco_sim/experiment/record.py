@@ -21,7 +21,7 @@ import platform
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import NotRequired, TypedDict, cast
 
 import numpy as np
 
@@ -68,6 +68,56 @@ _REQUIRED: dict[str, type | tuple[type, ...]] = {
     "timings": dict,
 }
 _LABELS = ("protocol", "learner", "acs", "nav", "source")
+
+#: A JSON object whose values are only passed on (written, compared) or checked with isinstance.
+JsonObject = dict[str, object]
+
+
+class Curve(TypedDict):
+    """A record's ``curve``: the evaluation points and their accuracy (and classes collected)."""
+
+    x: list[float]
+    x_unit: str
+    accuracy: list[float]
+    classes_collected: NotRequired[list[int]]
+
+
+class Timings(TypedDict):
+    """A record's wall-clock measurements (left out by :func:`without_timings`)."""
+
+    wall_time_s: float
+    train_time_per_update_s: float
+    train_times_s: list[float]
+    setup_s: NotRequired[float]
+    episode_s: NotRequired[float]
+
+
+class Record(TypedDict):
+    """A run record (the JSON file's object; :func:`check_record` checks it)."""
+
+    schema: str
+    task: str
+    seed: int
+    labels: dict[str, str | None]
+    config: JsonObject
+    environment: JsonObject
+    curve: Curve
+    final_accuracy: float
+    average_incremental_accuracy: float
+    updates: list[dict[str, float]]
+    distance_driven_m: float
+    collisions: int
+    escapes: int
+    time_escaping_s: float
+    time_exploring_s: float
+    examples_per_class: dict[str, int]
+    sim_time_s: float
+    extra: JsonObject
+    timings: Timings
+    #: the sweep's run spec (a sweep's records only)
+    run_spec: NotRequired[JsonObject]
+
+
 _TIMINGS = ("wall_time_s", "train_time_per_update_s", "train_times_s")
 
 
@@ -83,7 +133,7 @@ def package_versions() -> dict[str, str | None]:
     return out
 
 
-def environment_info(gl: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def environment_info(gl: Mapping[str, object] | None = None) -> JsonObject:
     """Versions, platform and the GL backend/renderer (``gl``: from :func:`fiasco_sim.gl.gl_info`)."""
     return {
         "packages": package_versions(),
@@ -99,7 +149,7 @@ class EpisodeLog:
     x_unit: str
     curve_x: list[float] = field(default_factory=list)
     curve_accuracy: list[float] = field(default_factory=list)
-    updates: list[dict[str, Any]] = field(default_factory=list)
+    updates: list[dict[str, float]] = field(default_factory=list)
     train_times_s: list[float] = field(default_factory=list)
     examples_per_class: dict[str, int] = field(default_factory=dict)
     distance_driven_m: float = 0.0
@@ -109,7 +159,7 @@ class EpisodeLog:
     time_exploring_s: float = 0.0
     curve_classes_collected: list[int] = field(default_factory=list)
     sim_time_s: float = 0.0
-    extra: dict[str, Any] = field(default_factory=dict)
+    extra: JsonObject = field(default_factory=dict)
 
     def add_point(self, x: float, accuracy: float) -> None:
         """Append one evaluation to the accuracy curve."""
@@ -117,7 +167,7 @@ class EpisodeLog:
         self.curve_accuracy.append(float(accuracy))
 
     def add_update(
-        self, x: float, n_new: int, n_total: int, train_time_s: float, **info: Any
+        self, x: float, n_new: int, n_total: int, train_time_s: float, **info: float
     ) -> None:
         """Record one learner update (its wall time goes under ``timings``)."""
         self.updates.append(
@@ -142,11 +192,11 @@ class EpisodeLog:
         *,
         task: str,
         seed: int,
-        labels: Mapping[str, Any],
-        config: Mapping[str, Any],
-        environment: Mapping[str, Any],
+        labels: Mapping[str, str | None],
+        config: Mapping[str, object],
+        environment: Mapping[str, object],
         wall_time_s: float,
-    ) -> dict[str, Any]:
+    ) -> Record:
         """The finished record (see :func:`check_record` for the schema)."""
         if not self.curve_accuracy:
             raise FiascoError(
@@ -154,6 +204,13 @@ class EpisodeLog:
             )
         acc = np.asarray(self.curve_accuracy, dtype=float)
         train = np.asarray(self.train_times_s, dtype=float)
+        curve: Curve = {
+            "x": list(self.curve_x),
+            "x_unit": self.x_unit,
+            "accuracy": acc.tolist(),
+        }
+        if self.curve_classes_collected:
+            curve["classes_collected"] = list(self.curve_classes_collected)
         return {
             "schema": SCHEMA,
             "task": task,
@@ -161,16 +218,7 @@ class EpisodeLog:
             "labels": {k: labels.get(k) for k in _LABELS},
             "config": dict(config),
             "environment": dict(environment),
-            "curve": {
-                "x": list(self.curve_x),
-                "x_unit": self.x_unit,
-                "accuracy": acc.tolist(),
-                **(
-                    {"classes_collected": list(self.curve_classes_collected)}
-                    if self.curve_classes_collected
-                    else {}
-                ),
-            },
+            "curve": curve,
             "final_accuracy": float(acc[-1]),
             "average_incremental_accuracy": float(acc.mean()),
             "updates": list(self.updates),
@@ -190,7 +238,7 @@ class EpisodeLog:
         }
 
 
-def check_record(record: Any) -> list[str]:
+def check_record(record: object) -> list[str]:
     """Schema problems of a record (empty list: valid). Used by tests and by sweeps."""
     if not isinstance(record, Mapping):
         return [f"record is a {type(record).__name__}, not an object"]
@@ -253,11 +301,11 @@ def check_record(record: Any) -> list[str]:
     return problems
 
 
-def _finite(v: Any) -> bool:
+def _finite(v: object) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def write_record(directory: str | Path, record: Mapping[str, Any]) -> Path:
+def write_record(directory: str | Path, record: Record) -> Path:
     """Check ``record`` and write it atomically to ``directory/record.json``."""
     problems = check_record(record)
     if problems:
@@ -267,7 +315,7 @@ def write_record(directory: str | Path, record: Mapping[str, Any]) -> Path:
     return path
 
 
-def read_record(path: str | Path) -> dict[str, Any] | None:
+def read_record(path: str | Path) -> Record | None:
     """The record at ``path`` (a record.json or its directory) if it exists and is valid, else ``None``."""
     path = Path(path)
     if path.is_dir():
@@ -277,18 +325,17 @@ def read_record(path: str | Path) -> dict[str, Any] | None:
             record = json.load(fh)
     except (OSError, ValueError):
         return None
-    return record if not check_record(record) else None
+    return cast(Record, record) if not check_record(record) else None
 
 
-def without_timings(record: Mapping[str, Any]) -> dict[str, Any]:
+def without_timings(record: Mapping[str, object]) -> JsonObject:
     """The record minus everything wall-clock dependent (for same-seed comparisons)."""
     out = {k: v for k, v in record.items() if k not in ("timings", "environment")}
-    return json.loads(json.dumps(out))
+    result: JsonObject = json.loads(json.dumps(out))
+    return result
 
 
-def curve_arrays(
-    records: Sequence[Mapping[str, Any]], key: str = "accuracy"
-) -> tuple[np.ndarray, np.ndarray]:
+def curve_arrays(records: Sequence[Record], key: str = "accuracy") -> tuple[np.ndarray, np.ndarray]:
     """Stack the curves of records that share their x grid: (x, values[n_records, n_points]);
     ``key`` is ``accuracy`` or ``classes_collected`` (records without that curve are an error)."""
     if not records:
@@ -299,5 +346,6 @@ def curve_arrays(
     xs = [tuple(r["curve"]["x"]) for r in records]
     n = min(len(x) for x in xs)
     x = np.asarray(xs[0][:n], dtype=float)
-    values = np.asarray([r["curve"][key][:n] for r in records], dtype=float)
+    curves: list[Mapping[str, object]] = [r["curve"] for r in records]
+    values = np.asarray([cast(list[float], c[key])[:n] for c in curves], dtype=float)
     return x, values

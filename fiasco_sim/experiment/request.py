@@ -35,7 +35,9 @@ from fiasco_sim.experiment.episode import Episode
 from fiasco_sim.experiment.record import EpisodeLog
 
 if TYPE_CHECKING:
-    from fiasco_sim.navigation.navigator import Navigator
+    from fiasco_sim.contracts import Box
+    from fiasco_sim.navigation.episode import StepHook
+    from fiasco_sim.navigation.navigator import NavCommand, Navigator, Observation
 
 SEARCH_PANS = (-1.2, -0.6, 0.0, 0.6, 1.2)
 SEARCH_TILTS = (0.3, 0.6)  # items on tables 1.5-4 m away sit 0.2-0.6 rad below the horizon
@@ -143,7 +145,7 @@ def _search_and_choose(
     for pan, tilt in ((p, t) for t in SEARCH_TILTS for p in SEARCH_PANS):
         env.sim.set_head(pan, tilt, instant=True)
         frame = env.look(need_rgb=ep.instances.needs_rgb)
-        shown = []
+        shown: list[tuple[Box, str]] = []
         # rgb is None only when the source needs no pixels (the oracle, which reads item_map)
         for det in ep.detector.detect(cast(np.ndarray, frame.rgb), frame.item_map):
             container = env.container_of_item(det.item_id) if det.item_id is not None else None
@@ -180,10 +182,10 @@ def _pull_class(ordering: np.ndarray) -> int:
     return int(ordering[0]) if len(ordering) else 0
 
 
-def _step_hook(ep: Episode, log: EpisodeLog, ordering: np.ndarray):
+def _step_hook(ep: Episode, log: EpisodeLog, ordering: np.ndarray) -> StepHook:
     """After every control step of a leg: count the distance driven, offer a video frame."""
 
-    def hook(obs, cmd, moved: float) -> None:
+    def hook(obs: Observation | None, cmd: NavCommand | None, moved: float) -> None:
         log.distance_driven_m += moved
         ep.frame(log, ordering, diag=cmd)
 

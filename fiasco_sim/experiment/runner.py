@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from fiasco_sim.config import Override, as_overrides
 from fiasco_sim.errors import ConfigError, MissingResourceError
@@ -24,7 +24,7 @@ from fiasco_sim.experiment.assembly import (
     source_entry,
 )
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
-from fiasco_sim.experiment.record import EpisodeLog, environment_info
+from fiasco_sim.experiment.record import EpisodeLog, JsonObject, Record, environment_info
 
 if TYPE_CHECKING:
     from fiasco_sim.contracts import Detector, Learner, Navigator
@@ -33,6 +33,7 @@ if TYPE_CHECKING:
     from fiasco_sim.experiment.sweep import RunSpec
     from fiasco_sim.experiment.task import Task
     from fiasco_sim.experiment.video import VideoRecorder
+    from fiasco_sim.perception.config import DetectorConfig
     from fiasco_sim.sim import RobotSim
 
 S = TypeVar("S")
@@ -49,7 +50,7 @@ FLAG_KEYS = {
 }
 
 
-def flag_overrides(**flags: Any) -> list[Override]:
+def flag_overrides(**flags: object) -> list[Override]:
     """``--learner svm --nav astar`` as overrides of the keys they stand for (``FLAG_KEYS``;
     flags that are None are skipped)."""
     return [
@@ -82,12 +83,12 @@ def resolve(
     learner = _section(loaded, "learner", LearnerConfig)
     navigation = _section(loaded, "navigation", NavigationConfig)
     seed = protocol.seed
-    _check_detector(protocol, loaded.section("detector"))
+    _check_detector(protocol, loaded.detector)
     task_name = loaded.name or Path(name).stem
     return ResolvedRun(loaded, task_name, seed, protocol, learner, navigation, parsed)
 
 
-def config_dict(run: ResolvedRun) -> dict[str, Any]:
+def config_dict(run: ResolvedRun) -> JsonObject:
     """The full resolved config of a run (every section, defaults filled in)."""
     data = run.task.to_dict()  # name, description and every section (all sections are always set)
     data["seed"] = run.seed
@@ -95,10 +96,10 @@ def config_dict(run: ResolvedRun) -> dict[str, Any]:
     return data
 
 
-_GL_INFO: dict[str, Any] | None = None
+_GL_INFO: JsonObject | None = None
 
 
-def _gl_info() -> dict[str, Any]:
+def _gl_info() -> JsonObject:
     global _GL_INFO
     if _GL_INFO is None:
         from fiasco_sim.gl import gl_info
@@ -171,8 +172,8 @@ def build_episode(
             video=recorder,
             detector=detector if detector is not None else _detector(run),
             on_progress=on_progress,
-            navigator=navigator,
-        )  # type: ignore[arg-type]  # None: Episode makes the configured one
+            navigator=navigator,  # type: ignore[arg-type]  # None: Episode makes the configured one
+        )
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -201,7 +202,7 @@ def run_episode(
     progress: bool = False,
     on_progress: Callable[[int, int, EpisodeLog], None] | None = None,
     on_start: Callable[[], None] | None = None,
-) -> dict[str, Any]:
+) -> Record:
     """Build and run the episode of ``run``; returns its record (not yet written).
 
     ``progress``: show the setup's own bars (feature bank, test views). ``on_start`` is called
@@ -216,9 +217,8 @@ def run_episode(
     sim = RobotSim(world.scene, run.task.sim, seed=run.seed)
     recorder: VideoRecorder | None = None
     try:
-        made: list[
-            VideoRecorder
-        ] = []  # the recorder build_episode makes (it aborts it if it fails)
+        # the recorder build_episode makes (it aborts it if it fails)
+        made: list[VideoRecorder] = []
         make_video = None
         if video is not None:
             from fiasco_sim.experiment.video import VideoRecorder
@@ -264,7 +264,7 @@ def run_episode(
     return record
 
 
-def cluster_summary(learner: Learner) -> dict[str, Any]:
+def cluster_summary(learner: Learner) -> dict[str, float]:
     """Mean cluster weight, singleton share and cluster count of a learner's cluster space (if any)."""
     from fiasco_sim.contracts import HasClusterSpace
 
@@ -281,12 +281,12 @@ def cluster_summary(learner: Learner) -> dict[str, Any]:
     }
 
 
-def _check_detector(protocol: ProtocolConfig, detector: Any) -> None:
+def _check_detector(protocol: ProtocolConfig, detector: DetectorConfig) -> None:
     """The onnx detector (a source that uses ``protocol.detector``: camera mode) needs
     ``detector.onnx_path``, naming a file that exists."""
     if not source_entry(protocol.source).uses_detector or protocol.detector != "onnx":
         return
-    path = getattr(detector, "onnx_path", None)
+    path = detector.onnx_path
     if path is None:
         raise ConfigError(
             'detector.onnx_path: protocol.detector = "onnx" needs a model file '
@@ -305,7 +305,7 @@ def _detector(run: ResolvedRun) -> Detector:
     return make_detector(name)
 
 
-def execute(spec: RunSpec, run_dir: Path | None) -> dict[str, Any]:
+def execute(spec: RunSpec, run_dir: Path | None) -> Record:
     """The sweep's run function: a :class:`~fiasco_sim.experiment.sweep.RunSpec` -> record."""
     return run_episode(resolve(spec.task, _spec_overrides(spec)))
 

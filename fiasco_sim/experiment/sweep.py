@@ -21,15 +21,18 @@ import importlib.util
 import multiprocessing
 import os
 import re
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.aggregate import summary_rows, write_summary_csv
 from fiasco_sim.experiment.record import RECORD_NAME, read_record, write_record
 from fiasco_sim.storage import write_json
+
+if TYPE_CHECKING:
+    from fiasco_sim.experiment.record import JsonObject, Record
 
 DEFAULT_RUNNER = "fiasco_sim.experiment.runner:execute"
 BACKENDS = ("process", "ray")
@@ -57,7 +60,7 @@ class RunSpec:
         parts = [stem, self.source, self.learner, self.acs, self.nav, f"s{self.seed}"]
         return _SAFE.sub("_", "-".join(parts))
 
-    def labels(self) -> dict[str, Any]:
+    def labels(self) -> dict[str, str]:
         return {"learner": self.learner, "acs": self.acs, "nav": self.nav, "source": self.source}
 
 
@@ -114,7 +117,7 @@ def record_dir(out: Path, spec: RunSpec) -> Path:
     return Path(out) / "runs" / spec.run_id
 
 
-def _spec_dict(spec: RunSpec) -> dict[str, Any]:
+def _spec_dict(spec: RunSpec) -> JsonObject:
     return {
         "task": spec.task,
         **spec.labels(),
@@ -123,12 +126,12 @@ def _spec_dict(spec: RunSpec) -> dict[str, Any]:
     }
 
 
-def _matches(record: Mapping[str, Any], spec: RunSpec) -> bool:
+def _matches(record: Record, spec: RunSpec) -> bool:
     """A record belongs to ``spec`` only if it was made for exactly this spec (overrides too)."""
     return record.get("run_spec") == _spec_dict(spec)
 
 
-def finished_record(out: Path, spec: RunSpec) -> dict[str, Any] | None:
+def finished_record(out: Path, spec: RunSpec) -> Record | None:
     """The valid record of ``spec`` already in ``out`` (``None``: the run must (re)run)."""
     record = read_record(record_dir(out, spec) / RECORD_NAME)
     return record if record is not None and _matches(record, spec) else None
@@ -148,11 +151,15 @@ def remove_partial_files(out: Path) -> list[Path]:
     return removed
 
 
-def resolve_runner(name: str) -> Callable[[RunSpec, Path | None], dict[str, Any]]:
+def resolve_runner(name: str) -> Callable[[RunSpec, Path | None], Record]:
     """Import ``module:function`` (a run function taking (spec, run_dir) and returning a record)."""
     module_name, _, attr = name.partition(":")
     try:
-        return getattr(importlib.import_module(module_name), attr)
+        # the run function is named by a string (``--runner module:function``): looked up by name
+        fn: Callable[[RunSpec, Path | None], Record] = getattr(
+            importlib.import_module(module_name), attr
+        )
+        return fn
     except (ImportError, AttributeError) as exc:
         raise FiascoError(f"cannot import run function {name!r}: {exc}") from None
 
@@ -173,7 +180,7 @@ def _init_worker(threads: int) -> None:
         os.environ[var] = str(threads)
 
 
-def _execute(runner: str, spec: RunSpec, run_dir: str | None) -> dict[str, Any]:
+def _execute(runner: str, spec: RunSpec, run_dir: str | None) -> Record:
     fn = resolve_runner(runner)
     return fn(spec, Path(run_dir) if run_dir else None)
 
@@ -187,7 +194,7 @@ def run_sweep(
     address: str | None = None,
     runner: str = DEFAULT_RUNNER,
     progress: bool = True,
-    check: Callable[[RunSpec], Any] | None = None,
+    check: Callable[[RunSpec], object] | None = None,
     ray_retries: int = DEFAULT_RAY_RETRIES,
 ) -> SweepResult:
     """Run every spec of ``runs`` not already finished in ``out``, then summarise all of them.
@@ -238,13 +245,13 @@ def run_sweep(
         total=len(runs), initial=len(result.skipped), desc="sweep", unit="run", disable=not progress
     )
 
-    def finish(spec: RunSpec, record: dict[str, Any] | None, error: BaseException | None) -> None:
+    def finish(spec: RunSpec, record: Record | None, error: BaseException | None) -> None:
         if error is not None:
             result.failed[spec.run_id] = f"{type(error).__name__}: {error}".splitlines()[0]
         else:
             assert record is not None
-            record = {**record, "run_spec": _spec_dict(spec)}
-            write_record(record_dir(out, spec), record)
+            stamped: Record = {**record, "run_spec": _spec_dict(spec)}
+            write_record(record_dir(out, spec), stamped)
             result.completed.append(spec.run_id)
         bar.update(1)
 
@@ -299,7 +306,7 @@ def _run_ray(
     address: str | None,
     workers: int,
     retries: int,
-    finish: Callable[[RunSpec, dict[str, Any] | None, BaseException | None], None],
+    finish: Callable[[RunSpec, Record | None, BaseException | None], None],
 ) -> None:
     """Run ``todo`` as Ray tasks (one CPU each). Without ``address`` this starts a local Ray
     instance with ``workers`` CPUs and shuts it down afterwards; records come back to this
@@ -315,11 +322,18 @@ def _run_ray(
         raise FiascoError(
             "Ray is already initialised in this process; run the sweep in a fresh process"
         )
-    options: dict[str, Any] = {"runtime_env": {"env_vars": _ray_env_vars()}, "log_to_driver": False}
-    if address is None:
-        options.update(num_cpus=workers, include_dashboard=False)
+    runtime_env = {"env_vars": _ray_env_vars()}
     try:
-        ray.init(address=address, **options)
+        if address is None:
+            ray.init(
+                address=address,
+                runtime_env=runtime_env,
+                log_to_driver=False,
+                num_cpus=workers,
+                include_dashboard=False,
+            )
+        else:
+            ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
     except (ConnectionError, RuntimeError, ValueError) as exc:
         where = f"the Ray cluster at {address!r}" if address else "a local Ray instance"
         raise FiascoError(f"could not start or reach {where}: {str(exc).splitlines()[0]}") from exc
@@ -370,7 +384,7 @@ def _ray_failure(exc: BaseException, retries: int) -> BaseException:
     return exc
 
 
-def collect_records(out: Path, runs: Iterable[RunSpec] | None = None) -> list[dict[str, Any]]:
+def collect_records(out: Path, runs: Iterable[RunSpec] | None = None) -> list[Record]:
     """Valid records of ``runs`` in ``out`` (all records under ``out`` when ``runs`` is None)."""
     out = Path(out)
     if runs is None:

@@ -15,10 +15,10 @@ users and commands.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TypeVar
 
 from fiasco_sim.config import (
     Override,
@@ -35,6 +35,8 @@ from fiasco_sim.perception.config import DetectorConfig
 from fiasco_sim.settings import TASKS_DIR
 from fiasco_sim.sim.config import SimConfig
 from fiasco_sim.world.config import WorldConfig
+
+C = TypeVar("C")
 
 SECTIONS: dict[str, type] = {
     "world": WorldConfig,
@@ -61,15 +63,49 @@ class Task:
     name: str
     path: Path | None
     description: str = ""
-    sections: dict[str, Any] = field(default_factory=dict)
+    sections: dict[str, object] = field(default_factory=dict)
 
-    def __getattr__(self, name: str) -> Any:
+    def __getattr__(self, name: str) -> object:
         sections = object.__getattribute__(self, "sections")
         if name in sections:
             return sections[name]
         raise AttributeError(f"Task has no attribute or section {name!r}")
 
-    def section(self, name: str) -> Any:
+    def _typed(self, name: str, cls: type[C]) -> C:
+        """Section ``name`` as its config class (``AttributeError`` when the task lacks it, as
+        for any section reached as an attribute)."""
+        value = self.__getattr__(name)
+        if not isinstance(value, cls):
+            raise ConfigError(
+                f"task section [{name}] is a {type(value).__name__}, expected {cls.__name__}"
+            )
+        return value
+
+    @property
+    def world(self) -> WorldConfig:
+        return self._typed("world", WorldConfig)
+
+    @property
+    def sim(self) -> SimConfig:
+        return self._typed("sim", SimConfig)
+
+    @property
+    def navigation(self) -> NavigationConfig:
+        return self._typed("navigation", NavigationConfig)
+
+    @property
+    def protocol(self) -> ProtocolConfig:
+        return self._typed("protocol", ProtocolConfig)
+
+    @property
+    def learner(self) -> LearnerConfig:
+        return self._typed("learner", LearnerConfig)
+
+    @property
+    def detector(self) -> DetectorConfig:
+        return self._typed("detector", DetectorConfig)
+
+    def section(self, name: str) -> object:
         """The config of section ``name`` (a known section always has one)."""
         if name not in self.sections:
             raise ConfigError(
@@ -77,16 +113,16 @@ class Task:
             )
         return self.sections[name]
 
-    def replace(self, **sections: Any) -> Task:
+    def replace(self, **sections: object) -> Task:
         """A copy with some section configs replaced (``task.replace(world=...)``)."""
         unknown = sorted(set(sections) - set(self.sections))
         if unknown:
             raise ConfigError(f"unknown task section [{unknown[0]}]")
         return dataclasses.replace(self, sections={**self.sections, **sections})
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, object]:
         """The task as plain data: name, description and every section (TOML / JSON friendly)."""
-        out: dict[str, Any] = {"name": self.name, "description": self.description}
+        out: dict[str, object] = {"name": self.name, "description": self.description}
         out.update({k: to_dict(v) for k, v in self.sections.items()})
         return out
 
@@ -107,7 +143,10 @@ def task_path(name_or_path: str | Path) -> Path:
 
 
 def task_from_mapping(
-    data: dict[str, Any], name: str = "task", path: Path | None = None, check_resources: bool = True
+    data: Mapping[str, object],
+    name: str = "task",
+    path: Path | None = None,
+    check_resources: bool = True,
 ) -> Task:
     """Validate a task given as nested dicts (what a TOML file holds)."""
     unknown = sorted(k for k in data if k not in SECTIONS and k not in TOP_LEVEL_KEYS)
@@ -120,7 +159,7 @@ def task_from_mapping(
     for key in TOP_LEVEL_KEYS:
         if key in data and not isinstance(data[key], str):
             raise ConfigError(f"{key}: expected a string, got {data[key]!r}")
-    sections: dict[str, Any] = {}
+    sections: dict[str, object] = {}
     for sec, cls in SECTIONS.items():
         raw = data.get(sec, {})
         if not isinstance(raw, dict):
@@ -130,8 +169,10 @@ def task_from_mapping(
         from fiasco_sim.world.arenas import check_fits
         from fiasco_sim.world.catalog import resolve_catalog
 
-        catalog = resolve_catalog(sections["world"], prefix="world")  # class names, dataset folder
-        check_fits(sections["world"], catalog)  # the most items per container fit, for any seed
+        world = sections["world"]
+        assert isinstance(world, WorldConfig)  # SECTIONS["world"] built it
+        catalog = resolve_catalog(world, prefix="world")  # class names, dataset folder
+        check_fits(world, catalog)  # the most items per container fit, for any seed
     return Task(
         name=str(data.get("name", name)),
         path=path,
@@ -140,7 +181,7 @@ def task_from_mapping(
     )
 
 
-def check_sets_something(data: dict[str, Any], path: Path) -> None:
+def check_sets_something(data: Mapping[str, object], path: Path) -> None:
     """A task file that sets no key of any section (empty, or only a name / description /
     empty tables) is almost surely a mistake (a truncated or wrong file): say so rather than
     run a full default episode. Unknown keys are left to :func:`task_from_mapping` to name."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from fiasco_sim.navigation.potential_field import quartile_of_rank
 from fiasco_sim.storage import AtomicFile
 
 if TYPE_CHECKING:
+    from fiasco_sim.experiment.environment import SimEnvironment
+    from fiasco_sim.experiment.episode import Detections, Episode
+    from fiasco_sim.experiment.record import EpisodeLog
     from fiasco_sim.navigation.navigator import NavCommand
 
 QUARTILE_COLOURS = ((220, 40, 40), (240, 150, 30), (60, 160, 230), (40, 70, 200))  # RGB, Q1..Q4
@@ -38,7 +41,7 @@ class FrameComposer:
     :class:`VideoRecorder` writes them to a file, the Gymnasium environment's ``render`` returns
     them (:mod:`fiasco_sim.envs`)."""
 
-    def __init__(self, env: Any) -> None:
+    def __init__(self, env: SimEnvironment) -> None:
         self.env = env
         sim = env.sim
         self._map = np.ascontiguousarray(sim.render_top(MAP_SIZE, MAP_SIZE, quality="fast"))
@@ -73,7 +76,11 @@ class FrameComposer:
         self._emptied.clear()
 
     def compose(
-        self, ep: Any, log: Any, ordering: np.ndarray, detections: Any = None
+        self,
+        ep: Episode,
+        log: EpisodeLog,
+        ordering: np.ndarray,
+        detections: Detections | None = None,
     ) -> np.ndarray:
         """The current frame, uint8 (MAP_SIZE, HEAD_SIZE[0] + MAP_SIZE, 3)."""
         return self._compose(ep, log, ordering, self._diag, detections)
@@ -85,7 +92,12 @@ class FrameComposer:
         )
 
     def _compose(
-        self, ep: Any, log: Any, ordering: np.ndarray, diag: NavCommand | None, detections: Any
+        self,
+        ep: Episode,
+        log: EpisodeLog,
+        ordering: np.ndarray,
+        diag: NavCommand | None,
+        detections: Detections | None,
     ) -> np.ndarray:
         import cv2
 
@@ -188,7 +200,9 @@ class FrameComposer:
 class VideoRecorder(FrameComposer):
     """Collects frames of an episode and writes them to ``path`` (mp4) on :meth:`close`."""
 
-    def __init__(self, path: str | os.PathLike[str], env: Any, fps: float = 10.0) -> None:
+    def __init__(
+        self, path: str | os.PathLike[str], env: SimEnvironment, fps: float = 10.0
+    ) -> None:
         import imageio.v2 as imageio
 
         self.path = Path(path)
@@ -218,12 +232,12 @@ class VideoRecorder(FrameComposer):
 
     def maybe_frame(
         self,
-        ep: Any,
-        log: Any,
+        ep: Episode,
+        log: EpisodeLog,
         ordering: np.ndarray,
         diag: NavCommand | None = None,
         force: bool = False,
-        detections: Any = None,
+        detections: Detections | None = None,
     ) -> None:
         """Add a frame if one is due (every 1/fps simulated seconds) or ``force``."""
         now = self.env.time
@@ -267,7 +281,7 @@ def _odom_to_world(points: np.ndarray, odom: np.ndarray, true: np.ndarray) -> np
     return items_in_odometry_frame(odom, true, points)
 
 
-def _inset(img: np.ndarray, log: Any) -> None:
+def _inset(img: np.ndarray, log: EpisodeLog) -> None:
     """Draw the accuracy curve so far in the map's lower-right corner."""
     import cv2
 
