@@ -40,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # argparse sets ``func`` only when a subcommand was given (set_defaults of its parser)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -394,7 +394,7 @@ def run_camera_svm(args: argparse.Namespace) -> int:
     results = []
     for name in args.task or ["lab_grocery", "store_procedural"]:
         task = load_task(name)
-        if args.grocery_root and getattr(task.world, "texture_source", "") == "grocery":
+        if args.grocery_root and task.world.texture_source == "grocery":
             import dataclasses
 
             task = task.replace(

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +21,10 @@ from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.assembly import SourceInputs, register_source
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from numpy.typing import ArrayLike
+
     from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.perception.backbones import Backbone
     from fiasco_sim.sim.config import SimConfig
@@ -134,7 +138,7 @@ class CameraInstances:
             return np.zeros((0, self.dim), np.float32)
         return np.asarray(self.backbone.extract(crops), np.float32)
 
-    def crop_features(self, rgb: np.ndarray, boxes: Any) -> tuple[np.ndarray, np.ndarray]:
+    def crop_features(self, rgb: np.ndarray, boxes: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Features of the padded crops of ``boxes`` in ``rgb``, in one backbone batch, and the
         indices of the boxes that gave a crop (the perceived field's detections)."""
         from fiasco_sim.perception.crops import extract_crops
@@ -145,7 +149,12 @@ class CameraInstances:
         return np.asarray(self.backbone.extract(crops), np.float32), kept
 
     def detection_features(
-        self, env: SimEnvironment, container: int, class_id: int, rgb: np.ndarray, box: Any
+        self,
+        env: SimEnvironment,
+        container: int,
+        class_id: int,
+        rgb: np.ndarray,
+        box: Sequence[float],
     ) -> np.ndarray:
         """The feature of a detection: its padded crop in the search frame."""
         from fiasco_sim.perception.crops import extract_crops

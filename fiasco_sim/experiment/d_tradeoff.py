@@ -16,6 +16,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -75,6 +76,14 @@ def episode_stream(
     return EpisodeStream(tuple(batches))
 
 
+@runtime_checkable
+class ReportsSize(Protocol):
+    """A learner that reports its model's size in bytes (the batch SVM's ``nbytes``)."""
+
+    @property
+    def nbytes(self) -> int: ...
+
+
 def replay(
     learner: object, stream: EpisodeStream, X_val: np.ndarray, y_val: np.ndarray
 ) -> dict[str, float]:
@@ -90,7 +99,7 @@ def replay(
         "average_incremental_accuracy": float(np.mean(acc)),
         "final_accuracy": acc[-1],
         "train_time_per_update_s": float(np.mean(times[1:] if len(times) > 1 else times)),
-        "nbytes": float(getattr(learner, "nbytes", 0)),
+        "nbytes": float(learner.nbytes if isinstance(learner, ReportsSize) else 0),
     }
     space = learner.cluster_space_ if isinstance(learner, HasClusterSpace) else None
     if space is not None and space.n_clusters:

@@ -82,16 +82,15 @@ class FSCILSettings:
             )
         if self.backbone is not None:
             backbone_spec(self.backbone)
-        for name in (
-            "ways",
-            "shots",
-            "seeds",
-            "n_classes",
-            "n_per_class",
-            "n_test_per_class",
-            "n_pseudo",
+        for name, value in (
+            ("ways", self.ways),
+            ("shots", self.shots),
+            ("seeds", self.seeds),
+            ("n_classes", self.n_classes),
+            ("n_per_class", self.n_per_class),
+            ("n_test_per_class", self.n_test_per_class),
+            ("n_pseudo", self.n_pseudo),
         ):
-            value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise FiascoError(
                     f"{name.replace('_', '-')} must be an integer >= 1, got {value!r}"
@@ -257,8 +256,12 @@ class _AsLearner:
 
     def __init__(self, settings: FSCILSettings, learner: str) -> None:
         self.learner = learner
-        for name in ("shrinkage", "hidden_dim", "epochs", "lr", "episodes", "n_virtual"):
-            setattr(self, name, getattr(settings, name))
+        self.shrinkage = settings.shrinkage
+        self.hidden_dim = settings.hidden_dim
+        self.epochs = settings.epochs
+        self.lr = settings.lr
+        self.episodes = settings.episodes
+        self.n_virtual = settings.n_virtual
 
 
 def sessions(classes: np.ndarray, ways: int, seed: int, base_classes: int = 0) -> list[np.ndarray]:

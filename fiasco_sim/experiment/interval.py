@@ -25,7 +25,7 @@ fixed rate inside :meth:`~IntervalRun.observe`; collections tell it what the rob
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +36,7 @@ from fiasco_sim.experiment.record import EpisodeLog
 
 if TYPE_CHECKING:
     from fiasco_sim.experiment.perceived import PerceivedField
+    from fiasco_sim.navigation.navigator import NavCommand
 
 
 @dataclass
@@ -184,7 +185,9 @@ class IntervalRun:
             classes[visible],
         )
 
-    def advance(self, command: tuple[float, float, float], diag: Any = None) -> StepOutcome:
+    def advance(
+        self, command: tuple[float, float, float], diag: NavCommand | None = None
+    ) -> StepOutcome:
         """Hold ``command`` (robot frame) for one control step (shorter at an interval's end),
         collect every stocked container within ``d_close``; at the interval's end update the
         learner, evaluate, re-rank and start the next interval."""

@@ -46,7 +46,7 @@ default scale was chosen from (docs/perception.md).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -61,6 +61,18 @@ if TYPE_CHECKING:
     from fiasco_sim.experiment.environment import HeadView
     from fiasco_sim.experiment.episode import Episode
     from fiasco_sim.learning.clusters import ClusterSpace
+    from fiasco_sim.navigation.navigator import NavCommand
+
+
+@runtime_checkable
+class CropsFeatures(Protocol):
+    """An instance source that featurises many boxes of one frame in one batch
+    (:class:`~fiasco_sim.experiment.camera.CameraInstances`): features and the kept box indices."""
+
+    def crop_features(
+        self, rgb: np.ndarray, boxes: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+
 
 #: head pan angles (rad, + left of the base's heading) of the scan, one per look, repeated
 SCAN_PANS = (0.0, 0.5, 1.0, 0.5, 0.0, -0.5, -1.0, -0.5)
@@ -135,7 +147,7 @@ class PerceivedField:
         self.classifier = classifier
         self._looks = 0
         self._scan = 0
-        self._need_item_map = getattr(ep.detector, "name", "") == "oracle"
+        self._need_item_map = ep.detector.name == "oracle"
         self._need_rgb = not self._need_item_map or bool(ep.instances.needs_rgb)
         self.intervals: list[dict[str, Any]] = []
         self._row: dict[str, Any] = {}
@@ -287,10 +299,9 @@ class PerceivedField:
         """Features of the wanted detections in one batch, and which of them (indices into
         ``wanted``) gave one (a crop may be too small)."""
         instances = self.ep.instances
-        batch = getattr(instances, "crop_features", None)
-        if instances.needs_rgb and callable(batch) and view.rgb is not None:
-            X, kept = batch(view.rgb, boxes[[k for k, _ in wanted]])
-            return np.asarray(X, np.float32), [int(i) for i in kept]
+        if instances.needs_rgb and isinstance(instances, CropsFeatures) and view.rgb is not None:
+            X, picked = instances.crop_features(view.rgb, boxes[[k for k, _ in wanted]])
+            return np.asarray(X, np.float32), [int(i) for i in picked]
         rows, kept = [], []
         for i, (k, c) in enumerate(wanted):
             x = instances.detection_features(
@@ -323,11 +334,11 @@ class PerceivedField:
         self._count("unseen_sources", int(unseen.sum()))
         self._count("unseen_sources_right", int(np.sum(unseen & self.right(sources))))
 
-    def note_step(self, diag: Any, dt: float) -> None:
+    def note_step(self, diag: NavCommand | None, dt: float) -> None:
         """One control step of ``dt`` s: count it if the field drove to a wrongly believed target."""
-        target = getattr(diag, "target_id", None)
-        if target is None or getattr(diag, "state", None) != CommandState.FIELD:
+        if diag is None or diag.target_id is None or diag.state != CommandState.FIELD:
             return
+        target = diag.target_id
         t = int(target)
         if 0 <= t < len(self.classes) and not self.right(np.array([t]))[0]:
             self._row["wrong_target_s"] += float(dt)
@@ -360,7 +371,7 @@ class PerceivedField:
         return {
             "mode": "detected",
             "hz": float(self.ep.protocol.perception_hz),
-            "detector": getattr(self.ep.detector, "name", "?"),
+            "detector": self.ep.detector.name,
             "scan_pans": list(SCAN_PANS),
             "scan_tilt": SCAN_TILT,
             "novelty": self.novelty,
