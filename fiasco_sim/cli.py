@@ -22,7 +22,8 @@ COMMAND_MODULES = ("run", "sweep", "report", "fscil", "scene", "detector", "info
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fiasco-sim",
-        description="Active class selection for few-shot class-incremental learning on a simulated robot.",
+        description="Active class selection for few-shot class-incremental learning on a simulated "
+        "robot.",
     )
     parser.add_argument("--version", action="version", version=f"fiasco-sim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -32,11 +32,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "detector",
         help="train / evaluate the item detector (grid detector trained on auto-labelled renders)",
         description=(
-            "train: render frames of randomised store and lab scenes (both texture sources when the "
-            "Grocery dataset is present), label them from segmentation, train the grid detector and "
-            "write its weights. eval: precision, recall and mAP@0.5 on frames of held-out scenes "
-            "(other layout seeds and class appearances), for items covering >= 400 pixels at 320x240. "
-            "export: write the grid detector as an ONNX file for the onnx detector (onnxruntime)."
+            "train: render frames of randomised store and lab scenes (both texture sources when "
+            "the Grocery dataset is present), label them from segmentation, train the grid "
+            "detector and write its weights. eval: precision, recall and mAP@0.5 on frames of "
+            "held-out scenes (other layout seeds and class appearances), for items covering >= "
+            "400 pixels at 320x240. export: write the grid detector as an ONNX file for the onnx "
+            "detector (onnxruntime)."
         ),
     )
     sub = p.add_subparsers(dest="detector_command", metavar="ACTION")
@@ -218,8 +219,8 @@ def run_train(args: argparse.Namespace) -> int:
         f"{len(history['epochs'])} epochs in {history['seconds']:.0f} s"
     )
     print(
-        f"score threshold {det.score_threshold:.2f}; validation (validation scenes): precision {m['precision']:.3f} "
-        f"recall {m['recall']:.3f} AP@0.5 {m['ap']:.3f}"
+        f"score threshold {det.score_threshold:.2f}; validation (validation scenes): precision "
+        f"{m['precision']:.3f} recall {m['recall']:.3f} AP@0.5 {m['ap']:.3f}"
     )
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB, sha256 {digest[:12]})")
     return 0
@@ -277,8 +278,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
     digest = save_weights(args.weights, det.net, det.config, {**det.meta, **calibration})
     m = calibration["validation"]
     print(
-        f"score threshold {old:.2f} -> {det.score_threshold:.2f}; validation scenes: precision {m['precision']:.3f} "
-        f"recall {m['recall']:.3f} AP@0.5 {m['ap']:.3f}"
+        f"score threshold {old:.2f} -> {det.score_threshold:.2f}; validation scenes: precision "
+        f"{m['precision']:.3f} recall {m['recall']:.3f} AP@0.5 {m['ap']:.3f}"
     )
     print(f"wrote {args.weights} (sha256 {digest[:12]})")
     return 0
@@ -307,7 +308,8 @@ def run_eval(args: argparse.Namespace) -> int:
 
         if args.onnx is None:
             raise FiascoError(
-                "--detector onnx needs --onnx FILE.onnx (write one with `fiasco-sim detector export`)"
+                "--detector onnx needs --onnx FILE.onnx (write one with `fiasco-sim detector "
+                "export`)"
             )
         det = OnnxDetector(args.onnx, score_threshold=args.score_threshold, threads=threads)
     elif args.detector == "oracle":
@@ -376,8 +378,9 @@ def run_export(args: argparse.Namespace) -> int:
         else f"; onnxruntime vs torch max |diff| {info['max_abs_diff']:.2g}"
     )
     print(
-        f"wrote {info['path']} ({info['bytes'] / 1e6:.2f} MB, sha256 {info['sha256'][:12]}; opset {info['opset']}, "
-        f"input {tuple(info['input'])}, output {tuple(info['output'])}; from weights {info['weights_sha256'][:12]}{check})"
+        f"wrote {info['path']} ({info['bytes'] / 1e6:.2f} MB, sha256 {info['sha256'][:12]}; opset "
+        f"{info['opset']}, input {tuple(info['input'])}, output {tuple(info['output'])}; from "
+        f"weights {info['weights_sha256'][:12]}{check})"
     )
     return 0
 
@@ -403,9 +406,10 @@ def run_camera_svm(args: argparse.Namespace) -> int:
         r = camera_svm_upper_bound(task, backbone, seed=args.seed, progress=not args.no_progress)
         results.append(r)
         print(
-            f"{r['task']:<18} {r['backbone']:<18} classes {r['classes']:>3}  train crops {r['train_crops']:>5}  "
-            f"test views {r['test_views']:>4} ({r['test_items']} items)  accuracy {r['accuracy']:.3f}  "
-            f"median crop pixels train/test {r['median_train_pixels']:.0f}/{r['median_test_pixels']:.0f}"
+            f"{r['task']:<18} {r['backbone']:<18} classes {r['classes']:>3}  train crops "
+            f"{r['train_crops']:>5}  test views {r['test_views']:>4} ({r['test_items']} items)  "
+            f"accuracy {r['accuracy']:.3f}  median crop pixels train/test "
+            f"{r['median_train_pixels']:.0f}/{r['median_test_pixels']:.0f}"
         )
     if args.json:
         write_json(args.json, {"seed": args.seed, "results": results})

@@ -8,12 +8,14 @@ import argparse
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "fscil",
-        help="offline N-way k-shot class-incremental benchmark (FIASco, batch SVM, NCM, SLDA, CEC, FACT)",
+        help="offline N-way k-shot class-incremental benchmark (FIASco, batch SVM, NCM, SLDA, CEC, "
+        "FACT)",
         description=(
-            "The paper's pure FSCIL setting: per seed the classes are shuffled and shown in sessions of "
-            "WAYS classes with SHOTS training images each; after every increment each learner is scored "
-            "on the test images of the classes seen so far. Writes DIR/fscil.csv, DIR/summary.csv "
-            "(mean and std of the average incremental accuracy over seeds) and DIR/fscil.png."
+            "The paper's pure FSCIL setting: per seed the classes are shuffled and shown in "
+            "sessions of WAYS classes with SHOTS training images each; after every increment each "
+            "learner is scored on the test images of the classes seen so far. Writes "
+            "DIR/fscil.csv, DIR/summary.csv (mean and std of the average incremental accuracy "
+            "over seeds) and DIR/fscil.png."
         ),
     )
     p.add_argument(
@@ -135,13 +137,15 @@ def run(args: argparse.Namespace) -> int:
     # run_benchmark checks the weights and builds every feature bank before DIR is created
     _, summary, paths = run_benchmark(settings, out, progress=not args.no_progress)
     print(
-        f"{'learner':<10} {'avg incremental acc (± std; ± 95% CI)':>38}  seeds  last   update wall s / CPU s (first | later)"
+        f"{'learner':<10} {'avg incremental acc (± std; ± 95% CI)':>38}  seeds  last   update wall "
+        "s / CPU s (first | later)"
     )
     for r in summary:
         print(
-            f"{r['learner']:<10} {100 * r['mean']:>12.1f} ± {100 * r['std']:4.1f} %  ± {100 * r['ci95']:4.1f} %"
-            f"          {r['n_seeds']:>3}  {100 * r['last']:5.1f}  {r['first_update_s']:.3f} / "
-            f"{r['first_update_cpu_s']:.3f} | {r['later_update_s']:.3f} / {r['later_update_cpu_s']:.3f}"
+            f"{r['learner']:<10} {100 * r['mean']:>12.1f} ± {100 * r['std']:4.1f} %  ± "
+            f"{100 * r['ci95']:4.1f} %          {r['n_seeds']:>3}  {100 * r['last']:5.1f}  "
+            f"{r['first_update_s']:.3f} / {r['first_update_cpu_s']:.3f} | "
+            f"{r['later_update_s']:.3f} / {r['later_update_cpu_s']:.3f}"
         )
     print(f"wrote {paths['curves']}, {paths['summary']}, {paths['plot']} and {paths['run']}")
     return 0

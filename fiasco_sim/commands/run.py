@@ -1,4 +1,5 @@
-"""``fiasco-sim run [TASK]``: one episode (task × learner × ACS × navigation × seed) → record.json."""
+"""``fiasco-sim run [TASK]``: one episode (task × learner × ACS × navigation × seed) →
+record.json."""
 
 from __future__ import annotations
 
@@ -93,7 +94,10 @@ def _run(args: argparse.Namespace) -> int:
     ]
     run = resolve(args.task, overrides)
     labels = run.labels()
-    run_id = f"{run.task_name}-{labels['source']}-{labels['learner']}-{labels['acs']}-{labels['nav']}-s{run.seed}"
+    run_id = (
+        f"{run.task_name}-{labels['source']}-{labels['learner']}-{labels['acs']}-{labels['nav']}"
+        f"-s{run.seed}"
+    )
     out = check_output_dir(args.out if args.out is not None else Path("runs") / run_id, "--out")
     entry = protocol_entry(run.protocol.protocol)
     bars: list[Bar] = []  # the episode's bar, started once the setup (with its own bars) is done

@@ -196,7 +196,8 @@ def _render(args: argparse.Namespace) -> int:
             if args.container is not None:
                 if not 0 <= args.container < len(scene.containers):
                     raise FiascoError(
-                        f"--container must be in 0..{len(scene.containers) - 1}, got {args.container}"
+                        f"--container must be in 0..{len(scene.containers) - 1}, got "
+                        f"{args.container}"
                     )
                 container = scene.containers[args.container]
                 x, y, yaw = container.approach
@@ -219,7 +220,8 @@ def _render(args: argparse.Namespace) -> int:
     if scene.clutter is not None:
         clutter = (
             f"; clutter: {scene.clutter['misplaced_items']} misplaced items, "
-            f"{scene.clutter['mixed_containers']} mixed containers, {scene.clutter['occluders']} occluders"
+            f"{scene.clutter['mixed_containers']} mixed containers, {scene.clutter['occluders']} "
+            "occluders"
         )
     print(f"wrote {out} ({size[0]}x{size[1]}, {args.view} view, {args.kind}){clutter}")
     return 0

@@ -53,7 +53,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 
 def _strategies() -> tuple[list[str], list[str]]:
-    """(the strategies of ``--acs all``, every registered one: the test-set ceiling may be named)."""
+    """(the strategies of ``--acs all``, every registered one: the test-set ceiling may be
+    named)."""
     from fiasco_sim.learning.strategy_registry import strategy_names
 
     return list(strategy_names()), list(strategy_names(every=True))
@@ -142,7 +143,8 @@ def _run(args: argparse.Namespace) -> int:
         print(f"  failed {run_id}: {message}")
     if result.failed:
         print(
-            "the finished records are kept: run the same command again to rerun only the failed runs"
+            "the finished records are kept: run the same command again to rerun only the failed "
+            "runs"
         )
     if result.summary_csv is not None:
         print(f"summary: {result.summary_csv}\nplot: {result.accuracy_png}")

@@ -3,11 +3,11 @@
 The environment is the study itself, not a copy of it: a task resolves as for ``fiasco-sim
 run`` (:func:`~fiasco_sim.experiment.runner.resolve`), the world, simulation, instance source,
 learner and ACS strategy are built by the runner's own functions
-(:func:`~fiasco_sim.experiment.runner.build_world`, :func:`~fiasco_sim.experiment.runner.build_episode`),
-and the episode is the protocol's :class:`~fiasco_sim.experiment.interval.IntervalRun`. The one
-thing replaced is the navigator's velocity command of each control step: ``step(action)``
-holds ``action`` where ``fiasco-sim run`` holds the navigator's command. Spaces, reward and
-seeding are documented in ``docs/gym.md``.
+(:func:`~fiasco_sim.experiment.runner.build_world`,
+:func:`~fiasco_sim.experiment.runner.build_episode`), and the episode is the protocol's
+:class:`~fiasco_sim.experiment.interval.IntervalRun`. The one thing replaced is the navigator's
+velocity command of each control step: ``step(action)`` holds ``action`` where ``fiasco-sim run``
+holds the navigator's command. Spaces, reward and seeding are documented in ``docs/gym.md``.
 """
 
 from __future__ import annotations
@@ -69,7 +69,8 @@ def task_overrides(overrides: Overrides = None, **dotted: object) -> list[Overri
         out += as_overrides(overrides)
     else:
         raise ConfigError(
-            f"overrides must be 'section.key=value' strings or a mapping, got {type(overrides).__name__}"
+            "overrides must be 'section.key=value' strings or a mapping, got "
+            f"{type(overrides).__name__}"
         )
     for key, value in dotted.items():
         name = key.replace("__", ".")
@@ -278,7 +279,8 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
         return float(max(abs(v) for v in force_table(self.run.navigation.force_table)))
 
     def prior_map(self) -> PriorMap:
-        """The scene's walls and furniture as a navigation ``PriorMap`` (what the study's navigator gets)."""
+        """The scene's walls and furniture as a navigation ``PriorMap`` (what the study's navigator
+        gets)."""
         from fiasco_sim.navigation.prior_map import PriorMap
 
         scene = self.world.scene
@@ -286,7 +288,8 @@ class FiascoEnv(gym.Env[dict[str, Any], np.ndarray]):
 
     @property
     def log(self) -> EpisodeLog | None:
-        """The episode's :class:`~fiasco_sim.experiment.record.EpisodeLog` (curve, examples per class)."""
+        """The episode's :class:`~fiasco_sim.experiment.record.EpisodeLog` (curve, examples per
+        class)."""
         return None if self.interval_run is None else self.interval_run.log
 
     # ----------------------------------------------------------------- gym API

@@ -178,7 +178,8 @@ def register_source(
     """Function decorator: make ``factory(inputs) -> InstanceSource`` the source ``name``.
 
     ``uses_pool``: the factory reads :attr:`SourceInputs.pool` (always built then).
-    ``uses_detector``: the protocols' detections come from ``protocol.detector`` (else the oracle)."""
+    ``uses_detector``: the protocols' detections come from ``protocol.detector`` (else the
+    oracle)."""
 
     def add(factory: SourceFactory) -> SourceFactory:
         entry = SourceEntry(factory, uses_pool, uses_detector)

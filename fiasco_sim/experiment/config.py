@@ -48,10 +48,10 @@ class ProtocolConfig:
     ``container_examples`` = (lo, hi) count, inclusive, restocked every interval); containers
     within ``navigation.d_far`` are observed by the navigator (one setting for both stages) —
     with ``line_of_sight`` only those not hidden behind a wall (a robot cannot see through
-    walls; ``false``: every container within the radius, through walls). ``request``: ``n_requests`` requests of
-    ``request_examples`` examples each, evaluated at the start and every ``eval_every``
-    requests. The initial training set covers ``initial_classes`` classes with a random
-    (lo, hi) ``initial_examples`` count each (small and uneven, as in the paper).
+    walls; ``false``: every container within the radius, through walls). ``request``:
+    ``n_requests`` requests of ``request_examples`` examples each, evaluated at the start and
+    every ``eval_every`` requests. The initial training set covers ``initial_classes`` classes
+    with a random (lo, hi) ``initial_examples`` count each (small and uneven, as in the paper).
     ``seed`` is the run seed: every random stream of the episode (initial set, container
     stocks, learner, ACS, navigator, sensor noise) derives from it; the layout is ``world.seed``'s.
     ``test_per_class`` caps the test examples per class (``None``: the whole test split).
@@ -147,7 +147,8 @@ class ProtocolConfig:
     }
 
     def validate(self, prefix: str = "protocol") -> None:
-        """Check the constraint table, then the rules between keys; the error names the dotted key."""
+        """Check the constraint table, then the rules between keys; the error names the dotted
+        key."""
         check_constraints(self, prefix)
         if self.perception == "detected" and self.protocol != "interval":
             raise ConfigError(
@@ -161,7 +162,8 @@ class ProtocolConfig:
             ):
                 if value != default:
                     raise ConfigError(
-                        f'{_key(prefix, name)}: {value!r} needs protocol.source = "dataset" (camera examples are rendered views)'
+                        f'{_key(prefix, name)}: {value!r} needs protocol.source = "dataset" '
+                        f"(camera examples are rendered views)"
                     )
 
 
@@ -214,7 +216,8 @@ class LearnerConfig:
     }
 
     def validate(self, prefix: str = "learner") -> None:
-        """Check the constraint table, then the learner / strategy pairing; the error names the dotted key."""
+        """Check the constraint table, then the learner / strategy pairing; the error names the
+        dotted key."""
         check_constraints(self, prefix)
         from fiasco_sim.learning.strategy_registry import strategy_spec
 
@@ -226,7 +229,8 @@ class LearnerConfig:
 
 
 def check_learner_params(values: object, prefix: str = "learner") -> None:
-    """Ranges of the SLDA / CEC / FACT hyper-parameters of ``values`` (attributes as in LearnerConfig)."""
+    """Ranges of the SLDA / CEC / FACT hyper-parameters of ``values`` (attributes as in
+    LearnerConfig)."""
     check_values(values, LEARNER_PARAMS, prefix)
 
 

@@ -137,7 +137,8 @@ def episode_regime_tradeoff(
 
 
 def choose_threshold(rows: Sequence[dict[str, float]], tolerance: float = 0.01) -> float:
-    """The largest D whose seed-mean average incremental accuracy is within ``tolerance`` of the best."""
+    """The largest D whose seed-mean average incremental accuracy is within ``tolerance`` of the
+    best."""
     ds = sorted({r["D"] for r in rows})
     if not ds:
         raise FiascoError("no rows to choose D from")

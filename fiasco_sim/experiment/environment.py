@@ -195,7 +195,8 @@ class SimEnvironment:
         return int(self.sim.collision_count())
 
     def act(self, command: tuple[float, float, float], duration: float) -> float:
-        """Hold ``command`` (robot frame) for ``duration`` seconds; returns the true distance moved."""
+        """Hold ``command`` (robot frame) for ``duration`` seconds; returns the true distance
+        moved."""
         before = self.sim.true_pose()
         self.sim.set_base_velocity(*command)
         n = max(1, int(round(duration / self._timestep)))
@@ -204,7 +205,8 @@ class SimEnvironment:
         return float(math.hypot(after[0] - before[0], after[1] - before[1]))
 
     def set_base_velocity(self, vx: float, vy: float, wz: float) -> None:
-        """Command the base (robot frame); held until changed (:class:`~fiasco_sim.contracts.Robot`)."""
+        """Command the base (robot frame); held until changed
+        (:class:`~fiasco_sim.contracts.Robot`)."""
         self.sim.set_base_velocity(vx, vy, wz)
 
     def step_control(self) -> None:

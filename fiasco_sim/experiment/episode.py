@@ -64,7 +64,8 @@ class FrameSink(Protocol):
 
 @dataclass
 class Episode:
-    """One episode's moving parts. ``env`` is a :class:`~fiasco_sim.experiment.environment.SimEnvironment`."""
+    """One episode's moving parts. ``env`` is a
+    :class:`~fiasco_sim.experiment.environment.SimEnvironment`."""
 
     seed: int
     protocol: ProtocolConfig
@@ -264,7 +265,8 @@ class Episode:
         log.extra["navigation_counters"] = dict(nav.counters)
 
     def record_strategy(self, log: EpisodeLog) -> None:
-        """Copy a strategy's per-ranking choices (the bandit's member) into ``extra.strategy_choices``."""
+        """Copy a strategy's per-ranking choices (the bandit's member) into
+        ``extra.strategy_choices``."""
         from fiasco_sim.contracts import ReportsChoices
 
         if isinstance(self.ranker, ReportsChoices):

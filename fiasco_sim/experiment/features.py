@@ -4,8 +4,8 @@ Procedural tasks: the world's own class generator renders ``procedural_train_per
 train-split and ``procedural_test_per_class`` test-split photos of each scene class (the
 same appearance as the items' textures). Grocery tasks: the official train split and the
 test (or validation) split of the scene's classes. ``protocol.split = "pooled_90_10"`` pools
-the two and splits every class 90:10 per seed (the published protocol). Features are extracted once per
-(dataset, backbone) and cached on disk, so sweeps never recompute them.
+the two and splits every class 90:10 per seed (the published protocol). Features are extracted once
+per (dataset, backbone) and cached on disk, so sweeps never recompute them.
 """
 
 from __future__ import annotations

@@ -5,10 +5,10 @@ takes the remainder); session ``t`` shows each of its classes through ``shots`` 
 examples drawn at random from the train split, starting with the first session (no large
 base session). With ``base_classes`` = B > 0 it is the *traditional* setting instead: the
 first session holds the first B shuffled classes with *all* their training examples, then
-sessions of ``ways`` classes × ``shots`` follow. After every increment each learner is scored on the test split restricted to
-the classes seen so far; its *average incremental accuracy* is the mean over increments.
-Every random choice draws from ``derive_rng(seed, "fscil", ...)``, so the same seed gives the
-same class order, the same shots and the same learners' draws.
+sessions of ``ways`` classes × ``shots`` follow. After every increment each learner is scored on the
+test split restricted to the classes seen so far; its *average incremental accuracy* is the mean
+over increments. Every random choice draws from ``derive_rng(seed, "fscil", ...)``, so the same seed
+gives the same class order, the same shots and the same learners' draws.
 """
 
 from __future__ import annotations
@@ -223,7 +223,8 @@ LearnerFactory = Callable[[int], Any]
 
 
 def make_learners(settings: FSCILSettings, D: float) -> dict[str, LearnerFactory]:
-    """``name -> (random_state -> fresh estimator)`` for the learners of ``settings``; FIASco uses ``D``."""
+    """``name -> (random_state -> fresh estimator)`` for the learners of ``settings``; FIASco uses
+    ``D``."""
     from fiasco_sim.experiment.learners import make_streaming_learner
     from fiasco_sim.learning.baselines import BatchSVMClassifier, NearestClassMeanClassifier
     from fiasco_sim.learning.fiasco import FIAScoClassifier
@@ -455,7 +456,8 @@ def write_outputs(
     summary: Sequence[Mapping[str, Any]],
     title: str,
 ) -> dict[str, Path]:
-    """``fscil.csv``, ``summary.csv`` and ``fscil.png`` under ``out_dir``, each written atomically."""
+    """``fscil.csv``, ``summary.csv`` and ``fscil.png`` under ``out_dir``, each written
+    atomically."""
     paths = {
         "curves": out_dir / "fscil.csv",
         "summary": out_dir / "summary.csv",
@@ -486,7 +488,8 @@ def write_outputs(
 def run_benchmark(
     settings: FSCILSettings, out_dir: Path | None = None, *, progress: bool = True
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Path]]:
-    """Validate, extract (or read cached) features, run all seeds, write outputs when ``out_dir``."""
+    """Validate, extract (or read cached) features, run all seeds, write outputs when
+    ``out_dir``."""
     settings.validate()
     from fiasco_sim.perception.backbones import load_backbone
 
@@ -515,8 +518,8 @@ def run_benchmark(
     if out_dir is not None:
         setting = f"base {settings.base_classes} classes, then " if settings.base_classes else ""
         title = (
-            f"{setting}{settings.ways}-way {settings.shots}-shot FSCIL · {settings.backbone_name} · "
-            f"D={D:.4g} ({D_source}) · {len(seeds)} seeds\n{features.description}"
+            f"{setting}{settings.ways}-way {settings.shots}-shot FSCIL · {settings.backbone_name} "
+            f"· D={D:.4g} ({D_source}) · {len(seeds)} seeds\n{features.description}"
         )
         paths = write_outputs(Path(out_dir), rows, summary, title)
         paths["run"] = Path(out_dir) / "run.json"

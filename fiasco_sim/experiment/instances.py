@@ -44,7 +44,8 @@ class FeatureInstances:
         test_y = np.asarray(test_y, dtype=np.int64)
         if train_X.ndim != 2 or test_X.ndim != 2 or train_X.shape[1] != test_X.shape[1]:
             raise FiascoError(
-                f"train/test features must be 2-D with one width, got {train_X.shape}, {test_X.shape}"
+                f"train/test features must be 2-D with one width, got {train_X.shape}, "
+                f"{test_X.shape}"
             )
         self.classes = np.asarray(sorted(set(int(c) for c in classes)), dtype=np.int64)
         self.dim = int(train_X.shape[1])
@@ -59,8 +60,8 @@ class FeatureInstances:
             test_rows = np.flatnonzero(test_y == c)
             if rows.size == 0 or test_rows.size == 0:
                 raise FiascoError(
-                    f"class {int(c)} of the scene has {rows.size} train and {test_rows.size} test samples "
-                    "in the dataset; every scene class needs both"
+                    f"class {int(c)} of the scene has {rows.size} train and {test_rows.size} test "
+                    "samples in the dataset; every scene class needs both"
                 )
             self._train[int(c)] = train_X[rows]
             self._order[int(c)] = rng.permutation(rows.size)
@@ -123,7 +124,8 @@ class FeatureInstances:
         return self.appearance(class_id)
 
     def appearance(self, class_id: int) -> np.ndarray:
-        """One feature vector of what an item of ``class_id`` looks like (for classifying detections).
+        """One feature vector of what an item of ``class_id`` looks like (for classifying
+        detections).
 
         Drawn from the class's train samples with replacement, without consuming training draws.
         """
@@ -134,7 +136,8 @@ class FeatureInstances:
 def initial_set(
     instances: InstanceSource, rng: np.random.Generator, n_classes: int, per_class: tuple[int, int]
 ) -> list[tuple[int, int]]:
-    """The small, uneven initial training set: ``n_classes`` random classes, (lo..hi) examples each."""
+    """The small, uneven initial training set: ``n_classes`` random classes, (lo..hi) examples
+    each."""
     n = min(int(n_classes), instances.classes.size)
     chosen = rng.choice(instances.classes, size=n, replace=False) if n else np.empty(0, np.int64)
     lo, hi = per_class

@@ -3,13 +3,13 @@
 Each interval the robot explores for ``protocol.interval_s`` seconds of simulated time with
 the navigator (forces from the current ACS ordering). Containers within ``d_far`` of the
 robot and not hidden behind a wall (``protocol.line_of_sight``) are what it observes; a
-non-empty container within ``d_close`` of the robot's *true* position is collected (its whole stock of 5–9 examples, then it is empty
-until the next interval's restock; the camera source may see fewer of them). The published
-protocol's choices (``protocol.stock``, ``spare_containers``, ``reuse_photos``): stocks drawn
-once per seed and restocked to them; spare containers never stocked; a class whose photos
-are used up no longer offered (its containers count as empty). After the
-interval the learner is updated with the examples collected, evaluated on the fixed test set
-of all scene classes, and the classes are re-ranked for the navigator.
+non-empty container within ``d_close`` of the robot's *true* position is collected (its whole stock
+of 5–9 examples, then it is empty until the next interval's restock; the camera source may see fewer
+of them). The published protocol's choices (``protocol.stock``, ``spare_containers``,
+``reuse_photos``): stocks drawn once per seed and restocked to them; spare containers never stocked;
+a class whose photos are used up no longer offered (its containers count as empty). After the
+interval the learner is updated with the examples collected, evaluated on the fixed test set of all
+scene classes, and the classes are re-ranked for the navigator.
 
 :class:`IntervalRun` is the protocol as a steppable object: :meth:`~IntervalRun.begin`, then
 per control step :meth:`~IntervalRun.observe` (what the navigator sees) and
@@ -45,8 +45,8 @@ class ControlView:
 
     ``visible`` are the observed containers' indices (ascending), ``positions`` their (x, y)
     in the odometry frame, ``classes`` their fine class ids (with ``protocol.perception =
-    "detected"``: the believed ones, :mod:`~fiasco_sim.experiment.perceived`); ``pose`` is the odometry pose and
-    ``scan`` the range scan ``(distances, angles)``."""
+    "detected"``: the believed ones, :mod:`~fiasco_sim.experiment.perceived`); ``pose`` is the
+    odometry pose and ``scan`` the range scan ``(distances, angles)``."""
 
     time: float
     pose: np.ndarray

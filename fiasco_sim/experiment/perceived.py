@@ -82,7 +82,8 @@ SCAN_TILT = 0.15
 ASSOCIATION_GATE = 0.3
 #: views (classified detections) kept per container
 MAX_VIEWS = 6
-#: a container with MAX_VIEWS views is classified again only from a place this far (m) from its views
+#: a container with MAX_VIEWS views is classified again only from a place this far (m) from its
+#: views
 NEW_VIEW_DISTANCE = 1.0
 #: depths beyond this (m) are no surface (the far plane)
 MAX_DEPTH = 30.0
@@ -103,7 +104,8 @@ _COUNTS = (
     "unseen_sources",
     "unseen_sources_right",
 )
-#: novelty scales (multiples of D) at which the record's ``novelty_scan`` counts the views found novel
+#: novelty scales (multiples of D) at which the record's ``novelty_scan`` counts the views found
+#: novel
 NOVELTY_SCAN = (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0)
 
 
@@ -177,7 +179,8 @@ class PerceivedField:
             self.look(stock, now)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        """Class labels of feature rows: the classifier's, else the current learner's (-1 untrained)."""
+        """Class labels of feature rows: the classifier's, else the current learner's (-1
+        untrained)."""
         if self.classifier is not None:
             return np.asarray(self.classifier(X), dtype=np.int64)
         learner = self.ep.learner
@@ -245,7 +248,8 @@ class PerceivedField:
 
     # ------------------------------------------------------------------ open set
     def refresh_learned(self) -> None:
-        """Read what the learner has learned now: its classes and its cluster space's centroids and D."""
+        """Read what the learner has learned now: its classes and its cluster space's centroids and
+        D."""
         learner = self.ep.learner
         fitted = hasattr(learner, "classes_")
         self.learned = (
@@ -255,8 +259,9 @@ class PerceivedField:
         if fitted and space is None and self.novelty == "distance" and self.novelty_test is None:
             raise ConfigError(
                 f'protocol.novelty: "distance" needs a learner that keeps a cluster space, which '
-                f"{type(learner).__name__} does not (SLDA, CEC and FACT keep one only with a cluster-statistic "
-                f'learner.acs); use FIASco or the batch SVM, or set protocol.novelty = "none"'
+                f"{type(learner).__name__} does not (SLDA, CEC and FACT keep one only with a "
+                "cluster-statistic learner.acs); use FIASco or the batch SVM, or set "
+                'protocol.novelty = "none"'
             )
         if space is None or space.n_clusters == 0:
             self._centroids, self._D = None, float("nan")
@@ -335,7 +340,8 @@ class PerceivedField:
         self._count("unseen_sources_right", int(np.sum(unseen & self.right(sources))))
 
     def note_step(self, diag: NavCommand | None, dt: float) -> None:
-        """One control step of ``dt`` s: count it if the field drove to a wrongly believed target."""
+        """One control step of ``dt`` s: count it if the field drove to a wrongly believed
+        target."""
         if diag is None or diag.target_id is None or diag.state != CommandState.FIELD:
             return
         target = diag.target_id
@@ -348,7 +354,8 @@ class PerceivedField:
         self.belief.emptied(container)
 
     def end_interval(self) -> None:
-        """Close the interval's counts, then re-predict the stored views with the updated learner."""
+        """Close the interval's counts, then re-predict the stored views with the updated
+        learner."""
         row = self._row
         row["wanted"] = int(len(self._wanted))
         row["wanted_never_perceived"] = int(np.sum(~self.belief.known[self._wanted]))
@@ -358,7 +365,8 @@ class PerceivedField:
         row["known_right"] = int(np.sum(self.belief.known & self.right(everyone)))
         row["believed_unseen"] = int(self.belief.unseen.sum())
         row["believed_unseen_right"] = int(np.sum(self.belief.unseen & self.right(everyone)))
-        self.refresh_learned()  # the learner was updated: novelty is tested against what it knows now
+        # the learner was updated: novelty is tested against what it knows now
+        self.refresh_learned()
         row["reclassified"] = self.belief.reclassify(self.predict, self.novel)
         self.intervals.append(_shares(row))
 

@@ -85,7 +85,8 @@ def _line_styles(
 
 
 def accuracy_figure(records: Sequence[Record], path: str | Path, title: str | None = None) -> Path:
-    """Accuracy vs simulated time (or requests): mean over seeds ±1 σ, one line per configuration."""
+    """Accuracy vs simulated time (or requests): mean over seeds ±1 σ, one line per
+    configuration."""
     return _curve_figure(records, path, "accuracy", "test accuracy (%)", 100.0, title)
 
 

@@ -134,7 +134,8 @@ def package_versions() -> dict[str, str | None]:
 
 
 def environment_info(gl: Mapping[str, object] | None = None) -> JsonObject:
-    """Versions, platform and the GL backend/renderer (``gl``: from :func:`fiasco_sim.gl.gl_info`)."""
+    """Versions, platform and the GL backend/renderer (``gl``: from
+    :func:`fiasco_sim.gl.gl_info`)."""
     return {
         "packages": package_versions(),
         "platform": platform.platform(),
@@ -316,7 +317,8 @@ def write_record(directory: str | Path, record: Record) -> Path:
 
 
 def read_record(path: str | Path) -> Record | None:
-    """The record at ``path`` (a record.json or its directory) if it exists and is valid, else ``None``."""
+    """The record at ``path`` (a record.json or its directory) if it exists and is valid, else
+    ``None``."""
     path = Path(path)
     if path.is_dir():
         path = path / RECORD_NAME

@@ -74,8 +74,8 @@ def make_report(directory: str | Path) -> Report:
     lines = [
         f"# Report: {directory}",
         "",
-        f"{len(records)} runs in {len(rows)} configurations. Accuracy is on the fixed test set of all "
-        "scene classes (unseen classes count as wrong); ± is the half-width of the 95 % "
+        f"{len(records)} runs in {len(rows)} configurations. Accuracy is on the fixed test set of "
+        "all scene classes (unseen classes count as wrong); ± is the half-width of the 95 % "
         "t-interval over seeds. Train time per update is wall-clock on the machine that ran it.",
         "",
         markdown_table(rows, costs),

@@ -119,7 +119,8 @@ def _navigator(ep: Episode) -> Navigator:
 
 
 def _relocate(ep: Episode, log: EpisodeLog, rng: np.random.Generator, ordering: np.ndarray) -> None:
-    """Scan turn, then drive to a random known-free spot 1.5–4 m away (navigation's :func:`relocate`)."""
+    """Scan turn, then drive to a random known-free spot 1.5–4 m away (navigation's
+    :func:`relocate`)."""
     from fiasco_sim.navigation.episode import relocate
 
     relocate(

@@ -109,7 +109,8 @@ def _gl_info() -> JsonObject:
 
 
 def build_world(run: ResolvedRun) -> EpisodeWorld:
-    """The catalog, backbone and scene of ``run`` (the layout is ``world.seed``'s, not the run's)."""
+    """The catalog, backbone and scene of ``run`` (the layout is ``world.seed``'s, not the
+    run's)."""
     from fiasco_sim.experiment.features import dataset_family, load_backbone_for
     from fiasco_sim.world.catalog import resolve_catalog
     from fiasco_sim.world.scene import build_scene
@@ -182,7 +183,8 @@ def build_episode(
 
 
 def finish_log(run: ResolvedRun, world: EpisodeWorld, parts: EpisodeParts, log: EpisodeLog) -> None:
-    """Add what the record keeps beside the protocol's own log (D, test size, clusters, backbone)."""
+    """Add what the record keeps beside the protocol's own log (D, test size, clusters,
+    backbone)."""
     from fiasco_sim.experiment.learners import distance_threshold, records_distance_threshold
 
     if records_distance_threshold(run.learner):
@@ -208,7 +210,8 @@ def run_episode(
     ``progress``: show the setup's own bars (feature bank, test views). ``on_start`` is called
     once the episode is built (scene, simulation, instance source with its feature bank or test
     set, learner), right before the protocol runs, so that an episode progress bar started there
-    times the episode alone; ``on_progress(done, total, log)`` then follows each interval or request."""
+    times the episode alone; ``on_progress(done, total, log)`` then follows each interval or
+    request."""
     from fiasco_sim.sim import RobotSim
 
     start = time.perf_counter()
@@ -265,7 +268,8 @@ def run_episode(
 
 
 def cluster_summary(learner: Learner) -> dict[str, float]:
-    """Mean cluster weight, singleton share and cluster count of a learner's cluster space (if any)."""
+    """Mean cluster weight, singleton share and cluster count of a learner's cluster space (if
+    any)."""
     from fiasco_sim.contracts import HasClusterSpace
 
     if not isinstance(learner, HasClusterSpace) or learner.cluster_space_.n_clusters == 0:

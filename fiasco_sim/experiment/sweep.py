@@ -397,7 +397,8 @@ def collect_records(out: Path, runs: Iterable[RunSpec] | None = None) -> list[Re
 def summarise(
     out: Path, runs: Sequence[RunSpec] | None, result: SweepResult | None = None
 ) -> SweepResult:
-    """Write ``summary.csv``, ``accuracy.png`` and ``collected.png`` for the finished runs of the grid."""
+    """Write ``summary.csv``, ``accuracy.png`` and ``collected.png`` for the finished runs of the
+    grid."""
     from fiasco_sim.experiment.plots import accuracy_figure, collected_figure
 
     result = result or SweepResult(out=Path(out))

@@ -154,7 +154,8 @@ def task_from_mapping(
         key = unknown[0]
         what = "section" if isinstance(data[key], dict) else "key"
         raise ConfigError(
-            f"unknown task {what} {key!r} (sections: {', '.join(sorted(SECTIONS))}; keys: {', '.join(TOP_LEVEL_KEYS)})"
+            f"unknown task {what} {key!r} (sections: {', '.join(sorted(SECTIONS))}; keys: "
+            f"{', '.join(TOP_LEVEL_KEYS)})"
         )
     for key in TOP_LEVEL_KEYS:
         if key in data and not isinstance(data[key], str):

@@ -252,7 +252,8 @@ class VideoRecorder(FrameComposer):
 
     # ----------------------------------------------------------------- lifetime
     def close(self) -> Path:
-        """Finish the file and move it into place (fsync'd, :class:`~fiasco_sim.storage.AtomicFile`)."""
+        """Finish the file and move it into place (fsync'd,
+        :class:`~fiasco_sim.storage.AtomicFile`)."""
         try:
             self._writer.close()
         except BaseException:

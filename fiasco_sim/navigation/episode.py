@@ -51,7 +51,8 @@ class LegOutcome:
     """One navigation leg to a target, scored with the true pose."""
 
     target_id: int
-    believed_arrival: bool  # the leg's stop rule fired: the navigator said "arrived" (or, with ``reach``, within reach)
+    # the leg's stop rule fired: the navigator said "arrived" (or, with ``reach``, within reach)
+    believed_arrival: bool
     true_distance: float  # true robot centre to target (m) at the end
     reached: bool  # true_distance <= d_close
     time: float  # simulated seconds
@@ -63,7 +64,8 @@ class LegOutcome:
 
 
 def control_step(robot: Robot, command: Sequence[float]) -> float:
-    """Hold a robot-frame command ``(vx, vy, wz)`` for one control period; the true distance moved (m)."""
+    """Hold a robot-frame command ``(vx, vy, wz)`` for one control period; the true distance moved
+    (m)."""
     before = robot.true_pose()
     robot.set_base_velocity(*command)
     robot.step_control()
