@@ -18,7 +18,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Literal, NotRequired, TypedDict
 
 import numpy as np
 
@@ -26,6 +26,48 @@ from fiasco_sim.contracts import TimedUpdate
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.seeding import derive_rng
 from fiasco_sim.storage import atomic_path, write_csv, write_json
+
+if TYPE_CHECKING:
+    from fiasco_sim.contracts import Learner
+    from fiasco_sim.datasets.base import LabelledImages
+    from fiasco_sim.perception.backbones import Backbone
+
+
+class FSCILRow(TypedDict):
+    """One increment of one learner and seed (a row of ``fscil.csv``)."""
+
+    learner: str
+    seed: int
+    increment: int
+    n_classes_seen: int
+    accuracy: float
+
+
+class TimingRow(TypedDict):
+    """The wall and CPU seconds of one update (kept apart from the deterministic rows)."""
+
+    learner: str
+    seed: int
+    increment: int
+    update_s: float
+    update_cpu_s: float
+
+
+class SummaryRow(TypedDict):
+    """One learner's row of ``summary.csv`` (:func:`summarise`; D added by the benchmark)."""
+
+    learner: str
+    mean: float
+    std: float
+    n_seeds: int
+    ci95: float
+    last: float
+    first_update_s: float
+    later_update_s: float
+    first_update_cpu_s: float
+    later_update_cpu_s: float
+    distance_threshold: NotRequired[float | str]
+
 
 DATASETS = ("procedural", "grocery")
 LEARNERS = ("fiasco", "batch_svm", "ncm", "slda", "cec", "fact")
@@ -150,7 +192,7 @@ class FeatureSplits:
     description: str
 
 
-def _datasets(settings: FSCILSettings) -> tuple[Any, Any, str]:
+def _datasets(settings: FSCILSettings) -> tuple[LabelledImages, LabelledImages, str]:
     if settings.dataset == "procedural":
         from fiasco_sim.datasets.procedural import ProceduralGrocery
 
@@ -178,7 +220,7 @@ def _datasets(settings: FSCILSettings) -> tuple[Any, Any, str]:
 
 
 def load_features(
-    settings: FSCILSettings, backbone: Any = None, *, progress: bool = True
+    settings: FSCILSettings, backbone: Backbone | None = None, *, progress: bool = True
 ) -> FeatureSplits:
     """Feature banks of the train and test splits (cached on disk by the feature bank)."""
     from fiasco_sim.perception.backbones import load_backbone
@@ -219,7 +261,7 @@ def choose_distance_threshold(
     return cal.threshold, "calibrated on the train split"
 
 
-LearnerFactory = Callable[[int], Any]
+LearnerFactory = Callable[[int], "Learner"]
 
 
 def make_learners(settings: FSCILSettings, D: float) -> dict[str, LearnerFactory]:
@@ -297,8 +339,8 @@ def run_fscil(
     seeds: Sequence[int],
     progress: bool = True,
     base_classes: int = 0,
-    timings: list[dict[str, Any]] | None = None,
-) -> list[dict[str, Any]]:
+    timings: list[TimingRow] | None = None,
+) -> list[FSCILRow]:
     """Rows ``(learner, seed, increment, n_classes_seen, accuracy)`` of every increment.
 
     ``base_classes`` > 0: the traditional setting (first session = that many classes, with all
@@ -318,7 +360,7 @@ def run_fscil(
     if missing.size:
         raise FiascoError(f"classes {missing[:5].tolist()} have training but no test examples")
     n_sessions = (1 if base_classes else 0) + math.ceil((classes.size - base_classes) / ways)
-    rows: list[dict[str, Any]] = []
+    rows: list[FSCILRow] = []
     bar = tqdm(
         total=len(seeds) * n_sessions * len(learners),
         desc="fscil",
@@ -353,34 +395,32 @@ def run_fscil(
                         }
                     )
                     if timings is not None:
-                        timed = isinstance(learner, TimedUpdate)
+                        if isinstance(learner, TimedUpdate):
+                            update_s = float(learner.last_update_seconds_)
+                            update_cpu_s = float(learner.last_update_cpu_seconds_)
+                        else:
+                            update_s = update_cpu_s = float("nan")
                         timings.append(
                             {
                                 "learner": name,
                                 "seed": int(seed),
                                 "increment": t + 1,
-                                "update_s": float(learner.last_update_seconds_)
-                                if timed
-                                else float("nan"),
-                                "update_cpu_s": float(learner.last_update_cpu_seconds_)
-                                if timed
-                                else float("nan"),
+                                "update_s": update_s,
+                                "update_cpu_s": update_cpu_s,
                             }
                         )
                     bar.update(1)
     return rows
 
 
-def summarise(
-    rows: Sequence[Mapping[str, Any]], timings: Sequence[Mapping[str, Any]] = ()
-) -> list[dict[str, Any]]:
+def summarise(rows: Sequence[FSCILRow], timings: Sequence[TimingRow] = ()) -> list[SummaryRow]:
     """Per learner: mean, sample std (ddof=1; 0 for one seed) and the half-width of the 95 %
     Student-t confidence interval of the mean (``ci95``; 0 for one seed) of the average
     incremental accuracy, the mean accuracy after the last increment (``last``) and, from
     ``timings``, mean wall / CPU seconds of the first update and of the later ones."""
     from scipy.stats import t as student_t
 
-    out = []
+    out: list[SummaryRow] = []
     for name in dict.fromkeys(r["learner"] for r in rows):
         per_seed: dict[int, list[float]] = {}
         for r in rows:
@@ -394,25 +434,40 @@ def summarise(
             else 0.0
         )
         last = float(np.mean([v[-1] for v in per_seed.values()]))
-        entry = {
-            "learner": name,
-            "mean": float(avg.mean()),
-            "std": std,
-            "n_seeds": int(avg.size),
-            "ci95": ci,
-            "last": last,
-        }
-        for key in ("update_s", "update_cpu_s"):
-            times = [(r["increment"], r[key]) for r in timings if r["learner"] == name]
-            first = [t for i, t in times if i == 1]
-            later = [t for i, t in times if i > 1]
-            entry[f"first_{key}"] = float(np.mean(first)) if first else float("nan")
-            entry[f"later_{key}"] = float(np.mean(later)) if later else float("nan")
-        out.append(entry)
+        first_s, later_s = _update_means(timings, name, "update_s")
+        first_cpu_s, later_cpu_s = _update_means(timings, name, "update_cpu_s")
+        out.append(
+            {
+                "learner": name,
+                "mean": float(avg.mean()),
+                "std": std,
+                "n_seeds": int(avg.size),
+                "ci95": ci,
+                "last": last,
+                "first_update_s": first_s,
+                "later_update_s": later_s,
+                "first_update_cpu_s": first_cpu_s,
+                "later_update_cpu_s": later_cpu_s,
+            }
+        )
     return out
 
 
-def plot_curves(path: Path, rows: Sequence[Mapping[str, Any]], title: str) -> None:
+def _update_means(
+    timings: Sequence[TimingRow], name: str, key: Literal["update_s", "update_cpu_s"]
+) -> tuple[float, float]:
+    """Mean ``key`` seconds of learner ``name``'s first update and of its later ones (NaN when
+    there are none)."""
+    times = [(r["increment"], r[key]) for r in timings if r["learner"] == name]
+    first = [t for i, t in times if i == 1]
+    later = [t for i, t in times if i > 1]
+    return (
+        float(np.mean(first)) if first else float("nan"),
+        float(np.mean(later)) if later else float("nan"),
+    )
+
+
+def plot_curves(path: Path, rows: Sequence[FSCILRow], title: str) -> None:
     """Accuracy after each increment, mean over seeds with a ±1σ band, one line per learner."""
     import matplotlib
 
@@ -452,8 +507,8 @@ def plot_curves(path: Path, rows: Sequence[Mapping[str, Any]], title: str) -> No
 
 def write_outputs(
     out_dir: Path,
-    rows: Sequence[Mapping[str, Any]],
-    summary: Sequence[Mapping[str, Any]],
+    rows: Sequence[FSCILRow],
+    summary: Sequence[SummaryRow],
     title: str,
 ) -> dict[str, Path]:
     """``fscil.csv``, ``summary.csv`` and ``fscil.png`` under ``out_dir``, each written
@@ -487,7 +542,7 @@ def write_outputs(
 
 def run_benchmark(
     settings: FSCILSettings, out_dir: Path | None = None, *, progress: bool = True
-) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Path]]:
+) -> tuple[list[FSCILRow], list[SummaryRow], dict[str, Path]]:
     """Validate, extract (or read cached) features, run all seeds, write outputs when
     ``out_dir``."""
     settings.validate()
@@ -500,7 +555,7 @@ def run_benchmark(
     D, D_source = choose_distance_threshold(settings, features)
     learners = make_learners(settings, D)
     seeds = list(range(settings.first_seed, settings.first_seed + settings.seeds))
-    timings: list[dict[str, Any]] = []
+    timings: list[TimingRow] = []
     rows = run_fscil(
         features,
         learners,
