@@ -8,7 +8,7 @@ Defaults follow the paper's protocols (docs/design.md): 30 intervals of 120 s of
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
@@ -192,7 +192,7 @@ class LearnerConfig:
 
     learner: Literal["fiasco", "svm", "slda", "cec", "fact"] = "fiasco"
     acs: str = "low_class_weight"
-    acs_options: dict[str, Any] = field(default_factory=dict, metadata={"omit_if_empty": True})
+    acs_options: dict[str, object] = field(default_factory=dict, metadata={"omit_if_empty": True})
     D: float | None = None
     n_pseudo: int = 40
     backbone: str | None = None
@@ -245,7 +245,7 @@ def _backbone_names() -> Sequence[str]:
 BATCH_STRATEGIES = ("redistrict",)
 
 
-def compatible(learner: str, acs: str, options: dict[str, Any] | None = None) -> bool:
+def compatible(learner: str, acs: str, options: Mapping[str, object] | None = None) -> bool:
     """Whether ACS strategy ``acs`` (with its settings ``options``) can rank the classes of
     learner ``learner``: one that needs the stored training data (``redistrict``, or a
     combination with it) needs the batch SVM."""

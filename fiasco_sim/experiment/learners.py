@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.experiment.config import LearnerConfig
@@ -162,17 +162,24 @@ def make_streaming_learner(cfg: StreamingParams, seed: int, D: float | None = No
     import torch  # noqa: F401  (imported here, so that the first update's time does not include it)
 
     rs = int(derive_rng(seed, "learner", cfg.learner).integers(2**31))
-    common: dict[str, Any] = {
-        "hidden_dim": cfg.hidden_dim,
-        "epochs": cfg.epochs,
-        "lr": cfg.lr,
-        "random_state": rs,
-        "distance_threshold": D,
-    }
     if cfg.learner == "cec":
-        return CECClassifier(episodes=cfg.episodes, **common)
+        return CECClassifier(
+            episodes=cfg.episodes,
+            hidden_dim=cfg.hidden_dim,
+            epochs=cfg.epochs,
+            lr=cfg.lr,
+            random_state=rs,
+            distance_threshold=D,
+        )
     if cfg.learner == "fact":
-        return FACTClassifier(n_virtual=cfg.n_virtual, **common)
+        return FACTClassifier(
+            n_virtual=cfg.n_virtual,
+            hidden_dim=cfg.hidden_dim,
+            epochs=cfg.epochs,
+            lr=cfg.lr,
+            random_state=rs,
+            distance_threshold=D,
+        )
     raise ConfigError(f"learner.learner: unknown learner {cfg.learner!r}")
 
 
