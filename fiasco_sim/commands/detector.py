@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
@@ -12,7 +12,19 @@ from fiasco_sim.errors import FiascoError
 
 if TYPE_CHECKING:
     from fiasco_sim.perception.detection import Detector
-    from fiasco_sim.perception.detector_training import DetectorDataset
+    from fiasco_sim.perception.detector_training import DetectorDataset, SceneSpec
+    from fiasco_sim.perception.grid_detector import GridDetector
+
+
+class Calibration(TypedDict):
+    """What :func:`_calibrate_on_validation` chose and measured (kept in the weights' metadata)."""
+
+    score_threshold: float
+    box_voting: bool
+    nms_iou: float
+    validation_scenes: list[str]
+    validation_frames: int
+    validation: dict[str, float]
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -20,11 +32,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "detector",
         help="train / evaluate the item detector (grid detector trained on auto-labelled renders)",
         description=(
-            "train: render frames of randomised store and lab scenes (both texture sources when the "
-            "Grocery dataset is present), label them from segmentation, train the grid detector and "
-            "write its weights. eval: precision, recall and mAP@0.5 on frames of held-out scenes "
-            "(other layout seeds and class appearances), for items covering >= 400 pixels at 320x240. "
-            "export: write the grid detector as an ONNX file for the onnx detector (onnxruntime)."
+            "train: render frames of randomised store and lab scenes (both texture sources when "
+            "the Grocery dataset is present), label them from segmentation, train the grid "
+            "detector and write its weights. eval: precision, recall and mAP@0.5 on frames of "
+            "held-out scenes (other layout seeds and class appearances), for items covering >= "
+            "400 pixels at 320x240. export: write the grid detector as an ONNX file for the onnx "
+            "detector (onnxruntime)."
         ),
     )
     sub = p.add_subparsers(dest="detector_command", metavar="ACTION")
@@ -206,16 +219,16 @@ def run_train(args: argparse.Namespace) -> int:
         f"{len(history['epochs'])} epochs in {history['seconds']:.0f} s"
     )
     print(
-        f"score threshold {det.score_threshold:.2f}; validation (validation scenes): precision {m['precision']:.3f} "
-        f"recall {m['recall']:.3f} AP@0.5 {m['ap']:.3f}"
+        f"score threshold {det.score_threshold:.2f}; validation (validation scenes): precision "
+        f"{m['precision']:.3f} recall {m['recall']:.3f} AP@0.5 {m['ap']:.3f}"
     )
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB, sha256 {digest[:12]})")
     return 0
 
 
 def _calibrate_on_validation(
-    det: Any, val: DetectorDataset, val_specs: Sequence[Any], threads: int
-) -> dict[str, Any]:
+    det: GridDetector, val: DetectorDataset, val_specs: Sequence[SceneSpec], threads: int
+) -> Calibration:
     """Turn on box voting, pick the score threshold on the validation frames and measure
     there; returns the weights-file metadata that records it (shared by train and calibrate)."""
     from fiasco_sim.perception.detector_training import choose_score_threshold, detector_metrics
@@ -265,8 +278,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
     digest = save_weights(args.weights, det.net, det.config, {**det.meta, **calibration})
     m = calibration["validation"]
     print(
-        f"score threshold {old:.2f} -> {det.score_threshold:.2f}; validation scenes: precision {m['precision']:.3f} "
-        f"recall {m['recall']:.3f} AP@0.5 {m['ap']:.3f}"
+        f"score threshold {old:.2f} -> {det.score_threshold:.2f}; validation scenes: precision "
+        f"{m['precision']:.3f} recall {m['recall']:.3f} AP@0.5 {m['ap']:.3f}"
     )
     print(f"wrote {args.weights} (sha256 {digest[:12]})")
     return 0
@@ -295,7 +308,8 @@ def run_eval(args: argparse.Namespace) -> int:
 
         if args.onnx is None:
             raise FiascoError(
-                "--detector onnx needs --onnx FILE.onnx (write one with `fiasco-sim detector export`)"
+                "--detector onnx needs --onnx FILE.onnx (write one with `fiasco-sim detector "
+                "export`)"
             )
         det = OnnxDetector(args.onnx, score_threshold=args.score_threshold, threads=threads)
     elif args.detector == "oracle":
@@ -317,15 +331,16 @@ def run_eval(args: argparse.Namespace) -> int:
             [(b, np.ones(len(b))) for b in data.boxes],
             [FrameTruth(b, g) for b, g in zip(data.boxes, data.ignore, strict=True)],
         )
-        results: dict[str, Any] = {"all": {**m.as_dict(), "frames": len(data)}}
+        results: dict[str, dict[str, float]] = {"all": {**m.as_dict(), "frames": len(data)}}
     else:
         with torch_threads(threads):
             results = detector_metrics(det, data)
     print(f"held-out scenes: {', '.join(s.tag for s in specs)}")
     print(f"{'frames':<22} {'n':>5} {'items':>6} {'precision':>9} {'recall':>7} {'mAP@0.5':>8}")
-    for name, m in results.items():
+    for name, row in results.items():
         print(
-            f"{name:<22} {m['frames']:>5} {m['n_truth']:>6} {m['precision']:>9.3f} {m['recall']:>7.3f} {m['ap']:>8.3f}"
+            f"{name:<22} {row['frames']:>5} {row['n_truth']:>6} {row['precision']:>9.3f} "
+            f"{row['recall']:>7.3f} {row['ap']:>8.3f}"
         )
     if args.json:
         write_json(
@@ -363,8 +378,9 @@ def run_export(args: argparse.Namespace) -> int:
         else f"; onnxruntime vs torch max |diff| {info['max_abs_diff']:.2g}"
     )
     print(
-        f"wrote {info['path']} ({info['bytes'] / 1e6:.2f} MB, sha256 {info['sha256'][:12]}; opset {info['opset']}, "
-        f"input {tuple(info['input'])}, output {tuple(info['output'])}; from weights {info['weights_sha256'][:12]}{check})"
+        f"wrote {info['path']} ({info['bytes'] / 1e6:.2f} MB, sha256 {info['sha256'][:12]}; opset "
+        f"{info['opset']}, input {tuple(info['input'])}, output {tuple(info['output'])}; from "
+        f"weights {info['weights_sha256'][:12]}{check})"
     )
     return 0
 
@@ -381,7 +397,7 @@ def run_camera_svm(args: argparse.Namespace) -> int:
     results = []
     for name in args.task or ["lab_grocery", "store_procedural"]:
         task = load_task(name)
-        if args.grocery_root and getattr(task.world, "texture_source", "") == "grocery":
+        if args.grocery_root and task.world.texture_source == "grocery":
             import dataclasses
 
             task = task.replace(
@@ -390,9 +406,10 @@ def run_camera_svm(args: argparse.Namespace) -> int:
         r = camera_svm_upper_bound(task, backbone, seed=args.seed, progress=not args.no_progress)
         results.append(r)
         print(
-            f"{r['task']:<18} {r['backbone']:<18} classes {r['classes']:>3}  train crops {r['train_crops']:>5}  "
-            f"test views {r['test_views']:>4} ({r['test_items']} items)  accuracy {r['accuracy']:.3f}  "
-            f"median crop pixels train/test {r['median_train_pixels']:.0f}/{r['median_test_pixels']:.0f}"
+            f"{r['task']:<18} {r['backbone']:<18} classes {r['classes']:>3}  train crops "
+            f"{r['train_crops']:>5}  test views {r['test_views']:>4} ({r['test_items']} items)  "
+            f"accuracy {r['accuracy']:.3f}  median crop pixels train/test "
+            f"{r['median_train_pixels']:.0f}/{r['median_test_pixels']:.0f}"
         )
     if args.json:
         write_json(args.json, {"seed": args.seed, "results": results})

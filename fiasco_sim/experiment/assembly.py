@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -63,7 +63,7 @@ class ResolvedRun:
     navigation: NavigationConfig
     overrides: tuple[Override, ...]  # as given (the record keeps their text)
 
-    def labels(self) -> dict[str, Any]:
+    def labels(self) -> dict[str, str]:
         return {
             "protocol": self.protocol.protocol,
             "learner": self.learner.learner,
@@ -178,7 +178,8 @@ def register_source(
     """Function decorator: make ``factory(inputs) -> InstanceSource`` the source ``name``.
 
     ``uses_pool``: the factory reads :attr:`SourceInputs.pool` (always built then).
-    ``uses_detector``: the protocols' detections come from ``protocol.detector`` (else the oracle)."""
+    ``uses_detector``: the protocols' detections come from ``protocol.detector`` (else the
+    oracle)."""
 
     def add(factory: SourceFactory) -> SourceFactory:
         entry = SourceEntry(factory, uses_pool, uses_detector)

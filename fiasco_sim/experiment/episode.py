@@ -10,10 +10,11 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Protocol, cast
 
 import numpy as np
 
+from fiasco_sim.contracts import Box
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.experiment.instances import accuracy, initial_set
 from fiasco_sim.experiment.record import EpisodeLog
@@ -33,6 +34,10 @@ if TYPE_CHECKING:
     from fiasco_sim.navigation.navigator import NavCommand
 
 
+#: What a request search shows in the head view: each detection's box and predicted label.
+Detections = Sequence[tuple[Box, str]]
+
+
 class FrameSink(Protocol):
     """What the episode tells a video (:class:`~fiasco_sim.experiment.video.VideoRecorder`, or
     the Gymnasium environment's live frames): collections, interval starts, frames; ``abort``
@@ -46,12 +51,12 @@ class FrameSink(Protocol):
 
     def maybe_frame(
         self,
-        ep: Any,
-        log: Any,
+        ep: Episode,
+        log: EpisodeLog,
         ordering: np.ndarray,
-        diag: Any = None,
+        diag: NavCommand | None = None,
         force: bool = False,
-        detections: Any = None,
+        detections: Detections | None = None,
     ) -> None: ...
 
     def abort(self) -> None: ...
@@ -59,7 +64,8 @@ class FrameSink(Protocol):
 
 @dataclass
 class Episode:
-    """One episode's moving parts. ``env`` is a :class:`~fiasco_sim.experiment.environment.SimEnvironment`."""
+    """One episode's moving parts. ``env`` is a
+    :class:`~fiasco_sim.experiment.environment.SimEnvironment`."""
 
     seed: int
     protocol: ProtocolConfig
@@ -80,6 +86,8 @@ class Episode:
     feedback: list[Feedback] = field(default_factory=list)
     #: every ordering the strategy gave, oldest first
     orderings: list[np.ndarray] = field(default_factory=list)
+    #: the curves on the source's extra test sets, by name: ``{"x": [...], "accuracy": [...]}``
+    test_curves: dict[str, dict[str, list[float]]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         from fiasco_sim.navigation.registry import make_navigator
@@ -170,7 +178,7 @@ class Episode:
         start = time.perf_counter()
         self.learner.partial_fit(X, y)
         elapsed = time.perf_counter() - start
-        n_total = (log.updates[-1]["n_total"] if log.updates else 0) + int(X.shape[0])
+        n_total = (int(log.updates[-1]["n_total"]) if log.updates else 0) + int(X.shape[0])
         log.add_update(
             x,
             int(X.shape[0]),
@@ -189,7 +197,10 @@ class Episode:
         else:
             pred = np.full(y.shape, NO_PREDICTION, dtype=y.dtype)
         self.feedback.append(Feedback(len(self.feedback) + 1, float(x), y.copy(), pred))
-        entry = log.extra.setdefault("prequential", {"x": [], "n": [], "accuracy": []})
+        entry = cast(
+            dict[str, list[float]],
+            log.extra.setdefault("prequential", {"x": [], "n": [], "accuracy": []}),
+        )
         entry["x"].append(float(x))
         entry["n"].append(int(y.size))
         entry["accuracy"].append(float(np.mean(pred == y)))
@@ -201,15 +212,14 @@ class Episode:
 
     def evaluate_at(self, log: EpisodeLog, x: float) -> float:
         """Evaluate, add the point to the record's curve and, for a source with extra test sets
-        (``HasExtraTestSets``), one point to each named curve of ``extra.test_curves``."""
+        (``HasExtraTestSets``), one point to each of its named curves (:attr:`test_curves`)."""
         from fiasco_sim.contracts import HasExtraTestSets
 
         acc = self.evaluate()
         log.add_point(x, acc)
         if isinstance(self.instances, HasExtraTestSets):
-            curves = log.extra.setdefault("test_curves", {})
             for name, (X, y) in self.instances.extra_tests.items():
-                curve = curves.setdefault(name, {"n_test": int(y.size), "x": [], "accuracy": []})
+                curve = self.test_curves.setdefault(name, {"x": [], "accuracy": []})
                 curve["x"].append(log.curve_x[-1])
                 curve["accuracy"].append(accuracy(self.learner, X, y))
         return acc
@@ -271,7 +281,8 @@ class Episode:
         log.extra["navigation_counters"] = dict(nav.counters)
 
     def record_strategy(self, log: EpisodeLog) -> None:
-        """Copy a strategy's per-ranking choices (the bandit's member) into ``extra.strategy_choices``."""
+        """Copy a strategy's per-ranking choices (the bandit's member) into
+        ``extra.strategy_choices``."""
         from fiasco_sim.contracts import ReportsChoices
 
         if isinstance(self.ranker, ReportsChoices):
@@ -294,7 +305,7 @@ class Episode:
         ordering: np.ndarray,
         diag: NavCommand | None = None,
         force: bool = False,
-        detections: Any = None,
+        detections: Detections | None = None,
     ) -> None:
         if self.video is not None:
             self.video.maybe_frame(self, log, ordering, diag, force=force, detections=detections)

@@ -3,13 +3,13 @@
 Each interval the robot explores for ``protocol.interval_s`` seconds of simulated time with
 the navigator (forces from the current ACS ordering). Containers within ``d_far`` of the
 robot and not hidden behind a wall (``protocol.line_of_sight``) are what it observes; a
-non-empty container within ``d_close`` of the robot's *true* position is collected (its whole stock of 5–9 examples, then it is empty
-until the next interval's restock; the camera source may see fewer of them). The published
-protocol's choices (``protocol.stock``, ``spare_containers``, ``reuse_photos``): stocks drawn
-once per seed and restocked to them; spare containers never stocked; a class whose photos
-are used up no longer offered (its containers count as empty). After the
-interval the learner is updated with the examples collected, evaluated on the fixed test set
-of all scene classes, and the classes are re-ranked for the navigator.
+non-empty container within ``d_close`` of the robot's *true* position is collected (its whole stock
+of 5–9 examples, then it is empty until the next interval's restock; the camera source may see fewer
+of them). The published protocol's choices (``protocol.stock``, ``spare_containers``,
+``reuse_photos``): stocks drawn once per seed and restocked to them; spare containers never stocked;
+a class whose photos are used up no longer offered (its containers count as empty). After the
+interval the learner is updated with the examples collected, evaluated on the fixed test set of all
+scene classes, and the classes are re-ranked for the navigator.
 
 :class:`IntervalRun` is the protocol as a steppable object: :meth:`~IntervalRun.begin`, then
 per control step :meth:`~IntervalRun.observe` (what the navigator sees) and
@@ -25,7 +25,7 @@ fixed rate inside :meth:`~IntervalRun.observe`; collections tell it what the rob
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +36,7 @@ from fiasco_sim.experiment.record import EpisodeLog
 
 if TYPE_CHECKING:
     from fiasco_sim.experiment.perceived import PerceivedField
+    from fiasco_sim.navigation.navigator import NavCommand
 
 
 @dataclass
@@ -44,8 +45,8 @@ class ControlView:
 
     ``visible`` are the observed containers' indices (ascending), ``positions`` their (x, y)
     in the odometry frame, ``classes`` their fine class ids (with ``protocol.perception =
-    "detected"``: the believed ones, :mod:`~fiasco_sim.experiment.perceived`); ``pose`` is the odometry pose and
-    ``scan`` the range scan ``(distances, angles)``."""
+    "detected"``: the believed ones, :mod:`~fiasco_sim.experiment.perceived`); ``pose`` is the
+    odometry pose and ``scan`` the range scan ``(distances, angles)``."""
 
     time: float
     pose: np.ndarray
@@ -184,7 +185,9 @@ class IntervalRun:
             classes[visible],
         )
 
-    def advance(self, command: tuple[float, float, float], diag: Any = None) -> StepOutcome:
+    def advance(
+        self, command: tuple[float, float, float], diag: NavCommand | None = None
+    ) -> StepOutcome:
         """Hold ``command`` (robot frame) for one control step (shorter at an interval's end),
         collect every stocked container within ``d_close``; at the interval's end update the
         learner, evaluate, re-rank and start the next interval."""

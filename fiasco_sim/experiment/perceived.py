@@ -46,7 +46,7 @@ default scale was chosen from (docs/perception.md).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -60,6 +60,18 @@ from fiasco_sim.perception.placement import back_project
 if TYPE_CHECKING:
     from fiasco_sim.experiment.environment import HeadView
     from fiasco_sim.experiment.episode import Episode
+    from fiasco_sim.navigation.navigator import NavCommand
+
+
+@runtime_checkable
+class CropsFeatures(Protocol):
+    """An instance source that featurises many boxes of one frame in one batch
+    (:class:`~fiasco_sim.experiment.camera.CameraInstances`): features and the kept box indices."""
+
+    def crop_features(
+        self, rgb: np.ndarray, boxes: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+
 
 #: head pan angles (rad, + left of the base's heading) of the scan, one per look, repeated
 SCAN_PANS = (0.0, 0.5, 1.0, 0.5, 0.0, -0.5, -1.0, -0.5)
@@ -69,7 +81,8 @@ SCAN_TILT = 0.15
 ASSOCIATION_GATE = 0.3
 #: views (classified detections) kept per container
 MAX_VIEWS = 6
-#: a container with MAX_VIEWS views is classified again only from a place this far (m) from its views
+#: a container with MAX_VIEWS views is classified again only from a place this far (m) from its
+#: views
 NEW_VIEW_DISTANCE = 1.0
 #: depths beyond this (m) are no surface (the far plane)
 MAX_DEPTH = 30.0
@@ -90,7 +103,8 @@ _COUNTS = (
     "unseen_sources",
     "unseen_sources_right",
 )
-#: novelty scales (multiples of D) at which the record's ``novelty_scan`` counts the views found novel
+#: novelty scales (multiples of D) at which the record's ``novelty_scan`` counts the views found
+#: novel
 NOVELTY_SCAN = (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0)
 
 
@@ -134,7 +148,7 @@ class PerceivedField:
         self.classifier = classifier
         self._looks = 0
         self._scan = 0
-        self._need_item_map = getattr(ep.detector, "name", "") == "oracle"
+        self._need_item_map = ep.detector.name == "oracle"
         self._need_rgb = not self._need_item_map or bool(ep.instances.needs_rgb)
         self.intervals: list[dict[str, Any]] = []
         self._row: dict[str, Any] = {}
@@ -164,7 +178,8 @@ class PerceivedField:
             self.look(stock, now)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        """Class labels of feature rows: the classifier's, else the current learner's (-1 untrained)."""
+        """Class labels of feature rows: the classifier's, else the current learner's (-1
+        untrained)."""
         if self.classifier is not None:
             return np.asarray(self.classifier(X), dtype=np.int64)
         learner = self.ep.learner
@@ -232,7 +247,8 @@ class PerceivedField:
 
     # ------------------------------------------------------------------ open set
     def refresh_learned(self) -> None:
-        """Read what the learner has learned now: its classes and its cluster space's centroids and D."""
+        """Read what the learner has learned now: its classes and its cluster space's centroids and
+        D."""
         learner = self.ep.learner
         fitted = hasattr(learner, "classes_")
         self.learned = (
@@ -242,8 +258,9 @@ class PerceivedField:
         if fitted and space is None and self.novelty == "distance" and self.novelty_test is None:
             raise ConfigError(
                 f'protocol.novelty: "distance" needs a learner that keeps a cluster space, which '
-                f"{type(learner).__name__} does not (SLDA, CEC and FACT keep one only with a cluster-statistic "
-                f'learner.acs); use FIASco or the batch SVM, or set protocol.novelty = "none"'
+                f"{type(learner).__name__} does not (SLDA, CEC and FACT keep one only with a "
+                "cluster-statistic learner.acs); use FIASco or the batch SVM, or set "
+                'protocol.novelty = "none"'
             )
         if space is None or space.n_clusters == 0:
             self._centroids, self._D = None, float("nan")
@@ -286,10 +303,9 @@ class PerceivedField:
         """Features of the wanted detections in one batch, and which of them (indices into
         ``wanted``) gave one (a crop may be too small)."""
         instances = self.ep.instances
-        batch = getattr(instances, "crop_features", None)
-        if instances.needs_rgb and callable(batch) and view.rgb is not None:
-            X, kept = batch(view.rgb, boxes[[k for k, _ in wanted]])
-            return np.asarray(X, np.float32), [int(i) for i in kept]
+        if instances.needs_rgb and isinstance(instances, CropsFeatures) and view.rgb is not None:
+            X, picked = instances.crop_features(view.rgb, boxes[[k for k, _ in wanted]])
+            return np.asarray(X, np.float32), [int(i) for i in picked]
         rows, kept = [], []
         for i, (k, c) in enumerate(wanted):
             x = instances.detection_features(
@@ -322,11 +338,12 @@ class PerceivedField:
         self._count("unseen_sources", int(unseen.sum()))
         self._count("unseen_sources_right", int(np.sum(unseen & self.right(sources))))
 
-    def note_step(self, diag: Any, dt: float) -> None:
-        """One control step of ``dt`` s: count it if the field drove to a wrongly believed target."""
-        target = getattr(diag, "target_id", None)
-        if target is None or getattr(diag, "state", None) != CommandState.FIELD:
+    def note_step(self, diag: NavCommand | None, dt: float) -> None:
+        """One control step of ``dt`` s: count it if the field drove to a wrongly believed
+        target."""
+        if diag is None or diag.target_id is None or diag.state != CommandState.FIELD:
             return
+        target = diag.target_id
         t = int(target)
         if 0 <= t < len(self.classes) and not self.right(np.array([t]))[0]:
             self._row["wrong_target_s"] += float(dt)
@@ -336,7 +353,8 @@ class PerceivedField:
         self.belief.emptied(container)
 
     def end_interval(self) -> None:
-        """Close the interval's counts, then re-predict the stored views with the updated learner."""
+        """Close the interval's counts, then re-predict the stored views with the updated
+        learner."""
         row = self._row
         row["wanted"] = int(len(self._wanted))
         row["wanted_never_perceived"] = int(np.sum(~self.belief.known[self._wanted]))
@@ -346,7 +364,8 @@ class PerceivedField:
         row["known_right"] = int(np.sum(self.belief.known & self.right(everyone)))
         row["believed_unseen"] = int(self.belief.unseen.sum())
         row["believed_unseen_right"] = int(np.sum(self.belief.unseen & self.right(everyone)))
-        self.refresh_learned()  # the learner was updated: novelty is tested against what it knows now
+        # the learner was updated: novelty is tested against what it knows now
+        self.refresh_learned()
         row["reclassified"] = self.belief.reclassify(self.predict, self.novel)
         self.intervals.append(_shares(row))
 
@@ -359,7 +378,7 @@ class PerceivedField:
         return {
             "mode": "detected",
             "hz": float(self.ep.protocol.perception_hz),
-            "detector": getattr(self.ep.detector, "name", "?"),
+            "detector": self.ep.detector.name,
             "scan_pans": list(SCAN_PANS),
             "scan_tilt": SCAN_TILT,
             "novelty": self.novelty,

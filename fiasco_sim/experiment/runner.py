@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from fiasco_sim.config import Override, as_overrides
 from fiasco_sim.errors import ConfigError, MissingResourceError
@@ -24,7 +24,7 @@ from fiasco_sim.experiment.assembly import (
     source_entry,
 )
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
-from fiasco_sim.experiment.record import EpisodeLog, environment_info
+from fiasco_sim.experiment.record import EpisodeLog, JsonObject, Record, environment_info
 
 if TYPE_CHECKING:
     from fiasco_sim.contracts import Detector, Learner, Navigator
@@ -33,6 +33,7 @@ if TYPE_CHECKING:
     from fiasco_sim.experiment.sweep import RunSpec
     from fiasco_sim.experiment.task import Task
     from fiasco_sim.experiment.video import VideoRecorder
+    from fiasco_sim.perception.config import DetectorConfig
     from fiasco_sim.sim import RobotSim
 
 S = TypeVar("S")
@@ -49,7 +50,7 @@ FLAG_KEYS = {
 }
 
 
-def flag_overrides(**flags: Any) -> list[Override]:
+def flag_overrides(**flags: object) -> list[Override]:
     """``--learner svm --nav astar`` as overrides of the keys they stand for (``FLAG_KEYS``;
     flags that are None are skipped)."""
     return [
@@ -82,12 +83,12 @@ def resolve(
     learner = _section(loaded, "learner", LearnerConfig)
     navigation = _section(loaded, "navigation", NavigationConfig)
     seed = protocol.seed
-    _check_detector(protocol, loaded.section("detector"))
+    _check_detector(protocol, loaded.detector)
     task_name = loaded.name or Path(name).stem
     return ResolvedRun(loaded, task_name, seed, protocol, learner, navigation, parsed)
 
 
-def config_dict(run: ResolvedRun) -> dict[str, Any]:
+def config_dict(run: ResolvedRun) -> JsonObject:
     """The full resolved config of a run (every section, defaults filled in)."""
     data = run.task.to_dict()  # name, description and every section (all sections are always set)
     data["seed"] = run.seed
@@ -95,20 +96,21 @@ def config_dict(run: ResolvedRun) -> dict[str, Any]:
     return data
 
 
-_GL_INFO: dict[str, Any] | None = None
+_GL_INFO: JsonObject | None = None
 
 
-def _gl_info() -> dict[str, Any]:
+def _gl_info() -> JsonObject:
     global _GL_INFO
     if _GL_INFO is None:
         from fiasco_sim.gl import gl_info
 
-        _GL_INFO = gl_info()
+        _GL_INFO = dict[str, object](gl_info())
     return _GL_INFO
 
 
 def build_world(run: ResolvedRun) -> EpisodeWorld:
-    """The catalog, backbone and scene of ``run`` (the layout is ``world.seed``'s, not the run's)."""
+    """The catalog, backbone and scene of ``run`` (the layout is ``world.seed``'s, not the
+    run's)."""
     from fiasco_sim.experiment.features import dataset_family, load_backbone_for
     from fiasco_sim.world.catalog import resolve_catalog
     from fiasco_sim.world.scene import build_scene
@@ -181,7 +183,8 @@ def build_episode(
 
 
 def finish_log(run: ResolvedRun, world: EpisodeWorld, parts: EpisodeParts, log: EpisodeLog) -> None:
-    """Add what the record keeps beside the protocol's own log (D, test size, clusters, backbone)."""
+    """Add what the record keeps beside the protocol's own log (D, test size, clusters,
+    backbone)."""
     import numpy as np
 
     from fiasco_sim.contracts import HasExtraTestSets
@@ -194,9 +197,16 @@ def finish_log(run: ResolvedRun, world: EpisodeWorld, parts: EpisodeParts, log: 
     log.extra["n_test"] = int(len(parts.instances.test_y))
     if isinstance(parts.instances, HasExtraTestSets):  # name the curves; summarise the extra ones
         log.extra["curve_name"] = parts.instances.test_set_name
-        for curve in log.extra.get("test_curves", {}).values():
-            curve["average_incremental_accuracy"] = float(np.mean(curve["accuracy"]))
-            curve["final_accuracy"] = float(curve["accuracy"][-1])
+        log.extra["test_curves"] = {
+            name: {
+                "n_test": int(y.size),
+                **curve,
+                "average_incremental_accuracy": float(np.mean(curve["accuracy"])),
+                "final_accuracy": float(curve["accuracy"][-1]),
+            }
+            for name, (_, y) in parts.instances.extra_tests.items()
+            if (curve := parts.ep.test_curves.get(name))
+        }
     log.extra["split"] = run.protocol.split
     log.extra.update(cluster_summary(parts.ep.learner))
     log.extra["backbone"] = world.backbone.name
@@ -209,13 +219,14 @@ def run_episode(
     progress: bool = False,
     on_progress: Callable[[int, int, EpisodeLog], None] | None = None,
     on_start: Callable[[], None] | None = None,
-) -> dict[str, Any]:
+) -> Record:
     """Build and run the episode of ``run``; returns its record (not yet written).
 
     ``progress``: show the setup's own bars (feature bank, test views). ``on_start`` is called
     once the episode is built (scene, simulation, instance source with its feature bank or test
     set, learner), right before the protocol runs, so that an episode progress bar started there
-    times the episode alone; ``on_progress(done, total, log)`` then follows each interval or request."""
+    times the episode alone; ``on_progress(done, total, log)`` then follows each interval or
+    request."""
     from fiasco_sim.sim import RobotSim
 
     start = time.perf_counter()
@@ -224,9 +235,8 @@ def run_episode(
     sim = RobotSim(world.scene, run.task.sim, seed=run.seed)
     recorder: VideoRecorder | None = None
     try:
-        made: list[
-            VideoRecorder
-        ] = []  # the recorder build_episode makes (it aborts it if it fails)
+        # the recorder build_episode makes (it aborts it if it fails)
+        made: list[VideoRecorder] = []
         make_video = None
         if video is not None:
             from fiasco_sim.experiment.video import VideoRecorder
@@ -272,8 +282,9 @@ def run_episode(
     return record
 
 
-def cluster_summary(learner: Learner) -> dict[str, Any]:
-    """Mean cluster weight, singleton share and cluster count of a learner's cluster space (if any)."""
+def cluster_summary(learner: Learner) -> dict[str, float]:
+    """Mean cluster weight, singleton share and cluster count of a learner's cluster space (if
+    any)."""
     from fiasco_sim.contracts import HasClusterSpace
 
     if not isinstance(learner, HasClusterSpace) or learner.cluster_space_.n_clusters == 0:
@@ -289,12 +300,12 @@ def cluster_summary(learner: Learner) -> dict[str, Any]:
     }
 
 
-def _check_detector(protocol: ProtocolConfig, detector: Any) -> None:
+def _check_detector(protocol: ProtocolConfig, detector: DetectorConfig) -> None:
     """The onnx detector (a source that uses ``protocol.detector``: camera mode) needs
     ``detector.onnx_path``, naming a file that exists."""
     if not source_entry(protocol.source).uses_detector or protocol.detector != "onnx":
         return
-    path = getattr(detector, "onnx_path", None)
+    path = detector.onnx_path
     if path is None:
         raise ConfigError(
             'detector.onnx_path: protocol.detector = "onnx" needs a model file '
@@ -313,7 +324,7 @@ def _detector(run: ResolvedRun) -> Detector:
     return make_detector(name)
 
 
-def execute(spec: RunSpec, run_dir: Path | None) -> dict[str, Any]:
+def execute(spec: RunSpec, run_dir: Path | None) -> Record:
     """The sweep's run function: a :class:`~fiasco_sim.experiment.sweep.RunSpec` -> record."""
     return run_episode(resolve(spec.task, _spec_overrides(spec)))
 
