@@ -28,6 +28,7 @@ from fiasco_sim.navigation.command import CommandState, NavCommand, Observation,
 from fiasco_sim.navigation.config import NavigationConfig
 from fiasco_sim.navigation.exploration import Explorer
 from fiasco_sim.navigation.geodesic import GeodesicField
+from fiasco_sim.navigation.kernels import best_target_kernel
 from fiasco_sim.navigation.occupancy import OccupancyGrid
 from fiasco_sim.navigation.path_following import (
     PathFollower,
@@ -225,18 +226,21 @@ class ModeContext:
         if obs.item_positions.shape[0] == 0:
             return None
         values = self._item_values(obs)
-        dist = np.hypot(*(obs.item_positions - obs.pose[:2]).T)
-        score = np.where(
-            (values < 0) & (dist <= self.config.d_far),
-            -values / np.maximum(dist, EPS_DISTANCE),
-            -np.inf,
-        )
-        if self._last_reached is not None:
-            score = np.where(obs.item_ids == self._last_reached, -np.inf, score)
-        k = int(np.argmax(score))
-        if not np.isfinite(score[k]):
-            return None
         assert obs.item_ids is not None  # Observation.checked() fills them in
+        skip = self._last_reached
+        k = best_target_kernel(
+            float(obs.pose[0]),
+            float(obs.pose[1]),
+            np.ascontiguousarray(obs.item_positions, dtype=np.float64),
+            np.ascontiguousarray(values, dtype=np.float64),
+            np.ascontiguousarray(obs.item_ids, dtype=np.int64),
+            float(self.config.d_far),
+            EPS_DISTANCE,
+            0 if skip is None else int(skip),
+            skip is not None,
+        )
+        if k < 0:
+            return None
         return int(obs.item_ids[k]), obs.item_positions[k].copy()
 
     def target_or_choice(self, obs: Observation, target: Target | None) -> Target | None:

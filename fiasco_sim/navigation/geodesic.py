@@ -27,6 +27,11 @@ from scipy.sparse.csgraph import dijkstra
 
 from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.navigation.kernels import (
+    geodesic_steps_kernel,
+    stale_fields_kernel,
+    straight_directions_kernel,
+)
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -155,13 +160,9 @@ class GeodesicField:
         cell away from where their field was built (odometry drift moves what the robot believes)."""
         get = self._slot.get
         slots = np.array([get(i, -1) for i in item_ids.tolist()], dtype=np.int64)
-        known = slots >= 0
-        fresh = np.zeros(slots.shape, dtype=bool)
-        if known.any():
-            fresh[known] = (
-                np.hypot(*(self._stack_pos[slots[known]] - positions[known]).T) <= 0.5 * self.cell
-            )
-        for k in np.flatnonzero(~fresh):
+        positions = np.ascontiguousarray(positions, dtype=np.float64)
+        stale = stale_fields_kernel(slots, self._stack_pos, positions, 0.5 * self.cell)
+        for k in np.flatnonzero(stale):
             slots[k] = self._store(int(item_ids[k]), positions[k])
         return slots
 
@@ -181,20 +182,17 @@ class GeodesicField:
         Within the reach region (or off the grid) the direction is the straight line and the
         distance Euclidean, as in the paper's field. Item ids must be unique."""
         pos = np.asarray(robot, dtype=np.float64)[:2]
-        pts = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+        pts = np.ascontiguousarray(np.asarray(positions, dtype=np.float64).reshape(-1, 2))
         ids = np.asarray(item_ids).ravel()
         if ids.size != pts.shape[0]:
             raise FiascoError(f"{ids.size} item ids but {pts.shape[0]} positions")
-        delta = pts - pos
-        euclid = np.hypot(delta[:, 0], delta[:, 1])
-        unit = delta / np.maximum(euclid, 1e-9)[:, None]
-        dist = euclid.copy()
+        unit, dist = straight_directions_kernel(float(pos[0]), float(pos[1]), pts)
         nx, ny = self.free.shape
         ci = int(math.floor((pos[0] - self.origin[0]) / self.cell))
         cj = int(math.floor((pos[1] - self.origin[1]) / self.cell))
         if not (0 <= ci < nx and 0 <= cj < ny):
             return unit, dist
-        far = np.flatnonzero(euclid > self.reach)
+        far = np.flatnonzero(dist > self.reach)
         if far.size == 0:
             return unit, dist
         if far.size > 1 and len(set(ids[far].tolist())) < far.size:
@@ -204,26 +202,24 @@ class GeodesicField:
         wi, wj = wi[ok], wj[ok]
         step = np.hypot(self._cx[wi, wj] - pos[0], self._cy[wi, wj] - pos[1])
         slots = self._slots(ids[far], pts[far])
-        here = self._stack[slots, ci, cj].astype(np.float64)
-        keep = (
-            here > self.cell
-        )  # at the reach region's edge the straight line finishes the approach
-        far, slots, here = far[keep], slots[keep], here[keep]
-        if far.size == 0:
-            return unit, dist
-        cand = (
-            self._stack[slots[:, None], wi[None, :], wj[None, :]] + step
-        )  # path length via each nearby cell
-        j = np.argmin(cand, axis=1)
-        best = cand[np.arange(far.size), j]
-        finite_here = np.isfinite(here)
-        lost = ~np.isfinite(best)
-        dist[far[lost]] = np.where(finite_here[lost], here[lost] + self.reach, math.inf)
-        go = ~lost
-        k, jg = far[go], j[go]
-        to = np.stack(
-            [self._cx[wi[jg], wj[jg]] - pos[0], self._cy[wi[jg], wj[jg]] - pos[1]], axis=-1
+        # per far item: path length via each nearby cell, the shortest one's direction
+        # (at the reach region's edge the straight line finishes the approach)
+        geodesic_steps_kernel(
+            float(pos[0]),
+            float(pos[1]),
+            far,
+            slots,
+            self._stack,
+            ci,
+            cj,
+            wi,
+            wj,
+            step,
+            self._cx,
+            self._cy,
+            self.cell,
+            self.reach,
+            unit,
+            dist,
         )
-        unit[k] = to / np.maximum(np.hypot(to[:, 0], to[:, 1]), 1e-9)[:, None]
-        dist[k] = np.minimum(best[go], np.where(finite_here[go], here[go], best[go])) + self.reach
         return unit, dist

@@ -21,6 +21,7 @@ import numpy as np
 from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.geometry import wrap_angle
+from fiasco_sim.navigation.kernels import item_force_kernel, obstacle_force_kernel
 
 if TYPE_CHECKING:
     from fiasco_sim.navigation.path_following import PathFollower
@@ -121,15 +122,14 @@ def item_force(
         raise FiascoError(f"{pts.shape[0]} item positions but {values.shape[0]} force values")
     if pts.shape[0] == 0:
         return np.zeros(2)
-    delta = pts - pos
-    dist = np.hypot(delta[:, 0], delta[:, 1])
-    use = (dist <= d_far) & (dist > 0.0) & (values != 0.0)
-    if not use.any():
-        return np.zeros(2)
-    dist_u = dist[use]
-    unit = delta[use] / dist_u[:, None]
-    magnitude = -values[use] / np.maximum(dist_u, EPS_DISTANCE)  # >0 pulls towards the item
-    return magnitude @ unit
+    return item_force_kernel(
+        float(pos[0]),
+        float(pos[1]),
+        np.ascontiguousarray(pts),
+        np.ascontiguousarray(values),
+        float(d_far),
+        EPS_DISTANCE,
+    )
 
 
 def obstacle_force(
@@ -153,15 +153,15 @@ def obstacle_force(
         raise FiascoError(f"range scan has {d.size} distances but {a.size} angles")
     if d.size == 0 or gain == 0.0:
         return np.zeros(2)
-    clearance = d - offset
-    valid = np.isfinite(d) & (d > 0.0) & (clearance < influence)
-    if not valid.any():
-        return np.zeros(2)
-    spacing = 2.0 * math.pi / d.size
-    c = np.maximum(clearance[valid], EPS_DISTANCE)
-    magnitude = gain * (1.0 / c - 1.0 / influence) * spacing
-    world = a[valid] + yaw
-    return -np.array([magnitude @ np.cos(world), magnitude @ np.sin(world)])
+    return obstacle_force_kernel(
+        float(yaw),
+        np.ascontiguousarray(d),
+        np.ascontiguousarray(a),
+        float(gain),
+        float(influence),
+        float(offset),
+        EPS_DISTANCE,
+    )
 
 
 class EscapePhase(StrEnum):

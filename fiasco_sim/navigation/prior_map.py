@@ -17,6 +17,7 @@ import numpy as np
 
 from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.navigation.kernels import merge_scans_kernel, virtual_scan_kernel
 from fiasco_sim.navigation.occupancy import OccupancyGrid
 
 
@@ -101,38 +102,20 @@ class PriorMap:
 
         A beam that starts inside a footprint reads 0; no hit reads ``max_range``.
         """
-        angles = np.asarray(angles, dtype=np.float64).ravel()
-        out = np.full(angles.shape, float(max_range))
+        angles = np.ascontiguousarray(angles, dtype=np.float64).ravel()
         if len(self) == 0 or angles.size == 0:
-            return out
+            return np.full(angles.shape, float(max_range))
         x, y, yaw = (float(v) for v in pose[:3])
-        # only boxes that can be within range (centre distance minus half diagonal)
-        near = np.hypot(self.boxes[:, 0] - x, self.boxes[:, 1] - y) - self._radius < max_range
-        if not near.any():
-            return out
-        boxes, cos_b, sin_b = self.boxes[near], self._cos[near], self._sin[near]
-        world = yaw + angles
-        dx, dy = np.cos(world)[:, None], np.sin(world)[:, None]
-        ox = (x - boxes[:, 0]) * cos_b + (y - boxes[:, 1]) * sin_b
-        oy = -(x - boxes[:, 0]) * sin_b + (y - boxes[:, 1]) * cos_b
-        # beam direction in each box frame: (beams, boxes)
-        lx = dx * cos_b + dy * sin_b
-        ly = -dx * sin_b + dy * cos_b
-        tiny = 1e-12
-        lx = np.where(np.abs(lx) < tiny, tiny, lx)
-        ly = np.where(np.abs(ly) < tiny, tiny, ly)
-        hx, hy = boxes[:, 2], boxes[:, 3]
-        t1x, t2x = (-hx - ox) / lx, (hx - ox) / lx
-        t1y, t2y = (-hy - oy) / ly, (hy - oy) / ly
-        tmin = np.maximum(np.minimum(t1x, t2x), np.minimum(t1y, t2y))
-        tmax = np.minimum(np.maximum(t1x, t2x), np.maximum(t1y, t2y))
-        entry = np.maximum(tmin, 0.0)
-        dist = np.where(tmax >= entry, entry, np.inf).min(axis=1)
-        return np.minimum(out, dist)
+        return virtual_scan_kernel(
+            x, y, yaw, angles, self.boxes, self._cos, self._sin, self._radius, float(max_range)
+        )
 
 
 def merge_scans(real: np.ndarray, virtual: np.ndarray) -> np.ndarray:
     """Per-beam minimum of a real and a virtual scan (invalid real readings defer to virtual)."""
-    real = np.asarray(real, dtype=np.float64)
-    ok = np.isfinite(real) & (real >= 0)
-    return np.where(ok, np.minimum(real, virtual), virtual)
+    r = np.asarray(real, dtype=np.float64)
+    v = np.asarray(virtual, dtype=np.float64)
+    if r.shape != v.shape:
+        r, v = np.broadcast_arrays(r, v)
+    flat_r, flat_v = np.ascontiguousarray(r).reshape(-1), np.ascontiguousarray(v).reshape(-1)
+    return merge_scans_kernel(flat_r, flat_v).reshape(r.shape)

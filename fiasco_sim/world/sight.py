@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from fiasco_sim.world.sight_kernel import visible_kernel
+
 #: Height (m) up to which a wall must reach to block the view: the head camera's (~1.2 m).
 EYE_HEIGHT = 1.2
 
@@ -38,8 +40,8 @@ class WallOcclusion:
                 )
             )
         b = np.array(rows, dtype=np.float64).reshape(-1, 5)
-        self._c = b[:, :2]
-        self._h = b[:, 2:4]
+        self._c = np.ascontiguousarray(b[:, :2])
+        self._h = np.ascontiguousarray(b[:, 2:4])
         self._cos, self._sin = np.cos(b[:, 4]), np.sin(b[:, 4])
 
     def __len__(self) -> int:
@@ -51,20 +53,12 @@ class WallOcclusion:
         if len(self) == 0 or pts.shape[0] == 0:
             return np.ones(pts.shape[0], dtype=bool)
         o = np.asarray(origin, dtype=np.float64)[:2]
-        # origin and direction in each wall's frame: (points, walls)
-        ox = (o[0] - self._c[:, 0]) * self._cos + (o[1] - self._c[:, 1]) * self._sin
-        oy = -(o[0] - self._c[:, 0]) * self._sin + (o[1] - self._c[:, 1]) * self._cos
-        d = pts - o
-        dx = d[:, :1] * self._cos + d[:, 1:] * self._sin
-        dy = -d[:, :1] * self._sin + d[:, 1:] * self._cos
-        tiny = 1e-12
-        dx = np.where(np.abs(dx) < tiny, tiny, dx)
-        dy = np.where(np.abs(dy) < tiny, tiny, dy)
-        hx, hy = self._h[:, 0], self._h[:, 1]
-        t1x, t2x = (-hx - ox) / dx, (hx - ox) / dx
-        t1y, t2y = (-hy - oy) / dy, (hy - oy) / dy
-        tmin = np.maximum(np.minimum(t1x, t2x), np.minimum(t1y, t2y))
-        tmax = np.minimum(np.maximum(t1x, t2x), np.maximum(t1y, t2y))
-        # the segment (t in [0, 1]) overlaps the box
-        blocked = (tmax >= np.maximum(tmin, 0.0)) & (tmin <= 1.0)
-        return ~blocked.any(axis=1)
+        return visible_kernel(
+            float(o[0]),
+            float(o[1]),
+            np.ascontiguousarray(pts),
+            self._c,
+            self._h,
+            self._cos,
+            self._sin,
+        )

@@ -1,0 +1,274 @@
+"""The navigator's compiled inner loops (numba, ``@njit(cache=True)``; issue 23 decision 2).
+
+Each control step used to run ~150 small numpy calls (a few microseconds each, mostly call
+overhead on arrays of a few dozen beams or items). The hot ones are here as plain loops
+compiled once (cached on disk beside this module) and called from the public functions
+that keep their signatures and checks: the virtual scan of the prior map
+(:meth:`~fiasco_sim.navigation.prior_map.PriorMap.virtual_scan`) and its merge with the real
+scan, the item and obstacle forces (:mod:`~fiasco_sim.navigation.potential_field`), the
+geodesic field's first path steps (:meth:`~fiasco_sim.navigation.geodesic.GeodesicField.
+directions`) and the choice of the target (:meth:`~fiasco_sim.navigation.context.ModeContext.
+choose_target`).
+
+Each kernel computes what the numpy code it replaced computed, element by element in the
+same arithmetic; only the order of a sum (and the last bit of ``cos``/``sin``) may differ.
+``tests/test_navigation_kernels.py`` keeps those numpy versions and compares on random
+inputs (≤ 1e-9 relative, exact for masks and indices). The callers pass float64 (and int64)
+C-contiguous arrays only, so each kernel compiles for one signature.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: Direction components smaller than this are replaced by it in the slab tests (as before).
+TINY = 1e-12
+
+
+@njit(cache=True)
+def virtual_scan_kernel(
+    x: float,
+    y: float,
+    yaw: float,
+    angles: np.ndarray,
+    boxes: np.ndarray,
+    cos_b: np.ndarray,
+    sin_b: np.ndarray,
+    radius: np.ndarray,
+    max_range: float,
+) -> np.ndarray:
+    """Distance along each beam (``yaw + angles``) from (x, y) to the nearest rotated box
+    (rows cx, cy, half_x, half_y, ...) within ``max_range`` (0 from inside; ``max_range`` if
+    none). Boxes whose centre is farther than ``max_range`` + their half diagonal are skipped."""
+    n = angles.shape[0]
+    out = np.full(n, max_range)
+    nb = boxes.shape[0]
+    near = np.empty(nb, dtype=np.int64)
+    m = 0
+    for b in range(nb):
+        if math.hypot(boxes[b, 0] - x, boxes[b, 1] - y) - radius[b] < max_range:
+            near[m] = b
+            m += 1
+    if m == 0:
+        return out
+    ox = np.empty(m)
+    oy = np.empty(m)
+    for k in range(m):
+        b = near[k]
+        ox[k] = (x - boxes[b, 0]) * cos_b[b] + (y - boxes[b, 1]) * sin_b[b]
+        oy[k] = -(x - boxes[b, 0]) * sin_b[b] + (y - boxes[b, 1]) * cos_b[b]
+    for i in range(n):
+        world = yaw + angles[i]
+        dx = math.cos(world)
+        dy = math.sin(world)
+        best = np.inf
+        for k in range(m):
+            b = near[k]
+            lx = dx * cos_b[b] + dy * sin_b[b]
+            ly = -dx * sin_b[b] + dy * cos_b[b]
+            if abs(lx) < TINY:
+                lx = TINY
+            if abs(ly) < TINY:
+                ly = TINY
+            hx = boxes[b, 2]
+            hy = boxes[b, 3]
+            t1x = (-hx - ox[k]) / lx
+            t2x = (hx - ox[k]) / lx
+            t1y = (-hy - oy[k]) / ly
+            t2y = (hy - oy[k]) / ly
+            tmin = max(min(t1x, t2x), min(t1y, t2y))
+            tmax = min(max(t1x, t2x), max(t1y, t2y))
+            entry = max(tmin, 0.0)
+            if tmax >= entry and entry < best:
+                best = entry
+        if best < out[i]:
+            out[i] = best
+    return out
+
+
+@njit(cache=True)
+def merge_scans_kernel(real: np.ndarray, virtual: np.ndarray) -> np.ndarray:
+    """Per beam: min(real, virtual) where the real reading is finite and ≥ 0, else virtual."""
+    n = real.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        r = real[i]
+        v = virtual[i]
+        if np.isfinite(r) and r >= 0.0:
+            out[i] = r if r < v else v  # np.minimum: a NaN ``virtual`` propagates
+        else:
+            out[i] = v
+    return out
+
+
+@njit(cache=True)
+def item_force_kernel(
+    px: float, py: float, pts: np.ndarray, values: np.ndarray, d_far: float, eps: float
+) -> np.ndarray:
+    """Σ over items within ``d_far`` (at a distance > 0, value ≠ 0) of −value/max(d, eps) times
+    the unit vector from (px, py) to the item."""
+    fx = 0.0
+    fy = 0.0
+    for i in range(pts.shape[0]):
+        ddx = pts[i, 0] - px
+        ddy = pts[i, 1] - py
+        d = math.hypot(ddx, ddy)
+        v = values[i]
+        if d <= d_far and d > 0.0 and v != 0.0:
+            mag = -v / max(d, eps)
+            fx += mag * (ddx / d)
+            fy += mag * (ddy / d)
+    out = np.empty(2)
+    out[0] = fx
+    out[1] = fy
+    return out
+
+
+@njit(cache=True)
+def obstacle_force_kernel(
+    yaw: float,
+    d: np.ndarray,
+    a: np.ndarray,
+    gain: float,
+    influence: float,
+    offset: float,
+    eps: float,
+) -> np.ndarray:
+    """The range-scan repulsion of :func:`~fiasco_sim.navigation.potential_field.obstacle_force`
+    (its docstring) for non-empty ``d``, ``a`` of one length."""
+    spacing = 2.0 * math.pi / d.shape[0]
+    fx = 0.0
+    fy = 0.0
+    out = np.zeros(2)
+    used = 0
+    for i in range(d.shape[0]):
+        di = d[i]
+        clearance = di - offset
+        if np.isfinite(di) and di > 0.0 and clearance < influence:
+            c = max(clearance, eps)
+            mag = gain * (1.0 / c - 1.0 / influence) * spacing
+            world = a[i] + yaw
+            fx += mag * math.cos(world)
+            fy += mag * math.sin(world)
+            used += 1
+    if used:  # none: +0.0 (not -0.0), as before
+        out[0] = -fx
+        out[1] = -fy
+    return out
+
+
+@njit(cache=True)
+def best_target_kernel(
+    px: float,
+    py: float,
+    pts: np.ndarray,
+    values: np.ndarray,
+    ids: np.ndarray,
+    d_far: float,
+    eps: float,
+    skip: int,
+    use_skip: bool,
+) -> int:
+    """Index of the item with the largest −value/max(d, eps) among those with value < 0 within
+    ``d_far`` (and id ≠ ``skip`` if ``use_skip``), the first on ties; −1 if none."""
+    best = -np.inf
+    k = -1
+    for i in range(pts.shape[0]):
+        d = math.hypot(pts[i, 0] - px, pts[i, 1] - py)
+        v = values[i]
+        if v < 0.0 and d <= d_far and not (use_skip and ids[i] == skip):
+            s = -v / max(d, eps)
+            if s > best or (k < 0 and s == best):
+                best = s
+                k = i
+    if k >= 0 and not np.isfinite(best):
+        return -1
+    return k
+
+
+@njit(cache=True)
+def stale_fields_kernel(
+    slots: np.ndarray, stack_pos: np.ndarray, positions: np.ndarray, tolerance: float
+) -> np.ndarray:
+    """True where an item has no field yet (slot < 0) or its field was built more than
+    ``tolerance`` from its position now."""
+    n = slots.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        s = slots[i]
+        if s < 0:
+            out[i] = True
+        else:
+            d = math.hypot(stack_pos[s, 0] - positions[i, 0], stack_pos[s, 1] - positions[i, 1])
+            out[i] = not (d <= tolerance)
+    return out
+
+
+@njit(cache=True)
+def straight_directions_kernel(
+    px: float, py: float, pts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors (n, 2) from (px, py) to each point (÷ max(d, 1e-9)) and the distances."""
+    n = pts.shape[0]
+    unit = np.empty((n, 2))
+    dist = np.empty(n)
+    for i in range(n):
+        ddx = pts[i, 0] - px
+        ddy = pts[i, 1] - py
+        d = math.hypot(ddx, ddy)
+        m = max(d, 1e-9)
+        unit[i, 0] = ddx / m
+        unit[i, 1] = ddy / m
+        dist[i] = d
+    return unit, dist
+
+
+@njit(cache=True)
+def geodesic_steps_kernel(
+    px: float,
+    py: float,
+    far: np.ndarray,
+    slots: np.ndarray,
+    stack: np.ndarray,
+    ci: int,
+    cj: int,
+    wi: np.ndarray,
+    wj: np.ndarray,
+    step: np.ndarray,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    cell: float,
+    reach: float,
+    unit: np.ndarray,
+    dist: np.ndarray,
+) -> None:
+    """For the items ``far`` (indices into ``unit``/``dist``, their fields in ``stack[slots]``)
+    farther than one cell from their reach region at the robot's cell (ci, cj): the unit
+    direction to the window cell (wi, wj) with the shortest path (field + ``step``) and the
+    path length + ``reach``, in place (module docstring of ``geodesic``)."""
+    nw = wi.shape[0]
+    for k in range(far.shape[0]):
+        s = slots[k]
+        here = np.float64(stack[s, ci, cj])
+        if not (here > cell):
+            continue
+        i = far[k]
+        best = np.inf
+        j = -1
+        for t in range(nw):
+            c = np.float64(stack[s, wi[t], wj[t]]) + step[t]
+            if j < 0 or c < best:
+                best = c
+                j = t
+        if not np.isfinite(best):
+            dist[i] = here + reach if np.isfinite(here) else np.inf
+            continue
+        tx = cx[wi[j], wj[j]] - px
+        ty = cy[wi[j], wj[j]] - py
+        m = max(math.hypot(tx, ty), 1e-9)
+        unit[i, 0] = tx / m
+        unit[i, 1] = ty / m
+        dist[i] = (min(best, here) if np.isfinite(here) else best) + reach

@@ -1,0 +1,61 @@
+"""The line of sight's compiled loop (numba, ``@njit(cache=True)``; issue 23 decision 2).
+
+:meth:`~fiasco_sim.world.sight.WallOcclusion.visible` ran once per control step as a dozen
+numpy calls over a (points, walls) table; this loop does the same segment-vs-rotated-box slab
+test per point and wall in the same arithmetic, stopping at the first wall that blocks.
+``tests/test_navigation_kernels.py`` compares it with that numpy version on random inputs
+(exactly: the result is a mask).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Direction components smaller than this are replaced by it in the slab test (as before).
+TINY = 1e-12
+
+
+@njit(cache=True)
+def visible_kernel(
+    x: float,
+    y: float,
+    points: np.ndarray,
+    centers: np.ndarray,
+    halves: np.ndarray,
+    cos_w: np.ndarray,
+    sin_w: np.ndarray,
+) -> np.ndarray:
+    """True for each point (n, 2) whose segment from (x, y) crosses none of the boxes (centres
+    (m, 2), half sizes (m, 2), yaw cosines and sines (m,)); the segment ``t ∈ [0, 1]``
+    overlapping a box's slabs blocks it."""
+    n = points.shape[0]
+    m = centers.shape[0]
+    ox = np.empty(m)
+    oy = np.empty(m)
+    for w in range(m):
+        ox[w] = (x - centers[w, 0]) * cos_w[w] + (y - centers[w, 1]) * sin_w[w]
+        oy[w] = -(x - centers[w, 0]) * sin_w[w] + (y - centers[w, 1]) * cos_w[w]
+    out = np.ones(n, dtype=np.bool_)
+    for i in range(n):
+        ddx = points[i, 0] - x
+        ddy = points[i, 1] - y
+        for w in range(m):
+            dx = ddx * cos_w[w] + ddy * sin_w[w]
+            dy = -ddx * sin_w[w] + ddy * cos_w[w]
+            if abs(dx) < TINY:
+                dx = TINY
+            if abs(dy) < TINY:
+                dy = TINY
+            hx = halves[w, 0]
+            hy = halves[w, 1]
+            t1x = (-hx - ox[w]) / dx
+            t2x = (hx - ox[w]) / dx
+            t1y = (-hy - oy[w]) / dy
+            t2y = (hy - oy[w]) / dy
+            tmin = max(min(t1x, t2x), min(t1y, t2y))
+            tmax = min(max(t1x, t2x), max(t1y, t2y))
+            if tmax >= max(tmin, 0.0) and tmin <= 1.0:
+                out[i] = False
+                break
+    return out
