@@ -10,14 +10,26 @@ zero distances, beams or segments along an axis).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.navigation.command import Observation
+from fiasco_sim.navigation.config import NavigationConfig
+from fiasco_sim.navigation.context import FIELD_SATURATION, ModeContext
+from fiasco_sim.navigation.exploration import VisitMap
 from fiasco_sim.navigation.geodesic import GeodesicField
-from fiasco_sim.navigation.potential_field import EPS_DISTANCE, item_force, obstacle_force
+from fiasco_sim.navigation.kernels import stale_fields_kernel
+from fiasco_sim.navigation.path_following import PathFollower
+from fiasco_sim.navigation.potential_field import (
+    EPS_DISTANCE,
+    ForceLookup,
+    item_force,
+    obstacle_force,
+)
 from fiasco_sim.navigation.prior_map import PriorMap, merge_scans
 from fiasco_sim.world.sight import WallOcclusion
 
@@ -326,9 +338,6 @@ def test_obstacle_force_matches_numpy(n: int) -> None:
 
 @pytest.mark.parametrize("n", [1, 2, 30])
 def test_choose_target_matches_numpy(n: int) -> None:
-    from fiasco_sim.navigation.command import Observation
-    from fiasco_sim.navigation.config import NavigationConfig
-    from fiasco_sim.navigation.context import ModeContext
 
     rng = np.random.default_rng(40 + n)
     config = NavigationConfig()
@@ -397,8 +406,6 @@ def test_geodesic_stale_fields_match_numpy() -> None:
     moved[::2] += rng.normal(0, 0.2, (6, 2))  # some drift past half a cell, some not
     moved[1] = field._stack_pos[field._slot[1]] + [0.5 * field.cell, 0.0]  # exactly at the edge
     want = ref_slots_stale(field, ids, moved)
-    from fiasco_sim.navigation.kernels import stale_fields_kernel
-
     slots = np.array([field._slot.get(int(i), -1) for i in ids], dtype=np.int64)
     got = stale_fields_kernel(slots, field._stack_pos, moved, 0.5 * field.cell)
     np.testing.assert_array_equal(got, want)
@@ -428,3 +435,147 @@ def test_visible_matches_numpy(n_walls: int) -> None:
         np.testing.assert_array_equal(got, ref_visible(walls, origin, pts))
     lintel = WallOcclusion([_Box(np.array([0.0, 0.0, 1.0, 1.0, 0.0]), z=2.0, hz=0.5)])
     assert len(lintel) == 0 and lintel.visible((-3.0, 0.0), np.array([[3.0, 0.0]])).all()
+
+
+def ref_geodesic_item_force(ctx: ModeContext, obs: Observation, values: np.ndarray) -> np.ndarray:
+    """ModeContext._geodesic_item_force at f7a1115 (through the field's directions, compared
+    with their own reference above)."""
+    cfg = ctx.config
+    geodesic = ctx.geodesic
+    assert geodesic is not None and obs.item_ids is not None
+    pull = values < 0.0
+    force = ref_item_force(obs.pose, obs.item_positions[~pull], values[~pull], cfg.d_far)
+    euclid = np.hypot(*(obs.item_positions - obs.pose[:2]).T) if len(values) else np.zeros(0)
+    use = np.flatnonzero(pull & (euclid <= cfg.d_far))
+    if use.size == 0:
+        return force
+    unit, dist = geodesic.directions(obs.pose[:2], obs.item_ids[use], obs.item_positions[use])
+    ok = np.isfinite(dist)
+    strength = -values[use][ok] / np.maximum(dist[ok], EPS_DISTANCE)
+    if strength.size and cfg.field_attraction == "strongest":
+        k = int(np.argmax(strength))
+        pull = strength[k] * unit[ok][k]
+    else:
+        pull = strength @ unit[ok]
+    norm = float(np.hypot(*pull))
+    if 1e-9 < norm < FIELD_SATURATION:
+        pull *= FIELD_SATURATION / norm
+    if cfg.field_attraction == "strongest" and strength.size and np.any(force):
+        force = force * (max(norm, FIELD_SATURATION) / float(strength.sum()))
+    return force + pull
+
+
+@pytest.mark.parametrize("attraction", ["strongest", "sum"])
+def test_geodesic_item_force_matches_numpy(attraction: str) -> None:
+    rng = np.random.default_rng(80)
+    config = dataclasses.replace(NavigationConfig(), field_attraction=attraction)
+    checked = 0
+    for trial in range(60):
+        ctx = ModeContext(config, np.random.default_rng(0), {})
+        ctx.geodesic = _field(rng)
+        n = int(rng.integers(0, 20))
+        pts = np.column_stack([rng.uniform(-3.5, 5, n), rng.uniform(-2.5, 4.5, n)])
+        values = rng.choice([-20.0, -10.0, 0.0, 5.0, 10.0], n)
+        if trial % 4 == 0:
+            values = -np.abs(values)  # only attracting ones (the unscaled branch)
+        pose = np.array([*rng.uniform([-3, -2], [4.5, 4]), 0.3])
+        if n and trial % 5 == 0:
+            pts[0] = pose[:2]  # a source at the robot
+        ids = rng.permutation(500)[:n]
+        obs = Observation(0.0, pose, np.zeros(0), np.zeros(0), pts, np.zeros(n, int), ids)
+        obs = obs.checked()
+        want = ref_geodesic_item_force(ctx, obs, values)
+        got = ctx._geodesic_item_force(obs, values)
+        close(got, want, 1e3)
+        checked += bool(np.any(want))
+    assert checked > 20
+
+
+def ref_force_lookup(
+    keys: np.ndarray, vals: np.ndarray, classes: np.ndarray, default: float
+) -> np.ndarray:
+    """ForceLookup.__call__ at f7a1115 (keys sorted)."""
+    classes = np.asarray(classes).ravel().astype(np.int64)
+    out = np.full(classes.shape, float(default))
+    if keys.size == 0 or classes.size == 0:
+        return out
+    pos = np.minimum(np.searchsorted(keys, classes), keys.size - 1)
+    found = keys[pos] == classes
+    out[found] = vals[pos[found]]
+    return out
+
+
+def test_force_lookup_matches_numpy() -> None:
+    rng = np.random.default_rng(90)
+    for n_keys in (0, 1, 5, 81):
+        keys = rng.choice(np.arange(-5, 120), n_keys, replace=False)
+        forces = {int(k): float(rng.choice([-20.0, -10.0, 10.0, 20.0])) for k in keys}
+        lookup = ForceLookup(forces)
+        for n in (0, 1, 50):
+            classes = rng.integers(-10, 130, n)
+            for default in (0.0, -3.5):
+                np.testing.assert_array_equal(
+                    lookup(classes, default),
+                    ref_force_lookup(lookup._keys, lookup._vals, classes, default),
+                )
+
+
+def test_visit_map_add_matches_numpy() -> None:
+    rng = np.random.default_rng(100)
+    vm = VisitMap((-2.0, -1.0), (17, 11), 0.5, 1.3)
+    want = vm.counts.copy()
+    for _ in range(300):
+        xy = rng.uniform([-5, -4], [9, 7])  # partly off the grid (clipped or no window)
+        seconds = float(rng.uniform(0, 0.3))
+        # VisitMap.add at f7a1115
+        ci, cj = vm.cell_of(xy)
+        r, (nx, ny) = vm._r, vm.shape
+        i0, i1, j0, j1 = max(ci - r, 0), min(ci + r + 1, nx), max(cj - r, 0), min(cj + r + 1, ny)
+        if i0 < i1 and j0 < j1:
+            disc = vm._disc[i0 - (ci - r) : i1 - (ci - r), j0 - (cj - r) : j1 - (cj - r)]
+            want[i0:i1, j0:j1] += disc * seconds
+        vm.add(xy, seconds)
+    np.testing.assert_array_equal(vm.counts, want)
+    assert want.max() > 0
+
+
+def ref_project(f: PathFollower, p: np.ndarray) -> float:
+    """PathFollower._project at f7a1115."""
+    if f.length == 0.0:
+        return 0.0
+    lo, hi = f.progress - 1e-9, f.progress + 2.0 * f.lookahead + 1.0
+    k0 = int(np.searchsorted(f.cum[1:], lo, side="left"))
+    k1 = int(np.searchsorted(f.cum[:-1], hi, side="right"))
+    if k1 <= k0:
+        return f.progress
+    a = f.path[k0:k1]
+    d = f.path[k0 + 1 : k1 + 1] - a
+    seg_len = f.seg_len[k0:k1]
+    t = np.minimum(
+        np.maximum(np.einsum("ij,ij->i", p - a, d) / np.maximum(seg_len**2, 1e-18), 0.0), 1.0
+    )
+    closest = a + t[:, None] * d
+    dist = np.hypot(*(closest - p).T)
+    s = f.cum[k0:k1] + t * seg_len
+    window = (s >= lo) & (s <= hi)
+    if not window.any():
+        return f.progress
+    k = int(np.argmin(np.where(window, dist, np.inf)))
+    return max(f.progress, float(s[k]))
+
+
+def test_path_projection_matches_numpy() -> None:
+    rng = np.random.default_rng(110)
+    for n in (1, 2, 3, 30):
+        for _ in range(20):
+            path = np.cumsum(rng.normal(0, 0.4, (n, 2)), axis=0)
+            if n > 2:
+                path[2] = path[1]  # a repeated point (dropped by the follower)
+            f = PathFollower(path, 0.5, 1.0, 0.35, 0.2)
+            for _step in range(30):
+                p = f.path[rng.integers(len(f.path))] + rng.normal(0, 0.3, 2)
+                f.progress = float(rng.uniform(0, f.length + 0.5)) if _step % 3 == 0 else f.progress
+                want = ref_project(f, p)
+                got = f._project(p)
+                assert got == pytest.approx(want, rel=RTOL, abs=1e-12)
+                f.progress = got

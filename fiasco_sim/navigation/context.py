@@ -28,7 +28,11 @@ from fiasco_sim.navigation.command import CommandState, NavCommand, Observation,
 from fiasco_sim.navigation.config import NavigationConfig
 from fiasco_sim.navigation.exploration import Explorer
 from fiasco_sim.navigation.geodesic import GeodesicField
-from fiasco_sim.navigation.kernels import best_target_kernel
+from fiasco_sim.navigation.kernels import (
+    best_target_kernel,
+    geodesic_pull_kernel,
+    split_sources_kernel,
+)
 from fiasco_sim.navigation.occupancy import OccupancyGrid
 from fiasco_sim.navigation.path_following import (
     PathFollower,
@@ -288,33 +292,27 @@ class ModeContext:
         the pull's magnitude over that sum), as in the paper's summed field. Otherwise a few
         repelling containers near a doorway outweigh the one followed source and hold the robot
         in front of a building full of wanted ones (``mod1`` in the store)."""
-        assert self.geodesic is not None
+        assert self.geodesic is not None and obs.item_ids is not None
         cfg = self.config
-        pull = values < 0.0
-        force = item_force(obs.pose, obs.item_positions[~pull], values[~pull], cfg.d_far)
-        euclid = np.hypot(*(obs.item_positions - obs.pose[:2]).T) if len(values) else np.zeros(0)
-        use = np.flatnonzero(pull & (euclid <= cfg.d_far))
+        px, py = float(obs.pose[0]), float(obs.pose[1])
+        positions = np.ascontiguousarray(obs.item_positions, dtype=np.float64)
+        values = np.ascontiguousarray(values, dtype=np.float64)
+        # the repelling sources' straight-line force; the attracting ones within d_far
+        force, use = split_sources_kernel(px, py, positions, values, float(cfg.d_far), EPS_DISTANCE)
         if use.size == 0:
             return force
-        assert self.geodesic is not None and obs.item_ids is not None
-        unit, dist = self.geodesic.directions(
-            obs.pose[:2], obs.item_ids[use], obs.item_positions[use]
-        )
-        ok = np.isfinite(dist)
-        strength = -values[use][ok] / np.maximum(dist[ok], EPS_DISTANCE)
-        if strength.size and cfg.field_attraction == "strongest":
-            k = int(np.argmax(strength))
-            pull = strength[k] * unit[ok][k]
-        else:
-            pull = strength @ unit[ok]
+        unit, dist = self.geodesic.directions(obs.pose[:2], obs.item_ids[use], positions[use])
         # the path direction is known to be free: a weak (far) pull still drives at full
         # speed, so the scan's repulsion near a corner cannot balance it into a standstill
-        norm = float(np.hypot(*pull))
-        if 1e-9 < norm < FIELD_SATURATION:
-            pull *= FIELD_SATURATION / norm
-        if cfg.field_attraction == "strongest" and strength.size and np.any(force):
-            force = force * (max(norm, FIELD_SATURATION) / float(strength.sum()))
-        return force + pull
+        return geodesic_pull_kernel(
+            force,
+            values[use],
+            unit,
+            dist,
+            cfg.field_attraction == "strongest",
+            FIELD_SATURATION,
+            EPS_DISTANCE,
+        )
 
     def drive(self, force_world: np.ndarray, yaw: float) -> tuple[float, float, float]:
         """The robot-frame velocity for a world-frame force (full speed at FIELD_SATURATION)."""

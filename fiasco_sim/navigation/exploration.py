@@ -30,6 +30,7 @@ from scipy.sparse.csgraph import dijkstra
 from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.navigation.geodesic import cell_centers, free_cells, grid_graph
+from fiasco_sim.navigation.kernels import visit_add_kernel
 
 if TYPE_CHECKING:
     from fiasco_sim.navigation.path_following import PathFollower
@@ -75,13 +76,8 @@ class VisitMap:
     def add(self, xy: Vector, seconds: float) -> None:
         """Count ``seconds`` for every cell within ``radius`` of ``xy``."""
         ci, cj = self.cell_of(xy)
-        r, (nx, ny) = self._r, self.shape
-        i0, i1, j0, j1 = max(ci - r, 0), min(ci + r + 1, nx), max(cj - r, 0), min(cj + r + 1, ny)
-        if i0 >= i1 or j0 >= j1:
-            return
         # one window add: cells outside the disc get + 0.0, which leaves them unchanged
-        disc = self._disc[i0 - (ci - r) : i1 - (ci - r), j0 - (cj - r) : j1 - (cj - r)]
-        self.counts[i0:i1, j0:j1] += disc * float(seconds)
+        visit_add_kernel(self.counts, self._disc, ci, cj, self._r, float(seconds))
 
 
 class Explorer:

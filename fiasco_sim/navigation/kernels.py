@@ -272,3 +272,158 @@ def geodesic_steps_kernel(
         unit[i, 0] = tx / m
         unit[i, 1] = ty / m
         dist[i] = (min(best, here) if np.isfinite(here) else best) + reach
+
+
+@njit(cache=True)
+def split_sources_kernel(
+    px: float, py: float, pts: np.ndarray, values: np.ndarray, d_far: float, eps: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The geodesic field's first split of the sources: the straight-line force of the
+    non-attracting ones (``not value < 0``; as :func:`item_force_kernel`) and the indices of
+    the attracting ones within ``d_far`` (straight line)."""
+    fx = 0.0
+    fy = 0.0
+    n = pts.shape[0]
+    use = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        ddx = pts[i, 0] - px
+        ddy = pts[i, 1] - py
+        d = math.hypot(ddx, ddy)
+        v = values[i]
+        if v < 0.0:
+            if d <= d_far:
+                use[m] = i
+                m += 1
+        elif d <= d_far and d > 0.0 and v != 0.0:
+            mag = -v / max(d, eps)
+            fx += mag * (ddx / d)
+            fy += mag * (ddy / d)
+    force = np.empty(2)
+    force[0] = fx
+    force[1] = fy
+    return force, use[:m].copy()
+
+
+@njit(cache=True)
+def geodesic_pull_kernel(
+    force: np.ndarray,
+    values: np.ndarray,
+    unit: np.ndarray,
+    dist: np.ndarray,
+    strongest: bool,
+    saturation: float,
+    eps: float,
+) -> np.ndarray:
+    """``force`` (the repulsion) plus the attracting sources' pull along their paths, each
+    −value/max(path, eps) (unreachable ones, path inf, add nothing): the strongest one's alone
+    with ``strongest`` (then the repulsion is scaled by the pull over the summed strength), else
+    the sum; a pull weaker than ``saturation`` is raised to it (``ModeContext``'s docstring)."""
+    gx = 0.0
+    gy = 0.0
+    total = 0.0
+    best = -np.inf
+    k = -1
+    for i in range(values.shape[0]):
+        if not np.isfinite(dist[i]):
+            continue
+        s = -values[i] / max(dist[i], eps)
+        total += s
+        if strongest:
+            if k < 0 or s > best:
+                best = s
+                k = i
+        else:
+            gx += s * unit[i, 0]
+            gy += s * unit[i, 1]
+    if strongest and k >= 0:
+        gx = best * unit[k, 0]
+        gy = best * unit[k, 1]
+    norm = math.hypot(gx, gy)
+    if 1e-9 < norm < saturation:
+        gx *= saturation / norm
+        gy *= saturation / norm
+    out = np.empty(2)
+    out[0] = force[0]
+    out[1] = force[1]
+    if strongest and k >= 0 and (force[0] != 0.0 or force[1] != 0.0):
+        scale = max(norm, saturation) / total
+        out[0] = force[0] * scale
+        out[1] = force[1] * scale
+    out[0] += gx
+    out[1] += gy
+    return out
+
+
+@njit(cache=True)
+def force_lookup_kernel(
+    keys: np.ndarray, vals: np.ndarray, classes: np.ndarray, default: float
+) -> np.ndarray:
+    """``vals`` of each class id in the sorted ``keys`` (``default`` where it is missing)."""
+    n = classes.shape[0]
+    out = np.full(n, default)
+    m = keys.shape[0]
+    if m == 0:
+        return out
+    for i in range(n):
+        c = classes[i]
+        lo = 0
+        hi = m
+        while lo < hi:  # np.searchsorted(keys, c, side="left")
+            mid = (lo + hi) // 2
+            if keys[mid] < c:
+                lo = mid + 1
+            else:
+                hi = mid
+        if lo < m and keys[lo] == c:
+            out[i] = vals[lo]
+    return out
+
+
+@njit(cache=True)
+def visit_add_kernel(
+    counts: np.ndarray, disc: np.ndarray, ci: int, cj: int, r: int, seconds: float
+) -> None:
+    """Add ``disc * seconds`` to the window of ``counts`` centred on cell (ci, cj) (the disc
+    is (2r + 1)² cells; the window is clipped to the grid), in place."""
+    nx, ny = counts.shape
+    i0 = max(ci - r, 0)
+    i1 = min(ci + r + 1, nx)
+    j0 = max(cj - r, 0)
+    j1 = min(cj + r + 1, ny)
+    for i in range(i0, i1):
+        for j in range(j0, j1):
+            counts[i, j] += disc[i - (ci - r), j - (cj - r)] * seconds
+
+
+@njit(cache=True)
+def project_on_path_kernel(
+    px: float,
+    py: float,
+    path: np.ndarray,
+    cum: np.ndarray,
+    seg_len: np.ndarray,
+    k0: int,
+    k1: int,
+    lo: float,
+    hi: float,
+) -> float:
+    """Arc length of the point of segments k0..k1−1 of ``path`` closest to (px, py) whose arc
+    length lies in [lo, hi] (the first on ties); NaN if none does."""
+    best = np.inf
+    s_best = np.nan
+    found = False
+    for k in range(k0, k1):
+        ax = path[k, 0]
+        ay = path[k, 1]
+        dx = path[k + 1, 0] - ax
+        dy = path[k + 1, 1] - ay
+        t = ((px - ax) * dx + (py - ay) * dy) / max(seg_len[k] ** 2, 1e-18)
+        t = min(max(t, 0.0), 1.0)
+        d = math.hypot(ax + t * dx - px, ay + t * dy - py)
+        s = cum[k] + t * seg_len[k]
+        if s >= lo and s <= hi and (not found or d < best):
+            best = d
+            s_best = s
+            found = True
+    return s_best

@@ -18,6 +18,7 @@ import numpy as np
 from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.geometry import wrap_angle
+from fiasco_sim.navigation.kernels import project_on_path_kernel
 
 
 def world_to_robot(v_world: np.ndarray, yaw: float) -> tuple[float, float]:
@@ -97,20 +98,12 @@ class PathFollower:
         k1 = int(np.searchsorted(self.cum[:-1], hi, side="right"))
         if k1 <= k0:
             return self.progress
-        a = self.path[k0:k1]
-        d = self.path[k0 + 1 : k1 + 1] - a
-        seg_len = self.seg_len[k0:k1]
-        t = np.minimum(
-            np.maximum(np.einsum("ij,ij->i", p - a, d) / np.maximum(seg_len**2, 1e-18), 0.0), 1.0
+        s = project_on_path_kernel(
+            float(p[0]), float(p[1]), self.path, self.cum, self.seg_len, k0, k1, lo, hi
         )
-        closest = a + t[:, None] * d
-        dist = np.hypot(*(closest - p).T)
-        s = self.cum[k0:k1] + t * seg_len
-        window = (s >= lo) & (s <= hi)
-        if not window.any():
+        if math.isnan(s):  # no segment's closest point lies in the window
             return self.progress
-        k = int(np.argmin(np.where(window, dist, np.inf)))
-        return max(self.progress, float(s[k]))
+        return max(self.progress, s)
 
     def command(self, pose: Vector) -> FollowCommand:
         """Velocity command for the robot at ``pose`` = (x, y, yaw) (odometry)."""

@@ -21,7 +21,11 @@ import numpy as np
 from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.geometry import wrap_angle
-from fiasco_sim.navigation.kernels import item_force_kernel, obstacle_force_kernel
+from fiasco_sim.navigation.kernels import (
+    force_lookup_kernel,
+    item_force_kernel,
+    obstacle_force_kernel,
+)
 
 if TYPE_CHECKING:
     from fiasco_sim.navigation.path_following import PathFollower
@@ -95,13 +99,7 @@ class ForceLookup:
     def __call__(self, classes: np.ndarray, default: float = 0.0) -> np.ndarray:
         """Force value of each class id (ids without a force get ``default``)."""
         classes = np.asarray(classes).ravel().astype(np.int64)
-        out = np.full(classes.shape, float(default))
-        if self._keys.size == 0 or classes.size == 0:
-            return out
-        pos = np.minimum(np.searchsorted(self._keys, classes), self._keys.size - 1)
-        found = self._keys[pos] == classes
-        out[found] = self._vals[pos[found]]
-        return out
+        return force_lookup_kernel(self._keys, self._vals, classes, float(default))
 
 
 def class_force_values(
