@@ -579,3 +579,26 @@ def test_path_projection_matches_numpy() -> None:
                 got = f._project(p)
                 assert got == pytest.approx(want, rel=RTOL, abs=1e-12)
                 f.progress = got
+
+
+def test_items_in_odometry_frame_matches_numpy() -> None:
+    from fiasco_sim.navigation.command import items_in_odometry_frame
+
+    rng = np.random.default_rng(120)
+    for n in (0, 1, 40):
+        for _ in range(30):
+            true = rng.uniform([-9, -9, -4], [9, 9, 4])
+            odom = true + rng.normal(0, 0.2, 3)
+            pts = rng.uniform(-10, 10, (n, 2))
+            # items_in_odometry_frame at f7a1115
+            rel = pts - true[:2]
+            c, s = math.cos(-true[2]), math.sin(-true[2])
+            local = rel @ np.array([[c, s], [-s, c]])
+            c, s = math.cos(odom[2]), math.sin(odom[2])
+            want = local @ np.array([[c, s], [-s, c]]) + odom[:2]
+            got = items_in_odometry_frame(true, odom, pts)
+            assert got.shape == (n, 2)
+            close(got, want, 10.0)
+    same = np.array([1.0, 2.0, 0.7])
+    pts = rng.uniform(-5, 5, (6, 2))
+    close(items_in_odometry_frame(same, same, pts), pts, 10.0)  # no drift: where they are

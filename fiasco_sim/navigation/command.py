@@ -8,7 +8,6 @@ none of them imports another's module for these types (no import circle).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -16,6 +15,7 @@ import numpy as np
 
 from fiasco_sim.arrays import Vector
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.navigation.kernels import odometry_frame_kernel
 from fiasco_sim.navigation.potential_field import EscapePhase
 
 
@@ -29,12 +29,9 @@ def items_in_odometry_frame(
     """
     tx, ty, tyaw = (float(v) for v in true_pose[:3])
     ox, oy, oyaw = (float(v) for v in odom_pose[:3])
-    pts = np.asarray(world_points, dtype=np.float64).reshape(-1, 2)
-    rel = pts - [tx, ty]
-    c, s = math.cos(-tyaw), math.sin(-tyaw)
-    local = rel @ np.array([[c, s], [-s, c]])
-    c, s = math.cos(oyaw), math.sin(oyaw)
-    return local @ np.array([[c, s], [-s, c]]) + [ox, oy]
+    pts = np.ascontiguousarray(np.asarray(world_points, dtype=np.float64).reshape(-1, 2))
+    # rotate by −tyaw about the true pose, then by oyaw about the odometry pose
+    return odometry_frame_kernel(tx, ty, tyaw, ox, oy, oyaw, pts)
 
 
 @dataclass

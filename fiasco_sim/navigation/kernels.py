@@ -427,3 +427,25 @@ def project_on_path_kernel(
             s_best = s
             found = True
     return s_best
+
+
+@njit(cache=True)
+def odometry_frame_kernel(
+    tx: float, ty: float, tyaw: float, ox: float, oy: float, oyaw: float, pts: np.ndarray
+) -> np.ndarray:
+    """World points (n, 2) relative to the true pose (tx, ty, tyaw), placed at the odometry
+    pose (ox, oy, oyaw) (:func:`~fiasco_sim.navigation.command.items_in_odometry_frame`)."""
+    c1 = math.cos(-tyaw)
+    s1 = math.sin(-tyaw)
+    c2 = math.cos(oyaw)
+    s2 = math.sin(oyaw)
+    n = pts.shape[0]
+    out = np.empty((n, 2))
+    for i in range(n):
+        rx = pts[i, 0] - tx
+        ry = pts[i, 1] - ty
+        lx = rx * c1 + ry * -s1
+        ly = rx * s1 + ry * c1
+        out[i, 0] = (lx * c2 + ly * -s2) + ox
+        out[i, 1] = (lx * s2 + ly * c2) + oy
+    return out
