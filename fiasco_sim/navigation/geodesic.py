@@ -197,10 +197,6 @@ class GeodesicField:
             return unit, dist
         if far.size > 1 and len(set(ids[far].tolist())) < far.size:
             raise FiascoError("geodesic field: item ids must be unique")
-        wi, wj = self._win[0] + ci, self._win[1] + cj
-        ok = (wi >= 0) & (wi < nx) & (wj >= 0) & (wj < ny)
-        wi, wj = wi[ok], wj[ok]
-        step = np.hypot(self._cx[wi, wj] - pos[0], self._cy[wi, wj] - pos[1])
         slots = self._slots(ids[far], pts[far])
         # per far item: path length via each nearby cell, the shortest one's direction
         # (at the reach region's edge the straight line finishes the approach)
@@ -212,9 +208,8 @@ class GeodesicField:
             self._stack,
             ci,
             cj,
-            wi,
-            wj,
-            step,
+            self._win[0],
+            self._win[1],
             self._cx,
             self._cy,
             self.cell,

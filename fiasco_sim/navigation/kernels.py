@@ -235,9 +235,8 @@ def geodesic_steps_kernel(
     stack: np.ndarray,
     ci: int,
     cj: int,
-    wi: np.ndarray,
-    wj: np.ndarray,
-    step: np.ndarray,
+    win_i: np.ndarray,
+    win_j: np.ndarray,
     cx: np.ndarray,
     cy: np.ndarray,
     cell: float,
@@ -247,9 +246,23 @@ def geodesic_steps_kernel(
 ) -> None:
     """For the items ``far`` (indices into ``unit``/``dist``, their fields in ``stack[slots]``)
     farther than one cell from their reach region at the robot's cell (ci, cj): the unit
-    direction to the window cell (wi, wj) with the shortest path (field + ``step``) and the
-    path length + ``reach``, in place (module docstring of ``geodesic``)."""
-    nw = wi.shape[0]
+    direction to the cell of the window (ci, cj) + (``win_i``, ``win_j``) on the grid with the
+    shortest path (field + the straight step from the robot to the cell centre, ``cx``, ``cy``)
+    and the path length + ``reach``, in place (module docstring of ``geodesic``)."""
+    nx, ny = cx.shape
+    # the window's cells on the grid and the straight step to each
+    wi = np.empty(win_i.shape[0], dtype=np.int64)
+    wj = np.empty(win_i.shape[0], dtype=np.int64)
+    step = np.empty(win_i.shape[0])
+    nw = 0
+    for t in range(win_i.shape[0]):
+        i = win_i[t] + ci
+        j = win_j[t] + cj
+        if i >= 0 and i < nx and j >= 0 and j < ny:
+            wi[nw] = i
+            wj[nw] = j
+            step[nw] = math.hypot(cx[i, j] - px, cy[i, j] - py)
+            nw += 1
     for k in range(far.shape[0]):
         s = slots[k]
         here = np.float64(stack[s, ci, cj])
