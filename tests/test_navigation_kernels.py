@@ -602,3 +602,31 @@ def test_items_in_odometry_frame_matches_numpy() -> None:
     same = np.array([1.0, 2.0, 0.7])
     pts = rng.uniform(-5, 5, (6, 2))
     close(items_in_odometry_frame(same, same, pts), pts, 10.0)  # no drift: where they are
+
+
+def _corners(box: np.ndarray) -> np.ndarray:
+    """The four corners (4, 2) of a footprint row (cx, cy, half_x, half_y, yaw)."""
+    c, s = math.cos(box[4]), math.sin(box[4])
+    local = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]]) * box[2:4]
+    return box[:2] + local @ np.array([[c, s], [-s, c]])
+
+
+def test_grazing_beams_and_segments_match_numpy() -> None:
+    """Beams aimed at the footprints' corners and segments ending on them (where the kernels'
+    bounding-circle pre-tests sit closest to the slab test's own edge) give what numpy gave."""
+    rng = np.random.default_rng(130)
+    for trial in range(200):
+        boxes = random_boxes(rng, int(rng.integers(1, 12)), axis_aligned=trial % 4 == 0)
+        pose = np.array([*rng.uniform(-9, 9, 2), float(rng.uniform(-7, 7))])
+        corners = np.vstack([_corners(b) for b in boxes])
+        to = corners - pose[:2]
+        aim = np.arctan2(to[:, 1], to[:, 0]) - pose[2]
+        angles = np.concatenate([aim, aim + 1e-13, aim - 1e-13, aim + 1e-7, aim - 1e-7])
+        prior = PriorMap(boxes)
+        got = prior.virtual_scan(pose, angles, 30.0)
+        close(got, ref_virtual_scan(prior.boxes, pose, angles, 30.0), 30.0)
+        occ = WallOcclusion([_Box(r) for r in boxes])
+        ends = np.vstack([corners, corners + 1e-12, corners - 1e-9])
+        np.testing.assert_array_equal(
+            occ.visible(pose[:2], ends), ref_visible(boxes, pose[:2], ends)
+        )

@@ -28,6 +28,11 @@ from numba import njit
 TINY = 1e-12
 
 
+#: Angular margin (rad) of the bounding-circle cone test: far above any rounding in the slab
+#: test (~1e-15 relative), so a skipped beam-box pair is one the slab test would miss too.
+CONE_MARGIN = 1e-6
+
+
 @njit(cache=True)
 def virtual_scan_kernel(
     x: float,
@@ -42,7 +47,9 @@ def virtual_scan_kernel(
 ) -> np.ndarray:
     """Distance along each beam (``yaw + angles``) from (x, y) to the nearest rotated box
     (rows cx, cy, half_x, half_y, ...) within ``max_range`` (0 from inside; ``max_range`` if
-    none). Boxes whose centre is farther than ``max_range`` + their half diagonal are skipped."""
+    none). Boxes whose centre is farther than ``max_range`` + their half diagonal are skipped,
+    and so is each beam outside the cone of a box's bounding circle (``radius``, the half
+    diagonal) widened by ``CONE_MARGIN``: it cannot hit the box."""
     n = angles.shape[0]
     out = np.full(n, max_range)
     nb = boxes.shape[0]
@@ -56,16 +63,28 @@ def virtual_scan_kernel(
         return out
     ox = np.empty(m)
     oy = np.empty(m)
+    centre = np.empty(m)  # direction of the box centre from (x, y)
+    cone = np.empty(m)  # half-angle of its bounding circle's cone (≥ π: every beam)
     for k in range(m):
         b = near[k]
         ox[k] = (x - boxes[b, 0]) * cos_b[b] + (y - boxes[b, 1]) * sin_b[b]
         oy[k] = -(x - boxes[b, 0]) * sin_b[b] + (y - boxes[b, 1]) * cos_b[b]
+        cdx = boxes[b, 0] - x
+        cdy = boxes[b, 1] - y
+        dc = math.hypot(cdx, cdy)
+        centre[k] = math.atan2(cdy, cdx)
+        cone[k] = 4.0 if dc <= radius[b] * (1.0 + 1e-9) else math.asin(radius[b] / dc)
+        cone[k] += CONE_MARGIN
     for i in range(n):
         world = yaw + angles[i]
         dx = math.cos(world)
         dy = math.sin(world)
         best = np.inf
         for k in range(m):
+            if cone[k] < math.pi:
+                off = abs((world - centre[k] + math.pi) % (2.0 * math.pi) - math.pi)
+                if off > cone[k]:
+                    continue
             b = near[k]
             lx = dx * cos_b[b] + dy * sin_b[b]
             ly = -dx * sin_b[b] + dy * cos_b[b]

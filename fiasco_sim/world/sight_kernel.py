@@ -2,18 +2,25 @@
 
 :meth:`~fiasco_sim.world.sight.WallOcclusion.visible` ran once per control step as a dozen
 numpy calls over a (points, walls) table; this loop does the same segment-vs-rotated-box slab
-test per point and wall in the same arithmetic, stopping at the first wall that blocks.
+test per point and wall in the same arithmetic, skipping walls whose bounding circle is clear of the
+segment's bounding box and stopping at the first wall that blocks.
 ``tests/test_navigation_kernels.py`` compares it with that numpy version on random inputs
 (exactly: the result is a mask).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
 #: Direction components smaller than this are replaced by it in the slab test (as before).
 TINY = 1e-12
+
+#: Margin (m) of the bounding-box pre-test: far above any rounding in the slab test, so a
+#: wall it skips is one the slab test would find clear too.
+BOX_MARGIN = 1e-6
 
 
 @njit(cache=True)
@@ -33,14 +40,26 @@ def visible_kernel(
     m = centers.shape[0]
     ox = np.empty(m)
     oy = np.empty(m)
+    reach = np.empty(m)  # bounding-circle radius + margin
     for w in range(m):
         ox[w] = (x - centers[w, 0]) * cos_w[w] + (y - centers[w, 1]) * sin_w[w]
         oy[w] = -(x - centers[w, 0]) * sin_w[w] + (y - centers[w, 1]) * cos_w[w]
+        reach[w] = math.hypot(halves[w, 0], halves[w, 1]) + BOX_MARGIN
     out = np.ones(n, dtype=np.bool_)
     for i in range(n):
         ddx = points[i, 0] - x
         ddy = points[i, 1] - y
+        lo_x = min(x, points[i, 0])
+        hi_x = max(x, points[i, 0])
+        lo_y = min(y, points[i, 1])
+        hi_y = max(y, points[i, 1])
         for w in range(m):
+            # a wall whose bounding circle is clear of the segment's bounding box cannot block
+            cx = centers[w, 0]
+            cy = centers[w, 1]
+            r = reach[w]
+            if cx < lo_x - r or cx > hi_x + r or cy < lo_y - r or cy > hi_y + r:
+                continue
             dx = ddx * cos_w[w] + ddy * sin_w[w]
             dy = -ddx * sin_w[w] + ddy * cos_w[w]
             if abs(dx) < TINY:
