@@ -630,3 +630,45 @@ def test_grazing_beams_and_segments_match_numpy() -> None:
         np.testing.assert_array_equal(
             occ.visible(pose[:2], ends), ref_visible(boxes, pose[:2], ends)
         )
+
+
+def test_tangent_beams_and_segments_match_numpy() -> None:
+    """Beams and segments tangent to a footprint's bounding circle at one of its corners (so
+    they graze the footprint exactly where the kernels' bounding pre-tests have their edge:
+    the cone of the virtual scan, the box of the line of sight) give what numpy gave."""
+    rng = np.random.default_rng(140)
+    for _trial in range(300):
+        box = random_boxes(rng, 1)[0]
+        corner = _corners(box)[int(rng.integers(4))]
+        radial = corner - box[:2]
+        tangent = np.array([-radial[1], radial[0]]) / np.hypot(*radial)
+        robot = corner + float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 5.0)) * tangent
+        yaw = float(rng.uniform(-4, 4))
+        to = corner - robot
+        aim = math.atan2(to[1], to[0]) - yaw
+        angles = aim + np.array([0.0, 1e-15, -1e-15, 1e-12, -1e-12, 1e-8, -1e-8])
+        prior = PriorMap(box[None, :])
+        pose = np.array([*robot, yaw])
+        got = prior.virtual_scan(pose, angles, 30.0)
+        close(got, ref_virtual_scan(prior.boxes, pose, angles, 30.0), 30.0)
+        # a segment along an axis, tangent to the bounding circle at a corner: the box rotated
+        # so that a corner lies straight along +x (or +y) from its centre
+        h = box[2:4]
+        along_x = bool(rng.integers(2))
+        wall = box.copy()
+        wall[4] = -math.atan2(h[1], h[0]) + (0.0 if along_x else math.pi / 2)
+        tip = _corners(wall)
+        c = tip[np.argmax(tip[:, 0] if along_x else tip[:, 1])]
+        a, b = float(rng.uniform(0.2, 3)), float(rng.uniform(0.2, 3))
+        along = np.array([0.0, 1.0]) if along_x else np.array([1.0, 0.0])
+        origin = c - a * along
+        ends = c + np.outer([b, b + 1e-12, 0.0], along)
+        shifted = np.vstack([ends, ends + 1e-13, ends - 1e-13])
+        occ = WallOcclusion([_Box(wall)])
+        np.testing.assert_array_equal(
+            occ.visible(origin, shifted), ref_visible(wall[None, :], origin, shifted)
+        )
+        np.testing.assert_array_equal(
+            occ.visible(origin + 1e-13, shifted),
+            ref_visible(wall[None, :], origin + 1e-13, shifted),
+        )

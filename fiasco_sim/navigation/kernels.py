@@ -28,8 +28,9 @@ from numba import njit
 TINY = 1e-12
 
 
-#: Angular margin (rad) of the bounding-circle cone test: far above any rounding in the slab
-#: test (~1e-15 relative), so a skipped beam-box pair is one the slab test would miss too.
+#: Margin of the bounding-circle cone test, on the cosine of the angle between a beam and a
+#: box's centre (cos(θ + δ) ≥ cos θ − δ, so ≥ 1e-6 rad of angle): far above any rounding in
+#: the slab test (~1e-15 relative), so a skipped beam-box pair is one it would miss too.
 CONE_MARGIN = 1e-6
 
 
@@ -63,8 +64,11 @@ def virtual_scan_kernel(
         return out
     ox = np.empty(m)
     oy = np.empty(m)
-    centre = np.empty(m)  # direction of the box centre from (x, y)
-    cone = np.empty(m)  # half-angle of its bounding circle's cone (≥ π: every beam)
+    # the unit direction of each box centre from (x, y) and the cosine of its bounding
+    # circle's half-angle, less the margin (−2 from inside the circle: every beam)
+    ux = np.empty(m)
+    uy = np.empty(m)
+    cos_cone = np.empty(m)
     for k in range(m):
         b = near[k]
         ox[k] = (x - boxes[b, 0]) * cos_b[b] + (y - boxes[b, 1]) * sin_b[b]
@@ -72,19 +76,23 @@ def virtual_scan_kernel(
         cdx = boxes[b, 0] - x
         cdy = boxes[b, 1] - y
         dc = math.hypot(cdx, cdy)
-        centre[k] = math.atan2(cdy, cdx)
-        cone[k] = 4.0 if dc <= radius[b] * (1.0 + 1e-9) else math.asin(radius[b] / dc)
-        cone[k] += CONE_MARGIN
+        if dc <= radius[b] * (1.0 + 1e-9):
+            ux[k] = 0.0
+            uy[k] = 0.0
+            cos_cone[k] = -2.0
+        else:
+            ux[k] = cdx / dc
+            uy[k] = cdy / dc
+            r = radius[b] / dc
+            cos_cone[k] = math.sqrt(1.0 - r * r) - CONE_MARGIN
     for i in range(n):
         world = yaw + angles[i]
         dx = math.cos(world)
         dy = math.sin(world)
         best = np.inf
         for k in range(m):
-            if cone[k] < math.pi:
-                off = abs((world - centre[k] + math.pi) % (2.0 * math.pi) - math.pi)
-                if off > cone[k]:
-                    continue
+            if dx * ux[k] + dy * uy[k] < cos_cone[k]:
+                continue  # outside the bounding circle's cone
             b = near[k]
             lx = dx * cos_b[b] + dy * sin_b[b]
             ly = -dx * sin_b[b] + dy * cos_b[b]
