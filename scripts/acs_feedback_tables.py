@@ -57,8 +57,10 @@ def print_bandit_choices(runs: dict[int, dict]) -> None:
     n = sum(total.values())
     shares = ", ".join(f"{m} {100 * k / n:.0f} %" for m, k in total.items())
     print(f"\nbandit: {n} rankings over {len(per_run)} runs; followed {shares}")
+    short = {m: "".join(w[0] for w in m.split("_")) for m in members}  # low_class_weight: lcw
+    print("  per ranking (" + ", ".join(f"{v} = {k}" for k, v in short.items()) + "):")
     for s, c in per_run.items():
-        print(f"  seed {s}: " + " ".join(m[:4] for m in c["member"]))
+        print(f"  seed {s}: " + " ".join(short[m] for m in c["member"]))
 
 
 def paired_figure(rows: list[dict], path: Path, title: str) -> None:
