@@ -24,9 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
-#: Direction components smaller than this are replaced by it in the slab tests (as before).
-TINY = 1e-12
-
+from fiasco_sim.slab import slab_interval
 
 #: Margin of the bounding-circle cone test, on the cosine of the angle between a beam and a
 #: box's centre (cos(θ + δ) ≥ cos θ − δ, so ≥ 1e-6 rad of angle): far above any rounding in
@@ -96,18 +94,7 @@ def virtual_scan_kernel(
             b = near[k]
             lx = dx * cos_b[b] + dy * sin_b[b]
             ly = -dx * sin_b[b] + dy * cos_b[b]
-            if abs(lx) < TINY:
-                lx = TINY
-            if abs(ly) < TINY:
-                ly = TINY
-            hx = boxes[b, 2]
-            hy = boxes[b, 3]
-            t1x = (-hx - ox[k]) / lx
-            t2x = (hx - ox[k]) / lx
-            t1y = (-hy - oy[k]) / ly
-            t2y = (hy - oy[k]) / ly
-            tmin = max(min(t1x, t2x), min(t1y, t2y))
-            tmax = min(max(t1x, t2x), max(t1y, t2y))
+            tmin, tmax = slab_interval(ox[k], oy[k], lx, ly, boxes[b, 2], boxes[b, 3])
             entry = max(tmin, 0.0)
             if tmax >= entry and entry < best:
                 best = entry

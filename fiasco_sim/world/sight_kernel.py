@@ -15,8 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-#: Direction components smaller than this are replaced by it in the slab test (as before).
-TINY = 1e-12
+from fiasco_sim.slab import slab_interval
 
 #: Margin (m) of the bounding-box pre-test: far above any rounding in the slab test, so a
 #: wall it skips is one the slab test would find clear too.
@@ -62,18 +61,7 @@ def visible_kernel(
                 continue
             dx = ddx * cos_w[w] + ddy * sin_w[w]
             dy = -ddx * sin_w[w] + ddy * cos_w[w]
-            if abs(dx) < TINY:
-                dx = TINY
-            if abs(dy) < TINY:
-                dy = TINY
-            hx = halves[w, 0]
-            hy = halves[w, 1]
-            t1x = (-hx - ox[w]) / dx
-            t2x = (hx - ox[w]) / dx
-            t1y = (-hy - oy[w]) / dy
-            t2y = (hy - oy[w]) / dy
-            tmin = max(min(t1x, t2x), min(t1y, t2y))
-            tmax = min(max(t1x, t2x), max(t1y, t2y))
+            tmin, tmax = slab_interval(ox[w], oy[w], dx, dy, halves[w, 0], halves[w, 1])
             if tmax >= max(tmin, 0.0) and tmin <= 1.0:
                 out[i] = False
                 break
