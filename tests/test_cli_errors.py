@@ -109,3 +109,17 @@ def test_task_file_that_sets_nothing_exits_2(tmp_path, no_work, capsys, text) ->
     err = _one_line_error(capsys)
     assert "empty.toml sets nothing" in err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "setting",
+    ["camera.crop_width=16", "camera.crop_height=0", "camera.crop_padding=-0.1", "camera.zoom=2"],
+)
+def test_bad_camera_setting_is_one_line_naming_it(tmp_path, capsys, setting) -> None:
+    out = tmp_path / "out"
+    rc = main(
+        ["run", "lab_procedural", "--source", "camera", "--out", str(out), "--quiet"]
+        + ["--set", setting]
+    )
+    assert rc == 2 and setting.split("=")[0] in _one_line_error(capsys)
+    assert not out.exists()

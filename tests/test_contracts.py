@@ -218,6 +218,7 @@ def test_camera_instances_keep_the_contract() -> None:
     from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.experiment.runner import resolve
     from fiasco_sim.perception.backbones import load_backbone
+    from fiasco_sim.perception.config import CameraConfig
     from fiasco_sim.seeding import derive_rng
     from fiasco_sim.sim import RobotSim
     from fiasco_sim.world.catalog import resolve_catalog
@@ -260,6 +261,18 @@ def test_camera_instances_keep_the_contract() -> None:
         container = int(np.flatnonzero(env.container_classes() == c)[0])
         check_instance_source(source, env=env, container=container)
         assert source.remaining(c) is None
+        # every view is cut from a render at the [camera] section's size
+        sizes = []
+        render = env.sim.render_head
+
+        def spy(width=None, height=None, kind="rgb", quality="fast"):
+            sizes.append((width, height))
+            return render(width, height, kind, quality)
+
+        env.sim.render_head = spy  # type: ignore[method-assign]
+        source.camera = CameraConfig(crop_width=160, crop_height=120)
+        source.examples(env, container, c, 2)
+        assert sizes and set(sizes) == {(160, 120)}
     finally:
         for sim in sims:
             sim.close()

@@ -340,3 +340,12 @@ def test_camera_source_detected_field_classifies_crops_of_the_grid_detectors_box
     assert total["frames"] == 40  # 2 looks per simulated second for 20 s
     assert total["detections"] >= total["associated"] > 0
     assert 0 < total["classified"] <= total["associated"]
+
+
+def test_unset_novelty_scale_is_the_sources_own() -> None:
+    from fiasco_sim.experiment.config import NOVELTY_SCALES, ProtocolConfig
+
+    assert ProtocolConfig().novelty_scale_used == NOVELTY_SCALES["dataset"] == 1.5
+    assert ProtocolConfig(source="camera").novelty_scale_used == NOVELTY_SCALES["camera"]
+    assert NOVELTY_SCALES["camera"] != NOVELTY_SCALES["dataset"]
+    assert ProtocolConfig(source="camera", novelty_scale=1.2).novelty_scale_used == 1.2

@@ -114,6 +114,9 @@ def test_registry_takes_new_sections(monkeypatch: pytest.MonkeyPatch, tmp_path: 
         ("[world]\ncloth = 1\n", "world.cloth"),
         ("[world]\nn_colours = 3\n", "world.n_colours"),
         ("[sim]\ntimestep = -1\n", "sim.timestep"),
+        ("[camera]\ncrop_width = 16\n", "camera.crop_width"),
+        ("[camera]\ncrop_height = 640.5\n", "camera.crop_height"),
+        ("[camera]\ncrop_padding = 2.5\n", "camera.crop_padding"),
         ("[wrold]\nlayout = 'lab'\n", "wrold"),
         ("speed = 3\n", "speed"),
         ('[world]\nclasses = ["Not-A-Class", "Other"]\n', "world.classes"),
@@ -205,3 +208,14 @@ def test_overrides_are_data_parsed_once_and_rendered_once() -> None:
         as_overrides(["a.b"])
     with pytest.raises(ConfigError, match="a is not a table"):
         apply_overrides({"a": 3}, as_overrides(["a.b=1"]))
+
+
+def test_camera_pixel_thresholds_scale_with_the_render_area():
+    """Thresholds are stated at 640 x 480: a quarter of the pixels at 320 x 240, so both
+    resolutions crop an item from the same poses."""
+    from fiasco_sim.perception.config import CameraConfig
+
+    assert CameraConfig().scaled_pixels(240) == 240
+    assert CameraConfig(crop_width=320, crop_height=240).scaled_pixels(240) == 60
+    assert CameraConfig(crop_width=960, crop_height=720).scaled_pixels(200) == 450
+    assert CameraConfig(crop_width=32, crop_height=32).scaled_pixels(1) == 1

@@ -73,3 +73,43 @@ def test_video_colours_the_navigators_quartiles(n_classes: int) -> None:
     ordering = np.random.default_rng(n_classes).permutation(n_classes)
     by_rank = quartile_of_rank(n_classes)
     assert _quartiles(ordering) == {int(c): int(by_rank[i]) for i, c in enumerate(ordering)}
+
+
+def test_video_map_draws_the_detected_fields_belief() -> None:
+    """With a belief shown, a container is drawn by its believed class's quartile: a ring while
+    never classified, a white cross where the belief is wrong, the true class nowhere."""
+    import types
+
+    import numpy as np
+
+    from fiasco_sim.experiment.video import EMPTY_COLOUR, QUARTILE_COLOURS, FrameComposer
+
+    positions = np.array([[1.0, 1.0], [3.0, 1.0], [5.0, 1.0]])
+    true = np.array([0, 1, 2])
+    env = types.SimpleNamespace(
+        container_positions=lambda: positions, container_classes=lambda: true
+    )
+    believed = np.array([0, 3, -1])  # right, wrong (class 3), never classified
+    field = types.SimpleNamespace(
+        field_classes=lambda: believed,
+        belief=types.SimpleNamespace(known=believed >= 0),
+        right=lambda c: believed[c] == true[c],
+    )
+    composer = FrameComposer.__new__(FrameComposer)
+    composer.env = env  # type: ignore[assignment]
+    composer._origin, composer._scale = np.array([0.0, 20.0]), 10.0
+    composer.clear()
+    composer.show_beliefs(field)  # type: ignore[arg-type]
+    ordering = np.array([0, 1, 2, 3])  # one class per quartile: 0 in Q1 ... 3 in Q4
+    top = np.zeros((40, 80, 3), np.uint8)
+    known, wrong = composer._draw_containers(top, ordering)
+    assert known.tolist() == [True, True, False] and wrong.tolist() == [False, True, False]
+    centre = [tuple(top[composer._px(p)[1], composer._px(p)[0]]) for p in positions]
+    assert centre[0] == QUARTILE_COLOURS[0]  # believed right: its quartile
+    assert centre[1] == (255, 255, 255)  # believed wrong: the cross over it
+    assert tuple(top[10, 31]) == QUARTILE_COLOURS[3]  # ... drawn in the believed class's Q4
+    assert centre[2] == (0, 0, 0) and tuple(top[10, 54]) == EMPTY_COLOUR  # a ring, hollow
+    composer.show_beliefs(None)  # type: ignore[arg-type]
+    plain = np.zeros_like(top)
+    composer._draw_containers(plain, ordering)
+    assert tuple(plain[10, 30]) == QUARTILE_COLOURS[1]  # without a belief: the true class

@@ -30,10 +30,16 @@ if TYPE_CHECKING:
 
     from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.perception.backbones import Backbone
+    from fiasco_sim.perception.config import CameraConfig
     from fiasco_sim.sim.config import SimConfig
     from fiasco_sim.world.scene import Scene
 
-MIN_PIXELS = 60
+#: visible pixels (at 640 x 480, scaled by area: ``CameraConfig.scaled_pixels``) an item needs to
+#: give a collection crop
+MIN_PIXELS = 240
+#: ... and an initial-set approach crop, and a test view
+APPROACH_MIN_PIXELS = 200
+TEST_MIN_PIXELS = 240
 HEAD_JITTER = 0.06
 
 
@@ -54,19 +60,29 @@ class CameraInstances:
         test_per_class: int | None = None,
         progress: bool = False,
         photos: tuple[np.ndarray, np.ndarray] | None = None,
+        camera: CameraConfig | None = None,
     ) -> None:
         """``photos``: the dataset's test photos of the scene's classes ``(X, y)`` (features of
-        the same backbone), evaluated beside the rendered views as ``dataset_photos``."""
-        from fiasco_sim.perception.test_views import cached_view_features
+        the same backbone), evaluated beside the rendered views as ``dataset_photos``;
+        ``camera``: the render size and crop padding of every view (``[camera]``)."""
+        from fiasco_sim.perception.config import CameraConfig
+        from fiasco_sim.perception.test_views import TestViewConfig, cached_view_features
 
         self.scene = scene
         self.env = env
         self.backbone = backbone
         self.dim = int(backbone.dim)
         self._rng = rng
+        self.camera = camera = camera or CameraConfig()
         self.classes = np.asarray(sorted({int(c.fine_id) for c in scene.classes}), dtype=np.int64)
+        views = TestViewConfig(
+            width=camera.crop_width,
+            height=camera.crop_height,
+            padding=camera.crop_padding,
+            min_pixels=camera.scaled_pixels(TEST_MIN_PIXELS),
+        )
         test = cached_view_features(
-            "test", scene, env.sim, scene_key, backbone, seed=0, progress=progress
+            "test", scene, env.sim, scene_key, backbone, seed=0, config=views, progress=progress
         )
         env.reset()  # the test views moved the robot
         X, y = np.asarray(test["features"], np.float32), np.asarray(test["labels"], np.int64)
@@ -87,6 +103,12 @@ class CameraInstances:
             [i for i in ids if i not in test_ids] for ids in env.container_item_ids
         ]
 
+    @property
+    def render_size(self) -> tuple[int, int]:
+        """(width, height) of every render the source cuts crops from, the detected field's
+        looks included (``perceived.CropsFeatures``)."""
+        return (self.camera.crop_width, self.camera.crop_height)
+
     def remaining(self, class_id: int) -> int | None:
         """Always ``None``: rendered views never run out (the instance-source contract)."""
         return None
@@ -100,7 +122,13 @@ class CameraInstances:
         test_ids = {it.id for it in self.scene.items if it.test}
         items = [i for c in containers for i in c.items if i not in test_ids]
         crops: list[np.ndarray] = []
-        config = ApproachConfig(width=320, height=240)
+        cam = self.camera
+        config = ApproachConfig(
+            width=cam.crop_width,
+            height=cam.crop_height,
+            padding=cam.crop_padding,
+            min_pixels=cam.scaled_pixels(APPROACH_MIN_PIXELS),
+        )
         seed = int(self._rng.integers(2**31))
         for item_id in items:
             item = next(it for it in self.scene.items if it.id == item_id)
@@ -131,6 +159,8 @@ class CameraInstances:
 
         sim = env.sim
         items = self._train_items[int(container)] or list(env.container_item_ids[int(container)])
+        w, h = self.camera.crop_width, self.camera.crop_height
+        min_pixels = self.camera.scaled_pixels(MIN_PIXELS)
         crops = []
         for k in range(int(n)):
             item_id = items[k % len(items)]
@@ -138,11 +168,13 @@ class CameraInstances:
                 (0.0, 0.0) if k < len(items) else self._rng.uniform(-HEAD_JITTER, HEAD_JITTER, 2)
             )
             aim_head(sim, item_target(sim, item_id), float(pan), float(tilt))
-            seg = sim.item_mask(sim.render_head(kind="segmentation"))
-            found = item_boxes(np.where(seg == item_id, seg, -1), MIN_PIXELS)
+            seg = sim.item_mask(sim.render_head(w, h, kind="segmentation"))
+            found = item_boxes(np.where(seg == item_id, seg, -1), min_pixels)
             if len(found.ids) == 0:
                 continue
-            got, _ = extract_crops(sim.render_head(kind="rgb"), found.boxes)
+            got, _ = extract_crops(
+                sim.render_head(w, h, kind="rgb"), found.boxes, self.camera.crop_padding
+            )
             crops.extend(got)
         sim.set_head(0.0, 0.0, instant=True)
         if not crops:
@@ -154,7 +186,7 @@ class CameraInstances:
         indices of the boxes that gave a crop (the perceived field's detections)."""
         from fiasco_sim.perception.crops import extract_crops
 
-        crops, kept = extract_crops(rgb, boxes)
+        crops, kept = extract_crops(rgb, boxes, self.camera.crop_padding)
         if not crops:
             return np.zeros((0, self.dim), np.float32), kept
         return np.asarray(self.backbone.extract(crops), np.float32), kept
@@ -170,7 +202,7 @@ class CameraInstances:
         """The feature of a detection: its padded crop in the search frame."""
         from fiasco_sim.perception.crops import extract_crops
 
-        crops, _ = extract_crops(rgb, [box])
+        crops, _ = extract_crops(rgb, [box], self.camera.crop_padding)
         if not crops:
             return np.zeros((0, self.dim), np.float32)
         return np.asarray(self.backbone.extract(crops), np.float32)
@@ -214,4 +246,5 @@ def camera_source(inputs: SourceInputs) -> CameraInstances:
         run.protocol.test_per_class,
         progress=inputs.progress,
         photos=(pool.test_X, pool.test_y),
+        camera=run.task.camera,
     )

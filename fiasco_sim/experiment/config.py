@@ -25,6 +25,11 @@ def _key(prefix: str, name: str) -> str:
 
 
 _POSITIVE = Interval(float, 0, None, closed="neither")
+#: the open-set test's scale per instance source when ``protocol.novelty_scale`` is unset:
+#: photos (docs/perception.md, "Open set") and the robot's own crops (docs/experiments.md,
+#: "The study through the robot's eyes"), each where the views of learned and of unseen classes
+#: separated best
+NOVELTY_SCALES = {"dataset": 1.5, "camera": 1.75}
 _AT_LEAST_0 = Interval(int, 0, None, closed="left")
 _AT_LEAST_1 = Interval(int, 1, None, closed="left")
 
@@ -81,10 +86,11 @@ class ProtocolConfig:
     its own detections, so ``detected`` is an interval-protocol setting.
     ``novelty`` — the detected belief's open-set test (docs/perception.md, "Open set"): ``none``
     (a view is always one of the learned classes) or ``distance`` (the default: a view farther
-    than ``novelty_scale`` × D — default 1.5, chosen from the store measurement there — from
-    every centroid of the learner's cluster space is novel; a
+    than ``novelty_scale`` × D from every centroid of the learner's cluster space is novel; a
     container whose views are mostly novel is believed to hold an unseen class and gets the
-    force of the most wanted unseen class). Read only with ``perception = "detected"``.
+    force of the most wanted unseen class). ``novelty_scale`` unset: the source's own scale
+    (:data:`NOVELTY_SCALES`, each chosen from the views' distances measured there; read it
+    resolved from :attr:`novelty_scale_used`). Read only with ``perception = "detected"``.
     """
 
     protocol: Literal["interval", "request"] = "interval"
@@ -117,13 +123,13 @@ class ProtocolConfig:
     perception: Literal["oracle", "detected"] = "oracle"
     perception_hz: float = 2.0
     novelty: Literal["none", "distance"] = "distance"
-    novelty_scale: float = 1.5
+    novelty_scale: float | None = None
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
         "seed": [_AT_LEAST_0],
         "interval_s": [_POSITIVE],
         "perception_hz": [_POSITIVE],
-        "novelty_scale": [_POSITIVE],
+        "novelty_scale": [_POSITIVE, None],
         "request_timeout_s": [_POSITIVE],
         **{
             name: [_AT_LEAST_1]
@@ -145,6 +151,13 @@ class ProtocolConfig:
         "initial_weights": [Pair(1)],
         "initial_bonus": [_AT_LEAST_0],
     }
+
+    @property
+    def novelty_scale_used(self) -> float:
+        """The open-set test's scale: ``novelty_scale``, or the source's own when unset."""
+        if self.novelty_scale is not None:
+            return float(self.novelty_scale)
+        return NOVELTY_SCALES[self.source]
 
     def validate(self, prefix: str = "protocol") -> None:
         """Check the constraint table, then the rules between keys; the error names the dotted

@@ -117,13 +117,19 @@ class SimEnvironment:
         rgb = self.sim.render_head(kind="rgb") if need_rgb else None
         return Frame(rgb, self.sim.item_mask(seg))
 
-    def head_view(self, need_rgb: bool, need_item_map: bool) -> HeadView:
+    def head_view(
+        self, need_rgb: bool, need_item_map: bool, size: tuple[int, int] | None = None
+    ) -> HeadView:
         """Render the head camera for the perceived field: depth always, RGB and the item-id
-        map when asked for, with the camera pose the renders were made from."""
+        map when asked for, at ``size`` (width, height; default the sim's camera size), with the
+        camera pose the renders were made from."""
         sim = self.sim
-        depth = sim.render_head(kind="depth")
-        rgb = sim.render_head(kind="rgb") if need_rgb else None
-        item_map = sim.item_mask(sim.render_head(kind="segmentation")) if need_item_map else None
+        w, h = size if size is not None else (None, None)
+        depth = sim.render_head(w, h, kind="depth")
+        rgb = sim.render_head(w, h, kind="rgb") if need_rgb else None
+        item_map = (
+            sim.item_mask(sim.render_head(w, h, kind="segmentation")) if need_item_map else None
+        )
         cam = sim.head_camera.camera_id
         return HeadView(
             rgb,

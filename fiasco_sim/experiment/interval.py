@@ -116,9 +116,12 @@ class IntervalRun:
         #: the belief of the detected field (``protocol.perception = "detected"``), else None
         self.perception: PerceivedField | None = None
         if proto.perception == "detected":
+            from fiasco_sim.experiment.episode import ShowsBeliefs
             from fiasco_sim.experiment.perceived import PerceivedField
 
             self.perception = PerceivedField(ep)
+            if isinstance(ep.video, ShowsBeliefs):
+                ep.video.show_beliefs(self.perception)
 
     @property
     def n_intervals(self) -> int:

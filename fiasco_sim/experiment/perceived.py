@@ -66,7 +66,11 @@ if TYPE_CHECKING:
 @runtime_checkable
 class CropsFeatures(Protocol):
     """An instance source that featurises many boxes of one frame in one batch
-    (:class:`~fiasco_sim.experiment.camera.CameraInstances`): features and the kept box indices."""
+    (:class:`~fiasco_sim.experiment.camera.CameraInstances`): features and the kept box indices,
+    of frames rendered at its ``render_size`` (width, height: the camera its examples come from,
+    so the field classifies crops like the ones the learner learned from)."""
+
+    render_size: tuple[int, int]
 
     def crop_features(
         self, rgb: np.ndarray, boxes: np.ndarray
@@ -150,12 +154,16 @@ class PerceivedField:
         self._scan = 0
         self._need_item_map = ep.detector.name == "oracle"
         self._need_rgb = not self._need_item_map or bool(ep.instances.needs_rgb)
+        crops = ep.instances
+        self._size = (
+            crops.render_size if crops.needs_rgb and isinstance(crops, CropsFeatures) else None
+        )
         self.intervals: list[dict[str, Any]] = []
         self._row: dict[str, Any] = {}
         self._wanted = np.zeros(0, dtype=np.int64)
         self.novelty_test = novelty_test
         self.novelty = str(ep.protocol.novelty)
-        self.novelty_scale = float(ep.protocol.novelty_scale)
+        self.novelty_scale = ep.protocol.novelty_scale_used
         #: class ids the learner has learned (refreshed after every update)
         self.learned = np.zeros(0, dtype=np.int64)
         #: the class whose force a container believed unseen gets (None: no unseen class left)
@@ -197,7 +205,7 @@ class PerceivedField:
             pan = SCAN_PANS[self._scan % len(SCAN_PANS)]
             self._scan += 1
         env.sim.set_head(float(pan), float(tilt), instant=True)
-        view = env.head_view(self._need_rgb, self._need_item_map)
+        view = env.head_view(self._need_rgb, self._need_item_map, self._size)
         detections = self.ep.detector.detect(view.rgb, view.item_map)  # type: ignore[arg-type]
         self._count("frames")
         self._count("detections", len(detections))

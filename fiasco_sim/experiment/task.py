@@ -31,7 +31,7 @@ from fiasco_sim.config import (
 from fiasco_sim.errors import ConfigError
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.navigation.config import NavigationConfig
-from fiasco_sim.perception.config import DetectorConfig
+from fiasco_sim.perception.config import CameraConfig, DetectorConfig
 from fiasco_sim.settings import TASKS_DIR
 from fiasco_sim.sim.config import SimConfig
 from fiasco_sim.world.config import WorldConfig
@@ -45,6 +45,7 @@ SECTIONS: dict[str, type] = {
     "protocol": ProtocolConfig,
     "learner": LearnerConfig,
     "detector": DetectorConfig,
+    "camera": CameraConfig,
 }
 """Task file sections and their config dataclasses (each with defaults for every key)."""
 
@@ -104,6 +105,10 @@ class Task:
     @property
     def detector(self) -> DetectorConfig:
         return self._typed("detector", DetectorConfig)
+
+    @property
+    def camera(self) -> CameraConfig:
+        return self._typed("camera", CameraConfig)
 
     def section(self, name: str) -> object:
         """The config of section ``name`` (a known section always has one)."""

@@ -2,12 +2,13 @@
 
 The map is one orthographic render of the scene (items do not move), redrawn each frame with
 the robot's trail, containers coloured by their class's ACS quartile (Q1 red … Q4 blue; grey
-when emptied), the potential-field force arrows or the planned path, the current target,
-and an inset of the accuracy curve so far. During a request search the head view shows the
-detections with the learner's predicted labels. A frame is taken every ``1 / fps`` seconds
-of simulated time (and at every search look), so the video plays in simulated real time.
-The file is written to a temporary name and renamed (fsync'd) when the episode ends: never
-half-written.
+when emptied; with the detected field, by their *believed* class's quartile, a grey ring while
+never classified and a white cross where the belief is wrong), the potential-field force
+arrows or the planned path, the current target, and an inset of the accuracy curve so far.
+During a request search the head view shows the detections with the learner's predicted
+labels. A frame is taken every ``1 / fps`` seconds of simulated time (and at every search
+look), so the video plays in simulated real time. The file is written to a temporary name and
+renamed (fsync'd) when the episode ends: never half-written.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from fiasco_sim.storage import AtomicFile
 if TYPE_CHECKING:
     from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.experiment.episode import Detections, Episode
+    from fiasco_sim.experiment.perceived import PerceivedField
     from fiasco_sim.experiment.record import EpisodeLog
     from fiasco_sim.navigation.navigator import NavCommand
 
@@ -46,6 +48,7 @@ class FrameComposer:
         sim = env.sim
         self._map = np.ascontiguousarray(sim.render_top(MAP_SIZE, MAP_SIZE, quality="fast"))
         self._origin, self._scale = sim.top_view_transform(MAP_SIZE, MAP_SIZE)
+        self._beliefs: PerceivedField | None = None
         self.clear()
 
     def clear(self) -> None:
@@ -55,6 +58,10 @@ class FrameComposer:
         self._event: tuple[float, int, int, int | None] | None = None
         self._collected: set[int] = set()  # classes collected so far (shown live)
         self._diag: NavCommand | None = None
+
+    def show_beliefs(self, field: PerceivedField) -> None:
+        """Draw ``field``'s belief on the map instead of the true classes (detected field)."""
+        self._beliefs = field
 
     # ----------------------------------------------------------------- events
     def note_collection(
@@ -91,6 +98,36 @@ class FrameComposer:
             round(self._origin[1] - self._scale * xy[1])
         )
 
+    def _draw_containers(
+        self, top: np.ndarray, ordering: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Draw every container on the map by its (believed) class's quartile; returns which
+        containers are known and which wrongly believed (all known, none wrong without a
+        belief)."""
+        import cv2
+
+        quartile = _quartiles(ordering)
+        positions = self.env.container_positions()
+        beliefs = self._beliefs
+        classes = self.env.container_classes() if beliefs is None else beliefs.field_classes()
+        known = np.ones(len(classes), bool) if beliefs is None else beliefs.belief.known
+        wrong = (
+            np.zeros(len(classes), bool)
+            if beliefs is None
+            else known & ~beliefs.right(np.arange(len(classes)))
+        )
+        for k, (p, c) in enumerate(zip(positions, classes, strict=True)):
+            if not known[k]:  # never classified: an empty ring
+                cv2.circle(top, self._px(p), 4, EMPTY_COLOUR, 1)
+                continue
+            colour = (
+                EMPTY_COLOUR if k in self._emptied else QUARTILE_COLOURS[quartile.get(int(c), 3)]
+            )
+            cv2.circle(top, self._px(p), 4, colour, -1)
+            if wrong[k]:
+                cv2.drawMarker(top, self._px(p), (255, 255, 255), cv2.MARKER_TILTED_CROSS, 7, 1)
+        return known, wrong
+
     def _compose(
         self,
         ep: Episode,
@@ -117,14 +154,7 @@ class FrameComposer:
                     1,
                 )
         top = self._map.copy()
-        quartile = _quartiles(ordering)
-        positions = self.env.container_positions()
-        classes = self.env.container_classes()
-        for k, (p, c) in enumerate(zip(positions, classes, strict=True)):
-            colour = (
-                EMPTY_COLOUR if k in self._emptied else QUARTILE_COLOURS[quartile.get(int(c), 3)]
-            )
-            cv2.circle(top, self._px(p), 4, colour, -1)
+        known, wrong = self._draw_containers(top, ordering)
         if len(self._trail) > 1:
             pts = np.array([self._px(p) for p in self._trail[-4000:]], dtype=np.int32)
             cv2.polylines(top, [pts], False, (255, 255, 255), 1)
@@ -176,6 +206,8 @@ class FrameComposer:
         )
         lines.append(f"escaping {escaping:.0f} s  exploring {exploring:.0f} s")
         lines.append(f"classes collected {len(self._collected)}")
+        if self._beliefs is not None:
+            lines.append(f"believed {int(known.sum())} containers, {int(wrong.sum())} wrong")
         if self._event is not None:
             t, n, cls, predicted = self._event
             lines.append(f"t={t:.0f}s: {n} x {ep.class_name(cls)}"[:40])

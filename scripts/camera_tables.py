@@ -1,0 +1,418 @@
+"""Tables, summary.csv and figures of the camera-source studies (issue 24, docs/experiments.md).
+
+    .venv/bin/python scripts/camera_tables.py grid DIR [DIR ...] [--csv CSV]
+    .venv/bin/python scripts/camera_tables.py study ROOT [--csv CSV] [--figures FOLDER]
+
+``grid``: the DIRs hold records (``DIR/**/record.json``) of ``[camera]`` settings (resolution ×
+crop padding); one row per setting, read from the records' config (the first DIR's setting is
+the reference): seeds,
+average incremental and final accuracy on the rendered test views and on the dataset's test
+photos (mean ± 95 % CI over the seeds, t), classes collected, test views, and the paired
+difference of each against the reference (same seeds).
+
+``study``: ROOT holds records (``ROOT/**/record.json``) of the perception study, grouped by
+perception (``protocol.perception``), clutter (any ``world.clutter`` share above 0) and
+learner / strategy. Prints per cell the accuracies on both test sets, classes collected and, for
+``detected`` runs, what the field perceived (share of source-steps whose believed class was
+right, share of wanted containers never perceived, seconds driven to a wrong target); then the
+paired differences (same seeds) that answer the study's questions: each strategy against
+uniform within a cell, detected against oracle per strategy, clutter against none.
+``--figures`` draws the mean curves of every cell (``curves.png``) and, for the detected
+runs, what was perceived against the truth per interval (``perceived.png``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from fiasco_sim.experiment.aggregate import mean_std_ci
+from fiasco_sim.experiment.record import read_record
+
+STRATEGIES = ("low_class_weight", "uniform", "high_cluster_variance")
+METRICS = (  # (column, label)
+    ("aia", "AIA views"),
+    ("final", "final views"),
+    ("aia_photos", "AIA photos"),
+    ("final_photos", "final photos"),
+    ("classes", "classes"),
+)
+
+
+def records(folder: Path) -> list[dict]:
+    """Every run record under ``folder`` (``**/record.json``)."""
+    out = []
+    for path in sorted(Path(folder).glob("**/record.json")):
+        rec = read_record(path.parent)
+        if rec is not None:
+            out.append(rec)
+    return out
+
+
+def row_of(rec: dict) -> dict:
+    """The numbers of one run the tables use."""
+    photos = rec["extra"].get("test_curves", {}).get("dataset_photos", {})
+    config = rec["config"]
+    clutter = config["world"].get("clutter", {})
+    camera = config.get("camera", {})
+    perception = rec["extra"].get("perception", {}).get("total", {})
+    return {
+        "seed": int(rec["seed"]),
+        "learner": rec["labels"]["learner"],
+        "acs": rec["labels"]["acs"],
+        "perception": config["protocol"].get("perception", "oracle"),
+        "clutter": any(float(clutter.get(k, 0)) > 0 for k in ("misplaced", "mixed", "occluders")),
+        "camera": (
+            camera.get("crop_width"),
+            camera.get("crop_height"),
+            camera.get("crop_padding"),
+        ),
+        "aia": rec["average_incremental_accuracy"],
+        "final": rec["final_accuracy"],
+        "aia_photos": photos.get("average_incremental_accuracy", np.nan),
+        "final_photos": photos["accuracy"][-1] if photos.get("accuracy") else np.nan,
+        "classes": float(rec["extra"]["classes_collected"]),
+        "n_test": int(rec["extra"].get("n_test", 0)),
+        "sources_right": perception.get("share_sources_right"),
+        "wanted_never": perception.get("share_wanted_never_perceived"),
+        "wrong_target_s": perception.get("wrong_target_s"),
+        "episode_s": rec["timings"]["episode_s"],
+        "record": rec,
+    }
+
+
+def fmt(values: Iterable[float], scale: float = 100.0, digits: int = 1) -> str:
+    """Mean ± 95 % CI half-width (t over the values), or the mean of one value."""
+    v = [float(x) for x in values if x is not None and np.isfinite(x)]
+    if not v:
+        return "–"
+    m, _, h = mean_std_ci(v)
+    if len(v) > 1 and np.isfinite(h):
+        return f"{scale * m:.{digits}f} ± {scale * h:.{digits}f}"
+    return f"{scale * m:.{digits}f}"
+
+
+def paired(a: Sequence[dict], b: Sequence[dict], key: str) -> list[float]:
+    """Per seed both have: a's ``key`` minus b's."""
+    by_seed = {r["seed"]: r[key] for r in b}
+    return [r[key] - by_seed[r["seed"]] for r in a if r["seed"] in by_seed]
+
+
+def grid(folders: Sequence[Path], csv_path: Path | None) -> None:
+    by_setting: dict[tuple, list[dict]] = defaultdict(list)
+    for folder in folders:  # a setting's seeds may lie in several folders
+        for rec in records(folder):
+            row = row_of(rec)
+            by_setting[row["camera"]].append(row)
+    groups = list(by_setting.items())  # in the order first met: the first is the reference
+    print(
+        "| crop render (w × h) | padding | seeds | test views | "
+        + " | ".join(label for _, label in METRICS)
+        + " |"
+    )
+    print("|---|---|---|---|" + "---|" * len(METRICS))
+    base = groups[0][1]
+    out_rows = []
+    for (w, h, pad), rows in groups:
+        cells = [
+            fmt(r[k] for r in rows) if k != "classes" else fmt((r[k] for r in rows), 1.0)
+            for k, _ in METRICS
+        ]
+        views = sorted({r["n_test"] for r in rows})
+        print(
+            f"| {w} × {h} | {pad} | {len(rows)} | {'/'.join(map(str, views))} | "
+            + " | ".join(cells)
+            + " |"
+        )
+        out = {"crop_width": w, "crop_height": h, "crop_padding": pad, "seeds": len(rows)}
+        for k, _ in METRICS:
+            m, _, ci = mean_std_ci([r[k] for r in rows])
+            d = paired(rows, base, k)
+            dm, _, dci = mean_std_ci(d) if d else (np.nan, np.nan, np.nan)
+            out |= {f"{k}_mean": m, f"{k}_ci95": ci, f"{k}_vs_first": dm, f"{k}_vs_first_ci95": dci}
+        out_rows.append(out)
+    print(
+        f"\npaired against {base[0]['camera'][0]} × {base[0]['camera'][1]}, padding "
+        f"{base[0]['camera'][2]} (same seeds), points:"
+    )
+    print("| crop render | padding | " + " | ".join(label for _, label in METRICS) + " |")
+    print("|---|---|" + "---|" * len(METRICS))
+    for (w, h, pad), rows in groups[1:]:
+        cells = [fmt(paired(rows, base, k), 1.0 if k == "classes" else 100.0) for k, _ in METRICS]
+        print(f"| {w} × {h} | {pad} | " + " | ".join(cells) + " |")
+    if csv_path is not None:
+        write_csv(csv_path, out_rows)
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in r.items()})
+
+
+def cell_name(perception: str, clutter: bool) -> str:
+    return f"{perception}, {'clutter' if clutter else 'no clutter'}"
+
+
+def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
+    rows = [row_of(r) for r in records(root)]
+    cells: dict[tuple[str, bool], dict[tuple[str, str], list[dict]]] = defaultdict(
+        lambda: defaultdict(list)
+    )
+    for r in rows:
+        cells[(r["perception"], r["clutter"])][(r["learner"], r["acs"])].append(r)
+    order = sorted(cells, key=lambda c: (c[1], c[0] != "oracle"))
+    print(
+        "| perception | clutter | learner / strategy | seeds | "
+        + " | ".join(label for _, label in METRICS)
+        + " | sources right % | wanted never perceived % | s to a wrong target | episode s |"
+    )
+    print("|---|---|---|---|" + "---|" * len(METRICS) + "---|---|---|---|")
+    out_rows = []
+    for cell in order:
+        for (learner, acs), runs in sorted(cells[cell].items(), key=lambda kv: _rank(kv[0])):
+            m = [fmt((r[k] for r in runs), 1.0 if k == "classes" else 100.0) for k, _ in METRICS]
+            det = (
+                [
+                    fmt(r["sources_right"] for r in runs),
+                    fmt(r["wanted_never"] for r in runs),
+                    fmt((r["wrong_target_s"] for r in runs), 1.0, 0),
+                ]
+                if cell[0] == "detected"
+                else ["–", "–", "–"]
+            )
+            print(
+                f"| {cell[0]} | {'yes' if cell[1] else 'no'} | {learner} / {acs} | {len(runs)} | "
+                + " | ".join(m + det)
+                + f" | {fmt((r['episode_s'] for r in runs), 1.0, 0)} |"
+            )
+            out = {
+                "perception": cell[0],
+                "clutter": cell[1],
+                "learner": learner,
+                "acs": acs,
+                "seeds": len(runs),
+            }
+            for k in (
+                "aia",
+                "final",
+                "aia_photos",
+                "final_photos",
+                "classes",
+                "sources_right",
+                "wanted_never",
+                "wrong_target_s",
+                "episode_s",
+            ):
+                v = [r[k] for r in runs if r[k] is not None]
+                mm, _, ci = mean_std_ci(v) if v else (np.nan, np.nan, np.nan)
+                out |= {f"{k}_mean": mm, f"{k}_ci95": ci}
+            out_rows.append(out)
+    fiasco = {c: {a: cells[c].get(("fiasco", a), []) for a in STRATEGIES} for c in order}
+
+    def diff_table(title: str, pairs: list[tuple[str, list[dict], list[dict]]]) -> None:
+        print(f"\n{title}")
+        print("| comparison | seeds | " + " | ".join(label for _, label in METRICS) + " |")
+        print("|---|---|" + "---|" * len(METRICS) + "")
+        for name, a, b in pairs:
+            if not a or not b:
+                continue
+            d = [fmt(paired(a, b, k), 1.0 if k == "classes" else 100.0) for k, _ in METRICS]
+            n = len(paired(a, b, "aia"))
+            print(f"| {name} | {n} | " + " | ".join(d) + " |")
+
+    diff_table(
+        "paired: each strategy minus uniform, per cell (points; classes: classes)",
+        [
+            (f"{cell_name(*c)}: {a} − uniform", fiasco[c][a], fiasco[c]["uniform"])
+            for c in order
+            for a in STRATEGIES
+            if a != "uniform"
+        ],
+    )
+    diff_table(
+        "paired: detected minus oracle (what perception costs), per strategy",
+        [
+            (
+                f"{'clutter' if cl else 'no clutter'}: {a}",
+                fiasco[("detected", cl)][a],
+                fiasco[("oracle", cl)][a],
+            )
+            for cl in (False, True)
+            if ("detected", cl) in fiasco and ("oracle", cl) in fiasco
+            for a in STRATEGIES
+        ],
+    )
+    diff_table(
+        "paired: clutter minus none, per perception and strategy",
+        [
+            (f"{p}: {a}", fiasco[(p, True)][a], fiasco[(p, False)][a])
+            for p in ("oracle", "detected")
+            if (p, True) in fiasco and (p, False) in fiasco
+            for a in STRATEGIES
+        ],
+    )
+    if csv_path is not None:
+        write_csv(
+            csv_path,
+            out_rows
+            + [
+                {
+                    "perception": r["perception"],
+                    "clutter": r["clutter"],
+                    "learner": r["learner"],
+                    "acs": r["acs"],
+                    "seed": r["seed"],
+                    "aia": r["aia"],
+                    "final": r["final"],
+                    "aia_photos": r["aia_photos"],
+                    "final_photos": r["final_photos"],
+                    "classes": r["classes"],
+                    "sources_right": r["sources_right"],
+                    "wanted_never": r["wanted_never"],
+                    "wrong_target_s": r["wrong_target_s"],
+                    "episode_s": r["episode_s"],
+                }
+                for r in sorted(
+                    rows,
+                    key=lambda r: (
+                        r["clutter"],
+                        r["perception"],
+                        r["learner"],
+                        r["acs"],
+                        r["seed"],
+                    ),
+                )
+            ],
+        )
+    if figures is not None:
+        draw_curves(cells, order, figures / "curves.png")
+        draw_perceived(cells, figures / "perceived.png")
+
+
+def _rank(key: tuple[str, str]) -> tuple[int, int]:
+    learner, acs = key
+    return (learner != "fiasco", STRATEGIES.index(acs) if acs in STRATEGIES else 9)
+
+
+COLOURS = {
+    "low_class_weight": "tab:red",
+    "uniform": "tab:grey",
+    "high_cluster_variance": "tab:blue",
+}
+
+
+def draw_curves(cells: dict, order: list, path: Path) -> None:
+    """Mean accuracy (rendered views, solid; dataset photos, dotted) over simulated minutes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(order), figsize=(4.2 * len(order), 3.6), sharey=True)
+    for ax, cell in zip(np.atleast_1d(axes), order, strict=True):
+        for (learner, acs), runs in sorted(cells[cell].items(), key=lambda kv: _rank(kv[0])):
+            x = np.asarray(runs[0]["record"]["curve"]["x"], float) / 60.0
+            views = np.mean([r["record"]["curve"]["accuracy"] for r in runs], axis=0)
+            photos = np.mean(
+                [r["record"]["extra"]["test_curves"]["dataset_photos"]["accuracy"] for r in runs],
+                axis=0,
+            )
+            style = "-" if learner == "fiasco" else "--"
+            colour = COLOURS.get(acs, "k") if learner == "fiasco" else "k"
+            label = acs if learner == "fiasco" else f"{learner} / {acs}"
+            ax.plot(x, 100 * views, style, color=colour, label=f"{label} ({len(runs)})")
+            ax.plot(x, 100 * photos, ":", color=colour)
+        ax.set_title(cell_name(*cell))
+        ax.set_xlabel("simulated minutes")
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel("accuracy % (solid: rendered views, dotted: photos)")
+    np.atleast_1d(axes)[0].legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f"figure: {path}")
+
+
+def draw_perceived(cells: dict, path: Path) -> None:
+    """Detected runs, per interval: share of the field's source-steps whose believed class was
+    right, share of known containers believed right, share of wanted containers never
+    perceived (mean over the FIASco runs of each strategy)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    detected = [c for c in cells if c[0] == "detected"]
+    if not detected:
+        return
+    keys = (
+        ("share_sources_right", "field sources believed right"),
+        ("known_right_share", "known containers believed right"),
+        ("share_wanted_never_perceived", "wanted containers never perceived"),
+    )
+    fig, axes = plt.subplots(
+        len(detected), len(keys), figsize=(12, 3.2 * len(detected)), squeeze=False
+    )
+    for i, cell in enumerate(sorted(detected, key=lambda c: c[1])):
+        for acs in STRATEGIES:
+            runs = cells[cell].get(("fiasco", acs), [])
+            if not runs:
+                continue
+            for j, (key, title) in enumerate(keys):
+                series = []
+                for r in runs:
+                    per = r["record"]["extra"]["perception"]["per_interval"]
+                    if key == "known_right_share":
+                        v = [
+                            p["known_right"] / p["known_containers"]
+                            if p["known_containers"]
+                            else np.nan
+                            for p in per
+                        ]
+                    else:
+                        v = [np.nan if p[key] is None else p[key] for p in per]
+                    series.append(v)
+                y = 100 * np.nanmean(np.array(series, float), axis=0)
+                axes[i, j].plot(np.arange(1, len(y) + 1), y, color=COLOURS[acs], label=acs)
+                axes[i, j].set_title(f"{cell_name(*cell)}: {title}", fontsize=9)
+                axes[i, j].set_xlabel("interval")
+                axes[i, j].set_ylim(0, 100)
+                axes[i, j].grid(alpha=0.3)
+    axes[0, 0].set_ylabel("%")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f"figure: {path}")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="what", required=True)
+    g = sub.add_parser("grid", help="the resolution × crop-padding grid")
+    g.add_argument("folders", nargs="+", type=Path)
+    g.add_argument("--csv", type=Path)
+    s = sub.add_parser("study", help="the perception × clutter × strategy study")
+    s.add_argument("root", type=Path)
+    s.add_argument("--csv", type=Path)
+    s.add_argument("--figures", type=Path)
+    args = p.parse_args()
+    if args.what == "grid":
+        grid(args.folders, args.csv)
+    else:
+        study(args.root, args.csv, args.figures)
+
+
+if __name__ == "__main__":
+    main()
