@@ -312,31 +312,49 @@ COLOURS = {
 
 
 def draw_curves(cells: dict, order: list, path: Path) -> None:
-    """Mean accuracy (rendered views, solid; dataset photos, dotted) over simulated minutes."""
+    """Mean accuracy (rendered views, solid; dataset photos, dotted) over simulated minutes, one
+    panel per cell: perception across, clutter down."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(order), figsize=(4.2 * len(order), 3.6), sharey=True)
-    for ax, cell in zip(np.atleast_1d(axes), order, strict=True):
-        for (learner, acs), runs in sorted(cells[cell].items(), key=lambda kv: _rank(kv[0])):
-            x = np.asarray(runs[0]["record"]["curve"]["x"], float) / 60.0
-            views = np.mean([r["record"]["curve"]["accuracy"] for r in runs], axis=0)
-            photos = np.mean(
-                [r["record"]["extra"]["test_curves"]["dataset_photos"]["accuracy"] for r in runs],
-                axis=0,
-            )
-            style = "-" if learner == "fiasco" else "--"
-            colour = COLOURS.get(acs, "k") if learner == "fiasco" else "k"
-            label = acs if learner == "fiasco" else f"{learner} / {acs}"
-            ax.plot(x, 100 * views, style, color=colour, label=f"{label} ({len(runs)})")
-            ax.plot(x, 100 * photos, ":", color=colour)
-        ax.set_title(cell_name(*cell))
-        ax.set_xlabel("simulated minutes")
-        ax.grid(alpha=0.3)
-    np.atleast_1d(axes)[0].set_ylabel("accuracy % (solid: rendered views, dotted: photos)")
-    np.atleast_1d(axes)[0].legend(fontsize=7)
+    perceptions = [p for p in ("oracle", "detected") if any(c[0] == p for c in order)]
+    clutters = [c for c in (False, True) if any(k[1] == c for k in order)]
+    fig, axes = plt.subplots(
+        len(clutters),
+        len(perceptions),
+        figsize=(4.6 * len(perceptions), 3.4 * len(clutters)),
+        sharey=True,
+        squeeze=False,
+    )
+    for i, clutter in enumerate(clutters):
+        for j, perception in enumerate(perceptions):
+            ax, cell = axes[i, j], (perception, clutter)
+            for (learner, acs), runs in sorted(
+                cells.get(cell, {}).items(), key=lambda kv: _rank(kv[0])
+            ):
+                x = np.asarray(runs[0]["record"]["curve"]["x"], float) / 60.0
+                views = np.mean([r["record"]["curve"]["accuracy"] for r in runs], axis=0)
+                photos = np.mean(
+                    [
+                        r["record"]["extra"]["test_curves"]["dataset_photos"]["accuracy"]
+                        for r in runs
+                    ],
+                    axis=0,
+                )
+                style = "-" if learner == "fiasco" else "--"
+                colour = COLOURS.get(acs, "k") if learner == "fiasco" else "k"
+                label = acs if learner == "fiasco" else f"{learner} / {acs}"
+                ax.plot(x, 100 * views, style, color=colour, label=f"{label} ({len(runs)})")
+                ax.plot(x, 100 * photos, ":", color=colour)
+            ax.set_title(cell_name(*cell), fontsize=10)
+            ax.grid(alpha=0.3)
+            if i == len(clutters) - 1:
+                ax.set_xlabel("simulated minutes")
+            if j == 0:
+                ax.set_ylabel("accuracy %")
+            ax.legend(fontsize=7, title="solid: rendered views, dotted: photos", title_fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

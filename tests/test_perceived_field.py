@@ -315,12 +315,22 @@ def test_bad_perception_settings_are_one_line_errors_and_write_nothing(
 
 @pytest.mark.slow
 def test_camera_source_detected_field_classifies_crops_of_the_grid_detectors_boxes(
-    tmp_path,
+    tmp_path, monkeypatch
 ) -> None:
     """Camera source: the grid detector's boxes on the RGB frame, their crops through the backbone
-    in one batch per look, the learner's labels into the belief."""
+    in one batch per look, the learner's labels into the belief; the looks render at the
+    ``[camera]`` size the learner's crops come from, not at the sim camera's."""
+    from fiasco_sim.experiment.environment import SimEnvironment
     from fiasco_sim.experiment.record import read_record
 
+    sizes = []
+    head_view = SimEnvironment.head_view
+
+    def spy(self, need_rgb, need_item_map, size=None):
+        sizes.append(size)
+        return head_view(self, need_rgb, need_item_map, size)
+
+    monkeypatch.setattr(SimEnvironment, "head_view", spy)
     out = tmp_path / "cam"
     args = ["run", "lab_procedural", "--source", "camera", "--out", str(out), "--quiet"]
     for item in [
@@ -331,12 +341,16 @@ def test_camera_source_detected_field_classifies_crops_of_the_grid_detectors_box
         "protocol.n_intervals=1",
         "sim.timestep=0.02",
         "sim.control_period=0.1",
+        "camera.crop_width=480",
+        "camera.crop_height=360",
     ]:
         args += ["--set", item]
     assert main(args) == 0
+    assert len(sizes) == 40 and set(sizes) == {(480, 360)}
     record = read_record(out)
     total = record["extra"]["perception"]["total"]
     assert record["extra"]["perception"]["detector"] == "grid"
+    assert record["extra"]["perception"]["novelty_scale"] == 1.75  # the camera source's own
     assert total["frames"] == 40  # 2 looks per simulated second for 20 s
     assert total["detections"] >= total["associated"] > 0
     assert 0 < total["classified"] <= total["associated"]

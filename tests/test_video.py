@@ -82,7 +82,7 @@ def test_video_map_draws_the_detected_fields_belief() -> None:
 
     import numpy as np
 
-    from fiasco_sim.experiment.video import EMPTY_COLOUR, QUARTILE_COLOURS, FrameComposer
+    from fiasco_sim.experiment.video import QUARTILE_COLOURS, UNKNOWN_COLOUR, FrameComposer
 
     positions = np.array([[1.0, 1.0], [3.0, 1.0], [5.0, 1.0]])
     true = np.array([0, 1, 2])
@@ -108,7 +108,7 @@ def test_video_map_draws_the_detected_fields_belief() -> None:
     assert centre[0] == QUARTILE_COLOURS[0]  # believed right: its quartile
     assert centre[1] == (255, 255, 255)  # believed wrong: the cross over it
     assert tuple(top[10, 31]) == QUARTILE_COLOURS[3]  # ... drawn in the believed class's Q4
-    assert centre[2] == (0, 0, 0) and tuple(top[10, 54]) == EMPTY_COLOUR  # a ring, hollow
+    assert centre[2] == (0, 0, 0) and tuple(top[10, 54]) == UNKNOWN_COLOUR  # a ring, hollow
     composer.show_beliefs(None)  # type: ignore[arg-type]
     plain = np.zeros_like(top)
     composer._draw_containers(plain, ordering)

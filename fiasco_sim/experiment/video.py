@@ -2,7 +2,7 @@
 
 The map is one orthographic render of the scene (items do not move), redrawn each frame with
 the robot's trail, containers coloured by their class's ACS quartile (Q1 red … Q4 blue; grey
-when emptied; with the detected field, by their *believed* class's quartile, a grey ring while
+when emptied; with the detected field, by their *believed* class's quartile, a dark ring while
 never classified and a white cross where the belief is wrong), the potential-field force
 arrows or the planned path, the current target, and an inset of the accuracy curve so far.
 During a request search the head view shows the detections with the learner's predicted
@@ -34,6 +34,7 @@ if TYPE_CHECKING:
 
 QUARTILE_COLOURS = ((220, 40, 40), (240, 150, 30), (60, 160, 230), (40, 70, 200))  # RGB, Q1..Q4
 EMPTY_COLOUR = (150, 150, 150)
+UNKNOWN_COLOUR = (60, 60, 60)  # a container the detected field has never classified (a ring)
 HEAD_SIZE = (320, 240)
 MAP_SIZE = 480
 
@@ -118,7 +119,7 @@ class FrameComposer:
         )
         for k, (p, c) in enumerate(zip(positions, classes, strict=True)):
             if not known[k]:  # never classified: an empty ring
-                cv2.circle(top, self._px(p), 4, EMPTY_COLOUR, 1)
+                cv2.circle(top, self._px(p), 4, UNKNOWN_COLOUR, 1)
                 continue
             colour = (
                 EMPTY_COLOUR if k in self._emptied else QUARTILE_COLOURS[quartile.get(int(c), 3)]
