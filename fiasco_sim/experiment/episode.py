@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol, cast, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, cast
 
 import numpy as np
 
@@ -30,7 +30,6 @@ if TYPE_CHECKING:
         Strategy,
     )
     from fiasco_sim.experiment.environment import SimEnvironment
-    from fiasco_sim.experiment.perceived import PerceivedField
     from fiasco_sim.navigation.config import NavigationConfig
     from fiasco_sim.navigation.navigator import NavCommand
 
@@ -61,14 +60,6 @@ class FrameSink(Protocol):
     ) -> None: ...
 
     def abort(self) -> None: ...
-
-
-@runtime_checkable
-class ShowsBeliefs(Protocol):
-    """A frame sink that draws the detected field's belief on its map (the video): the interval
-    protocol hands it the :class:`~fiasco_sim.experiment.perceived.PerceivedField`."""
-
-    def show_beliefs(self, field: PerceivedField) -> None: ...
 
 
 @dataclass

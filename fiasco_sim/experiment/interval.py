@@ -116,8 +116,7 @@ class IntervalRun:
         #: the belief of the detected field (``protocol.perception = "detected"``), else None
         self.perception: PerceivedField | None = None
         if proto.perception == "detected":
-            from fiasco_sim.experiment.episode import ShowsBeliefs
-            from fiasco_sim.experiment.perceived import PerceivedField
+            from fiasco_sim.experiment.perceived import PerceivedField, ShowsBeliefs
 
             self.perception = PerceivedField(ep)
             if isinstance(ep.video, ShowsBeliefs):

@@ -77,6 +77,14 @@ class CropsFeatures(Protocol):
     ) -> tuple[np.ndarray, np.ndarray]: ...
 
 
+@runtime_checkable
+class ShowsBeliefs(Protocol):
+    """A frame sink that draws the detected field's belief on its map (the video): the interval
+    protocol hands it the :class:`PerceivedField`."""
+
+    def show_beliefs(self, field: PerceivedField) -> None: ...
+
+
 #: head pan angles (rad, + left of the base's heading) of the scan, one per look, repeated
 SCAN_PANS = (0.0, 0.5, 1.0, 0.5, 0.0, -0.5, -1.0, -0.5)
 #: head tilt (rad, + down) of the scan: container tops 2-8 m away lie 0.05-0.25 rad below the camera
