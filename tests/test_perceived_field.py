@@ -363,3 +363,28 @@ def test_unset_novelty_scale_is_the_sources_own() -> None:
     assert ProtocolConfig(source="camera").novelty_scale_used == NOVELTY_SCALES["camera"]
     assert NOVELTY_SCALES["camera"] != NOVELTY_SCALES["dataset"]
     assert ProtocolConfig(source="camera", novelty_scale=1.2).novelty_scale_used == 1.2
+
+
+@pytest.mark.slow
+def test_camera_source_detected_field_same_seed_same_record(tmp_path) -> None:
+    """The camera source's detected field (renders, grid detector, crops, belief) twice with one
+    seed: the same record."""
+    from fiasco_sim.experiment.record import read_record, without_timings
+
+    records = []
+    for name in ("a", "b"):
+        args = ["run", "lab_procedural", "--source", "camera", "--out", str(tmp_path / name)]
+        for item in [
+            *SMALL,
+            'protocol.perception="detected"',
+            "protocol.interval_s=15",
+            "protocol.n_intervals=1",
+            "sim.timestep=0.02",
+            "sim.control_period=0.1",
+        ]:
+            args += ["--set", item]
+        assert main([*args, "--quiet"]) == 0
+        records.append(read_record(tmp_path / name))
+    a, b = records
+    assert a["extra"]["perception"]["total"]["classified"] > 0
+    assert without_timings(a) == without_timings(b)
