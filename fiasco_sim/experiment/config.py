@@ -25,10 +25,9 @@ def _key(prefix: str, name: str) -> str:
 
 
 _POSITIVE = Interval(float, 0, None, closed="neither")
-#: the open-set test's scale per instance source when ``protocol.novelty_scale`` is unset:
-#: photos (docs/perception.md, "Open set") and the robot's own crops (docs/experiments.md,
-#: "The study through the robot's eyes"), each where the views of learned and of unseen classes
-#: separated best
+#: the open-set test's scale per instance source when ``protocol.novelty_scale`` is unset: for
+#: photos and for the robot's own crops, each where the views of learned and of unseen classes
+#: separated best (docs/perception.md, "Open set")
 NOVELTY_SCALES = {"dataset": 1.5, "camera": 1.75}
 _AT_LEAST_0 = Interval(int, 0, None, closed="left")
 _AT_LEAST_1 = Interval(int, 1, None, closed="left")
