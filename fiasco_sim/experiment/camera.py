@@ -159,7 +159,7 @@ class CameraInstances:
 
         sim = env.sim
         items = self._train_items[int(container)] or list(env.container_item_ids[int(container)])
-        w, h = self.camera.crop_width, self.camera.crop_height
+        w, h = self.render_size
         min_pixels = self.camera.scaled_pixels(MIN_PIXELS)
         crops = []
         for k in range(int(n)):
