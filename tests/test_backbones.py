@@ -211,3 +211,31 @@ def test_extract_sets_and_restores_thread_count():
     torch.set_num_threads(2)
     bb.extract(_images(1))
     assert torch.get_num_threads() == 2 and bb.threads == 1
+
+
+@pytest.mark.parametrize("name", ["mobilenet_v2", "resnet18"])
+def test_frozen_runtime_gives_the_eager_features_and_is_batch_invariant(name, mobilenet):
+    eager = mobilenet if name == "mobilenet_v2" else load_backbone(name, allow_random=True)
+    frozen = load_backbone(name, allow_random=name != "mobilenet_v2", threads=1, runtime="frozen")
+    images = _images(5, (70, 90), seed=3)
+    a, b = eager.extract(images), frozen.extract(images)
+    # the same net to float rounding (folded batch norms, other convolution kernels) ...
+    np.testing.assert_allclose(b, a, rtol=0, atol=1e-4 * float(np.abs(a).max()))
+    assert not np.array_equal(a, b) or name == "resnet18"
+    # ... and a row's feature does not depend on the batch it is in
+    one_by_one = np.concatenate([frozen.extract([im]) for im in images])
+    np.testing.assert_array_equal(b, one_by_one)
+    # eager features are untouched by freezing a copy of the same weights
+    np.testing.assert_array_equal(eager.extract(images), a)
+
+
+def test_runtime_is_part_of_the_cache_key_only_when_frozen(mobilenet):
+    frozen = load_backbone("mobilenet_v2", threads=1, runtime="frozen")
+    assert "runtime" not in mobilenet.preprocessing
+    assert frozen.preprocessing == {**mobilenet.preprocessing, "runtime": "frozen"}
+    assert frozen.runtime == "frozen" and "frozen" in repr(frozen)
+
+
+def test_unknown_runtime_is_one_line():
+    with pytest.raises(FiascoError, match="unknown inference runtime 'jit'; choose one of"):
+        load_backbone("resnet18", allow_random=True, runtime="jit")  # type: ignore[arg-type]

@@ -113,7 +113,13 @@ def test_task_file_that_sets_nothing_exits_2(tmp_path, no_work, capsys, text) ->
 
 @pytest.mark.parametrize(
     "setting",
-    ["camera.crop_width=16", "camera.crop_height=0", "camera.crop_padding=-0.1", "camera.zoom=2"],
+    [
+        "camera.crop_width=16",
+        "camera.crop_height=0",
+        "camera.crop_padding=-0.1",
+        "camera.zoom=2",
+        'camera.inference="jit"',
+    ],
 )
 def test_bad_camera_setting_is_one_line_naming_it(tmp_path, capsys, setting) -> None:
     out = tmp_path / "out"

@@ -121,6 +121,31 @@ def test_shipped_detector_finds_items_in_a_rendered_frame() -> None:
     assert n_hits >= 0.6 * n_big, (n_hits, n_big, n_dets)
 
 
+def test_frozen_grid_detector_finds_the_eager_boxes() -> None:
+    from fiasco_sim.perception.detector_training import sample_view
+    from fiasco_sim.sim.robot_sim import RobotSim
+    from fiasco_sim.world.scene import build_scene
+
+    scene = build_scene(SceneSpec("store", "procedural", 100, 7).world_config(), seed=100)
+    eager = make_detector("grid", threads=1)
+    frozen = make_detector("grid", threads=1, runtime="frozen")
+    assert frozen.runtime == "frozen" and frozen.net is not frozen._forward
+    rng = np.random.default_rng(5)
+    found = 0
+    with RobotSim(scene) as sim:
+        for _ in range(3):
+            pose, target, _ = sample_view(scene, rng)
+            sim.set_pose(*pose)
+            aim_head(sim, target)
+            rgb = sim.render_head(320, 240, "rgb")
+            a, b = eager.predict_arrays(rgb)[0], frozen.predict_arrays(rgb)[0]
+            assert a[0].shape == b[0].shape
+            np.testing.assert_allclose(b[0], a[0], atol=1e-3)
+            np.testing.assert_allclose(b[1], a[1], atol=1e-5)
+            found += len(a[0])
+    assert found >= 3
+
+
 def test_approach_crops_are_nonempty_and_features_have_backbone_dim(calibration_sim) -> None:
     from fiasco_sim.perception.backbones import load_backbone
 

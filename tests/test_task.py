@@ -117,6 +117,7 @@ def test_registry_takes_new_sections(monkeypatch: pytest.MonkeyPatch, tmp_path: 
         ("[camera]\ncrop_width = 16\n", "camera.crop_width"),
         ("[camera]\ncrop_height = 640.5\n", "camera.crop_height"),
         ("[camera]\ncrop_padding = 2.5\n", "camera.crop_padding"),
+        ('[camera]\ninference = "onnx"\n', "camera.inference"),
         ("[wrold]\nlayout = 'lab'\n", "wrold"),
         ("speed = 3\n", "speed"),
         ('[world]\nclasses = ["Not-A-Class", "Other"]\n', "world.classes"),

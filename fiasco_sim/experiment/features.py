@@ -23,14 +23,18 @@ from fiasco_sim.experiment.learners import backbone_name
 if TYPE_CHECKING:
     from fiasco_sim.datasets.base import LabelledImages
     from fiasco_sim.perception.backbones import Backbone
+    from fiasco_sim.perception.frozen import Runtime
     from fiasco_sim.world.catalog import Catalog
 
 
-def load_backbone_for(cfg: LearnerConfig) -> Backbone:
-    """The episode's backbone (random weights only when ``learner.allow_random_backbone``)."""
+def load_backbone_for(cfg: LearnerConfig, runtime: Runtime = "eager") -> Backbone:
+    """The episode's backbone (random weights only when ``learner.allow_random_backbone``), run
+    ``runtime`` (:mod:`fiasco_sim.perception.frozen`)."""
     from fiasco_sim.perception.backbones import load_backbone
 
-    return load_backbone(backbone_name(cfg), allow_random=cfg.allow_random_backbone)
+    return load_backbone(
+        backbone_name(cfg), allow_random=cfg.allow_random_backbone, runtime=runtime
+    )
 
 
 def dataset_family(catalog: Catalog) -> str:

@@ -34,6 +34,7 @@ if TYPE_CHECKING:
     from fiasco_sim.experiment.task import Task
     from fiasco_sim.experiment.video import VideoRecorder
     from fiasco_sim.perception.config import DetectorConfig
+    from fiasco_sim.perception.frozen import Runtime
     from fiasco_sim.sim import RobotSim
 
 S = TypeVar("S")
@@ -116,7 +117,7 @@ def build_world(run: ResolvedRun) -> EpisodeWorld:
     from fiasco_sim.world.scene import build_scene
 
     catalog = resolve_catalog(run.task.world)
-    backbone = load_backbone_for(run.learner)
+    backbone = load_backbone_for(run.learner, _inference(run))
     scene = build_scene(run.task.world, catalog=catalog)
     return EpisodeWorld(catalog, backbone, dataset_family(catalog), scene)
 
@@ -315,12 +316,21 @@ def _check_detector(protocol: ProtocolConfig, detector: DetectorConfig) -> None:
         raise MissingResourceError(f"detector.onnx_path: ONNX model not found: {path}")
 
 
+def _inference(run: ResolvedRun) -> Runtime:
+    """How the run's torch nets run: ``camera.inference`` for a source that renders what the
+    backbone describes (camera mode), else eager (the dataset source's features come from the
+    feature bank, extracted once and cached, as they always were)."""
+    return run.task.camera.inference if source_entry(run.protocol.source).uses_detector else "eager"
+
+
 def _detector(run: ResolvedRun) -> Detector:
     from fiasco_sim.perception.detectors import make_detector
 
     name = run.protocol.detector if source_entry(run.protocol.source).uses_detector else "oracle"
     if name == "onnx":
         return make_detector(name, model=run.task.detector.onnx_path)
+    if name == "grid":
+        return make_detector(name, runtime=_inference(run))
     return make_detector(name)
 
 

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from fiasco_sim.errors import FiascoError, MissingResourceError
+from fiasco_sim.perception.frozen import Runtime, check_runtime
 from fiasco_sim.threads import torch_threads
 
 if TYPE_CHECKING:
@@ -258,11 +259,36 @@ class _PooledFeatures:
                 return net.layer4(net.layer3(net.layer2(net.layer1(x))))
 
             self._trunk = resnet_trunk
+        self._pooled: Callable[[torch.Tensor], torch.Tensor] | None = None  # set by frozen()
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         import torch
 
+        if self._pooled is not None:
+            out: torch.Tensor = self._pooled(x)
+            return out
         return torch.flatten(torch.nn.functional.adaptive_avg_pool2d(self._trunk(x), 1), 1)
+
+    def frozen(self, input_size: int) -> _PooledFeatures:
+        """The same features through a TorchScript-frozen net (:mod:`fiasco_sim.perception.frozen`):
+        trunk and pooling traced as one graph; the classifier stays eager."""
+        import torch
+
+        from fiasco_sim.perception.frozen import freeze
+
+        eager = self
+
+        class Pooled(torch.nn.Module):
+            def __init__(self) -> None:
+                super().__init__()
+                self.net = eager.net  # registered, so the trace sees the weights
+
+            def forward(self, x: torch.Tensor) -> torch.Tensor:
+                return eager(x)
+
+        out = _PooledFeatures(self.name, self.net)
+        out._pooled = freeze(Pooled(), torch.zeros(1, 3, input_size, input_size))
+        return out
 
     def classifier(self, features: torch.Tensor) -> torch.Tensor:
         """ImageNet logits from pooled features (dropout is identity in eval mode)."""
@@ -299,7 +325,8 @@ class Backbone:
 
     Attributes: ``name``, ``dim`` (feature size), ``input_size`` (square crop side),
     ``weights_path`` (None for a random net), ``weights_hash`` (sha256 of the checkpoint, or
-    ``"random-init-seed0"``), ``preprocessing`` (a JSON-able description), ``threads``.
+    ``"random-init-seed0"``), ``preprocessing`` (a JSON-able description), ``threads``,
+    ``runtime`` (``eager`` or ``frozen``: :mod:`fiasco_sim.perception.frozen`).
     """
 
     def __init__(
@@ -309,8 +336,10 @@ class Backbone:
         weights_path: Path | None,
         weights_hash: str,
         threads: int,
+        runtime: Runtime = "eager",
     ) -> None:
         self.spec = spec
+        self.runtime = runtime
         self.name = spec.name
         self.dim = spec.dim
         self.input_size = spec.input_size
@@ -320,12 +349,14 @@ class Backbone:
         self._features = features
 
     def __repr__(self) -> str:
-        return f"Backbone({self.name!r}, dim={self.dim}, weights={self.weights_hash[:12]})"
+        frozen = ", frozen" if self.runtime == "frozen" else ""
+        return f"Backbone({self.name!r}, dim={self.dim}, weights={self.weights_hash[:12]}{frozen})"
 
     @property
     def preprocessing(self) -> dict[str, object]:
-        """How images become network input (part of every feature-cache key)."""
-        return {
+        """How images become network input and features (part of every feature-cache key; the
+        runtime is named only when frozen, so eager features keep the keys they always had)."""
+        described: dict[str, object] = {
             "resize_shorter_side": self.spec.resize_size,
             "interpolation": "bilinear-antialias",
             "center_crop": self.spec.input_size,
@@ -334,6 +365,9 @@ class Backbone:
             "std": list(self.spec.std),
             "pooling": "global-average",
         }
+        if self.runtime != "eager":
+            described["runtime"] = self.runtime
+        return described
 
     def _prepare(self, image: np.ndarray, index: int) -> torch.Tensor:
         """One uint8 HxWx3 RGB image -> normalised float tensor 3 x S x S."""
@@ -433,6 +467,7 @@ def load_backbone(
     weights: str | os.PathLike[str] | None = None,
     allow_random: bool = False,
     threads: int | None = None,
+    runtime: Runtime = "eager",
 ) -> Backbone:
     """Load backbone ``name`` (one of :data:`BACKBONE_NAMES`) with its ImageNet weights.
 
@@ -441,8 +476,10 @@ def load_backbone(
     ``weights``) is the explicit opt-in to an untrained net: a deterministic random
     initialisation (torch seed 0), for tests and timing only. ``threads`` is the torch thread
     count used by :meth:`Backbone.extract` (default ``$FIASCO_THREADS`` or all cores).
+    ``runtime``: ``eager`` or ``frozen`` (TorchScript, :mod:`fiasco_sim.perception.frozen`).
     """
     spec = backbone_spec(name)
+    runtime = check_runtime(runtime)
     if threads is None:
         from fiasco_sim.settings import default_threads
 
@@ -469,4 +506,8 @@ def load_backbone(
             ) from None
         weights_path, weights_hash = path, file_sha256(path)
     net.eval()
-    return Backbone(spec, _PooledFeatures(name, net), weights_path, weights_hash, int(threads))
+    features = _PooledFeatures(name, net)
+    if runtime == "frozen":
+        with torch_threads(int(threads)):
+            features = features.frozen(spec.input_size)
+    return Backbone(spec, features, weights_path, weights_hash, int(threads), runtime)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 from fiasco_sim.constraints import Constraint, FilePath, Interval, check_constraints
 
@@ -45,11 +45,18 @@ class CameraConfig:
     the same poses. The defaults were chosen from a grid of resolutions and paddings
     (docs/experiments.md, "Resolution and crop size"): 640 × 480 — the test views' size, where
     training and test crops first come from one camera — and a padding of 0.4, 3 points of final
-    accuracy above 0.15 at no cost; 960 × 720 adds 2.6 points at 37 % more episode time."""
+    accuracy above 0.15 at no cost; 960 × 720 adds 2.6 points at 37 % more episode time.
+
+    ``inference``: how the source's backbone and the grid detector run (``eager`` PyTorch or
+    ``frozen`` TorchScript, :mod:`fiasco_sim.perception.frozen`): the same nets to float
+    rounding; ``frozen`` (the default) makes the detected camera episode 1.4x faster and was
+    checked against ``eager`` on paired seeds (docs/experiments.md, "Speed of the detected
+    camera episode")."""
 
     crop_width: int = 640
     crop_height: int = 480
     crop_padding: float = 0.4
+    inference: Literal["eager", "frozen"] = "frozen"
 
     _parameter_constraints: ClassVar[dict[str, list[Constraint | None]]] = {
         "crop_width": [Interval(int, 32, 4096, text="between 32 and 4096 pixels")],

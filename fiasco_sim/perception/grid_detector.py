@@ -17,7 +17,7 @@ Weights files are ``torch.save`` dicts ``{"format", "version", "config", "state_
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -36,6 +36,7 @@ from fiasco_sim.perception.detection import (
     nms,
     weighted_nms,
 )
+from fiasco_sim.perception.frozen import Runtime, check_runtime
 from fiasco_sim.threads import torch_threads  # also imported from here by the detector command
 
 WEIGHTS_FORMAT = "fiasco-grid-detector"
@@ -253,8 +254,10 @@ class GridDetector:
         # the weights file's metadata: plain JSON-like values, read back with float() / bool()
         meta: dict[str, Any] | None = None,
         weights_hash: str = "untrained",
+        runtime: Runtime = "eager",
     ) -> None:
         meta = dict(meta or {})
+        runtime = check_runtime(runtime)
         if score_threshold is None:
             # The threshold picked on training-scene frames when the weights were made.
             score_threshold = float(meta.get("score_threshold", 0.5))
@@ -263,6 +266,15 @@ class GridDetector:
         if max_detections < 1:
             raise FiascoError(f"max_detections must be >= 1, got {max_detections}")
         self.net = net.eval()
+        self.runtime = runtime
+        #: what runs a batch: the net, or its frozen graph (:mod:`fiasco_sim.perception.frozen`)
+        self._forward: Callable[[torch.Tensor], torch.Tensor] = self.net
+        if runtime == "frozen":
+            from fiasco_sim.perception.frozen import freeze
+
+            example = torch.zeros(1, 3, config.input_height, config.input_width)
+            with torch_threads(threads):
+                self._forward = freeze(self.net, example)
         self.config = config
         self.score_threshold = float(score_threshold)
         self.iou_threshold = float(iou_threshold)
@@ -285,8 +297,10 @@ class GridDetector:
         max_detections: int = 50,
         threads: int | None = None,
         box_voting: bool | None = None,
+        runtime: Runtime = "eager",
     ) -> GridDetector:
-        """The detector from a weights file (default: the one shipped in ``fiasco_sim/data``)."""
+        """The detector from a weights file (default: the one shipped in ``fiasco_sim/data``),
+        its net run ``eager`` or ``frozen`` (:mod:`fiasco_sim.perception.frozen`)."""
         path = Path(weights) if weights is not None else DEFAULT_WEIGHTS
         net, config, meta, digest = load_weights(path)
         if iou_threshold is None:
@@ -301,6 +315,7 @@ class GridDetector:
             max_detections=max_detections,
             threads=threads,
             box_voting=box_voting,
+            runtime=runtime,
         )
 
     def predict_arrays(
@@ -312,7 +327,7 @@ class GridDetector:
         h, w = arr.shape[1:3]
         sx, sy = w / self.config.input_width, h / self.config.input_height
         with torch_threads(self.threads), torch.inference_mode():
-            boxes, scores = decode(self.net(preprocess(arr, self.config)), self.config)
+            boxes, scores = decode(self._forward(preprocess(arr, self.config)), self.config)
         return [
             finish_boxes(
                 b,
