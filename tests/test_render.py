@@ -69,6 +69,17 @@ def test_depth_matches_wall_distance(sim: RobotSim) -> None:
     assert depth[60, 80] == pytest.approx(ROOM_HALF - cam_x, abs=0.01)
 
 
+@pytest.mark.parametrize("pose, pan", [((0.0, 0.0, math.pi), 0.0), ((0.5, -0.4, 2.5), 0.6)])
+def test_one_render_gives_both_views_of_two_renders(sim: RobotSim, pose, pan) -> None:
+    sim.set_pose(*pose)
+    sim.set_head(pan, 0.25, instant=True)
+    rgb, depth = sim.render_head_rgb_depth(200, 150)
+    # byte for byte the views of the two separate renders (the depth one in segmentation mode)
+    np.testing.assert_array_equal(rgb, sim.render_head(200, 150, kind="rgb"))
+    np.testing.assert_array_equal(depth, sim.render_head(200, 150, kind="depth"))
+    assert depth.dtype == np.float32 and rgb.dtype == np.uint8 and rgb.std() > 5
+
+
 def test_top_view_shows_layout(sim: RobotSim) -> None:
     sim.set_pose(1.0, 1.5, 0.0)
     rgb = sim.render_top(200, 160)

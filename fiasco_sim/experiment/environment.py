@@ -111,22 +111,26 @@ class SimEnvironment:
         """The container an item belongs to (``None`` for an unknown id)."""
         return self._container_of_item.get(int(item_id))
 
-    def look(self, need_rgb: bool = False) -> Frame:
-        """Render the head camera: the item-id map always, the RGB frame when ``need_rgb``."""
-        seg = self.sim.render_head(kind="segmentation")
-        rgb = self.sim.render_head(kind="rgb") if need_rgb else None
+    def look(self, need_rgb: bool = False, size: tuple[int, int] | None = None) -> Frame:
+        """Render the head camera: the item-id map always, the RGB frame when ``need_rgb``, at
+        ``size`` (width, height; default the sim's camera size)."""
+        w, h = size if size is not None else (None, None)
+        seg = self.sim.render_head(w, h, kind="segmentation")
+        rgb = self.sim.render_head(w, h, kind="rgb") if need_rgb else None
         return Frame(rgb, self.sim.item_mask(seg))
 
     def head_view(
         self, need_rgb: bool, need_item_map: bool, size: tuple[int, int] | None = None
     ) -> HeadView:
-        """Render the head camera for the perceived field: depth always, RGB and the item-id
-        map when asked for, at ``size`` (width, height; default the sim's camera size), with the
-        camera pose the renders were made from."""
+        """Render the head camera for the perceived field: depth always, RGB (from the same
+        render) and the item-id map when asked for, at ``size`` (width, height; default the
+        sim's camera size), with the camera pose the renders were made from."""
         sim = self.sim
         w, h = size if size is not None else (None, None)
-        depth = sim.render_head(w, h, kind="depth")
-        rgb = sim.render_head(w, h, kind="rgb") if need_rgb else None
+        if need_rgb:
+            rgb, depth = sim.render_head_rgb_depth(w, h)
+        else:
+            rgb, depth = None, sim.render_head(w, h, kind="depth")
         item_map = (
             sim.item_mask(sim.render_head(w, h, kind="segmentation")) if need_item_map else None
         )

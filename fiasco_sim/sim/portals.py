@@ -61,11 +61,12 @@ class PortalCuller:
             self._members.append(np.nonzero(inside)[0])
         self._pos = geom_xpos.copy()
         self._radius = geom_rbound.copy()
+        self._openings = [_opening(room) for room in self.rooms]
 
     def hidden(self, camera: np.ndarray, n_geoms: int) -> np.ndarray:
         """Boolean mask over geoms: True where walls hide the geom from ``camera`` (x, y, z)."""
         out = np.zeros(n_geoms, dtype=bool)
-        for room, members in zip(self.rooms, self._members, strict=True):
+        for room, members, opening in zip(self.rooms, self._members, self._openings, strict=True):
             if members.size == 0 or camera[2] >= room.wall_height:
                 continue
             local = (camera[:2] - room.center) @ room.axes.T
@@ -77,35 +78,38 @@ class PortalCuller:
             if side < 0:
                 out[members] = True  # behind the door wall's plane: only walls face this camera
                 continue
-            out[members] = self._outside_pyramid(room, camera, members)
+            out[members] = self._outside_pyramid(opening, camera, members)
         return out
 
-    def _outside_pyramid(self, room: Room, camera: np.ndarray, members: np.ndarray) -> np.ndarray:
-        tangent = np.array([-room.door_normal[1], room.door_normal[0]])
-        c2 = room.door_center
-        w = room.door_half_width
-        corners = np.array(
-            [
-                [*(c2 + w * tangent), 0.0],
-                [*(c2 + w * tangent), room.door_height],
-                [*(c2 - w * tangent), room.door_height],
-                [*(c2 - w * tangent), 0.0],
-            ]
-        )
-        middle = corners.mean(axis=0)
+    def _outside_pyramid(
+        self, opening: tuple[np.ndarray, np.ndarray], camera: np.ndarray, members: np.ndarray
+    ) -> np.ndarray:
+        corners, middle = opening
+        rays = corners - camera
+        # the pyramid's four side planes, one through the camera and each edge of the opening
+        normals = np.cross(rays, np.roll(rays, -1, axis=0))
+        norms = np.linalg.norm(normals, axis=1)
+        if (norms < 1e-12).any():
+            return np.zeros(members.size, dtype=bool)
+        normals /= norms[:, None]
+        normals[normals @ (middle - camera) < 0] *= -1.0  # each normal points into the pyramid
         rel = self._pos[members] - camera
-        radius = self._radius[members]
-        outside = np.zeros(members.size, dtype=bool)
-        for i in range(4):
-            normal = np.cross(corners[i] - camera, corners[(i + 1) % 4] - camera)
-            norm = float(np.linalg.norm(normal))
-            if norm < 1e-12:
-                return np.zeros(members.size, dtype=bool)
-            normal /= norm
-            if normal @ (middle - camera) < 0:
-                normal = -normal
-            outside |= rel @ normal < -radius
-        return outside
+        return (rel @ normals.T < -self._radius[members][:, None]).any(axis=1)
+
+
+def _opening(room: Room) -> tuple[np.ndarray, np.ndarray]:
+    """A doorway's four corners (x, y, z; in the wall's mid-plane) and their centre."""
+    tangent = np.array([-room.door_normal[1], room.door_normal[0]])
+    c2, w = room.door_center, room.door_half_width
+    corners = np.array(
+        [
+            [*(c2 + w * tangent), 0.0],
+            [*(c2 + w * tangent), room.door_height],
+            [*(c2 - w * tangent), room.door_height],
+            [*(c2 - w * tangent), 0.0],
+        ]
+    )
+    return corners, corners.mean(axis=0)
 
 
 def rooms_from_scene(buildings: Sequence[Building]) -> list[Room]:

@@ -106,6 +106,39 @@ def scene_option(
     return option
 
 
+def read_rgb_depth(renderer: mujoco.Renderer) -> tuple[np.ndarray, np.ndarray]:
+    """Render the scene last updated into ``renderer`` once and read both buffers: ``rgb`` uint8
+    (h, w, 3) and ``depth`` float32 metres (h, w), each equal to :func:`read_pixels`' (which
+    renders twice, the depth in segmentation mode; the z-buffer is the same). MuJoCo's
+    ``Renderer.render`` reads one buffer per render, so this does its steps for both: its
+    depth linearisation (reversed Z, float32 coefficients) and the vertical flip."""
+    ctx = renderer._mjr_context
+    if ctx is None:
+        raise RuntimeError("render cannot be called after close.")
+    if renderer._gl_context:
+        renderer._gl_context.make_current()
+    h, w = renderer.height, renderer.width
+    rgb = np.empty((h, w, 3), dtype=np.uint8)
+    z = np.empty((h, w), dtype=np.float32)
+    mujoco.mjr_render(renderer._rect, renderer.scene, ctx)
+    mujoco.mjr_readPixels(rgb, z, renderer._rect, ctx)
+    model = renderer.model
+    extent = model.stat.extent
+    zfar = np.float32(model.vis.map.zfar * extent)
+    znear = np.float32(model.vis.map.znear * extent)
+    z64 = z.astype(np.float64)
+    if renderer.scene.camera[0].orthographic:
+        depth = zfar - z64 * (zfar - znear)
+    else:
+        c = np.float32(-0.5) * (-(zfar + znear) / (zfar - znear)) - np.float32(0.5)
+        d = np.float32(-0.5) * (-(np.float32(2) * zfar * znear) / (zfar - znear))
+        depth = d / (z64 + c)
+    depth32 = depth.astype(np.float32)
+    if renderer._gl_context:  # EGL and OSMesa images come bottom row first
+        return np.flipud(rgb).copy(), np.flipud(depth32).copy()
+    return rgb, depth32
+
+
 def read_pixels(renderer: mujoco.Renderer, kind: str) -> np.ndarray:
     """Render the scene last updated into ``renderer``: ``rgb`` uint8 (h, w, 3), ``depth``
     float32 metres (h, w), or ``segmentation`` int32 geom ids (h, w), -1 where no geom is seen."""

@@ -53,7 +53,7 @@ from fiasco_sim.sim.odometry import Odometry
 from fiasco_sim.sim.portals import rooms_from_scene
 from fiasco_sim.sim.range_scanner import OFF_SCAN_GROUP, RangeScanner
 from fiasco_sim.sim.references import RobotReferences
-from fiasco_sim.sim.rendering import RendererPool, read_pixels, scene_option
+from fiasco_sim.sim.rendering import RendererPool, read_pixels, read_rgb_depth, scene_option
 from fiasco_sim.sim.segmentation import SegmentationIndex
 from fiasco_sim.sim.top_view import TopView, layout_bounds
 
@@ -608,6 +608,19 @@ class RobotSim:
         renderer = self._pool.get(w, h, quality)
         self.head_camera.update_scene(renderer, self.data, w, h, self._scene_option)
         return read_pixels(renderer, kind)
+
+    def render_head_rgb_depth(
+        self, width: int | None = None, height: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The head camera's ``rgb`` and ``depth`` views from one render (each equal to
+        :meth:`render_head`'s, at half the cost: the perceived field needs both every look)."""
+        self._check_open()
+        w, h = self._size(width, height, (self.config.camera_width, self.config.camera_height))
+        self._refresh_kinematics()
+        assert self._pool is not None  # made in __init__
+        renderer = self._pool.get(w, h, "fast")
+        self.head_camera.update_scene(renderer, self.data, w, h, self._scene_option)
+        return read_rgb_depth(renderer)
 
     def render_top(
         self,
