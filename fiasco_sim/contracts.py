@@ -334,6 +334,15 @@ class HasExtraTestSets(Protocol):
 
 
 @runtime_checkable
+class HasRenderSize(Protocol):
+    """An instance source whose examples are cut from head-camera renders of one size
+    (``render_size``: width, height; the camera source): the frames whose detections it
+    describes are rendered at that size too (``Episode.frame_size``)."""
+
+    render_size: tuple[int, int]
+
+
+@runtime_checkable
 class Navigator(Protocol):
     """A navigator (``navigation/registry.py::make_navigator``, one per mode of ``MODES``):
     observation in, velocity command out.

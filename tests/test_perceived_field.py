@@ -388,3 +388,39 @@ def test_camera_source_detected_field_same_seed_same_record(tmp_path) -> None:
     a, b = records
     assert a["extra"]["perception"]["total"]["classified"] > 0
     assert without_timings(a) == without_timings(b)
+
+
+@pytest.mark.slow
+def test_request_search_frames_render_at_the_camera_sources_size(tmp_path, monkeypatch) -> None:
+    """The request protocol's search frames come from the camera the learner's crops come from
+    (``Episode.frame_size``), as the detected field's looks do; the dataset source keeps the sim
+    camera's size (it reads no pixels)."""
+    from fiasco_sim.experiment.environment import SimEnvironment
+    from fiasco_sim.experiment.record import read_record
+
+    sizes: list[tuple[str, object]] = []
+    look = SimEnvironment.look
+
+    def spy(self, need_rgb=False, size=None):
+        sizes.append((str(need_rgb), size))
+        return look(self, need_rgb, size)
+
+    monkeypatch.setattr(SimEnvironment, "look", spy)
+    request = [
+        'protocol.protocol="request"',
+        "protocol.n_requests=1",
+        "protocol.eval_every=1",
+        "protocol.request_timeout_s=20",
+        "sim.timestep=0.02",
+        "sim.control_period=0.1",
+        "camera.crop_width=480",
+        "camera.crop_height=360",
+    ]
+    for source, expected in (("camera", ("True", (480, 360))), ("dataset", ("False", None))):
+        sizes.clear()
+        out = tmp_path / source
+        args = ["run", "lab_procedural", "--source", source, "--out", str(out), "--quiet"]
+        for item in [*SMALL, *request]:
+            args += ["--set", item]
+        assert main(args) == 0 and read_record(out) is not None
+        assert sizes and set(sizes) == {expected}, source

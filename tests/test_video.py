@@ -113,3 +113,13 @@ def test_video_map_draws_the_detected_fields_belief() -> None:
     plain = np.zeros_like(top)
     composer._draw_containers(plain, ordering)
     assert tuple(plain[10, 30]) == QUARTILE_COLOURS[1]  # without a belief: the true class
+
+
+def test_search_frame_boxes_are_scaled_to_the_head_view() -> None:
+    from fiasco_sim.experiment.video import HEAD_SIZE, head_box
+
+    w, h = HEAD_SIZE
+    assert head_box((0, 0, w, h), (w, h)) == (0, 0, w, h)  # the sim camera's size: as is
+    # the camera source renders its search frames at 640 x 480: half size in the head view
+    assert head_box((320.0, 240.0, 640.0, 480.0), (640, 480)) == (w // 2, h // 2, w, h)
+    assert head_box((96, 72, 192, 144), (960, 720)) == (32, 24, 64, 48)

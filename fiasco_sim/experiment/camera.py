@@ -106,7 +106,8 @@ class CameraInstances:
     @property
     def render_size(self) -> tuple[int, int]:
         """(width, height) of every render the source cuts crops from, the detected field's
-        looks included (``perceived.CropsFeatures``)."""
+        looks and the request protocol's search frames included (``contracts.HasRenderSize``,
+        read through ``Episode.frame_size``)."""
         return (self.camera.crop_width, self.camera.crop_height)
 
     def remaining(self, class_id: int) -> int | None:

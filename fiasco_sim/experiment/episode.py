@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Protocol, cast
 
 import numpy as np
 
-from fiasco_sim.contracts import Box
+from fiasco_sim.contracts import Box, HasRenderSize
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.experiment.instances import accuracy, initial_set
 from fiasco_sim.experiment.record import EpisodeLog
@@ -116,6 +116,19 @@ class Episode:
 
     def class_name(self, class_id: int) -> str:
         return self.class_names.get(int(class_id), str(class_id))
+
+    @property
+    def frame_size(self) -> tuple[int, int] | None:
+        """(width, height) of the head frames whose detections the instance source describes:
+        the size its examples are rendered at (``HasRenderSize``: the camera source), so a
+        detection's crop comes from the camera the learner learned from; None (the sim's camera
+        size) for a source that reads no pixels. One rule for the request protocol's search
+        frames and the detected field's looks; the video scales their boxes to its head view."""
+        source = self.instances
+        if source.needs_rgb and isinstance(source, HasRenderSize):
+            w, h = source.render_size
+            return int(w), int(h)
+        return None
 
     def start(self, log: EpisodeLog, x0: float) -> np.ndarray:
         """Begin an episode: initial training, reset, first evaluation at ``x0``, first ranking,

@@ -67,10 +67,8 @@ if TYPE_CHECKING:
 class CropsFeatures(Protocol):
     """An instance source that featurises many boxes of one frame in one batch
     (:class:`~fiasco_sim.experiment.camera.CameraInstances`): features and the kept box indices,
-    of frames rendered at its ``render_size`` (width, height: the camera its examples come from,
-    so the field classifies crops like the ones the learner learned from)."""
-
-    render_size: tuple[int, int]
+    of frames rendered at ``Episode.frame_size`` (the camera its examples come from, so the field
+    classifies crops like the ones the learner learned from)."""
 
     def crop_features(
         self, rgb: np.ndarray, boxes: np.ndarray
@@ -162,10 +160,7 @@ class PerceivedField:
         self._scan = 0
         self._need_item_map = ep.detector.name == "oracle"
         self._need_rgb = not self._need_item_map or bool(ep.instances.needs_rgb)
-        crops = ep.instances
-        self._size = (
-            crops.render_size if crops.needs_rgb and isinstance(crops, CropsFeatures) else None
-        )
+        self._size = ep.frame_size
         self.intervals: list[dict[str, Any]] = []
         self._row: dict[str, Any] = {}
         self._wanted = np.zeros(0, dtype=np.int64)

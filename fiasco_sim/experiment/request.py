@@ -145,7 +145,7 @@ def _search_and_choose(
     seen: dict[int, tuple[int, float]] = {}  # container -> (predicted class, distance)
     for pan, tilt in ((p, t) for t in SEARCH_TILTS for p in SEARCH_PANS):
         env.sim.set_head(pan, tilt, instant=True)
-        frame = env.look(need_rgb=ep.instances.needs_rgb)
+        frame = env.look(need_rgb=ep.instances.needs_rgb, size=ep.frame_size)
         shown: list[tuple[Box, str]] = []
         # rgb is None only when the source needs no pixels (the oracle, which reads item_map)
         for det in ep.detector.detect(cast(np.ndarray, frame.rgb), frame.item_map):

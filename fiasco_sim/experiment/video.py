@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -37,6 +38,14 @@ EMPTY_COLOUR = (150, 150, 150)
 UNKNOWN_COLOUR = (60, 60, 60)  # a container the detected field has never classified (a ring)
 HEAD_SIZE = (320, 240)
 MAP_SIZE = 480
+
+
+def head_box(box: Sequence[float], frame_size: tuple[int, int]) -> tuple[int, int, int, int]:
+    """A detection box in search-frame pixels (``frame_size``: width, height, the instance
+    source's frame size) as integer pixels of the video's head view (:data:`HEAD_SIZE`)."""
+    sx, sy = HEAD_SIZE[0] / frame_size[0], HEAD_SIZE[1] / frame_size[1]
+    x0, y0, x1, y1 = (float(v) for v in box)
+    return int(x0 * sx), int(y0 * sy), int(x1 * sx), int(y1 * sy)
 
 
 class FrameComposer:
@@ -142,8 +151,9 @@ class FrameComposer:
         sim = self.env.sim
         head = np.ascontiguousarray(sim.render_head(*HEAD_SIZE, kind="rgb")).copy()
         if detections:
+            frame = ep.frame_size or (sim.config.camera_width, sim.config.camera_height)
             for box, text in detections:
-                x0, y0, x1, y1 = (int(v) for v in box)
+                x0, y0, x1, y1 = head_box(box, frame)
                 cv2.rectangle(head, (x0, y0), (x1, y1), (255, 255, 0), 1)
                 cv2.putText(
                     head,
