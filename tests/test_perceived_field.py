@@ -424,3 +424,24 @@ def test_request_search_frames_render_at_the_camera_sources_size(tmp_path, monke
             args += ["--set", item]
         assert main(args) == 0 and read_record(out) is not None
         assert sizes and set(sizes) == {expected}, source
+
+
+@pytest.mark.parametrize("hz", [0.5, 1.0, 2.0, 3.0, 4.0])
+def test_looks_follow_the_rate_grid_on_a_drifting_clock(hz) -> None:
+    """Look k happens at the first control step at or after k / hz s, once, over a 30-interval
+    clock summed from 0.02-s physics steps (its drift once made 2-Hz looks fall due twice)."""
+    from fiasco_sim.experiment.perceived import PerceivedField
+
+    field = object.__new__(PerceivedField)
+    field.period, field._looks = 1.0 / hz, 0
+    times: list[float] = []
+    field.look = lambda stock, now: times.append(now)  # type: ignore[method-assign]
+    t, control_dt = 0.0, 0.1
+    for _ in range(36000):  # 30 intervals of 120 s
+        field.maybe_look(np.zeros(0), t)
+        for _ in range(5):  # MuJoCo's clock: the sum of its steps
+            t += 0.02
+    assert len(times) == round(3600 * hz)
+    grid = np.arange(len(times)) / hz
+    assert np.all(np.asarray(times) >= grid - 1e-6)
+    assert np.all(np.asarray(times) < grid + control_dt)

@@ -49,9 +49,9 @@ class CameraConfig:
 
     ``inference``: how the source's backbone and the grid detector run (``eager`` PyTorch or
     ``frozen`` TorchScript, :mod:`fiasco_sim.perception.frozen`): the same nets to float
-    rounding; ``frozen`` (the default) makes the detected camera episode 1.4x faster and was
-    checked against ``eager`` on paired seeds (docs/experiments.md, "Speed of the detected
-    camera episode")."""
+    rounding; ``frozen`` (the default) is the faster of the two and was checked against
+    ``eager`` on paired seeds (the speed-up and the check: docs/experiments.md, "Speed of the
+    detected camera episode")."""
 
     crop_width: int = 640
     crop_height: int = 480
