@@ -38,7 +38,8 @@ def test_video_of_a_short_episode(tmp_path) -> None:
     n = reader.count_frames()
     frame = reader.get_data(n - 1)
     reader.close()
-    assert n == record["extra"]["video_frames"] >= 10 * 2  # 2 frames per simulated second
+    # the start frame, then one at each grid time 0.5, 1.0, ... 10 s (2 per simulated second)
+    assert n == record["extra"]["video_frames"] == 1 + 10 * 2
     assert frame.shape == (480, 800, 3)
     head, top = frame[:240, :320], frame[:, 320:]
     assert head.std() > 5 and top.std() > 5  # both panels show something

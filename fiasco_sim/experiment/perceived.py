@@ -52,6 +52,7 @@ import numpy as np
 
 from fiasco_sim.contracts import ClusterSpaceView, HasClusterSpace
 from fiasco_sim.errors import ConfigError
+from fiasco_sim.experiment.rate_grid import grid_index
 from fiasco_sim.navigation.command import CommandState
 from fiasco_sim.perception.belief import UNSEEN, ContainerBelief, associate
 from fiasco_sim.perception.novelty import nearest_centroid_distance
@@ -96,8 +97,6 @@ MAX_VIEWS = 6
 NEW_VIEW_DISTANCE = 1.0
 #: depths beyond this (m) are no surface (the far plane)
 MAX_DEPTH = 30.0
-#: how close (in look periods) the clock must come to a look's grid time for the look to be due
-GRID_TOLERANCE = 1e-6
 
 _COUNTS = (
     "frames",
@@ -180,23 +179,14 @@ class PerceivedField:
         ] = []  # (nearest centroid / D, true class learned) per view
 
     # ------------------------------------------------------------------ looks
-    def grid_index(self, now: float) -> int:
-        """The index of the last look time of the grid at or before ``now``.
-
-        The simulated clock is a sum of physics steps and drifts from the grid by ~1e-9 s over
-        an episode; the tolerance, in grid units, absorbs that drift. The due test and the next
-        index use this one rule: two tolerances (one in seconds, one in periods) let a look fall
-        due twice, at its grid time and one control step later."""
-        return int(np.floor(now / self.period + GRID_TOLERANCE))
-
     def due(self, now: float) -> bool:
         """Whether the next look of the fixed-rate grid is due at simulated time ``now``."""
-        return self.grid_index(now) >= self._looks
+        return grid_index(now, self.period) >= self._looks
 
     def maybe_look(self, stock: np.ndarray, now: float) -> None:
         """Look once when a look is due (the grid's missed looks are skipped, not made up)."""
         if self.due(now):
-            self._looks = self.grid_index(now) + 1
+            self._looks = grid_index(now, self.period) + 1
             self.look(stock, now)
 
     def predict(self, X: np.ndarray) -> np.ndarray:

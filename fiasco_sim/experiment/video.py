@@ -6,9 +6,9 @@ when emptied; with the detected field, by their *believed* class's quartile, a d
 never classified and a white cross where the belief is wrong), the potential-field force
 arrows or the planned path, the current target, and an inset of the accuracy curve so far.
 During a request search the head view shows the detections with the learner's predicted
-labels. A frame is taken every ``1 / fps`` seconds of simulated time (and at every search
-look), so the video plays in simulated real time. The file is written to a temporary name and
-renamed (fsync'd) when the episode ends: never half-written.
+labels. A frame is taken at the first control step at or after each ``k / fps`` seconds of
+simulated time (and at every search look), so the video plays in simulated real time. The file
+is written to a temporary name and renamed (fsync'd) when the episode ends: never half-written.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fiasco_sim.errors import FiascoError
+from fiasco_sim.experiment.rate_grid import grid_index
 from fiasco_sim.navigation.command import CommandState
 from fiasco_sim.navigation.potential_field import quartile_of_rank
 from fiasco_sim.storage import AtomicFile
@@ -256,7 +257,7 @@ class VideoRecorder(FrameComposer):
         self._file = AtomicFile(self.path)
         self._tmp = self._file.tmp
         self.fps = float(fps)
-        self._next = 0.0
+        self._next = 0  # index of the next frame's grid time (k / fps s)
         self.n_frames = 0
         try:
             self._writer = imageio.get_writer(
@@ -285,9 +286,9 @@ class VideoRecorder(FrameComposer):
         """Add a frame if one is due (every 1/fps simulated seconds) or ``force``."""
         now = self.env.time
         self.track()
-        if not force and now + 1e-9 < self._next:
+        if not force and grid_index(now, 1.0 / self.fps) < self._next:
             return
-        self._next = now + 1.0 / self.fps
+        self._next = grid_index(now, 1.0 / self.fps) + 1
         if diag is not None:
             self._diag = diag
         self._writer.append_data(self.compose(ep, log, ordering, detections))
