@@ -91,58 +91,52 @@ def test_oracle_boxes_lie_inside_projected_boxes_in_a_store_scene() -> None:
         assert best > 0.5
 
 
-def test_shipped_detector_finds_items_in_a_rendered_frame() -> None:
+def _held_out_head_views(n: int = 3):
+    """``(sim, rgb)`` of ``n`` random 320 x 240 head views of a held-out store scene (layout seed
+    and class appearances never trained on); the sim is posed for the view."""
     from fiasco_sim.perception.detector_training import sample_view
     from fiasco_sim.sim.robot_sim import RobotSim
     from fiasco_sim.world.scene import build_scene
 
-    # A held-out scene (layout seed and class appearances never trained on).
     scene = build_scene(SceneSpec("store", "procedural", 100, 7).world_config(), seed=100)
-    detector = make_detector("grid", threads=1)
     rng = np.random.default_rng(5)
-    n_hits = n_dets = n_big = 0
     with RobotSim(scene) as sim:
-        for _ in range(3):
+        for _ in range(n):
             pose, target, _ = sample_view(scene, rng)
             sim.set_pose(*pose)
             aim_head(sim, target)
-            rgb = sim.render_head(320, 240, "rgb")
-            seg = sim.item_mask(sim.render_head(320, 240, "segmentation"))
-            dets = detector.detect(rgb, seg)
-            truth = {d.item_id: d.box for d in OracleDetector(min_pixels=400).detect(None, seg)}
-            n_big += len(truth)
-            n_dets += len(dets)
-            n_hits += sum(
-                1
-                for d in dets
-                if d.item_id in truth and box_iou([d.box], [truth[d.item_id]])[0, 0] >= 0.5
-            )
+            yield sim, sim.render_head(320, 240, "rgb")
+
+
+def test_shipped_detector_finds_items_in_a_rendered_frame() -> None:
+    detector = make_detector("grid", threads=1)
+    n_hits = n_dets = n_big = 0
+    for sim, rgb in _held_out_head_views():
+        seg = sim.item_mask(sim.render_head(320, 240, "segmentation"))
+        dets = detector.detect(rgb, seg)
+        truth = {d.item_id: d.box for d in OracleDetector(min_pixels=400).detect(None, seg)}
+        n_big += len(truth)
+        n_dets += len(dets)
+        n_hits += sum(
+            1
+            for d in dets
+            if d.item_id in truth and box_iou([d.box], [truth[d.item_id]])[0, 0] >= 0.5
+        )
     assert n_big >= 3
     assert n_hits >= 0.6 * n_big, (n_hits, n_big, n_dets)
 
 
 def test_frozen_grid_detector_finds_the_eager_boxes() -> None:
-    from fiasco_sim.perception.detector_training import sample_view
-    from fiasco_sim.sim.robot_sim import RobotSim
-    from fiasco_sim.world.scene import build_scene
-
-    scene = build_scene(SceneSpec("store", "procedural", 100, 7).world_config(), seed=100)
     eager = make_detector("grid", threads=1)
     frozen = make_detector("grid", threads=1, runtime="frozen")
     assert frozen.runtime == "frozen" and frozen.net is not frozen._forward
-    rng = np.random.default_rng(5)
     found = 0
-    with RobotSim(scene) as sim:
-        for _ in range(3):
-            pose, target, _ = sample_view(scene, rng)
-            sim.set_pose(*pose)
-            aim_head(sim, target)
-            rgb = sim.render_head(320, 240, "rgb")
-            a, b = eager.predict_arrays(rgb)[0], frozen.predict_arrays(rgb)[0]
-            assert a[0].shape == b[0].shape
-            np.testing.assert_allclose(b[0], a[0], atol=1e-3)
-            np.testing.assert_allclose(b[1], a[1], atol=1e-5)
-            found += len(a[0])
+    for _, rgb in _held_out_head_views():
+        a, b = eager.predict_arrays(rgb)[0], frozen.predict_arrays(rgb)[0]
+        assert a[0].shape == b[0].shape
+        np.testing.assert_allclose(b[0], a[0], atol=1e-3)
+        np.testing.assert_allclose(b[1], a[1], atol=1e-5)
+        found += len(a[0])
     assert found >= 3
 
 
