@@ -103,6 +103,16 @@ def paired(a: Sequence[dict], b: Sequence[dict], key: str) -> list[float]:
     return [r[key] - by_seed[r["seed"]] for r in a if r["seed"] in by_seed]
 
 
+def lead(a: Sequence[dict], b: Sequence[dict]) -> list[dict]:
+    """Per seed both have: a row of a's metrics minus b's (a strategy's lead over another)."""
+    by_seed = {r["seed"]: r for r in b}
+    return [
+        {"seed": r["seed"], **{k: r[k] - by_seed[r["seed"]][k] for k, _ in METRICS}}
+        for r in a
+        if r["seed"] in by_seed
+    ]
+
+
 def grid(folders: Sequence[Path], csv_path: Path | None) -> None:
     by_setting: dict[tuple, list[dict]] = defaultdict(list)
     for folder in folders:  # a setting's seeds may lie in several folders
@@ -250,6 +260,21 @@ def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
             for cl in (False, True)
             if ("detected", cl) in fiasco and ("oracle", cl) in fiasco
             for a in STRATEGIES
+        ],
+    )
+    diff_table(
+        "paired: a strategy's lead over uniform with the detected field minus its lead with the "
+        "oracle field (what perception takes from the strategy)",
+        [
+            (
+                f"{'clutter' if cl else 'no clutter'}: {a} − uniform",
+                lead(fiasco[("detected", cl)][a], fiasco[("detected", cl)]["uniform"]),
+                lead(fiasco[("oracle", cl)][a], fiasco[("oracle", cl)]["uniform"]),
+            )
+            for cl in (False, True)
+            if ("detected", cl) in fiasco and ("oracle", cl) in fiasco
+            for a in STRATEGIES
+            if a != "uniform"
         ],
     )
     diff_table(
