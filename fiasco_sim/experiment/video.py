@@ -286,9 +286,10 @@ class VideoRecorder(FrameComposer):
         """Add a frame if one is due (every 1/fps simulated seconds) or ``force``."""
         now = self.env.time
         self.track()
-        if not force and grid_index(now, 1.0 / self.fps) < self._next:
+        index = grid_index(now, 1.0 / self.fps)
+        if not force and index < self._next:
             return
-        self._next = grid_index(now, 1.0 / self.fps) + 1
+        self._next = index + 1
         if diag is not None:
             self._diag = diag
         self._writer.append_data(self.compose(ep, log, ordering, detections))

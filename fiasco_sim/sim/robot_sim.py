@@ -599,28 +599,28 @@ class RobotSim:
     ) -> np.ndarray:
         """The head camera's view: ``rgb`` uint8 (h, w, 3), ``depth`` float32 metres (h, w),
         or ``segmentation`` int32 geom ids (h, w), -1 where no geom is seen."""
-        self._check_open()
-        w, h = self._size(width, height, (self.config.camera_width, self.config.camera_height))
         if kind not in ("rgb", "depth", "segmentation"):
             raise FiascoError(f"render kind must be 'rgb', 'depth' or 'segmentation', got {kind!r}")
-        self._refresh_kinematics()
-        assert self._pool is not None  # made in __init__
-        renderer = self._pool.get(w, h, quality)
-        self.head_camera.update_scene(renderer, self.data, w, h, self._scene_option)
-        return read_pixels(renderer, kind)
+        return read_pixels(self._head_scene(width, height, quality), kind)
 
     def render_head_rgb_depth(
         self, width: int | None = None, height: int | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """The head camera's ``rgb`` and ``depth`` views from one render (each equal to
         :meth:`render_head`'s, at half the cost: the perceived field needs both every look)."""
+        return read_rgb_depth(self._head_scene(width, height, "fast"))
+
+    def _head_scene(
+        self, width: int | None, height: int | None, quality: Literal["fast", "video"]
+    ) -> mujoco.Renderer:
+        """A renderer of the size asked for, its scene updated from the head camera."""
         self._check_open()
         w, h = self._size(width, height, (self.config.camera_width, self.config.camera_height))
         self._refresh_kinematics()
         assert self._pool is not None  # made in __init__
-        renderer = self._pool.get(w, h, "fast")
+        renderer = self._pool.get(w, h, quality)
         self.head_camera.update_scene(renderer, self.data, w, h, self._scene_option)
-        return read_rgb_depth(renderer)
+        return renderer
 
     def render_top(
         self,
