@@ -175,13 +175,16 @@ def to_dict(obj: object) -> dict[str, object]:
 
     def plain(v: object) -> object:
         if dataclasses.is_dataclass(v) and not isinstance(v, type):
-            # a field marked omit_if_empty is left out while empty (a setting added later keeps
-            # earlier records' configs unchanged)
+            # a field marked omit_if_empty is left out while empty, one marked omit_if_default
+            # while at its default (a setting added later keeps earlier records' configs unchanged)
             out: dict[str, object] = {}
             for f in dataclasses.fields(v):
                 value = getattr(v, f.name)  # the dataclass's fields, read by their names
-                if not (f.metadata.get("omit_if_empty") and not value):
-                    out[f.name] = plain(value)
+                if f.metadata.get("omit_if_empty") and not value:
+                    continue
+                if f.metadata.get("omit_if_default") and value == f.default:
+                    continue
+                out[f.name] = plain(value)
             return out
         if isinstance(v, (list, tuple)):
             return [plain(x) for x in v]

@@ -100,3 +100,81 @@ def test_cluttered_scene_is_seeded_and_the_oracle_knows_every_class_of_a_mixed_c
         assert groups == {(c, f) for c, fs in by_container.items() for f in fs}
         assert len(env.container_classes()) > len(by_container)
         assert np.isfinite(env.container_positions()).all()
+
+
+def test_split_by_items_shares_each_total_by_items() -> None:
+    from fiasco_sim.errors import FiascoError
+    from fiasco_sim.experiment.stock import split_by_items
+
+    unit = np.array([0, 0, 1, 2, 2, 2])
+    share = split_by_items(np.array([7, 7, 9]), unit, np.array([5, 1, 6, 2, 2, 2]))
+    # 7 * 5/6 = 5.83 and 7 * 1/6 = 1.17: the larger remainder takes the leftover; equal
+    # remainders (9 over three equal patches leaves none; 7 would leave one) go to the earlier
+    assert share.tolist() == [6, 1, 7, 3, 3, 3]
+    assert split_by_items(np.array([7]), np.zeros(3, int), np.ones(3, int)).tolist() == [3, 2, 2]
+    rng = np.random.default_rng(0)
+    unit = np.sort(rng.integers(0, 20, 100))
+    totals = rng.integers(0, 10, 20)
+    share = split_by_items(totals, unit, rng.integers(1, 6, 100))
+    assert (np.bincount(unit, weights=share, minlength=20) == totals).all() and (share >= 0).all()
+    with pytest.raises(FiascoError, match="item counts"):
+        split_by_items(np.array([5]), np.array([0]), np.array([0]))
+    with pytest.raises(FiascoError, match="outside totals"):
+        split_by_items(np.array([5]), np.array([1]), np.array([1]))
+
+
+def _stocks(overrides: list[str], intervals: int = 3) -> tuple[list[np.ndarray], object]:
+    """The stock of every container in each of ``intervals`` restocks of a lab interval run, and
+    its environment."""
+    from fiasco_sim.experiment.interval import IntervalRun
+    from fiasco_sim.experiment.runner import build_episode, build_world, resolve
+    from fiasco_sim.sim import RobotSim
+
+    run = resolve(
+        "lab_procedural",
+        [
+            "world.n_classes=8",
+            "protocol.procedural_train_per_class=4",
+            "protocol.procedural_test_per_class=1",
+            "protocol.procedural_image_size=32",
+            *overrides,
+        ],
+    )
+    world = build_world(run)
+    with RobotSim(world.scene, run.task.sim, seed=run.seed) as sim:
+        parts = build_episode(run, world, sim)
+        interval = IntervalRun(parts.ep)
+        stocks = [interval._draw_stock() for _ in range(intervals)]
+        return stocks, parts.ep.env
+
+
+def test_stock_split_by_items_keeps_a_cluttered_world_to_one_count_per_scene_container() -> None:
+    # without clutter every scene container holds one patch: the same draws as "none"
+    clean_none, _ = _stocks([])
+    clean_split, _ = _stocks(['protocol.stock_split="by_items"'])
+    assert all((a == b).all() for a, b in zip(clean_none, clean_split, strict=True))
+    cluttered, env = _stocks([*CLUTTER, 'protocol.stock_split="by_items"'])
+    unit = env.scene_containers()
+    assert len(unit) > unit.max() + 1  # some scene container holds several patches
+    for stock in cluttered:
+        per_unit = np.bincount(unit, weights=stock)
+        assert ((per_unit >= 5) & (per_unit <= 9)).all()  # one 5-9 count per scene container
+    own, _ = _stocks(CLUTTER)
+    # "none": every patch draws its own count, so the cluttered world offers more
+    assert sum(s.sum() for s in own) > sum(s.sum() for s in cluttered)
+    assert all(((s >= 5) & (s <= 9)).all() for s in own)
+
+
+def test_stock_split_is_validated_and_left_out_of_the_config_at_its_default(tmp_path, capsys):
+    from fiasco_sim.config import to_dict
+    from fiasco_sim.experiment.config import ProtocolConfig
+
+    assert "stock_split" not in to_dict(ProtocolConfig())
+    assert to_dict(ProtocolConfig(stock_split="by_items"))["stock_split"] == "by_items"
+    out = tmp_path / "out"
+    rc = main(["run", "lab_procedural", "--out", str(out), "--quiet", "--set",
+               'protocol.stock_split="half"'])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1
+    assert err[0].startswith("fiasco-sim: error: protocol.stock_split")
+    assert not out.exists()

@@ -75,7 +75,11 @@ class ProtocolConfig:
     (the world's spare slots hold second containers of some classes) or ``empty`` (one
     container per class is stocked; the others stay empty, as the published map's spare
     slots). ``stock``: ``per_interval`` (a fresh 5–9 count per container every interval) or
-    ``per_seed`` (drawn once per seed, restocked to it every interval).
+    ``per_seed`` (drawn once per seed, restocked to it every interval). ``stock_split``: ``none``
+    (every container — one class patch — draws its own count) or ``by_items`` (one count per
+    scene container, shared among its class patches by their items, so clutter's mixed
+    containers and misplaced items add no examples; the same draws without clutter;
+    :mod:`~fiasco_sim.experiment.stock`). Left out of the record's config at ``none``.
 
     ``perception`` — what the interval protocol's field knows (docs/perception.md, "The
     perceived field"): ``oracle`` (the paper's simulation: the true class and stock of every
@@ -119,6 +123,9 @@ class ProtocolConfig:
     reuse_photos: bool = True
     spare_containers: Literal["duplicate", "empty"] = "duplicate"
     stock: Literal["per_interval", "per_seed"] = "per_interval"
+    stock_split: Literal["none", "by_items"] = field(
+        default="none", metadata={"omit_if_default": True}
+    )
     perception: Literal["oracle", "detected"] = "oracle"
     perception_hz: float = 2.0
     novelty: Literal["none", "distance"] = "distance"

@@ -77,6 +77,9 @@ class SimEnvironment:
         self._points = np.array(
             [positions3[groups[key]].mean(axis=0) for key in keys], dtype=np.float64
         )
+        #: per container the index of the scene container its items stand in (a mixed or
+        #: misplaced-into container holds several; items of no container are their own)
+        self._scene_container = np.unique([name for name, _ in keys], return_inverse=True)[1]
         self._container_of_item = {
             iid: c for c, ids in enumerate(self.container_item_ids) for iid in ids
         }
@@ -102,6 +105,15 @@ class SimEnvironment:
     def container_classes(self) -> np.ndarray:
         """Fine class id of every container."""
         return self._classes.copy()
+
+    def scene_containers(self) -> np.ndarray:
+        """Per container the index of the scene container (cabinet, lab patch) it stands in:
+        containers of one scene container share an index (``protocol.stock_split``)."""
+        return np.asarray(self._scene_container, dtype=np.int64).copy()
+
+    def container_item_counts(self) -> np.ndarray:
+        """Items per container."""
+        return np.array([len(ids) for ids in self.container_item_ids], dtype=np.int64)
 
     def container_point(self, container: int) -> np.ndarray:
         """World (x, y, z) of a container's items (where the robot points)."""

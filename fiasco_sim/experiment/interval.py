@@ -3,13 +3,15 @@
 Each interval the robot explores for ``protocol.interval_s`` seconds of simulated time with
 the navigator (forces from the current ACS ordering). Containers within ``d_far`` of the
 robot and not hidden behind a wall (``protocol.line_of_sight``) are what it observes; a
-non-empty container within ``d_close`` of the robot's *true* position is collected (its whole stock
-of 5–9 examples, then it is empty until the next interval's restock; the camera source may see fewer
-of them). The published protocol's choices (``protocol.stock``, ``spare_containers``,
-``reuse_photos``): stocks drawn once per seed and restocked to them; spare containers never stocked;
-a class whose photos are used up no longer offered (its containers count as empty). After the
-interval the learner is updated with the examples collected, evaluated on the fixed test set of all
-scene classes, and the classes are re-ranked for the navigator.
+non-empty container within ``d_close`` of the robot's *true* position is collected (its whole
+stock of 5–9 examples, then it is empty until the next interval's restock; the camera source may
+see fewer of them; with ``protocol.stock_split = "by_items"`` the class patches of one cluttered
+scene container share its count, :mod:`~fiasco_sim.experiment.stock`). The published protocol's
+choices (``protocol.stock``, ``spare_containers``, ``reuse_photos``): stocks drawn once per seed
+and restocked to them; spare containers never stocked; a class whose photos are used up no longer
+offered (its containers count as empty). After the interval the learner is updated with the
+examples collected, evaluated on the fixed test set of all scene classes, and the classes are
+re-ranked for the navigator.
 
 :class:`IntervalRun` is the protocol as a steppable object: :meth:`~IntervalRun.begin`, then
 per control step :meth:`~IntervalRun.observe` (what the navigator sees) and
@@ -33,6 +35,7 @@ from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.assembly import register_protocol
 from fiasco_sim.experiment.episode import Episode
 from fiasco_sim.experiment.record import EpisodeLog
+from fiasco_sim.experiment.stock import split_by_items
 
 if TYPE_CHECKING:
     from fiasco_sim.experiment.perceived import PerceivedField
@@ -88,12 +91,10 @@ class IntervalRun:
         self.positions = env.container_positions()
         self.classes = env.container_classes()
         self.d_far, self.d_close = ep.navigation.d_far, ep.navigation.d_close
-        lo, hi = proto.container_examples
-        self._base_stock = (
-            self._rng.integers(lo, hi + 1, size=len(self.positions))
-            if proto.stock == "per_seed"
-            else None
-        )
+        self._stock_units: tuple[np.ndarray, np.ndarray] | None = None
+        if proto.stock_split == "by_items":
+            self._stock_units = (env.scene_containers(), env.container_item_counts())
+        self._base_stock = self._draw_stock() if proto.stock == "per_seed" else None
         self.stocked = np.ones(
             len(self.positions), dtype=bool
         )  # False: a spare container or an exhausted class
@@ -145,17 +146,24 @@ class IntervalRun:
 
     def _start_interval(self) -> None:
         proto = self.ep.protocol
-        lo, hi = proto.container_examples
-        if self._base_stock is not None:
-            self.stock = self._base_stock.copy()
-        else:
-            self.stock = self._rng.integers(lo, hi + 1, size=len(self.positions))
+        self.stock = self._base_stock.copy() if self._base_stock is not None else self._draw_stock()
         self.stock[~self.stocked] = 0
         self.ep.new_interval()
         self.t_end = (self.interval + 1) * proto.interval_s
         self._batch_X, self._batch_y = [], []
         if self.perception is not None:
             self.perception.start_interval(self.ordering, self.stocked)
+
+    def _draw_stock(self) -> np.ndarray:
+        """One stock per container: a ``container_examples`` count each, or with
+        ``protocol.stock_split = "by_items"`` one count per scene container shared among its
+        containers by their items (:mod:`~fiasco_sim.experiment.stock`)."""
+        lo, hi = self.ep.protocol.container_examples
+        if self._stock_units is None:
+            return self._rng.integers(lo, hi + 1, size=len(self.positions))
+        unit, items = self._stock_units
+        totals = self._rng.integers(lo, hi + 1, size=int(unit.max()) + 1)
+        return split_by_items(totals, unit, items)
 
     def observe(self) -> ControlView:
         """The sensing of the current control step (draws the range scan's noise: call it
