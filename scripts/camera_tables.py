@@ -11,12 +11,14 @@ photos (mean ± 95 % CI over the seeds, t), classes collected, test views, and t
 difference of each against the reference (same seeds).
 
 ``study``: ROOT holds records (``ROOT/**/record.json``) of the perception study, grouped by
-perception (``protocol.perception``), clutter (any ``world.clutter`` share above 0) and
-learner / strategy. Prints per cell the accuracies on both test sets, classes collected and, for
-``detected`` runs, what the field perceived (share of source-steps whose believed class was
-right, share of wanted containers never perceived, seconds driven to a wrong target); then the
-paired differences (same seeds) that answer the study's questions: each strategy against
-uniform within a cell, detected against oracle per strategy, clutter against none.
+perception (``protocol.perception``), clutter (:data:`CLUTTERS`: ``no``; ``yes``, any
+``world.clutter`` share above 0; ``yes, stock by items`` with ``protocol.stock_split =
+"by_items"``) and learner / strategy. Prints per cell the accuracies on both test sets,
+classes collected and, for ``detected`` runs, what the field perceived (share of source-steps
+whose believed class was right, share of wanted containers never perceived, seconds driven to a
+wrong target); then the paired differences (same seeds) that answer the study's questions: each
+strategy against uniform within a cell, detected against oracle per strategy, each clutter level
+against none.
 ``--figures`` draws the mean curves of every cell (``curves.png``) and, for the detected
 runs, what was perceived against the truth per interval (``perceived.png``).
 """
@@ -35,6 +37,8 @@ from fiasco_sim.experiment.aggregate import mean_std_ci
 from fiasco_sim.experiment.record import read_record
 
 STRATEGIES = ("low_class_weight", "uniform", "high_cluster_variance")
+#: the clutter levels of the study, in table order
+CLUTTERS = ("no", "yes", "yes, stock by items")
 METRICS = (  # (column, label)
     ("aia", "AIA views"),
     ("final", "final views"),
@@ -59,6 +63,8 @@ def row_of(rec: dict) -> dict:
     photos = rec["extra"].get("test_curves", {}).get("dataset_photos", {})
     config = rec["config"]
     clutter = config["world"].get("clutter", {})
+    cluttered = any(float(clutter.get(k, 0)) > 0 for k in ("misplaced", "mixed", "occluders"))
+    shared = config["protocol"].get("stock_split", "none") == "by_items"
     camera = config.get("camera", {})
     perception = rec["extra"].get("perception", {}).get("total", {})
     return {
@@ -66,7 +72,7 @@ def row_of(rec: dict) -> dict:
         "learner": rec["labels"]["learner"],
         "acs": rec["labels"]["acs"],
         "perception": config["protocol"].get("perception", "oracle"),
-        "clutter": any(float(clutter.get(k, 0)) > 0 for k in ("misplaced", "mixed", "occluders")),
+        "clutter": CLUTTERS[2 if cluttered and shared else int(cluttered)],
         "camera": (
             camera.get("crop_width"),
             camera.get("crop_height"),
@@ -169,18 +175,24 @@ def write_csv(path: Path, rows: list[dict]) -> None:
             w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in r.items()})
 
 
-def cell_name(perception: str, clutter: bool) -> str:
-    return f"{perception}, {'clutter' if clutter else 'no clutter'}"
+def clutter_name(clutter: str) -> str:
+    """A clutter level in words: ``no clutter``, ``clutter``, ``clutter, stock by items``."""
+    return "no clutter" if clutter == "no" else "clutter" + clutter[len("yes") :]
+
+
+def cell_name(perception: str, clutter: str) -> str:
+    return f"{perception}, {clutter_name(clutter)}"
 
 
 def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
     rows = [row_of(r) for r in records(root)]
-    cells: dict[tuple[str, bool], dict[tuple[str, str], list[dict]]] = defaultdict(
+    cells: dict[tuple[str, str], dict[tuple[str, str], list[dict]]] = defaultdict(
         lambda: defaultdict(list)
     )
     for r in rows:
         cells[(r["perception"], r["clutter"])][(r["learner"], r["acs"])].append(r)
-    order = sorted(cells, key=lambda c: (c[1], c[0] != "oracle"))
+    order = sorted(cells, key=lambda c: (CLUTTERS.index(c[1]), c[0] != "oracle"))
+    levels = [cl for cl in CLUTTERS if any(c[1] == cl for c in order)]
     print(
         "| perception | clutter | learner / strategy | seeds | "
         + " | ".join(label for _, label in METRICS)
@@ -201,7 +213,7 @@ def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
                 else ["–", "–", "–"]
             )
             print(
-                f"| {cell[0]} | {'yes' if cell[1] else 'no'} | {learner} / {acs} | {len(runs)} | "
+                f"| {cell[0]} | {cell[1]} | {learner} / {acs} | {len(runs)} | "
                 + " | ".join(m + det)
                 + f" | {fmt((r['episode_s'] for r in runs), 1.0, 0)} |"
             )
@@ -253,11 +265,11 @@ def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
         "paired: detected minus oracle (what perception costs), per strategy",
         [
             (
-                f"{'clutter' if cl else 'no clutter'}: {a}",
+                f"{clutter_name(cl)}: {a}",
                 fiasco[("detected", cl)][a],
                 fiasco[("oracle", cl)][a],
             )
-            for cl in (False, True)
+            for cl in levels
             if ("detected", cl) in fiasco and ("oracle", cl) in fiasco
             for a in STRATEGIES
         ],
@@ -267,22 +279,28 @@ def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
         "oracle field (what perception takes from the strategy)",
         [
             (
-                f"{'clutter' if cl else 'no clutter'}: {a} − uniform",
+                f"{clutter_name(cl)}: {a} − uniform",
                 lead(fiasco[("detected", cl)][a], fiasco[("detected", cl)]["uniform"]),
                 lead(fiasco[("oracle", cl)][a], fiasco[("oracle", cl)]["uniform"]),
             )
-            for cl in (False, True)
+            for cl in levels
             if ("detected", cl) in fiasco and ("oracle", cl) in fiasco
             for a in STRATEGIES
             if a != "uniform"
         ],
     )
     diff_table(
-        "paired: clutter minus none, per perception and strategy",
+        "paired: clutter minus none, per clutter level, perception and strategy",
         [
-            (f"{p}: {a}", fiasco[(p, True)][a], fiasco[(p, False)][a])
+            (
+                f"{p}: {a}" if cl == "yes" else f"{p}, {clutter_name(cl)}: {a}",
+                fiasco[(p, cl)][a],
+                fiasco[(p, "no")][a],
+            )
+            for cl in levels
+            if cl != "no"
             for p in ("oracle", "detected")
-            if (p, True) in fiasco and (p, False) in fiasco
+            if (p, cl) in fiasco and (p, "no") in fiasco
             for a in STRATEGIES
         ],
     )
@@ -310,7 +328,7 @@ def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
                 for r in sorted(
                     rows,
                     key=lambda r: (
-                        r["clutter"],
+                        CLUTTERS.index(r["clutter"]),
                         r["perception"],
                         r["learner"],
                         r["acs"],
@@ -345,7 +363,7 @@ def draw_curves(cells: dict, order: list, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     perceptions = [p for p in ("oracle", "detected") if any(c[0] == p for c in order)]
-    clutters = [c for c in (False, True) if any(k[1] == c for k in order)]
+    clutters = [c for c in CLUTTERS if any(k[1] == c for k in order)]
     fig, axes = plt.subplots(
         len(clutters),
         len(perceptions),
@@ -407,7 +425,7 @@ def draw_perceived(cells: dict, path: Path) -> None:
     fig, axes = plt.subplots(
         len(detected), len(keys), figsize=(12, 3.2 * len(detected)), squeeze=False
     )
-    for i, cell in enumerate(sorted(detected, key=lambda c: c[1])):
+    for i, cell in enumerate(sorted(detected, key=lambda c: CLUTTERS.index(c[1]))):
         for acs in STRATEGIES:
             runs = cells[cell].get(("fiasco", acs), [])
             if not runs:
