@@ -446,7 +446,7 @@ def draw_perceived(cells: dict, path: Path) -> None:
                     series.append(v)
                 y = 100 * np.nanmean(np.array(series, float), axis=0)
                 axes[i, j].plot(np.arange(1, len(y) + 1), y, color=COLOURS[acs], label=acs)
-                axes[i, j].set_title(f"{cell_name(*cell)}: {title}", fontsize=9)
+                axes[i, j].set_title(f"{cell_name(*cell)}:\n{title}", fontsize=9)
                 axes[i, j].set_xlabel("interval")
                 axes[i, j].set_ylim(0, 100)
                 axes[i, j].grid(alpha=0.3)
