@@ -54,7 +54,7 @@ def records(folder: Path) -> list[dict]:
     for path in sorted(Path(folder).glob("**/record.json")):
         rec = read_record(path.parent)
         if rec is not None:
-            out.append(rec)
+            out.append(dict(rec))
     return out
 
 
