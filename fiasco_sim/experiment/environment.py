@@ -79,7 +79,8 @@ class SimEnvironment:
         )
         #: per container the index of the scene container its items stand in (a mixed or
         #: misplaced-into container holds several; items of no container are their own)
-        self._scene_container = np.unique([name for name, _ in keys], return_inverse=True)[1]
+        names = [name for name, _ in keys]
+        self._scene_container = np.unique(names, return_inverse=True)[1].astype(np.int64)
         self._container_of_item = {
             iid: c for c, ids in enumerate(self.container_item_ids) for iid in ids
         }
@@ -109,7 +110,7 @@ class SimEnvironment:
     def scene_containers(self) -> np.ndarray:
         """Per container the index of the scene container (cabinet, lab patch) it stands in:
         containers of one scene container share an index (``protocol.stock_split``)."""
-        return np.asarray(self._scene_container, dtype=np.int64).copy()
+        return self._scene_container.copy()
 
     def container_item_counts(self) -> np.ndarray:
         """Items per container."""

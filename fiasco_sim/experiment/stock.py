@@ -17,9 +17,6 @@ import numpy as np
 
 from fiasco_sim.errors import FiascoError
 
-#: the values of ``protocol.stock_split``
-STOCK_SPLITS = ("none", "by_items")
-
 
 def split_by_items(
     totals: np.ndarray, unit_of_patch: np.ndarray, items_of_patch: np.ndarray
