@@ -35,6 +35,7 @@ import numpy as np
 
 from fiasco_sim.experiment.aggregate import mean_std_ci
 from fiasco_sim.experiment.record import read_record
+from fiasco_sim.world.config import ClutterConfig
 
 STRATEGIES = ("low_class_weight", "uniform", "high_cluster_variance")
 #: the clutter levels of the study, in table order
@@ -63,7 +64,7 @@ def row_of(rec: dict) -> dict:
     photos = rec["extra"].get("test_curves", {}).get("dataset_photos", {})
     config = rec["config"]
     clutter = config["world"].get("clutter", {})
-    cluttered = any(float(clutter.get(k, 0)) > 0 for k in ("misplaced", "mixed", "occluders"))
+    cluttered = ClutterConfig(**clutter).active
     shared = config["protocol"].get("stock_split", "none") == "by_items"
     camera = config.get("camera", {})
     perception = rec["extra"].get("perception", {}).get("total", {})
