@@ -80,6 +80,27 @@ def test_one_render_gives_both_views_of_two_renders(sim: RobotSim, pose, pan) ->
     assert depth.dtype == np.float32 and rgb.dtype == np.uint8 and rgb.std() > 5
 
 
+@pytest.mark.parametrize("pose, pan", [((0.0, 0.0, math.pi), 0.0), ((0.5, -0.4, 2.5), 0.6)])
+def test_segmentation_ids_are_mujocos(sim: RobotSim, pose, pan) -> None:
+    """The segmentation decoded through one table of the scene's geoms equals MuJoCo's own
+    segmentation render (object id where the object is a geom, else -1), pixel for pixel."""
+    sim.set_pose(*pose)
+    sim.set_head(pan, 0.25, instant=True)
+    ids = sim.render_head(200, 150, kind="segmentation")
+    renderer = sim._head_scene(200, 150, "fast")
+    renderer.enable_segmentation_rendering()
+    try:
+        theirs = renderer.render()
+    finally:
+        renderer.disable_segmentation_rendering()
+    expected = np.where(theirs[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), theirs[..., 0], -1)
+    assert ids.dtype == np.int32 and ids.shape == (150, 200)
+    np.testing.assert_array_equal(ids, expected)
+    assert len(np.unique(ids)) > 3  # walls, floor, table and items, not one id everywhere
+    assert set(sim.visible_items(ids)) <= {item.id for item in sim.items}
+    assert sim.visible_items(ids)
+
+
 def test_top_view_shows_layout(sim: RobotSim) -> None:
     sim.set_pose(1.0, 1.5, 0.0)
     rgb = sim.render_top(200, 160)

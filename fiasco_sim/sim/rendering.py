@@ -150,11 +150,40 @@ def read_pixels(renderer: mujoco.Renderer, kind: str) -> np.ndarray:
             return renderer.render().astype(np.float32, copy=False)
         finally:
             renderer.disable_depth_rendering()
-    renderer.enable_segmentation_rendering()
+    return read_segmentation(renderer)
+
+
+def read_segmentation(renderer: mujoco.Renderer) -> np.ndarray:
+    """Render the scene last updated into ``renderer`` in segmentation mode: int32 geom ids
+    (h, w), -1 where no geom is seen. The ids of MuJoCo's ``Renderer.render`` in segmentation
+    mode (its object id where the object is a geom), without its (h, w, 2) id/type image: the
+    segment colour is decoded straight to the geom id through one table of the scene's geoms."""
+    ctx = renderer._mjr_context
+    if ctx is None:
+        raise RuntimeError("render cannot be called after close.")
+    if renderer._gl_context:
+        renderer._gl_context.make_current()
+    scene = renderer.scene
+    h, w = renderer.height, renderer.width
+    rgb = np.empty((h, w, 3), dtype=np.uint8)
+    saved = scene.flags.copy()
     try:
-        seg = renderer.render()
+        scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+        scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        mujoco.mjr_render(renderer._rect, scene, ctx)
+        mujoco.mjr_readPixels(rgb, None, renderer._rect, ctx)
     finally:
-        renderer.disable_segmentation_rendering()
-    ids = seg[..., 0].astype(np.int32)
-    ids[seg[..., 1] != int(mujoco.mjtObj.mjOBJ_GEOM)] = -1
+        np.copyto(scene.flags, saved)
+    n = scene.ngeom
+    table = np.full(n + 1, -1, dtype=np.int32)  # segment id + 1 -> geom id (0: background)
+    geom = int(mujoco.mjtObj.mjOBJ_GEOM)
+    for g in scene.geoms[:n]:
+        if g.segid != -1 and g.objtype == geom:
+            table[g.segid + 1] = g.objid
+    segment = rgb[..., 0].astype(np.int32)
+    segment |= rgb[..., 1].astype(np.int32) << 8
+    segment |= rgb[..., 2].astype(np.int32) << 16
+    ids = table[segment]
+    if renderer._gl_context:  # EGL and OSMesa images come bottom row first
+        return np.flipud(ids).copy()
     return ids
