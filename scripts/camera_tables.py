@@ -2,6 +2,7 @@
 
     .venv/bin/python scripts/camera_tables.py grid DIR [DIR ...] [--csv CSV]
     .venv/bin/python scripts/camera_tables.py study ROOT [--csv CSV] [--figures FOLDER]
+    .venv/bin/python scripts/camera_tables.py compare BASE OTHER [--names A B] [--csv CSV]
 
 ``grid``: the DIRs hold records (``DIR/**/record.json``) of ``[camera]`` settings (resolution ×
 crop padding); one row per setting, read from the records' config (the first DIR's setting is
@@ -21,6 +22,13 @@ strategy against uniform within a cell, detected against oracle per strategy, ea
 against none.
 ``--figures`` draws the mean curves of every cell (``curves.png``) and, for the detected
 runs, what was perceived against the truth per interval (``perceived.png``).
+
+``compare``: BASE and OTHER hold records of the same cells run two ways (a setting's
+equivalence sweep, e.g. ``protocol.perception_hz`` 2 against 1); runs are paired by perception,
+clutter, learner / strategy and seed. Prints per strategy both sides (mean ± 95 % CI) and OTHER
+minus BASE, paired, on every metric and on what the field perceived; then each strategy's lead
+over uniform on the OTHER side minus its lead on the BASE side (does the setting change the
+study's answer?). ``--csv``: one row per pair, both sides.
 """
 
 from __future__ import annotations
@@ -459,6 +467,92 @@ def draw_perceived(cells: dict, path: Path) -> None:
     print(f"figure: {path}")
 
 
+#: the perceived-field and time columns ``compare`` adds to :data:`METRICS` (column, label, scale)
+FIELD_METRICS = (
+    ("sources_right", "sources right %", 100.0),
+    ("wanted_never", "wanted never perceived %", 100.0),
+    ("wrong_target_s", "s to a wrong target", 1.0),
+    ("episode_s", "episode s", 1.0),
+)
+
+
+def compare(base: Path, other: Path, names: Sequence[str], csv_path: Path | None) -> None:
+    """Pair the runs of ``other`` with those of ``base`` (same cell, strategy and seed)."""
+
+    def keyed(root: Path) -> dict[tuple, dict]:
+        out: dict[tuple, dict] = {}
+        for rec in records(root):
+            r = row_of(rec)
+            out[(r["perception"], r["clutter"], r["learner"], r["acs"], r["seed"])] = r
+        return out
+
+    a, b = keyed(base), keyed(other)
+    common = sorted(set(a) & set(b), key=lambda k: (k[0], CLUTTERS.index(k[1]), k[2], k[3], k[4]))
+    if not common:
+        raise SystemExit(f"camera_tables: error: no run of {other} pairs with one of {base}")
+    cols = [(k, label, 1.0 if k == "classes" else 100.0) for k, label in METRICS] + list(
+        FIELD_METRICS
+    )
+    groups: dict[tuple, list[tuple]] = defaultdict(list)
+    for k in common:
+        groups[k[:4]].append(k)
+    na, nb = names
+    print(f"{nb} against {na}: {len(common)} pairs")
+    print("| cell | learner / strategy | seeds | " + " | ".join(lab for _, lab, _ in cols) + " |")
+    print("|---|---|---|" + "---|" * len(cols))
+    for g, keys in groups.items():
+        for side, rows in ((na, [a[k] for k in keys]), (nb, [b[k] for k in keys])):
+            cells = [fmt((r[c] for r in rows), scale) for c, _, scale in cols]
+            print(
+                f"| {cell_name(g[0], g[1])}, {side} | {g[2]} / {g[3]} | {len(keys)} | "
+                + " | ".join(cells)
+                + " |"
+            )
+        diffs = [
+            fmt(
+                (b[k][c] - a[k][c] for k in keys if b[k][c] is not None and a[k][c] is not None),
+                scale,
+            )
+            for c, _, scale in cols
+        ]
+        print(
+            f"| {cell_name(g[0], g[1])}, {nb} − {na} | {g[2]} / {g[3]} | {len(keys)} | "
+            + " | ".join(diffs)
+            + " |"
+        )
+    print(f"\nlead over uniform with {nb} minus lead with {na}, paired by seed (points; classes):")
+    print("| cell | comparison | seeds | " + " | ".join(lab for _, lab in METRICS) + " |")
+    print("|---|---|---|" + "---|" * len(METRICS))
+    for g in groups:
+        if g[3] == "uniform" or (g[0], g[1], g[2], "uniform") not in groups:
+            continue
+        u = (g[0], g[1], g[2], "uniform")
+        seeds = sorted(
+            {k[4] for k in groups[g]} & {k[4] for k in groups[u]}
+        )  # seeds with both strategies on both sides
+        cells = []
+        for c, _ in METRICS:
+            d = [(b[(*g, s)][c] - b[(*u, s)][c]) - (a[(*g, s)][c] - a[(*u, s)][c]) for s in seeds]
+            cells.append(fmt(d, 1.0 if c == "classes" else 100.0))
+        print(
+            f"| {cell_name(g[0], g[1])} | {g[3]} − uniform | {len(seeds)} | "
+            + " | ".join(cells)
+            + " |"
+        )
+    if csv_path is not None:
+        out_rows = []
+        for k in common:
+            row: dict = dict(
+                zip(("perception", "clutter", "learner", "acs", "seed"), k, strict=True)
+            )
+            for c, _, _ in cols:
+                row[f"{c}_{na}"] = a[k][c]
+                row[f"{c}_{nb}"] = b[k][c]
+            out_rows.append(row)
+        write_csv(csv_path, out_rows)
+        print(f"pairs: {csv_path}")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="what", required=True)
@@ -469,9 +563,16 @@ def main() -> None:
     s.add_argument("root", type=Path)
     s.add_argument("--csv", type=Path)
     s.add_argument("--figures", type=Path)
+    c = sub.add_parser("compare", help="the same cells run two ways, paired by seed")
+    c.add_argument("base", type=Path)
+    c.add_argument("other", type=Path)
+    c.add_argument("--names", nargs=2, default=("base", "other"), metavar=("BASE", "OTHER"))
+    c.add_argument("--csv", type=Path)
     args = p.parse_args()
     if args.what == "grid":
         grid(args.folders, args.csv)
+    elif args.what == "compare":
+        compare(args.base, args.other, args.names, args.csv)
     else:
         study(args.root, args.csv, args.figures)
 
