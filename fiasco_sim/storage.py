@@ -144,6 +144,12 @@ def write_json(path: str | os.PathLike[str], obj: object) -> None:
         fh.write("\n")
 
 
+def as_plain_json(obj: object) -> Any:
+    """``obj`` as :func:`write_json` stores it and ``json.load`` reads it back (tuples as lists,
+    paths and numpy values as the file holds them), for comparing with what a file holds."""
+    return json.loads(json.dumps(obj, default=_json_default))
+
+
 def write_csv(
     path: str | os.PathLike[str], rows: Iterable[Mapping[str, object]], columns: Sequence[str]
 ) -> Path:

@@ -268,9 +268,11 @@ def test_report_cli_writes_table_and_figures(tmp_path, monkeypatch, capsys) -> N
 
 
 @pytest.mark.slow
-def test_sweep_cli_with_real_episodes(tmp_path) -> None:
+def test_sweep_cli_with_real_episodes(tmp_path, capsys) -> None:
     """The sweep command on real (tiny) episodes: a record per run, summary rows per
-    configuration."""
+    configuration; a resume reuses every record, except one made under another config."""
+    import json
+
     import torch
 
     from fiasco_sim.cli import main
@@ -309,7 +311,19 @@ def test_sweep_cli_with_real_episodes(tmp_path) -> None:
     rows = (tmp_path / "summary.csv").read_text().splitlines()
     assert len(rows) == 1 + 3
     assert all(",2," in row for row in rows[1:])  # two runs per configuration
+    capsys.readouterr()
     assert main(args) == 0  # resume: nothing to do, same summary
+    assert "0 runs done, 6 already finished" in capsys.readouterr().out
+    assert (tmp_path / "summary.csv").read_text().splitlines() == rows
+    # a record made before a default changed (here: its config says another look rate)
+    old = records[0]
+    made = json.loads(old.read_text())
+    made["config"]["protocol"]["perception_hz"] = 2.0 + made["config"]["protocol"]["perception_hz"]
+    old.write_text(json.dumps(made))
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "1 runs done, 5 already finished" in out and "rerun, not reused" in out
+    assert json.loads(old.read_text())["config"] != made["config"]
     assert (tmp_path / "summary.csv").read_text().splitlines() == rows
     bad = list(args)
     bad[bad.index("uniform,redistrict")] = "uniform,teleport"
@@ -327,6 +341,30 @@ def test_changed_overrides_rerun(tmp_path, monkeypatch) -> None:
     ]
     again = run_sweep(changed, tmp_path, runner=RUNNER, progress=False)
     assert sorted(again.completed) == sorted(r.run_id for r in runs) and not again.skipped
+
+
+def test_records_made_under_another_config_rerun(tmp_path, monkeypatch) -> None:
+    """With ``current_config``, a record whose config is not the one its spec resolves to now is
+    rerun (listed as stale) and left out of the summary until it is."""
+    monkeypatch.syspath_prepend(str(TESTS))
+    runs = grid(1)
+    ids = sorted(r.run_id for r in runs)
+
+    def now(spec: RunSpec) -> dict:
+        return {
+            "mark": os.environ.get("FIASCO_TEST_MARK"),
+            "threads": os.environ.get("LP_NUM_THREADS"),
+        }
+
+    monkeypatch.setenv("FIASCO_TEST_MARK", "old")
+    run_sweep(runs, tmp_path, runner=RUNNER, progress=False, current_config=now)
+    same = run_sweep(runs, tmp_path, runner=RUNNER, progress=False, current_config=now)
+    assert sorted(same.skipped) == ids and not same.stale and not same.completed
+    monkeypatch.setenv("FIASCO_TEST_MARK", "new")
+    again = run_sweep(runs, tmp_path, runner=RUNNER, progress=False, current_config=now)
+    assert sorted(again.stale) == ids and sorted(again.completed) == ids and not again.skipped
+    assert all(read_record(record_dir(tmp_path, r))["config"]["mark"] == "new" for r in runs)
+    assert not run_sweep(runs, tmp_path, runner=RUNNER, progress=False).stale  # no check, no stale
 
 
 def test_plot_styles_pair_learners_by_line_style_and_strategies_by_colour() -> None:

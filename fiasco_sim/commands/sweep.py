@@ -69,7 +69,7 @@ def _modes() -> list[str]:
 def _run(args: argparse.Namespace) -> int:
     import os
 
-    from fiasco_sim.experiment.runner import check_spec, flag_overrides, resolve
+    from fiasco_sim.experiment.runner import check_spec, current_config, flag_overrides, resolve
     from fiasco_sim.experiment.sweep import DEFAULT_RAY_RETRIES, parse_list, plan_runs, run_sweep
     from fiasco_sim.storage import check_output_dir
 
@@ -133,12 +133,18 @@ def _run(args: argparse.Namespace) -> int:
         address=args.address,
         progress=not args.quiet,
         check=check_spec,
+        current_config=current_config,
         ray_retries=DEFAULT_RAY_RETRIES if args.ray_retries is None else args.ray_retries,
     )
     print(
         f"{len(result.completed)} runs done, {len(result.skipped)} already finished, "
         f"{len(result.failed)} failed; output in {out}"
     )
+    if result.stale:
+        print(
+            f"  {len(result.stale)} of the runs had records made under another config (a default "
+            "changed since): rerun, not reused"
+        )
     for run_id, message in sorted(result.failed.items()):
         print(f"  failed {run_id}: {message}")
     if result.failed:

@@ -25,6 +25,7 @@ from fiasco_sim.experiment.assembly import (
 )
 from fiasco_sim.experiment.config import LearnerConfig, ProtocolConfig
 from fiasco_sim.experiment.record import EpisodeLog, JsonObject, Record, environment_info
+from fiasco_sim.storage import as_plain_json
 
 if TYPE_CHECKING:
     from fiasco_sim.contracts import Detector, Learner, Navigator
@@ -342,6 +343,12 @@ def execute(spec: RunSpec, run_dir: Path | None) -> Record:
 def check_spec(spec: RunSpec) -> None:
     """Validate a sweep spec without running it (the sweep calls this before starting)."""
     resolve(spec.task, _spec_overrides(spec))
+
+
+def current_config(spec: RunSpec) -> JsonObject:
+    """The config ``spec`` resolves to with this code, as its record stores it (the sweep's
+    resume compares it, so a record made before a default changed is rerun, not reused)."""
+    return as_plain_json(config_dict(resolve(spec.task, _spec_overrides(spec))))
 
 
 def _spec_overrides(spec: RunSpec) -> list[Override]:

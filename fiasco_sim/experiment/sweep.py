@@ -24,7 +24,7 @@ import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeAlias
 
 from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.aggregate import summary_rows, write_summary_csv
@@ -71,6 +71,7 @@ class SweepResult:
     out: Path
     completed: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
+    stale: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
     summary_csv: Path | None = None
     accuracy_png: Path | None = None
@@ -131,10 +132,24 @@ def _matches(record: Record, spec: RunSpec) -> bool:
     return record.get("run_spec") == _spec_dict(spec)
 
 
-def finished_record(out: Path, spec: RunSpec) -> Record | None:
-    """The valid record of ``spec`` already in ``out`` (``None``: the run must (re)run)."""
+#: The config a spec resolves to with the code now, as its record stores it (``record["config"]``).
+CurrentConfig: TypeAlias = "Callable[[RunSpec], JsonObject]"
+
+
+def finished_record(
+    out: Path, spec: RunSpec, current_config: CurrentConfig | None = None
+) -> Record | None:
+    """The valid record of ``spec`` already in ``out`` (``None``: the run must (re)run).
+
+    With ``current_config``, a record whose config differs from the one the spec resolves to now
+    (a default changed since it was made) is not finished either, so a resumed sweep reruns it
+    instead of mixing two settings in one table."""
     record = read_record(record_dir(out, spec) / RECORD_NAME)
-    return record if record is not None and _matches(record, spec) else None
+    if record is None or not _matches(record, spec):
+        return None
+    if current_config is not None and record.get("config") != current_config(spec):
+        return None
+    return record
 
 
 def remove_partial_files(out: Path) -> list[Path]:
@@ -196,6 +211,7 @@ def run_sweep(
     progress: bool = True,
     check: Callable[[RunSpec], object] | None = None,
     ray_retries: int = DEFAULT_RAY_RETRIES,
+    current_config: CurrentConfig | None = None,
 ) -> SweepResult:
     """Run every spec of ``runs`` not already finished in ``out``, then summarise all of them.
 
@@ -203,6 +219,8 @@ def run_sweep(
     started or written, so a bad grid fails with one error and leaves ``out`` untouched.
     ``ray_retries``: how often the ray backend reruns a run whose worker or node died (an
     exception raised by the run itself is never retried: it would fail the same way).
+    ``current_config`` (the runner's config resolution): a record made under another config is
+    rerun, and listed in ``stale`` (:func:`finished_record`).
     """
     from tqdm import tqdm
 
@@ -236,9 +254,11 @@ def run_sweep(
     result = SweepResult(out=out)
     todo = []
     for spec in runs:
-        if finished_record(out, spec) is not None:
+        if finished_record(out, spec, current_config) is not None:
             result.skipped.append(spec.run_id)
         else:
+            if finished_record(out, spec) is not None:
+                result.stale.append(spec.run_id)
             todo.append(spec)
 
     bar = tqdm(
@@ -285,7 +305,7 @@ def run_sweep(
     finally:
         bar.close()
 
-    summarise(out, runs, result)
+    summarise(out, runs, result, current_config)
     return result
 
 
@@ -384,25 +404,31 @@ def _ray_failure(exc: BaseException, retries: int) -> BaseException:
     return exc
 
 
-def collect_records(out: Path, runs: Iterable[RunSpec] | None = None) -> list[Record]:
-    """Valid records of ``runs`` in ``out`` (all records under ``out`` when ``runs`` is None)."""
+def collect_records(
+    out: Path, runs: Iterable[RunSpec] | None = None, current_config: CurrentConfig | None = None
+) -> list[Record]:
+    """Valid records of ``runs`` in ``out`` (all records under ``out`` when ``runs`` is None;
+    ``current_config`` as for :func:`finished_record`)."""
     out = Path(out)
     if runs is None:
         records = [read_record(p) for p in sorted(out.rglob(RECORD_NAME))]
     else:
-        records = [finished_record(out, s) for s in runs]
+        records = [finished_record(out, s, current_config) for s in runs]
     return [r for r in records if r is not None]
 
 
 def summarise(
-    out: Path, runs: Sequence[RunSpec] | None, result: SweepResult | None = None
+    out: Path,
+    runs: Sequence[RunSpec] | None,
+    result: SweepResult | None = None,
+    current_config: CurrentConfig | None = None,
 ) -> SweepResult:
     """Write ``summary.csv``, ``accuracy.png`` and ``collected.png`` for the finished runs of the
-    grid."""
+    grid (``current_config``: leave out records made under another config)."""
     from fiasco_sim.experiment.plots import accuracy_figure, collected_figure
 
     result = result or SweepResult(out=Path(out))
-    records = collect_records(out, runs)
+    records = collect_records(out, runs, current_config)
     if not records:
         return result
     result.summary_csv = write_summary_csv(Path(out) / "summary.csv", summary_rows(records))
