@@ -12,8 +12,10 @@ average incremental accuracy is printed to check it against the sweep's record).
 
 ``table`` groups the traces by their ``label`` column (strategy and clutter) and prints, per
 ranking time, the mean over the traces of: classes seen, seen classes whose variance is 0 (all
-singletons), the singleton share, and the Spearman correlation between a seen class's examples
-and its mean cluster variance (how far the variance statistic is a count of examples).
+singletons), the singleton share, the Spearman correlation between a seen class's examples and
+its mean cluster variance (how far the variance statistic is a count of examples) and between
+its examples and its place in the ordering (negative: the classes with most examples are wanted
+first), and the examples of the ten most wanted seen classes over the median seen class's.
 """
 
 from __future__ import annotations
@@ -106,29 +108,35 @@ def table(paths: list[Path]) -> int:
         with open(path, newline="") as f:
             for r in csv.DictReader(f):
                 per[(r["label"], r["seed"], float(r["t"]))].append(r)
-    summary: dict[tuple[str, float], list[tuple[float, float, float, float]]] = defaultdict(list)
+    summary: dict[tuple[str, float], list[tuple[float, ...]]] = defaultdict(list)
     for (label, _, t), rows in per.items():
         weight = np.array([float(r["class_weight"]) for r in rows])
         variance = np.array([float(r["mean_cluster_variance"]) for r in rows])
         single = np.array([float(r["singleton_share"]) for r in rows])
+        place = np.array([float(r["rank"]) for r in rows])
+        wanted = weight[np.argsort(place, kind="stable")[:10]]
         summary[(label, t)].append(
             (
                 len(rows),
                 float(np.sum(variance == 0)),
                 float(single.mean()),
                 spearman(weight, variance),
+                spearman(weight, place),
+                float(wanted.mean() / np.median(weight)),
             )
         )
     print(
         "| strategy, clutter | t (s) | runs | classes seen | seen with variance 0 | "
-        "singleton share | rho(examples, variance) |"
+        "singleton share | rho(examples, variance) | rho(examples, place) | "
+        "top-10 wanted: examples / median |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for (label, t), vals in sorted(summary.items()):
         v = np.array(vals, dtype=float)
         print(
             f"| {label} | {t:.0f} | {len(v)} | {v[:, 0].mean():.1f} | {v[:, 1].mean():.1f} | "
-            f"{v[:, 2].mean():.2f} | {np.nanmean(v[:, 3]):+.2f} |"
+            f"{v[:, 2].mean():.2f} | {np.nanmean(v[:, 3]):+.2f} | {np.nanmean(v[:, 4]):+.2f} | "
+            f"{v[:, 5].mean():.2f} |"
         )
     return 0
 

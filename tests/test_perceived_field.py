@@ -346,12 +346,12 @@ def test_camera_source_detected_field_classifies_crops_of_the_grid_detectors_box
     ]:
         args += ["--set", item]
     assert main(args) == 0
-    assert len(sizes) == 40 and set(sizes) == {(480, 360)}
+    assert len(sizes) == 20 and set(sizes) == {(480, 360)}
     record = read_record(out)
     total = record["extra"]["perception"]["total"]
     assert record["extra"]["perception"]["detector"] == "grid"
     assert record["extra"]["perception"]["novelty_scale"] == 1.75  # the camera source's own
-    assert total["frames"] == 40  # 2 looks per simulated second for 20 s
+    assert total["frames"] == 20  # 1 look per simulated second (the default) for 20 s
     assert total["detections"] >= total["associated"] > 0
     assert 0 < total["classified"] <= total["associated"]
 

@@ -85,8 +85,9 @@ class ProtocolConfig:
     perceived field"): ``oracle`` (the paper's simulation: the true class and stock of every
     container in view) or ``detected`` (``perception_hz`` head-camera frames per simulated
     second go through the detector, the backbone and the current learner into a per-container
-    belief; the forces follow the believed classes). The request protocol always classifies
-    its own detections, so ``detected`` is an interval-protocol setting.
+    belief; the forces follow the believed classes; 1 by default, chosen against 2 at ten paired
+    seeds with and without clutter, docs/experiments.md, "Third pass"). The request protocol
+    always classifies its own detections, so ``detected`` is an interval-protocol setting.
     ``novelty`` — the detected belief's open-set test (docs/perception.md, "Open set"): ``none``
     (a view is always one of the learned classes) or ``distance`` (the default: a view farther
     than ``novelty_scale`` × D from every centroid of the learner's cluster space is novel; a
@@ -127,7 +128,7 @@ class ProtocolConfig:
         default="none", metadata={"omit_if_default": True}
     )
     perception: Literal["oracle", "detected"] = "oracle"
-    perception_hz: float = 2.0
+    perception_hz: float = 1.0
     novelty: Literal["none", "distance"] = "distance"
     novelty_scale: float | None = None
 
