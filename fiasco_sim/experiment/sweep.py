@@ -145,11 +145,14 @@ def finished_record(
     (a default changed since it was made) is not finished either, so a resumed sweep reruns it
     instead of mixing two settings in one table."""
     record = read_record(record_dir(out, spec) / RECORD_NAME)
-    if record is None or not _matches(record, spec):
-        return None
-    if current_config is not None and record.get("config") != current_config(spec):
+    if record is None or not _matches(record, spec) or not _current(record, spec, current_config):
         return None
     return record
+
+
+def _current(record: Record, spec: RunSpec, current_config: CurrentConfig | None) -> bool:
+    """Whether ``record`` was made under the config ``spec`` resolves to now (no check: yes)."""
+    return current_config is None or record.get("config") == current_config(spec)
 
 
 def remove_partial_files(out: Path) -> list[Path]:
@@ -254,10 +257,11 @@ def run_sweep(
     result = SweepResult(out=out)
     todo = []
     for spec in runs:
-        if finished_record(out, spec, current_config) is not None:
+        record = finished_record(out, spec)
+        if record is not None and _current(record, spec, current_config):
             result.skipped.append(spec.run_id)
         else:
-            if finished_record(out, spec) is not None:
+            if record is not None:
                 result.stale.append(spec.run_id)
             todo.append(spec)
 
