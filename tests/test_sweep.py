@@ -22,6 +22,7 @@ from fiasco_sim.errors import FiascoError
 from fiasco_sim.experiment.record import EpisodeLog, environment_info, read_record
 from fiasco_sim.experiment.sweep import (
     RunSpec,
+    collect_records,
     parse_list,
     plan_runs,
     record_dir,
@@ -361,6 +362,7 @@ def test_records_made_under_another_config_rerun(tmp_path, monkeypatch) -> None:
     same = run_sweep(runs, tmp_path, runner=RUNNER, progress=False, current_config=now)
     assert sorted(same.skipped) == ids and not same.stale and not same.completed
     monkeypatch.setenv("FIASCO_TEST_MARK", "new")
+    assert not collect_records(tmp_path, runs, now) and len(collect_records(tmp_path, runs)) == 3
     again = run_sweep(runs, tmp_path, runner=RUNNER, progress=False, current_config=now)
     assert sorted(again.stale) == ids and sorted(again.completed) == ids and not again.skipped
     assert all(read_record(record_dir(tmp_path, r))["config"]["mark"] == "new" for r in runs)

@@ -16,6 +16,7 @@ again.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import importlib
 import importlib.util
 import multiprocessing
@@ -254,6 +255,8 @@ def run_sweep(
         {"runner": runner, "runs": [{"run_id": s.run_id, **_spec_dict(s)} for s in runs]},
     )
 
+    if current_config is not None:
+        current_config = functools.cache(current_config)  # the resume and the summary both ask
     result = SweepResult(out=out)
     todo = []
     for spec in runs:
