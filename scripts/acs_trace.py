@@ -10,7 +10,8 @@ ranking, writes per seen class its examples (class weight), clusters, mean clust
 ranking and class. The episode is unchanged (the ranking is read, not altered; the run's
 average incremental accuracy is printed to check it against the sweep's record).
 
-``table`` groups the traces by their ``label`` column (strategy and clutter) and prints, per
+``table`` groups the traces by their ``label`` column (strategy and which clutter parts are
+on, e.g. ``high_cluster_variance, clutter: occluders 0.5``) and prints, per
 ranking time, the mean over the traces of: classes seen, seen classes whose variance is 0 (all
 singletons), the singleton share, the Spearman correlation between a seen class's examples and
 its mean cluster variance (how far the variance statistic is a count of examples) and between
@@ -28,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fiasco_sim.world.config import ClutterConfig
+
 FIELDS = (
     "label",
     "seed",
@@ -41,6 +44,16 @@ FIELDS = (
 )
 
 
+def clutter_label(clutter: ClutterConfig) -> str:
+    """``no clutter``, or which clutter parts are on and at what share (the table's groups)."""
+    parts = [
+        f"{name} {getattr(clutter, name):g}"
+        for name in ("misplaced", "mixed", "occluders")
+        if getattr(clutter, name) > 0
+    ]
+    return f"clutter: {', '.join(parts)}" if parts else "no clutter"
+
+
 def run(task: str, overrides: list[str], out: Path) -> int:
     from fiasco_sim.errors import FiascoError
     from fiasco_sim.experiment import episode as episode_module
@@ -52,8 +65,7 @@ def run(task: str, overrides: list[str], out: Path) -> int:
     except FiascoError as exc:
         print(f"acs_trace: error: {exc}", file=sys.stderr)
         return 2
-    clutter = resolved.task.world.clutter
-    label = f"{resolved.learner.acs}, {'clutter' if clutter.active else 'no clutter'}"
+    label = f"{resolved.learner.acs}, {clutter_label(resolved.task.world.clutter)}"
     rows: list[dict] = []
     rank = episode_module.Episode.rank
 
