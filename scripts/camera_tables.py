@@ -12,9 +12,10 @@ photos (mean ± 95 % CI over the seeds, t), classes collected, test views, and t
 difference of each against the reference (same seeds).
 
 ``study``: ROOT holds records (``ROOT/**/record.json``) of the perception study, grouped by
-perception (``protocol.perception``), clutter (:data:`CLUTTERS`: ``no``; ``yes``, any
-``world.clutter`` share above 0; ``yes, stock by items`` with ``protocol.stock_split =
-"by_items"``) and learner / strategy. Prints per cell the accuracies on both test sets,
+perception (``protocol.perception``), clutter (:func:`clutter_level`: ``no``; ``yes``, all three
+``world.clutter`` parts on; ``yes: occluders`` or ``yes: misplaced + mixed`` and so on when only
+some are; ``, stock by items`` added with ``protocol.stock_split = "by_items"``) and learner /
+strategy. Prints per cell the accuracies on both test sets,
 classes collected and, for ``detected`` runs, what the field perceived (share of source-steps
 whose believed class was right, share of wanted containers never perceived, seconds driven to a
 wrong target); then the paired differences (same seeds) that answer the study's questions: each
@@ -46,8 +47,9 @@ from fiasco_sim.experiment.record import read_record
 from fiasco_sim.world.config import ClutterConfig
 
 STRATEGIES = ("low_class_weight", "uniform", "high_cluster_variance")
-#: the clutter levels of the study, in table order
+#: the clutter levels of the study, in table order (a level of some parts only sorts after them)
 CLUTTERS = ("no", "yes", "yes, stock by items")
+CLUTTER_PARTS = ("misplaced", "mixed", "occluders")
 METRICS = (  # (column, label)
     ("aia", "AIA views"),
     ("final", "final views"),
@@ -67,13 +69,26 @@ def records(folder: Path) -> list[dict]:
     return out
 
 
+def clutter_level(clutter: dict, stock_split: str) -> str:
+    """A record's clutter level: ``no``, ``yes`` (every part on) or ``yes: PART + PART`` (the
+    parts that are on), with ``, stock by items`` when the stock is shared by items."""
+    config = ClutterConfig(**clutter)
+    if not config.active:
+        return "no"
+    on = [name for name in CLUTTER_PARTS if getattr(config, name) > 0]
+    level = "yes" if len(on) == len(CLUTTER_PARTS) else "yes: " + " + ".join(on)
+    return level + (", stock by items" if stock_split == "by_items" else "")
+
+
+def clutter_key(level: str) -> tuple[int, str]:
+    """Table order of clutter levels: :data:`CLUTTERS` first, then the others by name."""
+    return (CLUTTERS.index(level), "") if level in CLUTTERS else (len(CLUTTERS), level)
+
+
 def row_of(rec: dict) -> dict:
     """The numbers of one run the tables use."""
     photos = rec["extra"].get("test_curves", {}).get("dataset_photos", {})
     config = rec["config"]
-    clutter = config["world"].get("clutter", {})
-    cluttered = ClutterConfig(**clutter).active
-    shared = config["protocol"].get("stock_split", "none") == "by_items"
     camera = config.get("camera", {})
     perception = rec["extra"].get("perception", {}).get("total", {})
     return {
@@ -81,7 +96,9 @@ def row_of(rec: dict) -> dict:
         "learner": rec["labels"]["learner"],
         "acs": rec["labels"]["acs"],
         "perception": config["protocol"].get("perception", "oracle"),
-        "clutter": CLUTTERS[2 if cluttered and shared else int(cluttered)],
+        "clutter": clutter_level(
+            config["world"].get("clutter", {}), config["protocol"].get("stock_split", "none")
+        ),
         "camera": (
             camera.get("crop_width"),
             camera.get("crop_height"),
@@ -200,8 +217,8 @@ def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
     )
     for r in rows:
         cells[(r["perception"], r["clutter"])][(r["learner"], r["acs"])].append(r)
-    order = sorted(cells, key=lambda c: (CLUTTERS.index(c[1]), c[0] != "oracle"))
-    levels = [cl for cl in CLUTTERS if any(c[1] == cl for c in order)]
+    order = sorted(cells, key=lambda c: (clutter_key(c[1]), c[0] != "oracle"))
+    levels = sorted({c[1] for c in order}, key=clutter_key)
     print(
         "| perception | clutter | learner / strategy | seeds | "
         + " | ".join(label for _, label in METRICS)
@@ -337,7 +354,7 @@ def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
                 for r in sorted(
                     rows,
                     key=lambda r: (
-                        CLUTTERS.index(r["clutter"]),
+                        clutter_key(r["clutter"]),
                         r["perception"],
                         r["learner"],
                         r["acs"],
@@ -372,7 +389,7 @@ def draw_curves(cells: dict, order: list, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     perceptions = [p for p in ("oracle", "detected") if any(c[0] == p for c in order)]
-    clutters = [c for c in CLUTTERS if any(k[1] == c for k in order)]
+    clutters = sorted({k[1] for k in order}, key=clutter_key)
     fig, axes = plt.subplots(
         len(clutters),
         len(perceptions),
@@ -434,7 +451,7 @@ def draw_perceived(cells: dict, path: Path) -> None:
     fig, axes = plt.subplots(
         len(detected), len(keys), figsize=(12, 3.2 * len(detected)), squeeze=False
     )
-    for i, cell in enumerate(sorted(detected, key=lambda c: CLUTTERS.index(c[1]))):
+    for i, cell in enumerate(sorted(detected, key=lambda c: clutter_key(c[1]))):
         for acs in STRATEGIES:
             runs = cells[cell].get(("fiasco", acs), [])
             if not runs:
@@ -487,7 +504,7 @@ def compare(base: Path, other: Path, names: Sequence[str], csv_path: Path | None
         return out
 
     a, b = keyed(base), keyed(other)
-    common = sorted(set(a) & set(b), key=lambda k: (k[0], CLUTTERS.index(k[1]), k[2], k[3], k[4]))
+    common = sorted(set(a) & set(b), key=lambda k: (k[0], clutter_key(k[1]), k[2], k[3], k[4]))
     if not common:
         raise SystemExit(f"camera_tables: error: no run of {other} pairs with one of {base}")
     cols = [(k, label, 1.0 if k == "classes" else 100.0) for k, label in METRICS] + list(
