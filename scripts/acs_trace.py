@@ -46,11 +46,7 @@ FIELDS = (
 
 def clutter_label(clutter: ClutterConfig) -> str:
     """``no clutter``, or which clutter parts are on and at what share (the table's groups)."""
-    parts = [
-        f"{name} {getattr(clutter, name):g}"
-        for name in ("misplaced", "mixed", "occluders")
-        if getattr(clutter, name) > 0
-    ]
+    parts = [f"{name} {share:g}" for name, share in clutter.parts_on().items()]
     return f"clutter: {', '.join(parts)}" if parts else "no clutter"
 
 

@@ -49,7 +49,6 @@ from fiasco_sim.world.config import ClutterConfig
 STRATEGIES = ("low_class_weight", "uniform", "high_cluster_variance")
 #: the clutter levels of the study, in table order (a level of some parts only sorts after them)
 CLUTTERS = ("no", "yes", "yes, stock by items")
-CLUTTER_PARTS = ("misplaced", "mixed", "occluders")
 METRICS = (  # (column, label)
     ("aia", "AIA views"),
     ("final", "final views"),
@@ -72,11 +71,10 @@ def records(folder: Path) -> list[dict]:
 def clutter_level(clutter: dict, stock_split: str) -> str:
     """A record's clutter level: ``no``, ``yes`` (every part on) or ``yes: PART + PART`` (the
     parts that are on), with ``, stock by items`` when the stock is shared by items."""
-    config = ClutterConfig(**clutter)
-    if not config.active:
+    on = ClutterConfig(**clutter).parts_on()
+    if not on:
         return "no"
-    on = [name for name in CLUTTER_PARTS if getattr(config, name) > 0]
-    level = "yes" if len(on) == len(CLUTTER_PARTS) else "yes: " + " + ".join(on)
+    level = "yes" if len(on) == len(ClutterConfig.PARTS) else "yes: " + " + ".join(on)
     return level + (", stock by items" if stock_split == "by_items" else "")
 
 

@@ -178,3 +178,11 @@ def test_stock_split_is_validated_and_left_out_of_the_config_at_its_default(tmp_
     assert rc == 2 and len(err) == 1
     assert err[0].startswith("fiasco-sim: error: protocol.stock_split")
     assert not out.exists()
+
+
+def test_parts_on_names_the_asked_parts_in_order_and_active_follows_them() -> None:
+    assert ClutterConfig().parts_on() == {}
+    assert not ClutterConfig().active
+    on = ClutterConfig(occluders=0.5, misplaced=0.1).parts_on()
+    assert list(on.items()) == [("misplaced", 0.1), ("occluders", 0.5)]
+    assert ClutterConfig(mixed=0.25).active

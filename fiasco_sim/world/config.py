@@ -53,10 +53,17 @@ class ClutterConfig:
     def validate(self, prefix: str = "world.clutter") -> None:
         check_constraints(self, prefix)
 
+    #: the clutter parts, in the order they are named
+    PARTS: ClassVar[tuple[str, ...]] = ("misplaced", "mixed", "occluders")
+
     @property
     def active(self) -> bool:
         """Whether any clutter is asked for."""
-        return self.misplaced > 0 or self.mixed > 0 or self.occluders > 0
+        return bool(self.parts_on())
+
+    def parts_on(self) -> dict[str, float]:
+        """The clutter parts asked for (share above 0) with their shares, in :attr:`PARTS` order."""
+        return {name: getattr(self, name) for name in self.PARTS if getattr(self, name) > 0}
 
 
 @dataclass(frozen=True)
