@@ -63,6 +63,7 @@ class ClutterConfig:
 
     def parts_on(self) -> dict[str, float]:
         """The clutter parts asked for (share above 0) with their shares, in :attr:`PARTS` order."""
+        # PARTS names fields of this class; reading them by name keeps one list of the parts
         return {name: getattr(self, name) for name in self.PARTS if getattr(self, name) > 0}
 
 
