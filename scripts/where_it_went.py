@@ -45,16 +45,18 @@ def trace(resolved: ResolvedRun) -> Trace:
     per simulated second and note every collection (the episode itself is not touched)."""
     from fiasco_sim.experiment import interval as interval_module
     from fiasco_sim.experiment.runner import run_episode
-    from fiasco_sim.world.scene import build_scene
 
     path: list[dict[str, float | int]] = []
     collections: list[dict[str, float | int | str]] = []
+    scenes: list[Scene] = []  # the episode's own scene, taken at its first step
     advance = interval_module.IntervalRun.advance
 
     def traced(self: interval_module.IntervalRun, command, diag=None):  # type: ignore[no-untyped-def]
         interval = self.interval
         outcome = advance(self, command, diag)
         env = self.ep.env
+        if not scenes and env.scene is not None:
+            scenes.append(env.scene)
         t = float(env.time)
         if not path or t - float(path[-1]["t"]) >= 1.0 - 1e-9:
             x, y = env.true_pose()[:2]
@@ -75,8 +77,9 @@ def trace(resolved: ResolvedRun) -> Trace:
         record = run_episode(resolved)
     finally:
         interval_module.IntervalRun.advance = advance  # type: ignore[method-assign]
-    scene = build_scene(resolved.task.world)  # the layout is world.seed's, as the episode's
-    return Trace(dict(record), path, collections, scene)
+    if not scenes:
+        raise RuntimeError("the episode ran no step in a scene")
+    return Trace(dict(record), path, collections, scenes[0])
 
 
 def room_of(scene: Scene, x: float, y: float) -> str:
