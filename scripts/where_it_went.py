@@ -4,7 +4,10 @@
     .venv/bin/python scripts/where_it_went.py TASK [--set KEY=VALUE ...] --out DIR
 
 Runs one episode of TASK (``--set`` as for ``fiasco-sim run``) and writes to DIR:
-``path.csv`` (the robot's true pose once per simulated second: t, x, y, interval),
+``path.csv`` (the robot's true pose once per simulated second: t, x, y, interval, and what
+drove it then: the command's state, the field's target container, the target's room, the
+class the field read there, whether that is the container's true class, and the read class's
+quartile in the interval's ACS ordering, 1 = most wanted),
 ``collections.csv`` (every collection: t, container, class, examples), ``rooms.csv`` (per
 interval the share of its time in each room of the layout, or the hall between them) and
 ``map.png`` (walls and furniture; the path coloured by time; every item of a class never
@@ -53,6 +56,7 @@ def trace(resolved: ResolvedRun) -> Trace:
 
     def traced(self: interval_module.IntervalRun, command, diag=None):  # type: ignore[no-untyped-def]
         interval = self.interval
+        drove = drove_to(self, diag)  # read before the step can end the interval
         outcome = advance(self, command, diag)
         env = self.ep.env
         if not scenes and env.scene is not None:
@@ -60,7 +64,10 @@ def trace(resolved: ResolvedRun) -> Trace:
         t = float(env.time)
         if not path or t - float(path[-1]["t"]) >= 1.0 - 1e-9:
             x, y = env.true_pose()[:2]
-            path.append({"t": t, "x": float(x), "y": float(y), "interval": interval})
+            sample = {"t": t, "x": float(x), "y": float(y), "interval": interval}
+            if drove["target"] != "":
+                drove["target_room"] = room_of(scenes[0], *self.positions[int(drove["target"])][:2])
+            path.append(sample | drove)
         collections.extend(
             {
                 "t": t,
@@ -80,6 +87,42 @@ def trace(resolved: ResolvedRun) -> Trace:
     if not scenes:
         raise RuntimeError("the episode ran no step in a scene")
     return Trace(dict(record), path, collections, scenes[0])
+
+
+#: the columns of ``path.csv``
+PATH_COLUMNS = [
+    "t", "x", "y", "interval", "state", "target", "target_room", "read_class", "read_right",
+    "read_quartile",
+]  # fmt: skip
+
+
+def drove_to(run, diag) -> dict[str, object]:  # type: ignore[no-untyped-def]
+    """The step's command state and, when the field had a target, the target container, the
+    class the field read there (the true class with the oracle field, the believed one with
+    the detected field), whether that is right and its quartile (1..4) in the ordering the
+    step is driven by; empty strings where there is no target (``target_room`` is filled in
+    by the caller, which has the scene)."""
+    from fiasco_sim.navigation.potential_field import quartile_of_rank
+
+    row: dict[str, object] = {
+        "state": "" if diag is None else str(diag.state), "target": "", "target_room": "",
+        "read_class": "", "read_right": "", "read_quartile": "",
+    }  # fmt: skip
+    if diag is None or diag.target_id is None or not 0 <= diag.target_id < len(run.classes):
+        return row
+    c = int(diag.target_id)
+    field = run.perception
+    read = int(run.classes[c] if field is None else field.field_classes()[c])
+    right = bool(read == run.classes[c] if field is None else field.right(np.array([c]))[0])
+    order = run.ordering
+    rank = np.flatnonzero(np.asarray(order) == read)
+    row.update(
+        target=c,
+        read_class=run.ep.class_name(read),
+        read_right=int(right),
+        read_quartile=int(quartile_of_rank(len(order))[rank[0]]) + 1 if rank.size else "",
+    )
+    return row
 
 
 def room_of(scene: Scene, x: float, y: float) -> str:
@@ -112,7 +155,7 @@ def write(resolved: ResolvedRun, got: Trace, out: Path) -> str:
 
     collected = {str(c["class"]) for c in got.collections}
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "path.csv", got.path, ["t", "x", "y", "interval"])
+    write_csv(out / "path.csv", got.path, PATH_COLUMNS)
     write_csv(out / "collections.csv", got.collections, ["t", "container", "class", "examples"])
     write_csv(out / "rooms.csv", room_shares(got.scene, got.path), ["interval", "room", "share"])
     never = [it for it in got.scene.items if it.class_name not in collected]

@@ -68,7 +68,16 @@ def test_trace_leaves_the_episode_as_it_was_and_writes_what_the_record_says(tmp_
         assert sum(r["share"] for r in shares if r["interval"] == k) == pytest.approx(1.0)
     assert (tmp_path / "rooms.csv").read_text().startswith("interval,room,share\n")
     rows = (tmp_path / "path.csv").read_text().splitlines()
-    assert rows[0] == "t,x,y,interval" and len(rows) == len(got.path) + 1
+    assert rows[0] == ",".join(module.PATH_COLUMNS) and len(rows) == len(got.path) + 1
+    assert rows[0].startswith("t,x,y,interval,state,target,")
+    # the oracle field reads every target's true class; the field drives to wanted classes only
+    targeted = [p for p in got.path if p["target"] != ""]
+    assert targeted and {p["state"] for p in got.path} <= {"field", "explore", "escape"}
+    assert all(p["read_right"] == 1 and p["read_quartile"] in (1, 2) for p in targeted)
+    truth = {int(c["container"]): c["class"] for c in got.collections}  # what was collected
+    both = [p for p in targeted if int(p["target"]) in truth]
+    assert both and all(p["read_class"] == truth[int(p["target"])] for p in both)
+    assert all(str(p["target_room"]).startswith(("room ", "hall")) for p in targeted)
 
 
 def test_a_bad_setting_is_one_line_and_writes_nothing(tmp_path, capsys) -> None:
