@@ -6,8 +6,9 @@
 Runs one episode of TASK (``--set`` as for ``fiasco-sim run``) and writes to DIR:
 ``path.csv`` (the robot's true pose once per simulated second: t, x, y, interval, and what
 drove it then: the command's state, the field's target container, the target's room, the
-class the field read there, whether that is the container's true class, and the read class's
-quartile in the interval's ACS ordering, 1 = most wanted),
+class the field read there, whether that is the container's true class, the read class's
+quartile in the interval's ACS ordering, 1 = most wanted, and how many of the step's field
+sources pull, per room: ``room 0:3;hall:1``),
 ``collections.csv`` (every collection: t, container, class, examples), ``rooms.csv`` (per
 interval the share of its time in each room of the layout, or the hall between them) and
 ``map.png`` (walls and furniture; the path coloured by time; every item of a class never
@@ -53,10 +54,18 @@ def trace(resolved: ResolvedRun) -> Trace:
     collections: list[dict[str, float | int | str]] = []
     scenes: list[Scene] = []  # the episode's own scene, taken at its first step
     advance = interval_module.IntervalRun.advance
+    observe = interval_module.IntervalRun.observe
+    views: list[object] = []  # the current step's sensing (its field sources)
+
+    def observed(self: interval_module.IntervalRun):  # type: ignore[no-untyped-def]
+        view = observe(self)
+        views[:] = [view]
+        return view
 
     def traced(self: interval_module.IntervalRun, command, diag=None):  # type: ignore[no-untyped-def]
         interval = self.interval
         drove = drove_to(self, diag)  # read before the step can end the interval
+        pulling = pulling_sources(self, views[0]) if views else np.zeros(0, dtype=np.int64)
         outcome = advance(self, command, diag)
         env = self.ep.env
         if not scenes and env.scene is not None:
@@ -67,6 +76,8 @@ def trace(resolved: ResolvedRun) -> Trace:
             sample = {"t": t, "x": float(x), "y": float(y), "interval": interval}
             if drove["target"] != "":
                 drove["target_room"] = room_of(scenes[0], *self.positions[int(drove["target"])][:2])
+            rooms = Counter(room_of(scenes[0], *self.positions[c][:2]) for c in pulling)
+            drove["pulls"] = ";".join(f"{r}:{n}" for r, n in sorted(rooms.items()))
             path.append(sample | drove)
         collections.extend(
             {
@@ -80,10 +91,12 @@ def trace(resolved: ResolvedRun) -> Trace:
         return outcome
 
     interval_module.IntervalRun.advance = traced  # type: ignore[method-assign]
+    interval_module.IntervalRun.observe = observed  # type: ignore[method-assign]
     try:
         record = run_episode(resolved)
     finally:
         interval_module.IntervalRun.advance = advance  # type: ignore[method-assign]
+        interval_module.IntervalRun.observe = observe  # type: ignore[method-assign]
     if not scenes:
         raise RuntimeError("the episode ran no step in a scene")
     return Trace(dict(record), path, collections, scenes[0])
@@ -92,8 +105,18 @@ def trace(resolved: ResolvedRun) -> Trace:
 #: the columns of ``path.csv``
 PATH_COLUMNS = [
     "t", "x", "y", "interval", "state", "target", "target_room", "read_class", "read_right",
-    "read_quartile",
+    "read_quartile", "pulls",
 ]  # fmt: skip
+
+
+def pulling_sources(run, view) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """The containers among the step's field sources whose read class has an attracting
+    (negative) force in the navigation's force table under the current ordering."""
+    from fiasco_sim.navigation.potential_field import quartile_forces
+
+    forces = quartile_forces(run.ordering, run.ep.navigation.force_table)
+    pull = np.array([forces.get(int(k), 0.0) < 0 for k in view.classes], dtype=bool)
+    return np.asarray(view.visible, dtype=np.int64)[pull] if pull.size else np.zeros(0, np.int64)
 
 
 def drove_to(run, diag) -> dict[str, object]:  # type: ignore[no-untyped-def]

@@ -78,6 +78,8 @@ def test_trace_leaves_the_episode_as_it_was_and_writes_what_the_record_says(tmp_
     both = [p for p in targeted if int(p["target"]) in truth]
     assert both and all(p["read_class"] == truth[int(p["target"])] for p in both)
     assert all(str(p["target_room"]).startswith(("room ", "hall")) for p in targeted)
+    # the field drives to a source that pulls, so the target's room is among the pulling ones
+    assert all(f"{p['target_room']}:" in str(p["pulls"]) for p in targeted if p["state"] == "field")
 
 
 def test_a_bad_setting_is_one_line_and_writes_nothing(tmp_path, capsys) -> None:
