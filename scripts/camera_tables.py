@@ -19,8 +19,11 @@ strategy. Prints per cell the accuracies on both test sets,
 classes collected and, for ``detected`` runs, what the field perceived (share of source-steps
 whose believed class was right, share of wanted containers never perceived, seconds driven to a
 wrong target); then the paired differences (same seeds) that answer the study's questions: each
-strategy against uniform within a cell, detected against oracle per strategy, each clutter level
-against none.
+strategy against uniform within a cell, detected against oracle per strategy, the batch SVM
+against FIASco under uniform, each clutter level against none, each followed by its average
+incremental accuracy seed by seed; then how fast each FIASco cell collects its classes (at 8 and
+16 simulated minutes, over the run, the minute it has them all, the runs that end short) and
+detected against oracle on those counts.
 ``--figures`` draws the mean curves of every cell (``curves.png``) and, for the detected
 runs, what was perceived against the truth per interval (``perceived.png``).
 
@@ -37,7 +40,7 @@ from __future__ import annotations
 import argparse
 import csv
 from collections import defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -127,10 +130,25 @@ def fmt(values: Iterable[float], scale: float = 100.0, digits: int = 1) -> str:
     return f"{scale * m:.{digits}f}"
 
 
+def paired_by_seed(a: Sequence[dict], b: Sequence[dict], key: str) -> list[tuple[int, float]]:
+    """Per seed both have, in a's order: (seed, a's ``key`` minus b's)."""
+    by_seed = {r["seed"]: r[key] for r in b}
+    return [(r["seed"], r[key] - by_seed[r["seed"]]) for r in a if r["seed"] in by_seed]
+
+
 def paired(a: Sequence[dict], b: Sequence[dict], key: str) -> list[float]:
     """Per seed both have: a's ``key`` minus b's."""
-    by_seed = {r["seed"]: r[key] for r in b}
-    return [r[key] - by_seed[r["seed"]] for r in a if r["seed"] in by_seed]
+    return [d for _, d in paired_by_seed(a, b, key)]
+
+
+def per_seed(pairs: Sequence[tuple[int, float]], scale: float = 100.0) -> str:
+    """A paired difference seed by seed: mean ± 95 % CI, how many seeds are positive, and each
+    seed's value in seed order (the brackets of the docs' paired tables)."""
+    ordered = sorted(pairs)
+    values = ", ".join(f"{scale * d:+.1f}" for _, d in ordered)
+    positive = sum(d > 0 for _, d in ordered)
+    m, _, h = mean_std_ci([d for _, d in ordered])
+    return f"{scale * m:+.1f} ± {scale * h:.1f} ({positive} of {len(ordered)}) [{values}]"
 
 
 def lead(a: Sequence[dict], b: Sequence[dict]) -> list[dict]:
@@ -269,12 +287,16 @@ def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
         print(f"\n{title}")
         print("| comparison | seeds | " + " | ".join(label for _, label in METRICS) + " |")
         print("|---|---|" + "---|" * len(METRICS) + "")
+        seeds = []
         for name, a, b in pairs:
             if not a or not b:
                 continue
             d = [fmt(paired(a, b, k), 1.0 if k == "classes" else 100.0) for k, _ in METRICS]
-            n = len(paired(a, b, "aia"))
-            print(f"| {name} | {n} | " + " | ".join(d) + " |")
+            aia = paired_by_seed(a, b, "aia")
+            print(f"| {name} | {len(aia)} | " + " | ".join(d) + " |")
+            seeds.append(f"- {name}: {per_seed(aia)}")
+        print("per seed, AIA views (points; positive of the seeds; seeds in order):")
+        print("\n".join(seeds))
 
     diff_table(
         "paired: each strategy minus uniform, per cell (points; classes: classes)",
@@ -314,6 +336,13 @@ def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
         ],
     )
     diff_table(
+        "paired: the batch SVM under uniform minus FIASco under uniform, per cell",
+        [
+            (cell_name(*c), cells[c].get(("svm", "uniform"), []), fiasco[c]["uniform"])
+            for c in order
+        ],
+    )
+    diff_table(
         "paired: clutter minus none, per clutter level, perception and strategy",
         [
             (
@@ -328,6 +357,7 @@ def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
             for a in STRATEGIES
         ],
     )
+    classes_over_time(fiasco, order, levels)
     if csv_path is not None:
         write_csv(
             csv_path,
@@ -364,6 +394,97 @@ def study(root: Path, csv_path: Path | None, figures: Path | None) -> None:
     if figures is not None:
         draw_curves(cells, order, figures / "curves.png")
         draw_perceived(cells, figures / "perceived.png")
+
+
+#: the simulated minutes at which :func:`classes_over_time` counts the classes collected
+CLASS_MINUTES = (8, 16)
+
+
+def classes_curve(row: dict) -> tuple[np.ndarray, np.ndarray]:
+    """A run's evaluation times (simulated minutes) and classes collected at each."""
+    curve = row["record"]["curve"]
+    return np.asarray(curve["x"], float) / 60.0, np.asarray(curve["classes_collected"], float)
+
+
+def classes_at(row: dict, minute: float) -> float:
+    """Classes collected at the evaluation nearest ``minute``."""
+    x, y = classes_curve(row)
+    return float(y[np.argmin(np.abs(x - minute))])
+
+
+def classes_over_hour(row: dict) -> float:
+    """Classes collected, averaged over the evaluations after the start."""
+    return float(classes_curve(row)[1][1:].mean())
+
+
+def minute_all(row: dict, total: float) -> float | None:
+    """The first evaluation's minute (rounded) at which the run has ``total`` classes, or None."""
+    x, y = classes_curve(row)
+    reached = np.flatnonzero(y >= total)
+    return float(round(x[reached[0]])) if reached.size else None
+
+
+def classes_over_time(
+    fiasco: dict[tuple[str, str], dict[str, list[dict]]], order: list, levels: list
+) -> None:
+    """How fast each FIASco cell collects its classes: at :data:`CLASS_MINUTES`, the range
+    over the seeds at the last of them, the average over the run, the minute a run first has
+    all (the most classes any run of the study collects) and the runs that end short; then
+    detected minus oracle, paired."""
+    runs = [r for c in order for group in fiasco[c].values() for r in group]
+    if not runs:
+        return
+    total = max(r["classes"] for r in runs)
+    last = CLASS_MINUTES[-1]
+    print(
+        f"\nclasses collected over time, FIASco (all = {total:.0f}, the most any run collects; "
+        "mean ± 95 % CI; minute all: median (lowest–highest) of the runs that get there)"
+    )
+    print(
+        "| perception | clutter | strategy | "
+        + " | ".join(f"at {m} min" for m in CLASS_MINUTES)
+        + f" | at {last} min, lowest–highest | over the run | minute all | end short of all |"
+    )
+    print("|---|---|---|" + "---|" * (len(CLASS_MINUTES) + 4))
+    for cell in order:
+        for acs in STRATEGIES:
+            group = fiasco[cell][acs]
+            if not group:
+                continue
+            at = [fmt((classes_at(r, m) for r in group), 1.0) for m in CLASS_MINUTES]
+            span = [classes_at(r, last) for r in group]
+            reach = [m for m in (minute_all(r, total) for r in group) if m is not None]
+            when = (
+                f"{np.median(reach):.0f} ({min(reach):.0f}–{max(reach):.0f})" if reach else "never"
+            )
+            if 0 < len(reach) < len(group):
+                when += f", {len(group) - len(reach)} never"
+            short = ", ".join(f"{r['classes']:.0f}" for r in group if r["classes"] < total) or "–"
+            print(
+                f"| {cell[0]} | {cell[1]} | {acs} | "
+                + " | ".join(at)
+                + f" | {min(span):.0f}–{max(span):.0f} | "
+                + f"{fmt((classes_over_hour(r) for r in group), 1.0)} | {when} | {short} |"
+            )
+    measures: list[tuple[str, Callable[[dict], float]]] = [
+        (f"at {m} min", lambda r, m=m: classes_at(r, m)) for m in CLASS_MINUTES
+    ]
+    measures.append(("over the run", classes_over_hour))
+    print("detected minus oracle, classes, paired (positive of the seeds; seeds in order):")
+    for cl in levels:
+        if ("detected", cl) not in fiasco or ("oracle", cl) not in fiasco:
+            continue
+        for acs in STRATEGIES:
+            det, ora = fiasco[("detected", cl)][acs], fiasco[("oracle", cl)][acs]
+            if not det or not ora:
+                continue
+            for label, measure in measures:
+                d = paired_by_seed(
+                    [{"seed": r["seed"], "n": measure(r)} for r in det],
+                    [{"seed": r["seed"], "n": measure(r)} for r in ora],
+                    "n",
+                )
+                print(f"- {clutter_name(cl)}: {acs}, {label}: {per_seed(d, 1.0)}")
 
 
 def _rank(key: tuple[str, str]) -> tuple[int, int]:
